@@ -1,0 +1,44 @@
+/*
+ * mn_math.h - private: math wrappers that pick the float or double libm call for mn_real_t.
+ * Not a public header (not bound to Python); include only from core/src.
+ */
+#ifndef MECANAV_MN_MATH_H
+#define MECANAV_MN_MATH_H
+
+#include <math.h>
+#include "mecanav/mn_types.h"
+
+#if MN_REAL_IS_FLOAT
+#define MN_R(x) (x##f)
+static inline mn_real_t mn_sqrt(mn_real_t x) { return sqrtf(x); }
+static inline mn_real_t mn_sin(mn_real_t x) { return sinf(x); }
+static inline mn_real_t mn_cos(mn_real_t x) { return cosf(x); }
+static inline mn_real_t mn_atan2(mn_real_t y, mn_real_t x) { return atan2f(y, x); }
+static inline mn_real_t mn_fabs(mn_real_t x) { return fabsf(x); }
+static inline mn_real_t mn_fmod(mn_real_t x, mn_real_t y) { return fmodf(x, y); }
+#else
+#define MN_R(x) (x)
+static inline mn_real_t mn_sqrt(mn_real_t x) { return sqrt(x); }
+static inline mn_real_t mn_sin(mn_real_t x) { return sin(x); }
+static inline mn_real_t mn_cos(mn_real_t x) { return cos(x); }
+static inline mn_real_t mn_atan2(mn_real_t y, mn_real_t x) { return atan2(y, x); }
+static inline mn_real_t mn_fabs(mn_real_t x) { return fabs(x); }
+static inline mn_real_t mn_fmod(mn_real_t x, mn_real_t y) { return fmod(x, y); }
+#endif
+
+#define MN_PI MN_R(3.14159265358979323846)
+
+/* True when x is neither NaN nor infinite (works for float and double without isfinite()). */
+static inline int mn_is_finite(mn_real_t x) { return (x - x) == (x - x) && x == x; }
+
+/* Wrap an angle to [-pi, pi). */
+static inline mn_real_t mn_wrap_angle(mn_real_t a)
+{
+    a = mn_fmod(a + MN_PI, 2 * MN_PI);
+    if (a < 0) {
+        a += 2 * MN_PI;
+    }
+    return a - MN_PI;
+}
+
+#endif /* MECANAV_MN_MATH_H */

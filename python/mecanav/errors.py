@@ -1,0 +1,31 @@
+"""Errors raised by the Python layer: each names the argument and the allowed range."""
+
+from __future__ import annotations
+
+
+class MecanavError(Exception):
+    """Base class of every mecanav error."""
+
+
+class InputError(MecanavError, ValueError):
+    """A value outside its allowed range. ``name`` is the argument or key, ``allowed`` the range."""
+
+    def __init__(self, name: str, value, allowed: str, detail: str = ""):
+        self.name = name
+        self.value = value
+        self.allowed = allowed
+        msg = f"{name} = {value!r} is not allowed: expected {allowed}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)
+
+
+def check_status(status: int, function: str, argument_ranges: dict[str, str] | None = None) -> None:
+    """Raise :class:`InputError` for a non-zero core status code returned by ``function``."""
+    if status == 0:
+        return
+    from . import _native
+
+    what = _native.ffi.string(_native.lib.mn_status_str(status)).decode()
+    ranges = ", ".join(f"{k}: {v}" for k, v in (argument_ranges or {}).items())
+    raise InputError(function, status, ranges or "valid arguments", what)
