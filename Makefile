@@ -8,7 +8,7 @@ PYTHON ?= python3
 PY     := $(VENV)/bin/python
 JOBS   ?= $(shell nproc)
 
-.PHONY: help setup venv native host-test sanitize-test py-test test demo size firmware cycles bench clean
+.PHONY: help setup venv native host-test sanitize-test py-test test demo size bench clean
 
 help:
 	@echo "make demo   - run the main job (installs what it needs)"
@@ -47,7 +47,15 @@ sanitize-test: setup
 py-test: native
 	$(PY) -m pytest -q tests/python
 
-test: host-test sanitize-test size py-test
+# Each area adds its targets in mk/<area>.mk and appends to TEST_TARGETS / BENCH_TARGETS there.
+TEST_TARGETS  := host-test sanitize-test size py-test
+BENCH_TARGETS :=
+-include $(sort $(wildcard mk/*.mk))
+
+test: $(TEST_TARGETS)
+	@echo "make test: all passed ($(TEST_TARGETS))"
+
+bench: $(BENCH_TARGETS)
 
 # --- cross builds -----------------------------------------------------------------------------
 size: setup

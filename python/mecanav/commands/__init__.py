@@ -1,0 +1,1 @@
+"""Subcommands of the ``mecanav`` CLI, one module each (see :mod:`mecanav.cli`)."""
