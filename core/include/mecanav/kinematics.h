@@ -53,12 +53,17 @@ typedef struct mn_kinematics {
     mn_real_t fwd[3][MN_WHEEL_COUNT];  /* least-squares pseudo-inverse of inv */
     /* triplet[k]: chassis speeds from the three wheels other than k; column k is zero. */
     mn_real_t triplet[MN_WHEEL_COUNT][3][MN_WHEEL_COUNT];
-    /* Unit left null vector n of inv (n . inv = 0); residual = n . w, zero for consistent speeds. */
+    /* Unit left null vector n of inv (n . inv = 0); residual = n . w, zero for consistent speeds.
+     * Sign: the first non-zero component is positive. Standard layout: (1, 1, -1, -1)/2. */
     mn_real_t null_vec[MN_WHEEL_COUNT];
+    /* Bit k set when triplet k (all wheels but k) can observe the chassis motion. */
+    uint8_t triplet_mask;
 } mn_kinematics_t;
 
-/* Build the matrices of a layout. MN_ERR_RANGE for radius <= 0 or |roller angle| >= pi/2,
- * MN_ERR_SINGULAR when the layout cannot observe (vx, vy, omega) or a triplet is singular. */
+/* Build the matrices of a layout. MN_ERR_NONFINITE for NaN/inf, MN_ERR_RANGE for radius <= 0 or
+ * |roller angle| >= pi/2, MN_ERR_SINGULAR when the four wheels cannot observe (vx, vy, omega).
+ * A triplet that alone cannot observe the motion is not an error: its bit in triplet_mask is clear
+ * and mn_kin_forward_triplet() refuses it. On error *kin is unchanged. */
 mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WHEEL_COUNT]);
 
 /* The paper's layout: standard mecanum X pattern with half wheelbase lx_m, half track ly_m. */
@@ -70,7 +75,8 @@ mn_status_t mn_kin_inverse(const mn_kinematics_t *kin, const mn_chassis_speeds_t
 /* Wheel speeds -> chassis speeds by least squares over all four wheels. */
 mn_status_t mn_kin_forward(const mn_kinematics_t *kin, const mn_wheel_speeds_t *wheels, mn_chassis_speeds_t *chassis);
 
-/* Wheel speeds -> chassis speeds from the three wheels other than excluded_wheel (0..3). */
+/* Wheel speeds -> chassis speeds from the three wheels other than excluded_wheel (0..3).
+ * MN_ERR_RANGE for excluded_wheel > 3, MN_ERR_SINGULAR when that triplet is not in triplet_mask. */
 mn_status_t mn_kin_forward_triplet(const mn_kinematics_t *kin, const mn_wheel_speeds_t *wheels,
                                    uint8_t excluded_wheel, mn_chassis_speeds_t *chassis);
 
