@@ -1,0 +1,357 @@
+/* posctl.c - field-frame position controller (the law is documented in mecanav/posctl.h). */
+#include "mecanav/posctl.h"
+
+#include "mn_math.h"
+
+#define SEG_MIN_LEN_M MN_R(1e-6)
+#define RADPS_TO_RPM (MN_R(30.0) / MN_PI)
+
+static int pose_finite(const mn_pose2d_t *p)
+{
+    return mn_is_finite(p->x_m) && mn_is_finite(p->y_m) && mn_is_finite(p->theta_rad);
+}
+
+mn_status_t mn_posctl_check_config(const mn_posctl_config_t *cfg)
+{
+    if (cfg == NULL) {
+        return MN_ERR_NULL;
+    }
+    const mn_real_t pos[] = {cfg->vmax_mps, cfg->amax_mps2, cfg->omega_max_radps, cfg->alpha_max_radps2,
+                             cfg->k_pos_per_s, cfg->k_cross_per_s, cfg->k_heading_per_s, cfg->pos_tol_m,
+                             cfg->heading_tol_rad, cfg->wheel_max_radps};
+    if (!mn_is_finite(cfg->corner_max_rad)) {
+        return MN_ERR_NONFINITE;
+    }
+    for (size_t k = 0; k < sizeof pos / sizeof pos[0]; ++k) {
+        if (!mn_is_finite(pos[k])) {
+            return MN_ERR_NONFINITE;
+        }
+    }
+    for (size_t k = 0; k < sizeof pos / sizeof pos[0]; ++k) {
+        if (!(pos[k] > 0)) {
+            return MN_ERR_RANGE;
+        }
+    }
+    if (!(cfg->corner_max_rad >= 0 && cfg->corner_max_rad <= MN_PI)) {
+        return MN_ERR_RANGE;
+    }
+    return MN_OK;
+}
+
+/* Stop points and the path length from each waypoint to the next stop point. */
+static void derive_stops(mn_posctl_t *pc)
+{
+    uint16_t mask = 0;
+    const uint8_t n = pc->count;
+    for (uint8_t i = 0; i < n; ++i) {
+        int stop = (i + 1 == n) || pc->seg_len_m[i] == 0 || pc->seg_len_m[i + 1] == 0;
+        if (!stop) {
+            mn_real_t c = pc->seg_ux[i] * pc->seg_ux[i + 1] + pc->seg_uy[i] * pc->seg_uy[i + 1];
+            stop = c < pc->cos_corner;
+        }
+        if (stop) {
+            mask |= (uint16_t)(1u << i);
+        }
+    }
+    pc->stop_mask = mask;
+    for (int i = (int)n - 1; i >= 0; --i) {
+        if ((mask >> i) & 1u) {
+            pc->to_stop_m[i] = 0;
+        } else {
+            pc->to_stop_m[i] = pc->seg_len_m[i + 1] + pc->to_stop_m[i + 1];
+        }
+    }
+}
+
+mn_status_t mn_posctl_init(mn_posctl_t *pc, const mn_posctl_config_t *cfg, const mn_kinematics_t *kin)
+{
+    if (pc == NULL || kin == NULL) {
+        return MN_ERR_NULL;
+    }
+    mn_status_t st = mn_posctl_check_config(cfg);
+    if (st != MN_OK) {
+        return st;
+    }
+    pc->cfg = *cfg;
+    pc->cos_corner = mn_cos(cfg->corner_max_rad);
+    pc->kin = kin;
+    pc->start.x_m = pc->start.y_m = pc->start.theta_rad = 0;
+    for (int i = 0; i < MN_POSCTL_MAX_WAYPOINTS; ++i) {
+        pc->wp[i] = pc->start;
+        pc->seg_ux[i] = 1;
+        pc->seg_uy[i] = 0;
+        pc->seg_len_m[i] = 0;
+        pc->to_stop_m[i] = 0;
+    }
+    pc->stop_mask = 0;
+    pc->count = 0;
+    pc->index = 0;
+    pc->mode = MN_POSCTL_IDLE;
+    pc->vfx_mps = pc->vfy_mps = pc->omega_radps = 0;
+    return MN_OK;
+}
+
+mn_status_t mn_posctl_set_config(mn_posctl_t *pc, const mn_posctl_config_t *cfg)
+{
+    if (pc == NULL) {
+        return MN_ERR_NULL;
+    }
+    mn_status_t st = mn_posctl_check_config(cfg);
+    if (st != MN_OK) {
+        return st;
+    }
+    pc->cfg = *cfg;
+    pc->cos_corner = mn_cos(cfg->corner_max_rad);
+    derive_stops(pc);
+    return MN_OK;
+}
+
+mn_status_t mn_posctl_set_path(mn_posctl_t *pc, const mn_pose2d_t *current, const mn_pose2d_t *waypoints,
+                               uint8_t count)
+{
+    if (pc == NULL || current == NULL || waypoints == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (count == 0 || count > MN_POSCTL_MAX_WAYPOINTS) {
+        return MN_ERR_RANGE;
+    }
+    if (!pose_finite(current)) {
+        return MN_ERR_NONFINITE;
+    }
+    for (uint8_t i = 0; i < count; ++i) {
+        if (!pose_finite(&waypoints[i])) {
+            return MN_ERR_NONFINITE;
+        }
+    }
+    pc->start = *current;
+    pc->start.theta_rad = mn_wrap_angle(current->theta_rad);
+    for (uint8_t i = 0; i < count; ++i) {
+        const mn_pose2d_t *a = (i == 0) ? &pc->start : &pc->wp[i - 1];
+        pc->wp[i] = waypoints[i];
+        pc->wp[i].theta_rad = mn_wrap_angle(waypoints[i].theta_rad);
+        mn_real_t dx = pc->wp[i].x_m - a->x_m;
+        mn_real_t dy = pc->wp[i].y_m - a->y_m;
+        mn_real_t len = mn_sqrt(dx * dx + dy * dy);
+        if (len < SEG_MIN_LEN_M || !mn_is_finite(len)) {
+            pc->seg_len_m[i] = 0;
+            pc->seg_ux[i] = 1;
+            pc->seg_uy[i] = 0;
+        } else {
+            pc->seg_len_m[i] = len;
+            pc->seg_ux[i] = dx / len;
+            pc->seg_uy[i] = dy / len;
+        }
+    }
+    pc->count = count;
+    pc->index = 0;
+    pc->mode = MN_POSCTL_RUNNING;
+    derive_stops(pc);
+    return MN_OK;
+}
+
+mn_status_t mn_posctl_set_goal(mn_posctl_t *pc, const mn_pose2d_t *current, const mn_pose2d_t *goal)
+{
+    return mn_posctl_set_path(pc, current, goal, 1);
+}
+
+mn_status_t mn_posctl_stop(mn_posctl_t *pc)
+{
+    if (pc == NULL) {
+        return MN_ERR_NULL;
+    }
+    pc->mode = MN_POSCTL_IDLE;
+    pc->vfx_mps = pc->vfy_mps = pc->omega_radps = 0;
+    return MN_OK;
+}
+
+/* sign(d) min(vmax, sqrt(2 a |d|), k |d|); the square root only on the braking ramp. */
+static mn_real_t profile_speed(mn_real_t d, mn_real_t vmax, mn_real_t a, mn_real_t k)
+{
+    mn_real_t ad = mn_fabs(d);
+    mn_real_t v = k * ad;
+    if (v > vmax) {
+        v = vmax;
+    }
+    mn_real_t two_a_d = 2 * a * ad;
+    if (two_a_d < v * v) {
+        v = mn_sqrt(two_a_d);
+    }
+    return d < 0 ? -v : v;
+}
+
+typedef struct {
+    mn_real_t s, c, d, e;
+} seg_err_t;
+
+static void segment_errors(const mn_posctl_t *pc, uint8_t i, const mn_pose2d_t *p, seg_err_t *se)
+{
+    const mn_pose2d_t *a = (i == 0) ? &pc->start : &pc->wp[i - 1];
+    const mn_real_t ux = pc->seg_ux[i], uy = pc->seg_uy[i];
+    const mn_real_t rx = p->x_m - a->x_m, ry = p->y_m - a->y_m;
+    se->s = rx * ux + ry * uy;
+    se->c = ry * ux - rx * uy;
+    se->d = (pc->seg_len_m[i] - se->s) + pc->to_stop_m[i];
+    se->e = mn_wrap_angle(pc->wp[i].theta_rad - p->theta_rad);
+}
+
+mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t dt_s, mn_posctl_output_t *out)
+{
+    if (pc == NULL || pose == NULL || out == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!pose_finite(pose) || !mn_is_finite(dt_s)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (!(dt_s > 0)) {
+        return MN_ERR_RANGE;
+    }
+    mn_posctl_output_t o;
+    o.along_m = o.cross_m = o.dist_to_stop_m = o.heading_err_rad = 0;
+    o.desaturated = false;
+
+    if (pc->mode == MN_POSCTL_IDLE) {
+        o.chassis.vx_mps = o.chassis.vy_mps = o.chassis.omega_radps = 0;
+        for (int w = 0; w < MN_WHEEL_COUNT; ++w) {
+            o.wheels.w_radps[w] = 0;
+            o.wheel_rpm[w] = 0;
+        }
+        o.target_index = pc->index;
+        o.mode = MN_POSCTL_IDLE;
+        o.arrived = false;
+        *out = o;
+        return MN_OK;
+    }
+
+    /* Nothing is stored unless the whole step succeeds: work on locals. */
+    const mn_posctl_config_t *cfg = &pc->cfg;
+    uint8_t idx = pc->index;
+    uint8_t mode = pc->mode;
+    seg_err_t se;
+    for (;;) {
+        segment_errors(pc, idx, pose, &se);
+        if (mode != MN_POSCTL_RUNNING) {
+            break;
+        }
+        if ((pc->stop_mask >> idx) & 1u) {
+            const mn_real_t dx = pc->wp[idx].x_m - pose->x_m, dy = pc->wp[idx].y_m - pose->y_m;
+            const int reached = dx * dx + dy * dy <= cfg->pos_tol_m * cfg->pos_tol_m &&
+                                mn_fabs(se.e) <= cfg->heading_tol_rad;
+            if (!reached) {
+                break;
+            }
+            if (idx + 1 == pc->count) {
+                mode = MN_POSCTL_ARRIVED; /* latched; keep holding this pose */
+                break;
+            }
+            idx++;
+        } else if (se.s >= pc->seg_len_m[idx]) {
+            idx++; /* pass-through waypoint (never the last one: that is a stop point) */
+        } else {
+            break;
+        }
+    }
+
+    /* Targets in the field frame. */
+    const mn_real_t ux = pc->seg_ux[idx], uy = pc->seg_uy[idx];
+    const mn_real_t vt = profile_speed(se.d, cfg->vmax_mps, cfg->amax_mps2, cfg->k_pos_per_s);
+    const mn_real_t vn = -cfg->k_cross_per_s * se.c;
+    mn_real_t tvx = vt * ux - vn * uy;
+    mn_real_t tvy = vt * uy + vn * ux;
+    const mn_real_t v2 = tvx * tvx + tvy * tvy;
+    if (v2 > cfg->vmax_mps * cfg->vmax_mps) {
+        const mn_real_t k = cfg->vmax_mps / mn_sqrt(v2);
+        tvx *= k;
+        tvy *= k;
+    }
+    /* Acceleration limit on the change of the command, |dv| <= amax dt (a vector limit), with
+     * priority to the cross-track component: the along-track change gets what is left. */
+    mn_real_t dvx = tvx - pc->vfx_mps, dvy = tvy - pc->vfy_mps;
+    const mn_real_t dv_max = cfg->amax_mps2 * dt_s;
+    const mn_real_t dv_max2 = dv_max * dv_max;
+    if (dvx * dvx + dvy * dvy > dv_max2) {
+        mn_real_t dn = dvy * ux - dvx * uy; /* components along n and t */
+        mn_real_t dtl = dvx * ux + dvy * uy;
+        if (dn > dv_max) {
+            dn = dv_max;
+            dtl = 0;
+        } else if (dn < -dv_max) {
+            dn = -dv_max;
+            dtl = 0;
+        } else {
+            const mn_real_t budget = mn_sqrt(dv_max2 - dn * dn);
+            if (dtl > budget) {
+                dtl = budget;
+            } else if (dtl < -budget) {
+                dtl = -budget;
+            }
+        }
+        dvx = dtl * ux - dn * uy;
+        dvy = dtl * uy + dn * ux;
+    }
+    mn_real_t vfx = pc->vfx_mps + dvx, vfy = pc->vfy_mps + dvy;
+
+    const mn_real_t tw = profile_speed(se.e, cfg->omega_max_radps, cfg->alpha_max_radps2, cfg->k_heading_per_s);
+    mn_real_t dw = tw - pc->omega_radps;
+    const mn_real_t dw_max = cfg->alpha_max_radps2 * dt_s;
+    if (dw > dw_max) {
+        dw = dw_max;
+    } else if (dw < -dw_max) {
+        dw = -dw_max;
+    }
+    mn_real_t w = pc->omega_radps + dw;
+
+    /* Field -> robot frame, wheels, desaturation. */
+    const mn_real_t ct = mn_cos(pose->theta_rad), st = mn_sin(pose->theta_rad);
+    o.chassis.vx_mps = ct * vfx + st * vfy;
+    o.chassis.vy_mps = -st * vfx + ct * vfy;
+    o.chassis.omega_radps = w;
+    mn_wheel_speeds_t raw;
+    mn_status_t s = mn_kin_inverse(pc->kin, &o.chassis, &raw);
+    if (s != MN_OK) {
+        return s;
+    }
+    s = mn_kin_desaturate(&raw, cfg->wheel_max_radps, &o.wheels);
+    if (s != MN_OK) {
+        return s;
+    }
+    mn_real_t peak_in = 0, peak_out = 0;
+    for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+        const mn_real_t a = mn_fabs(raw.w_radps[i]);
+        if (a > peak_in) {
+            peak_in = a;
+            peak_out = mn_fabs(o.wheels.w_radps[i]);
+        }
+    }
+    if (peak_in > cfg->wheel_max_radps) {
+        /* The wheels were scaled by peak_out / peak_in: scale the stored command alike. */
+        const mn_real_t k = peak_out / peak_in;
+        vfx *= k;
+        vfy *= k;
+        w *= k;
+        o.chassis.vx_mps *= k;
+        o.chassis.vy_mps *= k;
+        o.chassis.omega_radps = w;
+        o.desaturated = true;
+    }
+    for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+        o.wheel_rpm[i] = o.wheels.w_radps[i] * RADPS_TO_RPM;
+        if (!mn_is_finite(o.wheel_rpm[i])) {
+            return MN_ERR_RANGE;
+        }
+    }
+    pc->vfx_mps = vfx;
+    pc->vfy_mps = vfy;
+    pc->omega_radps = w;
+    pc->index = idx;
+    pc->mode = mode;
+
+    o.along_m = se.s;
+    o.cross_m = se.c;
+    o.dist_to_stop_m = se.d;
+    o.heading_err_rad = se.e;
+    o.target_index = idx;
+    o.mode = mode;
+    o.arrived = (mode == MN_POSCTL_ARRIVED);
+    *out = o;
+    return MN_OK;
+}
