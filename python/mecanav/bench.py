@@ -1,0 +1,733 @@
+"""Benchmarks against the peers a user would pick instead (issue 8): ``mecanav bench``.
+
+Four groups, each a key of ``bench/results.json``:
+
+``odometry``
+    Odometry under slip. Every run of every benchmark scenario is simulated once by the SIL; the
+    SAME logged encoder counts and gyro readings are then fed, offline, to each estimator: mecanav's
+    wheels-only mode, robotpy-wpimath's ``MecanumDriveOdometry`` (least squares with the gyro's
+    heading, as FRC teams use it), the paper's triplet rule and mecanav's slip identifier. The
+    error of a run is the distance between the estimator's final position and the plant's true
+    final position. Reported per method: ``error_m`` {mean, std (sample, ddof=1), n} and
+    ``ratio_vs_wpilib`` (mean error / WPILib's mean error on the same runs).
+``tracking``
+    Path following at 0.5, 1.5 and 2.0 m/s: mecanav's position controller vs WPILib's
+    ``HolonomicDriveController`` fed by a ``TrapezoidProfile``-timed trajectory, both driving the
+    same plant through the same RPM loops at the same rate.
+``compute``
+    Host time per odometry update per mode (the C bench, and through Python), next to
+    robotpy-wpimath's update in the same process; AVR cycles from ``build/cycles.json``.
+``sim``
+    Plant substeps per second, SIL and PIL real-time factors.
+
+Every timing is either a ratio to a baseline measured in the same invocation or a count that does
+not depend on machine load; the table says which. Computing is kept apart from printing: the
+``*_bench`` functions return plain dicts, :func:`format_table` turns them into text.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import InputError
+
+WHEELS = ("fl", "fr", "rl", "rr")
+#: Estimators compared in the odometry benchmark, in table order.
+ODOM_METHODS = ("wheels", "wpilib", "paper-triplet", "slip-id")
+#: mecanav odometry mode of each mecanav estimator (names of mecanav.odometry's modes).
+MECANAV_MODES = {"wheels": "wheels", "paper-triplet": "paper-triplet", "slip-id": "slip-id",
+                 "lsq-gyro": "lsq-gyro"}
+TRACKING_SPEEDS_MPS = (0.5, 1.5, 2.0)
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCH_DIR = ROOT / "bench"
+SCENARIO_DIR = BENCH_DIR / "scenarios"
+
+
+# --------------------------------------------------------------------------------------------
+# Inputs shared by every estimator
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class OdomGeometry:
+    """What an estimator needs to know about the robot (nominal values, not the drawn spread).
+
+    ``counts_per_wheel_rev`` is the number of decoded encoder counts per wheel turn
+    (encoder counts per channel per motor turn x decoding factor x gear ratio).
+    """
+
+    lx_m: float
+    ly_m: float
+    radius_m: float
+    counts_per_wheel_rev: float
+
+    def counts_to_m(self, counts) -> np.ndarray:
+        return np.asarray(counts, dtype=float) * (2.0 * math.pi * self.radius_m / self.counts_per_wheel_rev)
+
+
+@dataclass
+class OdomInputs:
+    """One logged run as the estimators see it: one row per position-loop tick.
+
+    ``counts`` are the cumulative decoded counts (N, 4) in wheel order FL, FR, RL, RR;
+    ``gyro_radps`` the gyro rate as measured (N,); ``setpoint_radps`` / ``command`` the wheel
+    setpoints (rad/s) and motor commands (duty, -1..1) when the log has them. ``start`` and
+    ``true_final`` are true poses (x m, y m, theta rad).
+    """
+
+    t_s: np.ndarray
+    counts: np.ndarray
+    gyro_radps: np.ndarray
+    geometry: OdomGeometry
+    start: tuple[float, float, float]
+    true_final: tuple[float, float, float]
+    setpoint_radps: np.ndarray | None = None
+    command: np.ndarray | None = None
+    label: str = ""
+
+    @classmethod
+    def from_log(cls, log: Mapping[str, np.ndarray], geometry: OdomGeometry, label: str = "") -> "OdomInputs":
+        """Build from a SIL log (column names of issue 4's log.csv)."""
+        counts = np.stack([np.asarray(log[f"enc_{w}"]) for w in WHEELS], axis=1).astype(np.int64)
+        setp = None
+        if all(f"rpm_set_{w}" in log for w in WHEELS):
+            setp = np.stack([np.asarray(log[f"rpm_set_{w}"], dtype=float) for w in WHEELS], axis=1) * (2 * math.pi / 60)
+        cmd = None
+        if all(f"duty_{w}" in log for w in WHEELS):
+            cmd = np.stack([np.asarray(log[f"duty_{w}"], dtype=float) for w in WHEELS], axis=1)
+        x, y, th = (np.asarray(log[k], dtype=float) for k in ("x", "y", "theta"))
+        return cls(
+            t_s=np.asarray(log["t"], dtype=float),
+            counts=counts,
+            gyro_radps=np.asarray(log["gyro_rate"], dtype=float),
+            geometry=geometry,
+            start=(float(x[0]), float(y[0]), float(th[0])),
+            true_final=(float(x[-1]), float(y[-1]), float(th[-1])),
+            setpoint_radps=setp,
+            command=cmd,
+            label=label,
+        )
+
+
+def gyro_heading(inp: OdomInputs) -> np.ndarray:
+    """Heading from the gyro alone: theta_k = theta_0 + sum_{j<=k} rate_j * (t_j - t_{j-1}).
+
+    The rate logged at row k is the sample the master read at tick k, used for the interval that
+    ends at tick k (the same rule mecanav's odometry applies to its gyro input).
+    """
+    dt = np.diff(inp.t_s)
+    return inp.start[2] + np.concatenate(([0.0], np.cumsum(inp.gyro_radps[1:] * dt)))
+
+
+# --------------------------------------------------------------------------------------------
+# Estimators: each takes OdomInputs and returns the final (x, y, theta)
+# --------------------------------------------------------------------------------------------
+def wpilib_odometry(inp: OdomInputs) -> tuple[float, float, float]:
+    """robotpy-wpimath ``MecanumDriveOdometry`` on the logged counts and gyro.
+
+    Conventions converted explicitly: wheel positions FL (+lx, +ly), FR (+lx, -ly), RL (-lx, +ly),
+    RR (-lx, -ly) (WPILib's order = mecanav's); each wheel's distance in metres = counts x
+    2 pi r / counts per wheel turn; the gyro angle is a ``Rotation2d`` of the integrated gyro rate
+    (:func:`gyro_heading`), counter-clockwise positive as WPILib expects.
+    """
+    from wpimath.geometry import Pose2d, Rotation2d, Translation2d
+    from wpimath.kinematics import MecanumDriveKinematics, MecanumDriveOdometry, MecanumDriveWheelPositions
+
+    g = inp.geometry
+    kin = MecanumDriveKinematics(Translation2d(g.lx_m, g.ly_m), Translation2d(g.lx_m, -g.ly_m),
+                                 Translation2d(-g.lx_m, g.ly_m), Translation2d(-g.lx_m, -g.ly_m))
+    dist = g.counts_to_m(inp.counts)
+    heading = gyro_heading(inp)
+
+    def positions(k: int) -> MecanumDriveWheelPositions:
+        p = MecanumDriveWheelPositions()
+        p.frontLeft, p.frontRight, p.rearLeft, p.rearRight = (float(v) for v in dist[k])
+        return p
+
+    x0, y0, th0 = inp.start
+    odo = MecanumDriveOdometry(kin, Rotation2d(th0), positions(0), Pose2d(x0, y0, Rotation2d(th0)))
+    pose = odo.getPose()
+    for k in range(1, len(inp.t_s)):
+        pose = odo.update(Rotation2d(float(heading[k])), positions(k))
+    return (pose.X(), pose.Y(), pose.rotation().radians())
+
+
+def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
+    """mecanav's odometry (the C core through :mod:`mecanav.odometry`) in ``mode``."""
+    from . import odometry as mo  # the core-est helper's wrapper; imported lazily
+
+    return _replay_mecanav(mo, inp, mode)
+
+
+def estimator(method: str) -> Callable[[OdomInputs], tuple[float, float, float]]:
+    if method == "wpilib":
+        return wpilib_odometry
+    if method in MECANAV_MODES:
+        mode = MECANAV_MODES[method]
+        return lambda inp: mecanav_odometry(inp, mode)
+    raise InputError("method", method, " / ".join(ODOM_METHODS))
+
+
+def final_position_error(est: Sequence[float], true: Sequence[float]) -> float:
+    return float(math.hypot(est[0] - true[0], est[1] - true[1]))
+
+
+def evaluate_run(inp: OdomInputs, methods: Sequence[str] = ODOM_METHODS) -> dict:
+    """Final position error (m) of every method on one run; a method that cannot run gives its
+    reason instead (``{"error": "..."}``), never a number."""
+    out: dict[str, object] = {}
+    for m in methods:
+        try:
+            est = estimator(m)(inp)
+        except (ImportError, AttributeError, NotImplementedError) as exc:
+            out[m] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+            continue
+        out[m] = final_position_error(est, inp.true_final)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Aggregation (pure: per-run numbers in, summary out)
+# --------------------------------------------------------------------------------------------
+def summarize(values: Iterable[float]) -> dict:
+    """mean, sample std (ddof=1; 0 for a single value) and n of a list of numbers."""
+    v = np.asarray(list(values), dtype=float)
+    if v.size == 0:
+        return {"mean": None, "std": None, "n": 0}
+    std = float(np.std(v, ddof=1)) if v.size > 1 else 0.0
+    return {"mean": float(np.mean(v)), "std": std, "n": int(v.size)}
+
+
+def aggregate_odometry(runs: Sequence[dict], methods: Sequence[str] = ODOM_METHODS,
+                       baseline: str = "wpilib") -> dict:
+    """Summary per method over runs (each run: {"scenario", "seed", "errors": {method: m}}).
+
+    Returns ``{method: {"error_m": {mean, std, n}, "ratio_vs_wpilib": r}, ..., "by_scenario":
+    {scenario: {method: ...}}, "runs": runs}``.
+
+    ``ratio_vs_wpilib`` is the ratio of mean errors over the runs where both the method and the
+    baseline produced a number. Per-scenario summaries are under ``by_scenario``.
+    """
+
+    def per_method(rs: Sequence[dict]) -> dict:
+        res: dict[str, dict] = {}
+        base_ok = [r for r in rs if isinstance(r["errors"].get(baseline), (int, float))]
+        for m in methods:
+            ok = [r for r in rs if isinstance(r["errors"].get(m), (int, float))]
+            entry = {"error_m": summarize(r["errors"][m] for r in ok)}
+            both = [r for r in ok if r in base_ok]
+            if both:
+                num = np.mean([r["errors"][m] for r in both])
+                den = np.mean([r["errors"][baseline] for r in both])
+                entry["ratio_vs_wpilib"] = float(num / den) if den > 0 else None
+            else:
+                entry["ratio_vs_wpilib"] = None
+            if len(ok) < len(rs):
+                why = {str(r["errors"].get(m, {}).get("unavailable", "?")) for r in rs if r not in ok
+                       if isinstance(r["errors"].get(m), dict)}
+                entry["unavailable"] = sorted(why)
+            res[m] = entry
+        return res
+
+    out = per_method(runs)
+    scen = sorted({r["scenario"] for r in runs})
+    out["by_scenario"] = {s: per_method([r for r in runs if r["scenario"] == s]) for s in scen}
+    out["runs"] = list(runs)
+    return out
+
+
+def _replay_mecanav(mo, inp: OdomInputs, mode: str) -> tuple[float, float, float]:
+    """Feed a logged run to mecanav's odometry (C core) one position-loop tick at a time."""
+    raise NotImplementedError("mecanav.odometry replay not wired yet")
+
+
+# --------------------------------------------------------------------------------------------
+# Synthetic runs (tests, and a harness check independent of the SIL): counts from kinematics
+# --------------------------------------------------------------------------------------------
+REFERENCE_GEOMETRY = OdomGeometry(lx_m=0.22, ly_m=0.25, radius_m=0.0762, counts_per_wheel_rev=512 * 4 * 15)
+
+
+def synthetic_log(seed: int, *, duration_s: float = 4.0, rate_hz: float = 100.0, v_max_mps: float = 2.0,
+                  accel_mps2: float = 3.0, slip_wheel: int | None = 0, slip_mps: float = 0.4,
+                  slip_braking: bool = True, omega_amp_radps: float = 0.3,
+                  gyro_noise_radps: float = 0.002, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+    """A log with issue 4's columns generated from kinematics, independent of the SIL and the core.
+
+    Chassis: accelerate along x at ``accel_mps2`` to ``v_max_mps`` while turning slowly, cruise,
+    brake. Wheel surface speeds come from robotpy-wpimath's ``MecanumDriveKinematics`` (an
+    independent implementation); ``slip_wheel`` spins ``slip_mps`` faster than the ground while the
+    robot accelerates (and slower while it brakes when ``slip_braking``), the way a wheel at its
+    traction limit does. The yaw rate is ``omega_amp_radps`` x sin(pi t / duration) (x a
+    seed-drawn factor 1 +- 0.2).
+    Counts are the floor of the wheel's turned angle in counts; the gyro is the true rate plus
+    white noise. Truth integrates the chassis twist exactly (constant twist per 1 ms substep).
+    """
+    from wpimath.geometry import Translation2d
+    from wpimath.kinematics import ChassisSpeeds, MecanumDriveKinematics
+
+    g = geometry
+    rng = np.random.default_rng(seed)
+    kin = MecanumDriveKinematics(Translation2d(g.lx_m, g.ly_m), Translation2d(g.lx_m, -g.ly_m),
+                                 Translation2d(-g.lx_m, g.ly_m), Translation2d(-g.lx_m, -g.ly_m))
+    sub = 10
+    dt = 1.0 / (rate_hz * sub)
+    n = int(round(duration_s * rate_hz)) + 1
+    t_acc = v_max_mps / accel_mps2
+    t_brake = duration_s - t_acc
+    omega_amp = omega_amp_radps * (1 + 0.2 * rng.standard_normal())
+    x = y = th = 0.0
+    dist = np.zeros(4)
+    rows = {k: [] for k in ["t", "x", "y", "theta", "gyro_rate"] + [f"enc_{w}" for w in WHEELS]
+            + [f"rpm_set_{w}" for w in WHEELS] + [f"slip_true_{w}" for w in WHEELS]}
+    cps = g.counts_per_wheel_rev / (2 * math.pi * g.radius_m)
+    for k in range(n):
+        tk = k / rate_hz
+        # substeps over (t_{k-1}, t_k]
+        if k > 0:
+            for j in range(sub):
+                ts = (k - 1) / rate_hz + (j + 0.5) * dt
+                v = min(accel_mps2 * ts, v_max_mps, max(0.0, accel_mps2 * (duration_s - ts)))
+                om = omega_amp * math.sin(math.pi * ts / duration_s)
+                ws = kin.toWheelSpeeds(ChassisSpeeds(v, 0.0, om))
+                surf = np.array([ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight])
+                slip = np.zeros(4)
+                if slip_wheel is not None:
+                    if ts < t_acc:
+                        slip[slip_wheel] = slip_mps
+                    elif ts > t_brake and slip_braking:
+                        slip[slip_wheel] = -slip_mps
+                dist += (surf + slip) * dt
+                # exact arc for a constant twist over dt (robot frame vx = v, vy = 0)
+                dth = om * dt
+                if abs(dth) > 1e-12:
+                    s_, c_ = math.sin(dth) / dth, (1 - math.cos(dth)) / dth
+                else:
+                    s_, c_ = 1.0, 0.0
+                dxr, dyr = v * dt * s_, v * dt * c_
+                x += dxr * math.cos(th) - dyr * math.sin(th)
+                y += dxr * math.sin(th) + dyr * math.cos(th)
+                th += dth
+        v_now = min(accel_mps2 * tk, v_max_mps, max(0.0, accel_mps2 * (duration_s - tk)))
+        om_now = omega_amp * math.sin(math.pi * tk / duration_s)
+        ws = kin.toWheelSpeeds(ChassisSpeeds(v_now, 0.0, om_now))
+        # the rate the gyro reports for the interval ending at t_k: mean true rate + noise
+        om_mean = (omega_amp * (math.cos(math.pi * (tk - 1 / rate_hz) / duration_s) - math.cos(math.pi * tk / duration_s))
+                   * duration_s / math.pi * rate_hz) if k > 0 else 0.0
+        rows["t"].append(tk)
+        rows["x"].append(x)
+        rows["y"].append(y)
+        rows["theta"].append(th)
+        rows["gyro_rate"].append(om_mean + gyro_noise_radps * rng.standard_normal())
+        for i, w in enumerate(WHEELS):
+            rows[f"enc_{w}"].append(int(math.floor(dist[i] * cps)))
+            sp = (ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight)[i]
+            rows[f"rpm_set_{w}"].append(sp / g.radius_m * 60 / (2 * math.pi))
+            rows[f"slip_true_{w}"].append(0.0)
+    return {k: np.asarray(v) for k, v in rows.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# Odometry benchmark over scenarios x seeds
+# --------------------------------------------------------------------------------------------
+def bench_scenarios() -> list[Path]:
+    """The benchmark's scenario files (bench/scenarios/*.toml), sorted."""
+    return sorted(SCENARIO_DIR.glob("*.toml"))
+
+
+def geometry_from_result(result) -> OdomGeometry:
+    """The nominal geometry the estimators assume, from a SIL RunResult's scenario."""
+    from . import sil as _sil  # noqa: F401  (the sil helper's module)
+
+    return _sil_geometry(result)
+
+
+def _sil_geometry(result) -> OdomGeometry:
+    raise NotImplementedError("SIL geometry accessor not wired yet")
+
+
+def sil_runner(scenario: str | Path, seed: int, mode: str = "nested") -> tuple[dict, OdomGeometry, dict]:
+    """One SIL run: its log, the nominal geometry and its metrics."""
+    from . import sil
+
+    res = sil.run(str(scenario), mode=mode, seed=seed)
+    return dict(res.log), geometry_from_result(res), dict(res.metrics)
+
+
+def synthetic_runner(scenario: str | Path, seed: int, mode: str = "nested") -> tuple[dict, OdomGeometry, dict]:
+    """Stand-in for :func:`sil_runner` built on :func:`synthetic_log` (tests, harness checks).
+    The scenario name picks the slipping wheel: a name containing 'noslip' has none."""
+    name = Path(str(scenario)).stem
+    wheel = None if "noslip" in name else (seed % 4)
+    return synthetic_log(seed, slip_wheel=wheel), REFERENCE_GEOMETRY, {}
+
+
+def _odometry_job(args) -> dict:
+    runner, scenario, seed, mode, methods = args
+    t0 = time.perf_counter()
+    log, geom, metrics = runner(scenario, seed, mode)
+    t_sim = time.perf_counter() - t0
+    inp = OdomInputs.from_log(log, geom, label=f"{Path(str(scenario)).stem}#{seed}")
+    errs = evaluate_run(inp, methods)
+    slip = [np.asarray(log[f"slip_true_{w}"], dtype=float) for w in WHEELS if f"slip_true_{w}" in log]
+    return {
+        "scenario": Path(str(scenario)).stem,
+        "seed": int(seed),
+        "errors": errs,
+        "distance_m": float(np.sum(np.hypot(np.diff(log["x"]), np.diff(log["y"])))),
+        "duration_s": float(log["t"][-1] - log["t"][0]),
+        "max_slip_mps": float(max((np.max(np.abs(s)) for s in slip), default=0.0)),
+        "sim_wall_s": t_sim,
+        "sim_realtime_factor": metrics.get("sim_realtime_factor"),
+    }
+
+
+def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, runner=sil_runner,
+                   mode: str = "nested", methods: Sequence[str] = ODOM_METHODS, workers: int = 2) -> dict:
+    """Run every (scenario, seed) once and score every method on the same logged data."""
+    jobs = [(runner, s, int(seed), mode, tuple(methods)) for s in scenarios for seed in seeds]
+    if workers > 1 and len(jobs) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            runs = list(ex.map(_odometry_job, jobs))
+    else:
+        runs = [_odometry_job(j) for j in jobs]
+    out = aggregate_odometry(runs, methods)
+    out["setup"] = {
+        "scenarios": [Path(str(s)).stem for s in scenarios],
+        "seeds": [int(s) for s in seeds],
+        "sil_mode": mode,
+        "error": "distance between the estimator's final position and the plant's true final position",
+        "std": "sample standard deviation (ddof=1) over all runs",
+        "ratio_vs_wpilib": "mean error / WPILib MecanumDriveOdometry mean error on the same runs",
+    }
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Compute: host time per odometry update, measured in this process
+# --------------------------------------------------------------------------------------------
+def _time_loop(fn: Callable[[int], object], n: int, repeats: int = 5) -> float:
+    """Best-of-``repeats`` seconds per call of fn(i) over n calls (best = least disturbed by load)."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter_ns()
+        for i in range(n):
+            fn(i)
+        best = min(best, (time.perf_counter_ns() - t0) / n)
+    return best
+
+
+def wpilib_update_ns(n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+    """ns per robotpy-wpimath ``MecanumDriveOdometry.update`` from Python, two figures:
+    ``update_only`` (the call with prebuilt Rotation2d / wheel positions: C++ work + pybind11
+    call overhead) and ``with_inputs`` (also building those objects from plain floats each tick,
+    as a robot loop does). Baseline ``python_call``: an empty Python function call, same loop."""
+    from wpimath.geometry import Pose2d, Rotation2d, Translation2d
+    from wpimath.kinematics import MecanumDriveKinematics, MecanumDriveOdometry, MecanumDriveWheelPositions
+
+    g = geometry
+    kin = MecanumDriveKinematics(Translation2d(g.lx_m, g.ly_m), Translation2d(g.lx_m, -g.ly_m),
+                                 Translation2d(-g.lx_m, g.ly_m), Translation2d(-g.lx_m, -g.ly_m))
+    p0 = MecanumDriveWheelPositions()
+    odo = MecanumDriveOdometry(kin, Rotation2d(0.0), p0, Pose2d())
+    m = 1024
+    pos, rot = [], []
+    for i in range(m):
+        p = MecanumDriveWheelPositions()
+        d = 0.01 * i
+        p.frontLeft, p.frontRight, p.rearLeft, p.rearRight = d, d * 1.01, d * 0.99, d
+        pos.append(p)
+        rot.append(Rotation2d(0.001 * i))
+
+    def upd(i):
+        odo.update(rot[i & (m - 1)], pos[i & (m - 1)])
+
+    def upd_in(i):
+        p = MecanumDriveWheelPositions()
+        d = 0.01 * (i & (m - 1))
+        p.frontLeft, p.frontRight, p.rearLeft, p.rearRight = d, d * 1.01, d * 0.99, d
+        odo.update(Rotation2d(0.001 * (i & (m - 1))), p)
+
+    def empty(i):
+        return None
+
+    base = _time_loop(empty, n)
+    return {"update_only_ns": _time_loop(upd, n), "with_inputs_ns": _time_loop(upd_in, n),
+            "python_call_ns": base}
+
+
+def cycles_from_json(path: Path = ROOT / "build" / "cycles.json") -> dict | None:
+    """AVR cycle counts written by ``make cycles`` (the firmware helper), when present."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s: float = 300) -> dict:
+    """Run a host bench executable ``bench_<name>`` and return its stdout (and parsed numbers).
+
+    The C benches print human-readable lines; every ``key = number`` / ``key: number`` pair and
+    every JSON object line is collected into ``values``."""
+    exe = Path(build_dir) / f"bench_{name}"
+    if not exe.exists():
+        return {"unavailable": f"{exe} not built"}
+    t0 = time.perf_counter()
+    p = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout_s)
+    out = {"returncode": p.returncode, "wall_s": time.perf_counter() - t0, "stdout": p.stdout[-8000:]}
+    out["values"] = parse_bench_output(p.stdout)
+    return out
+
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def parse_bench_output(text: str) -> dict:
+    """Collect JSON object lines and ``name = value`` / ``name: value`` pairs from bench output."""
+    vals: dict[str, object] = {}
+    for line in text.splitlines():
+        s = line.strip()
+        if s.startswith("{") and s.endswith("}"):
+            try:
+                obj = json.loads(s)
+                if isinstance(obj, dict):
+                    vals.update(obj)
+                    continue
+            except ValueError:
+                pass
+        m = re.match(rf"^([A-Za-z_][\w .\-/()]*?)\s*[:=]\s*({_NUM})\b", s)
+        if m:
+            vals[m.group(1).strip()] = float(m.group(2))
+    return vals
+
+
+# --------------------------------------------------------------------------------------------
+# Results file and table
+# --------------------------------------------------------------------------------------------
+def machine_info() -> dict:
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "platform": platform.platform(), "load_avg_1m": os.getloadavg()[0] if hasattr(os, "getloadavg") else None}
+
+
+def _fmt(v, spec: str = ".3f") -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and not math.isfinite(v):
+            return "n/a"
+        return format(v, spec)
+    return str(v)
+
+
+def format_table(results: dict) -> str:
+    """The printed table (Markdown, so the README can take it as is)."""
+    lines: list[str] = []
+    lines.append(f"mecanav bench - {results.get('date', '')} - `{results.get('command', '')}`")
+    mi = results.get("machine", {})
+    lines.append(f"machine: {mi.get('cpu', '?')}, {mi.get('cores', '?')} cores, load {_fmt(mi.get('load_avg_1m'), '.2f')}")
+    od = results.get("odometry")
+    if od and ("unavailable" in od or "failed" in od):
+        lines.append("")
+        lines.append(f"### Odometry under slip: {od.get('unavailable') or 'FAILED ' + od.get('failed', '')}")
+    elif od:
+        st = od.get("setup", {})
+        lines.append("")
+        lines.append(f"### Odometry under slip ({len(st.get('scenarios', []))} scenarios x {len(st.get('seeds', []))} seeds,"
+                     f" final position error, same logged counts+gyro for every method)")
+        lines.append("")
+        lines.append("| method | mean error m | std m | n | ratio vs WPILib |")
+        lines.append("|---|---:|---:|---:|---:|")
+        for m in ODOM_METHODS:
+            e = od.get(m)
+            if not e:
+                continue
+            em = e["error_m"]
+            note = " (unavailable)" if em.get("n", 0) == 0 else ""
+            lines.append(f"| {m}{note} | {_fmt(em['mean'], '.4f')} | {_fmt(em['std'], '.4f')} | {em['n']} |"
+                         f" {_fmt(e.get('ratio_vs_wpilib'), '.3f')} |")
+        by = od.get("by_scenario", {})
+        if by:
+            lines.append("")
+            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ODOM_METHODS) + " |")
+            lines.append("|---|" + "---:|" * len(ODOM_METHODS))
+            for sc, d in by.items():
+                lines.append(f"| {sc} | " + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f")
+                                                      for m in ODOM_METHODS) + " |")
+        g = od.get("goals")
+        if g:
+            lines.append("")
+            lines.append("goals: " + "; ".join(f"{k}: {_fmt(v.get('value'), '.3f')} (goal <= {v.get('goal')}) "
+                                               f"{'MET' if v.get('met') else 'NOT MET'}" for k, v in g.items()))
+    tr = results.get("tracking")
+    if tr and tr.get("rows"):
+        lines.append("")
+        lines.append("### Path following (same plant, same RPM loops, same rate)")
+        lines.append("")
+        lines.append("| controller | v m/s | final error m | time to arrive s | arrived |")
+        lines.append("|---|---:|---:|---:|---|")
+        for r in tr["rows"]:
+            lines.append(f"| {r['controller']} | {_fmt(r['speed_mps'], '.1f')} | {_fmt(r.get('final_error_m'), '.4f')} |"
+                         f" {_fmt(r.get('time_to_arrive_s'), '.2f')} | {r.get('arrived')} |")
+    elif tr:
+        lines.append("")
+        lines.append(f"### Path following: {tr.get('unavailable') or 'FAILED ' + tr.get('failed', 'not run')}")
+    co = results.get("compute")
+    if co and co.get("rows"):
+        lines.append("")
+        lines.append("### Compute (host)")
+        lines.append("")
+        lines.append("| what | value | unit | kind | includes |")
+        lines.append("|---|---:|---|---|---|")
+        for r in co["rows"]:
+            lines.append(f"| {r['what']} | {_fmt(r.get('value'), '.4g')} | {r.get('unit', '')} | {r.get('kind', '')} |"
+                         f" {r.get('includes', '')} |")
+    si = results.get("sim")
+    if si and si.get("rows"):
+        lines.append("")
+        lines.append("### Simulation speed")
+        lines.append("")
+        lines.append("| what | value | unit | kind | notes |")
+        lines.append("|---|---:|---|---|---|")
+        for r in si["rows"]:
+            lines.append(f"| {r['what']} | {_fmt(r.get('value'), '.4g')} | {r.get('unit', '')} | {r.get('kind', '')} |"
+                         f" {r.get('notes', '')} |")
+    lines.append("")
+    lines.append(f"total wall time: {_fmt(results.get('wall_s'), '.1f')} s")
+    return "\n".join(lines)
+
+
+def odometry_goals(od: dict) -> dict:
+    """The issue's goals for the identifier, computed from the summary."""
+    def mean(m):
+        return od.get(m, {}).get("error_m", {}).get("mean")
+
+    sid, wp, pp = mean("slip-id"), mean("wpilib"), mean("paper-triplet")
+    goals = {}
+    if sid is not None and wp:
+        goals["slip-id / wpilib"] = {"value": sid / wp, "goal": 0.2, "met": sid / wp <= 0.2}
+    if sid is not None and pp:
+        goals["slip-id / paper-triplet"] = {"value": sid / pp, "goal": 0.5, "met": sid / pp <= 0.5}
+    return goals
+
+
+def write_results(results: dict, path: Path) -> None:
+    """Write atomically (temp file + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(results, indent=1, sort_keys=False, default=_json_default) + "\n")
+    os.replace(tmp, path)
+
+
+def _json_default(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o).__name__)
+
+
+# --------------------------------------------------------------------------------------------
+# Everything, as `make bench` runs it
+# --------------------------------------------------------------------------------------------
+_MISSING = (ImportError, NotImplementedError, FileNotFoundError, AttributeError)
+
+
+def _section(name: str, fn: Callable[[], dict], log: Callable[[str], None]) -> dict:
+    """Run one benchmark group; a missing piece (not built yet) is recorded as unavailable,
+    any other exception as failed (and makes the command fail)."""
+    import traceback
+
+    t0 = time.perf_counter()
+    log(f"bench: {name} ...")
+    try:
+        res = fn()
+    except _MISSING as exc:
+        res = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    except Exception as exc:  # noqa: BLE001 - reported, and the command exits non-zero
+        res = {"failed": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+    res["wall_s"] = time.perf_counter() - t0
+    log(f"bench: {name} done in {res['wall_s']:.1f} s")
+    return res
+
+
+def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, workers: int = 2,
+            sections: Sequence[str] = ("odometry", "tracking", "compute", "sim"),
+            command: str = "", log: Callable[[str], None] = print) -> dict:
+    """Run the selected benchmark groups and return the results dict (see module docstring)."""
+    t0 = time.perf_counter()
+    results: dict = {
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "command": command,
+        "machine": machine_info(),
+    }
+    scen = list(scenarios) if scenarios else bench_scenarios()
+    if "odometry" in sections:
+        def odo():
+            r = odometry_bench(scen, range(1, seeds + 1), workers=workers)
+            r["goals"] = odometry_goals(r)
+            return r
+        results["odometry"] = _section("odometry", odo, log)
+    if "tracking" in sections:
+        results["tracking"] = _section("tracking", lambda: tracking_bench(workers=workers), log)
+    if "compute" in sections:
+        results["compute"] = _section("compute", compute_bench, log)
+    if "sim" in sections:
+        results["sim"] = _section("sim", sim_bench, log)
+    results["wall_s"] = time.perf_counter() - t0
+    return results
+
+
+def tracking_bench(*, workers: int = 2) -> dict:
+    raise NotImplementedError("tracking benchmark needs the SIL step API")
+
+
+def compute_bench() -> dict:
+    """Host time per odometry update (C bench; through Python for mecanav and WPILib), AVR cycles."""
+    rows: list[dict] = []
+    wp = wpilib_update_ns()
+    rows.append({"what": "python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
+                 "kind": "baseline, same process", "includes": "Python loop + call"})
+    rows.append({"what": "WPILib MecanumDriveOdometry.update", "value": wp["update_only_ns"], "unit": "ns",
+                 "kind": "same-process timing", "includes": "C++ update + pybind11 call from Python"})
+    rows.append({"what": "WPILib update incl. building Rotation2d + wheel positions", "value": wp["with_inputs_ns"],
+                 "unit": "ns", "kind": "same-process timing", "includes": "C++ + 3 pybind11 calls + 4 setters"})
+    out = {"wpilib": wp, "rows": rows}
+    c = run_c_bench("odometry")
+    out["c_bench_odometry"] = c
+    cyc = cycles_from_json()
+    if cyc is not None:
+        out["avr_cycles"] = cyc
+    return out
+
+
+def sim_bench() -> dict:
+    """Plant substeps per second (C bench), SIL and PIL real-time factors."""
+    out: dict = {"rows": []}
+    out["c_bench_plant"] = run_c_bench("plant")
+    return out

@@ -1,0 +1,100 @@
+"""The benchmark harness: WPILib arm conventions, aggregation recomputed from the runs, JSON keys.
+
+Runs on synthetic logs (counts generated from robotpy-wpimath's kinematics with injected slip),
+so it checks the harness, not the SIL; a tiny run keeps it to a few seconds.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mecanav import bench
+from mecanav.errors import InputError
+
+G = bench.REFERENCE_GEOMETRY
+
+
+def _inputs(**kw):
+    return bench.OdomInputs.from_log(bench.synthetic_log(3, **kw), G)
+
+
+def test_wpilib_arm_without_slip_tracks_truth():
+    # 6 m of travel, counts quantised to 1/30720 turn, gyro noise 2 mrad/s: error well under 1 cm
+    inp = _inputs(slip_wheel=None)
+    assert math.hypot(inp.true_final[0], inp.true_final[1]) > 4.0
+    err = bench.final_position_error(bench.wpilib_odometry(inp), inp.true_final)
+    assert err < 0.01
+
+
+def test_wpilib_arm_error_matches_least_squares_closed_form():
+    # One wheel (FL) runs 0.4 m/s ahead of the ground for the acceleration phase (t = 2/3 s) while
+    # the robot barely turns. Least squares spreads the extra distance d of FL as
+    # (dvx, dvy) = (d/4, -d/4) (row of FL: [1, -1, -(lx+ly)]), heading from the gyro: |error| =
+    # d * sqrt(2) / 4 with d = 0.4 * 2/3 m.
+    inp = _inputs(slip_wheel=0, slip_braking=False, omega_amp_radps=0.0)
+    err = bench.final_position_error(bench.wpilib_odometry(inp), inp.true_final)
+    expected = 0.4 * (2.0 / 3.0) * math.sqrt(2) / 4
+    assert err == pytest.approx(expected, rel=0.05)
+
+
+def test_counts_to_metres():
+    assert G.counts_to_m(30720) == pytest.approx(2 * math.pi * 0.0762)
+
+
+def test_aggregation_is_computed_from_the_runs(tmp_path):
+    res = bench.odometry_bench(["s_noslip", "s_slip"], [1, 2, 3], runner=bench.synthetic_runner,
+                               methods=("wpilib",), workers=1)
+    runs = res["runs"]
+    assert len(runs) == 6
+    errs = np.array([r["errors"]["wpilib"] for r in runs])
+    assert res["wpilib"]["error_m"]["mean"] == pytest.approx(errs.mean())
+    assert res["wpilib"]["error_m"]["std"] == pytest.approx(errs.std(ddof=1))
+    assert res["wpilib"]["ratio_vs_wpilib"] == pytest.approx(1.0)
+    slip = np.array([r["errors"]["wpilib"] for r in runs if r["scenario"] == "s_slip"])
+    assert res["by_scenario"]["s_slip"]["wpilib"]["error_m"]["mean"] == pytest.approx(slip.mean())
+    # slipping runs are worse than clean ones (the harness sees the slip)
+    assert slip.mean() > 3 * res["by_scenario"]["s_noslip"]["wpilib"]["error_m"]["mean"]
+
+
+def test_ratio_uses_runs_where_both_methods_ran():
+    runs = [{"scenario": "a", "seed": 1, "errors": {"wpilib": 0.2, "x": 0.1}},
+            {"scenario": "a", "seed": 2, "errors": {"wpilib": 0.4, "x": 0.1}},
+            {"scenario": "a", "seed": 3, "errors": {"wpilib": 0.6, "x": {"unavailable": "no"}}}]
+    s = bench.aggregate_odometry(runs, methods=("wpilib", "x"))
+    assert s["x"]["ratio_vs_wpilib"] == pytest.approx(0.1 / 0.3)
+    assert s["x"]["error_m"]["n"] == 2
+    assert s["wpilib"]["error_m"]["mean"] == pytest.approx(0.4)
+    assert s["x"]["unavailable"] == ["no"]
+
+
+def test_results_json_has_the_issue_keys(tmp_path):
+    res = bench.run_all(seeds=2, scenarios=[], sections=("compute",), log=lambda s: None)
+    od = bench.odometry_bench(["s_slip"], [1, 2], runner=bench.synthetic_runner, methods=bench.ODOM_METHODS,
+                              workers=1)
+    res["odometry"] = od
+    path = tmp_path / "results.json"
+    bench.write_results(res, path)
+    back = json.loads(path.read_text())
+    for key in ("date", "command", "machine", "odometry", "compute"):
+        assert key in back
+    for m in bench.ODOM_METHODS:
+        assert set(back["odometry"][m]) >= {"error_m", "ratio_vs_wpilib"}
+        assert set(back["odometry"][m]["error_m"]) >= {"mean", "std"}
+    assert back["compute"]["wpilib"]["update_only_ns"] > 0
+    table = bench.format_table(back)
+    assert "| wpilib |" in table
+
+
+def test_parse_bench_output():
+    text = "plant substeps/s = 1.5e6\nratio: 0.25\n{\"mode\": \"wheels\", \"ns\": 120.5}\nnoise line\n"
+    v = bench.parse_bench_output(text)
+    assert v["plant substeps/s"] == 1.5e6
+    assert v["ratio"] == 0.25
+    assert v["ns"] == 120.5
+
+
+def test_unknown_method_is_an_input_error():
+    with pytest.raises(InputError):
+        bench.estimator("kalman")
