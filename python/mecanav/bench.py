@@ -65,13 +65,15 @@ class OdomGeometry:
     """What an estimator needs to know about the robot (nominal values, not the drawn spread).
 
     ``counts_per_wheel_rev`` is the number of decoded encoder counts per wheel turn
-    (encoder counts per channel per motor turn x decoding factor x gear ratio).
+    (encoder counts per channel per motor turn x decoding factor x gear ratio); ``gear_ratio``
+    is motor turns per wheel turn.
     """
 
     lx_m: float
     ly_m: float
     radius_m: float
     counts_per_wheel_rev: float
+    gear_ratio: float = 15.0
 
     def counts_to_m(self, counts) -> np.ndarray:
         return np.asarray(counts, dtype=float) * (2.0 * math.pi * self.radius_m / self.counts_per_wheel_rev)
@@ -165,10 +167,64 @@ def wpilib_odometry(inp: OdomInputs) -> tuple[float, float, float]:
 
 
 def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
-    """mecanav's odometry (the C core through :mod:`mecanav.odometry`) in ``mode``."""
-    from . import odometry as mo  # the core-est helper's wrapper; imported lazily
+    """mecanav's odometry (the C core, ``mn_odom_*`` through :mod:`mecanav._native`) in ``mode``,
+    replayed one position-loop tick at a time on the logged counts, gyro, setpoints and duties."""
+    from . import _native
 
-    return _replay_mecanav(mo, inp, mode)
+    ffi, lib = _native.ffi, _native.lib
+    if not hasattr(lib, "mn_odom_update"):
+        raise NotImplementedError("mn_odom_update is not in this build of mecanav._native")
+    mode_enum = {"wheels": lib.MN_ODOM_WHEELS, "lsq-gyro": lib.MN_ODOM_LSQ_GYRO,
+                 "paper-triplet": lib.MN_ODOM_PAPER_TRIPLET, "slip-id": lib.MN_ODOM_SLIP_ID}[mode]
+    g = inp.geometry
+    kin = ffi.new("mn_kinematics_t *")
+    _ok(lib.mn_kin_init_mecanum(kin, g.lx_m, g.ly_m, g.radius_m), "mn_kin_init_mecanum")
+    cfg = ffi.new("mn_odom_config_t *")
+    _ok(lib.mn_odom_config_default(cfg), "mn_odom_config_default")
+    cfg.mode = mode_enum
+    # the logged counts are x4-decoded counts; express the gear train so that one wheel turn is
+    # counts_per_wheel_rev counts (counts_per_turn x decoding x gear_ratio)
+    cfg.encoder.decoding = 4
+    cfg.encoder.counts_per_turn = int(round(g.counts_per_wheel_rev / (4 * g.gear_ratio)))
+    cfg.encoder.gear_ratio = g.gear_ratio
+    odo = ffi.new("mn_odometry_t *")
+    pose = ffi.new("mn_pose2d_t *")
+    pose.x_m, pose.y_m, pose.theta_rad = inp.start
+    counts = _wrap_int32(inp.counts)
+    c0 = ffi.new("int32_t[4]", [int(v) for v in counts[0]])
+    _ok(lib.mn_odom_init(odo, kin, cfg, c0, pose), "mn_odom_init")
+    ins = ffi.new("mn_odom_input_t *")
+    ins.gyro_valid = True
+    ins.setpoint_valid = inp.setpoint_radps is not None
+    ins.motor_cmd_valid = inp.command is not None
+    setp = inp.setpoint_radps.tolist() if inp.setpoint_radps is not None else None
+    cmd = np.clip(inp.command, -1.0, 1.0).tolist() if inp.command is not None else None
+    cl = counts.tolist()
+    gy = inp.gyro_radps.tolist()
+    dts = np.diff(inp.t_s).tolist()
+    update = lib.mn_odom_update
+    for k in range(1, len(cl)):
+        ins.counts = cl[k]
+        ins.gyro_rate_radps = gy[k]
+        if setp is not None:
+            ins.setpoint_radps = setp[k]
+        if cmd is not None:
+            ins.motor_cmd = cmd[k]
+        _ok(update(odo, ins, dts[k - 1], ffi.NULL), "mn_odom_update")
+    _ok(lib.mn_odom_get_pose(odo, pose), "mn_odom_get_pose")
+    return (pose.x_m, pose.y_m, pose.theta_rad)
+
+
+def _wrap_int32(counts: np.ndarray) -> np.ndarray:
+    """Cumulative counts as the firmware's int32 counters hold them (two's complement wrap)."""
+    return ((np.asarray(counts, dtype=np.int64) + 2**31) % 2**32 - 2**31).astype(np.int64)
+
+
+def _ok(status: int, fn: str) -> None:
+    if status != 0:
+        from .errors import check_status
+
+        check_status(status, fn)
 
 
 def estimator(method: str) -> Callable[[OdomInputs], tuple[float, float, float]]:
@@ -246,11 +302,6 @@ def aggregate_odometry(runs: Sequence[dict], methods: Sequence[str] = ODOM_METHO
     out["by_scenario"] = {s: per_method([r for r in runs if r["scenario"] == s]) for s in scen}
     out["runs"] = list(runs)
     return out
-
-
-def _replay_mecanav(mo, inp: OdomInputs, mode: str) -> tuple[float, float, float]:
-    """Feed a logged run to mecanav's odometry (C core) one position-loop tick at a time."""
-    raise NotImplementedError("mecanav.odometry replay not wired yet")
 
 
 # --------------------------------------------------------------------------------------------
@@ -707,22 +758,159 @@ def tracking_bench(*, workers: int = 2) -> dict:
     raise NotImplementedError("tracking benchmark needs the SIL step API")
 
 
+def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+    """ns per ``mn_odom_update`` called from Python through cffi, like :func:`wpilib_update_ns`:
+    ``update_only`` (prebuilt input structs: C work + cffi call overhead) and ``with_inputs``
+    (also writing the four counts and the gyro rate from Python floats each tick)."""
+    from . import _native
+
+    ffi, lib = _native.ffi, _native.lib
+    if not hasattr(lib, "mn_odom_update"):
+        raise NotImplementedError("mn_odom_update is not in this build of mecanav._native")
+    g = geometry
+    kin = ffi.new("mn_kinematics_t *")
+    _ok(lib.mn_kin_init_mecanum(kin, g.lx_m, g.ly_m, g.radius_m), "mn_kin_init_mecanum")
+    cfg = ffi.new("mn_odom_config_t *")
+    _ok(lib.mn_odom_config_default(cfg), "mn_odom_config_default")
+    cfg.mode = {"wheels": lib.MN_ODOM_WHEELS, "lsq-gyro": lib.MN_ODOM_LSQ_GYRO,
+                "paper-triplet": lib.MN_ODOM_PAPER_TRIPLET, "slip-id": lib.MN_ODOM_SLIP_ID}[mode]
+    odo = ffi.new("mn_odometry_t *")
+    pose = ffi.new("mn_pose2d_t *")
+    _ok(lib.mn_odom_init(odo, kin, cfg, ffi.new("int32_t[4]"), pose), "mn_odom_init")
+    m = 1024
+    inputs = []
+    for i in range(m):
+        x = ffi.new("mn_odom_input_t *")
+        x.counts = [40 * i, 41 * i, 39 * i, 40 * i + (7 * i if (i // 50) % 2 else 0)]
+        x.gyro_rate_radps = 0.01
+        x.gyro_valid = True
+        x.setpoint_radps = [20.0, 20.5, 19.5, 20.0]
+        x.setpoint_valid = True
+        x.motor_cmd = [0.3, 0.3, 0.3, 0.3]
+        x.motor_cmd_valid = True
+        inputs.append(x)
+    update = lib.mn_odom_update
+    null = ffi.NULL
+    one = ffi.new("mn_odom_input_t *")
+    one.gyro_valid = True
+
+    def reset():
+        _ok(lib.mn_odom_reset(odo, ffi.new("int32_t[4]"), pose), "mn_odom_reset")
+
+    def upd(i):
+        if (i & (m - 1)) == 0:
+            reset()
+        update(odo, inputs[i & (m - 1)], 0.01, null)
+
+    def upd_in(i):
+        j = i & (m - 1)
+        if j == 0:
+            reset()
+        one.counts = [40 * j, 41 * j, 39 * j, 40 * j]
+        one.gyro_rate_radps = 0.01
+        update(odo, one, 0.01, null)
+
+    return {"update_only_ns": _time_loop(upd, n), "with_inputs_ns": _time_loop(upd_in, n)}
+
+
+def callgrind_instructions(mode_index: int, n: int = 2000, exe: Path | None = None) -> float:
+    """Instructions per ``mn_odom_update`` (inclusive of its callees) in bench_odom_instr, counted
+    by callgrind: (Ir(2n) - Ir(n)) / n, so the set-up cost cancels. A count: load-independent."""
+    import shutil
+    import tempfile
+
+    exe = exe or (ROOT / "build" / "host" / "bench_odom_instr")
+    if not Path(exe).exists():
+        raise FileNotFoundError(f"{exe} not built")
+    if shutil.which("valgrind") is None:
+        raise FileNotFoundError("valgrind not installed")
+    totals = []
+    with tempfile.TemporaryDirectory() as d:
+        for k in (n, 2 * n):
+            out = Path(d) / f"cg.{k}"
+            p = subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=mn_odom_update",
+                                f"--callgrind-out-file={out}", str(exe), str(mode_index), str(k)],
+                               capture_output=True, text=True, timeout=300)
+            if p.returncode == 3:
+                raise NotImplementedError(p.stdout.strip())
+            if p.returncode != 0:
+                raise RuntimeError(f"bench_odom_instr failed: {p.stderr[-500:]}")
+            txt = out.read_text()
+            mt = re.search(r"^(?:summary|totals):\s*(\d+)", txt, re.M)
+            if not mt:
+                raise RuntimeError("no totals in callgrind output")
+            totals.append(int(mt.group(1)))
+    return (totals[1] - totals[0]) / n
+
+
+ODOM_MODE_INDEX = {"wheels": 0, "lsq-gyro": 1, "paper-triplet": 2, "slip-id": 3}
+
+
 def compute_bench() -> dict:
-    """Host time per odometry update (C bench; through Python for mecanav and WPILib), AVR cycles."""
+    """Host time per odometry update (C bench; through Python for mecanav and WPILib), instruction
+    counts (callgrind), AVR cycles (build/cycles.json)."""
     rows: list[dict] = []
+    out: dict = {"rows": rows}
     wp = wpilib_update_ns()
-    rows.append({"what": "python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
-                 "kind": "baseline, same process", "includes": "Python loop + call"})
-    rows.append({"what": "WPILib MecanumDriveOdometry.update", "value": wp["update_only_ns"], "unit": "ns",
-                 "kind": "same-process timing", "includes": "C++ update + pybind11 call from Python"})
-    rows.append({"what": "WPILib update incl. building Rotation2d + wheel positions", "value": wp["with_inputs_ns"],
-                 "unit": "ns", "kind": "same-process timing", "includes": "C++ + 3 pybind11 calls + 4 setters"})
-    out = {"wpilib": wp, "rows": rows}
+    out["wpilib"] = wp
+    rows.append({"what": "Python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
+                 "kind": "timing (baseline)", "includes": "Python loop + call"})
+    rows.append({"what": "WPILib MecanumDriveOdometry.update (Python)", "value": wp["update_only_ns"], "unit": "ns",
+                 "kind": "timing, ratio 1.00", "includes": "C++ update + pybind11 call, prebuilt inputs"})
+    rows.append({"what": "WPILib update + building its inputs (Python)", "value": wp["with_inputs_ns"],
+                 "unit": "ns", "kind": "timing", "includes": "Rotation2d + WheelPositions from floats"})
+    try:
+        mn = {m: mecanav_update_ns(m) for m in ODOM_MODE_INDEX}
+    except _MISSING as exc:
+        out["mecanav_python"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    else:
+        out["mecanav_python"] = mn
+        for m, v in mn.items():
+            rows.append({"what": f"mecanav mn_odom_update {m} (Python)", "value": v["update_only_ns"], "unit": "ns",
+                         "kind": f"timing, ratio {v['update_only_ns'] / wp['update_only_ns']:.2f} vs WPILib",
+                         "includes": "C update + cffi call, prebuilt inputs"})
+        for m, v in mn.items():
+            rows.append({"what": f"mecanav {m} + writing inputs (Python)", "value": v["with_inputs_ns"], "unit": "ns",
+                         "kind": f"timing, ratio {v['with_inputs_ns'] / wp['with_inputs_ns']:.2f} vs WPILib",
+                         "includes": "counts + gyro set from Python each tick"})
     c = run_c_bench("odometry")
     out["c_bench_odometry"] = c
+    for k, v in sorted(c.get("values", {}).items()):
+        if isinstance(v, (int, float)) and ("ns" in k or "ratio" in k):
+            rows.append({"what": f"bench_odometry (C): {k}", "value": v, "unit": "ns" if "ns" in k and "ratio" not in k else "",
+                         "kind": "timing / ratio (C bench)", "includes": "C only, no Python"})
+    instr: dict = {}
+    for m, idx in ODOM_MODE_INDEX.items():
+        try:
+            instr[m] = callgrind_instructions(idx)
+        except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
+            instr = {"unavailable": f"{type(exc).__name__}: {exc}"}
+            break
+    out["instructions_per_update"] = instr
+    if "unavailable" not in instr:
+        for m, v in instr.items():
+            rows.append({"what": f"mecanav {m}: x86-64 instructions / update", "value": v, "unit": "instr",
+                         "kind": "count (callgrind)", "includes": "mn_odom_update + callees, -O2 host build"})
     cyc = cycles_from_json()
     if cyc is not None:
         out["avr_cycles"] = cyc
+        for k, v in _flatten(cyc).items():
+            if isinstance(v, (int, float)):
+                rows.append({"what": f"AVR {k}", "value": v, "unit": "cycles", "kind": "count (simavr)",
+                             "includes": "from build/cycles.json"})
+    else:
+        out["avr_cycles"] = {"unavailable": "build/cycles.json not present (make cycles)"}
+    return out
+
+
+def _flatten(d: Mapping, prefix: str = "") -> dict:
+    out: dict = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
     return out
 
 

@@ -98,3 +98,27 @@ def test_parse_bench_output():
 def test_unknown_method_is_an_input_error():
     with pytest.raises(InputError):
         bench.estimator("kalman")
+
+
+def _has_odometry():
+    from mecanav import _native
+
+    return hasattr(_native.lib, "mn_odom_update")
+
+
+@pytest.mark.skipif(not _has_odometry(), reason="mn_odom_* not in this build yet")
+def test_mecanav_lsq_gyro_replay_equals_wpilib_on_the_same_log():
+    # Same maths (least-squares translation, gyro heading, exact arc) in two independent
+    # implementations: the replay's conversions (counts, wheel order, gyro) must agree.
+    inp = _inputs(slip_wheel=1)
+    a = bench.mecanav_odometry(inp, "lsq-gyro")
+    b = bench.wpilib_odometry(inp)
+    assert math.hypot(a[0] - b[0], a[1] - b[1]) < 1e-6
+    assert a[2] == pytest.approx(b[2], abs=1e-9)
+
+
+@pytest.mark.skipif(not _has_odometry(), reason="mn_odom_* not in this build yet")
+def test_all_methods_agree_without_slip():
+    inp = _inputs(slip_wheel=None)
+    errs = bench.evaluate_run(inp)
+    assert all(isinstance(v, float) and v < 0.01 for v in errs.values()), errs
