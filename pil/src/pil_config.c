@@ -1,0 +1,167 @@
+/* pil_config.c - see pil_config.h. */
+#include "pil_config.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+void pil_config_default(pil_config_t *c)
+{
+    memset(c, 0, sizeof(*c));
+    c->duration_s = 5.0;
+    c->plant_dt_s = 0.0005;
+    c->quantum_cycles = 160;
+    c->seed = 1;
+    c->battery_v = 24.0;
+    c->truth_period_s = 0.01;
+    c->silence_slave = -1;
+    c->silence_t_s = -1.0;
+    c->corrupt_link = -1;
+    c->corrupt_t_s = -1.0;
+    c->freeze_wheel = -1;
+    c->freeze_t_s = -1.0;
+    c->gyro_drop_t_s = -1.0;
+}
+
+static int set_str(char *dst, const char *v)
+{
+    if (strlen(v) >= PIL_PATH_MAX) {
+        return -1;
+    }
+    strcpy(dst, v);
+    return 0;
+}
+
+static int set_num(double *dst, const char *v)
+{
+    char *end;
+    errno = 0;
+    double x = strtod(v, &end);
+    if (end == v || *end != '\0' || errno != 0) {
+        return -1;
+    }
+    *dst = x;
+    return 0;
+}
+
+static int set_int(int *dst, const char *v)
+{
+    double x;
+    if (set_num(&x, v) != 0 || x != (double)(int)x) {
+        return -1;
+    }
+    *dst = (int)x;
+    return 0;
+}
+
+int pil_config_set(pil_config_t *c, const char *key, const char *v)
+{
+    int i;
+    double d;
+    if (!strcmp(key, "master.elf")) return set_str(c->master_elf, v);
+    if (!strcmp(key, "slave0.elf")) return set_str(c->slave_elf[0], v);
+    if (!strcmp(key, "slave1.elf")) return set_str(c->slave_elf[1], v);
+    if (!strcmp(key, "duration_s")) return set_num(&c->duration_s, v);
+    if (!strcmp(key, "plant_dt_s")) return set_num(&c->plant_dt_s, v);
+    if (!strcmp(key, "quantum_cycles")) {
+        if (set_int(&i, v) != 0 || i < 1 || i > 16000) return -1;
+        c->quantum_cycles = (uint32_t)i;
+        return 0;
+    }
+    if (!strcmp(key, "seed")) {
+        char *end;
+        errno = 0;
+        unsigned long long s = strtoull(v, &end, 0);
+        if (end == v || *end != '\0' || errno != 0) return -1;
+        c->seed = s;
+        return 0;
+    }
+    if (!strcmp(key, "plant.params")) return set_str(c->plant_params, v);
+    if (!strcmp(key, "plant.floor")) return set_str(c->plant_floor, v);
+    if (!strcmp(key, "pose.x_m")) return set_num(&c->pose_x_m, v);
+    if (!strcmp(key, "pose.y_m")) return set_num(&c->pose_y_m, v);
+    if (!strcmp(key, "pose.theta_rad")) return set_num(&c->pose_theta_rad, v);
+    if (!strcmp(key, "battery_v")) return set_num(&c->battery_v, v);
+    if (!strcmp(key, "host")) {
+        if (!strcmp(v, "none")) c->host = PIL_HOST_NONE;
+        else if (!strcmp(v, "pty")) c->host = PIL_HOST_PTY;
+        else if (!strcmp(v, "script")) c->host = PIL_HOST_SCRIPT;
+        else return -1;
+        return 0;
+    }
+    if (!strcmp(key, "host.script")) return set_str(c->host_script, v);
+    if (!strcmp(key, "host.log")) return set_str(c->host_log, v);
+    if (!strcmp(key, "host.pty_path_file")) return set_str(c->pty_path_file, v);
+    if (!strcmp(key, "realtime")) return set_int(&c->realtime, v);
+    if (!strcmp(key, "out.truth")) return set_str(c->truth_csv, v);
+    if (!strcmp(key, "truth.period_s")) return set_num(&c->truth_period_s, v);
+    if (!strcmp(key, "out.summary")) return set_str(c->summary_json, v);
+    if (!strcmp(key, "fault.silence_slave")) return set_int(&c->silence_slave, v);
+    if (!strcmp(key, "fault.silence_t_s")) return set_num(&c->silence_t_s, v);
+    if (!strcmp(key, "fault.silence_dir")) {
+        if (!strcmp(v, "both")) c->silence_dir = 0;
+        else if (!strcmp(v, "to_master")) c->silence_dir = 1;
+        else if (!strcmp(v, "to_slave")) c->silence_dir = 2;
+        else return -1;
+        return 0;
+    }
+    if (!strcmp(key, "fault.corrupt_link")) {
+        if (!strcmp(v, "host")) { c->corrupt_link = 2; return 0; }
+        return set_int(&c->corrupt_link, v);
+    }
+    if (!strcmp(key, "fault.corrupt_rate")) return set_num(&c->corrupt_rate, v);
+    if (!strcmp(key, "fault.corrupt_t_s")) return set_num(&c->corrupt_t_s, v);
+    if (!strcmp(key, "fault.freeze_wheel")) return set_int(&c->freeze_wheel, v);
+    if (!strcmp(key, "fault.freeze_t_s")) return set_num(&c->freeze_t_s, v);
+    if (!strcmp(key, "fault.gyro_drop_t_s")) return set_num(&c->gyro_drop_t_s, v);
+    if (!strcmp(key, "gyro.bad_parity_every")) {
+        if (set_num(&d, v) != 0 || d < 0 || d != (double)(uint32_t)d) return -1;
+        c->gyro_bad_parity_every = (uint32_t)d;
+        return 0;
+    }
+    if (!strcmp(key, "verbose")) return set_int(&c->verbose, v);
+    return -2;
+}
+
+static char *trim(char *s)
+{
+    while (*s == ' ' || *s == '\t') s++;
+    char *e = s + strlen(s);
+    while (e > s && (e[-1] == ' ' || e[-1] == '\t' || e[-1] == '\n' || e[-1] == '\r')) *--e = '\0';
+    return s;
+}
+
+int pil_config_load(pil_config_t *c, const char *path)
+{
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        fprintf(stderr, "mecanav-pil: cannot open %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    char line[2048];
+    int lineno = 0, rc = 0;
+    while (fgets(line, sizeof line, f) != NULL) {
+        lineno++;
+        char *s = trim(line);
+        if (*s == '#' || *s == '\0') continue;
+        char *eq = strchr(s, '=');
+        if (eq == NULL) {
+            fprintf(stderr, "%s:%d: expected key = value\n", path, lineno);
+            rc = -1;
+            continue;
+        }
+        *eq = '\0';
+        char *key = trim(s), *val = trim(eq + 1);
+        int r = pil_config_set(c, key, val);
+        if (r == -2) {
+            fprintf(stderr, "%s:%d: unknown key '%s'\n", path, lineno, key);
+            rc = -1;
+        } else if (r != 0) {
+            fprintf(stderr, "%s:%d: bad value '%s' for '%s'\n", path, lineno, val, key);
+            rc = -1;
+        }
+    }
+    fclose(f);
+    return rc;
+}

@@ -1,0 +1,71 @@
+/* pil_encoder.c - quadrature encoder part; see pil_encoder.h. */
+#include "pil_encoder.h"
+
+#include <string.h>
+
+static avr_cycle_count_t enc_timer(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    pil_encoder_t *enc = param;
+    (void)when;
+    while (enc->head != enc->tail && enc->q[enc->head].cycle <= avr->cycle) {
+        uint8_t a = enc->q[enc->head].a;
+        uint8_t b = enc->q[enc->head].b;
+        enc->head = (enc->head + 1u) % PIL_ENC_QUEUE;
+        if (enc->frozen) {
+            continue;
+        }
+        if (a != enc->a) {
+            enc->a = a;
+            pil_pin_drive(avr, enc->pin_a, a);
+        }
+        if (b != enc->b) {
+            enc->b = b;
+            pil_pin_drive(avr, enc->pin_b, b);
+        }
+        enc->edges_out++;
+    }
+    if (enc->head == enc->tail) {
+        return 0;
+    }
+    return enc->q[enc->head].cycle;
+}
+
+int pil_encoder_init(avr_t *avr, pil_encoder_t *enc, pil_pin_t pin_a, pil_pin_t pin_b, uint8_t a, uint8_t b)
+{
+    memset(enc, 0, sizeof(*enc));
+    enc->avr = avr;
+    enc->pin_a = pin_a;
+    enc->pin_b = pin_b;
+    enc->a = a;
+    enc->b = b;
+    if (pil_pin_drive(avr, pin_a, a) != 0 || pil_pin_drive(avr, pin_b, b) != 0) {
+        return -1;
+    }
+    return 0;
+}
+
+void pil_encoder_push(pil_encoder_t *enc, avr_cycle_count_t cycle, uint8_t a, uint8_t b)
+{
+    uint32_t next = (enc->tail + 1u) % PIL_ENC_QUEUE;
+    if (next == enc->head) {
+        enc->edges_dropped++;
+        return;
+    }
+    if (cycle <= enc->avr->cycle) {
+        cycle = enc->avr->cycle + 1;
+        enc->edges_late++;
+    }
+    int was_empty = (enc->head == enc->tail);
+    enc->q[enc->tail].cycle = cycle;
+    enc->q[enc->tail].a = a;
+    enc->q[enc->tail].b = b;
+    enc->tail = next;
+    if (was_empty) {
+        avr_cycle_timer_register(enc->avr, cycle - enc->avr->cycle, enc_timer, enc);
+    }
+}
+
+void pil_encoder_freeze(pil_encoder_t *enc, int frozen)
+{
+    enc->frozen = frozen;
+}
