@@ -1,0 +1,537 @@
+/* protocol.c - COBS + CRC-16/CCITT-FALSE framing and the version-1 messages (mecanav/protocol.h). */
+#include "mecanav/protocol.h"
+
+#include <float.h>
+#include <string.h>
+
+#include "mn_math.h"
+
+uint16_t mn_crc16_ccitt(uint16_t crc, const uint8_t *data, size_t n)
+{
+    if (data == NULL) {
+        return crc;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        crc ^= (uint16_t)((uint16_t)data[i] << 8);
+        for (uint8_t b = 0; b < 8; ++b) {
+            crc = (crc & 0x8000u) ? (uint16_t)((crc << 1) ^ 0x1021u) : (uint16_t)(crc << 1);
+        }
+    }
+    return crc;
+}
+
+int mn_proto_payload_len(uint8_t type, uint8_t count)
+{
+    switch (type) {
+    case MN_MSG_SLAVE_SETPOINT: return 2 * 4 + 1;
+    case MN_MSG_SLAVE_STATUS: return 2 * 4 + 2 * 4 + 2 * 4 + 1 + 1;
+    case MN_MSG_HOST_SET_GOAL: return 12;
+    case MN_MSG_HOST_SET_WAYPOINTS: return 1 + 12 * (int)count;
+    case MN_MSG_HOST_START: return 1;
+    case MN_MSG_HOST_STOP: return 0;
+    case MN_MSG_HOST_SET_TELEMETRY: return 2;
+    case MN_MSG_MASTER_ACK: return 3;
+    case MN_MSG_MASTER_TELEMETRY: return 4 + 12 + 12 + 16 + 16 + 4 + 4;
+    default: return -1;
+    }
+}
+
+/* ---- encoding --------------------------------------------------------------------------- */
+
+/* COBS writer that also runs the CRC over the unstuffed bytes. The caller has checked that the
+ * worst case fits, so no bound checks here. */
+typedef struct {
+    uint8_t *out;
+    size_t pos;      /* next write position */
+    size_t code_pos; /* where the current block's code byte goes */
+    uint8_t code;    /* 1 + data bytes in the current block */
+    uint16_t crc;
+} cobs_writer_t;
+
+static void cw_begin(cobs_writer_t *w, uint8_t *out)
+{
+    w->out = out;
+    w->code_pos = 0;
+    w->pos = 1;
+    w->code = 1;
+    w->crc = 0xFFFF;
+}
+
+static void cw_raw(cobs_writer_t *w, uint8_t b)
+{
+    if (b == 0) {
+        w->out[w->code_pos] = w->code;
+        w->code_pos = w->pos++;
+        w->code = 1;
+        return;
+    }
+    w->out[w->pos++] = b;
+    if (++w->code == 0xFF) {
+        w->out[w->code_pos] = w->code;
+        w->code_pos = w->pos++;
+        w->code = 1;
+    }
+}
+
+static void cw_u8(cobs_writer_t *w, uint8_t b)
+{
+    w->crc = mn_crc16_ccitt(w->crc, &b, 1);
+    cw_raw(w, b);
+}
+
+static void cw_u16(cobs_writer_t *w, uint16_t v)
+{
+    cw_u8(w, (uint8_t)(v & 0xFFu));
+    cw_u8(w, (uint8_t)(v >> 8));
+}
+
+static void cw_u32(cobs_writer_t *w, uint32_t v)
+{
+    for (uint8_t i = 0; i < 4; ++i) {
+        cw_u8(w, (uint8_t)(v & 0xFFu));
+        v >>= 8;
+    }
+}
+
+static void cw_f32(cobs_writer_t *w, mn_real_t x)
+{
+    const float f = (float)x;
+    uint32_t v;
+    memcpy(&v, &f, sizeof v);
+    cw_u32(w, v);
+}
+
+static size_t cw_end(cobs_writer_t *w)
+{
+    const uint16_t crc = w->crc;
+    cw_raw(w, (uint8_t)(crc >> 8));
+    cw_raw(w, (uint8_t)(crc & 0xFFu));
+    w->out[w->code_pos] = w->code;
+    w->out[w->pos++] = 0;
+    return w->pos;
+}
+
+/* A real that is sent must be finite and fit float32. */
+static mn_status_t check_real(mn_real_t x)
+{
+    if (!mn_is_finite(x)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (x > (mn_real_t)FLT_MAX || x < -(mn_real_t)FLT_MAX) {
+        return MN_ERR_RANGE;
+    }
+    return MN_OK;
+}
+
+static mn_status_t check_reals(const mn_real_t *x, size_t n)
+{
+    for (size_t i = 0; i < n; ++i) {
+        mn_status_t s = check_real(x[i]);
+        if (s != MN_OK) {
+            return s;
+        }
+    }
+    return MN_OK;
+}
+
+static mn_status_t check_pose(const mn_pose2d_t *p)
+{
+    const mn_real_t v[3] = {p->x_m, p->y_m, p->theta_rad};
+    return check_reals(v, 3);
+}
+
+static mn_status_t check_msg(const mn_proto_msg_t *m)
+{
+    switch (m->type) {
+    case MN_MSG_SLAVE_SETPOINT: return check_reals(m->u.setpoint.w_radps, 2);
+    case MN_MSG_SLAVE_STATUS: {
+        mn_status_t s = check_reals(m->u.status.speed_radps, 2);
+        return s != MN_OK ? s : check_reals(m->u.status.command, 2);
+    }
+    case MN_MSG_HOST_SET_GOAL: return check_pose(&m->u.set_goal.goal);
+    case MN_MSG_HOST_SET_WAYPOINTS:
+        if (m->u.waypoints.count < 1 || m->u.waypoints.count > MN_PROTO_MAX_WAYPOINTS) {
+            return MN_ERR_RANGE;
+        }
+        for (uint8_t i = 0; i < m->u.waypoints.count; ++i) {
+            mn_status_t s = check_pose(&m->u.waypoints.wp[i]);
+            if (s != MN_OK) {
+                return s;
+            }
+        }
+        return MN_OK;
+    case MN_MSG_HOST_START:
+    case MN_MSG_HOST_STOP:
+    case MN_MSG_HOST_SET_TELEMETRY:
+    case MN_MSG_MASTER_ACK: return MN_OK;
+    case MN_MSG_MASTER_TELEMETRY: {
+        const mn_msg_telemetry_t *t = &m->u.telemetry;
+        mn_status_t s = check_pose(&t->pose);
+        const mn_real_t c[3] = {t->chassis.vx_mps, t->chassis.vy_mps, t->chassis.omega_radps};
+        if (s == MN_OK) s = check_reals(c, 3);
+        if (s == MN_OK) s = check_reals(t->wheel_set_radps, 4);
+        if (s == MN_OK) s = check_reals(t->wheel_meas_radps, 4);
+        if (s == MN_OK) s = check_real(t->gyro_radps);
+        return s;
+    }
+    default: return MN_ERR_RANGE;
+    }
+}
+
+static void cw_pose(cobs_writer_t *w, const mn_pose2d_t *p)
+{
+    cw_f32(w, p->x_m);
+    cw_f32(w, p->y_m);
+    cw_f32(w, p->theta_rad);
+}
+
+mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap, size_t *out_len)
+{
+    if (msg == NULL || out == NULL || out_len == NULL) {
+        return MN_ERR_NULL;
+    }
+    mn_status_t s = check_msg(msg);
+    if (s != MN_OK) {
+        return s;
+    }
+    const int plen = mn_proto_payload_len(msg->type, msg->u.waypoints.count);
+    const size_t raw = (size_t)MN_PROTO_HEADER_LEN + (size_t)plen + MN_PROTO_CRC_LEN;
+    if (cap < raw + raw / 254 + 2) {
+        return MN_ERR_OVERFLOW;
+    }
+    cobs_writer_t w;
+    cw_begin(&w, out);
+    cw_u8(&w, MN_PROTO_VERSION);
+    cw_u8(&w, msg->type);
+    cw_u8(&w, msg->seq);
+    cw_u8(&w, (uint8_t)plen);
+    switch (msg->type) {
+    case MN_MSG_SLAVE_SETPOINT:
+        cw_f32(&w, msg->u.setpoint.w_radps[0]);
+        cw_f32(&w, msg->u.setpoint.w_radps[1]);
+        cw_u8(&w, msg->u.setpoint.flags);
+        break;
+    case MN_MSG_SLAVE_STATUS:
+        for (int i = 0; i < 2; ++i) {
+            cw_u32(&w, (uint32_t)msg->u.status.counts[i]);
+        }
+        for (int i = 0; i < 2; ++i) {
+            cw_f32(&w, msg->u.status.speed_radps[i]);
+        }
+        for (int i = 0; i < 2; ++i) {
+            cw_f32(&w, msg->u.status.command[i]);
+        }
+        cw_u8(&w, msg->u.status.faults);
+        cw_u8(&w, msg->u.status.ack_seq);
+        break;
+    case MN_MSG_HOST_SET_GOAL:
+        cw_pose(&w, &msg->u.set_goal.goal);
+        break;
+    case MN_MSG_HOST_SET_WAYPOINTS:
+        cw_u8(&w, msg->u.waypoints.count);
+        for (uint8_t i = 0; i < msg->u.waypoints.count; ++i) {
+            cw_pose(&w, &msg->u.waypoints.wp[i]);
+        }
+        break;
+    case MN_MSG_HOST_START:
+        cw_u8(&w, msg->u.start.odom_mode);
+        break;
+    case MN_MSG_HOST_STOP:
+        break;
+    case MN_MSG_HOST_SET_TELEMETRY:
+        cw_u16(&w, msg->u.telemetry_cfg.period_ms);
+        break;
+    case MN_MSG_MASTER_ACK:
+        cw_u8(&w, msg->u.ack.acked_seq);
+        cw_u8(&w, msg->u.ack.acked_type);
+        cw_u8(&w, msg->u.ack.status);
+        break;
+    case MN_MSG_MASTER_TELEMETRY: {
+        const mn_msg_telemetry_t *t = &msg->u.telemetry;
+        cw_u32(&w, t->t_ms);
+        cw_pose(&w, &t->pose);
+        cw_f32(&w, t->chassis.vx_mps);
+        cw_f32(&w, t->chassis.vy_mps);
+        cw_f32(&w, t->chassis.omega_radps);
+        for (int i = 0; i < 4; ++i) {
+            cw_f32(&w, t->wheel_set_radps[i]);
+        }
+        for (int i = 0; i < 4; ++i) {
+            cw_f32(&w, t->wheel_meas_radps[i]);
+        }
+        cw_f32(&w, t->gyro_radps);
+        cw_u8(&w, t->slip_mask);
+        cw_u8(&w, t->posctl_mode);
+        cw_u8(&w, t->target_index);
+        cw_u8(&w, t->flags);
+        break;
+    }
+    default:
+        return MN_ERR_RANGE; /* unreachable: check_msg rejected it */
+    }
+    *out_len = cw_end(&w);
+    return MN_OK;
+}
+
+/* ---- parsing ---------------------------------------------------------------------------- */
+
+typedef struct {
+    const uint8_t *p;
+    bool bad_value;
+} reader_t;
+
+static uint8_t rd_u8(reader_t *r) { return *r->p++; }
+
+static uint16_t rd_u16(reader_t *r)
+{
+    uint16_t v = (uint16_t)(r->p[0] | ((uint16_t)r->p[1] << 8));
+    r->p += 2;
+    return v;
+}
+
+static uint32_t rd_u32(reader_t *r)
+{
+    uint32_t v = (uint32_t)r->p[0] | ((uint32_t)r->p[1] << 8) | ((uint32_t)r->p[2] << 16) |
+                 ((uint32_t)r->p[3] << 24);
+    r->p += 4;
+    return v;
+}
+
+static mn_real_t rd_f32(reader_t *r)
+{
+    const uint32_t v = rd_u32(r);
+    if ((v & 0x7F800000UL) == 0x7F800000UL) {
+        r->bad_value = true; /* NaN or infinity on the wire */
+        return 0;
+    }
+    float f;
+    memcpy(&f, &v, sizeof f);
+    return (mn_real_t)f;
+}
+
+static void rd_pose(reader_t *r, mn_pose2d_t *p)
+{
+    p->x_m = rd_f32(r);
+    p->y_m = rd_f32(r);
+    p->theta_rad = rd_f32(r);
+}
+
+mn_proto_result_t mn_proto_parse(const uint8_t *frame, size_t n, mn_proto_msg_t *msg)
+{
+    if (frame == NULL || msg == NULL || n < (size_t)(MN_PROTO_HEADER_LEN + MN_PROTO_CRC_LEN)) {
+        return MN_PROTO_ERR_SHORT;
+    }
+    if (n > (size_t)MN_PROTO_MAX_FRAME) {
+        return MN_PROTO_ERR_OVERFLOW;
+    }
+    const uint16_t crc = mn_crc16_ccitt(0xFFFF, frame, n - 2);
+    if (crc != (uint16_t)(((uint16_t)frame[n - 2] << 8) | frame[n - 1])) {
+        return MN_PROTO_ERR_CRC;
+    }
+    if (frame[0] != MN_PROTO_VERSION) {
+        return MN_PROTO_ERR_VERSION;
+    }
+    const uint8_t type = frame[1];
+    const size_t plen = n - (size_t)(MN_PROTO_HEADER_LEN + MN_PROTO_CRC_LEN);
+    const uint8_t count = plen > 0 ? frame[MN_PROTO_HEADER_LEN] : 0;
+    const int expect = mn_proto_payload_len(type, count);
+    if (expect < 0) {
+        return MN_PROTO_ERR_TYPE;
+    }
+    if (frame[3] != plen || (size_t)expect != plen) {
+        return MN_PROTO_ERR_LENGTH;
+    }
+    mn_proto_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.type = type;
+    m.seq = frame[2];
+    reader_t r = {frame + MN_PROTO_HEADER_LEN, false};
+    switch (type) {
+    case MN_MSG_SLAVE_SETPOINT:
+        m.u.setpoint.w_radps[0] = rd_f32(&r);
+        m.u.setpoint.w_radps[1] = rd_f32(&r);
+        m.u.setpoint.flags = rd_u8(&r);
+        break;
+    case MN_MSG_SLAVE_STATUS:
+        for (int i = 0; i < 2; ++i) {
+            m.u.status.counts[i] = (int32_t)rd_u32(&r);
+        }
+        for (int i = 0; i < 2; ++i) {
+            m.u.status.speed_radps[i] = rd_f32(&r);
+        }
+        for (int i = 0; i < 2; ++i) {
+            m.u.status.command[i] = rd_f32(&r);
+        }
+        m.u.status.faults = rd_u8(&r);
+        m.u.status.ack_seq = rd_u8(&r);
+        break;
+    case MN_MSG_HOST_SET_GOAL:
+        rd_pose(&r, &m.u.set_goal.goal);
+        break;
+    case MN_MSG_HOST_SET_WAYPOINTS:
+        m.u.waypoints.count = rd_u8(&r);
+        if (m.u.waypoints.count < 1 || m.u.waypoints.count > MN_PROTO_MAX_WAYPOINTS) {
+            return MN_PROTO_ERR_VALUE;
+        }
+        for (uint8_t i = 0; i < m.u.waypoints.count; ++i) {
+            rd_pose(&r, &m.u.waypoints.wp[i]);
+        }
+        break;
+    case MN_MSG_HOST_START:
+        m.u.start.odom_mode = rd_u8(&r);
+        break;
+    case MN_MSG_HOST_STOP:
+        break;
+    case MN_MSG_HOST_SET_TELEMETRY:
+        m.u.telemetry_cfg.period_ms = rd_u16(&r);
+        break;
+    case MN_MSG_MASTER_ACK:
+        m.u.ack.acked_seq = rd_u8(&r);
+        m.u.ack.acked_type = rd_u8(&r);
+        m.u.ack.status = rd_u8(&r);
+        break;
+    case MN_MSG_MASTER_TELEMETRY: {
+        mn_msg_telemetry_t *t = &m.u.telemetry;
+        t->t_ms = rd_u32(&r);
+        rd_pose(&r, &t->pose);
+        t->chassis.vx_mps = rd_f32(&r);
+        t->chassis.vy_mps = rd_f32(&r);
+        t->chassis.omega_radps = rd_f32(&r);
+        for (int i = 0; i < 4; ++i) {
+            t->wheel_set_radps[i] = rd_f32(&r);
+        }
+        for (int i = 0; i < 4; ++i) {
+            t->wheel_meas_radps[i] = rd_f32(&r);
+        }
+        t->gyro_radps = rd_f32(&r);
+        t->slip_mask = rd_u8(&r);
+        t->posctl_mode = rd_u8(&r);
+        t->target_index = rd_u8(&r);
+        t->flags = rd_u8(&r);
+        break;
+    }
+    default:
+        return MN_PROTO_ERR_TYPE; /* unreachable: payload_len rejected it */
+    }
+    if (r.bad_value) {
+        return MN_PROTO_ERR_VALUE;
+    }
+    *msg = m;
+    return MN_PROTO_MSG;
+}
+
+/* ---- streaming decoder ------------------------------------------------------------------ */
+
+static void dec_restart(mn_proto_decoder_t *d)
+{
+    d->n = 0;
+    d->left = 0;
+    d->code = 0;
+    d->overflow = false;
+}
+
+mn_status_t mn_proto_decoder_init(mn_proto_decoder_t *dec)
+{
+    if (dec == NULL) {
+        return MN_ERR_NULL;
+    }
+    memset(dec, 0, sizeof *dec);
+    return MN_OK;
+}
+
+static void dec_append(mn_proto_decoder_t *d, uint8_t b)
+{
+    if (d->n >= sizeof d->buf) {
+        d->overflow = true;
+        return;
+    }
+    d->buf[d->n++] = b;
+}
+
+static mn_proto_result_t dec_count(mn_proto_decoder_t *d, mn_proto_result_t r)
+{
+    d->counts[r]++;
+    dec_restart(d);
+    return r;
+}
+
+mn_proto_result_t mn_proto_decoder_push(mn_proto_decoder_t *dec, uint8_t byte, mn_proto_msg_t *msg)
+{
+    if (dec == NULL || msg == NULL) {
+        return MN_PROTO_NEED_MORE;
+    }
+    if (byte == 0) {
+        if (dec->overflow) {
+            return dec_count(dec, MN_PROTO_ERR_OVERFLOW);
+        }
+        if (dec->code == 0) {
+            return MN_PROTO_NEED_MORE; /* empty frame: resynchronisation, ignored */
+        }
+        if (dec->left != 0) {
+            return dec_count(dec, MN_PROTO_ERR_COBS);
+        }
+        mn_proto_msg_t m;
+        const mn_proto_result_t r = mn_proto_parse(dec->buf, dec->n, &m);
+        if (r == MN_PROTO_MSG) {
+            if (dec->have_seq) {
+                dec->seq_lost += (uint8_t)(m.seq - dec->last_seq - 1u);
+            }
+            dec->have_seq = true;
+            dec->last_seq = m.seq;
+            *msg = m;
+        }
+        return dec_count(dec, r);
+    }
+    if (dec->overflow) {
+        return MN_PROTO_NEED_MORE;
+    }
+    if (dec->left == 0) {
+        /* a code byte: the previous block (if any, and shorter than 254) ended with a zero */
+        if (dec->code != 0 && dec->code != 0xFF) {
+            dec_append(dec, 0);
+        }
+        dec->code = byte;
+        dec->left = (uint8_t)(byte - 1);
+    } else {
+        dec_append(dec, byte);
+        dec->left--;
+    }
+    return MN_PROTO_NEED_MORE;
+}
+
+mn_proto_result_t mn_proto_decoder_feed(mn_proto_decoder_t *dec, const uint8_t *data, size_t n,
+                                        size_t *consumed, mn_proto_msg_t *msg)
+{
+    size_t i = 0;
+    mn_proto_result_t r = MN_PROTO_NEED_MORE;
+    if (dec != NULL && data != NULL && msg != NULL) {
+        while (i < n) {
+            r = mn_proto_decoder_push(dec, data[i++], msg);
+            if (r != MN_PROTO_NEED_MORE) {
+                break;
+            }
+        }
+    }
+    if (consumed != NULL) {
+        *consumed = i;
+    }
+    return r;
+}
+
+const char *mn_proto_result_str(mn_proto_result_t result)
+{
+    switch (result) {
+    case MN_PROTO_NEED_MORE: return "need more bytes";
+    case MN_PROTO_MSG: return "message";
+    case MN_PROTO_ERR_COBS: return "cobs structure error";
+    case MN_PROTO_ERR_OVERFLOW: return "frame too long";
+    case MN_PROTO_ERR_SHORT: return "frame too short";
+    case MN_PROTO_ERR_CRC: return "crc mismatch";
+    case MN_PROTO_ERR_VERSION: return "unsupported version";
+    case MN_PROTO_ERR_TYPE: return "unknown message type";
+    case MN_PROTO_ERR_LENGTH: return "wrong payload length";
+    case MN_PROTO_ERR_VALUE: return "invalid field value";
+    case MN_PROTO_RESULT_COUNT: break;
+    }
+    return "unknown result";
+}

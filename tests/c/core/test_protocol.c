@@ -1,0 +1,484 @@
+/* Wire protocol: CRC check value, COBS against a reference encoder written here from the
+ * published algorithm (and checked on the published examples), hand-built frames, round trips,
+ * streaming, every rejection path, sequence gaps and exhaustive single-byte corruption. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <string.h>
+#include <math.h>
+#include <cmocka.h>
+
+#include "mecanav/protocol.h"
+
+/* Reference COBS (Cheshire & Baker 1999), the straightforward way; returns the length without
+ * the delimiter. */
+static size_t ref_cobs(const uint8_t *in, size_t n, uint8_t *out)
+{
+    size_t code_pos = 0, o = 1;
+    uint8_t code = 1;
+    for (size_t i = 0; i < n; ++i) {
+        if (in[i] == 0) {
+            out[code_pos] = code;
+            code = 1;
+            code_pos = o++;
+        } else {
+            out[o++] = in[i];
+            code++;
+            if (code == 0xFF) {
+                out[code_pos] = code;
+                code = 1;
+                code_pos = o++;
+            }
+        }
+    }
+    out[code_pos] = code;
+    return o;
+}
+
+static void test_crc_check_value(void **state)
+{
+    (void)state;
+    const uint8_t s[] = "123456789";
+    assert_int_equal(mn_crc16_ccitt(0xFFFF, s, 9), 0x29B1);
+    /* split computation continues the same register */
+    assert_int_equal(mn_crc16_ccitt(mn_crc16_ccitt(0xFFFF, s, 4), s + 4, 5), 0x29B1);
+    assert_int_equal(mn_crc16_ccitt(0xFFFF, s, 0), 0xFFFF);
+}
+
+static void test_ref_cobs_published_examples(void **state)
+{
+    (void)state;
+    uint8_t out[8];
+    const uint8_t a[] = {0x00};
+    assert_int_equal(ref_cobs(a, 1, out), 2);
+    assert_memory_equal(out, ((uint8_t[]){0x01, 0x01}), 2);
+    const uint8_t b[] = {0x11, 0x22, 0x00, 0x33};
+    assert_int_equal(ref_cobs(b, 4, out), 5);
+    assert_memory_equal(out, ((uint8_t[]){0x03, 0x11, 0x22, 0x02, 0x33}), 5);
+    const uint8_t c[] = {0x11, 0x00, 0x00, 0x00};
+    assert_int_equal(ref_cobs(c, 4, out), 5);
+    assert_memory_equal(out, ((uint8_t[]){0x02, 0x11, 0x01, 0x01, 0x01}), 5);
+}
+
+/* HOST_STOP, seq 5, built byte by byte from the frame diagram. */
+static void test_hand_built_frame(void **state)
+{
+    (void)state;
+    uint8_t raw[6] = {1, 0x13, 5, 0, 0, 0};
+    uint16_t crc = mn_crc16_ccitt(0xFFFF, raw, 4);
+    raw[4] = (uint8_t)(crc >> 8);
+    raw[5] = (uint8_t)crc;
+    uint8_t expect[64];
+    size_t elen = ref_cobs(raw, 6, expect);
+    expect[elen++] = 0;
+
+    mn_proto_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.type = MN_MSG_HOST_STOP;
+    m.seq = 5;
+    uint8_t out[MN_PROTO_MAX_ENCODED];
+    size_t n = 0;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_OK);
+    assert_int_equal(n, elen);
+    assert_memory_equal(out, expect, n);
+
+    /* SLAVE_SETPOINT 1.0 and -2.5 rad/s, flags ENABLE: float32 LE 0x3F800000, 0xC0200000 */
+    const uint8_t sp_raw_head[] = {1, 0x01, 9, 9, 0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x20, 0xC0, 0x01};
+    uint8_t sp_raw[15];
+    memcpy(sp_raw, sp_raw_head, 13);
+    crc = mn_crc16_ccitt(0xFFFF, sp_raw, 13);
+    sp_raw[13] = (uint8_t)(crc >> 8);
+    sp_raw[14] = (uint8_t)crc;
+    elen = ref_cobs(sp_raw, 15, expect);
+    expect[elen++] = 0;
+    memset(&m, 0, sizeof m);
+    m.type = MN_MSG_SLAVE_SETPOINT;
+    m.seq = 9;
+    m.u.setpoint.w_radps[0] = 1.0;
+    m.u.setpoint.w_radps[1] = -2.5;
+    m.u.setpoint.flags = MN_SETPOINT_ENABLE;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_OK);
+    assert_int_equal(n, elen);
+    assert_memory_equal(out, expect, n);
+    for (size_t i = 0; i + 1 < n; ++i) {
+        assert_int_not_equal(out[i], 0);
+    }
+}
+
+static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
+{
+    mn_proto_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.type = type;
+    m.seq = seq;
+    switch (type) {
+    case MN_MSG_SLAVE_SETPOINT:
+        m.u.setpoint.w_radps[0] = 12.25;
+        m.u.setpoint.w_radps[1] = -0.5;
+        m.u.setpoint.flags = MN_SETPOINT_ENABLE | MN_SETPOINT_RESET_PID;
+        break;
+    case MN_MSG_SLAVE_STATUS:
+        m.u.status.counts[0] = -123456789;
+        m.u.status.counts[1] = 2147483647;
+        m.u.status.speed_radps[0] = 3.0;
+        m.u.status.speed_radps[1] = -48.125;
+        m.u.status.command[0] = 0.75;
+        m.u.status.command[1] = -1.0;
+        m.u.status.faults = MN_FAULT_WATCHDOG | MN_FAULT_ENCODER;
+        m.u.status.ack_seq = 200;
+        break;
+    case MN_MSG_HOST_SET_GOAL:
+        m.u.set_goal.goal.x_m = 2.5;
+        m.u.set_goal.goal.y_m = -1.0;
+        m.u.set_goal.goal.theta_rad = 0.25;
+        break;
+    case MN_MSG_HOST_SET_WAYPOINTS:
+        m.u.waypoints.count = 16;
+        for (int i = 0; i < 16; ++i) {
+            m.u.waypoints.wp[i].x_m = 0.5 * i;
+            m.u.waypoints.wp[i].y_m = -0.25 * i;
+            m.u.waypoints.wp[i].theta_rad = 0.125 * (i % 5);
+        }
+        break;
+    case MN_MSG_HOST_START: m.u.start.odom_mode = 3; break;
+    case MN_MSG_HOST_SET_TELEMETRY: m.u.telemetry_cfg.period_ms = 40000; break;
+    case MN_MSG_MASTER_ACK:
+        m.u.ack.acked_seq = 17;
+        m.u.ack.acked_type = MN_MSG_HOST_SET_GOAL;
+        m.u.ack.status = MN_ERR_RANGE;
+        break;
+    case MN_MSG_MASTER_TELEMETRY: {
+        mn_msg_telemetry_t *t = &m.u.telemetry;
+        t->t_ms = 4000000000u;
+        t->pose.x_m = 1.5;
+        t->pose.y_m = 0.0;
+        t->pose.theta_rad = -3.0;
+        t->chassis.vx_mps = 0.5;
+        t->chassis.vy_mps = -0.25;
+        t->chassis.omega_radps = 0.0625;
+        for (int i = 0; i < 4; ++i) {
+            t->wheel_set_radps[i] = 10.0 + i;
+            t->wheel_meas_radps[i] = -10.0 - i;
+        }
+        t->gyro_radps = 0.001953125;
+        t->slip_mask = 0x04;
+        t->posctl_mode = 1;
+        t->target_index = 15;
+        t->flags = MN_TELEM_ARRIVED | MN_TELEM_GYRO_FAULT;
+        break;
+    }
+    default: break;
+    }
+    return m;
+}
+
+static const uint8_t all_types[] = {MN_MSG_SLAVE_SETPOINT, MN_MSG_SLAVE_STATUS, MN_MSG_HOST_SET_GOAL,
+                                    MN_MSG_HOST_SET_WAYPOINTS, MN_MSG_HOST_START, MN_MSG_HOST_STOP,
+                                    MN_MSG_HOST_SET_TELEMETRY, MN_MSG_MASTER_ACK, MN_MSG_MASTER_TELEMETRY};
+
+static void feed_all(mn_proto_decoder_t *d, const uint8_t *b, size_t n, mn_proto_msg_t *got, int *count,
+                     int max)
+{
+    for (size_t i = 0; i < n; ++i) {
+        mn_proto_msg_t m;
+        memset(&m, 0, sizeof m);
+        if (mn_proto_decoder_push(d, b[i], &m) == MN_PROTO_MSG && *count < max) {
+            got[(*count)++] = m;
+        }
+    }
+}
+
+static void test_round_trip_every_type(void **state)
+{
+    (void)state;
+    const int payload[] = {9, 26, 12, 1 + 12 * 16, 1, 0, 2, 3, 68};
+    for (size_t k = 0; k < sizeof all_types; ++k) {
+        mn_proto_msg_t m = sample(all_types[k], (uint8_t)(k + 250));
+        assert_int_equal(mn_proto_payload_len(all_types[k], 16), payload[k]);
+        uint8_t out[MN_PROTO_MAX_ENCODED];
+        size_t n = 0;
+        assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_OK);
+        assert_true(n <= MN_PROTO_MAX_ENCODED);
+        assert_int_equal(out[n - 1], 0);
+        mn_proto_decoder_t d;
+        mn_proto_decoder_init(&d);
+        mn_proto_msg_t got[1];
+        int cnt = 0;
+        feed_all(&d, out, n, got, &cnt, 1);
+        assert_int_equal(cnt, 1);
+        assert_memory_equal(&got[0], &m, sizeof m);
+        assert_int_equal(d.counts[MN_PROTO_MSG], 1);
+    }
+    /* the biggest message exactly fills the decoder buffer */
+    assert_int_equal(MN_PROTO_MAX_FRAME, 4 + 193 + 2);
+}
+
+static void test_stream_with_noise(void **state)
+{
+    (void)state;
+    uint8_t stream[4096];
+    size_t len = 0;
+    /* leading garbage without a delimiter, then a resync zero */
+    for (int i = 0; i < 37; ++i) {
+        stream[len++] = (uint8_t)(i * 7 + 1);
+    }
+    stream[len++] = 0;
+    for (size_t k = 0; k < sizeof all_types; ++k) {
+        mn_proto_msg_t m = sample(all_types[k], (uint8_t)k);
+        size_t n = 0;
+        assert_int_equal(mn_proto_encode(&m, stream + len, sizeof stream - len, &n), MN_OK);
+        len += n;
+        stream[len++] = 0; /* empty frames between messages are ignored */
+    }
+    mn_proto_decoder_t d;
+    mn_proto_decoder_init(&d);
+    mn_proto_msg_t got[16];
+    int cnt = 0;
+    /* through feed(): stops after each completed frame */
+    size_t pos = 0;
+    while (pos < len) {
+        size_t used = 0;
+        mn_proto_msg_t m;
+        mn_proto_result_t r = mn_proto_decoder_feed(&d, stream + pos, len - pos, &used, &m);
+        assert_true(used > 0);
+        pos += used;
+        if (r == MN_PROTO_MSG) {
+            got[cnt++] = m;
+        }
+    }
+    assert_int_equal(cnt, (int)sizeof all_types);
+    for (int k = 0; k < cnt; ++k) {
+        mn_proto_msg_t m = sample(all_types[k], (uint8_t)k);
+        assert_memory_equal(&got[k], &m, sizeof m);
+    }
+    assert_int_equal(d.counts[MN_PROTO_MSG], sizeof all_types);
+    assert_int_equal(d.seq_lost, 0);
+    /* the 37 garbage bytes formed one rejected frame */
+    uint32_t rejected = 0;
+    for (int r = MN_PROTO_ERR_COBS; r < MN_PROTO_RESULT_COUNT; ++r) {
+        rejected += d.counts[r];
+    }
+    assert_int_equal(rejected, 1);
+}
+
+/* Stuff a raw frame (fixing its CRC when fix_crc) and feed it; return the final result. */
+static mn_proto_result_t feed_raw(mn_proto_decoder_t *d, uint8_t *raw, size_t n, int fix_crc)
+{
+    if (fix_crc) {
+        uint16_t crc = mn_crc16_ccitt(0xFFFF, raw, n - 2);
+        raw[n - 2] = (uint8_t)(crc >> 8);
+        raw[n - 1] = (uint8_t)crc;
+    }
+    uint8_t enc[512];
+    size_t e = ref_cobs(raw, n, enc);
+    enc[e++] = 0;
+    mn_proto_result_t r = MN_PROTO_NEED_MORE;
+    mn_proto_msg_t m;
+    for (size_t i = 0; i < e; ++i) {
+        r = mn_proto_decoder_push(d, enc[i], &m);
+        if (i + 1 < e) {
+            assert_int_equal(r, MN_PROTO_NEED_MORE);
+        }
+    }
+    return r;
+}
+
+static void test_rejections(void **state)
+{
+    (void)state;
+    mn_proto_decoder_t d;
+    mn_proto_decoder_init(&d);
+    uint8_t raw[300];
+
+    /* good STOP frame as a control */
+    const uint8_t stop[] = {1, MN_MSG_HOST_STOP, 0, 0, 0, 0};
+    memcpy(raw, stop, 6);
+    assert_int_equal(feed_raw(&d, raw, 6, 1), MN_PROTO_MSG);
+    /* CRC wrong */
+    memcpy(raw, stop, 6);
+    feed_raw(&d, raw, 6, 1);
+    memcpy(raw, stop, 6);
+    raw[4] = 0x12;
+    raw[5] = 0x34;
+    assert_int_equal(feed_raw(&d, raw, 6, 0), MN_PROTO_ERR_CRC);
+    /* version 2 with a valid CRC */
+    memcpy(raw, stop, 6);
+    raw[0] = 2;
+    assert_int_equal(feed_raw(&d, raw, 6, 1), MN_PROTO_ERR_VERSION);
+    /* unknown type */
+    memcpy(raw, stop, 6);
+    raw[1] = 0x7F;
+    assert_int_equal(feed_raw(&d, raw, 6, 1), MN_PROTO_ERR_TYPE);
+    /* len field disagrees with the frame */
+    memcpy(raw, stop, 6);
+    raw[3] = 1;
+    assert_int_equal(feed_raw(&d, raw, 6, 1), MN_PROTO_ERR_LENGTH);
+    /* STOP with one payload byte (len consistent, but STOP has none) */
+    const uint8_t stop1[] = {1, MN_MSG_HOST_STOP, 0, 1, 7, 0, 0};
+    memcpy(raw, stop1, 7);
+    assert_int_equal(feed_raw(&d, raw, 7, 1), MN_PROTO_ERR_LENGTH);
+    /* too short */
+    const uint8_t shortf[] = {1, 0x13, 0, 0, 0};
+    memcpy(raw, shortf, 5);
+    assert_int_equal(feed_raw(&d, raw, 5, 0), MN_PROTO_ERR_SHORT);
+    /* waypoint count 0 (length 1 matches 1 + 12*0) and 17 */
+    const uint8_t wp0[] = {1, MN_MSG_HOST_SET_WAYPOINTS, 0, 1, 0, 0, 0};
+    memcpy(raw, wp0, 7);
+    assert_int_equal(feed_raw(&d, raw, 7, 1), MN_PROTO_ERR_VALUE);
+    memset(raw, 0x3F, sizeof raw);
+    raw[0] = 1;
+    raw[1] = MN_MSG_HOST_SET_WAYPOINTS;
+    raw[2] = 0;
+    raw[3] = (uint8_t)(1 + 12 * 17); /* 205 */
+    raw[4] = 17;
+    assert_int_equal(feed_raw(&d, raw, 4 + 205 + 2, 1), MN_PROTO_ERR_OVERFLOW);
+    /* NaN on the wire */
+    const uint8_t nan_sp[] = {1, MN_MSG_SLAVE_SETPOINT, 0, 9, 0x00, 0x00, 0xC0, 0x7F, 0, 0, 0, 0, 1, 0, 0};
+    memcpy(raw, nan_sp, 15);
+    assert_int_equal(feed_raw(&d, raw, 15, 1), MN_PROTO_ERR_VALUE);
+    /* +inf */
+    memcpy(raw, nan_sp, 15);
+    raw[6] = 0x80;
+    assert_int_equal(feed_raw(&d, raw, 15, 1), MN_PROTO_ERR_VALUE);
+
+    /* delimiter inside a COBS block */
+    mn_proto_msg_t m;
+    const uint8_t trunc[] = {0x05, 1, 2, 0};
+    for (size_t i = 0; i < 3; ++i) {
+        assert_int_equal(mn_proto_decoder_push(&d, trunc[i], &m), MN_PROTO_NEED_MORE);
+    }
+    assert_int_equal(mn_proto_decoder_push(&d, 0, &m), MN_PROTO_ERR_COBS);
+    /* far too long: discarded to the next delimiter, then decoding resumes */
+    for (int i = 0; i < 1000; ++i) {
+        assert_int_equal(mn_proto_decoder_push(&d, 0x42, &m), MN_PROTO_NEED_MORE);
+    }
+    assert_int_equal(mn_proto_decoder_push(&d, 0, &m), MN_PROTO_ERR_OVERFLOW);
+    memcpy(raw, stop, 6);
+    assert_int_equal(feed_raw(&d, raw, 6, 1), MN_PROTO_MSG);
+
+    assert_int_equal(d.counts[MN_PROTO_MSG], 3);
+    assert_int_equal(d.counts[MN_PROTO_ERR_CRC], 1);
+    assert_int_equal(d.counts[MN_PROTO_ERR_VERSION], 1);
+    assert_int_equal(d.counts[MN_PROTO_ERR_TYPE], 1);
+    assert_int_equal(d.counts[MN_PROTO_ERR_LENGTH], 2);
+    assert_int_equal(d.counts[MN_PROTO_ERR_SHORT], 1);
+    assert_int_equal(d.counts[MN_PROTO_ERR_VALUE], 3);
+    assert_int_equal(d.counts[MN_PROTO_ERR_OVERFLOW], 2);
+    assert_int_equal(d.counts[MN_PROTO_ERR_COBS], 1);
+    for (int r = 0; r < MN_PROTO_RESULT_COUNT; ++r) {
+        assert_true(strlen(mn_proto_result_str((mn_proto_result_t)r)) > 0);
+    }
+}
+
+static void test_sequence_gaps(void **state)
+{
+    (void)state;
+    mn_proto_decoder_t d;
+    mn_proto_decoder_init(&d);
+    const uint8_t seqs[] = {254, 255, 0, 3, 4, 10};
+    for (size_t k = 0; k < sizeof seqs; ++k) {
+        mn_proto_msg_t m = sample(MN_MSG_HOST_STOP, seqs[k]), got[1];
+        uint8_t out[MN_PROTO_MAX_ENCODED];
+        size_t n;
+        int cnt = 0;
+        assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_OK);
+        feed_all(&d, out, n, got, &cnt, 1);
+        assert_int_equal(cnt, 1);
+        assert_int_equal(got[0].seq, seqs[k]);
+    }
+    /* lost: 1, 2 (between 0 and 3) and 5..9: 7 frames; the wrap 255 -> 0 is no loss */
+    assert_int_equal(d.seq_lost, 7);
+}
+
+static void test_encoder_errors(void **state)
+{
+    (void)state;
+    uint8_t out[MN_PROTO_MAX_ENCODED];
+    memset(out, 0xAA, sizeof out);
+    size_t n = 12345;
+    mn_proto_msg_t m = sample(MN_MSG_SLAVE_SETPOINT, 1);
+    assert_int_equal(mn_proto_encode(NULL, out, sizeof out, &n), MN_ERR_NULL);
+    assert_int_equal(mn_proto_encode(&m, NULL, sizeof out, &n), MN_ERR_NULL);
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, NULL), MN_ERR_NULL);
+    m.u.setpoint.w_radps[1] = NAN;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_ERR_NONFINITE);
+    m.u.setpoint.w_radps[1] = 1e39; /* beyond float32 */
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_ERR_RANGE);
+    m = sample(MN_MSG_HOST_SET_WAYPOINTS, 1);
+    m.u.waypoints.count = 0;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_ERR_RANGE);
+    m.u.waypoints.count = 17;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_ERR_RANGE);
+    m.u.waypoints.count = 3;
+    m.u.waypoints.wp[2].theta_rad = -INFINITY;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_ERR_NONFINITE);
+    m = sample(MN_MSG_HOST_STOP, 1);
+    m.type = 0x55;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_ERR_RANGE);
+    /* capacity: STOP needs 6 raw + 1 code + 1 delimiter = 8 bytes worst case */
+    m = sample(MN_MSG_HOST_STOP, 1);
+    assert_int_equal(mn_proto_encode(&m, out, 7, &n), MN_ERR_OVERFLOW);
+    for (size_t i = 0; i < sizeof out; ++i) {
+        assert_int_equal(out[i], 0xAA);
+    }
+    assert_int_equal(n, 12345);
+    assert_int_equal(mn_proto_encode(&m, out, 8, &n), MN_OK);
+    assert_true(n <= 8);
+}
+
+/* Every single-byte substitution of an encoded frame (all 255 other values at every position,
+ * the delimiter included) either is rejected or, never, decodes to a different message. */
+static void test_single_byte_corruption_exhaustive(void **state)
+{
+    (void)state;
+    const uint8_t types[] = {MN_MSG_SLAVE_STATUS, MN_MSG_MASTER_TELEMETRY, MN_MSG_SLAVE_SETPOINT};
+    for (size_t t = 0; t < sizeof types; ++t) {
+        mn_proto_msg_t m = sample(types[t], 77);
+        uint8_t out[MN_PROTO_MAX_ENCODED], bad[MN_PROTO_MAX_ENCODED + 1];
+        size_t n;
+        assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_OK);
+        long accepted_different = 0, accepted_same = 0;
+        for (size_t pos = 0; pos < n; ++pos) {
+            for (int v = 0; v < 256; ++v) {
+                if (v == out[pos]) {
+                    continue;
+                }
+                memcpy(bad, out, n);
+                bad[pos] = (uint8_t)v;
+                bad[n] = 0; /* a delimiter after, in case the original one was replaced */
+                mn_proto_decoder_t d;
+                mn_proto_decoder_init(&d);
+                mn_proto_msg_t got[4];
+                int cnt = 0;
+                feed_all(&d, bad, n + 1, got, &cnt, 4);
+                for (int k = 0; k < cnt; ++k) {
+                    if (memcmp(&got[k], &m, sizeof m) == 0) {
+                        accepted_same++;
+                    } else {
+                        accepted_different++;
+                    }
+                }
+            }
+        }
+        assert_int_equal(accepted_different, 0);
+        /* replacing the final delimiter by another value and appending one is the only change
+         * that keeps the content: the corrupt byte becomes part of the frame -> rejected too */
+        assert_int_equal(accepted_same, 0);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_crc_check_value),
+        cmocka_unit_test(test_ref_cobs_published_examples),
+        cmocka_unit_test(test_hand_built_frame),
+        cmocka_unit_test(test_round_trip_every_type),
+        cmocka_unit_test(test_stream_with_noise),
+        cmocka_unit_test(test_rejections),
+        cmocka_unit_test(test_sequence_gaps),
+        cmocka_unit_test(test_encoder_errors),
+        cmocka_unit_test(test_single_byte_corruption_exhaustive),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
