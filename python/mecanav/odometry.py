@@ -1,0 +1,317 @@
+"""Odometry and slip identification: wrappers over ``core/src/odometry.c`` and ``slip_id.c``.
+
+Modes: ``"wheels"``, ``"lsq-gyro"`` (WPILib's method), ``"paper-triplet"`` (the paper's rule),
+``"slip-id"`` (mecanav's wheel-naming identifier). See ``mecanav/odometry.h``.
+
+Example
+-------
+>>> from mecanav.kinematics import Kinematics
+>>> from mecanav.odometry import Odometry
+>>> odo = Odometry(Kinematics.mecanum(0.22, 0.25, 0.0762), mode="lsq-gyro")
+>>> rep = odo.update([30720] * 4, dt_s=1.0, gyro_rate_radps=0.0)   # one wheel turn each
+>>> round(odo.pose[0], 6)   # one circumference: 2 pi r
+0.478779
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _native
+from .errors import InputError, check_status
+from .kinematics import Kinematics, _finite
+
+ffi = _native.ffi
+lib = _native.lib
+
+MODES = {
+    "wheels": lib.MN_ODOM_WHEELS,
+    "lsq-gyro": lib.MN_ODOM_LSQ_GYRO,
+    "paper-triplet": lib.MN_ODOM_PAPER_TRIPLET,
+    "slip-id": lib.MN_ODOM_SLIP_ID,
+}
+MODE_NAMES = {v: k for k, v in MODES.items()}
+EVIDENCE = {
+    lib.MN_SLIP_EV_NONE: "none",
+    lib.MN_SLIP_EV_GYRO: "gyro",
+    lib.MN_SLIP_EV_TORQUE: "torque",
+    lib.MN_SLIP_EV_TRACKING: "tracking",
+    lib.MN_SLIP_EV_HISTORY: "history",
+    lib.MN_SLIP_EV_NO_INFO: "no-info",
+}
+SLIP_KEYS = ("residual_threshold_radps", "gyro_tolerance_radps", "wheel_free_speed_radps", "torque_deadband",
+             "hold_updates")
+
+
+def _mode(mode) -> int:
+    if isinstance(mode, str):
+        if mode not in MODES:
+            raise InputError("mode", mode, "one of " + ", ".join(MODES))
+        return MODES[mode]
+    if mode in MODE_NAMES:
+        return int(mode)
+    raise InputError("mode", mode, "one of " + ", ".join(MODES))
+
+
+def _opt4(name: str, values, bound: float | None = None):
+    if values is None:
+        return None
+    a = np.asarray(values, dtype=float)
+    if a.shape != (4,):
+        raise InputError(name, values, "four values (FL, FR, RL, RR)")
+    if not np.all(np.isfinite(a)):
+        raise InputError(name, values, "finite values")
+    if bound is not None and np.any(np.abs(a) > bound):
+        raise InputError(name, values, f"values in [-{bound}, {bound}]")
+    return a
+
+
+def _slip_config(c, slip: dict | None) -> None:
+    check_status(lib.mn_slip_config_default(c), "mn_slip_config_default")
+    for key, value in (slip or {}).items():
+        if key not in SLIP_KEYS:
+            raise InputError(f"slip.{key}", value, "one of " + ", ".join(SLIP_KEYS))
+        if key == "hold_updates":
+            if int(value) != value or not 0 <= value <= 255:
+                raise InputError("slip.hold_updates", value, "an integer 0..255")
+            c.hold_updates = int(value)
+            continue
+        v = _finite(f"slip.{key}", value)
+        positive = key in ("residual_threshold_radps", "gyro_tolerance_radps")
+        if (positive and not v > 0) or v < 0:
+            raise InputError(f"slip.{key}", value, "> 0" if positive else ">= 0")
+        setattr(c, key, v)
+
+
+@dataclass(frozen=True)
+class OdomReport:
+    """Report of one update (``mn_odom_report_t``)."""
+
+    wheel_radps: tuple
+    residual_radps: float
+    triplet_omega_radps: tuple
+    gyro_mismatch_radps: tuple
+    slip_mask: int
+    slip_wheel: int
+    triplet_used: int
+    evidence: str
+    mode_used: str
+    gyro_used: bool
+    chassis: tuple  # (vx_mps, vy_mps, omega_radps), robot frame
+
+
+def _report(r) -> OdomReport:
+    return OdomReport(
+        wheel_radps=tuple(r.wheel_radps),
+        residual_radps=r.residual_radps,
+        triplet_omega_radps=tuple(r.triplet_omega_radps),
+        gyro_mismatch_radps=tuple(r.gyro_mismatch_radps),
+        slip_mask=int(r.slip_mask),
+        slip_wheel=int(r.slip_wheel),
+        triplet_used=int(r.triplet_used),
+        evidence=EVIDENCE.get(int(r.evidence), str(int(r.evidence))),
+        mode_used=MODE_NAMES.get(int(r.mode_used), str(int(r.mode_used))),
+        gyro_used=bool(r.gyro_used),
+        chassis=(r.chassis.vx_mps, r.chassis.vy_mps, r.chassis.omega_radps),
+    )
+
+
+def _counts(name: str, counts) -> list[int]:
+    try:
+        c = [int(x) for x in counts]
+    except (TypeError, ValueError):
+        raise InputError(name, counts, "four integer counts") from None
+    if len(c) != 4 or any(int(x) != x for x in counts):
+        raise InputError(name, counts, "four integer counts")
+    # cumulative counters are int32 that wrap: reduce modulo 2^32 into the int32 range
+    return [((v + 2**31) % 2**32) - 2**31 for v in c]
+
+
+def _pose(name: str, pose) -> tuple[float, float, float]:
+    try:
+        x, y, th = pose
+    except (TypeError, ValueError):
+        raise InputError(name, pose, "(x_m, y_m, theta_rad)") from None
+    return (_finite(f"{name}.x_m", x), _finite(f"{name}.y_m", y), _finite(f"{name}.theta_rad", th))
+
+
+class Odometry:
+    """Dead reckoning from cumulative encoder counts and a gyro (wraps ``mn_odometry_t``)."""
+
+    def __init__(self, kinematics: Kinematics, mode="slip-id", counts_per_turn: int = 512, decoding: int = 4,
+                 gear_ratio: float = 15.0, counts=(0, 0, 0, 0), pose=(0.0, 0.0, 0.0), slip: dict | None = None):
+        if not isinstance(kinematics, Kinematics):
+            raise InputError("kinematics", kinematics, "a mecanav.kinematics.Kinematics")
+        self.kinematics = kinematics  # keeps the C struct alive: the odometry points to it
+        cfg = ffi.new("mn_odom_config_t *")
+        check_status(lib.mn_odom_config_default(cfg), "mn_odom_config_default")
+        cfg.mode = _mode(mode)
+        if int(counts_per_turn) != counts_per_turn or not 0 < counts_per_turn < 2**31:
+            raise InputError("counts_per_turn", counts_per_turn, "an integer > 0")
+        if decoding not in (1, 2, 4):
+            raise InputError("decoding", decoding, "1, 2 or 4 (x1/x2/x4 quadrature decoding)")
+        g = _finite("gear_ratio", gear_ratio, "a finite number > 0")
+        if not g > 0:
+            raise InputError("gear_ratio", gear_ratio, "a finite number > 0")
+        cfg.encoder.counts_per_turn = int(counts_per_turn)
+        cfg.encoder.decoding = int(decoding)
+        cfg.encoder.gear_ratio = g
+        _slip_config(ffi.addressof(cfg.slip), slip)
+        self._c = ffi.new("mn_odometry_t *")
+        p = ffi.new("mn_pose2d_t *", _pose("pose", pose))
+        c = ffi.new("int32_t[4]", _counts("counts", counts))
+        check_status(lib.mn_odom_init(self._c, kinematics._c, cfg, c, p), "mn_odom_init",
+                     {"counts_per_turn": "> 0", "decoding": "1, 2, 4", "gear_ratio": "> 0"})
+        self._in = ffi.new("mn_odom_input_t *")
+        self._rep = ffi.new("mn_odom_report_t *")
+
+    @property
+    def mode(self) -> str:
+        return MODE_NAMES[int(self._c.cfg.mode)]
+
+    @mode.setter
+    def mode(self, mode) -> None:
+        check_status(lib.mn_odom_set_mode(self._c, _mode(mode)), "mn_odom_set_mode")
+
+    @property
+    def rad_per_count(self) -> float:
+        return float(self._c.rad_per_count)
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x_m, y_m, theta_rad) in the field frame."""
+        p = self._c.pose
+        return (p.x_m, p.y_m, p.theta_rad)
+
+    def reset(self, counts, pose=(0.0, 0.0, 0.0)) -> None:
+        """Reset from the current readings (nothing needs zeroing)."""
+        c = ffi.new("int32_t[4]", _counts("counts", counts))
+        p = ffi.new("mn_pose2d_t *", _pose("pose", pose))
+        check_status(lib.mn_odom_reset(self._c, c, p), "mn_odom_reset")
+
+    def update(self, counts, dt_s: float, gyro_rate_radps: float | None = None, setpoint_radps=None,
+               motor_cmd=None) -> OdomReport:
+        """One update. ``gyro_rate_radps=None`` means no valid gyro reading this update."""
+        dt = _finite("dt_s", dt_s, "a finite number > 0")
+        if not dt > 0:
+            raise InputError("dt_s", dt_s, "a finite number > 0")
+        inp = self._in
+        inp.counts = _counts("counts", counts)
+        if gyro_rate_radps is None:
+            inp.gyro_valid = False
+            inp.gyro_rate_radps = 0.0
+        else:
+            inp.gyro_valid = True
+            inp.gyro_rate_radps = _finite("gyro_rate_radps", gyro_rate_radps)
+        sp = _opt4("setpoint_radps", setpoint_radps)
+        inp.setpoint_valid = sp is not None
+        inp.setpoint_radps = list(sp) if sp is not None else [0.0] * 4
+        mc = _opt4("motor_cmd", motor_cmd, bound=1.0)
+        inp.motor_cmd_valid = mc is not None
+        inp.motor_cmd = list(mc) if mc is not None else [0.0] * 4
+        check_status(lib.mn_odom_update(self._c, inp, dt, self._rep), "mn_odom_update", {"dt_s": "> 0"})
+        return _report(self._rep)
+
+    def run(self, counts, dt_s: float, gyro_rate_radps=None, setpoint_radps=None, motor_cmd=None):
+        """Feed a whole log: ``counts`` (N, 4); optional ``gyro_rate_radps`` (N,) (NaN = invalid),
+        ``setpoint_radps`` (N, 4), ``motor_cmd`` (N, 4). Returns (poses (N, 3), list of reports)."""
+        c = np.asarray(counts)
+        if c.ndim != 2 or c.shape[1] != 4:
+            raise InputError("counts", counts, "an array of shape (N, 4)")
+        n = c.shape[0]
+
+        def rows(name, a, width):
+            if a is None:
+                return [None] * n
+            a = np.asarray(a, dtype=float)
+            if a.shape != ((n,) if width == 1 else (n, width)):
+                raise InputError(name, a.shape, f"shape ({n},)" if width == 1 else f"shape ({n}, {width})")
+            return list(a)
+
+        g = rows("gyro_rate_radps", gyro_rate_radps, 1)
+        sp = rows("setpoint_radps", setpoint_radps, 4)
+        mc = rows("motor_cmd", motor_cmd, 4)
+        poses = np.empty((n, 3))
+        reports = []
+        for k in range(n):
+            gk = None if g[k] is None or not math.isfinite(g[k]) else float(g[k])
+            reports.append(self.update(c[k], dt_s, gk, sp[k], mc[k]))
+            poses[k] = self.pose
+        return poses, reports
+
+
+@dataclass(frozen=True)
+class SlipVerdict:
+    """Verdict of the identifier (``mn_slip_verdict_t``)."""
+
+    residual_radps: float
+    triplet_omega_radps: tuple
+    gyro_mismatch_radps: tuple
+    candidate_mask: int
+    slip_mask: int
+    slip_wheel: int
+    evidence: str
+    slip_radps: float
+    chassis: tuple
+
+
+class SlipIdentifier:
+    """The wheel-naming slip identifier on wheel speeds (wraps ``mn_slip_id_t``)."""
+
+    def __init__(self, kinematics: Kinematics, **slip):
+        if not isinstance(kinematics, Kinematics):
+            raise InputError("kinematics", kinematics, "a mecanav.kinematics.Kinematics")
+        self.kinematics = kinematics
+        cfg = ffi.new("mn_slip_config_t *")
+        _slip_config(cfg, slip)
+        self._c = ffi.new("mn_slip_id_t *")
+        check_status(lib.mn_slip_id_init(self._c, kinematics._c, cfg), "mn_slip_id_init")
+        self._obs = ffi.new("mn_slip_obs_t *")
+        self._out = ffi.new("mn_slip_verdict_t *")
+
+    def reset(self) -> None:
+        check_status(lib.mn_slip_id_reset(self._c), "mn_slip_id_reset")
+
+    def update(self, wheel_radps, gyro_rate_radps: float | None = None, setpoint_radps=None,
+               motor_cmd=None) -> SlipVerdict:
+        w = _opt4("wheel_radps", wheel_radps)
+        if w is None:
+            raise InputError("wheel_radps", wheel_radps, "four finite values")
+        o = self._obs
+        o.wheel_radps = list(w)
+        o.gyro_valid = gyro_rate_radps is not None
+        o.gyro_rate_radps = 0.0 if gyro_rate_radps is None else _finite("gyro_rate_radps", gyro_rate_radps)
+        sp = _opt4("setpoint_radps", setpoint_radps)
+        o.setpoint_valid = sp is not None
+        o.setpoint_radps = list(sp) if sp is not None else [0.0] * 4
+        mc = _opt4("motor_cmd", motor_cmd, bound=1.0)
+        o.motor_cmd_valid = mc is not None
+        o.motor_cmd = list(mc) if mc is not None else [0.0] * 4
+        check_status(lib.mn_slip_id_update(self._c, self.kinematics._c, o, self._out), "mn_slip_id_update")
+        v = self._out
+        return SlipVerdict(
+            residual_radps=v.residual_radps,
+            triplet_omega_radps=tuple(v.triplet_omega_radps),
+            gyro_mismatch_radps=tuple(v.gyro_mismatch_radps),
+            candidate_mask=int(v.candidate_mask),
+            slip_mask=int(v.slip_mask),
+            slip_wheel=int(v.slip_wheel),
+            evidence=EVIDENCE.get(int(v.evidence), str(int(v.evidence))),
+            slip_radps=v.slip_radps,
+            chassis=(v.chassis.vx_mps, v.chassis.vy_mps, v.chassis.omega_radps),
+        )
+
+
+def integrate_twist(pose, twist, dt_s: float) -> tuple[float, float, float]:
+    """Exact-arc pose after ``dt_s`` at constant robot-frame ``twist`` (vx, vy, omega)."""
+    p = ffi.new("mn_pose2d_t *", _pose("pose", pose))
+    vx, vy, om = (_finite("twist[0]", twist[0]), _finite("twist[1]", twist[1]), _finite("twist[2]", twist[2]))
+    t = ffi.new("mn_chassis_speeds_t *", (vx, vy, om))
+    dt = _finite("dt_s", dt_s, "a finite number > 0")
+    if not dt > 0:
+        raise InputError("dt_s", dt_s, "a finite number > 0")
+    check_status(lib.mn_odom_integrate_twist(p, t, dt), "mn_odom_integrate_twist")
+    return (p.x_m, p.y_m, p.theta_rad)
