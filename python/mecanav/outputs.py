@@ -1,0 +1,276 @@
+"""Writing a run to disk: ``metrics.json``, ``log.csv``, PNG plots and an MCAP file for Foxglove.
+
+All of a run's files appear at once or not at all. :class:`AtomicDir` builds the output in a
+hidden temporary directory beside the destination (same file system), fsyncs every file and the
+directory, then swaps it into place with one ``rename``. If anything fails or the user presses
+Ctrl-C before the swap, the temporary directory is removed and the destination is untouched; after
+a hard crash (power, SIGKILL) at worst a hidden ``.NAME.tmp-*`` directory is left in the parent,
+never a half-written file in the destination.
+
+The destination must be new, empty, or a previous mecanav output (it has the marker file
+``.mecanav-output``): an existing directory of someone else's files is never replaced.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import errno
+import io
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import analysis
+from .errors import InputError
+
+MARKER = ".mecanav-output"
+_RENAME_EXCHANGE = 2  # linux/fs.h
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two existing paths (Linux renameat2 RENAME_EXCHANGE). False if unsupported."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD = -100
+    rc = fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    if rc == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def check_destination(out_dir, option: str = "--out") -> Path:
+    """Validate an output directory before any work is done; returns it as an absolute Path."""
+    out = Path(out_dir).expanduser().absolute()
+    if out.exists():
+        if not out.is_dir():
+            raise InputError(option, str(out_dir), "a directory path (this is an existing file)")
+        if any(out.iterdir()) and not (out / MARKER).exists():
+            raise InputError(option, str(out_dir),
+                             "a new or empty directory, or one mecanav wrote before "
+                             "(it is not empty and has no .mecanav-output marker)")
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(option, str(out_dir), "a directory under a writable parent")
+    return out
+
+
+class AtomicDir:
+    """Context manager: a temporary directory that replaces ``dest`` on a clean exit.
+
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp()) / "out"
+    >>> with AtomicDir(d) as tmp:
+    ...     write_text(tmp / "a.txt", "hello")
+    >>> (d / "a.txt").read_text()
+    'hello'
+    """
+
+    def __init__(self, dest, option: str = "--out"):
+        self.dest = check_destination(dest, option)
+        self.tmp: Path | None = None
+
+    def __enter__(self) -> Path:
+        self.dest.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.dest.name}.tmp-", dir=self.dest.parent))
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        assert self.tmp is not None
+        if exc_type is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return False
+        try:
+            self._commit()
+        except BaseException:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise
+        return False
+
+    def _commit(self) -> None:
+        tmp, dest = self.tmp, self.dest
+        write_text(tmp / MARKER, "written by mecanav; this directory may be replaced by the next run\n")
+        _fsync_dir(tmp)
+        os.chmod(tmp, 0o755 & ~_umask())
+        if dest.exists():
+            check_destination(dest)  # still ours (it may have changed while we ran)
+            if _exchange(tmp, dest):
+                old = tmp  # after the swap the old contents live at the temporary name
+            else:
+                old = dest.parent / (tmp.name + ".old")
+                os.rename(dest, old)
+                os.rename(tmp, dest)
+            _fsync_dir(dest.parent)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, dest)
+            _fsync_dir(dest.parent)
+
+
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write a text file and fsync it (used inside an :class:`AtomicDir`)."""
+    _write_bytes(Path(path), text.encode())
+
+
+def write_json(path: Path, obj) -> None:
+    write_text(path, json.dumps(analysis.finite_or_none(obj), indent=2, sort_keys=False) + "\n")
+
+
+def log_csv_text(log: dict) -> str:
+    """The log as CSV: header line, then one row per position-loop tick.
+
+    Integer columns (cumulative encoder counts, slip flags) are written as integers; floats with
+    17 significant digits so that reading the file back gives the same doubles.
+    """
+    cols = analysis.column_order(log)
+    n = len(np.asarray(log["t"]))
+    buf = io.StringIO()
+    buf.write(",".join(cols) + "\n")
+    if n == 0:
+        return buf.getvalue()
+    fmts = []
+    arrays = []
+    for c in cols:
+        a = np.asarray(log[c])
+        if a.shape != (n,):
+            raise ValueError(f"log column {c} has shape {a.shape}, expected ({n},)")
+        if analysis.is_integer_column(c) or a.dtype.kind in "iub":
+            arrays.append(a.astype(np.int64))
+            fmts.append("%d")
+        else:
+            arrays.append(a.astype(float))
+            fmts.append("%.17g")
+    table = np.empty((n, len(cols)), dtype=object)
+    for j, a in enumerate(arrays):
+        table[:, j] = a
+    np.savetxt(buf, table, fmt=fmts, delimiter=",")
+    return buf.getvalue()
+
+
+def read_log_csv(path) -> dict:
+    """Read a ``log.csv`` written by :func:`log_csv_text` back into a dict of numpy arrays."""
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    out = {}
+    for j, c in enumerate(header):
+        col = data[:, j] if data.size else np.empty(0)
+        out[c] = col.astype(np.int64) if analysis.is_integer_column(c) else col
+    return out
+
+
+def _wheels(log: dict, prefix: str) -> list[np.ndarray]:
+    return [np.asarray(log[f"{prefix}_{w}"]) for w in analysis.WHEELS]
+
+
+def run_figures(log: dict, name: str = "") -> dict:
+    """The four run plots as ``{filename: Figure}`` (route, position error, wheel speeds, slip)."""
+    from . import plots
+
+    t = np.asarray(log["t"])
+    sfx = f" - {name}" if name else ""
+    return {
+        "route.png": plots.route(log["x"], log["y"], log["x_est"], log["y_est"], log["x_ref"],
+                                 log["y_ref"], title=f"route: true vs estimated vs reference{sfx}"),
+        "position_error.png": plots.position_error(t, analysis.tracking_error_m(log),
+                                                   analysis.odometry_error_m(log),
+                                                   title=f"position error{sfx}"),
+        "wheel_speeds.png": plots.wheel_speeds(t, _wheels(log, "rpm_set"), _wheels(log, "rpm_meas"),
+                                               title=f"wheel speed: setpoint vs measured{sfx}"),
+        "slip.png": plots.slip(t, _wheels(log, "slip_true"), _wheels(log, "slip_flag"),
+                               title=f"contact slip per wheel{sfx}"),
+    }
+
+
+def write_figures(directory: Path, figures: dict) -> None:
+    from . import plots
+
+    for fname, fig in figures.items():
+        with open(directory / fname, "wb") as f:
+            plots.save_png(fig, f)
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def run_info(result, mode=None, seed=None, source=None) -> dict:
+    """What identifies a run: scenario source/name, controller mode, seed, mecanav version."""
+    from . import __version__
+
+    sc = getattr(result, "scenario", None)
+    info = {"mecanav_version": __version__}
+    if source is not None:
+        info["scenario_file"] = str(source)
+    for attr in ("name", "path"):
+        v = getattr(sc, attr, None) if sc is not None and not isinstance(sc, dict) else None
+        if v is not None and not callable(v):
+            info[f"scenario_{attr}"] = str(v)
+    for key, val in (("mode", mode), ("seed", seed)):
+        v = val
+        if v is None and sc is not None:
+            v = sc.get(key) if isinstance(sc, dict) else getattr(sc, key, None)
+        if v is not None and not callable(v):
+            info[key] = v if isinstance(v, (int, float, str, bool)) else str(v)
+    return info
+
+
+def write_run_files(directory: Path, result, *, plots: bool = True, mcap: bool = True,
+                    info: dict | None = None, name: str = "") -> list[str]:
+    """Write a run's files into an existing directory (no atomicity here; see :func:`write_run`)."""
+    directory = Path(directory)
+    metrics = dict(result.metrics)
+    if info:
+        metrics["run"] = info
+    write_json(directory / "metrics.json", metrics)
+    write_text(directory / "log.csv", log_csv_text(result.log))
+    written = ["metrics.json", "log.csv"]
+    if plots:
+        figs = run_figures(result.log, name)
+        write_figures(directory, figs)
+        written += list(figs)
+    if mcap:
+        from . import foxglove
+
+        _write_bytes(directory / "run.mcap", foxglove.mcap_bytes(result.log, info or {}))
+        written.append("run.mcap")
+    return written
+
+
+def write_run(out_dir, result, *, plots: bool = True, mcap: bool = True, info: dict | None = None,
+              name: str = "") -> Path:
+    """Write a run into ``out_dir`` atomically (all files or none); returns the directory."""
+    with AtomicDir(out_dir) as tmp:
+        write_run_files(tmp, result, plots=plots, mcap=mcap, info=info, name=name)
+    return Path(out_dir)

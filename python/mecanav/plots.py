@@ -1,0 +1,157 @@
+"""Figures of runs and of the paper reproduction. Drawing only: every function takes arrays that
+:mod:`mecanav.analysis` computed and returns a :class:`matplotlib.figure.Figure`.
+
+Figures are built with the object API on the Agg canvas (no pyplot state, no display needed), so
+they can be drawn in worker processes and in CI. :func:`save_png` writes one to an open binary
+file, which lets the caller fsync and rename it (see :mod:`mecanav.outputs`).
+"""
+
+from __future__ import annotations
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+WHEEL_LABELS = ("front-left", "front-right", "rear-left", "rear-right")
+
+
+def _figure(w: float = 7.0, h: float = 5.0) -> Figure:
+    fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_png(fig: Figure, fileobj) -> None:
+    """Write ``fig`` as PNG to an open binary file."""
+    fig.savefig(fileobj, format="png")
+
+
+def route(x, y, x_est, y_est, x_ref, y_ref, title: str = "route") -> Figure:
+    """True, estimated (odometry) and reference paths in the field frame, equal axis scales."""
+    fig = _figure()
+    ax = fig.add_subplot()
+    ax.plot(x_ref, y_ref, "k--", lw=1.2, label="reference")
+    ax.plot(x, y, "C0-", lw=1.6, label="true")
+    ax.plot(x_est, y_est, "C1:", lw=1.6, label="estimated (odometry)")
+    ax.plot([x[0]], [y[0]], "go", label="start")
+    ax.plot([x[-1]], [y[-1]], "rx", label="end (true)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(title)
+    return fig
+
+
+def position_error(t, tracking_err_m, odometry_err_m, title: str = "position error") -> Figure:
+    """Tracking error (true vs reference) and odometry error (true vs estimate) against time."""
+    fig = _figure(7.0, 4.0)
+    ax = fig.add_subplot()
+    ax.plot(t, 1000.0 * tracking_err_m, "C0-", label="|true - reference|")
+    ax.plot(t, 1000.0 * odometry_err_m, "C1-", label="|true - estimate| (odometry)")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("error (mm)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(title)
+    return fig
+
+
+def wheel_speeds(t, rpm_set, rpm_meas, title: str = "wheel speed: setpoint vs measured") -> Figure:
+    """One panel per wheel (FL, FR, RL, RR): RPM setpoint and measured RPM against time."""
+    fig = _figure(9.0, 6.0)
+    axes = fig.subplots(2, 2, sharex=True, sharey=True)
+    for k, ax in enumerate(axes.flat):
+        ax.plot(t, rpm_set[k], "k--", lw=1.0, label="setpoint")
+        ax.plot(t, rpm_meas[k], "C0-", lw=1.0, label="measured")
+        ax.set_title(WHEEL_LABELS[k], fontsize="medium")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("wheel rpm")
+    axes[0, 0].legend(loc="best", fontsize="small")
+    fig.suptitle(title)
+    return fig
+
+
+def slip(t, slip_true_mps, slip_flag, title: str = "contact slip per wheel") -> Figure:
+    """One panel per wheel: the plant's contact slip speed and the estimator's slip flag."""
+    fig = _figure(9.0, 6.0)
+    axes = fig.subplots(2, 2, sharex=True, sharey=True)
+    for k, ax in enumerate(axes.flat):
+        ax.plot(t, slip_true_mps[k], "C3-", lw=1.0, label="true slip speed (m/s)")
+        flagged = slip_flag[k] != 0
+        if flagged.any():
+            ax.fill_between(t, 0, 1, where=flagged, transform=ax.get_xaxis_transform(),
+                            color="C1", alpha=0.25, lw=0, label="flagged slipping")
+        ax.set_title(WHEEL_LABELS[k], fontsize="medium")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("slip speed (m/s)")
+    axes[0, 0].legend(loc="best", fontsize="small")
+    fig.suptitle(title)
+    return fig
+
+
+# --- the paper's figures ----------------------------------------------------------------------
+
+
+def arms_paths(arms, reference=None, title: str = "", lateral_mm: bool = False) -> Figure:
+    """Both arms' true paths on one plot, every seed a thin line (like the paper's Fig. 8-10).
+
+    ``arms``: list of ``(label, [(x, y), ...])``; ``reference``: optional ``(x, y)`` of the route.
+    ``lateral_mm``: draw y in millimetres with its own scale (straight runs, where the sideways
+    deviation is what matters and would be invisible at equal scales).
+    """
+    fig = _figure(8.0, 4.5)
+    ax = fig.add_subplot()
+    k = 1000.0 if lateral_mm else 1.0
+    if reference is not None:
+        ax.plot(reference[0], k * reference[1], "k--", lw=1.0, label="reference route")
+    for n, (label, paths) in enumerate(arms):
+        for j, (x, y) in enumerate(paths):
+            ax.plot(x, k * y, color=f"C{n}", lw=0.9, alpha=0.7, label=label if j == 0 else None)
+            ax.plot([x[-1]], [k * y[-1]], "x", color=f"C{n}", ms=5)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (mm)" if lateral_mm else "y (m)")
+    if not lateral_mm:
+        ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(title)
+    return fig
+
+
+def error_vs_distance(arms, ylabel: str = "error (mm)", title: str = "") -> Figure:
+    """Error against distance travelled for both arms, every seed a thin line.
+
+    ``arms``: list of ``(label, [(distance_m, error_m), ...])``.
+    """
+    fig = _figure(8.0, 4.0)
+    ax = fig.add_subplot()
+    for n, (label, curves) in enumerate(arms):
+        for j, (d, e) in enumerate(curves):
+            ax.plot(d, 1000.0 * e, color=f"C{n}", lw=0.9, alpha=0.7, label=label if j == 0 else None)
+    ax.set_xlabel("distance travelled (m)")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(title)
+    return fig
+
+
+def method_bars(labels, means_m, stds_m, title: str = "") -> Figure:
+    """Bar chart of per-method mean error with a +-1 std whisker (mm)."""
+    fig = _figure(7.0, 4.0)
+    ax = fig.add_subplot()
+    pos = range(len(labels))
+    ax.bar(pos, [1000.0 * m for m in means_m], yerr=[1000.0 * s for s in stds_m], capsize=4,
+           color=[f"C{n}" for n in pos])
+    ax.set_xticks(list(pos), labels, rotation=15, ha="right")
+    ax.set_ylabel("odometry error at the end (mm)")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.set_title(title)
+    return fig
