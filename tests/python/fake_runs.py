@@ -60,3 +60,17 @@ def straight_run(length_m=1.0, speed_mps=0.5, rate_hz=100.0, drift_mps=0.0, wobb
         "sim_realtime_factor": 500.0,
     }
     return FakeResult(log=log, metrics=metrics, scenario={"mode": mode, "seed": seed})
+
+
+def fake_runner(scenario, mode, seed):
+    """Stand-in for the SIL in the paper tests: the error size depends on the mode and the seed."""
+    length = scenario["route"]["goal"][0]
+    speed = scenario["speeds"]["v_max_mps"]
+    rate = scenario["controller"]["position_hz"]
+    drift = {"open": 0.02, "single": 0.0, "nested": 0.002, "nested-slip-paper": 0.0015,
+             "nested-slip": 0.001}[mode] * (1 + 0.3 * seed)
+    wobble = 0.01 * (1 + 0.1 * seed) if mode == "single" else 0.001
+    odom_bias = {"nested": 0.01, "nested-slip-paper": 0.008, "nested-slip": 0.004}.get(mode, 0.0)
+    r = straight_run(length_m=length, speed_mps=speed, rate_hz=rate, drift_mps=drift, wobble_m=wobble,
+                     wobble_hz=2.0, odom_bias=odom_bias * (1 + 0.05 * seed), seed=seed, mode=mode)
+    return r
