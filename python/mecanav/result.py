@@ -1,0 +1,144 @@
+"""Result of one SIL run: the per-tick log as numpy arrays, the metrics, the scenario.
+
+The log has one row per position-loop tick. Column names (``LOG_COLUMNS``) are those of issue 4's
+``log.csv``, in that order, followed by extra columns (``EXTRA_COLUMNS``: motor currents, duties,
+the reference's progress along the route). Units: s, m, rad, rad/s, counts, rpm, m/s.
+
+Metrics (:func:`compute_metrics`) are computed from the log and the scenario's route only:
+
+- ``final_error_m``: distance from the true final position to the last waypoint;
+- ``final_heading_error_rad``: |wrapped true final heading - last waypoint heading|;
+- ``rms_path_error_m`` / ``max_path_error_m``: distance of every true position to the reference
+  route polyline (start, waypoints...), RMS and maximum over the log;
+- ``odom_final_error_m``: distance between the estimated and the true final position;
+- ``duration_s``: simulated time of the last record;
+- ``arrived``: final position within ``route.tolerance_m`` and heading within
+  ``route.heading_tolerance_rad`` of the last waypoint;
+- ``sim_realtime_factor``: simulated seconds per wall-clock second of the run (set by the runner).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+WHEELS = ("fl", "fr", "rl", "rr")
+
+LOG_COLUMNS: tuple[str, ...] = (
+    "t", "x", "y", "theta", "x_est", "y_est", "theta_est", "x_ref", "y_ref", "theta_ref",
+    *(f"enc_{w}" for w in WHEELS),
+    "gyro_rate",
+    *(f"rpm_set_{w}" for w in WHEELS),
+    *(f"rpm_meas_{w}" for w in WHEELS),
+    *(f"slip_true_{w}" for w in WHEELS),
+    *(f"slip_flag_{w}" for w in WHEELS),
+)
+
+EXTRA_COLUMNS: tuple[str, ...] = (
+    *(f"current_{w}" for w in WHEELS),  # motor current, A
+    *(f"duty_{w}" for w in WHEELS),  # signed PWM duty the slave commands, -1..1
+    "vx", "vy", "omega",  # true chassis twist in the field frame (m/s, m/s, rad/s)
+)
+
+METRIC_KEYS: tuple[str, ...] = (
+    "final_error_m", "final_heading_error_rad", "rms_path_error_m", "max_path_error_m",
+    "odom_final_error_m", "duration_s", "arrived", "sim_realtime_factor",
+)
+
+_INT_COLUMNS = {*(f"enc_{w}" for w in WHEELS), *(f"slip_flag_{w}" for w in WHEELS)}
+
+
+def column_dtype(name: str):
+    """int64 for cumulative encoder counts and slip flags, float64 otherwise."""
+    return np.int64 if name in _INT_COLUMNS else np.float64
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def path_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance of each point (n, 2) to the polyline (m, 2): minimum over its segments."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    poly = np.asarray(polyline, dtype=float).reshape(-1, 2)
+    if len(poly) == 1:
+        return np.hypot(pts[:, 0] - poly[0, 0], pts[:, 1] - poly[0, 1])
+    best = np.full(len(pts), np.inf)
+    for a, b in zip(poly[:-1], poly[1:]):
+        ab = b - a
+        L2 = float(ab @ ab)
+        if L2 == 0.0:
+            d = np.hypot(*(pts - a).T)
+        else:
+            s = np.clip(((pts - a) @ ab) / L2, 0.0, 1.0)
+            proj = a + s[:, None] * ab
+            d = np.hypot(*(pts - proj).T)
+        best = np.minimum(best, d)
+    return best
+
+
+def compute_metrics(log: dict[str, np.ndarray], polyline: np.ndarray, goal: tuple[float, float, float],
+                    tolerance_m: float, heading_tolerance_rad: float, sim_realtime_factor: float = float("nan")) -> dict[str, Any]:
+    """Metrics of a run from its log (see the module docstring for the definitions)."""
+    n = len(log["t"])
+    if n == 0:
+        return {k: (False if k == "arrived" else float("nan")) for k in METRIC_KEYS}
+    x, y, th = log["x"], log["y"], log["theta"]
+    gx, gy, gth = goal
+    final_err = math.hypot(float(x[-1]) - gx, float(y[-1]) - gy)
+    head_err = abs(_wrap(float(th[-1]) - gth))
+    d = path_distance(np.column_stack([x, y]), polyline)
+    odom = math.hypot(float(log["x_est"][-1] - x[-1]), float(log["y_est"][-1] - y[-1]))
+    return {
+        "final_error_m": final_err,
+        "final_heading_error_rad": head_err,
+        "rms_path_error_m": float(np.sqrt(np.mean(d * d))),
+        "max_path_error_m": float(np.max(d)),
+        "odom_final_error_m": odom,
+        "duration_s": float(log["t"][-1]),
+        "arrived": bool(final_err <= tolerance_m and head_err <= heading_tolerance_rad),
+        "sim_realtime_factor": float(sim_realtime_factor),
+    }
+
+
+@dataclass
+class RunResult:
+    """One run: ``log`` (column -> array, one row per position-loop tick), ``metrics``, ``scenario``.
+
+    ``mode`` and ``seed`` are those the run used (the scenario's unless overridden).
+    ``wall_time_s`` is the wall-clock time of the simulation itself.
+    """
+
+    log: dict[str, np.ndarray]
+    metrics: dict[str, Any]
+    scenario: Any
+    mode: str = ""
+    seed: int = 0
+    wall_time_s: float = float("nan")
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def columns(self) -> list[str]:
+        """Column names in log.csv order (issue 4's columns first, then the extras)."""
+        return [c for c in (*LOG_COLUMNS, *EXTRA_COLUMNS) if c in self.log]
+
+    def __len__(self) -> int:
+        return len(self.log["t"]) if "t" in self.log else 0
+
+    def table(self) -> np.ndarray:
+        """The log as one float64 array (rows = ticks, columns = :attr:`columns`)."""
+        return np.column_stack([np.asarray(self.log[c], dtype=float) for c in self.columns])
+
+    @classmethod
+    def from_log(cls, log: dict[str, Any], scenario: Any, *, sim_realtime_factor: float = float("nan"),
+                 mode: str | None = None, seed: int | None = None, wall_time_s: float = float("nan")) -> "RunResult":
+        """Build a result (metrics included) from a log dict and a loaded Scenario."""
+        arrays = {k: np.asarray(v, dtype=column_dtype(k)) for k, v in log.items()}
+        route = scenario.data["route"]
+        goal = tuple(route["waypoints"][-1])
+        metrics = compute_metrics(arrays, scenario.route_polyline(), goal, route["tolerance_m"],
+                                  route["heading_tolerance_rad"], sim_realtime_factor)
+        return cls(arrays, metrics, scenario, mode or scenario.mode, scenario.seed if seed is None else seed, wall_time_s)

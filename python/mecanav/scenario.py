@@ -1,0 +1,400 @@
+"""Scenario files: robot, floor, route, speeds, controller, sensors — validated before anything runs.
+
+A scenario is a TOML file (read with :mod:`tomllib`) or a dict of the same shape. Every key is
+checked before a simulation starts: an unknown key, a value of the wrong type or a value outside
+its range raises :class:`mecanav.errors.InputError` whose message names the key by its dotted
+path (``controller.mode``, ``route.waypoints[2]``), the value and what is allowed.
+
+Layout (every section and key optional except ``route``; defaults in brackets)::
+
+    name = "straight"                 # free text [file stem]
+    description = "..."               # free text [""]
+    seed = 1                          # 0 .. 2**32-1 [1]
+    duration_s = 20.0                 # 0 < t <= 3600, the run stops here at the latest [60]
+    robot = "default"                 # a robot file robots/<name>.toml, a path, or an inline table
+
+    [floor]
+    mu = 0.7                          # 0 < mu <= 2 [0.7]
+    [[floor.patch]]                   # up to 16 rectangles with their own mu (later ones win)
+    x_min_m = 1.0
+    x_max_m = 1.5
+    y_min_m = -0.3
+    y_max_m = 0.0
+    mu = 0.15
+
+    [start]
+    x_m = 0.0                         # [0]
+    y_m = 0.0                         # [0]
+    theta_rad = 0.0                   # [0]
+
+    [route]                           # either goal or waypoints (not both)
+    goal = [2.0, 0.0, 0.0]            # [x_m, y_m, theta_rad]
+    waypoints = [[1, 0, 0], [1, 1, 0]]  # up to 32 poses, driven in order, stop at the last
+    tolerance_m = 0.02                # arrival radius [0.02]
+    heading_tolerance_rad = 0.05      # arrival heading band [0.05]
+
+    [speeds]
+    v_max_mps = 0.5                   # 0 < v <= 5 [0.5]
+    a_max_mps2 = 1.0                  # 0 < a <= 20 [1.0]
+    omega_max_radps = 2.0             # 0 < w <= 20 [2.0]
+    alpha_max_radps2 = 4.0            # 0 < alpha <= 100 [4.0]
+
+    [controller]
+    mode = "nested"                   # open, single, nested, nested-slip-paper, nested-slip
+    position_hz = 100                 # 1 .. 2000 [100]; the single loop runs at this rate
+    rpm_hz = 1000                     # 10 .. 20000 [1000], a multiple of position_hz
+    plant_hz = 10000                  # 1000 .. 200000 [10000], a multiple of rpm_hz
+    uart_baud = 115200                # 1200 .. 2000000 [115200]
+
+    [sensors]
+    gyro_noise_scale = 1.0            # 0 .. 10, times the ADXRS450 noise density [1]
+    gyro_bias_scale = 1.0             # 0 .. 10, times the ADXRS450 bias and drift [1]
+    spread_scale = 1.0                # 0 .. 10, times the unit-to-unit spread [1]
+
+The robot section is validated by :mod:`mecanav.robot` (the plant's parameters) when that module
+is available; the scenario only checks that it is a name, a path or a table.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError
+
+MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip")
+MAX_WAYPOINTS = 32
+MAX_PATCHES = 16
+SEED_MAX = 2**32 - 1
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO_DIR = ROOT / "scenarios"
+ROBOT_DIR = ROOT / "robots"
+DEFAULT_SCENARIO = SCENARIO_DIR / "default.toml"
+
+
+# --- schema -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Num:
+    """A number (int accepted for float) in [lo, hi]; lo_open/hi_open make a bound strict."""
+
+    default: float | None
+    lo: float
+    hi: float
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+
+    def allowed(self) -> str:
+        kind = "an integer" if self.integer else "a number"
+        lo = f"{self.lo:g} <{'' if self.lo_open else '='}"
+        hi = f"<{'' if self.hi_open else '='} {self.hi:g}"
+        return f"{kind} with {lo} value {hi}"
+
+    def check(self, key: str, v: Any) -> float | int:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or (self.integer and not isinstance(v, int)):
+            raise InputError(key, v, self.allowed(), f"got {type(v).__name__}")
+        if not math.isfinite(v):
+            raise InputError(key, v, self.allowed(), "not finite")
+        if (v < self.lo or (self.lo_open and v == self.lo)) or (v > self.hi or (self.hi_open and v == self.hi)):
+            raise InputError(key, v, self.allowed())
+        return int(v) if self.integer else float(v)
+
+
+@dataclass(frozen=True)
+class _Str:
+    default: str | None
+    choices: tuple[str, ...] | None = None
+
+    def allowed(self) -> str:
+        return "one of " + ", ".join(repr(c) for c in self.choices) if self.choices else "a string"
+
+    def check(self, key: str, v: Any) -> str:
+        if not isinstance(v, str):
+            raise InputError(key, v, self.allowed(), f"got {type(v).__name__}")
+        if self.choices and v not in self.choices:
+            raise InputError(key, v, self.allowed())
+        return v
+
+
+_POS = 1e4  # coordinates in m: +-10 km is plenty and keeps the maths finite
+_SCHEMA: dict[str, Any] = {
+    "name": _Str(""),
+    "description": _Str(""),
+    "seed": _Num(1, 0, SEED_MAX, integer=True),
+    "duration_s": _Num(60.0, 0.0, 3600.0, lo_open=True),
+    "robot": None,  # special: str or table
+    "floor": {
+        "mu": _Num(0.7, 0.0, 2.0, lo_open=True),
+        "patch": None,  # special: array of tables
+    },
+    "start": {
+        "x_m": _Num(0.0, -_POS, _POS),
+        "y_m": _Num(0.0, -_POS, _POS),
+        "theta_rad": _Num(0.0, -2 * math.pi, 2 * math.pi),
+    },
+    "route": {
+        "goal": None,  # special: pose
+        "waypoints": None,  # special: list of poses
+        "tolerance_m": _Num(0.02, 0.0, 1.0, lo_open=True),
+        "heading_tolerance_rad": _Num(0.05, 0.0, math.pi, lo_open=True),
+    },
+    "speeds": {
+        "v_max_mps": _Num(0.5, 0.0, 5.0, lo_open=True),
+        "a_max_mps2": _Num(1.0, 0.0, 20.0, lo_open=True),
+        "omega_max_radps": _Num(2.0, 0.0, 20.0, lo_open=True),
+        "alpha_max_radps2": _Num(4.0, 0.0, 100.0, lo_open=True),
+    },
+    "controller": {
+        "mode": _Str("nested", MODES),
+        "position_hz": _Num(100, 1, 2000, integer=True),
+        "rpm_hz": _Num(1000, 10, 20000, integer=True),
+        "plant_hz": _Num(10000, 1000, 200000, integer=True),
+        "uart_baud": _Num(115200, 1200, 2000000, integer=True),
+    },
+    "sensors": {
+        "gyro_noise_scale": _Num(1.0, 0.0, 10.0),
+        "gyro_bias_scale": _Num(1.0, 0.0, 10.0),
+        "spread_scale": _Num(1.0, 0.0, 10.0),
+    },
+}
+_PATCH = {
+    "x_min_m": _Num(None, -_POS, _POS),
+    "x_max_m": _Num(None, -_POS, _POS),
+    "y_min_m": _Num(None, -_POS, _POS),
+    "y_max_m": _Num(None, -_POS, _POS),
+    "mu": _Num(None, 0.0, 2.0, lo_open=True),
+}
+_POSE_AXES = (_Num(None, -_POS, _POS), _Num(None, -_POS, _POS), _Num(0.0, -2 * math.pi, 2 * math.pi))
+_POSE_ALLOWED = "a pose [x_m, y_m, theta_rad] or a table {x_m, y_m, theta_rad}"
+
+
+def _unknown(key: str, k: str, allowed: list[str]) -> InputError:
+    return InputError(key, k, "one of the keys " + ", ".join(sorted(allowed)), "unknown key")
+
+
+def _check_table(prefix: str, data: Any, schema: dict[str, Any]) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise InputError(prefix or "scenario", data, "a table", f"got {type(data).__name__}")
+    for k in data:
+        if k not in schema:
+            raise _unknown(f"{prefix}.{k}" if prefix else k, k, list(schema))
+    out: dict[str, Any] = {}
+    for k, spec in schema.items():
+        key = f"{prefix}.{k}" if prefix else k
+        if spec is None:
+            if k in data:
+                out[k] = data[k]
+            continue
+        if isinstance(spec, dict):
+            out[k] = _check_table(key, data.get(k, {}), spec)
+            continue
+        if k in data:
+            out[k] = spec.check(key, data[k])
+        elif spec.default is not None:
+            out[k] = spec.default
+        else:
+            raise InputError(key, None, spec.allowed(), "missing")
+    return out
+
+
+def _check_pose(key: str, v: Any) -> tuple[float, float, float]:
+    names = ("x_m", "y_m", "theta_rad")
+    if isinstance(v, dict):
+        for k in v:
+            if k not in names:
+                raise _unknown(f"{key}.{k}", k, list(names))
+        vals = []
+        for name, ax in zip(names, _POSE_AXES):
+            if name in v:
+                vals.append(ax.check(f"{key}.{name}", v[name]))
+            elif ax.default is not None:
+                vals.append(ax.default)
+            else:
+                raise InputError(f"{key}.{name}", None, ax.allowed(), "missing")
+        return tuple(vals)  # type: ignore[return-value]
+    if isinstance(v, list) and len(v) in (2, 3):
+        vals = [ax.check(f"{key}[{i}]", x) for i, (ax, x) in enumerate(zip(_POSE_AXES, v))]
+        if len(vals) == 2:
+            vals.append(0.0)
+        return tuple(vals)  # type: ignore[return-value]
+    raise InputError(key, v, _POSE_ALLOWED)
+
+
+def _check_robot(v: Any) -> Any:
+    """A robot name (robots/<name>.toml), a path to a robot file, or an inline table."""
+    if v is None:
+        return "default"
+    if isinstance(v, dict):
+        return v
+    if isinstance(v, str):
+        return v
+    raise InputError("robot", v, "a robot name (robots/<name>.toml), a path to a robot file or an inline table")
+
+
+def _validate_robot(spec: Any, base_dir: Path | None) -> Any:
+    """Resolve and validate the robot through mecanav.robot when it exists; returns its result."""
+    try:
+        from . import robot as _robot  # the plant's robot file loader (robot TOML -> parameters)
+    except ImportError:  # pragma: no cover - only before the plant's loader exists
+        return None
+    loader = getattr(_robot, "load_robot", None) or getattr(_robot, "load", None)
+    if loader is None:  # pragma: no cover
+        return None
+    if isinstance(spec, str) and spec.endswith(".toml") and base_dir is not None:
+        p = Path(spec)
+        if not p.is_absolute() and (base_dir / p).exists():
+            spec = str(base_dir / p)
+    try:
+        return loader(spec)
+    except InputError as exc:
+        if not exc.name.startswith("robot"):
+            raise InputError(f"robot.{exc.name}", exc.value, exc.allowed) from exc
+        raise
+
+
+def validate(data: dict[str, Any], *, base_dir: Path | None = None, name: str | None = None) -> dict[str, Any]:
+    """Check a scenario dict and return it with every default filled in (a new dict)."""
+    out = _check_table("", data, _SCHEMA)
+    out["robot"] = _check_robot(out.get("robot"))
+    if not out["name"]:
+        out["name"] = name or "scenario"
+    # floor patches
+    patches_in = out["floor"].pop("patch", [])
+    if not isinstance(patches_in, list):
+        raise InputError("floor.patch", patches_in, "an array of tables [[floor.patch]]")
+    if len(patches_in) > MAX_PATCHES:
+        raise InputError("floor.patch", len(patches_in), f"at most {MAX_PATCHES} patches")
+    patches = []
+    for i, p in enumerate(patches_in):
+        key = f"floor.patch[{i}]"
+        q = _check_table(key, p, _PATCH)
+        if q["x_max_m"] <= q["x_min_m"]:
+            raise InputError(f"{key}.x_max_m", q["x_max_m"], f"a number > x_min_m = {q['x_min_m']:g}")
+        if q["y_max_m"] <= q["y_min_m"]:
+            raise InputError(f"{key}.y_max_m", q["y_max_m"], f"a number > y_min_m = {q['y_min_m']:g}")
+        patches.append(q)
+    out["floor"]["patch"] = patches
+    # route
+    route = out["route"]
+    has_goal, has_wp = "goal" in route, "waypoints" in route
+    if has_goal and has_wp:
+        raise InputError("route.waypoints", route["waypoints"], "either route.goal or route.waypoints, not both")
+    if not has_goal and not has_wp:
+        raise InputError("route.goal", None, _POSE_ALLOWED, "missing: the route needs a goal or waypoints")
+    if has_goal:
+        wps = [_check_pose("route.goal", route.pop("goal"))]
+    else:
+        raw = route.pop("waypoints")
+        if not isinstance(raw, list) or not raw:
+            raise InputError("route.waypoints", raw, f"a non-empty list of 1 to {MAX_WAYPOINTS} poses")
+        if len(raw) > MAX_WAYPOINTS:
+            raise InputError("route.waypoints", len(raw), f"1 to {MAX_WAYPOINTS} poses")
+        wps = [_check_pose(f"route.waypoints[{i}]", w) for i, w in enumerate(raw)]
+    route["waypoints"] = [list(w) for w in wps]
+    # rates: integer ratios
+    c = out["controller"]
+    if c["rpm_hz"] % c["position_hz"]:
+        raise InputError("controller.rpm_hz", c["rpm_hz"], f"a multiple of controller.position_hz = {c['position_hz']}")
+    if c["plant_hz"] % c["rpm_hz"]:
+        raise InputError("controller.plant_hz", c["plant_hz"], f"a multiple of controller.rpm_hz = {c['rpm_hz']}")
+    return out
+
+
+# --- loaded scenario ----------------------------------------------------------------------------
+@dataclass
+class Scenario:
+    """A validated scenario: ``data`` holds every key with its default filled in."""
+
+    data: dict[str, Any]
+    path: Path | None = None
+    robot_params: Any = field(default=None, repr=False)
+
+    @property
+    def name(self) -> str:
+        return self.data["name"]
+
+    @property
+    def mode(self) -> str:
+        return self.data["controller"]["mode"]
+
+    @property
+    def seed(self) -> int:
+        return self.data["seed"]
+
+    @property
+    def start(self) -> tuple[float, float, float]:
+        s = self.data["start"]
+        return (s["x_m"], s["y_m"], s["theta_rad"])
+
+    @property
+    def waypoints(self) -> list[tuple[float, float, float]]:
+        return [tuple(w) for w in self.data["route"]["waypoints"]]  # type: ignore[misc]
+
+    def route_polyline(self):
+        """The reference route: start position followed by every waypoint, shape (n, 2)."""
+        import numpy as np
+
+        pts = [self.start[:2]] + [w[:2] for w in self.waypoints]
+        return np.asarray(pts, dtype=float)
+
+    def with_overrides(self, *, mode: str | None = None, seed: int | None = None) -> "Scenario":
+        """A copy with another controller mode and/or seed (validated like the file's keys)."""
+        d = copy.deepcopy(self.data)
+        if mode is not None:
+            d["controller"]["mode"] = _SCHEMA["controller"]["mode"].check("mode", mode)
+        if seed is not None:
+            d["seed"] = _SCHEMA["seed"].check("seed", seed)
+        return Scenario(d, self.path, self.robot_params)
+
+    def to_dict(self) -> dict[str, Any]:
+        return copy.deepcopy(self.data)
+
+
+def _resolve_name(name: str) -> Path:
+    p = Path(name)
+    if p.exists():
+        return p
+    cand = SCENARIO_DIR / (name if name.endswith(".toml") else name + ".toml")
+    if cand.exists():
+        return cand
+    shipped = sorted(q.stem for q in SCENARIO_DIR.glob("*.toml")) if SCENARIO_DIR.is_dir() else []
+    raise InputError("scenario", name, "an existing TOML file or a shipped scenario: " + ", ".join(shipped))
+
+
+def from_dict(data: dict[str, Any], *, base_dir: Path | None = None, name: str | None = None, path: Path | None = None) -> Scenario:
+    """Validate a scenario dict (same shape as the TOML file)."""
+    d = validate(copy.deepcopy(data), base_dir=base_dir, name=name)
+    robot_params = _validate_robot(d["robot"], base_dir)
+    return Scenario(d, path, robot_params)
+
+
+def load(source: "str | Path | dict[str, Any] | Scenario | None" = None) -> Scenario:
+    """Load and validate a scenario: a path, a shipped scenario's name, a dict or a Scenario.
+
+    ``None`` loads ``scenarios/default.toml``. Raises InputError naming the key for bad content,
+    and for TOML syntax errors (key ``scenario``, the file and tomllib's message).
+    """
+    if source is None:
+        source = DEFAULT_SCENARIO
+    if isinstance(source, Scenario):
+        return source
+    if isinstance(source, dict):
+        return from_dict(source)
+    path = _resolve_name(str(source))
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("scenario", str(path), "a valid TOML file", str(exc)) from exc
+    return from_dict(data, base_dir=path.parent, name=path.stem, path=path)
+
+
+def shipped() -> list[Path]:
+    """Every scenario shipped in scenarios/."""
+    return sorted(SCENARIO_DIR.glob("*.toml"))
+
