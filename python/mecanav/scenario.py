@@ -29,7 +29,7 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
 
     [route]                           # either goal or waypoints (not both)
     goal = [2.0, 0.0, 0.0]            # [x_m, y_m, theta_rad]
-    waypoints = [[1, 0, 0], [1, 1, 0]]  # up to 32 poses, driven in order, stop at the last
+    waypoints = [[1, 0, 0], [1, 1, 0]]  # up to 16 poses, driven in order, stop at the last
     tolerance_m = 0.02                # arrival radius [0.02]
     heading_tolerance_rad = 0.05      # arrival heading band [0.05]
 
@@ -67,7 +67,7 @@ from typing import Any
 from .errors import InputError
 
 MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip")
-MAX_WAYPOINTS = 32
+MAX_WAYPOINTS = 16
 MAX_PATCHES = 16
 SEED_MAX = 2**32 - 1
 

@@ -97,7 +97,7 @@ def test_inconsistent_values_named():
     _bad({"robot": "reference"}, "route.goal", "missing")
     _bad(_with("route.waypoints", [], base={"robot": "reference", "route": {}}), "route.waypoints", "non-empty")
     many = [[float(i), 0.0, 0.0] for i in range(scenario.MAX_WAYPOINTS + 1)]
-    _bad(_with("route.waypoints", many, base={"robot": "reference", "route": {}}), "route.waypoints", "32")
+    _bad(_with("route.waypoints", many, base={"robot": "reference", "route": {}}), "route.waypoints", "16")
 
 
 def test_toml_syntax_error_and_missing_file(tmp_path):

@@ -1,0 +1,718 @@
+/*
+ * sil.c - the SIL runner (mecanav/sil.h, docs/sil.md): scheduler, master and slave boards.
+ *
+ * One position tick = rpm_per_pos RPM ticks; one RPM tick = ticks_per_rpm plant ticks. In each
+ * RPM tick: the slaves run (receive setpoints, latch counts, PID, PWM pins), the master runs when
+ * its tick is due (gyro sample, receive counts, odometry, controller, send), then the plant
+ * advances over the RPM period in plant_hz substeps with the pins held (the pins only change at
+ * slave ticks, so this is the same as stepping it at plant_hz one tick at a time).
+ */
+#include <math.h>
+#include <string.h>
+
+#include "mecanav/sil.h"
+#include "sil_wire.h"
+
+#define TWO_PI 6.283185307179586
+#define HALF_TURN 3.141592653589793
+#define RADPS_TO_RPM (60.0 / TWO_PI)
+
+/* Slave s drives motors 0 and 1 = these wheels (slave 0: left side, slave 1: right side). */
+static const uint8_t slave_wheel[MNS_SLAVE_COUNT][2] = {{MN_WHEEL_FL, MN_WHEEL_RL}, {MN_WHEEL_FR, MN_WHEEL_RR}};
+
+static int finite(double x) { return isfinite(x); }
+
+static double wrap(double a)
+{
+    a = fmod(a + HALF_TURN, TWO_PI);
+    if (a < 0) {
+        a += TWO_PI;
+    }
+    return a - HALF_TURN;
+}
+
+static double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* Wheel speed at duty 1 without load, nominal motor (rad/s of the wheel). */
+static double wheel_free_speed(const mnp_params_t *p)
+{
+    return p->motor_no_load_speed_rpm / RADPS_TO_RPM / p->gear_ratio;
+}
+
+/* Wheel rad/s per x4 count. */
+static double rad_per_count(const mnp_params_t *p)
+{
+    return TWO_PI / (4.0 * (double)p->encoder_cpr * p->gear_ratio);
+}
+
+/* The nominal DC motor model at steady state: terminal voltage for a wheel speed with the
+ * no-load current as the only load, through the driver's two switches; as a duty of the supply. */
+static double nominal_duty(const mnp_params_t *p, double wheel_radps)
+{
+    double w_motor = wheel_radps * p->gear_ratio;
+    double kv_radps_per_v = p->motor_kv_rpm_per_v / RADPS_TO_RPM;
+    double r_total = p->motor_resistance_ohm + 2.0 * p->driver_switch_resistance_ohm;
+    double v = w_motor / kv_radps_per_v;
+    if (wheel_radps != 0.0) {
+        v += (wheel_radps > 0 ? 1.0 : -1.0) * p->motor_no_load_current_a * r_total;
+    }
+    return clamp(v / p->driver_supply_v, -1.0, 1.0);
+}
+
+mn_status_t mns_config_default(mns_config_t *cfg)
+{
+    if (cfg == NULL) {
+        return MN_ERR_NULL;
+    }
+    memset(cfg, 0, sizeof *cfg);
+    cfg->mode = MNS_MODE_NESTED;
+    cfg->position_hz = 100;
+    cfg->rpm_hz = 1000;
+    cfg->plant_hz = 10000;
+    cfg->uart_baud = 115200;
+    cfg->duration_s = 20.0;
+    cfg->settle_s = 0.5;
+    cfg->seed = 1;
+    cfg->n_waypoints = 1;
+    cfg->waypoints[0][0] = 1.0;
+    cfg->v_max_mps = 0.5;
+    cfg->a_max_mps2 = 1.0;
+    cfg->omega_max_radps = 2.0;
+    cfg->alpha_max_radps2 = 4.0;
+    cfg->tolerance_m = 0.02;
+    cfg->heading_tolerance_rad = 0.05;
+    cfg->gyro_noise_scale = 1.0;
+    cfg->gyro_bias_scale = 1.0;
+    cfg->spread_scale = 1.0;
+    mn_status_t st = mnp_params_default(&cfg->plant);
+    if (st != MN_OK) {
+        return st;
+    }
+    st = mnp_floor_init(&cfg->floor, cfg->plant.floor_mu);
+    if (st != MN_OK) {
+        return st;
+    }
+    /* Wheel-speed PI with feedforward, duty out (tuning: docs/sil.md). The plant from duty to
+     * wheel speed is about K = 53 rad/s per unit duty with a mechanical time constant ~0.15 s. */
+    double w_free = wheel_free_speed(&cfg->plant);
+    mn_pid_config_t *n = &cfg->gains.rpm_nested;
+    n->kp = 0.06;
+    n->ki = 0.6;
+    n->kd = 0.0;
+    n->kff = 1.0 / w_free;
+    n->kfriction = 0.0;
+    n->friction_deadband_radps = 0.0;
+    n->d_filter_tau_s = 0.0;
+    n->integral_max = 0.5;
+    n->out_min = -1.0;
+    n->out_max = 1.0;
+    n->slew_per_s = 0.0;
+    cfg->gains.rpm_single = *n;
+    cfg->gains.rpm_single.kp = 0.02;
+    cfg->gains.rpm_single.ki = 0.15;
+    cfg->gains.k_pos_per_s = 3.0;
+    cfg->gains.k_cross_per_s = 3.0;
+    cfg->gains.k_heading_per_s = 3.0;
+    cfg->gains.corner_max_rad = 0.35;
+    cfg->gains.open_speed_margin = 1.0;
+    return MN_OK;
+}
+
+uint32_t mns_max_records(const mns_config_t *cfg)
+{
+    if (cfg == NULL || !(cfg->duration_s > 0) || cfg->position_hz == 0) {
+        return 0;
+    }
+    return (uint32_t)floor(cfg->duration_s * (double)cfg->position_hz + 1e-9) + 1u;
+}
+
+static mn_status_t check_config(const mns_config_t *c)
+{
+    if (c->mode >= MNS_MODE_COUNT) {
+        return MN_ERR_RANGE;
+    }
+    if (c->position_hz == 0 || c->rpm_hz == 0 || c->plant_hz == 0 || c->uart_baud == 0) {
+        return MN_ERR_RANGE;
+    }
+    if (c->rpm_hz % c->position_hz != 0 || c->plant_hz % c->rpm_hz != 0) {
+        return MN_ERR_RANGE;
+    }
+    const double reals[] = {c->duration_s, c->settle_s, c->start_pose[0], c->start_pose[1], c->start_pose[2],
+                            c->v_max_mps, c->a_max_mps2, c->omega_max_radps, c->alpha_max_radps2,
+                            c->tolerance_m, c->heading_tolerance_rad, c->gyro_noise_scale,
+                            c->gyro_bias_scale, c->spread_scale, c->gains.k_pos_per_s, c->gains.k_cross_per_s,
+                            c->gains.k_heading_per_s, c->gains.corner_max_rad, c->gains.open_speed_margin};
+    for (size_t i = 0; i < sizeof reals / sizeof reals[0]; i++) {
+        if (!finite(reals[i])) {
+            return MN_ERR_NONFINITE;
+        }
+    }
+    if (!(c->duration_s > 0) || c->settle_s < 0 || c->gyro_noise_scale < 0 || c->gyro_bias_scale < 0 ||
+        c->spread_scale < 0 || !(c->gains.open_speed_margin > 0)) {
+        return MN_ERR_RANGE;
+    }
+    if (c->n_waypoints < 1 || c->n_waypoints > MNS_MAX_WAYPOINTS || c->n_waypoints > MN_POSCTL_MAX_WAYPOINTS) {
+        return MN_ERR_RANGE;
+    }
+    for (uint32_t i = 0; i < c->n_waypoints; i++) {
+        for (int k = 0; k < 3; k++) {
+            if (!finite(c->waypoints[i][k])) {
+                return MN_ERR_NONFINITE;
+            }
+        }
+    }
+    return MN_OK;
+}
+
+/* Plan the open loop: per route segment one constant field velocity for the nominal time
+ * (length / v_max, or the turn / omega_max when longer), converted once to wheel speeds with the
+ * heading planned for the middle of the segment, then to duties with the nominal motor model. */
+static void plan_open_loop(mns_sim_t *sim)
+{
+    mns_master_t *m = &sim->master;
+    const mns_config_t *c = &sim->cfg;
+    double px = c->start_pose[0], py = c->start_pose[1], pth = c->start_pose[2];
+    double t = 0;
+    for (uint32_t k = 0; k < c->n_waypoints; k++) {
+        double dx = c->waypoints[k][0] - px, dy = c->waypoints[k][1] - py;
+        double dth = wrap(c->waypoints[k][2] - pth);
+        double len = hypot(dx, dy);
+        double T = fmax(len / c->v_max_mps, fabs(dth) / c->omega_max_radps);
+        for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+            m->open_duty[k][w] = 0;
+        }
+        if (T > 0) {
+            double th_mid = pth + 0.5 * dth;
+            double vfx = dx / T, vfy = dy / T;
+            mn_chassis_speeds_t cs = {cos(th_mid) * vfx + sin(th_mid) * vfy, -sin(th_mid) * vfx + cos(th_mid) * vfy,
+                                      dth / T};
+            mn_wheel_speeds_t ws;
+            if (mn_kin_inverse(&m->kin, &cs, &ws) == MN_OK) {
+                for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+                    m->open_duty[k][w] = clamp(c->gains.open_speed_margin * nominal_duty(&c->plant, ws.w_radps[w]),
+                                               -1.0, 1.0);
+                }
+            }
+        }
+        t += T;
+        m->open_segment_end_s[k] = t;
+        px = c->waypoints[k][0];
+        py = c->waypoints[k][1];
+        pth = c->waypoints[k][2];
+    }
+    sim->open_end_s = t;
+}
+
+mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
+{
+    if (sim == NULL || cfg == NULL) {
+        return MN_ERR_NULL;
+    }
+    mn_status_t st = check_config(cfg);
+    if (st != MN_OK) {
+        sim->finished = true;
+        return st;
+    }
+    memset(sim, 0, sizeof *sim);
+    sim->finished = true; /* until everything below succeeded */
+    sim->cfg = *cfg;
+    const mns_config_t *c = &sim->cfg;
+    sim->ticks_per_rpm = c->plant_hz / c->rpm_hz;
+    sim->rpm_per_pos = c->rpm_hz / c->position_hz;
+
+    /* Plant: the scenario's sensor and spread factors, substeps at plant_hz. The substep is made
+     * a hair longer than 1/plant_hz so that ceil(rpm period / substep) is exactly ticks_per_rpm
+     * despite rounding. */
+    mnp_params_t p = c->plant;
+    p.gyro_noise_density_dps_rthz *= c->gyro_noise_scale;
+    p.gyro_bias_sigma_dps *= c->gyro_bias_scale;
+    p.gyro_bias_drift_dps_rts *= c->gyro_bias_scale;
+    p.spread_wheel_radius *= c->spread_scale;
+    p.spread_motor_constants *= c->spread_scale;
+    p.spread_friction *= c->spread_scale;
+    double h = 1.0 / (double)c->plant_hz;
+    if (p.substep_s > h) {
+        p.substep_s = h * (1.0 + 1e-9);
+    }
+    mnp_pose_t pose0 = {c->start_pose[0], c->start_pose[1], c->start_pose[2]};
+    st = mnp_init(&sim->plant, &p, &c->floor, c->seed, &pose0);
+    if (st != MN_OK) {
+        return st;
+    }
+    st = mnp_inputs_idle(&sim->inputs, c->plant.driver_supply_v);
+    if (st != MN_OK) {
+        return st;
+    }
+
+    /* Master: kinematics of the nominal robot (what the firmware knows), odometry, controller. */
+    mns_master_t *m = &sim->master;
+    mn_wheel_geom_t geom[MN_WHEEL_COUNT];
+    const double sx[MN_WHEEL_COUNT] = {1, 1, -1, -1}, sy[MN_WHEEL_COUNT] = {1, -1, 1, -1};
+    for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+        geom[w].x_m = (mn_real_t)(sx[w] * c->plant.lx_m);
+        geom[w].y_m = (mn_real_t)(sy[w] * c->plant.ly_m);
+        geom[w].drive_angle_rad = 0;
+        geom[w].roller_angle_rad = (mn_real_t)c->plant.roller_angle_rad[w];
+        geom[w].radius_m = (mn_real_t)c->plant.wheel_radius_m;
+    }
+    st = mn_kin_init(&m->kin, geom);
+    if (st != MN_OK) {
+        return st;
+    }
+    mn_odom_config_t oc;
+    st = mn_odom_config_default(&oc);
+    if (st != MN_OK) {
+        return st;
+    }
+    oc.mode = (uint8_t)(c->mode == MNS_MODE_NESTED_SLIP_PAPER ? MN_ODOM_PAPER_TRIPLET
+                        : c->mode == MNS_MODE_NESTED_SLIP     ? MN_ODOM_SLIP_ID
+                                                              : MN_ODOM_LSQ_GYRO);
+    oc.encoder.counts_per_turn = (int32_t)c->plant.encoder_cpr;
+    oc.encoder.decoding = 4;
+    oc.encoder.gear_ratio = (mn_real_t)c->plant.gear_ratio;
+    oc.slip.wheel_free_speed_radps = (mn_real_t)wheel_free_speed(&c->plant);
+    int32_t zero[MN_WHEEL_COUNT] = {0, 0, 0, 0};
+    mn_pose2d_t est0 = {(mn_real_t)c->start_pose[0], (mn_real_t)c->start_pose[1], (mn_real_t)c->start_pose[2]};
+    st = mn_odom_init(&m->odom, &m->kin, &oc, zero, &est0);
+    if (st != MN_OK) {
+        return st;
+    }
+    mn_posctl_config_t pc = {
+        .vmax_mps = (mn_real_t)c->v_max_mps,
+        .amax_mps2 = (mn_real_t)c->a_max_mps2,
+        .omega_max_radps = (mn_real_t)c->omega_max_radps,
+        .alpha_max_radps2 = (mn_real_t)c->alpha_max_radps2,
+        .k_pos_per_s = (mn_real_t)c->gains.k_pos_per_s,
+        .k_cross_per_s = (mn_real_t)c->gains.k_cross_per_s,
+        .k_heading_per_s = (mn_real_t)c->gains.k_heading_per_s,
+        .pos_tol_m = (mn_real_t)c->tolerance_m,
+        .heading_tol_rad = (mn_real_t)c->heading_tolerance_rad,
+        .corner_max_rad = (mn_real_t)c->gains.corner_max_rad,
+        /* headroom for the RPM loops: setpoints at most 90 % of the free wheel speed */
+        .wheel_max_radps = (mn_real_t)(0.9 * wheel_free_speed(&c->plant)),
+    };
+    st = mn_posctl_init(&m->posctl, &pc, &m->kin);
+    if (st != MN_OK) {
+        return st;
+    }
+    mn_pose2d_t wps[MNS_MAX_WAYPOINTS];
+    for (uint32_t i = 0; i < c->n_waypoints; i++) {
+        wps[i].x_m = (mn_real_t)c->waypoints[i][0];
+        wps[i].y_m = (mn_real_t)c->waypoints[i][1];
+        wps[i].theta_rad = (mn_real_t)c->waypoints[i][2];
+    }
+    st = mn_posctl_set_path(&m->posctl, &est0, wps, (uint8_t)c->n_waypoints);
+    if (st != MN_OK) {
+        return st;
+    }
+    for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+        st = mn_pid_init(&m->pid[w], &c->gains.rpm_single);
+        if (st != MN_OK) {
+            return st;
+        }
+    }
+    m->ref[0] = c->start_pose[0];
+    m->ref[1] = c->start_pose[1];
+    m->ref[2] = c->waypoints[0][2];
+
+    /* Slaves and links. */
+    for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
+        mns_slave_t *sl = &sim->slave[s];
+        for (int k = 0; k < 2; k++) {
+            sl->wheel[k] = slave_wheel[s][k];
+            st = mn_pid_init(&sl->pid[k], &c->gains.rpm_nested);
+            if (st != MN_OK) {
+                return st;
+            }
+        }
+        sl->cmd_mode = (c->mode == MNS_MODE_OPEN || c->mode == MNS_MODE_SINGLE) ? MNS_CMD_DUTY : MNS_CMD_SPEED;
+        if ((st = mns_uart_init(&sim->down[s], c->uart_baud, c->plant_hz)) != MN_OK ||
+            (st = mns_uart_init(&sim->up[s], c->uart_baud, c->plant_hz)) != MN_OK) {
+            return st;
+        }
+    }
+    if (c->mode == MNS_MODE_OPEN) {
+        plan_open_loop(sim);
+    }
+    sim->arrived_since_s = -1.0;
+    sim->finished = false;
+    return MN_OK;
+}
+
+/* ---- slaves ------------------------------------------------------------------------------- */
+
+static void slave_tick(mns_sim_t *sim, int s, double dt_s)
+{
+    mns_slave_t *sl = &sim->slave[s];
+    uint8_t buf[MNS_FRAME_MAX_BYTES];
+    uint16_t len;
+    while (mns_uart_receive(&sim->down[s], sim->tick, buf, sizeof buf, &len)) {
+        mns_msg_setpoint_t msg;
+        if (mns_wire_decode_setpoint(buf, len, &msg) != MN_OK) {
+            sl->frames_bad++;
+            continue;
+        }
+        sl->frames_ok++;
+        if (msg.cmd_mode == MNS_CMD_SPEED && sl->cmd_mode != MNS_CMD_SPEED) {
+            for (int k = 0; k < 2; k++) {
+                (void)mn_pid_reset(&sl->pid[k], (mn_real_t)sl->duty[k]);
+            }
+        }
+        sl->cmd_mode = msg.cmd_mode;
+        for (int k = 0; k < 2; k++) {
+            if (msg.cmd_mode == MNS_CMD_SPEED) {
+                sl->setpoint_radps[k] = msg.value[k];
+            } else {
+                sl->duty_cmd[k] = msg.value[k];
+            }
+        }
+        sl->reply_due = true;
+    }
+    const double rpc = rad_per_count(&sim->cfg.plant);
+    for (int k = 0; k < 2; k++) {
+        int w = sl->wheel[k];
+        sl->prev[k] = sl->latched[k];
+        sl->latched[k] = (int32_t)(uint32_t)(uint64_t)sim->plant.enc[w].count; /* the 32-bit counter */
+        int32_t d = (int32_t)((uint32_t)sl->latched[k] - (uint32_t)sl->prev[k]);
+        sl->meas_radps[k] = (double)d * rpc / dt_s;
+        double u = 0;
+        switch (sl->cmd_mode) {
+        case MNS_CMD_SPEED: {
+            mn_real_t out = (mn_real_t)sl->duty[k];
+            if (mn_pid_step(&sl->pid[k], (mn_real_t)sl->setpoint_radps[k], (mn_real_t)sl->meas_radps[k],
+                            (mn_real_t)dt_s, &out) == MN_OK) {
+                u = out;
+            }
+            break;
+        }
+        case MNS_CMD_DUTY:
+            u = clamp(sl->duty_cmd[k], -1.0, 1.0);
+            break;
+        default:
+            u = 0;
+            break;
+        }
+        sl->duty[k] = u;
+        mnp_motor_input_t *in = &sim->inputs.motor[w];
+        if (sl->cmd_mode == MNS_CMD_BRAKE) {
+            in->pwm_duty = 1.0;
+            in->dir = 1;
+            in->brake = 1;
+        } else {
+            in->pwm_duty = fabs(u);
+            in->dir = (uint8_t)(u >= 0 ? 1 : 0);
+            in->brake = 0;
+        }
+    }
+    if (sl->reply_due) {
+        mns_msg_status_t msg = {.seq = sl->seq++};
+        for (int k = 0; k < 2; k++) {
+            msg.counts[k] = sl->latched[k];
+            msg.meas_radps[k] = sl->meas_radps[k];
+            msg.duty[k] = sl->duty[k];
+        }
+        if (mns_wire_encode_status(&msg, buf, sizeof buf, &len) == MN_OK) {
+            (void)mns_uart_send(&sim->up[s], sim->tick, buf, len);
+        }
+        sl->reply_due = false;
+    }
+}
+
+/* ---- master ------------------------------------------------------------------------------- */
+
+static void master_send(mns_sim_t *sim, uint8_t cmd_mode, const double value[MN_WHEEL_COUNT])
+{
+    mns_master_t *m = &sim->master;
+    for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
+        mns_msg_setpoint_t msg = {.seq = m->seq, .cmd_mode = cmd_mode};
+        msg.value[0] = value[slave_wheel[s][0]];
+        msg.value[1] = value[slave_wheel[s][1]];
+        uint8_t buf[MNS_FRAME_MAX_BYTES];
+        uint16_t len;
+        if (mns_wire_encode_setpoint(&msg, buf, sizeof buf, &len) == MN_OK) {
+            (void)mns_uart_send(&sim->down[s], sim->tick, buf, len);
+        }
+    }
+    m->seq++;
+}
+
+/* Reference for the log: the point of the current segment at the estimate's along-track
+ * position, with the heading of the segment's end. */
+static void master_reference(mns_sim_t *sim)
+{
+    mns_master_t *m = &sim->master;
+    const mn_posctl_t *pc = &m->posctl;
+    uint8_t i = m->out.target_index < pc->count ? m->out.target_index : (uint8_t)(pc->count - 1);
+    double ax = i == 0 ? pc->start.x_m : pc->wp[i - 1].x_m;
+    double ay = i == 0 ? pc->start.y_m : pc->wp[i - 1].y_m;
+    double s = clamp(m->out.along_m, 0.0, pc->seg_len_m[i]);
+    m->ref[0] = ax + s * pc->seg_ux[i];
+    m->ref[1] = ay + s * pc->seg_uy[i];
+    m->ref[2] = pc->wp[i].theta_rad;
+}
+
+static void master_tick(mns_sim_t *sim, double dt_s)
+{
+    mns_master_t *m = &sim->master;
+    const mns_config_t *c = &sim->cfg;
+    uint8_t buf[MNS_FRAME_MAX_BYTES];
+    uint16_t len;
+    for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
+        while (mns_uart_receive(&sim->up[s], sim->tick, buf, sizeof buf, &len)) {
+            mns_msg_status_t msg;
+            if (mns_wire_decode_status(buf, len, &msg) != MN_OK) {
+                m->frames_bad++;
+                continue;
+            }
+            m->frames_ok++;
+            for (int k = 0; k < 2; k++) {
+                int w = slave_wheel[s][k];
+                m->counts[w] = msg.counts[k];
+                m->slave_meas_radps[w] = msg.meas_radps[k];
+                m->slave_duty[w] = msg.duty[k];
+            }
+            m->fresh_mask |= (uint8_t)(1u << s);
+        }
+    }
+    /* ADXRS450 over SPI: the plant's reading is the chip's 16-bit rate word, LSB-quantised. */
+    m->gyro_radps = sim->plant.gyro_rate_radps;
+    m->odom_dt_s += dt_s;
+    bool updated = false;
+    if (m->fresh_mask == (1u << MNS_SLAVE_COUNT) - 1u) {
+        mn_odom_input_t in;
+        memset(&in, 0, sizeof in);
+        for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+            in.counts[w] = m->counts[w];
+            in.setpoint_radps[w] = (mn_real_t)m->setpoint_radps[w];
+            in.motor_cmd[w] = (mn_real_t)clamp(m->slave_duty[w], -1.0, 1.0);
+        }
+        in.gyro_rate_radps = (mn_real_t)m->gyro_radps;
+        in.gyro_valid = true;
+        in.setpoint_valid = c->mode != MNS_MODE_OPEN;
+        in.motor_cmd_valid = true;
+        if (mn_odom_update(&m->odom, &in, (mn_real_t)m->odom_dt_s, &m->report) == MN_OK) {
+            updated = true;
+        }
+        m->odom_dt_s = 0;
+        m->fresh_mask = 0;
+    }
+    mn_pose2d_t pose;
+    (void)mn_odom_get_pose(&m->odom, &pose);
+
+    if (c->mode == MNS_MODE_OPEN) {
+        double t = sim->t_s;
+        double duty[MN_WHEEL_COUNT] = {0, 0, 0, 0};
+        while (m->open_segment < c->n_waypoints && t >= m->open_segment_end_s[m->open_segment]) {
+            m->open_segment++;
+        }
+        if (m->open_segment < c->n_waypoints) {
+            uint32_t k = m->open_segment;
+            double t0 = k == 0 ? 0.0 : m->open_segment_end_s[k - 1];
+            double frac = (t - t0) / (m->open_segment_end_s[k] - t0);
+            const double *b = c->waypoints[k];
+            const double *a = k == 0 ? c->start_pose : c->waypoints[k - 1];
+            m->ref[0] = a[0] + frac * (b[0] - a[0]);
+            m->ref[1] = a[1] + frac * (b[1] - a[1]);
+            m->ref[2] = a[2] + frac * wrap(b[2] - a[2]);
+            for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+                duty[w] = m->open_duty[k][w];
+                m->duty_cmd[w] = duty[w];
+            }
+            master_send(sim, MNS_CMD_DUTY, duty);
+        } else {
+            const double *b = c->waypoints[c->n_waypoints - 1];
+            m->ref[0] = b[0];
+            m->ref[1] = b[1];
+            m->ref[2] = b[2];
+            for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+                m->duty_cmd[w] = 0;
+            }
+            master_send(sim, MNS_CMD_BRAKE, duty);
+        }
+        /* the nominal wheel speeds of the drive, for the log */
+        for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+            m->setpoint_radps[w] = 0;
+        }
+        if (m->open_segment < c->n_waypoints) {
+            for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+                m->setpoint_radps[w] = duty[w] * wheel_free_speed(&c->plant);
+            }
+        }
+        return;
+    }
+
+    mn_wheel_speeds_t wheels;
+    if (m->external) {
+        if (mn_kin_inverse(&m->kin, &m->external_cmd, &wheels) != MN_OK ||
+            mn_kin_desaturate(&wheels, m->posctl.cfg.wheel_max_radps, &wheels) != MN_OK) {
+            memset(&wheels, 0, sizeof wheels);
+        }
+        m->out.arrived = false;
+    } else {
+        if (mn_posctl_step(&m->posctl, &pose, (mn_real_t)dt_s, &m->out) == MN_OK) {
+            wheels = m->out.wheels;
+        } else {
+            memset(&wheels, 0, sizeof wheels);
+        }
+        master_reference(sim);
+    }
+    double sp[MN_WHEEL_COUNT];
+    for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+        sp[w] = wheels.w_radps[w];
+    }
+    if (c->mode == MNS_MODE_SINGLE) {
+        /* one loop: the master's PID on the speeds its own odometry measured from the counts */
+        double duty[MN_WHEEL_COUNT];
+        for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+            mn_real_t out = (mn_real_t)m->duty_cmd[w];
+            if (updated) {
+                mn_real_t dt_pid = (mn_real_t)(dt_s * 1.0);
+                if (mn_pid_step(&m->pid[w], (mn_real_t)sp[w], m->report.wheel_radps[w], dt_pid, &out) != MN_OK) {
+                    out = (mn_real_t)m->duty_cmd[w];
+                }
+            }
+            duty[w] = out;
+            m->duty_cmd[w] = out;
+            m->setpoint_radps[w] = sp[w];
+        }
+        master_send(sim, MNS_CMD_DUTY, duty);
+    } else {
+        for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+            m->setpoint_radps[w] = sp[w];
+        }
+        master_send(sim, MNS_CMD_SPEED, sp);
+    }
+}
+
+/* ---- run ---------------------------------------------------------------------------------- */
+
+static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
+{
+    const mnp_plant_t *p = &sim->plant;
+    const mns_master_t *m = &sim->master;
+    const mns_config_t *c = &sim->cfg;
+    mn_pose2d_t est;
+    (void)mn_odom_get_pose(&m->odom, &est);
+    memset(r, 0, sizeof *r);
+    r->t_s = sim->t_s;
+    r->x_m = p->pose.x_m;
+    r->y_m = p->pose.y_m;
+    r->theta_rad = p->pose.theta_rad;
+    r->x_est_m = est.x_m;
+    r->y_est_m = est.y_m;
+    r->theta_est_rad = est.theta_rad;
+    r->x_ref_m = m->ref[0];
+    r->y_ref_m = m->ref[1];
+    r->theta_ref_rad = m->ref[2];
+    r->gyro_rate_radps = m->gyro_radps;
+    for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
+        for (int k = 0; k < 2; k++) {
+            int w = sim->slave[s].wheel[k];
+            double set = c->mode == MNS_MODE_NESTED || c->mode == MNS_MODE_NESTED_SLIP ||
+                                 c->mode == MNS_MODE_NESTED_SLIP_PAPER
+                             ? sim->slave[s].setpoint_radps[k]
+                             : m->setpoint_radps[w];
+            double meas = c->mode == MNS_MODE_SINGLE ? (double)m->report.wheel_radps[w] : sim->slave[s].meas_radps[k];
+            r->rpm_set[w] = set * RADPS_TO_RPM;
+            r->rpm_meas[w] = meas * RADPS_TO_RPM;
+            r->duty[w] = sim->slave[s].duty[k];
+        }
+    }
+    for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+        r->enc_counts[w] = m->counts[w];
+        r->slip_true_mps[w] = p->slip_mps[w];
+        r->slip_flag[w] = (uint8_t)((m->report.slip_mask >> w) & 1u);
+        r->current_a[w] = p->motor_current_a[w];
+    }
+    r->vx_mps = p->vx_mps;
+    r->vy_mps = p->vy_mps;
+    r->omega_radps = p->omega_radps;
+    r->arrived = (uint8_t)(c->mode == MNS_MODE_OPEN ? sim->t_s >= sim->open_end_s : m->out.arrived);
+}
+
+mn_status_t mns_step(mns_sim_t *sim, mns_log_record_t *rec)
+{
+    if (sim == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (sim->finished) {
+        return MN_ERR_STATE;
+    }
+    const mns_config_t *c = &sim->cfg;
+    const double dt_rpm = 1.0 / (double)c->rpm_hz;
+    const double dt_pos = 1.0 / (double)c->position_hz;
+    for (uint32_t k = 0; k < sim->rpm_per_pos; k++) {
+        for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
+            slave_tick(sim, s, dt_rpm);
+        }
+        if (k == 0) {
+            master_tick(sim, dt_pos);
+            if (rec != NULL) {
+                write_record(sim, rec);
+            }
+        }
+        mn_status_t st = mnp_step(&sim->plant, &sim->inputs, dt_rpm);
+        if (st != MN_OK) {
+            sim->finished = true;
+            return st;
+        }
+        sim->tick += sim->ticks_per_rpm;
+    }
+    sim->records++;
+    sim->pos_ticks++;
+    bool arrived = c->mode == MNS_MODE_OPEN ? sim->t_s >= sim->open_end_s
+                                            : (!sim->master.external && sim->master.out.arrived);
+    if (arrived) {
+        if (sim->arrived_since_s < 0) {
+            sim->arrived_since_s = sim->t_s;
+        }
+    } else {
+        sim->arrived_since_s = -1.0;
+    }
+    bool settled = c->settle_s > 0 && sim->arrived_since_s >= 0 && sim->t_s - sim->arrived_since_s >= c->settle_s - 1e-9;
+    sim->t_s = (double)sim->pos_ticks * dt_pos;
+    if (settled || sim->records >= mns_max_records(c)) {
+        sim->finished = true;
+    }
+    return MN_OK;
+}
+
+mn_status_t mns_run(mns_sim_t *sim, mns_log_record_t *buf, uint32_t capacity, uint32_t *n_written)
+{
+    if (sim == NULL || n_written == NULL || (buf == NULL && capacity > 0)) {
+        return MN_ERR_NULL;
+    }
+    uint32_t n = 0;
+    while (n < capacity && !sim->finished) {
+        mn_status_t st = mns_step(sim, &buf[n]);
+        if (st != MN_OK) {
+            *n_written = n;
+            return st;
+        }
+        n++;
+    }
+    *n_written = n;
+    return MN_OK;
+}
+
+bool mns_finished(const mns_sim_t *sim) { return sim == NULL || sim->finished; }
+
+mn_status_t mns_set_chassis_command(mns_sim_t *sim, const mn_chassis_speeds_t *cmd)
+{
+    if (sim == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (sim->cfg.mode == MNS_MODE_OPEN || sim->finished) {
+        return MN_ERR_STATE;
+    }
+    if (cmd == NULL) {
+        sim->master.external = false;
+        return MN_OK;
+    }
+    if (!finite(cmd->vx_mps) || !finite(cmd->vy_mps) || !finite(cmd->omega_radps)) {
+        return MN_ERR_NONFINITE;
+    }
+    sim->master.external = true;
+    sim->master.external_cmd = *cmd;
+    return MN_OK;
+}
