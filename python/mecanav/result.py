@@ -41,6 +41,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     *(f"current_{w}" for w in WHEELS),  # motor current, A
     *(f"duty_{w}" for w in WHEELS),  # signed PWM duty the slave commands, -1..1
     "vx", "vy", "omega",  # true chassis twist in the field frame (m/s, m/s, rad/s)
+    "arrived",  # the position controller's arrival flag (0/1)
 )
 
 METRIC_KEYS: tuple[str, ...] = (
@@ -48,11 +49,11 @@ METRIC_KEYS: tuple[str, ...] = (
     "odom_final_error_m", "duration_s", "arrived", "sim_realtime_factor",
 )
 
-_INT_COLUMNS = {*(f"enc_{w}" for w in WHEELS), *(f"slip_flag_{w}" for w in WHEELS)}
+_INT_COLUMNS = {*(f"enc_{w}" for w in WHEELS), *(f"slip_flag_{w}" for w in WHEELS), "arrived"}
 
 
 def column_dtype(name: str):
-    """int64 for cumulative encoder counts and slip flags, float64 otherwise."""
+    """int64 for cumulative encoder counts, slip flags and the arrival flag, float64 otherwise."""
     return np.int64 if name in _INT_COLUMNS else np.float64
 
 

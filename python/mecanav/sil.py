@@ -54,19 +54,123 @@ def _check_status(status: int, what: str) -> None:
     raise MecanavError(f"{what} failed: {ffi.string(lib.mn_status_str(status)).decode()}")
 
 
+def _plant_params(ffi, lib, sc: _scenario.Scenario):
+    """The robot's mnp_params_t: from mecanav.robot when it returned one, else the defaults with
+    the robot table's keys applied through the plant's parameter table."""
+    rp = sc.robot_params
+    if rp is not None and isinstance(rp, ffi.CData) and ffi.typeof(rp) in (ffi.typeof("mnp_params_t *"), ffi.typeof("mnp_params_t")):
+        params = ffi.new("mnp_params_t *")
+        params[0] = rp[0] if ffi.typeof(rp) == ffi.typeof("mnp_params_t *") else rp
+        return params
+    params = ffi.new("mnp_params_t *")
+    lib.mnp_params_default(params)
+    spec = sc.data["robot"]
+    if isinstance(spec, dict):
+        flat: dict[str, Any] = {}
+
+        def walk(prefix: str, d: dict) -> None:
+            for k, v in d.items():
+                key = f"{prefix}.{k}" if prefix else k
+                if isinstance(v, dict):
+                    walk(key, v)
+                else:
+                    flat[key] = v
+
+        walk("", spec)
+        idx = ffi.new("uint32_t *")
+        for key, v in flat.items():
+            if lib.mnp_param_find(key.encode(), idx) != 0:
+                raise InputError(f"robot.{key}", v, "a key of the plant's parameter table (robots/reference.toml)", "unknown key")
+            d = lib.mnp_param_desc(idx[0])
+            allowed = f"a number with {d.min:g} <= value <= {d.max:g} ({ffi.string(d.unit).decode()})"
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise InputError(f"robot.{key}", v, allowed, f"got {type(v).__name__}")
+            if lib.mnp_param_set(params, idx[0], float(v)) != 0:
+                raise InputError(f"robot.{key}", v, allowed)
+    return params
+
+
 def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int | None = None):
     """Fill a C ``mns_config_t`` from a validated scenario (returns the cffi pointer)."""
     ffi, lib = _native()
-    from . import silcfg
+    d = sc.data
+    cfg = ffi.new("mns_config_t *")
+    _check_status(lib.mns_config_default(cfg), "mns_config_default")
+    cfg.mode = getattr(lib, MODE_ENUM[mode or sc.mode])
+    c = d["controller"]
+    cfg.position_hz, cfg.rpm_hz, cfg.plant_hz, cfg.uart_baud = c["position_hz"], c["rpm_hz"], c["plant_hz"], c["uart_baud"]
+    cfg.duration_s = d["duration_s"]
+    cfg.seed = sc.seed if seed is None else seed
+    cfg.start_pose = list(sc.start)
+    wps = sc.waypoints
+    cfg.n_waypoints = len(wps)
+    for i, w in enumerate(wps):
+        cfg.waypoints[i] = list(w)
+    sp = d["speeds"]
+    cfg.v_max_mps, cfg.a_max_mps2 = sp["v_max_mps"], sp["a_max_mps2"]
+    cfg.omega_max_radps, cfg.alpha_max_radps2 = sp["omega_max_radps"], sp["alpha_max_radps2"]
+    cfg.tolerance_m = d["route"]["tolerance_m"]
+    cfg.heading_tolerance_rad = d["route"]["heading_tolerance_rad"]
+    se = d["sensors"]
+    cfg.gyro_noise_scale, cfg.gyro_bias_scale, cfg.spread_scale = se["gyro_noise_scale"], se["gyro_bias_scale"], se["spread_scale"]
+    cfg.plant = _plant_params(ffi, lib, sc)[0]
+    fl = d["floor"]
+    _check_status(lib.mnp_floor_init(ffi.addressof(cfg.floor), fl["mu"]), "mnp_floor_init")
+    for i, p in enumerate(fl["patch"]):
+        st = lib.mnp_floor_add_rect(ffi.addressof(cfg.floor), p["x_min_m"], p["y_min_m"], p["x_max_m"], p["y_max_m"], p["mu"])
+        if st != 0:
+            raise InputError(f"floor.patch[{i}]", p, "a rectangle with min < max and 0 < mu <= 2")
+    return cfg
 
-    return silcfg.fill(ffi, lib, sc, mode=mode or sc.mode, seed=sc.seed if seed is None else seed)
+
+_WHEEL_ARRAYS = {
+    "enc_counts": "enc", "rpm_set": "rpm_set", "rpm_meas": "rpm_meas", "slip_true_mps": "slip_true",
+    "slip_flag": "slip_flag", "current_a": "current", "duty": "duty",
+}
+_SCALARS = {
+    "t_s": "t", "x_m": "x", "y_m": "y", "theta_rad": "theta", "x_est_m": "x_est", "y_est_m": "y_est",
+    "theta_est_rad": "theta_est", "x_ref_m": "x_ref", "y_ref_m": "y_ref", "theta_ref_rad": "theta_ref",
+    "gyro_rate_radps": "gyro_rate", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
+}
+_CTYPES = {"double": "<f8", "int32_t": "<i4", "uint8_t": "u1"}
 
 
 def record_dtype(ffi) -> np.dtype:
     """numpy dtype matching the C ``mns_log_record_t`` layout (field offsets from cffi)."""
-    from . import silcfg
+    t = ffi.typeof("mns_log_record_t")
+    names, formats, offsets = [], [], []
+    for name, f in t.fields:
+        ft = f.type
+        if ft.kind == "array":
+            formats.append((_CTYPES[ft.item.cname], (ft.length,)))
+        else:
+            formats.append(_CTYPES[ft.cname])
+        names.append(name)
+        offsets.append(f.offset)
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": ffi.sizeof(t)})
 
-    return silcfg.record_dtype(ffi)
+
+def _columns(raw: np.ndarray) -> dict[str, np.ndarray]:
+    """Structured records -> log columns named as in log.csv."""
+    log: dict[str, np.ndarray] = {}
+    for cname, col in _SCALARS.items():
+        log[col] = raw[cname].astype(np.int64 if cname == "arrived" else np.float64)
+    for cname, prefix in _WHEEL_ARRAYS.items():
+        a = raw[cname]
+        for i, w in enumerate(WHEELS):
+            log[f"{prefix}_{w}"] = a[:, i].astype(np.int64 if cname in ("enc_counts", "slip_flag") else np.float64)
+    return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS)}
+
+
+def _run_info(sim) -> dict[str, Any]:
+    m = sim.master
+    return {
+        "uart_frames_master_ok": int(m.frames_ok),
+        "uart_frames_master_bad": int(m.frames_bad),
+        "uart_frames_dropped": int(sum(sim.down[s].frames_dropped + sim.up[s].frames_dropped for s in range(2))),
+        "uart_bytes": int(sum(sim.down[s].bytes_sent + sim.up[s].bytes_sent for s in range(2))),
+        "position_ticks": int(sim.pos_ticks),
+    }
 
 
 def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
@@ -91,9 +195,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         raise InputError("mode", mode, "one of " + ", ".join(MODES))
     sc = sc.with_overrides(mode=mode, seed=seed)
     ffi, lib = _native()
-    from . import silcfg
-
-    cfg = silcfg.fill(ffi, lib, sc, mode=sc.mode, seed=sc.seed)
+    cfg = native_config(sc)
     sim = ffi.new("mns_sim_t *")
     _check_status(lib.mns_init(sim, cfg), "mns_init")
     n_max = int(lib.mns_max_records(cfg))
@@ -113,11 +215,11 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
             break
     wall = time.perf_counter() - t0
     raw = np.frombuffer(ffi.buffer(buf, n_done * ffi.sizeof("mns_log_record_t")), dtype=record_dtype(ffi)).copy()
-    log = silcfg.columns(raw)
+    log = _columns(raw)
     sim_t = float(log["t"][-1]) if n_done else 0.0
     rtf = sim_t / wall if wall > 0 else float("inf")
     res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=sc.mode, seed=sc.seed, wall_time_s=wall)
-    res.info.update(silcfg.run_info(ffi, lib, sim))
+    res.info.update(_run_info(sim))
     return res
 
 
