@@ -635,11 +635,12 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("### Path following (same plant, same RPM loops, same rate)")
         lines.append("")
-        lines.append("| controller | v m/s | final error m | time to arrive s | arrived |")
-        lines.append("|---|---:|---:|---:|---|")
+        lines.append("| route | v m/s | controller | final error m | time to arrive s | arrived |")
+        lines.append("|---|---:|---|---:|---:|---|")
         for r in tr["rows"]:
-            lines.append(f"| {r['controller']} | {_fmt(r['speed_mps'], '.1f')} | {_fmt(r.get('final_error_m'), '.4f')} |"
-                         f" {_fmt(r.get('time_to_arrive_s'), '.2f')} | {r.get('arrived')} |")
+            lines.append(f"| {r.get('route', '')} | {_fmt(r['speed_mps'], '.1f')} | {r['controller']} |"
+                         f" {_fmt(r.get('final_error_m'), '.4f')} | {_fmt(r.get('time_to_arrive_s'), '.2f')} |"
+                         f" {r.get('arrived')} |")
     elif tr:
         lines.append("")
         lines.append(f"### Path following: {tr.get('unavailable') or 'FAILED ' + tr.get('failed', 'not run')}")
@@ -754,8 +755,164 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
     return results
 
 
-def tracking_bench(*, workers: int = 2) -> dict:
-    raise NotImplementedError("tracking benchmark needs the SIL step API")
+# --------------------------------------------------------------------------------------------
+# Path following: mecanav's position controller vs WPILib's HolonomicDriveController
+# --------------------------------------------------------------------------------------------
+#: Routes of the tracking benchmark: goal poses reached from (0, 0, 0), heading held at 0.
+TRACKING_ROUTES = {
+    "straight_4m": [(4.0, 0.0, 0.0)],
+    "l_route": [(3.0, 0.0, 0.0), (3.0, 2.0, 0.0)],
+}
+TRACKING_A_MAX_MPS2 = 2.0
+TRACKING_TOLERANCE_M = 0.02
+
+
+def _tracking_scenario(route: str, speed_mps: float, seed: int) -> dict:
+    """The scenario both arms run: reference robot on an ordinary floor (mu 0.7), no patches."""
+    wps = TRACKING_ROUTES[route]
+    length = sum(math.dist(a[:2], b[:2]) for a, b in zip([(0.0, 0.0, 0.0)] + wps[:-1], wps))
+    t_nom = length / speed_mps + speed_mps / TRACKING_A_MAX_MPS2 + 1.0 * len(wps)
+    return {
+        "name": f"track_{route}_{speed_mps:g}",
+        "seed": int(seed),
+        "duration_s": round(t_nom + 4.0, 1),
+        "robot": "reference",
+        "floor": {"mu": 0.7},
+        "route": {"waypoints": [list(w) for w in wps], "tolerance_m": TRACKING_TOLERANCE_M},
+        "speeds": {"v_max_mps": float(speed_mps), "a_max_mps2": TRACKING_A_MAX_MPS2},
+        "controller": {"mode": "nested"},
+    }
+
+
+def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: float,
+                    omega_max: float, alpha_max: float, period_s: float):
+    """WPILib's arm: a trajectory through the route (TrajectoryGenerator with a trapezoidal
+    velocity profile, v_max = speed, a_max = TRACKING_A_MAX_MPS2, stopping at the goal) followed
+    by ``HolonomicDriveController`` with P gains equal to mecanav's position and heading gains.
+    Returns ``step(t_s, (x, y, theta)) -> (vx, vy, omega)`` robot-frame chassis speeds."""
+    from wpimath.controller import HolonomicDriveController, PIDController, ProfiledPIDControllerRadians
+    from wpimath.geometry import Pose2d, Rotation2d, Translation2d
+    from wpimath.trajectory import TrajectoryConfig, TrajectoryGenerator, TrapezoidProfileRadians
+
+    wps = TRACKING_ROUTES[route]
+    pts = [(0.0, 0.0)] + [w[:2] for w in wps]
+    # spline end directions: along the first and last legs (the path tangent, not the heading)
+    d0 = math.atan2(pts[1][1] - pts[0][1], pts[1][0] - pts[0][0])
+    d1 = math.atan2(pts[-1][1] - pts[-2][1], pts[-1][0] - pts[-2][0])
+    cfg = TrajectoryConfig(speed_mps, TRACKING_A_MAX_MPS2)
+    traj = TrajectoryGenerator.generateTrajectory(
+        Pose2d(pts[0][0], pts[0][1], Rotation2d(d0)), [Translation2d(*p) for p in pts[1:-1]],
+        Pose2d(pts[-1][0], pts[-1][1], Rotation2d(d1)), cfg)
+    theta = ProfiledPIDControllerRadians(kp_heading, 0.0, 0.0,
+                                         TrapezoidProfileRadians.Constraints(omega_max, alpha_max), period_s)
+    ctl = HolonomicDriveController(PIDController(kp_pos, 0.0, 0.0, period_s),
+                                   PIDController(kp_pos, 0.0, 0.0, period_s), theta)
+    theta.reset(0.0)
+    heading = Rotation2d(wps[-1][2])
+    t_end = traj.totalTime()
+
+    def step(t_s: float, est: tuple[float, float, float]) -> tuple[float, float, float]:
+        state = traj.sample(min(t_s, t_end))
+        cs = ctl.calculate(Pose2d(est[0], est[1], Rotation2d(est[2])), state, heading)
+        return (cs.vx, cs.vy, cs.omega)
+
+    return step, t_end
+
+
+def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -> dict:
+    """One closed-loop run in the SIL (nested mode: same plant, slaves' RPM loops at 1 kHz,
+    master at 100 Hz, UART model, odometry lsq-gyro) with mecanav's posctl or WPILib's follower
+    in the master's position-loop slot. Scored on the plant's true pose."""
+    from . import scenario as _scenario
+    from . import sil
+
+    ffi, lib = sil._native()
+    if not hasattr(lib, "mns_set_chassis_command"):
+        raise NotImplementedError("mns_set_chassis_command is not in this build of mecanav._native")
+    sc = _scenario.load(_tracking_scenario(route, speed_mps, seed))
+    cfg = sil.native_config(sc)
+    cfg.settle_s = 0.0  # both arms run the whole duration; scored at the same time
+    sim = ffi.new("mns_sim_t *")
+    st = lib.mns_init(sim, cfg)
+    if st != 0:
+        raise RuntimeError(f"mns_init: {ffi.string(lib.mn_status_str(st)).decode()}")
+    rec = ffi.new("mns_log_record_t *")
+    period = 1.0 / int(cfg.position_hz)
+    follower = None
+    if controller == "wpilib":
+        follower, t_plan = wpilib_follower(route, speed_mps, float(cfg.gains.pos_kp_per_s),
+                                           float(cfg.gains.heading_kp_per_s), float(cfg.omega_max_radps),
+                                           float(cfg.alpha_max_radps2), period)
+    elif controller != "mecanav":
+        raise InputError("controller", controller, "mecanav / wpilib")
+    cmd = ffi.new("mn_chassis_speeds_t *")
+    t, xs, ys, ths = [], [], [], []
+    k = 0
+    t0 = time.perf_counter()
+    while not lib.mns_finished(sim):
+        if follower is not None:
+            p = sim.master.odom.pose
+            cmd.vx_mps, cmd.vy_mps, cmd.omega_radps = follower(k * period, (p.x_m, p.y_m, p.theta_rad))
+            lib.mns_set_chassis_command(sim, cmd)
+        if lib.mns_step(sim, rec) != 0:
+            break
+        t.append(rec.t_s)
+        xs.append(rec.x_m)
+        ys.append(rec.y_m)
+        ths.append(rec.theta_rad)
+        k += 1
+    wall = time.perf_counter() - t0
+    gx, gy, gth = TRACKING_ROUTES[route][-1]
+    d = np.hypot(np.asarray(xs) - gx, np.asarray(ys) - gy)
+    inside = d <= TRACKING_TOLERANCE_M
+    # time to arrive: first record from which the true position stays within tolerance to the end
+    if inside.size and inside[-1]:
+        first = int(len(inside) - np.argmax(~inside[::-1])) if not inside.all() else 0
+        t_arr = float(t[first]) if first < len(t) else None
+    else:
+        t_arr = None
+    return {"controller": controller, "route": route, "speed_mps": float(speed_mps), "seed": int(seed),
+            "final_error_m": float(d[-1]) if d.size else None,
+            "final_heading_error_rad": float(abs((ths[-1] - gth + math.pi) % (2 * math.pi) - math.pi)) if ths else None,
+            "time_to_arrive_s": t_arr, "arrived": t_arr is not None, "duration_s": float(t[-1]) if t else 0.0,
+            "max_error_from_goal_after_arrival_m": float(d[first:].max()) if t_arr is not None else None,
+            "wall_s": wall}
+
+
+def _tracking_job(args) -> dict:
+    return tracking_run(*args)
+
+
+def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
+                   speeds: Sequence[float] = TRACKING_SPEEDS_MPS, routes: Sequence[str] = tuple(TRACKING_ROUTES)) -> dict:
+    """Both controllers x speeds x routes x seeds; rows are means over seeds."""
+    jobs = [(c, r, v, s) for r in routes for v in speeds for c in ("mecanav", "wpilib") for s in seeds]
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            runs = list(ex.map(_tracking_job, jobs))
+    else:
+        runs = [_tracking_job(j) for j in jobs]
+    rows = []
+    for r in routes:
+        for v in speeds:
+            for c in ("mecanav", "wpilib"):
+                rs = [x for x in runs if x["route"] == r and x["speed_mps"] == v and x["controller"] == c]
+                arr = [x["time_to_arrive_s"] for x in rs if x["time_to_arrive_s"] is not None]
+                rows.append({"controller": c, "route": r, "speed_mps": v,
+                             "final_error_m": float(np.mean([x["final_error_m"] for x in rs])),
+                             "final_error_std_m": summarize(x["final_error_m"] for x in rs)["std"],
+                             "time_to_arrive_s": float(np.mean(arr)) if len(arr) == len(rs) else None,
+                             "arrived": f"{len(arr)}/{len(rs)}"})
+    return {"rows": rows, "runs": runs, "setup": {
+        "routes": {k: v for k, v in TRACKING_ROUTES.items() if k in routes}, "seeds": list(seeds),
+        "a_max_mps2": TRACKING_A_MAX_MPS2, "tolerance_m": TRACKING_TOLERANCE_M,
+        "plant": "reference robot, mu 0.7, SIL nested mode: RPM loops 1 kHz on the slaves, position 100 Hz, UART",
+        "wpilib": "TrajectoryGenerator (trapezoidal velocity, v_max, a_max) + HolonomicDriveController, "
+                  "P gains = mecanav's pos_kp_per_s / heading_kp_per_s, fed the master's odometry pose",
+        "final_error": "distance of the true position from the goal at the end of the run (same duration for both)",
+        "time_to_arrive": "first time from which the true position stays within tolerance_m of the goal"}}
 
 
 def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
@@ -915,7 +1072,62 @@ def _flatten(d: Mapping, prefix: str = "") -> dict:
 
 
 def sim_bench() -> dict:
-    """Plant substeps per second (C bench), SIL and PIL real-time factors."""
+    """Plant substeps per second (C bench), SIL and PIL real-time factors (same invocation)."""
     out: dict = {"rows": []}
-    out["c_bench_plant"] = run_c_bench("plant")
+    rows = out["rows"]
+    cp = run_c_bench("plant")
+    out["c_bench_plant"] = cp
+    for k, v in sorted(cp.get("values", {}).items()):
+        if isinstance(v, (int, float)):
+            rows.append({"what": f"bench_plant (C): {k}", "value": v, "unit": "", "kind": "C bench",
+                         "notes": "see the bench's own baseline"})
+    try:
+        from . import sil
+
+        rtf = {}
+        for mode in ("nested", "nested-slip"):
+            best = None
+            for _ in range(3):
+                r = sil.run(None, mode=mode, seed=1)
+                best = r if best is None or r.metrics["sim_realtime_factor"] > best.metrics["sim_realtime_factor"] else best
+            rtf[mode] = {"rtf": best.metrics["sim_realtime_factor"], "sim_s": best.metrics["duration_s"],
+                         "wall_s": best.wall_time_s}
+            rows.append({"what": f"SIL real-time factor, default scenario, {mode}", "value": rtf[mode]["rtf"],
+                         "unit": "x", "kind": "timing (best of 3)",
+                         "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; goal >= 200x"})
+        out["sil"] = rtf
+    except _MISSING as exc:
+        out["sil"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    out["pil"] = pil_rtf(out.get("sil", {}))
+    if "rtf" in out["pil"]:
+        rows.append({"what": "PIL real-time factor (simavr: 1 x ATmega2560 + 2 x ATmega32)", "value": out["pil"]["rtf"],
+                     "unit": "x", "kind": "timing", "notes": out["pil"].get("notes", "")})
+    return out
+
+
+def pil_rtf(sil_res: dict, scenario: str = "straight", timeout_s: float = 240) -> dict:
+    """Run ``mecanav pil`` on a shipped scenario and read its real-time factor; with the SIL's
+    RTF of the same invocation as the baseline when present."""
+    import shutil
+    import tempfile
+
+    exe = shutil.which("mecanav") or str(Path(sys.executable).with_name("mecanav"))
+    try:
+        from .commands import pil as _pil  # noqa: F401
+    except ImportError as exc:
+        return {"unavailable": f"mecanav pil not present ({exc})"}
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        p = subprocess.run([exe, "pil", scenario, "--out", d], capture_output=True, text=True, timeout=timeout_s)
+        wall = time.perf_counter() - t0
+        if p.returncode != 0:
+            return {"unavailable": f"mecanav pil exited {p.returncode}: {p.stderr.strip()[-300:]}"}
+        try:
+            m = json.loads((Path(d) / "metrics.json").read_text())
+        except (OSError, ValueError) as exc:
+            return {"unavailable": f"no metrics.json from mecanav pil ({exc})"}
+    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall}
+    base = sil_res.get("nested", {}).get("rtf") if isinstance(sil_res, dict) else None
+    if base and out["rtf"]:
+        out["notes"] = f"{scenario}; SIL/PIL speed ratio {base / out['rtf']:.0f} (same invocation)"
     return out
