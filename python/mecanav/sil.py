@@ -55,38 +55,13 @@ def _check_status(status: int, what: str) -> None:
 
 
 def _plant_params(ffi, lib, sc: _scenario.Scenario):
-    """The robot's mnp_params_t: from mecanav.robot when it returned one, else the defaults with
-    the robot table's keys applied through the plant's parameter table."""
-    rp = sc.robot_params
-    if rp is not None and isinstance(rp, ffi.CData) and ffi.typeof(rp) in (ffi.typeof("mnp_params_t *"), ffi.typeof("mnp_params_t")):
-        params = ffi.new("mnp_params_t *")
-        params[0] = rp[0] if ffi.typeof(rp) == ffi.typeof("mnp_params_t *") else rp
-        return params
+    """The robot's mnp_params_t: the plant's defaults with the scenario's validated robot keys."""
     params = ffi.new("mnp_params_t *")
-    lib.mnp_params_default(params)
-    spec = sc.data["robot"]
-    if isinstance(spec, dict):
-        flat: dict[str, Any] = {}
-
-        def walk(prefix: str, d: dict) -> None:
-            for k, v in d.items():
-                key = f"{prefix}.{k}" if prefix else k
-                if isinstance(v, dict):
-                    walk(key, v)
-                else:
-                    flat[key] = v
-
-        walk("", spec)
-        idx = ffi.new("uint32_t *")
-        for key, v in flat.items():
-            if lib.mnp_param_find(key.encode(), idx) != 0:
-                raise InputError(f"robot.{key}", v, "a key of the plant's parameter table (robots/reference.toml)", "unknown key")
-            d = lib.mnp_param_desc(idx[0])
-            allowed = f"a number with {d.min:g} <= value <= {d.max:g} ({ffi.string(d.unit).decode()})"
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise InputError(f"robot.{key}", v, allowed, f"got {type(v).__name__}")
-            if lib.mnp_param_set(params, idx[0], float(v)) != 0:
-                raise InputError(f"robot.{key}", v, allowed)
+    _check_status(lib.mnp_params_default(params), "mnp_params_default")
+    idx = ffi.new("uint32_t *")
+    for key, v in (sc.robot_params or {}).items():
+        _check_status(lib.mnp_param_find(key.encode(), idx), f"mnp_param_find({key})")
+        _check_status(lib.mnp_param_set(params, idx[0], float(v)), f"mnp_param_set({key})")
     return params
 
 
@@ -113,6 +88,7 @@ def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int 
     cfg.heading_tolerance_rad = d["route"]["heading_tolerance_rad"]
     se = d["sensors"]
     cfg.gyro_noise_scale, cfg.gyro_bias_scale, cfg.spread_scale = se["gyro_noise_scale"], se["gyro_bias_scale"], se["spread_scale"]
+    cfg.gyro_cal_s = se["gyro_calibration_s"]
     cfg.plant = _plant_params(ffi, lib, sc)[0]
     fl = d["floor"]
     _check_status(lib.mnp_floor_init(ffi.addressof(cfg.floor), fl["mu"]), "mnp_floor_init")

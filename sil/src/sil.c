@@ -84,6 +84,7 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     cfg->gyro_noise_scale = 1.0;
     cfg->gyro_bias_scale = 1.0;
     cfg->spread_scale = 1.0;
+    cfg->gyro_cal_s = 1.0;
     mn_status_t st = mnp_params_default(&cfg->plant);
     if (st != MN_OK) {
         return st;
@@ -140,7 +141,7 @@ static mn_status_t check_config(const mns_config_t *c)
     const double reals[] = {c->duration_s, c->settle_s, c->start_pose[0], c->start_pose[1], c->start_pose[2],
                             c->v_max_mps, c->a_max_mps2, c->omega_max_radps, c->alpha_max_radps2,
                             c->tolerance_m, c->heading_tolerance_rad, c->gyro_noise_scale,
-                            c->gyro_bias_scale, c->spread_scale, c->gains.k_pos_per_s, c->gains.k_cross_per_s,
+                            c->gyro_bias_scale, c->spread_scale, c->gyro_cal_s, c->gains.k_pos_per_s, c->gains.k_cross_per_s,
                             c->gains.k_heading_per_s, c->gains.corner_max_rad, c->gains.open_speed_margin};
     for (size_t i = 0; i < sizeof reals / sizeof reals[0]; i++) {
         if (!finite(reals[i])) {
@@ -148,7 +149,7 @@ static mn_status_t check_config(const mns_config_t *c)
         }
     }
     if (!(c->duration_s > 0) || c->settle_s < 0 || c->gyro_noise_scale < 0 || c->gyro_bias_scale < 0 ||
-        c->spread_scale < 0 || !(c->gains.open_speed_margin > 0)) {
+        c->spread_scale < 0 || c->gyro_cal_s < 0 || c->gyro_cal_s > 60 || !(c->gains.open_speed_margin > 0)) {
         return MN_ERR_RANGE;
     }
     if (c->n_waypoints < 1 || c->n_waypoints > MNS_MAX_WAYPOINTS || c->n_waypoints > MN_POSCTL_MAX_WAYPOINTS) {
@@ -243,6 +244,19 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     if (st != MN_OK) {
         return st;
     }
+
+    /* Start-up: the robot stands still with the bridges idle while the master averages the gyro
+     * at its loop rate (what the firmware does before it accepts a route); the log starts after. */
+    uint32_t n_cal = (uint32_t)floor(c->gyro_cal_s * (double)c->position_hz + 0.5);
+    double gyro_sum = 0;
+    for (uint32_t i = 0; i < n_cal; i++) {
+        st = mnp_step(&sim->plant, &sim->inputs, 1.0 / (double)c->position_hz);
+        if (st != MN_OK) {
+            return st;
+        }
+        gyro_sum += sim->plant.gyro_rate_radps;
+    }
+    sim->master.gyro_bias_radps = n_cal > 0 ? gyro_sum / (double)n_cal : 0.0;
 
     /* Master: kinematics of the nominal robot (what the firmware knows), odometry, controller. */
     mns_master_t *m = &sim->master;
@@ -475,7 +489,7 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         }
     }
     /* ADXRS450 over SPI: the plant's reading is the chip's 16-bit rate word, LSB-quantised. */
-    m->gyro_radps = sim->plant.gyro_rate_radps;
+    m->gyro_radps = sim->plant.gyro_rate_radps - m->gyro_bias_radps;
     m->odom_dt_s += dt_s;
     bool updated = false;
     if (m->fresh_mask == (1u << MNS_SLAVE_COUNT) - 1u) {

@@ -39,7 +39,7 @@ def _with(path, value, base=BASE):
 
 def test_every_shipped_scenario_validates():
     names = {p.stem for p in scenario.shipped()}
-    assert {"default", "straight", "strafe", "l_route", "square", "slippery_patch"} <= names
+    assert {"default", "straight", "strafe", "l_route", "square", "slippery_patch", "slippery_side"} <= names
     for p in scenario.shipped():
         sc = scenario.load(p)
         assert sc.mode in scenario.MODES

@@ -105,6 +105,7 @@ typedef struct mns_config {
     double v_max_mps, a_max_mps2, omega_max_radps, alpha_max_radps2;
     double tolerance_m, heading_tolerance_rad;
     double gyro_noise_scale, gyro_bias_scale, spread_scale; /* factors on the plant's values */
+    double gyro_cal_s;    /* master's start-up gyro bias calibration at rest before t = 0 (0 = none) */
     mnp_params_t plant;   /* robot (nominal values; the plant draws the unit's spread from seed) */
     mnp_floor_t floor;    /* friction map */
     mns_gains_t gains;
@@ -161,7 +162,8 @@ typedef struct mns_master {
     uint8_t fresh_mask;                    /* bit s: slave s reported since the last update */
     bool have_counts;
     double odom_dt_s;                      /* time since the last odometry update */
-    double gyro_radps;                     /* last gyro sample */
+    double gyro_radps;                     /* last gyro sample, start-up bias removed */
+    double gyro_bias_radps;                /* bias measured at start-up (mean at rest) */
     double setpoint_radps[MN_WHEEL_COUNT]; /* last wheel setpoints sent */
     double duty_cmd[MN_WHEEL_COUNT];       /* last duties sent (single / open) */
     double ref[3];                         /* reference pose for the log */

@@ -1,0 +1,162 @@
+"""SIL run API: shipped scenarios reach their goals in every closed-loop mode; seeds; columns;
+bad scenarios rejected before anything runs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mecanav import result, scenario, sil
+from mecanav.errors import InputError
+
+CLOSED = ("single", "nested", "nested-slip-paper", "nested-slip")
+
+
+def _short(name, **over):
+    d = scenario.load(name).to_dict()
+    for k, v in over.items():
+        sec, key = k.split("__") if "__" in k else (None, k)
+        (d[sec] if sec else d)[key] = v
+    return d
+
+
+@pytest.mark.parametrize("mode", CLOSED)
+@pytest.mark.parametrize("name", ["straight", "strafe", "l_route", "square", "default"])
+def test_closed_loop_modes_reach_the_goal(name, mode):
+    r = sil.run(name, mode=mode)
+    goal = r.scenario.waypoints[-1]
+    # the controller reported arrival and the run stopped before its time limit
+    assert r.log["arrived"][-1] == 1
+    assert r.metrics["duration_s"] < r.scenario.data["duration_s"]
+    # independent check of the metric: true final position vs the goal
+    err = math.hypot(r.log["x"][-1] - goal[0], r.log["y"][-1] - goal[1])
+    assert err == pytest.approx(r.metrics["final_error_m"])
+    length = float(np.sum(np.hypot(*np.diff(r.scenario.route_polyline(), axis=0).T)))
+    assert err < 0.01 * length + 0.02
+    assert r.metrics["max_path_error_m"] < 0.1
+
+
+@pytest.mark.parametrize("mode", CLOSED)
+def test_slippery_patch_crossing_reaches_the_goal(mode):
+    r = sil.run("slippery_patch", mode=mode)
+    assert r.log["arrived"][-1] == 1
+    assert r.metrics["final_error_m"] < 0.05
+    # the front-left wheel really slipped on the tile, the right wheels (on mu 0.7) much less
+    fl = np.max(np.abs(r.log["slip_true_fl"]))
+    assert fl > 0.05
+    assert fl > 4 * max(np.max(np.abs(r.log["slip_true_fr"])), np.max(np.abs(r.log["slip_true_rr"])))
+    if mode == "nested-slip":
+        assert r.log["slip_flag_fl"].sum() > 0
+
+
+@pytest.mark.parametrize("mode", CLOSED)
+def test_slippery_side_controller_arrives(mode):
+    # both left wheels slip alike: the controller arrives at where its odometry says the goal is
+    r = sil.run("slippery_side", mode=mode)
+    assert r.log["arrived"][-1] == 1
+    assert np.max(np.abs(r.log["slip_true_fl"])) > 0.3 and np.max(np.abs(r.log["slip_true_rl"])) > 0.3
+
+
+def test_log_columns_and_types():
+    r = sil.run("straight", mode="nested", seed=4)
+    assert list(r.log)[: len(result.LOG_COLUMNS)] == list(result.LOG_COLUMNS)
+    n = len(r)
+    assert n == r.scenario.data["controller"]["position_hz"] * r.metrics["duration_s"] + 1 or n > 100
+    for c in r.columns:
+        assert len(r.log[c]) == n
+    assert r.log["enc_fl"].dtype == np.int64 and r.log["slip_flag_rr"].dtype == np.int64
+    dt = np.diff(r.log["t"])
+    assert np.allclose(dt, 0.01)
+    # counts are cumulative and grow on a forward run; rpm setpoints positive while cruising
+    assert r.log["enc_fl"][-1] > 0 and np.all(np.diff(r.log["enc_fl"]) >= -5)
+    assert np.max(r.log["rpm_set_fl"]) > 0
+    # the counts the master used give the wheel travel: counts / (4 cpr gear) * 2 pi r ~ distance
+    travel = r.log["enc_fl"][-1] / (4 * 512 * 15) * 2 * math.pi * 0.0762
+    assert travel == pytest.approx(3.0, rel=0.02)
+    assert set(result.METRIC_KEYS) <= set(r.metrics)
+    assert r.metrics["sim_realtime_factor"] > 1
+
+
+def test_same_seed_same_log_other_seed_different():
+    a = sil.run("straight", mode="nested-slip", seed=11)
+    b = sil.run("straight", mode="nested-slip", seed=11)
+    c = sil.run("straight", mode="nested-slip", seed=12)
+    for k in a.log:
+        assert np.array_equal(a.log[k], b.log[k]), k
+    assert len(a) != len(c) or not np.array_equal(a.log["x"], c.log["x"])
+    assert a.seed == 11 and c.seed == 12
+
+
+def test_progress_called():
+    seen = []
+    sil.run("straight", progress=lambda done, total: seen.append((done, total)))
+    assert seen and seen[-1][1] == 12.0
+    assert all(b >= a for (a, _), (b, _) in zip(seen, seen[1:]))
+
+
+def test_dict_scenario_and_robot_override():
+    base = {"route": {"goal": [1.0, 0.0, 0.0]}, "duration_s": 6.0, "seed": 5}
+    light = sil.run({**base, "robot": "reference"}, mode="open")
+    heavy = sil.run({**base, "robot": {"robot": {"mass_kg": 40.0}}}, mode="open")
+    assert heavy.scenario.robot_params == {"robot.mass_kg": 40.0}
+    # same constant drive, twice the mass: it accelerates later, so it lags all the way
+    assert heavy.log["x"][50] < light.log["x"][50]
+    r = sil.run({**base, "robot": {"robot": {"mass_kg": 40.0}}}, mode="nested")
+    assert r.log["arrived"][-1] == 1
+
+
+@pytest.mark.parametrize("robot, key", [
+    ({"robot": {"mass_kgs": 1.0}}, "robot.robot.mass_kgs"),
+    ({"robot": {"mass_kg": -1.0}}, "robot.robot.mass_kg"),
+    ({"encoder": {"cpr": 512.5}}, "robot.encoder.cpr"),
+    ({"motor": {"resistance_ohm": "low"}}, "robot.motor.resistance_ohm"),
+    ("no_such_robot", "robot"),
+])
+def test_bad_robot_rejected(monkeypatch, robot, key):
+    _no_native_run(monkeypatch)
+    with pytest.raises(InputError) as ei:
+        sil.run({"robot": robot, "route": {"goal": [1.0, 0.0, 0.0]}})
+    assert ei.value.name == key
+
+
+def _no_native_run(monkeypatch):
+    def boom():
+        raise AssertionError("the simulation was started for a bad scenario")
+
+    monkeypatch.setattr(sil, "_native", boom)
+
+
+@pytest.mark.parametrize("over, key", [
+    ({"controller": {"mode": "turbo"}}, "controller.mode"),
+    ({"speeds": {"v_max_mps": "fast"}}, "speeds.v_max_mps"),
+    ({"speeds": {"v_max_mps": 99.0}}, "speeds.v_max_mps"),
+    ({"floor": {"friction": 0.5}}, "floor.friction"),
+    ({"controller": {"rpm_hz": 1234}}, "controller.rpm_hz"),
+])
+def test_bad_scenario_nothing_runs(monkeypatch, over, key):
+    _no_native_run(monkeypatch)
+    d = {"robot": "reference", "route": {"goal": [1.0, 0.0, 0.0]}}
+    for sec, v in over.items():
+        d[sec] = v
+    with pytest.raises(InputError) as ei:
+        sil.run(d)
+    assert ei.value.name == key
+
+
+def test_bad_mode_and_seed_nothing_runs(monkeypatch):
+    _no_native_run(monkeypatch)
+    with pytest.raises(InputError) as ei:
+        sil.run("straight", mode="manual")
+    assert ei.value.name == "mode"
+    with pytest.raises(InputError) as ei:
+        sil.run("straight", seed=-3)
+    assert ei.value.name == "seed"
+
+
+def test_path_distance_against_hand_values():
+    poly = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
+    pts = np.array([[1.0, 0.5], [2.5, 0.5], [3.0, 2.0], [-1.0, 0.0]])
+    d = result.path_distance(pts, poly)
+    assert d == pytest.approx([0.5, 0.5, math.sqrt(2.0), 1.0])
