@@ -1,0 +1,202 @@
+"""Software-in-the-loop runs from Python: the C runner (sil/, ``mns_``) through the binding.
+
+:func:`run` takes a scenario (path, shipped name, dict or :class:`mecanav.scenario.Scenario`),
+validates it completely, then runs the plant, the slaves' RPM loops and the master's position
+loop in C at their own rates and returns a :class:`mecanav.result.RunResult`. Nothing touches the
+disk. Files, plots and the CLI (``mecanav run``) are built on top of this in
+:mod:`mecanav.outputs`.
+
+Example::
+
+    from mecanav import sil
+    r = sil.run("straight", mode="nested", seed=3)
+    print(r.metrics["final_error_m"], r.log["x"][-1])
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from . import scenario as _scenario
+from .errors import InputError, MecanavError
+from .result import EXTRA_COLUMNS, LOG_COLUMNS, WHEELS, RunResult
+
+MODES = _scenario.MODES
+MODE_ENUM = {
+    "open": "MNS_MODE_OPEN",
+    "single": "MNS_MODE_SINGLE",
+    "nested": "MNS_MODE_NESTED",
+    "nested-slip-paper": "MNS_MODE_NESTED_SLIP_PAPER",
+    "nested-slip": "MNS_MODE_NESTED_SLIP",
+}
+
+ProgressFn = Callable[[float, float], Any]
+"""``progress(simulated_s, duration_s)``: called after every simulated second (and at the end)."""
+
+
+def _native():
+    try:
+        from . import _native as nat
+    except ImportError as exc:  # pragma: no cover - the package is always built with the extension
+        raise MecanavError(f"the native extension is not built ({exc}); run `make native`") from exc
+    if not hasattr(nat.lib, "mns_init"):
+        raise MecanavError("the SIL runner (sil/src, mns_init) is not in this build of mecanav._native")
+    return nat.ffi, nat.lib
+
+
+def _check_status(status: int, what: str) -> None:
+    if status == 0:
+        return
+    ffi, lib = _native()
+    raise MecanavError(f"{what} failed: {ffi.string(lib.mn_status_str(status)).decode()}")
+
+
+def _plant_params(ffi, lib, sc: _scenario.Scenario):
+    """The robot's mnp_params_t: the plant's defaults with the scenario's validated robot keys."""
+    params = ffi.new("mnp_params_t *")
+    _check_status(lib.mnp_params_default(params), "mnp_params_default")
+    idx = ffi.new("uint32_t *")
+    for key, v in (sc.robot_params or {}).items():
+        _check_status(lib.mnp_param_find(key.encode(), idx), f"mnp_param_find({key})")
+        _check_status(lib.mnp_param_set(params, idx[0], float(v)), f"mnp_param_set({key})")
+    return params
+
+
+def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int | None = None):
+    """Fill a C ``mns_config_t`` from a validated scenario (returns the cffi pointer)."""
+    ffi, lib = _native()
+    d = sc.data
+    cfg = ffi.new("mns_config_t *")
+    _check_status(lib.mns_config_default(cfg), "mns_config_default")
+    cfg.mode = getattr(lib, MODE_ENUM[mode or sc.mode])
+    c = d["controller"]
+    cfg.position_hz, cfg.rpm_hz, cfg.plant_hz, cfg.uart_baud = c["position_hz"], c["rpm_hz"], c["plant_hz"], c["uart_baud"]
+    cfg.duration_s = d["duration_s"]
+    cfg.seed = sc.seed if seed is None else seed
+    cfg.start_pose = list(sc.start)
+    wps = sc.waypoints
+    cfg.n_waypoints = len(wps)
+    for i, w in enumerate(wps):
+        cfg.waypoints[i] = list(w)
+    sp = d["speeds"]
+    cfg.v_max_mps, cfg.a_max_mps2 = sp["v_max_mps"], sp["a_max_mps2"]
+    cfg.omega_max_radps, cfg.alpha_max_radps2 = sp["omega_max_radps"], sp["alpha_max_radps2"]
+    cfg.tolerance_m = d["route"]["tolerance_m"]
+    cfg.heading_tolerance_rad = d["route"]["heading_tolerance_rad"]
+    se = d["sensors"]
+    cfg.gyro_noise_scale, cfg.gyro_bias_scale, cfg.spread_scale = se["gyro_noise_scale"], se["gyro_bias_scale"], se["spread_scale"]
+    cfg.gyro_cal_s = se["gyro_calibration_s"]
+    cfg.plant = _plant_params(ffi, lib, sc)[0]
+    fl = d["floor"]
+    _check_status(lib.mnp_floor_init(ffi.addressof(cfg.floor), fl["mu"]), "mnp_floor_init")
+    for i, p in enumerate(fl["patch"]):
+        st = lib.mnp_floor_add_rect(ffi.addressof(cfg.floor), p["x_min_m"], p["y_min_m"], p["x_max_m"], p["y_max_m"], p["mu"])
+        if st != 0:
+            raise InputError(f"floor.patch[{i}]", p, "a rectangle with min < max and 0 < mu <= 2")
+    return cfg
+
+
+_WHEEL_ARRAYS = {
+    "enc_counts": "enc", "rpm_set": "rpm_set", "rpm_meas": "rpm_meas", "slip_true_mps": "slip_true",
+    "slip_flag": "slip_flag", "current_a": "current", "duty": "duty",
+}
+_SCALARS = {
+    "t_s": "t", "x_m": "x", "y_m": "y", "theta_rad": "theta", "x_est_m": "x_est", "y_est_m": "y_est",
+    "theta_est_rad": "theta_est", "x_ref_m": "x_ref", "y_ref_m": "y_ref", "theta_ref_rad": "theta_ref",
+    "gyro_rate_radps": "gyro_rate", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
+}
+_CTYPES = {"double": "<f8", "int32_t": "<i4", "uint8_t": "u1"}
+
+
+def record_dtype(ffi) -> np.dtype:
+    """numpy dtype matching the C ``mns_log_record_t`` layout (field offsets from cffi)."""
+    t = ffi.typeof("mns_log_record_t")
+    names, formats, offsets = [], [], []
+    for name, f in t.fields:
+        ft = f.type
+        if ft.kind == "array":
+            formats.append((_CTYPES[ft.item.cname], (ft.length,)))
+        else:
+            formats.append(_CTYPES[ft.cname])
+        names.append(name)
+        offsets.append(f.offset)
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": ffi.sizeof(t)})
+
+
+def _columns(raw: np.ndarray) -> dict[str, np.ndarray]:
+    """Structured records -> log columns named as in log.csv."""
+    log: dict[str, np.ndarray] = {}
+    for cname, col in _SCALARS.items():
+        log[col] = raw[cname].astype(np.int64 if cname == "arrived" else np.float64)
+    for cname, prefix in _WHEEL_ARRAYS.items():
+        a = raw[cname]
+        for i, w in enumerate(WHEELS):
+            log[f"{prefix}_{w}"] = a[:, i].astype(np.int64 if cname in ("enc_counts", "slip_flag") else np.float64)
+    return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS)}
+
+
+def _run_info(sim) -> dict[str, Any]:
+    m = sim.master
+    return {
+        "uart_frames_master_ok": int(m.frames_ok),
+        "uart_frames_master_bad": int(m.frames_bad),
+        "uart_frames_dropped": int(sum(sim.down[s].frames_dropped + sim.up[s].frames_dropped for s in range(2))),
+        "uart_bytes": int(sum(sim.down[s].bytes_sent + sim.up[s].bytes_sent for s in range(2))),
+        "position_ticks": int(sim.pos_ticks),
+    }
+
+
+def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
+        progress: ProgressFn | None = None) -> RunResult:
+    """Run one scenario in the SIL and return its log and metrics.
+
+    Parameters
+    ----------
+    scenario : path, shipped scenario name, dict or Scenario; ``None`` = scenarios/default.toml.
+    mode : controller mode overriding the scenario's (``open``, ``single``, ``nested``,
+        ``nested-slip-paper``, ``nested-slip``).
+    seed : seed overriding the scenario's (0 .. 2**32-1).
+    progress : optional ``progress(simulated_s, duration_s)`` callback.
+
+    Raises
+    ------
+    InputError
+        for a bad scenario, mode or seed, before anything runs.
+    """
+    sc = _scenario.load(scenario)
+    if mode is not None and mode not in MODES:
+        raise InputError("mode", mode, "one of " + ", ".join(MODES))
+    sc = sc.with_overrides(mode=mode, seed=seed)
+    ffi, lib = _native()
+    cfg = native_config(sc)
+    sim = ffi.new("mns_sim_t *")
+    _check_status(lib.mns_init(sim, cfg), "mns_init")
+    n_max = int(lib.mns_max_records(cfg))
+    buf = ffi.new("mns_log_record_t[]", n_max)
+    chunk = max(1, int(sc.data["controller"]["position_hz"]))
+    n_done = 0
+    n_out = ffi.new("uint32_t *")
+    duration = float(sc.data["duration_s"])
+    t0 = time.perf_counter()
+    while n_done < n_max and not lib.mns_finished(sim):
+        k = min(chunk, n_max - n_done)
+        _check_status(lib.mns_run(sim, buf + n_done, k, n_out), "mns_run")
+        n_done += int(n_out[0])
+        if progress is not None:
+            progress(min(float(sim.t_s), duration), duration)
+        if n_out[0] == 0:
+            break
+    wall = time.perf_counter() - t0
+    raw = np.frombuffer(ffi.buffer(buf, n_done * ffi.sizeof("mns_log_record_t")), dtype=record_dtype(ffi)).copy()
+    log = _columns(raw)
+    sim_t = float(log["t"][-1]) if n_done else 0.0
+    rtf = sim_t / wall if wall > 0 else float("inf")
+    res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=sc.mode, seed=sc.seed, wall_time_s=wall)
+    res.info.update(_run_info(sim))
+    return res
+
+
+__all__ = ["run", "MODES", "LOG_COLUMNS", "EXTRA_COLUMNS", "WHEELS", "native_config"]
