@@ -124,8 +124,11 @@ class PaperConfig:
     fig8_speed_mps: float = 2.0
     fig8_accel_mps2: float = 4.0
     fig8_patch_mu: float = 0.2
-    fig8_patch_x_m: tuple = (-0.3, 1.0)
-    fig8_patch_y_m: tuple = (0.05, 0.6)
+    #: patch length along x; shorter than the wheelbase (2 lx = 0.44 m) so that one wheel at a time is on it
+    fig8_patch_len_m: float = 0.3
+    fig10_sweep_hz: tuple = (50, 25, 20, 10)
+    #: fig9 extra arm: gyro bias after a zero-rate calibration at rest (x of the plant's bias)
+    fig9_zeroed_gyro_bias_scale: float = 0.1
     settle_margin_s: float = 3.0
 
     def single_rate(self) -> int:
@@ -134,10 +137,13 @@ class PaperConfig:
 
 @dataclass
 class Arm:
-    name: str  # "baseline", "improved", or an extra arm
+    name: str  # "baseline", "improved", or an extra arm's name
     label: str
     mode: str
     scenario: dict
+    #: extra arms only: "alt-baseline" (compared with the improved arm) or "alt-improved"
+    #: (compared with the baseline arm)
+    role: str = ""
 
 
 @dataclass
@@ -175,6 +181,18 @@ def _scenario(cfg: PaperConfig, name: str, length_m: float, speed_mps: float, ac
         "sensors": {"gyro_noise_scale": cfg.gyro_noise_scale, "gyro_bias_scale": cfg.gyro_bias_scale,
                     "spread_scale": cfg.spread_scale},
     }
+
+
+def _with_sensors(sc: dict, **sensors) -> dict:
+    out = copy.deepcopy(sc)
+    out["sensors"].update(sensors)
+    return out
+
+
+def _with_rate(sc: dict, position_hz: int) -> dict:
+    out = copy.deepcopy(sc)
+    out["controller"]["position_hz"] = position_hz
+    return out
 
 
 def _common_settings(cfg: PaperConfig) -> list:
@@ -216,7 +234,9 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
         paper_figure="Fig. 9", paper_improvement_pct=91.0, error="lateral_end_m",
         error_text="|Y - Y_dest| at the end of the run (the paper's error)",
         arms=[Arm("baseline", "open loop (\"manual\": constant drive from the nominal motor model)", "open", s9),
-              Arm("improved", "closed position loop (nested, no slip negation)", "nested", s9)],
+              Arm("improved", "closed position loop (nested, no slip negation)", "nested", s9),
+              Arm("gyro_zeroed", "closed position loop, gyro zeroed at rest before the run", "nested",
+                  _with_sensors(s9, gyro_bias_scale=cfg.fig9_zeroed_gyro_bias_scale), role="alt-improved")],
         goal=(cfg.fig9_length_m, 0.0, 0.0),
         conditions=(f"straight {cfg.fig9_length_m:g} m along x at {cfg.fig9_speed_mps:g} m/s "
                     f"(a {cfg.fig9_accel_mps2:g} m/s^2), mu {cfg.floor_mu:g}"),
@@ -231,6 +251,10 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "at constant speed and stops at X_dest; with perfect timing, so only drift is measured"),
             ("closed-loop arm", "nested loops, least squares + gyro heading odometry",
              "the paper's closed loop here has no slip elimination"),
+            ("extra arm: gyro zeroed", f"gyro bias x{cfg.fig9_zeroed_gyro_bias_scale:g}",
+             "not the paper's comparison: what a firmware that averages the gyro at rest for ~1 s before "
+             "moving leaves of the bias (about the noise density, 0.015 deg/s, against the plant's "
+             "0.2 deg/s start-up bias); it shows how much of the closed loop's error is heading drift"),
         ]))
 
     s10n = _scenario(cfg, "fig10_single_vs_nested", cfg.fig10_length_m, cfg.fig10_speed_mps, cfg.fig10_accel_mps2)
@@ -241,7 +265,10 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
         paper_figure="Fig. 10", paper_improvement_pct=80.0, error="rms_path_m",
         error_text="path error: RMS over the run of the distance from the true position to the route",
         arms=[Arm("baseline", f"single loop (position + RPM control together at {single_hz} Hz)", "single", s10s),
-              Arm("improved", f"nested loops (position {cfg.position_hz} Hz, RPM {cfg.rpm_hz} Hz)", "nested", s10n)],
+              Arm("improved", f"nested loops (position {cfg.position_hz} Hz, RPM {cfg.rpm_hz} Hz)", "nested", s10n)]
+        + [Arm(f"single_{hz}hz", f"single loop at {hz} Hz (slower master, sensitivity)", "single",
+               _with_rate(s10n, hz), role="alt-baseline")
+           for hz in cfg.fig10_sweep_hz if hz < single_hz and cfg.rpm_hz % hz == 0],
         goal=(cfg.fig10_length_m, 0.0, 0.0),
         conditions=(f"straight {cfg.fig10_length_m:g} m at {cfg.fig10_speed_mps:g} m/s "
                     f"(a {cfg.fig10_accel_mps2:g} m/s^2), single loop {single_hz} Hz, nested "
@@ -260,12 +287,20 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              f"tick is {budget['rate_hz']} Hz (derivation below)"),
             ("single-loop gains", "the SIL's single-loop RPM PID, tuned at that rate",
              "the baseline gets its own tuning, not the nested loop's gains"),
+            ("slower single loops", ", ".join(f"{hz} Hz" for hz in cfg.fig10_sweep_hz),
+             "extra arms, not the paper's comparison: how slow the single loop must be before it "
+             "oscillates (a master busier than our budget assumes, e.g. with unoptimised float code)"),
         ]))
 
-    patch = {"x_min_m": cfg.fig8_patch_x_m[0], "x_max_m": cfg.fig8_patch_x_m[1],
-             "y_min_m": cfg.fig8_patch_y_m[0], "y_max_m": cfg.fig8_patch_y_m[1], "mu": cfg.fig8_patch_mu}
+    L8, pl = cfg.fig8_length_m, cfg.fig8_patch_len_m
+    patches = [
+        # under the left wheels where the robot accelerates: FL starts on it, RL rolls onto it
+        {"x_min_m": 0.05, "x_max_m": 0.05 + pl, "y_min_m": 0.05, "y_max_m": 0.6, "mu": cfg.fig8_patch_mu},
+        # under the right wheels where the robot brakes: FR is on it while the robot stops
+        {"x_min_m": L8 - pl / 2, "x_max_m": L8 + pl / 2, "y_min_m": -0.6, "y_max_m": -0.05, "mu": cfg.fig8_patch_mu},
+    ]
     s8 = _scenario(cfg, "fig8_slip_negation", cfg.fig8_length_m, cfg.fig8_speed_mps, cfg.fig8_accel_mps2,
-                   patches=[patch])
+                   patches=patches)
     exps.append(Experiment(
         key="fig8_slip_negation", title="Fig. 8: nested loop without vs with the paper's slip negation",
         paper_figure="Fig. 8", paper_improvement_pct=None, error="final_m",
@@ -273,33 +308,37 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
                    "end is reported beside it",
         arms=[Arm("baseline", "nested, least squares + gyro heading (no slip negation)", "nested", s8),
               Arm("improved", "nested + the paper's triplet slip negation", "nested-slip-paper", s8),
-              Arm("identifier", "nested + mecanav's wheel-naming slip identifier", "nested-slip", s8)],
+              Arm("identifier", "nested + mecanav's wheel-naming slip identifier", "nested-slip", s8,
+                  role="alt-improved")],
         goal=(cfg.fig8_length_m, 0.0, 0.0),
         conditions=(f"straight {cfg.fig8_length_m:g} m at {cfg.fig8_speed_mps:g} m/s, a "
-                    f"{cfg.fig8_accel_mps2:g} m/s^2, left wheels on mu {cfg.fig8_patch_mu:g} for x in "
-                    f"[{cfg.fig8_patch_x_m[0]:g}, {cfg.fig8_patch_x_m[1]:g}] m"),
+                    f"{cfg.fig8_accel_mps2:g} m/s^2, two {pl:g} m patches of mu {cfg.fig8_patch_mu:g}: "
+                    f"left side where it accelerates, right side where it brakes"),
         settings=[
             ("speed", f"{cfg.fig8_speed_mps:g} m/s", "the paper's 200 cm/s, \"deliberately increasing slip\""),
             ("acceleration", f"{cfg.fig8_accel_mps2:g} m/s^2", "hard, as a real run at 2 m/s starts: "
              "within what the drive can give (6 A peak per driver: ~5.8 m/s^2 at 20 kg) but above "
              f"what mu {cfg.fig8_patch_mu:g} holds (~{9.81 * cfg.fig8_patch_mu:.1f} m/s^2), so the "
              "wheels on the patch spin while the robot accelerates"),
-            ("slippery patch", f"mu {cfg.fig8_patch_mu:g} under the left wheels (y {cfg.fig8_patch_y_m[0]:g} "
-             f"to {cfg.fig8_patch_y_m[1]:g} m) for x {cfg.fig8_patch_x_m[0]:g} to {cfg.fig8_patch_x_m[1]:g} m",
-             "DESIGN's slippery range (0.15-0.3, e.g. a dusty or wet tile) over the acceleration "
-             "zone, under one side only: the way real slip happens (one side loses grip), and the "
-             "case the gyro can detect (it makes the robot yaw)"),
+            ("slippery patches", f"mu {cfg.fig8_patch_mu:g}, {pl:g} m long: x {0.05:g} to {0.05 + pl:g} m "
+             f"under the left wheels (y 0.05 to 0.6 m), x {L8 - pl / 2:g} to {L8 + pl / 2:g} m under "
+             "the right wheels (y -0.6 to -0.05 m)",
+             "DESIGN's slippery range (0.15-0.3, a dusty or wet tile) where the robot accelerates and "
+             "where it brakes, the two moments a wheel needs grip; under one side only, as real slip "
+             "happens, and shorter than the wheelbase (0.44 m) so one wheel at a time slips: the "
+             "case the paper's method is meant for (it \"works only if a single wheel slips\")"),
             ("third arm", "nested + mecanav's identifier", "shown for reference; it is not part of "
              "the paper's comparison"),
         ]))
     return exps
 
 
+#: (summary key, label, mecanav.odometry mode) of the compared odometry methods.
 SLIP_METHODS = [
-    ("wheels", "wheels only (least squares, heading from the wheels)", "MN_ODOM_WHEELS"),
-    ("lsq_gyro", "least squares + gyro heading (WPILib's way)", "MN_ODOM_LSQ_GYRO"),
-    ("paper_triplet", "the paper's triplet rule", "MN_ODOM_PAPER_TRIPLET"),
-    ("slip_id", "mecanav's wheel-naming identifier", "MN_ODOM_SLIP_ID"),
+    ("wheels", "wheels only (least squares, heading from the wheels)", "wheels"),
+    ("lsq_gyro", "least squares + gyro heading (WPILib's way)", "lsq-gyro"),
+    ("paper_triplet", "the paper's triplet rule", "paper-triplet"),
+    ("slip_id", "mecanav's wheel-naming identifier", "slip-id"),
 ]
 
 
@@ -329,20 +368,59 @@ def run_errors(log: dict, metrics: dict, goal) -> dict:
     }
 
 
-def replay_odometry(log: dict, scenario: dict, modes) -> dict:
-    """Final odometry error of each core odometry mode fed the run's logged counts and gyro.
+def replay_geometry(scenario: dict):
+    """The nominal robot the master's odometry assumes (what the SIL gives its odometry).
 
-    Uses :func:`mecanav.odometry.replay` (the C core through the binding); raises ImportError or
-    AttributeError when that is not available.
+    Returns ``(Kinematics, encoder counts per turn, gear ratio, wheel free speed rad/s)``: wheel
+    positions (+-lx, +-ly), roller angles and radius of the scenario's robot without the drawn
+    spread, like the SIL's master.
+    """
+    from . import scenario as _sc
+    from . import sil
+    from .kinematics import Kinematics, WheelGeometry
+
+    cfg = sil.native_config(_sc.from_dict(scenario))
+    p = cfg.plant
+    sx, sy = (1, 1, -1, -1), (1, -1, 1, -1)
+    kin = Kinematics([WheelGeometry(sx[w] * p.lx_m, sy[w] * p.ly_m, 0.0, p.roller_angle_rad[w], p.wheel_radius_m)
+                      for w in range(4)])
+    free_radps = p.motor_no_load_speed_rpm * (2 * math.pi / 60) / p.gear_ratio
+    return kin, int(p.encoder_cpr), float(p.gear_ratio), float(free_radps)
+
+
+def replay_odometry(log: dict, scenario: dict, modes) -> dict:
+    """Final odometry error of each core odometry mode fed the run's logged readings (m).
+
+    The logged cumulative counts, gyro rate, wheel setpoints (``rpm_set_*``) and duties
+    (``duty_*``) of every position-loop tick go through :class:`mecanav.odometry.Odometry` (the C
+    core) once per mode, from the scenario's start pose; the error is the distance between the
+    final estimate and the true final position. ``modes``: ``[(key, odometry mode name), ...]``.
     """
     from . import odometry as mo
 
-    fn = getattr(mo, "replay")
+    kin, cpr, gear, free = replay_geometry(scenario)
+    W = analysis.WHEELS
+    counts = np.stack([np.asarray(log[f"enc_{w}"]) for w in W], axis=1).astype(np.int64)
+    gyro = np.asarray(log["gyro_rate"], dtype=float)
+    setp = np.stack([np.asarray(log[f"rpm_set_{w}"], dtype=float) for w in W], axis=1) * (2 * math.pi / 60)
+    duty = (np.clip(np.stack([np.asarray(log[f"duty_{w}"], dtype=float) for w in W], axis=1), -1, 1)
+            if all(f"duty_{w}" in log for w in W) else None)
+    t = np.asarray(log["t"], dtype=float)
+    st = scenario["start"]
+    start = (st["x_m"], st["y_m"], st["theta_rad"])
+    x, y = float(log["x"][-1]), float(log["y"][-1])
     out = {}
-    x, y = np.asarray(log["x"]), np.asarray(log["y"])
     for key, mode in modes:
-        est = fn(log, scenario, mode)
-        out[key] = float(math.hypot(float(est["x"][-1]) - x[-1], float(est["y"][-1]) - y[-1]))
+        odo = mo.Odometry(kin, mode=mode, counts_per_turn=cpr, decoding=4, gear_ratio=gear,
+                          counts=[int(c) for c in counts[0]], pose=start, slip={"wheel_free_speed_radps": free})
+        for k in range(1, t.size):
+            dt = t[k] - t[k - 1]
+            if not dt > 0:
+                continue
+            odo.update([int(c) for c in counts[k]], dt, float(gyro[k]), setp[k],
+                       None if duty is None else duty[k])
+        ex, ey, _ = odo.pose
+        out[key] = float(math.hypot(ex - x, ey - y))
     return out
 
 
@@ -372,7 +450,7 @@ def _job(job, runner=None):
     }
     idx = _decimate(t.size)
     out = {
-        "key": job["key"], "arm": job["arm"], "seed": job["seed"], "mode": job["mode"], "rel": job["rel"],
+        "key": job["key"], "arm": job["arm"], "role": job.get("role", ""), "seed": job["seed"], "mode": job["mode"], "rel": job["rel"],
         "metrics": metrics, "errors": errs, "wall_s": wall,
         "x": x[idx], "y": y[idx], "t": t[idx], "dist": dist[idx],
         "curves": {k: v[idx] for k, v in curves.items()},
@@ -433,7 +511,9 @@ def make_jobs(exps: list, seeds: list, tmp_root: Path) -> list:
                 jobs.append({
                     "key": e.key, "arm": a.name, "seed": s, "mode": a.mode, "scenario": a.scenario,
                     "goal": e.goal, "tmp_root": str(tmp_root), "rel": f"runs/{e.key}/{a.name}/seed-{s:03d}",
-                    "oscillation": e.key == "fig10_single_vs_nested" and s == seeds[0],
+                    "oscillation": e.key == "fig10_single_vs_nested" and s == seeds[0]
+                    and (a.role == "" or a.scenario["controller"]["position_hz"] == min(
+                        x.scenario["controller"]["position_hz"] for x in e.arms)),
                     "replay": e.key == "fig8_slip_negation" and a.name in ("baseline", "improved"),
                 })
     return jobs
@@ -475,17 +555,31 @@ def summarize(exps: list, results: list, seeds: list) -> dict:
             io = [r["errors"]["odom_m"] for r in imp]
             entry["odometry_error_m"] = {"baseline": analysis.mean_std(bo), "improved": analysis.mean_std(io),
                                          "improvement_pct": analysis.improvement_summary(bo, io)}
-            extra = _by(results, e.key, "identifier")
-            if extra:
-                xi = [r["errors"][e.error] for r in extra]
-                xo = [r["errors"]["odom_m"] for r in extra]
-                entry["identifier"] = {"label": e.arm("identifier").label, "mode": e.arm("identifier").mode,
-                                       "error_m": analysis.mean_std(xi), "odometry_error_m": analysis.mean_std(xo),
-                                       "improvement_pct": analysis.improvement_summary(b, xi),
-                                       "per_seed_error_m": xi}
+            # the odometry replay in the nested-loop runs vs the loop's own estimate (same method)
+            chk = [abs(r["replay"]["lsq_gyro"] - r["errors"]["odom_m"]) for r in base if "replay" in r]
+            if chk:
+                entry["replay_check_m"] = {"max_abs_diff_lsq_gyro_vs_in_loop": max(chk)}
         if e.key == "fig10_single_vs_nested":
             entry["max_path_error_m"] = {"baseline": analysis.mean_std([r["errors"]["max_path_m"] for r in base]),
                                          "improved": analysis.mean_std([r["errors"]["max_path_m"] for r in imp])}
+        extras = {}
+        for a in e.arms:
+            if a.name in ("baseline", "improved"):
+                continue
+            rr = _by(results, e.key, a.name)
+            v = [r["errors"][e.error] for r in rr]
+            x = {"label": a.label, "mode": a.mode, "role": a.role, "error_m": analysis.mean_std(v),
+                 "per_seed_error_m": v, "arrived": sum(bool(r["metrics"].get("arrived")) for r in rr),
+                 "position_hz": a.scenario["controller"]["position_hz"]}
+            # alt-baseline: how much better the improved arm is than it; alt-improved: how much
+            # better it is than the baseline
+            x["improvement_pct"] = (analysis.improvement_summary(v, i) if a.role == "alt-baseline"
+                                    else analysis.improvement_summary(b, v))
+            if e.key == "fig8_slip_negation":
+                x["odometry_error_m"] = analysis.mean_std([r["errors"]["odom_m"] for r in rr])
+            extras[a.name] = x
+        if extras:
+            entry["extra_arms"] = extras
         out[e.key] = entry
     out["slip_methods"] = summarize_slip_methods(exps, results, seeds)
     return out
@@ -545,7 +639,7 @@ def figures(exps: list, results: list) -> dict:
     figs = {}
     by_key = {e.key: e for e in exps}
     for e in exps:
-        arms = [a for a in e.arms]
+        arms = [a for a in e.arms if a.role != "alt-baseline"]
         ref = (np.array([0.0, e.goal[0]]), np.array([0.0, e.goal[1]]))
         curve = {"lateral_end_m": "lateral_m", "rms_path_m": "path_m", "final_m": "odom_m"}[e.error]
         ylabel = {"lateral_m": "|Y - Y_dest| (mm)", "path_m": "distance to the route (mm)",
@@ -636,10 +730,15 @@ def table_rows(exps: list, summary: dict) -> list:
             o = s["odometry_error_m"]
             rows.append([f"{e.key} (odometry error at the end)", _mm(o["baseline"]), _mm(o["improved"]),
                          _pct(o["improvement_pct"]), "no number", "same runs"])
-        if "identifier" in s:
-            x = s["identifier"]
-            rows.append([f"{e.key}: nested vs {x['mode']} (not in the paper)", _mm(s["baseline_error_m"]),
-                         _mm(x["error_m"]), _pct(x["improvement_pct"]), "-", "same runs' seeds"])
+        for name, x in s.get("extra_arms", {}).items():
+            if x["role"] == "alt-baseline":
+                rows.append([f"{e.key}: {x['mode']} at {x['position_hz']} Hz vs {s['improved']['mode']} "
+                             "(sensitivity, not the paper's)", _mm(x["error_m"]), _mm(s["improved_error_m"]),
+                             _pct(x["improvement_pct"]), "-", "same seeds and scenario"])
+            else:
+                rows.append([f"{e.key}: {s['baseline']['mode']} vs {x['label']} (not in the paper)",
+                             _mm(s["baseline_error_m"]), _mm(x["error_m"]), _pct(x["improvement_pct"]), "-",
+                             "same seeds and scenario"])
     sm = summary["slip_methods"]
     base = sm["methods"]["lsq_gyro"]
     for key, label, _ in SLIP_METHODS:
@@ -667,22 +766,44 @@ def _finding(e: Experiment, s: dict) -> str:
     if e.paper_improvement_pct is None:
         return txt + " The paper gives no number for this figure."
     if p["ci95_high"] < e.paper_improvement_pct:
-        why = {
-            "fig9_open_vs_closed": (
-                " Below the paper's figure: our open loop is an idealised operator (exact nominal "
-                "timing, no steering corrections needed since only the unit-to-unit spread disturbs "
-                "it), so its drift is only what the +-5 % motor spread produces; the paper's manual "
-                "run had a human, real floor irregularities and a real gearbox backlash."),
-            "fig10_single_vs_nested": (
-                " Below the paper's figure: the single loop runs at the rate the hardware budget "
-                "allows, with its own tuned PID; at that rate (and with the UART's latency modelled) "
-                "it does not oscillate as much as the paper's. The paper gives neither its rates nor "
-                "its gains, so its single loop was probably slower or tuned less carefully."),
-        }.get(e.key, "")
-        return txt + f" This is below the paper's {e.paper_improvement_pct:.0f} %." + why
+        return txt + f" This is below the paper's {e.paper_improvement_pct:.0f} %. " + _why_below(e, s)
     if p["ci95_low"] > e.paper_improvement_pct:
         return txt + f" This is above the paper's {e.paper_improvement_pct:.0f} %."
     return txt + f" The paper's {e.paper_improvement_pct:.0f} % lies within the interval."
+
+
+def _why_below(e: Experiment, s: dict) -> str:
+    """Why a result is below the paper's, from the runs' own numbers."""
+    ex = s.get("extra_arms", {})
+    if e.key == "fig9_open_vs_closed":
+        txt = ("The closed loop's remaining error is heading drift: its odometry takes the heading from "
+               "the gyro, whose start-up bias (0.2 deg/s sigma in the plant, not calibrated away) turns "
+               "into a sideways error that grows with distance and that no position feedback can see. ")
+        z = ex.get("gyro_zeroed")
+        if z:
+            txt += (f"With the gyro zeroed at rest before the run the closed loop's error is "
+                    f"{_mm(z['error_m'])} mm and the improvement {_pct(z['improvement_pct'])}. ")
+        return txt + ("The open loop drifts only as much as the modelled spread makes it (motor "
+                      "constants +-5 %, wheel radius +-0.5 %); the paper's manual run had an operator "
+                      "and a real floor, and the paper gives neither its spread nor its run length.")
+    if e.key == "fig10_single_vs_nested":
+        bad = sorted((x["position_hz"], x) for x in ex.values()
+                     if x["improvement_pct"]["mean"] is not None and x["improvement_pct"]["ci95_low"] > 50)
+        ok = sorted(x["position_hz"] for x in ex.values()
+                    if x["improvement_pct"]["mean"] is not None and x["improvement_pct"]["ci95_low"] <= 50)
+        txt = ("At the rate the hardware budget allows, the single loop (a PI with feedforward from the "
+               "nominal motor model, tuned at its rate) tracks wheel speed almost as well as the fast "
+               "RPM loop: the drive's mechanical time constant (~0.15 s) is long against its period, and "
+               "both arms then share the same dominant error (the gyro's heading drift). ")
+        if bad:
+            hz, x = bad[-1]
+            txt += (f"The slower single loops show where the paper's behaviour appears: down to "
+                    f"{min(ok) if ok else '-'} Hz the single loop stays close to the nested one; at {hz} Hz it "
+                    f"oscillates (close-up figure) and the nested loop is {_pct(x['improvement_pct'])} better. ")
+        return txt + ("The paper gives neither its loop rates nor its gains; its single loop most likely ran "
+                      "much slower than this budget (unoptimised floating point, blocking UART reads) or "
+                      "without feedforward.")
+    return ""
 
 
 def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
@@ -707,12 +828,12 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
     for e in exps:
         s = summary[e.key]
         doc.add(rp.Heading(e.title), rp.Para(f"Error: {e.error_text}. Conditions: {e.conditions}."),
-                rp.Table(["arm", "controller mode", "error (mm)", "arrived"],
-                         [[a.label, f"`{a.mode}`",
+                rp.Table(["arm", "controller mode", "position loop", "error (mm)", "arrived"],
+                         [[a.label, f"`{a.mode}`", f"{a.scenario['controller']['position_hz']} Hz",
                            _mm(s[a.name + "_error_m"]) if a.name in ("baseline", "improved")
-                           else _mm(s["identifier"]["error_m"]),
-                           (f"{s[a.name]['arrived']}/{len(s['seeds'])}" if a.name in ("baseline", "improved")
-                            else "-")] for a in e.arms]),
+                           else _mm(s["extra_arms"][a.name]["error_m"]),
+                           f"{(s[a.name] if a.name in ('baseline', 'improved') else s['extra_arms'][a.name])['arrived']}"
+                           f"/{len(s['seeds'])}"] for a in e.arms]),
                 rp.Table(["setting", "value", "why"], [list(map(str, x)) for x in e.settings]),
                 rp.Para("**Finding.** " + _finding(e, s)))
         if e.key == "fig8_slip_negation":

@@ -9,7 +9,7 @@ from __future__ import annotations
 NAME = "demo"
 HELP = "reproduce the paper's experiments with a few seeds and print the report's table"
 
-DEMO_SEEDS = 10
+DEMO_SEEDS = 20
 
 
 def add_arguments(p) -> None:
