@@ -1002,6 +1002,55 @@ def callgrind_instructions(mode_index: int, n: int = 2000, exe: Path | None = No
 
 ODOM_MODE_INDEX = {"wheels": 0, "lsq-gyro": 1, "paper-triplet": 2, "slip-id": 3}
 
+_WPILIB_CG_SCRIPT = """
+import sys
+from wpimath.geometry import Pose2d, Rotation2d, Translation2d
+from wpimath.kinematics import MecanumDriveKinematics, MecanumDriveOdometry, MecanumDriveWheelPositions
+n = int(sys.argv[1])
+kin = MecanumDriveKinematics(Translation2d(0.22, 0.25), Translation2d(0.22, -0.25),
+                             Translation2d(-0.22, 0.25), Translation2d(-0.22, -0.25))
+odo = MecanumDriveOdometry(kin, Rotation2d(0), MecanumDriveWheelPositions(), Pose2d())
+pos, rot = [], []
+for i in range(n):
+    p = MecanumDriveWheelPositions()
+    d = 0.01 * i
+    p.frontLeft, p.frontRight, p.rearLeft, p.rearRight = d, d * 1.01 + (0.003 * i if (i // 50) % 2 else 0), d * 0.99, d
+    pos.append(p)
+    rot.append(Rotation2d(0.001 * i))
+for i in range(n):
+    odo.update(rot[i], pos[i])
+"""
+_WPILIB_UPDATE_SYMBOL = "frc::Odometry<frc::MecanumDriveWheelSpeeds, frc::MecanumDriveWheelPositions>::Update*"
+
+
+def wpilib_callgrind_instructions(n: int = 1000) -> float:
+    """Instructions per WPILib C++ ``Odometry<Mecanum...>::Update`` (inclusive: kinematics solve,
+    twist exponential), counted by callgrind inside robotpy-wpimath, (Ir(2n) - Ir(n)) / n. Excludes
+    the pybind11 call, so it compares with mecanav's C-only count."""
+    import shutil
+    import tempfile
+
+    if shutil.which("valgrind") is None:
+        raise FileNotFoundError("valgrind not installed")
+    totals = []
+    with tempfile.TemporaryDirectory() as d:
+        script = Path(d) / "wpi.py"
+        script.write_text(_WPILIB_CG_SCRIPT)
+        for k in (n, 2 * n):
+            out = Path(d) / f"cg.{k}"
+            p = subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={_WPILIB_UPDATE_SYMBOL}",
+                                f"--callgrind-out-file={out}", sys.executable, str(script), str(k)],
+                               capture_output=True, text=True, timeout=600)
+            if p.returncode != 0:
+                raise RuntimeError(f"callgrind on robotpy-wpimath failed: {p.stderr[-300:]}")
+            mt = re.search(r"^(?:summary|totals):\s*(\d+)", out.read_text(), re.M)
+            if not mt:
+                raise RuntimeError("no totals in callgrind output")
+            totals.append(int(mt.group(1)))
+    if totals[1] <= totals[0]:
+        raise RuntimeError(f"callgrind saw no WPILib update calls (symbol {_WPILIB_UPDATE_SYMBOL!r} not found?)")
+    return (totals[1] - totals[0]) / n
+
 
 def compute_bench() -> dict:
     """Host time per odometry update (C bench; through Python for mecanav and WPILib), instruction
@@ -1043,11 +1092,22 @@ def compute_bench() -> dict:
         except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
             instr = {"unavailable": f"{type(exc).__name__}: {exc}"}
             break
+    try:
+        wpi_instr = wpilib_callgrind_instructions()
+    except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
+        wpi_instr = None
+        out["wpilib_instructions_per_update"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    else:
+        out["wpilib_instructions_per_update"] = wpi_instr
+        rows.append({"what": "WPILib C++ Odometry::Update: x86-64 instructions / update", "value": wpi_instr,
+                     "unit": "instr", "kind": "count (callgrind), ratio 1.00",
+                     "includes": "C++ only (kinematics solve + twist exp), robotpy-wpimath wheel build"})
     out["instructions_per_update"] = instr
     if "unavailable" not in instr:
         for m, v in instr.items():
+            ratio = f", ratio {v / wpi_instr:.2f} vs WPILib" if wpi_instr else ""
             rows.append({"what": f"mecanav {m}: x86-64 instructions / update", "value": v, "unit": "instr",
-                         "kind": "count (callgrind)", "includes": "mn_odom_update + callees, -O2 host build"})
+                         "kind": f"count (callgrind){ratio}", "includes": "mn_odom_update + callees, C only, -O2"})
     cyc = cycles_from_json()
     if cyc is not None:
         out["avr_cycles"] = cyc
