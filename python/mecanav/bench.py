@@ -730,7 +730,7 @@ def _section(name: str, fn: Callable[[], dict], log: Callable[[str], None]) -> d
 
 def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, workers: int = 2,
             sections: Sequence[str] = ("odometry", "tracking", "compute", "sim"),
-            command: str = "", log: Callable[[str], None] = print) -> dict:
+            command: str = "", log: Callable[[str], None] = print, callgrind: bool = True) -> dict:
     """Run the selected benchmark groups and return the results dict (see module docstring)."""
     t0 = time.perf_counter()
     results: dict = {
@@ -748,7 +748,7 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
     if "tracking" in sections:
         results["tracking"] = _section("tracking", lambda: tracking_bench(workers=workers), log)
     if "compute" in sections:
-        results["compute"] = _section("compute", compute_bench, log)
+        results["compute"] = _section("compute", lambda: compute_bench(callgrind), log)
     if "sim" in sections:
         results["sim"] = _section("sim", sim_bench, log)
     results["wall_s"] = time.perf_counter() - t0
@@ -1052,7 +1052,7 @@ def wpilib_callgrind_instructions(n: int = 1000) -> float:
     return (totals[1] - totals[0]) / n
 
 
-def compute_bench() -> dict:
+def compute_bench(callgrind: bool = True) -> dict:
     """Host time per odometry update (C bench; through Python for mecanav and WPILib), instruction
     counts (callgrind), AVR cycles (build/cycles.json)."""
     rows: list[dict] = []
@@ -1085,14 +1085,16 @@ def compute_bench() -> dict:
         if isinstance(v, (int, float)) and ("ns" in k or "ratio" in k):
             rows.append({"what": f"bench_odometry (C): {k}", "value": v, "unit": "ns" if "ns" in k and "ratio" not in k else "",
                          "kind": "timing / ratio (C bench)", "includes": "C only, no Python"})
-    instr: dict = {}
-    for m, idx in ODOM_MODE_INDEX.items():
+    instr: dict = {} if callgrind else {"unavailable": "callgrind counts not requested"}
+    for m, idx in (ODOM_MODE_INDEX.items() if callgrind else ()):
         try:
             instr[m] = callgrind_instructions(idx)
         except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
             instr = {"unavailable": f"{type(exc).__name__}: {exc}"}
             break
     try:
+        if not callgrind:
+            raise NotImplementedError("callgrind counts not requested")
         wpi_instr = wpilib_callgrind_instructions()
     except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
         wpi_instr = None

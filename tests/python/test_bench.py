@@ -70,7 +70,8 @@ def test_ratio_uses_runs_where_both_methods_ran():
 
 
 def test_results_json_has_the_issue_keys(tmp_path):
-    res = bench.run_all(seeds=2, scenarios=[], sections=("compute",), log=lambda s: None)
+    res = bench.run_all(seeds=2, scenarios=[], sections=("compute",), log=lambda s: None,
+                        callgrind=False)
     od = bench.odometry_bench(["s_slip"], [1, 2], runner=bench.synthetic_runner, methods=bench.ODOM_METHODS,
                               workers=1)
     res["odometry"] = od
