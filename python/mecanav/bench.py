@@ -66,7 +66,8 @@ class OdomGeometry:
 
     ``counts_per_wheel_rev`` is the number of decoded encoder counts per wheel turn
     (encoder counts per channel per motor turn x decoding factor x gear ratio); ``gear_ratio``
-    is motor turns per wheel turn.
+    is motor turns per wheel turn; ``wheel_free_speed_radps`` the nominal no-load wheel speed at
+    full duty (the identifier's motor model, configured as the SIL's master configures it).
     """
 
     lx_m: float
@@ -74,6 +75,7 @@ class OdomGeometry:
     radius_m: float
     counts_per_wheel_rev: float
     gear_ratio: float = 15.0
+    wheel_free_speed_radps: float = 7580.0 * 2 * math.pi / 60 / 15.0
 
     def counts_to_m(self, counts) -> np.ndarray:
         return np.asarray(counts, dtype=float) * (2.0 * math.pi * self.radius_m / self.counts_per_wheel_rev)
@@ -187,6 +189,7 @@ def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
     cfg.encoder.decoding = 4
     cfg.encoder.counts_per_turn = int(round(g.counts_per_wheel_rev / (4 * g.gear_ratio)))
     cfg.encoder.gear_ratio = g.gear_ratio
+    cfg.slip.wheel_free_speed_radps = g.wheel_free_speed_radps
     odo = ffi.new("mn_odometry_t *")
     pose = ffi.new("mn_pose2d_t *")
     pose.x_m, pose.y_m, pose.theta_rad = inp.start
@@ -398,14 +401,15 @@ def bench_scenarios() -> list[Path]:
 
 
 def geometry_from_result(result) -> OdomGeometry:
-    """The nominal geometry the estimators assume, from a SIL RunResult's scenario."""
-    from . import sil as _sil  # noqa: F401  (the sil helper's module)
+    """The nominal geometry the estimators assume (what the firmware knows, no unit spread): the
+    robot parameters of the run's scenario as the SIL hands them to its master."""
+    from . import sil
 
-    return _sil_geometry(result)
-
-
-def _sil_geometry(result) -> OdomGeometry:
-    raise NotImplementedError("SIL geometry accessor not wired yet")
+    p = sil.native_config(result.scenario).plant
+    return OdomGeometry(lx_m=float(p.lx_m), ly_m=float(p.ly_m), radius_m=float(p.wheel_radius_m),
+                        counts_per_wheel_rev=4.0 * int(p.encoder_cpr) * float(p.gear_ratio),
+                        gear_ratio=float(p.gear_ratio),
+                        wheel_free_speed_radps=float(p.motor_no_load_speed_rpm) * 2 * math.pi / 60 / float(p.gear_ratio))
 
 
 def sil_runner(scenario: str | Path, seed: int, mode: str = "nested") -> tuple[dict, OdomGeometry, dict]:
@@ -840,9 +844,9 @@ def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -
     period = 1.0 / int(cfg.position_hz)
     follower = None
     if controller == "wpilib":
-        follower, t_plan = wpilib_follower(route, speed_mps, float(cfg.gains.pos_kp_per_s),
-                                           float(cfg.gains.heading_kp_per_s), float(cfg.omega_max_radps),
-                                           float(cfg.alpha_max_radps2), period)
+        follower, t_plan = wpilib_follower(route, speed_mps, _gain(cfg.gains, "k_pos_per_s", "pos_kp_per_s"),
+                                           _gain(cfg.gains, "k_heading_per_s", "heading_kp_per_s"),
+                                           float(cfg.omega_max_radps), float(cfg.alpha_max_radps2), period)
     elif controller != "mecanav":
         raise InputError("controller", controller, "mecanav / wpilib")
     cmd = ffi.new("mn_chassis_speeds_t *")
@@ -877,6 +881,13 @@ def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -
             "time_to_arrive_s": t_arr, "arrived": t_arr is not None, "duration_s": float(t[-1]) if t else 0.0,
             "max_error_from_goal_after_arrival_m": float(d[first:].max()) if t_arr is not None else None,
             "wall_s": wall}
+
+
+def _gain(gains, *names: str) -> float:
+    for n in names:
+        if hasattr(gains, n):
+            return float(getattr(gains, n))
+    raise AttributeError(f"mns_gains_t has none of {names}")
 
 
 def _tracking_job(args) -> dict:
