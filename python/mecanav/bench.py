@@ -639,11 +639,13 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("### Path following (same plant, same RPM loops, same rate)")
         lines.append("")
-        lines.append("| route | v m/s | controller | final error m | time to arrive s | arrived |")
-        lines.append("|---|---:|---|---:|---:|---|")
+        lines.append("| route | v m/s | controller | final error m (true) | time to arrive s |"
+                     " RMS error vs own reference m | max distance from polyline m | arrived |")
+        lines.append("|---|---:|---|---:|---:|---:|---:|---|")
         for r in tr["rows"]:
             lines.append(f"| {r.get('route', '')} | {_fmt(r['speed_mps'], '.1f')} | {r['controller']} |"
                          f" {_fmt(r.get('final_error_m'), '.4f')} | {_fmt(r.get('time_to_arrive_s'), '.2f')} |"
+                         f" {_fmt(r.get('rms_ref_error_m'), '.3f')} | {_fmt(r.get('max_path_error_m'), '.3f')} |"
                          f" {r.get('arrived')} |")
     elif tr:
         lines.append("")
@@ -785,15 +787,19 @@ def _tracking_scenario(route: str, speed_mps: float, seed: int) -> dict:
         "route": {"waypoints": [list(w) for w in wps], "tolerance_m": TRACKING_TOLERANCE_M},
         "speeds": {"v_max_mps": float(speed_mps), "a_max_mps2": TRACKING_A_MAX_MPS2},
         "controller": {"mode": "nested"},
+        # start-up-calibrated gyro, as in bench/scenarios/*.toml (see the derivation there)
+        "sensors": {"gyro_bias_scale": 0.04},
     }
 
 
 def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: float,
                     omega_max: float, alpha_max: float, period_s: float):
-    """WPILib's arm: a trajectory through the route (TrajectoryGenerator with a trapezoidal
-    velocity profile, v_max = speed, a_max = TRACKING_A_MAX_MPS2, stopping at the goal) followed
+    """WPILib's arm: a trajectory through the route (TrajectoryGenerator: clamped cubic spline
+    through the waypoints, trapezoidal velocity profile with v_max = speed, a_max =
+    TRACKING_A_MAX_MPS2 along the path and as centripetal limit, stopping at the goal) followed
     by ``HolonomicDriveController`` with P gains equal to mecanav's position and heading gains.
-    Returns ``step(t_s, (x, y, theta)) -> (vx, vy, omega)`` robot-frame chassis speeds."""
+    Returns ``(step, total_time_s, reference)``: ``step(t_s, (x, y, theta)) -> (vx, vy, omega)``
+    robot-frame chassis speeds, ``reference(t_s) -> (x, y)`` the trajectory's position."""
     from wpimath.controller import HolonomicDriveController, PIDController, ProfiledPIDControllerRadians
     from wpimath.geometry import Pose2d, Rotation2d, Translation2d
     from wpimath.trajectory import TrajectoryConfig, TrajectoryGenerator, TrapezoidProfileRadians
@@ -803,7 +809,11 @@ def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: flo
     # spline end directions: along the first and last legs (the path tangent, not the heading)
     d0 = math.atan2(pts[1][1] - pts[0][1], pts[1][0] - pts[0][0])
     d1 = math.atan2(pts[-1][1] - pts[-2][1], pts[-1][0] - pts[-2][0])
+    from wpimath.trajectory.constraint import CentripetalAccelerationConstraint
+
     cfg = TrajectoryConfig(speed_mps, TRACKING_A_MAX_MPS2)
+    # the same acceleration bound in the turns (a careful WPILib user's setting)
+    cfg.addConstraint(CentripetalAccelerationConstraint(TRACKING_A_MAX_MPS2))
     traj = TrajectoryGenerator.generateTrajectory(
         Pose2d(pts[0][0], pts[0][1], Rotation2d(d0)), [Translation2d(*p) for p in pts[1:-1]],
         Pose2d(pts[-1][0], pts[-1][1], Rotation2d(d1)), cfg)
@@ -820,7 +830,11 @@ def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: flo
         cs = ctl.calculate(Pose2d(est[0], est[1], Rotation2d(est[2])), state, heading)
         return (cs.vx, cs.vy, cs.omega)
 
-    return step, t_end
+    def reference(t_s: float) -> tuple[float, float]:
+        p = traj.sample(min(t_s, t_end)).pose
+        return (p.X(), p.Y())
+
+    return step, t_end, reference
 
 
 def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -> dict:
@@ -844,43 +858,66 @@ def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -
     period = 1.0 / int(cfg.position_hz)
     follower = None
     if controller == "wpilib":
-        follower, t_plan = wpilib_follower(route, speed_mps, _gain(cfg.gains, "k_pos_per_s", "pos_kp_per_s"),
+        follower, t_plan, ref_fn = wpilib_follower(route, speed_mps, _gain(cfg.gains, "k_pos_per_s", "pos_kp_per_s"),
                                            _gain(cfg.gains, "k_heading_per_s", "heading_kp_per_s"),
                                            float(cfg.omega_max_radps), float(cfg.alpha_max_radps2), period)
     elif controller != "mecanav":
         raise InputError("controller", controller, "mecanav / wpilib")
     cmd = ffi.new("mn_chassis_speeds_t *")
-    t, xs, ys, ths = [], [], [], []
+    t, xs, ys, ths, xe, ye, xr, yr = [], [], [], [], [], [], [], []
     k = 0
     t0 = time.perf_counter()
     while not lib.mns_finished(sim):
         if follower is not None:
             p = sim.master.odom.pose
             cmd.vx_mps, cmd.vy_mps, cmd.omega_radps = follower(k * period, (p.x_m, p.y_m, p.theta_rad))
-            lib.mns_set_chassis_command(sim, cmd)
+            st = lib.mns_set_chassis_command(sim, cmd)
+            if st != 0:
+                raise RuntimeError(f"mns_set_chassis_command: {ffi.string(lib.mn_status_str(st)).decode()}")
         if lib.mns_step(sim, rec) != 0:
             break
         t.append(rec.t_s)
         xs.append(rec.x_m)
         ys.append(rec.y_m)
         ths.append(rec.theta_rad)
+        xe.append(rec.x_est_m)
+        ye.append(rec.y_est_m)
+        if follower is not None:
+            rx, ry = ref_fn(k * period)
+        else:
+            rx, ry = rec.x_ref_m, rec.y_ref_m
+        xr.append(rx)
+        yr.append(ry)
         k += 1
     wall = time.perf_counter() - t0
     gx, gy, gth = TRACKING_ROUTES[route][-1]
-    d = np.hypot(np.asarray(xs) - gx, np.asarray(ys) - gy)
-    inside = d <= TRACKING_TOLERANCE_M
-    # time to arrive: first record from which the true position stays within tolerance to the end
-    if inside.size and inside[-1]:
-        first = int(len(inside) - np.argmax(~inside[::-1])) if not inside.all() else 0
-        t_arr = float(t[first]) if first < len(t) else None
-    else:
-        t_arr = None
+    d_true = np.hypot(np.asarray(xs) - gx, np.asarray(ys) - gy)
+    d_est = np.hypot(np.asarray(xe) - gx, np.asarray(ye) - gy)
+    t_arr = settle_time(np.asarray(t), d_est, TRACKING_TOLERANCE_M)
+    from .result import path_distance
+
+    poly = np.asarray([(0.0, 0.0)] + [w[:2] for w in TRACKING_ROUTES[route]], dtype=float)
+    dpath = path_distance(np.column_stack([xs, ys]), poly) if xs else np.zeros(0)
     return {"controller": controller, "route": route, "speed_mps": float(speed_mps), "seed": int(seed),
-            "final_error_m": float(d[-1]) if d.size else None,
+            "final_error_m": float(d_true[-1]) if d_true.size else None,
+            "final_error_est_m": float(d_est[-1]) if d_est.size else None,
             "final_heading_error_rad": float(abs((ths[-1] - gth + math.pi) % (2 * math.pi) - math.pi)) if ths else None,
-            "time_to_arrive_s": t_arr, "arrived": t_arr is not None, "duration_s": float(t[-1]) if t else 0.0,
-            "max_error_from_goal_after_arrival_m": float(d[first:].max()) if t_arr is not None else None,
-            "wall_s": wall}
+            "time_to_arrive_s": t_arr, "arrived": t_arr is not None,
+            "rms_path_error_m": float(np.sqrt(np.mean(dpath ** 2))) if dpath.size else None,
+            "rms_ref_error_m": float(np.sqrt(np.mean((np.asarray(xs) - xr) ** 2 + (np.asarray(ys) - yr) ** 2))) if xs else None,
+            "max_path_error_m": float(np.max(dpath)) if dpath.size else None,
+            "duration_s": float(t[-1]) if t else 0.0, "wall_s": wall}
+
+
+def settle_time(t: np.ndarray, dist: np.ndarray, tol: float) -> float | None:
+    """First time from which ``dist`` stays <= tol until the end (None if it ends outside)."""
+    inside = np.asarray(dist) <= tol
+    if inside.size == 0 or not inside[-1]:
+        return None
+    if inside.all():
+        return float(t[0])
+    last_out = len(inside) - 1 - int(np.argmax(~inside[::-1]))
+    return float(t[last_out + 1])
 
 
 def _gain(gains, *names: str) -> float:
@@ -914,6 +951,10 @@ def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
                 rows.append({"controller": c, "route": r, "speed_mps": v,
                              "final_error_m": float(np.mean([x["final_error_m"] for x in rs])),
                              "final_error_std_m": summarize(x["final_error_m"] for x in rs)["std"],
+                             "final_error_est_m": float(np.mean([x["final_error_est_m"] for x in rs])),
+                             "rms_path_error_m": float(np.mean([x["rms_path_error_m"] for x in rs])),
+                             "rms_ref_error_m": float(np.mean([x["rms_ref_error_m"] for x in rs])),
+                             "max_path_error_m": float(np.max([x["max_path_error_m"] for x in rs])),
                              "time_to_arrive_s": float(np.mean(arr)) if len(arr) == len(rs) else None,
                              "arrived": f"{len(arr)}/{len(rs)}"})
     return {"rows": rows, "runs": runs, "setup": {
@@ -922,8 +963,14 @@ def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
         "plant": "reference robot, mu 0.7, SIL nested mode: RPM loops 1 kHz on the slaves, position 100 Hz, UART",
         "wpilib": "TrajectoryGenerator (trapezoidal velocity, v_max, a_max) + HolonomicDriveController, "
                   "P gains = mecanav's pos_kp_per_s / heading_kp_per_s, fed the master's odometry pose",
-        "final_error": "distance of the true position from the goal at the end of the run (same duration for both)",
-        "time_to_arrive": "first time from which the true position stays within tolerance_m of the goal"}}
+        "final_error": "distance of the true position from the goal at the end of the run (same duration for "
+                       "both); includes the odometry's error, which both arms share",
+        "final_error_est": "distance of the odometry's estimate from the goal at the end (the controller's own error)",
+        "time_to_arrive": "first time from which the estimated position stays within tolerance_m of the goal",
+        "rms_path_error": "RMS distance of the true position from the route polyline (start, waypoints); "
+                          "WPILib's spline rounds corners by design",
+        "rms_ref_error": "RMS distance of the true position from the arm's own reference at the same time "
+                         "(mecanav: posctl's reference; WPILib: trajectory sample)"}}
 
 
 def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:

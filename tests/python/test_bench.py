@@ -123,3 +123,10 @@ def test_all_methods_agree_without_slip():
     inp = _inputs(slip_wheel=None)
     errs = bench.evaluate_run(inp)
     assert all(isinstance(v, float) and v < 0.01 for v in errs.values()), errs
+
+
+def test_settle_time():
+    t = np.arange(6) * 0.1
+    assert bench.settle_time(t, np.array([5, 1, 0.5, 2, 0.1, 0.1]), 1.0) == pytest.approx(0.4)
+    assert bench.settle_time(t, np.array([0.1] * 6), 1.0) == pytest.approx(0.0)
+    assert bench.settle_time(t, np.array([0.1, 0.1, 3, 0.1, 0.1, 2]), 1.0) is None
