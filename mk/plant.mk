@@ -1,0 +1,11 @@
+# mk/plant.mk - the physics plant (issue 3). Its C tests run in host-test / sanitize-test
+# (tests/c/plant), its Python tests in py-test (tests/python/test_plant*.py, test_robot.py).
+.PHONY: bench-plant
+
+# Plant substeps per second on one core, with the ratio to a bare rigid-body loop (same run).
+bench-plant: setup
+	cmake -S . -B $(BUILD)/host -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
+	cmake --build $(BUILD)/host -j 2 --target bench_bench_plant > /dev/null
+	$(BUILD)/host/bench_bench_plant
+
+BENCH_TARGETS += bench-plant
