@@ -1,0 +1,103 @@
+"""Plant through the binding: gyro noise spectrum, no-slip kinematics against WPILib, the
+Python handle. The C validations are in tests/c/plant/test_plant.c."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mecanav import robot
+from mecanav.errors import InputError
+from mecanav.plant import Plant
+
+
+def welch_psd(x, fs, nseg):
+    """One-sided PSD by Welch's method (Hann window, 50 % overlap, mean removed per segment)."""
+    w = np.hanning(nseg)
+    step = nseg // 2
+    segs = [x[i:i + nseg] for i in range(0, len(x) - nseg + 1, step)]
+    acc = np.zeros(nseg // 2 + 1)
+    for s in segs:
+        X = np.fft.rfft((s - s.mean()) * w)
+        acc += np.abs(X) ** 2
+    psd = 2.0 * acc / (len(segs) * fs * np.sum(w ** 2))
+    psd[0] /= 2.0
+    return np.fft.rfftfreq(nseg, 1.0 / fs), psd, len(segs)
+
+
+def test_gyro_noise_spectrum_matches_noise_density():
+    """Robot at rest: the reading is bias + noise. Below the 77.5 Hz bandwidth the one-sided PSD
+    equals the datasheet density n^2 = (0.015 deg/s/sqrt(Hz))^2 (filter loss < 1.5 % at 10 Hz for
+    two poles at 120 Hz; Welch estimate over ~124 segments x 10 bins: a few % scatter, allowed
+    10 %); well above it the spectrum is attenuated."""
+    pl = Plant(seed=2024)
+    fs, T = 1000.0, 64.0
+    n = int(fs * T)
+    x = np.empty(n)
+    st = pl.state
+    lsb = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        pl.step([0.0] * 4, 1.0 / fs)
+        x[k] = st.gyro_rate_radps
+        lsb[k] = st.gyro_rate_lsb
+    f, psd, nseg = welch_psd(x, fs, 1024)
+    assert nseg > 100
+    n_rad = 0.015 * math.pi / 180.0
+    band = (f >= 1.0) & (f <= 10.0)
+    ratio = psd[band].mean() / n_rad**2
+    assert 0.9 < ratio < 1.1, ratio
+    high = (f >= 300.0) & (f <= 450.0)
+    assert psd[high].mean() < 0.1 * n_rad**2
+    # quantisation: the reading is an integer number of 1/80 deg/s
+    assert np.allclose(x, lsb / 80.0 * math.pi / 180.0, rtol=0, atol=1e-15)
+    # the bias is constant-ish and drawn from the seed (sigma 0.2 deg/s): |mean| well below 1 deg/s
+    assert abs(np.degrees(x.mean())) < 1.0
+
+
+def test_no_slip_wheel_speeds_match_wpilib():
+    """Cruising with consistent duties: wheel rim speeds r*w equal WPILib's
+    MecanumDriveKinematics of the chassis twist (same wheel order and signs) to the creep bound."""
+    wk = pytest.importorskip("wpimath.kinematics")
+    wg = pytest.importorskip("wpimath.geometry")
+    p = robot.params_from_dict({"spread": {"wheel_radius": 0.0, "motor_constants": 0.0, "friction": 0.0}})
+    lx, ly, r = p.lx_m, p.ly_m, p.wheel_radius_m
+    kin = wk.MecanumDriveKinematics(wg.Translation2d(lx, ly), wg.Translation2d(lx, -ly),
+                                    wg.Translation2d(-lx, ly), wg.Translation2d(-lx, -ly))
+    ke = 1.0 / (p.motor_kv_rpm_per_v * 2 * math.pi / 60)
+    for vx, vy, w in [(0.8, 0.3, 0.0), (0.0, -0.5, 0.8)]:
+        ws = kin.toWheelSpeeds(wk.ChassisSpeeds(vx, vy, w))
+        rim = [ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight]
+        duty = [v / r * p.gear_ratio * ke / 24.0 for v in rim]
+        pl = Plant(params=p, seed=3)
+        for _ in range(150):
+            pl.step(duty, 0.01)
+        st = pl.state
+        got = kin.toWheelSpeeds(wk.ChassisSpeeds(st.body_vx_mps, st.body_vy_mps, st.omega_radps))
+        expect = [got.frontLeft, got.frontRight, got.rearLeft, got.rearRight]
+        for i in range(4):
+            # |slip| < 2.6e-3 m/s along the roller axis => rim speed error < 2.6e-3 / cos 45
+            assert abs(r * st.wheel_speed_radps[i] - expect[i]) < 3.7e-3
+
+
+def test_plant_handle_rejects_bad_input():
+    pl = Plant(seed=1)
+    with pytest.raises(InputError):
+        pl.step([0.0] * 4, 0.0)
+    with pytest.raises(InputError):
+        pl.step([1.5, 0, 0, 0], 1e-3)
+    with pytest.raises(InputError):
+        Plant(seed=-1)
+    pl.step([0.2] * 4, 1e-3)
+    assert pl.state.t_s == pytest.approx(1e-3)
+
+
+def test_floor_patch_through_python():
+    floor = {"default_mu": 0.7, "region": [{"x_min_m": 0.1, "y_min_m": 0.15, "x_max_m": 0.6, "y_max_m": 0.35, "mu": 0.15}]}
+    p = robot.params_from_dict({"driver": {"current_limit_a": 3.0}})
+    pl = Plant(params=p, floor=floor, seed=9)
+    for _ in range(100):
+        pl.step([1.0] * 4, 1e-3)
+    st = pl.state
+    assert list(st.mu) == [0.15, 0.7, 0.7, 0.7]
+    assert abs(st.slip_mps[0]) > 0.05
+    assert max(abs(st.slip_mps[i]) for i in (1, 2, 3)) < 0.01
