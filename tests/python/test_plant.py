@@ -27,9 +27,11 @@ def welch_psd(x, fs, nseg):
 
 def test_gyro_noise_spectrum_matches_noise_density():
     """Robot at rest: the reading is bias + noise. Below the 77.5 Hz bandwidth the one-sided PSD
-    equals the datasheet density n^2 = (0.015 deg/s/sqrt(Hz))^2 (filter loss < 1.5 % at 10 Hz for
-    two poles at 120 Hz; Welch estimate over ~124 segments x 10 bins: a few % scatter, allowed
-    10 %); well above it the spectrum is attenuated."""
+    equals the datasheet density n^2 = (0.015 deg/s/sqrt(Hz))^2 times the output filter's |H|^2
+    (two real poles at 77.5 / sqrt(sqrt(2) - 1) = 120 Hz: 0.95 at 20 Hz). Band 2-20 Hz (bin 1
+    is biased by the per-segment mean removal); Welch over ~124 segments x 19 bins scatters by
+    ~3 % (seen 0.985-1.02 over four seeds), allowed 10 %. Well above the bandwidth the spectrum
+    is attenuated."""
     pl = Plant(seed=2024)
     fs, T = 1000.0, 64.0
     n = int(fs * T)
@@ -43,8 +45,10 @@ def test_gyro_noise_spectrum_matches_noise_density():
     f, psd, nseg = welch_psd(x, fs, 1024)
     assert nseg > 100
     n_rad = 0.015 * math.pi / 180.0
-    band = (f >= 1.0) & (f <= 10.0)
-    ratio = psd[band].mean() / n_rad**2
+    band = (f >= 2.0) & (f <= 20.0)
+    fp = 77.5 / math.sqrt(math.sqrt(2.0) - 1.0)
+    h2 = (1.0 / (1.0 + (f[band] / fp) ** 2)) ** 2
+    ratio = psd[band].mean() / (n_rad**2 * h2.mean())
     assert 0.9 < ratio < 1.1, ratio
     high = (f >= 300.0) & (f <= 450.0)
     assert psd[high].mean() < 0.1 * n_rad**2
