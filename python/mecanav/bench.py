@@ -65,13 +65,15 @@ class OdomGeometry:
     """What an estimator needs to know about the robot (nominal values, not the drawn spread).
 
     ``counts_per_wheel_rev`` is the number of decoded encoder counts per wheel turn
-    (encoder counts per channel per motor turn x decoding factor x gear ratio).
+    (encoder counts per channel per motor turn x decoding factor x gear ratio); ``gear_ratio``
+    is motor turns per wheel turn.
     """
 
     lx_m: float
     ly_m: float
     radius_m: float
     counts_per_wheel_rev: float
+    gear_ratio: float = 15.0
 
     def counts_to_m(self, counts) -> np.ndarray:
         return np.asarray(counts, dtype=float) * (2.0 * math.pi * self.radius_m / self.counts_per_wheel_rev)
@@ -165,10 +167,64 @@ def wpilib_odometry(inp: OdomInputs) -> tuple[float, float, float]:
 
 
 def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
-    """mecanav's odometry (the C core through :mod:`mecanav.odometry`) in ``mode``."""
-    from . import odometry as mo  # the core-est helper's wrapper; imported lazily
+    """mecanav's odometry (the C core, ``mn_odom_*`` through :mod:`mecanav._native`) in ``mode``,
+    replayed one position-loop tick at a time on the logged counts, gyro, setpoints and duties."""
+    from . import _native
 
-    return _replay_mecanav(mo, inp, mode)
+    ffi, lib = _native.ffi, _native.lib
+    if not hasattr(lib, "mn_odom_update"):
+        raise NotImplementedError("mn_odom_update is not in this build of mecanav._native")
+    mode_enum = {"wheels": lib.MN_ODOM_WHEELS, "lsq-gyro": lib.MN_ODOM_LSQ_GYRO,
+                 "paper-triplet": lib.MN_ODOM_PAPER_TRIPLET, "slip-id": lib.MN_ODOM_SLIP_ID}[mode]
+    g = inp.geometry
+    kin = ffi.new("mn_kinematics_t *")
+    _ok(lib.mn_kin_init_mecanum(kin, g.lx_m, g.ly_m, g.radius_m), "mn_kin_init_mecanum")
+    cfg = ffi.new("mn_odom_config_t *")
+    _ok(lib.mn_odom_config_default(cfg), "mn_odom_config_default")
+    cfg.mode = mode_enum
+    # the logged counts are x4-decoded counts; express the gear train so that one wheel turn is
+    # counts_per_wheel_rev counts (counts_per_turn x decoding x gear_ratio)
+    cfg.encoder.decoding = 4
+    cfg.encoder.counts_per_turn = int(round(g.counts_per_wheel_rev / (4 * g.gear_ratio)))
+    cfg.encoder.gear_ratio = g.gear_ratio
+    odo = ffi.new("mn_odometry_t *")
+    pose = ffi.new("mn_pose2d_t *")
+    pose.x_m, pose.y_m, pose.theta_rad = inp.start
+    counts = _wrap_int32(inp.counts)
+    c0 = ffi.new("int32_t[4]", [int(v) for v in counts[0]])
+    _ok(lib.mn_odom_init(odo, kin, cfg, c0, pose), "mn_odom_init")
+    ins = ffi.new("mn_odom_input_t *")
+    ins.gyro_valid = True
+    ins.setpoint_valid = inp.setpoint_radps is not None
+    ins.motor_cmd_valid = inp.command is not None
+    setp = inp.setpoint_radps.tolist() if inp.setpoint_radps is not None else None
+    cmd = np.clip(inp.command, -1.0, 1.0).tolist() if inp.command is not None else None
+    cl = counts.tolist()
+    gy = inp.gyro_radps.tolist()
+    dts = np.diff(inp.t_s).tolist()
+    update = lib.mn_odom_update
+    for k in range(1, len(cl)):
+        ins.counts = cl[k]
+        ins.gyro_rate_radps = gy[k]
+        if setp is not None:
+            ins.setpoint_radps = setp[k]
+        if cmd is not None:
+            ins.motor_cmd = cmd[k]
+        _ok(update(odo, ins, dts[k - 1], ffi.NULL), "mn_odom_update")
+    _ok(lib.mn_odom_get_pose(odo, pose), "mn_odom_get_pose")
+    return (pose.x_m, pose.y_m, pose.theta_rad)
+
+
+def _wrap_int32(counts: np.ndarray) -> np.ndarray:
+    """Cumulative counts as the firmware's int32 counters hold them (two's complement wrap)."""
+    return ((np.asarray(counts, dtype=np.int64) + 2**31) % 2**32 - 2**31).astype(np.int64)
+
+
+def _ok(status: int, fn: str) -> None:
+    if status != 0:
+        from .errors import check_status
+
+        check_status(status, fn)
 
 
 def estimator(method: str) -> Callable[[OdomInputs], tuple[float, float, float]]:
@@ -246,11 +302,6 @@ def aggregate_odometry(runs: Sequence[dict], methods: Sequence[str] = ODOM_METHO
     out["by_scenario"] = {s: per_method([r for r in runs if r["scenario"] == s]) for s in scen}
     out["runs"] = list(runs)
     return out
-
-
-def _replay_mecanav(mo, inp: OdomInputs, mode: str) -> tuple[float, float, float]:
-    """Feed a logged run to mecanav's odometry (C core) one position-loop tick at a time."""
-    raise NotImplementedError("mecanav.odometry replay not wired yet")
 
 
 # --------------------------------------------------------------------------------------------
@@ -584,11 +635,12 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("### Path following (same plant, same RPM loops, same rate)")
         lines.append("")
-        lines.append("| controller | v m/s | final error m | time to arrive s | arrived |")
-        lines.append("|---|---:|---:|---:|---|")
+        lines.append("| route | v m/s | controller | final error m | time to arrive s | arrived |")
+        lines.append("|---|---:|---|---:|---:|---|")
         for r in tr["rows"]:
-            lines.append(f"| {r['controller']} | {_fmt(r['speed_mps'], '.1f')} | {_fmt(r.get('final_error_m'), '.4f')} |"
-                         f" {_fmt(r.get('time_to_arrive_s'), '.2f')} | {r.get('arrived')} |")
+            lines.append(f"| {r.get('route', '')} | {_fmt(r['speed_mps'], '.1f')} | {r['controller']} |"
+                         f" {_fmt(r.get('final_error_m'), '.4f')} | {_fmt(r.get('time_to_arrive_s'), '.2f')} |"
+                         f" {r.get('arrived')} |")
     elif tr:
         lines.append("")
         lines.append(f"### Path following: {tr.get('unavailable') or 'FAILED ' + tr.get('failed', 'not run')}")
@@ -703,31 +755,379 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
     return results
 
 
-def tracking_bench(*, workers: int = 2) -> dict:
-    raise NotImplementedError("tracking benchmark needs the SIL step API")
+# --------------------------------------------------------------------------------------------
+# Path following: mecanav's position controller vs WPILib's HolonomicDriveController
+# --------------------------------------------------------------------------------------------
+#: Routes of the tracking benchmark: goal poses reached from (0, 0, 0), heading held at 0.
+TRACKING_ROUTES = {
+    "straight_4m": [(4.0, 0.0, 0.0)],
+    "l_route": [(3.0, 0.0, 0.0), (3.0, 2.0, 0.0)],
+}
+TRACKING_A_MAX_MPS2 = 2.0
+TRACKING_TOLERANCE_M = 0.02
+
+
+def _tracking_scenario(route: str, speed_mps: float, seed: int) -> dict:
+    """The scenario both arms run: reference robot on an ordinary floor (mu 0.7), no patches."""
+    wps = TRACKING_ROUTES[route]
+    length = sum(math.dist(a[:2], b[:2]) for a, b in zip([(0.0, 0.0, 0.0)] + wps[:-1], wps))
+    t_nom = length / speed_mps + speed_mps / TRACKING_A_MAX_MPS2 + 1.0 * len(wps)
+    return {
+        "name": f"track_{route}_{speed_mps:g}",
+        "seed": int(seed),
+        "duration_s": round(t_nom + 4.0, 1),
+        "robot": "reference",
+        "floor": {"mu": 0.7},
+        "route": {"waypoints": [list(w) for w in wps], "tolerance_m": TRACKING_TOLERANCE_M},
+        "speeds": {"v_max_mps": float(speed_mps), "a_max_mps2": TRACKING_A_MAX_MPS2},
+        "controller": {"mode": "nested"},
+    }
+
+
+def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: float,
+                    omega_max: float, alpha_max: float, period_s: float):
+    """WPILib's arm: a trajectory through the route (TrajectoryGenerator with a trapezoidal
+    velocity profile, v_max = speed, a_max = TRACKING_A_MAX_MPS2, stopping at the goal) followed
+    by ``HolonomicDriveController`` with P gains equal to mecanav's position and heading gains.
+    Returns ``step(t_s, (x, y, theta)) -> (vx, vy, omega)`` robot-frame chassis speeds."""
+    from wpimath.controller import HolonomicDriveController, PIDController, ProfiledPIDControllerRadians
+    from wpimath.geometry import Pose2d, Rotation2d, Translation2d
+    from wpimath.trajectory import TrajectoryConfig, TrajectoryGenerator, TrapezoidProfileRadians
+
+    wps = TRACKING_ROUTES[route]
+    pts = [(0.0, 0.0)] + [w[:2] for w in wps]
+    # spline end directions: along the first and last legs (the path tangent, not the heading)
+    d0 = math.atan2(pts[1][1] - pts[0][1], pts[1][0] - pts[0][0])
+    d1 = math.atan2(pts[-1][1] - pts[-2][1], pts[-1][0] - pts[-2][0])
+    cfg = TrajectoryConfig(speed_mps, TRACKING_A_MAX_MPS2)
+    traj = TrajectoryGenerator.generateTrajectory(
+        Pose2d(pts[0][0], pts[0][1], Rotation2d(d0)), [Translation2d(*p) for p in pts[1:-1]],
+        Pose2d(pts[-1][0], pts[-1][1], Rotation2d(d1)), cfg)
+    theta = ProfiledPIDControllerRadians(kp_heading, 0.0, 0.0,
+                                         TrapezoidProfileRadians.Constraints(omega_max, alpha_max), period_s)
+    ctl = HolonomicDriveController(PIDController(kp_pos, 0.0, 0.0, period_s),
+                                   PIDController(kp_pos, 0.0, 0.0, period_s), theta)
+    theta.reset(0.0)
+    heading = Rotation2d(wps[-1][2])
+    t_end = traj.totalTime()
+
+    def step(t_s: float, est: tuple[float, float, float]) -> tuple[float, float, float]:
+        state = traj.sample(min(t_s, t_end))
+        cs = ctl.calculate(Pose2d(est[0], est[1], Rotation2d(est[2])), state, heading)
+        return (cs.vx, cs.vy, cs.omega)
+
+    return step, t_end
+
+
+def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -> dict:
+    """One closed-loop run in the SIL (nested mode: same plant, slaves' RPM loops at 1 kHz,
+    master at 100 Hz, UART model, odometry lsq-gyro) with mecanav's posctl or WPILib's follower
+    in the master's position-loop slot. Scored on the plant's true pose."""
+    from . import scenario as _scenario
+    from . import sil
+
+    ffi, lib = sil._native()
+    if not hasattr(lib, "mns_set_chassis_command"):
+        raise NotImplementedError("mns_set_chassis_command is not in this build of mecanav._native")
+    sc = _scenario.load(_tracking_scenario(route, speed_mps, seed))
+    cfg = sil.native_config(sc)
+    cfg.settle_s = 0.0  # both arms run the whole duration; scored at the same time
+    sim = ffi.new("mns_sim_t *")
+    st = lib.mns_init(sim, cfg)
+    if st != 0:
+        raise RuntimeError(f"mns_init: {ffi.string(lib.mn_status_str(st)).decode()}")
+    rec = ffi.new("mns_log_record_t *")
+    period = 1.0 / int(cfg.position_hz)
+    follower = None
+    if controller == "wpilib":
+        follower, t_plan = wpilib_follower(route, speed_mps, float(cfg.gains.pos_kp_per_s),
+                                           float(cfg.gains.heading_kp_per_s), float(cfg.omega_max_radps),
+                                           float(cfg.alpha_max_radps2), period)
+    elif controller != "mecanav":
+        raise InputError("controller", controller, "mecanav / wpilib")
+    cmd = ffi.new("mn_chassis_speeds_t *")
+    t, xs, ys, ths = [], [], [], []
+    k = 0
+    t0 = time.perf_counter()
+    while not lib.mns_finished(sim):
+        if follower is not None:
+            p = sim.master.odom.pose
+            cmd.vx_mps, cmd.vy_mps, cmd.omega_radps = follower(k * period, (p.x_m, p.y_m, p.theta_rad))
+            lib.mns_set_chassis_command(sim, cmd)
+        if lib.mns_step(sim, rec) != 0:
+            break
+        t.append(rec.t_s)
+        xs.append(rec.x_m)
+        ys.append(rec.y_m)
+        ths.append(rec.theta_rad)
+        k += 1
+    wall = time.perf_counter() - t0
+    gx, gy, gth = TRACKING_ROUTES[route][-1]
+    d = np.hypot(np.asarray(xs) - gx, np.asarray(ys) - gy)
+    inside = d <= TRACKING_TOLERANCE_M
+    # time to arrive: first record from which the true position stays within tolerance to the end
+    if inside.size and inside[-1]:
+        first = int(len(inside) - np.argmax(~inside[::-1])) if not inside.all() else 0
+        t_arr = float(t[first]) if first < len(t) else None
+    else:
+        t_arr = None
+    return {"controller": controller, "route": route, "speed_mps": float(speed_mps), "seed": int(seed),
+            "final_error_m": float(d[-1]) if d.size else None,
+            "final_heading_error_rad": float(abs((ths[-1] - gth + math.pi) % (2 * math.pi) - math.pi)) if ths else None,
+            "time_to_arrive_s": t_arr, "arrived": t_arr is not None, "duration_s": float(t[-1]) if t else 0.0,
+            "max_error_from_goal_after_arrival_m": float(d[first:].max()) if t_arr is not None else None,
+            "wall_s": wall}
+
+
+def _tracking_job(args) -> dict:
+    return tracking_run(*args)
+
+
+def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
+                   speeds: Sequence[float] = TRACKING_SPEEDS_MPS, routes: Sequence[str] = tuple(TRACKING_ROUTES)) -> dict:
+    """Both controllers x speeds x routes x seeds; rows are means over seeds."""
+    jobs = [(c, r, v, s) for r in routes for v in speeds for c in ("mecanav", "wpilib") for s in seeds]
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            runs = list(ex.map(_tracking_job, jobs))
+    else:
+        runs = [_tracking_job(j) for j in jobs]
+    rows = []
+    for r in routes:
+        for v in speeds:
+            for c in ("mecanav", "wpilib"):
+                rs = [x for x in runs if x["route"] == r and x["speed_mps"] == v and x["controller"] == c]
+                arr = [x["time_to_arrive_s"] for x in rs if x["time_to_arrive_s"] is not None]
+                rows.append({"controller": c, "route": r, "speed_mps": v,
+                             "final_error_m": float(np.mean([x["final_error_m"] for x in rs])),
+                             "final_error_std_m": summarize(x["final_error_m"] for x in rs)["std"],
+                             "time_to_arrive_s": float(np.mean(arr)) if len(arr) == len(rs) else None,
+                             "arrived": f"{len(arr)}/{len(rs)}"})
+    return {"rows": rows, "runs": runs, "setup": {
+        "routes": {k: v for k, v in TRACKING_ROUTES.items() if k in routes}, "seeds": list(seeds),
+        "a_max_mps2": TRACKING_A_MAX_MPS2, "tolerance_m": TRACKING_TOLERANCE_M,
+        "plant": "reference robot, mu 0.7, SIL nested mode: RPM loops 1 kHz on the slaves, position 100 Hz, UART",
+        "wpilib": "TrajectoryGenerator (trapezoidal velocity, v_max, a_max) + HolonomicDriveController, "
+                  "P gains = mecanav's pos_kp_per_s / heading_kp_per_s, fed the master's odometry pose",
+        "final_error": "distance of the true position from the goal at the end of the run (same duration for both)",
+        "time_to_arrive": "first time from which the true position stays within tolerance_m of the goal"}}
+
+
+def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+    """ns per ``mn_odom_update`` called from Python through cffi, like :func:`wpilib_update_ns`:
+    ``update_only`` (prebuilt input structs: C work + cffi call overhead) and ``with_inputs``
+    (also writing the four counts and the gyro rate from Python floats each tick)."""
+    from . import _native
+
+    ffi, lib = _native.ffi, _native.lib
+    if not hasattr(lib, "mn_odom_update"):
+        raise NotImplementedError("mn_odom_update is not in this build of mecanav._native")
+    g = geometry
+    kin = ffi.new("mn_kinematics_t *")
+    _ok(lib.mn_kin_init_mecanum(kin, g.lx_m, g.ly_m, g.radius_m), "mn_kin_init_mecanum")
+    cfg = ffi.new("mn_odom_config_t *")
+    _ok(lib.mn_odom_config_default(cfg), "mn_odom_config_default")
+    cfg.mode = {"wheels": lib.MN_ODOM_WHEELS, "lsq-gyro": lib.MN_ODOM_LSQ_GYRO,
+                "paper-triplet": lib.MN_ODOM_PAPER_TRIPLET, "slip-id": lib.MN_ODOM_SLIP_ID}[mode]
+    odo = ffi.new("mn_odometry_t *")
+    pose = ffi.new("mn_pose2d_t *")
+    _ok(lib.mn_odom_init(odo, kin, cfg, ffi.new("int32_t[4]"), pose), "mn_odom_init")
+    m = 1024
+    inputs = []
+    for i in range(m):
+        x = ffi.new("mn_odom_input_t *")
+        x.counts = [40 * i, 41 * i, 39 * i, 40 * i + (7 * i if (i // 50) % 2 else 0)]
+        x.gyro_rate_radps = 0.01
+        x.gyro_valid = True
+        x.setpoint_radps = [20.0, 20.5, 19.5, 20.0]
+        x.setpoint_valid = True
+        x.motor_cmd = [0.3, 0.3, 0.3, 0.3]
+        x.motor_cmd_valid = True
+        inputs.append(x)
+    update = lib.mn_odom_update
+    null = ffi.NULL
+    one = ffi.new("mn_odom_input_t *")
+    one.gyro_valid = True
+
+    def reset():
+        _ok(lib.mn_odom_reset(odo, ffi.new("int32_t[4]"), pose), "mn_odom_reset")
+
+    def upd(i):
+        if (i & (m - 1)) == 0:
+            reset()
+        update(odo, inputs[i & (m - 1)], 0.01, null)
+
+    def upd_in(i):
+        j = i & (m - 1)
+        if j == 0:
+            reset()
+        one.counts = [40 * j, 41 * j, 39 * j, 40 * j]
+        one.gyro_rate_radps = 0.01
+        update(odo, one, 0.01, null)
+
+    return {"update_only_ns": _time_loop(upd, n), "with_inputs_ns": _time_loop(upd_in, n)}
+
+
+def callgrind_instructions(mode_index: int, n: int = 2000, exe: Path | None = None) -> float:
+    """Instructions per ``mn_odom_update`` (inclusive of its callees) in bench_odom_instr, counted
+    by callgrind: (Ir(2n) - Ir(n)) / n, so the set-up cost cancels. A count: load-independent."""
+    import shutil
+    import tempfile
+
+    exe = exe or (ROOT / "build" / "host" / "bench_odom_instr")
+    if not Path(exe).exists():
+        raise FileNotFoundError(f"{exe} not built")
+    if shutil.which("valgrind") is None:
+        raise FileNotFoundError("valgrind not installed")
+    totals = []
+    with tempfile.TemporaryDirectory() as d:
+        for k in (n, 2 * n):
+            out = Path(d) / f"cg.{k}"
+            p = subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=mn_odom_update",
+                                f"--callgrind-out-file={out}", str(exe), str(mode_index), str(k)],
+                               capture_output=True, text=True, timeout=300)
+            if p.returncode == 3:
+                raise NotImplementedError(p.stdout.strip())
+            if p.returncode != 0:
+                raise RuntimeError(f"bench_odom_instr failed: {p.stderr[-500:]}")
+            txt = out.read_text()
+            mt = re.search(r"^(?:summary|totals):\s*(\d+)", txt, re.M)
+            if not mt:
+                raise RuntimeError("no totals in callgrind output")
+            totals.append(int(mt.group(1)))
+    return (totals[1] - totals[0]) / n
+
+
+ODOM_MODE_INDEX = {"wheels": 0, "lsq-gyro": 1, "paper-triplet": 2, "slip-id": 3}
 
 
 def compute_bench() -> dict:
-    """Host time per odometry update (C bench; through Python for mecanav and WPILib), AVR cycles."""
+    """Host time per odometry update (C bench; through Python for mecanav and WPILib), instruction
+    counts (callgrind), AVR cycles (build/cycles.json)."""
     rows: list[dict] = []
+    out: dict = {"rows": rows}
     wp = wpilib_update_ns()
-    rows.append({"what": "python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
-                 "kind": "baseline, same process", "includes": "Python loop + call"})
-    rows.append({"what": "WPILib MecanumDriveOdometry.update", "value": wp["update_only_ns"], "unit": "ns",
-                 "kind": "same-process timing", "includes": "C++ update + pybind11 call from Python"})
-    rows.append({"what": "WPILib update incl. building Rotation2d + wheel positions", "value": wp["with_inputs_ns"],
-                 "unit": "ns", "kind": "same-process timing", "includes": "C++ + 3 pybind11 calls + 4 setters"})
-    out = {"wpilib": wp, "rows": rows}
+    out["wpilib"] = wp
+    rows.append({"what": "Python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
+                 "kind": "timing (baseline)", "includes": "Python loop + call"})
+    rows.append({"what": "WPILib MecanumDriveOdometry.update (Python)", "value": wp["update_only_ns"], "unit": "ns",
+                 "kind": "timing, ratio 1.00", "includes": "C++ update + pybind11 call, prebuilt inputs"})
+    rows.append({"what": "WPILib update + building its inputs (Python)", "value": wp["with_inputs_ns"],
+                 "unit": "ns", "kind": "timing", "includes": "Rotation2d + WheelPositions from floats"})
+    try:
+        mn = {m: mecanav_update_ns(m) for m in ODOM_MODE_INDEX}
+    except _MISSING as exc:
+        out["mecanav_python"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    else:
+        out["mecanav_python"] = mn
+        for m, v in mn.items():
+            rows.append({"what": f"mecanav mn_odom_update {m} (Python)", "value": v["update_only_ns"], "unit": "ns",
+                         "kind": f"timing, ratio {v['update_only_ns'] / wp['update_only_ns']:.2f} vs WPILib",
+                         "includes": "C update + cffi call, prebuilt inputs"})
+        for m, v in mn.items():
+            rows.append({"what": f"mecanav {m} + writing inputs (Python)", "value": v["with_inputs_ns"], "unit": "ns",
+                         "kind": f"timing, ratio {v['with_inputs_ns'] / wp['with_inputs_ns']:.2f} vs WPILib",
+                         "includes": "counts + gyro set from Python each tick"})
     c = run_c_bench("odometry")
     out["c_bench_odometry"] = c
+    for k, v in sorted(c.get("values", {}).items()):
+        if isinstance(v, (int, float)) and ("ns" in k or "ratio" in k):
+            rows.append({"what": f"bench_odometry (C): {k}", "value": v, "unit": "ns" if "ns" in k and "ratio" not in k else "",
+                         "kind": "timing / ratio (C bench)", "includes": "C only, no Python"})
+    instr: dict = {}
+    for m, idx in ODOM_MODE_INDEX.items():
+        try:
+            instr[m] = callgrind_instructions(idx)
+        except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
+            instr = {"unavailable": f"{type(exc).__name__}: {exc}"}
+            break
+    out["instructions_per_update"] = instr
+    if "unavailable" not in instr:
+        for m, v in instr.items():
+            rows.append({"what": f"mecanav {m}: x86-64 instructions / update", "value": v, "unit": "instr",
+                         "kind": "count (callgrind)", "includes": "mn_odom_update + callees, -O2 host build"})
     cyc = cycles_from_json()
     if cyc is not None:
         out["avr_cycles"] = cyc
+        for k, v in _flatten(cyc).items():
+            if isinstance(v, (int, float)):
+                rows.append({"what": f"AVR {k}", "value": v, "unit": "cycles", "kind": "count (simavr)",
+                             "includes": "from build/cycles.json"})
+    else:
+        out["avr_cycles"] = {"unavailable": "build/cycles.json not present (make cycles)"}
+    return out
+
+
+def _flatten(d: Mapping, prefix: str = "") -> dict:
+    out: dict = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
     return out
 
 
 def sim_bench() -> dict:
-    """Plant substeps per second (C bench), SIL and PIL real-time factors."""
+    """Plant substeps per second (C bench), SIL and PIL real-time factors (same invocation)."""
     out: dict = {"rows": []}
-    out["c_bench_plant"] = run_c_bench("plant")
+    rows = out["rows"]
+    cp = run_c_bench("plant")
+    out["c_bench_plant"] = cp
+    for k, v in sorted(cp.get("values", {}).items()):
+        if isinstance(v, (int, float)):
+            rows.append({"what": f"bench_plant (C): {k}", "value": v, "unit": "", "kind": "C bench",
+                         "notes": "see the bench's own baseline"})
+    try:
+        from . import sil
+
+        rtf = {}
+        for mode in ("nested", "nested-slip"):
+            best = None
+            for _ in range(3):
+                r = sil.run(None, mode=mode, seed=1)
+                best = r if best is None or r.metrics["sim_realtime_factor"] > best.metrics["sim_realtime_factor"] else best
+            rtf[mode] = {"rtf": best.metrics["sim_realtime_factor"], "sim_s": best.metrics["duration_s"],
+                         "wall_s": best.wall_time_s}
+            rows.append({"what": f"SIL real-time factor, default scenario, {mode}", "value": rtf[mode]["rtf"],
+                         "unit": "x", "kind": "timing (best of 3)",
+                         "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; goal >= 200x"})
+        out["sil"] = rtf
+    except _MISSING as exc:
+        out["sil"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    out["pil"] = pil_rtf(out.get("sil", {}))
+    if "rtf" in out["pil"]:
+        rows.append({"what": "PIL real-time factor (simavr: 1 x ATmega2560 + 2 x ATmega32)", "value": out["pil"]["rtf"],
+                     "unit": "x", "kind": "timing", "notes": out["pil"].get("notes", "")})
+    return out
+
+
+def pil_rtf(sil_res: dict, scenario: str = "straight", timeout_s: float = 240) -> dict:
+    """Run ``mecanav pil`` on a shipped scenario and read its real-time factor; with the SIL's
+    RTF of the same invocation as the baseline when present."""
+    import shutil
+    import tempfile
+
+    exe = shutil.which("mecanav") or str(Path(sys.executable).with_name("mecanav"))
+    try:
+        from .commands import pil as _pil  # noqa: F401
+    except ImportError as exc:
+        return {"unavailable": f"mecanav pil not present ({exc})"}
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        p = subprocess.run([exe, "pil", scenario, "--out", d], capture_output=True, text=True, timeout=timeout_s)
+        wall = time.perf_counter() - t0
+        if p.returncode != 0:
+            return {"unavailable": f"mecanav pil exited {p.returncode}: {p.stderr.strip()[-300:]}"}
+        try:
+            m = json.loads((Path(d) / "metrics.json").read_text())
+        except (OSError, ValueError) as exc:
+            return {"unavailable": f"no metrics.json from mecanav pil ({exc})"}
+    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall}
+    base = sil_res.get("nested", {}).get("rtf") if isinstance(sil_res, dict) else None
+    if base and out["rtf"]:
+        out["notes"] = f"{scenario}; SIL/PIL speed ratio {base / out['rtf']:.0f} (same invocation)"
     return out
