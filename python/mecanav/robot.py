@@ -135,9 +135,23 @@ def params_from_dict(data: Mapping[str, Any], base=None):
     return params
 
 
-def load_robot(path: str | Path):
-    """Read a robot TOML file into a new ``mnp_params_t *``."""
-    path = Path(path)
+ROBOT_DIR = REFERENCE_ROBOT.parent
+
+
+def load_robot(spec: str | Path | Mapping[str, Any]):
+    """A new ``mnp_params_t *`` from a robot: a name (``robots/<name>.toml``; ``"default"`` is
+    the reference robot), a path to a robot TOML file, or an inline table of sections."""
+    if isinstance(spec, Mapping):
+        return params_from_dict(spec)
+    if not isinstance(spec, (str, Path)):
+        raise InputError("robot", spec, "a robot name, a path to a robot TOML file or a table")
+    path = Path(spec)
+    if isinstance(spec, str) and not spec.endswith(".toml") and "/" not in spec:
+        name = "reference" if spec == "default" else spec
+        path = ROBOT_DIR / f"{name}.toml"
+        if not path.exists():
+            names = sorted(p.stem for p in ROBOT_DIR.glob("*.toml"))
+            raise InputError("robot", spec, f"a robot name ({', '.join(names + ['default'])}) or a path")
     try:
         with path.open("rb") as f:
             data = tomllib.load(f)

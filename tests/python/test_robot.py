@@ -74,6 +74,16 @@ def test_range_message_gives_the_table_range():
     assert "[0.1, 1]" in ei.value.allowed
 
 
+def test_load_robot_by_name_path_or_table(tmp_path):
+    ref = robot.params_to_dict(robot.default_params())
+    assert robot.params_to_dict(robot.load_robot("reference")) == ref
+    assert robot.params_to_dict(robot.load_robot("default")) == ref
+    assert robot.load_robot({"robot": {"mass_kg": 30.0}}).mass_kg == 30.0
+    with pytest.raises(InputError) as ei:
+        robot.load_robot("no_such_robot")
+    assert ei.value.name == "robot"
+
+
 def test_load_robot_errors(tmp_path):
     with pytest.raises(InputError):
         robot.load_robot(tmp_path / "missing.toml")
