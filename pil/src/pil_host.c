@@ -13,6 +13,22 @@
 #include "pil_uart_link.h"
 #include "sim_io.h"
 
+static uint8_t maybe_corrupt(pil_host_t *h, uint8_t b)
+{
+    if (h->corrupt_rate <= 0.0) {
+        return b;
+    }
+    uint64_t z = (h->rng += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    if ((double)(z >> 11) * (1.0 / 9007199254740992.0) < h->corrupt_rate) {
+        h->bytes_corrupted++;
+        return (uint8_t)(b ^ (1u << (z & 7u)));
+    }
+    return b;
+}
+
 static avr_cycle_count_t host_pump(avr_t *avr, avr_cycle_count_t when, void *param)
 {
     pil_host_t *h = param;
@@ -22,7 +38,7 @@ static avr_cycle_count_t host_pump(avr_t *avr, avr_cycle_count_t when, void *par
         return 0;
     }
     if (!h->xoff) {
-        avr_raise_irq(h->input, h->tx[h->tx_head]);
+        avr_raise_irq(h->input, maybe_corrupt(h, h->tx[h->tx_head]));
         h->tx_head = (h->tx_head + 1u) % PIL_HOST_BUF;
         h->bytes_to_master++;
     }
@@ -53,7 +69,7 @@ static void on_output(struct avr_irq_t *irq, uint32_t value, void *param)
     (void)irq;
     h->bytes_from_master++;
     if (h->rx_len < PIL_HOST_BUF) {
-        h->rx[h->rx_len++] = (uint8_t)value;
+        h->rx[h->rx_len++] = maybe_corrupt(h, (uint8_t)value);
     } else {
         h->bytes_lost++;
     }
@@ -128,6 +144,7 @@ int pil_host_init(pil_host_t *h, avr_t *avr, char uart, int pty, const char *scr
     h->uart = uart;
     h->pty_master_fd = -1;
     h->pty_slave_fd = -1;
+    h->rng = 0x5EEDC0DEull;
     pil_uart_quiet(avr, uart);
     h->input = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_INPUT);
     avr_irq_t *out = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUTPUT);

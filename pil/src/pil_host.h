@@ -44,7 +44,10 @@ typedef struct pil_host {
     uint8_t *pool;
     /* log */
     FILE *log;
-    uint64_t bytes_to_master, bytes_from_master, bytes_lost;
+    /* fault: each byte in either direction corrupted (one bit flipped) with this probability */
+    double corrupt_rate;
+    uint64_t rng;
+    uint64_t bytes_to_master, bytes_from_master, bytes_lost, bytes_corrupted;
 } pil_host_t;
 
 /* Attach to USART `uart` of the chip. pty: open a pseudo-terminal (its path in h->pty_path);

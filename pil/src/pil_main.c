@@ -14,6 +14,7 @@
  */
 #define _DEFAULT_SOURCE
 #include <errno.h>
+#include <stdarg.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -85,6 +86,18 @@ static void sleep_noop(avr_t *avr, avr_cycle_count_t how_long)
     (void)how_long;
 }
 
+static int g_verbose;
+
+/* simavr's messages: errors and warnings to stderr; its chatter (LOG_OUTPUT: "Loaded 1680 .text")
+ * only with verbose = 1, so that stdout carries the harness's own lines (the pty path, the RTF). */
+static void pil_logger(avr_t *avr, const int level, const char *format, va_list ap)
+{
+    (void)avr;
+    if (level == LOG_ERROR || level == LOG_WARNING || (g_verbose && level <= LOG_TRACE)) {
+        vfprintf(stderr, format, ap);
+    }
+}
+
 static avr_t *load_chip(const char *path, const char *mcu)
 {
     elf_firmware_t fw;
@@ -145,6 +158,9 @@ static void apply_faults(pil_sim_t *s, double t)
         if (c->corrupt_link <= 1) {
             s->link[c->corrupt_link].dir[0].corrupt_rate = c->corrupt_rate;
             s->link[c->corrupt_link].dir[1].corrupt_rate = c->corrupt_rate;
+        } else {
+            s->host.corrupt_rate = c->corrupt_rate;
+            s->host.rng ^= c->seed;
         }
     }
     if (!s->faults_applied[2] && c->freeze_wheel >= 0 && c->freeze_t_s >= 0 && t >= c->freeze_t_s) {
@@ -407,9 +423,11 @@ static void write_summary(pil_sim_t *s, double wall_s)
         }
         fprintf(f, "}%s\n", l == 0 ? "," : "");
     }
-    fprintf(f, "  },\n  \"host\": {\"bytes_to_master\": %llu, \"bytes_from_master\": %llu, \"bytes_lost\": %llu},\n",
+    fprintf(f, "  },\n  \"host\": {\"bytes_to_master\": %llu, \"bytes_from_master\": %llu, \"bytes_lost\": %llu, "
+               "\"bytes_corrupted\": %llu, \"cycles_per_byte\": %llu},\n",
             (unsigned long long)s->host.bytes_to_master, (unsigned long long)s->host.bytes_from_master,
-            (unsigned long long)s->host.bytes_lost);
+            (unsigned long long)s->host.bytes_lost, (unsigned long long)s->host.bytes_corrupted,
+            (unsigned long long)(pil_uart_find(s->chip[CHIP_MASTER], s->host.uart)->cycles_per_byte));
     fprintf(f, "  \"gyro\": {\"frames\": %llu, \"bad_command_parity\": %llu, \"short_frames\": %llu, "
                "\"bad_parity_sent\": %llu, \"dropped\": %d},\n",
             (unsigned long long)s->gyro.frames, (unsigned long long)s->gyro.bad_cmd_parity,
@@ -495,6 +513,8 @@ int main(int argc, char **argv)
             return 2;
         }
     }
+    g_verbose = sim.cfg.verbose;
+    avr_global_logger_set(pil_logger);
     if (setup(&sim) != 0) return 1;
     int rc = run(&sim);
     if (sim.truth) fclose(sim.truth);

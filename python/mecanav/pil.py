@@ -120,3 +120,296 @@ def run_harness(settings: dict[str, Any], workdir: "str | Path", *, host_script:
     summary = json.loads(Path(s["out.summary"]).read_text()) if Path(s["out.summary"]).exists() else {}
     return HarnessRun(summary, read_truth(Path(s["out.truth"])), read_host_log(Path(s["host.log"])),
                       proc.stdout, wd, s)
+
+
+# --------------------------------------------------------------------------------------------
+# Scenario runs on the product firmware
+# --------------------------------------------------------------------------------------------
+
+# Controller modes the firmware implements (nested loops; the odometry mode is the host's choice,
+# mapped as the SIL maps them so that the two runs compare like with like).
+ODOM_MODES = {"nested": 1, "nested-slip-paper": 2, "nested-slip": 3}  # mn_odom_mode_t
+ROUTE_T_S = 0.5
+"""Harness time at which the host sends the route and starts: the chips boot, the slaves' first
+status frames arrive and the master initialises its odometry well before (a few ticks). The
+run's log time t = 0 is this instant, as the SIL's t = 0 is its start."""
+TELEMETRY_PERIOD_MS = 10
+TRUTH_PERIOD_S = 0.005
+
+# What the firmware knows at compile time (firmware/master/master_config.h): a scenario asking for
+# other limits runs with these and the run's info says so.
+FIRMWARE_SPEEDS = {"v_max_mps": 2.0, "a_max_mps2": 2.0, "omega_max_radps": 3.0, "alpha_max_radps2": 6.0}
+
+
+def _proto():
+    from . import protocol  # core-ctl's wrapper of core/src/protocol.c
+
+    return protocol
+
+
+def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S) -> list[tuple[float, bytes]]:
+    """The scripted host session of a scenario: telemetry on, the route, start (with the odometry
+    mode), as ``mecanav connect`` would send them."""
+    P = _proto()
+    wps = [tuple(map(float, w)) for w in sc.waypoints]
+    msgs = [
+        (t_route_s - 0.2, P.encode(P.Message("set_telemetry", 0, {"period_ms": TELEMETRY_PERIOD_MS}))),
+        (t_route_s - 0.01, P.encode(P.Message("set_waypoints", 1, {"wp": wps}))),
+        (t_route_s, P.encode(P.Message("start", 2, {"odom_mode": ODOM_MODES[mode]}))),
+    ]
+    # a leading 0x00 resynchronises the master's decoder (protocol.h: empty frames are ignored)
+    return [(t, b"\x00" + b) for t, b in msgs]
+
+
+def _blob(ffi, ptr) -> bytes:
+    return bytes(ffi.buffer(ptr))
+
+
+def scenario_settings(sc, mode: str, seed: int, workdir: Path, fw: dict[str, Path]) -> dict[str, Any]:
+    """Harness settings for a scenario: plant parameters and floor exactly as the SIL builds them
+    (mecanav.sil.native_config, with the scenario's sensor and spread scale factors applied as
+    sil.c applies them), the start pose, the duration (route time + the boot margin)."""
+    from . import sil
+    from ._native import ffi
+
+    cfg = sil.native_config(sc, mode=mode, seed=seed)
+    p = ffi.new("mnp_params_t *")
+    p[0] = cfg.plant
+    p.gyro_noise_density_dps_rthz *= cfg.gyro_noise_scale
+    p.gyro_bias_sigma_dps *= cfg.gyro_bias_scale
+    p.gyro_bias_drift_dps_rts *= cfg.gyro_bias_scale
+    p.spread_wheel_radius *= cfg.spread_scale
+    p.spread_motor_constants *= cfg.spread_scale
+    p.spread_friction *= cfg.spread_scale
+    (workdir / "plant_params.bin").write_bytes(_blob(ffi, p))
+    floor = ffi.new("mnp_floor_t *")
+    floor[0] = cfg.floor
+    (workdir / "plant_floor.bin").write_bytes(_blob(ffi, floor))
+    x0, y0, th0 = sc.start
+    return {
+        "master.elf": fw["master"], "slave0.elf": fw["slave"], "slave1.elf": fw["slave"],
+        "duration_s": ROUTE_T_S + float(sc.data["duration_s"]), "seed": int(seed),
+        "plant.params": workdir / "plant_params.bin", "plant.floor": workdir / "plant_floor.bin",
+        "pose.x_m": x0, "pose.y_m": y0, "pose.theta_rad": th0,
+        "battery_v": float(cfg.plant.driver_supply_v), "truth.period_s": TRUTH_PERIOD_S,
+    }
+
+
+def fault_settings(faults: dict[str, Any] | None) -> dict[str, Any]:
+    """Scenario ``[pil.faults]`` table -> harness keys (times relative to the route start).
+
+    Keys: ``silence_slave`` (0/1) + ``silence_t_s`` (+ ``silence_dir``: both, to_master, to_slave);
+    ``corrupt_link`` (0, 1 or "host") + ``corrupt_rate`` (per byte) + ``corrupt_t_s``;
+    ``freeze_wheel`` (0..3, FL FR RL RR) + ``freeze_t_s``; ``gyro_drop_t_s``; ``gyro_bad_parity_every``.
+    """
+    from .errors import InputError
+
+    out: dict[str, Any] = {}
+    if not faults:
+        return out
+    allowed = {"silence_slave", "silence_t_s", "silence_dir", "corrupt_link", "corrupt_rate", "corrupt_t_s",
+               "freeze_wheel", "freeze_t_s", "gyro_drop_t_s", "gyro_bad_parity_every"}
+    for k, v in faults.items():
+        if k not in allowed:
+            raise InputError(f"pil.faults.{k}", v, "one of " + ", ".join(sorted(allowed)), "unknown key")
+        if k.endswith("_t_s"):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
+                raise InputError(f"pil.faults.{k}", v, "a time >= 0 s after the route start")
+            out[f"fault.{k}"] = ROUTE_T_S + float(v)
+        elif k == "gyro_bad_parity_every":
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise InputError(f"pil.faults.{k}", v, "an integer >= 0 (0 = never)")
+            out["gyro.bad_parity_every"] = v
+        elif k == "silence_slave":
+            if v not in (0, 1) or isinstance(v, bool):
+                raise InputError(f"pil.faults.{k}", v, "0 (FL, FR) or 1 (RL, RR)")
+            out[f"fault.{k}"] = v
+        elif k == "silence_dir":
+            if v not in ("both", "to_master", "to_slave"):
+                raise InputError(f"pil.faults.{k}", v, "both, to_master or to_slave")
+            out[f"fault.{k}"] = v
+        elif k == "corrupt_link":
+            if v not in (0, 1, "host") or isinstance(v, bool):
+                raise InputError(f"pil.faults.{k}", v, '0, 1 or "host"')
+            out[f"fault.{k}"] = v
+        elif k == "corrupt_rate":
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v <= 1:
+                raise InputError(f"pil.faults.{k}", v, "a probability per byte, 0..1")
+            out[f"fault.{k}"] = float(v)
+        elif k == "freeze_wheel":
+            if v not in (0, 1, 2, 3) or isinstance(v, bool):
+                raise InputError(f"pil.faults.{k}", v, "0..3 (FL, FR, RL, RR)")
+            out[f"fault.{k}"] = v
+    for pair in (("silence_slave", "silence_t_s"), ("corrupt_link", "corrupt_t_s"), ("freeze_wheel", "freeze_t_s")):
+        if (pair[0] in faults) != (pair[1] in faults):
+            raise InputError(f"pil.faults.{pair[1]}", faults.get(pair[1]), f"given together with {pair[0]}")
+    return out
+
+
+def decode_host(host_rx: list[tuple[float, bytes]]):
+    """Messages the master sent on its host UART: list of (arrival t_s, Message), and the decoder
+    (its counters say how many frames were rejected and why)."""
+    P = _proto()
+    dec = P.Decoder()
+    out = []
+    for t, chunk in host_rx:
+        for m in dec.feed(chunk):
+            out.append((t, m))
+    return out, dec
+
+
+def _interp(t: np.ndarray, tt: np.ndarray, yy: np.ndarray) -> np.ndarray:
+    return np.interp(t, tt, yy) if len(tt) else np.full(len(t), np.nan)
+
+
+def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
+    """SIL-shaped log (mecanav.result columns), one row per telemetry message after t0."""
+    from .result import EXTRA_COLUMNS, LOG_COLUMNS, WHEELS
+
+    tel = [(t, m) for t, m in msgs if m.type == "telemetry"]
+    ts = np.array([m.fields["t_ms"] / 1000.0 for _, m in tel], dtype=float)
+    keep = ts >= t0 - 1e-9
+    tel = [x for x, k in zip(tel, keep) if k]
+    ts = ts[keep]
+    tr = h.truth
+    tt = tr.get("t_s", np.array([]))
+    log: dict[str, np.ndarray] = {"t": ts - t0}
+    for k in ("x", "y", "theta"):
+        log[k] = _interp(ts, tt, tr[f"{k}_m" if k != "theta" else "theta_rad"])
+    pose = np.array([m.fields["pose"] for _, m in tel], dtype=float).reshape(-1, 3)
+    log["x_est"], log["y_est"], log["theta_est"] = pose[:, 0], pose[:, 1], pose[:, 2]
+    for k in ("x_ref", "y_ref", "theta_ref"):
+        log[k] = np.full(len(ts), np.nan)  # the firmware does not report its reference
+    for w in WHEELS:
+        log[f"enc_{w}"] = np.round(_interp(ts, tt, tr[f"count_{w}"])).astype(np.int64)
+    log["gyro_rate"] = np.array([m.fields["gyro_radps"] for _, m in tel], dtype=float)
+    to_rpm = 60.0 / (2.0 * np.pi)
+    wset = np.array([m.fields["wheel_set_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
+    wmeas = np.array([m.fields["wheel_meas_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
+    slip = np.array([m.fields["slip_mask"] for _, m in tel], dtype=np.int64)
+    flags = np.array([m.fields["flags"] for _, m in tel], dtype=np.int64)
+    for i, w in enumerate(WHEELS):
+        log[f"rpm_set_{w}"] = wset[:, i] * to_rpm
+        log[f"rpm_meas_{w}"] = wmeas[:, i] * to_rpm
+        log[f"slip_true_{w}"] = _interp(ts, tt, tr[f"slip_{w}_mps"])
+        log[f"slip_flag_{w}"] = (slip >> i) & 1
+        log[f"current_{w}"] = _interp(ts, tt, tr[f"i_{w}_a"])
+        log[f"duty_{w}"] = _interp(ts, tt, tr[f"duty_{w}"])
+    th = log["theta"]
+    bvx, bvy = _interp(ts, tt, tr["vx_mps"]), _interp(ts, tt, tr["vy_mps"])
+    log["vx"] = bvx * np.cos(th) - bvy * np.sin(th)
+    log["vy"] = bvx * np.sin(th) + bvy * np.cos(th)
+    log["omega"] = _interp(ts, tt, tr["omega_radps"])
+    log["arrived"] = flags & 1
+    log["_flags"] = flags
+    return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS, "_flags")}
+
+
+def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
+    """The firmware's own reports (telemetry flags) next to what the harness measured from the
+    loop marker pins (CPU load, longest iteration, overruns) and the link/fault counters."""
+    P = _proto()
+    lib = P.lib
+    tel = [m for _, m in msgs if m.type == "telemetry"]
+    flags = np.array([m.fields["flags"] for m in tel], dtype=np.int64)
+
+    def first(bit: int) -> float | None:
+        for m in tel:
+            if m.fields["flags"] & bit and m.fields["t_ms"] / 1000.0 >= t0:
+                return m.fields["t_ms"] / 1000.0 - t0
+        return None
+
+    loops = h.summary.get("loops", {})
+    f_cpu = float(F_CPU_HZ)
+    rep = {
+        "telemetry_frames": len(tel),
+        "telemetry_rejected": {k: int(dec.counts.get(k, 0)) for k in ("cobs", "crc", "length", "value", "type", "version", "short", "overflow")}
+        if isinstance(getattr(dec, "counts", None), dict) else {},
+        "loop_overrun_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_LOOP_OVERRUN))),
+        "gyro_fault_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_GYRO_FAULT))),
+        "slave_fault_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_SLAVE_FAULT))),
+        "slave_timeout_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_SLAVE_TIMEOUT))),
+        "first_slave_timeout_t_s": first(int(lib.MN_TELEM_SLAVE_TIMEOUT)),
+        "first_slave_fault_t_s": first(int(lib.MN_TELEM_SLAVE_FAULT)),
+        "first_gyro_fault_t_s": first(int(lib.MN_TELEM_GYRO_FAULT)),
+        "acks": [dict(m.fields) for m in (mm for _, mm in msgs) if m.type == "ack"],
+    }
+    for name, key in (("master", "master_position_loop"), ("slave0", "slave0_rpm_loop"), ("slave1", "slave1_rpm_loop")):
+        lp = loops.get(key, {})
+        rep[f"{name}_cpu_load_pct"] = lp.get("load_pct")
+        rep[f"{name}_loop_max_us"] = lp.get("max_cycles", 0) / f_cpu * 1e6 if lp else None
+        rep[f"{name}_loop_overruns"] = lp.get("overruns")
+        rep[f"{name}_missed_ticks"] = lp.get("missed_ticks")
+    fs = []
+    for w in h.summary.get("failsafe", []):
+        d = dict(w)
+        for k in ("fault_t_s", "brake_t_s", "stop_t_s"):
+            if d.get(k) is not None:
+                d[k] = d[k] - t0
+        fs.append(d)
+    rep["failsafe"] = fs
+    rep["links"] = h.summary.get("links", {})
+    rep["gyro"] = h.summary.get("gyro", {})
+    rep["encoders"] = h.summary.get("encoders", [])
+    return rep
+
+
+def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
+        workdir: "str | Path | None" = None, faults: dict[str, Any] | None = None,
+        firmware: dict[str, Path] | None = None, timeout_s: float = 900.0):
+    """Run one scenario on the product firmware in the co-simulation; returns a RunResult.
+
+    The log has the SIL's columns (one row per telemetry message, 100 Hz): the true state from the
+    plant, the estimate, wheel setpoints/measurements and slip flags from the firmware's telemetry
+    (the firmware does not report its reference: x_ref, y_ref, theta_ref are NaN). ``info["pil"]``
+    holds the firmware's reports, the loop measurements, the failsafe timings and the link
+    counters; ``metrics["sim_realtime_factor"]`` is the harness's.
+    Faults: ``faults`` dict or the scenario's ``[pil.faults]`` table (see :func:`fault_settings`).
+    """
+    import tempfile
+
+    from . import scenario as _scenario
+    from .errors import InputError
+    from .result import RunResult
+
+    sc = _scenario.load(scenario)
+    m = mode or sc.mode
+    if m not in ODOM_MODES:
+        raise InputError("mode", m, "a mode the firmware implements: " + ", ".join(ODOM_MODES),
+                         "the firmware runs nested loops only")
+    sc = sc.with_overrides(mode=m, seed=seed)
+    fw = firmware or firmware_paths()
+    for k, p in fw.items():
+        if not Path(p).exists():
+            raise MecanavError(f"firmware {k} ELF {p} is missing; run `make firmware`")
+    if faults is None:
+        faults = (sc.data.get("pil") or {}).get("faults") if isinstance(sc.data.get("pil"), dict) else None
+    fault_keys = fault_settings(faults)
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="mecanav-pil-")
+        wd = Path(tmp.name)
+    else:
+        wd = Path(workdir)
+        wd.mkdir(parents=True, exist_ok=True)
+    try:
+        settings = scenario_settings(sc, m, sc.seed, wd, fw)
+        settings.update(fault_keys)
+        t0 = time.perf_counter()
+        h = run_harness(settings, wd, host_script=host_script_for(sc, m), timeout_s=timeout_s)
+        wall = time.perf_counter() - t0
+        msgs, dec = decode_host(h.host_rx)
+        log = _log_from(h, msgs, ROUTE_T_S)
+        log.pop("_flags")
+        rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
+        res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=m, seed=sc.seed, wall_time_s=wall)
+        speeds = {k: float(sc.data["speeds"][k]) for k in FIRMWARE_SPEEDS}
+        res.info["pil"] = firmware_report(h, msgs, dec, ROUTE_T_S)
+        res.info["pil"]["speeds_used"] = dict(FIRMWARE_SPEEDS)
+        res.info["pil"]["speeds_differ_from_scenario"] = speeds != FIRMWARE_SPEEDS
+        res.info["pil"]["route_t_s"] = ROUTE_T_S
+        res.info["pil"]["harness_summary"] = h.summary
+        return res
+    finally:
+        if tmp is not None:
+            tmp.cleanup()

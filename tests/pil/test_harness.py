@@ -74,6 +74,8 @@ def test_uart_frame_time_is_the_real_8n1_frame(drive_run):
         for d in ("to_slave", "to_master"):
             assert links[l][d]["cycles_per_byte"] == 10 * 16 * 4
             assert links[l][d]["baud_mismatch"] == 0
+    # host link 115200 with U2X, UBRR 16: 8 * 17 = 136 cycles per bit
+    assert drive_run.summary["host"]["cycles_per_byte"] == 10 * 8 * 17
     # every tick the master sends 5 bytes per slave, each slave answers 10
     ticks = drive_run.summary["loops"]["master_position_loop"]["iterations"]
     assert abs(links["slave0"]["to_slave"]["bytes"] - 5 * ticks) <= 5
@@ -151,3 +153,46 @@ def test_corrupted_bytes_at_the_configured_rate(test_fw, tmp_path):
     mean, sd = n * rate, (n * rate * (1 - rate)) ** 0.5
     assert abs(k - mean) < 5 * sd
     assert r.summary["links"]["slave0"]["to_slave"]["corrupted"] == 0
+
+
+def test_pty_host_link(test_fw, tmp_path):
+    """host = pty: a program on the pseudo-terminal talks to the master's USART0 (real-time pacing)."""
+    import subprocess
+    import time
+
+    import serial
+
+    path_file = tmp_path / "pty_path"
+    s = base(test_fw, duration_s=1.5, host="pty", realtime=1, **{"host.pty_path_file": path_file,
+                                                                 "out.summary": tmp_path / "summary.json",
+                                                                 "out.truth": tmp_path / "truth.csv"})
+    pil.write_settings(tmp_path / "pil.cfg", s)
+    proc = subprocess.Popen([str(pil.harness_path()), str(tmp_path / "pil.cfg")], stdout=subprocess.PIPE, text=True)
+    try:
+        t_end = time.monotonic() + 10
+        while not path_file.exists() and time.monotonic() < t_end:
+            time.sleep(0.01)
+        port = path_file.read_text().strip()
+        assert port in proc.stdout.readline()  # the path is printed too
+        with serial.serial_for_url(port, baudrate=115200, timeout=0.05) as ser:
+            ser.write(duty_cmd(250, 250, 250, 250))
+            data = bytearray()
+            while proc.poll() is None:
+                try:
+                    data += ser.read(4096)
+                except serial.SerialException:  # the harness ended and closed the pty
+                    break
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0
+    frames = data.count(b"T")  # at least one 'T' per 26-byte frame
+    assert len(data) >= 26 * 100  # ~150 frames in 1.5 s at 100 Hz; some may be lost before we opened
+    assert frames >= 100
+    summary = pil.json.loads((tmp_path / "summary.json").read_text())
+    assert summary["host"]["bytes_to_master"] == 9
+    truth = pil.read_truth(tmp_path / "truth.csv")
+    assert truth["x_m"][-1] > 0.05  # the duty command reached the wheels
+    # real-time pacing: 1.5 s simulated take at least ~1.5 s
+    assert summary["wall_time_s"] >= 1.4

@@ -1,0 +1,62 @@
+"""``mecanav connect PORT``: talk to the master board (a real USB serial port or the PIL's
+pseudo-terminal): send a goal or waypoints, start, stop, stream telemetry to the terminal, a CSV
+log (``--log``) and a live plot (``--plot``). Ctrl-C sends stop and exits.
+
+Examples::
+
+    mecanav connect /dev/ttyUSB0 --goal 2 0 0 --until-arrived --log run.csv
+    mecanav connect /dev/pts/5 --waypoint 2 0 0 --waypoint 2 1 0 --mode nested-slip --plot
+    mecanav connect /dev/ttyUSB0 --stop
+"""
+
+from __future__ import annotations
+
+from ..errors import InputError
+
+NAME = "connect"
+HELP = "host link to the master over a serial port: goal, waypoints, start/stop, telemetry"
+
+
+def add_arguments(p) -> None:
+    from ..connect import BAUD, ODOM_MODES
+
+    p.add_argument("port", help="serial port: /dev/ttyUSB0, the PIL's /dev/pts/N, or a pyserial URL")
+    p.add_argument("--baud", type=int, default=BAUD, help=f"baud rate (default {BAUD}, the board's)")
+    p.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "THETA"), help="go to this pose (m, m, rad)")
+    p.add_argument("--waypoint", nargs=3, type=float, action="append", metavar=("X", "Y", "THETA"),
+                   help="add a waypoint (repeat for a path)")
+    p.add_argument("--start", action="store_true", help="start the stored path (implied by --goal/--waypoint)")
+    p.add_argument("--stop", action="store_true", help="stop the robot")
+    p.add_argument("--mode", choices=tuple(ODOM_MODES), default="nested-slip", help="odometry mode sent with start")
+    p.add_argument("--telemetry-ms", type=int, default=50, help="telemetry period (ms, 0 = off; default 50)")
+    p.add_argument("--duration", type=float, default=None, help="stop listening after this many seconds")
+    p.add_argument("--until-arrived", action="store_true", help="exit when the master reports arrival")
+    p.add_argument("--log", default=None, help="write the telemetry to this CSV file")
+    p.add_argument("--plot", action="store_true", help="live plot of the estimated path (matplotlib)")
+    p.add_argument("--quiet", action="store_true", help="no telemetry lines on the terminal")
+
+
+def run(args) -> int:
+    from ..connect import HostLink, LivePlot, format_line, session
+
+    if args.goal and args.waypoint:
+        raise InputError("--goal", args.goal, "either --goal or --waypoint, not both")
+    if args.duration is not None and args.duration <= 0:
+        raise InputError("--duration", args.duration, "a time > 0 s")
+    plot = LivePlot() if args.plot else None
+
+    def show(t):
+        if not args.quiet:
+            print(format_line(t), flush=True)
+        if plot is not None:
+            plot(t)
+
+    with HostLink(args.port, args.baud) as link:
+        summary = session(link, goal=args.goal, waypoints=args.waypoint, start=args.start, stop=args.stop,
+                          mode=args.mode, telemetry_ms=args.telemetry_ms, duration_s=args.duration,
+                          until_arrived=args.until_arrived, on_telemetry=show, log_path=args.log)
+    print(f"telemetry frames: {summary['telemetry']}  arrived: {summary['arrived']}  "
+          f"acks: {len(summary['acks'])}  rejected frames: {summary['rejected'] or 0}")
+    if args.until_arrived and not summary["arrived"]:
+        return 1
+    return 0
