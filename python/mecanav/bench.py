@@ -787,8 +787,8 @@ def _tracking_scenario(route: str, speed_mps: float, seed: int) -> dict:
         "route": {"waypoints": [list(w) for w in wps], "tolerance_m": TRACKING_TOLERANCE_M},
         "speeds": {"v_max_mps": float(speed_mps), "a_max_mps2": TRACKING_A_MAX_MPS2},
         "controller": {"mode": "nested"},
-        # start-up-calibrated gyro, as in bench/scenarios/*.toml (see the derivation there)
-        "sensors": {"gyro_bias_scale": 0.04},
+        # 5 s start-up gyro calibration at rest, as in bench/scenarios/*.toml
+        "sensors": {"gyro_calibration_s": 5.0},
     }
 
 
