@@ -168,9 +168,10 @@ def wpilib_odometry(inp: OdomInputs) -> tuple[float, float, float]:
     return (pose.X(), pose.Y(), pose.rotation().radians())
 
 
-def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
+def mecanav_odometry(inp: OdomInputs, mode: str, trace: list | None = None) -> tuple[float, float, float]:
     """mecanav's odometry (the C core, ``mn_odom_*`` through :mod:`mecanav._native`) in ``mode``,
-    replayed one position-loop tick at a time on the logged counts, gyro, setpoints and duties."""
+    replayed one position-loop tick at a time on the logged counts, gyro, setpoints and duties.
+    With ``trace`` (a list), the wheel each update named slipping (-1 = none) is appended."""
     from . import _native
 
     ffi, lib = _native.ffi, _native.lib
@@ -206,6 +207,7 @@ def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
     gy = inp.gyro_radps.tolist()
     dts = np.diff(inp.t_s).tolist()
     update = lib.mn_odom_update
+    rep = ffi.new("mn_odom_report_t *") if trace is not None else ffi.NULL
     for k in range(1, len(cl)):
         ins.counts = cl[k]
         ins.gyro_rate_radps = gy[k]
@@ -213,7 +215,9 @@ def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
             ins.setpoint_radps = setp[k]
         if cmd is not None:
             ins.motor_cmd = cmd[k]
-        _ok(update(odo, ins, dts[k - 1], ffi.NULL), "mn_odom_update")
+        _ok(update(odo, ins, dts[k - 1], rep), "mn_odom_update")
+        if trace is not None:
+            trace.append(int(rep.slip_wheel))
     _ok(lib.mn_odom_get_pose(odo, pose), "mn_odom_get_pose")
     return (pose.x_m, pose.y_m, pose.theta_rad)
 
@@ -428,6 +432,29 @@ def synthetic_runner(scenario: str | Path, seed: int, mode: str = "nested") -> t
     return synthetic_log(seed, slip_wheel=wheel), REFERENCE_GEOMETRY, {}
 
 
+SLIP_THRESHOLD_MPS = 0.05
+
+
+def slip_naming(log: Mapping[str, np.ndarray], named: Sequence[int], threshold_mps: float = SLIP_THRESHOLD_MPS) -> dict:
+    """How the identifier's named wheel compares with the plant's true contact slip, per tick
+    (rows 1..N-1, the updates): ticks where any wheel slips (|slip| > threshold), where exactly
+    one does and was named, where two or more slip at once, and false alarms."""
+    slip = np.stack([np.abs(np.asarray(log[f"slip_true_{w}"], dtype=float)) for w in WHEELS], axis=1)[1:]
+    named = np.asarray(named[: len(slip)])
+    over = slip > threshold_mps
+    n_over = over.sum(axis=1)
+    single = n_over == 1
+    true_wheel = np.where(single, np.argmax(over, axis=1), -1)
+    return {
+        "ticks": int(len(slip)),
+        "ticks_slipping": int((n_over > 0).sum()),
+        "ticks_single_wheel": int(single.sum()),
+        "ticks_multi_wheel": int((n_over > 1).sum()),
+        "single_named_right": int((single & (named == true_wheel)).sum()),
+        "false_alarms": int(((n_over == 0) & (named >= 0)).sum()),
+    }
+
+
 def _odometry_job(args) -> dict:
     runner, scenario, seed, mode, methods = args
     t0 = time.perf_counter()
@@ -435,6 +462,11 @@ def _odometry_job(args) -> dict:
     t_sim = time.perf_counter() - t0
     inp = OdomInputs.from_log(log, geom, label=f"{Path(str(scenario)).stem}#{seed}")
     errs = evaluate_run(inp, methods)
+    naming = None
+    if "slip-id" in methods and isinstance(errs.get("slip-id"), float):
+        named: list = []
+        mecanav_odometry(inp, "slip-id", trace=named)
+        naming = slip_naming(log, named)
     slip = [np.asarray(log[f"slip_true_{w}"], dtype=float) for w in WHEELS if f"slip_true_{w}" in log]
     return {
         "scenario": Path(str(scenario)).stem,
@@ -445,7 +477,23 @@ def _odometry_job(args) -> dict:
         "max_slip_mps": float(max((np.max(np.abs(s)) for s in slip), default=0.0)),
         "sim_wall_s": t_sim,
         "sim_realtime_factor": metrics.get("sim_realtime_factor"),
+        "slip_naming": naming,
     }
+
+
+def aggregate_naming(runs: Sequence[dict]) -> dict:
+    """Sum of the per-run :func:`slip_naming` counts per scenario, with the shares."""
+    out: dict = {}
+    for sc in sorted({r["scenario"] for r in runs}):
+        rs = [r["slip_naming"] for r in runs if r["scenario"] == sc and r.get("slip_naming")]
+        if not rs:
+            continue
+        tot = {k: int(sum(x[k] for x in rs)) for k in rs[0]}
+        sl = max(tot["ticks_slipping"], 1)
+        tot["share_multi_wheel"] = tot["ticks_multi_wheel"] / sl
+        tot["share_single_named_right"] = tot["single_named_right"] / max(tot["ticks_single_wheel"], 1)
+        out[sc] = tot
+    return out
 
 
 def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, runner=sil_runner,
@@ -460,6 +508,7 @@ def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, run
     else:
         runs = [_odometry_job(j) for j in jobs]
     out = aggregate_odometry(runs, methods)
+    out["slip_naming"] = aggregate_naming(runs)
     out["setup"] = {
         "scenarios": [Path(str(s)).stem for s in scenarios],
         "seeds": [int(s) for s in seeds],
@@ -629,6 +678,16 @@ def format_table(results: dict) -> str:
             for sc, d in by.items():
                 lines.append(f"| {sc} | " + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f")
                                                       for m in ODOM_METHODS) + " |")
+        nm = od.get("slip_naming")
+        if nm:
+            lines.append("")
+            lines.append(f"slip-id vs the plant's true slip (|slip| > {SLIP_THRESHOLD_MPS} m/s), position ticks over all seeds:")
+            lines.append("")
+            lines.append("| scenario | ticks slipping | 2+ wheels at once | one wheel: named right | false alarms |")
+            lines.append("|---|---:|---:|---:|---:|")
+            for sc, d in nm.items():
+                lines.append(f"| {sc} | {d['ticks_slipping']} | {d['ticks_multi_wheel']} ({100 * d['share_multi_wheel']:.0f} %) |"
+                             f" {d['single_named_right']}/{d['ticks_single_wheel']} | {d['false_alarms']} |")
         g = od.get("goals")
         if g:
             lines.append("")

@@ -130,3 +130,14 @@ def test_settle_time():
     assert bench.settle_time(t, np.array([5, 1, 0.5, 2, 0.1, 0.1]), 1.0) == pytest.approx(0.4)
     assert bench.settle_time(t, np.array([0.1] * 6), 1.0) == pytest.approx(0.0)
     assert bench.settle_time(t, np.array([0.1, 0.1, 3, 0.1, 0.1, 2]), 1.0) is None
+
+
+def test_slip_naming_counts():
+    log = {f"slip_true_{w}": np.zeros(5) for w in bench.WHEELS}
+    log["slip_true_fl"][1:3] = 0.3      # ticks 1, 2: FL alone
+    log["slip_true_fr"][3] = -0.2       # tick 3: FR and RR together
+    log["slip_true_rr"][3] = 0.2
+    named = [0, 1, 3, 2]                # updates for rows 1..4: right, wrong, (multi), false alarm
+    d = bench.slip_naming(log, named)
+    assert d == {"ticks": 4, "ticks_slipping": 3, "ticks_single_wheel": 2, "ticks_multi_wheel": 1,
+                 "single_named_right": 1, "false_alarms": 1}
