@@ -1,0 +1,126 @@
+"""Wheel-speed PID: a thin wrapper over ``core/src/pid.c`` (the control law is in ``mecanav/pid.h``).
+
+Setpoint and measurement are wheel speeds in rad/s; the output is in the units of
+``out_min``/``out_max`` (PWM duty -1..1 by default, or volts).
+
+Example
+-------
+>>> from mecanav.pid import Pid, PidConfig
+>>> pid = Pid(PidConfig(kp=0.02, ki=0.5, integral_max=0.5))
+>>> round(pid.step(30.0, 10.0, 0.001), 6)   # 0.02 * 20 + 0.5 * 20 * 0.001
+0.41
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+from . import _native
+from .errors import InputError, check_status
+
+ffi = _native.ffi
+lib = _native.lib
+
+_NONNEG = ("kp", "ki", "kd", "kff", "kfriction", "friction_deadband_radps", "d_filter_tau_s", "integral_max",
+           "slew_per_s")
+
+
+@dataclass(frozen=True)
+class PidConfig:
+    """Gains and limits (``mn_pid_config_t``); every gain converts rad/s into output units."""
+
+    kp: float = 0.0
+    ki: float = 0.0
+    kd: float = 0.0
+    kff: float = 0.0
+    kfriction: float = 0.0
+    friction_deadband_radps: float = 0.0
+    d_filter_tau_s: float = 0.0
+    integral_max: float = 0.0
+    out_min: float = -1.0
+    out_max: float = 1.0
+    slew_per_s: float = 0.0
+
+    def validate(self) -> None:
+        """Raise :class:`InputError` naming the first bad field."""
+        for f in fields(self):
+            v = getattr(self, f.name)
+            try:
+                x = float(v)
+            except (TypeError, ValueError):
+                raise InputError(f.name, v, "a finite number") from None
+            if not math.isfinite(x):
+                raise InputError(f.name, v, "a finite number")
+            if f.name in _NONNEG and x < 0:
+                raise InputError(f.name, v, "a finite number >= 0")
+        if not self.out_min < self.out_max:
+            raise InputError("out_min", self.out_min, f"a number < out_max ({self.out_max})")
+
+    def _to_c(self):
+        self.validate()
+        c = ffi.new("mn_pid_config_t *")
+        for k, v in asdict(self).items():
+            setattr(c, k, float(v))
+        return c
+
+
+def _finite(name: str, value) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(name, value, "a finite number") from None
+    if not math.isfinite(x):
+        raise InputError(name, value, "a finite number")
+    return x
+
+
+class Pid:
+    """One controller (``mn_pid_t``). ``config`` may be replaced while running."""
+
+    def __init__(self, config: PidConfig | None = None, **overrides):
+        cfg = replace(config or PidConfig(), **overrides)
+        self._c = ffi.new("mn_pid_t *")
+        check_status(lib.mn_pid_init(self._c, cfg._to_c()), "mn_pid_init", {"config": "see PidConfig"})
+        self._cfg = cfg
+
+    @property
+    def config(self) -> PidConfig:
+        return self._cfg
+
+    @config.setter
+    def config(self, cfg: PidConfig) -> None:
+        check_status(lib.mn_pid_set_config(self._c, cfg._to_c()), "mn_pid_set_config", {"config": "see PidConfig"})
+        self._cfg = cfg
+
+    def step(self, setpoint_radps: float, measurement_radps: float, dt_s: float) -> float:
+        """One control step; returns the output (also kept as :attr:`output`)."""
+        sp = _finite("setpoint_radps", setpoint_radps)
+        me = _finite("measurement_radps", measurement_radps)
+        dt = _finite("dt_s", dt_s)
+        if not dt > 0:
+            raise InputError("dt_s", dt_s, "a finite number > 0")
+        out = ffi.new("mn_real_t *")
+        st = lib.mn_pid_step(self._c, sp, me, dt, out)
+        check_status(st, "mn_pid_step", {"setpoint_radps, measurement_radps": "finite, difference finite",
+                                         "dt_s": "> 0, kd/dt finite"})
+        return float(out[0])
+
+    def reset(self, output: float = 0.0) -> None:
+        """Clear integral and derivative history; the slew limit restarts from ``output``."""
+        check_status(lib.mn_pid_reset(self._c, _finite("output", output)), "mn_pid_reset", {"output": "finite"})
+
+    @property
+    def integral(self) -> float:
+        """Integral term, output units."""
+        return float(self._c.integral)
+
+    @property
+    def output(self) -> float:
+        return float(self._c.output)
+
+    @property
+    def last_terms(self) -> dict:
+        """P, I, D and feedforward of the last step (output units) and whether it was limited."""
+        return {"p": float(self._c.last_p), "i": float(self._c.integral), "d": float(self._c.last_d),
+                "ff": float(self._c.last_ff), "limited": bool(self._c.last_limited)}
