@@ -70,7 +70,8 @@ def test_ratio_uses_runs_where_both_methods_ran():
 
 
 def test_results_json_has_the_issue_keys(tmp_path):
-    res = bench.run_all(seeds=2, scenarios=[], sections=("compute",), log=lambda s: None)
+    res = bench.run_all(seeds=2, scenarios=[], sections=("compute",), log=lambda s: None,
+                        callgrind=False)
     od = bench.odometry_bench(["s_slip"], [1, 2], runner=bench.synthetic_runner, methods=bench.ODOM_METHODS,
                               workers=1)
     res["odometry"] = od
@@ -122,3 +123,10 @@ def test_all_methods_agree_without_slip():
     inp = _inputs(slip_wheel=None)
     errs = bench.evaluate_run(inp)
     assert all(isinstance(v, float) and v < 0.01 for v in errs.values()), errs
+
+
+def test_settle_time():
+    t = np.arange(6) * 0.1
+    assert bench.settle_time(t, np.array([5, 1, 0.5, 2, 0.1, 0.1]), 1.0) == pytest.approx(0.4)
+    assert bench.settle_time(t, np.array([0.1] * 6), 1.0) == pytest.approx(0.0)
+    assert bench.settle_time(t, np.array([0.1, 0.1, 3, 0.1, 0.1, 2]), 1.0) is None
