@@ -569,6 +569,56 @@ static void test_gyro_quantisation_and_range(void **state)
     assert_int_equal(g_plant.gyro_saturated, 1);
 }
 
+/*
+ * Substep convergence: the slip-limited acceleration run at the default 50 us substep and at
+ * 12.5 us agrees to 0.1 % in speed and 1 mm in position after 0.3 s (the semi-implicit scheme is
+ * first order; docs/plant.md "Integration").
+ */
+static void test_substep_convergence(void **state)
+{
+    (void)state;
+    mnp_params_t p = nominal();
+    mnp_inputs_t in = drive(1.0, 0.8, 0.9, 1.0, 24.0);
+    assert_int_equal(mnp_init(&g_plant, &p, NULL, 3, NULL), MN_OK);
+    p.substep_s = 12.5e-6;
+    assert_int_equal(mnp_init(&g_plant2, &p, NULL, 3, NULL), MN_OK);
+    run(&g_plant, &in, 0.3, 1e-3);
+    run(&g_plant2, &in, 0.3, 1e-3);
+    double v1 = hypot(g_plant.vx_mps, g_plant.vy_mps), v2 = hypot(g_plant2.vx_mps, g_plant2.vy_mps);
+    assert_true(v1 > 0.5);
+    assert_true(fabs(v1 / v2 - 1.0) < 0.001);
+    assert_true(hypot(g_plant.pose.x_m - g_plant2.pose.x_m, g_plant.pose.y_m - g_plant2.pose.y_m) < 1e-3);
+    assert_true(fabs(g_plant.pose.theta_rad - g_plant2.pose.theta_rad) < 1e-3);
+}
+
+/*
+ * Accelerometer (noise and bias off): in a steady slip-limited run the chassis accelerates at a
+ * constant 4.715 m/s^2 (see the max-acceleration test), so after the filter's settling (one pole
+ * at 100 Hz: 1.6 ms) the reading equals the test's own finite difference of the true velocity.
+ */
+static void test_accelerometer(void **state)
+{
+    (void)state;
+    mnp_params_t p = nominal();
+    p.accel_enabled = 1;
+    p.accel_noise_density_mps2_rthz = 0.0;
+    p.accel_bias_sigma_mps2 = 0.0;
+    p.driver_current_limit_a = 40.0;
+    mnp_inputs_t in = drive(1, 1, 1, 1, 24.0);
+    assert_int_equal(mnp_init(&g_plant, &p, NULL, 3, NULL), MN_OK);
+    run(&g_plant, &in, 0.1, 1e-3);
+    double v0 = g_plant.body_vx_mps;
+    assert_int_equal(mnp_step(&g_plant, &in, 1e-3), MN_OK);
+    double a_fd = (g_plant.body_vx_mps - v0) / 1e-3;
+    assert_true(fabs(g_plant.accel_mps2[0] - a_fd) < 0.01 * a_fd);
+    assert_true(fabs(g_plant.accel_mps2[1]) < 1e-6);
+    /* disabled: stays zero */
+    p.accel_enabled = 0;
+    assert_int_equal(mnp_init(&g_plant2, &p, NULL, 3, NULL), MN_OK);
+    run(&g_plant2, &in, 0.05, 1e-3);
+    assert_true(g_plant2.accel_mps2[0] == 0.0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -588,6 +638,8 @@ int main(void)
         cmocka_unit_test(test_encoder),
         cmocka_unit_test(test_encoder_edge_times),
         cmocka_unit_test(test_gyro_quantisation_and_range),
+        cmocka_unit_test(test_substep_convergence),
+        cmocka_unit_test(test_accelerometer),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
