@@ -42,7 +42,8 @@ class ParamInfo:
     @property
     def allowed(self) -> str:
         kind = "integer" if self.integer else "number"
-        return f"{kind} in [{self.min:g}, {self.max:g}] {self.unit}"
+        unit = "" if self.unit == "1" else f" {self.unit}"
+        return f"{kind} in [{self.min:g}, {self.max:g}]{unit}"
 
 
 def _native():

@@ -106,3 +106,16 @@ def test_floor_from_dict():
         robot.floor_from_dict({"regions": []})
     with pytest.raises(InputError):
         robot.floor_from_dict({"region": [{"x_min_m": 0, "y_min_m": 0, "x_max_m": 1, "y_max_m": 1, "mu": 0.2}] * 17})
+
+
+def test_cli_robot_command(tmp_path, capsys):
+    from mecanav import cli
+
+    f = tmp_path / "r.toml"
+    f.write_text("[robot]\nmass_kg = 22\n")
+    assert cli.main(["robot", str(f), "--changed"]) == 0
+    out = capsys.readouterr().out
+    assert "robot.mass_kg" in out and "reference 20" in out and "motor.resistance_ohm" not in out
+    f.write_text("[gear]\nefficiency = 2\n")
+    assert cli.main(["robot", str(f)]) == 2
+    assert "gear.efficiency" in capsys.readouterr().err
