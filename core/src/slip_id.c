@@ -9,7 +9,8 @@
 /* Wheel speed of the reference robot at duty 1, no load: 7580 rpm motor / 15:1 gearhead. */
 #define MN_SLIP_FREE_SPEED_DEFAULT MN_R(52.9)
 
-/* A tracking-cue decision needs the other hypothesis to be worse by this fraction of slip^2. */
+/* A tracking-cue decision is clear (refreshes the history) when the other candidate's squared
+ * tracking error exceeds the best one's by this fraction of the slip squared. */
 #define MN_SLIP_TRACKING_MARGIN MN_R(0.25)
 
 bool mn__all_finite(const mn_real_t *v, int n)
@@ -67,7 +68,7 @@ mn_status_t mn_slip_config_default(mn_slip_config_t *cfg)
         return MN_ERR_NULL;
     }
     cfg->residual_threshold_radps = MN_R(0.5);
-    cfg->gyro_tolerance_radps = MN_R(0.1);
+    cfg->gyro_tolerance_radps = MN_R(0.05);
     cfg->wheel_free_speed_radps = MN_SLIP_FREE_SPEED_DEFAULT;
     cfg->torque_deadband = MN_R(0.02);
     cfg->hold_updates = 5;
@@ -216,32 +217,39 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
             strong = 1;
         } else if (ncand > 1) {
             named = -1;
-            /* Cue 1: torque direction. Under hypothesis c the slip of wheel c is residual / n_c. */
-            int n_consistent = 0, torque_pick = -1;
+            /* Cue 1: torque direction. Under hypothesis c the slip of wheel c is residual / n_c;
+             * it must have the sign of wheel c's torque. Agreement +1, unknown 0, contradiction -1;
+             * a unique best agreement names the wheel. */
+            int best_agree = -2, n_best = 0, torque_pick = -1;
             for (int c = 0; c < MN_WHEEL_COUNT; c++) {
                 if (v.candidate_mask & (1u << c)) {
                     mn_real_t s = v.residual_radps * sid->inv_null[c];
                     int sg = torque_sign(sid, obs, c);
-                    if ((sg > 0 && s > 0) || (sg < 0 && s < 0)) {
-                        n_consistent++;
+                    int agree = (s > 0) ? sg : (s < 0 ? -sg : 0);
+                    if (agree > best_agree) {
+                        best_agree = agree;
+                        n_best = 1;
                         torque_pick = c;
+                    } else if (agree == best_agree) {
+                        n_best++;
                     }
                 }
             }
-            if (n_consistent == 1) {
+            if (obs->motor_cmd_valid && n_best == 1) {
                 named = torque_pick;
                 v.evidence = MN_SLIP_EV_TORQUE;
                 strong = 1;
             } else if (obs->setpoint_valid) {
-                /* Cue 2: with the slip of c removed, the chassis tracking error
-                 * |e - s_c u_c|^2 = |e|^2 + s_c^2 - 2 s_c e_c; compare s_c^2 - 2 s_c e_c. */
+                /* Cue 2: the RPM loop drives a wheel that lost grip to its setpoint while the
+                 * gripping wheels lag under load: the slipping wheel is the candidate closest to
+                 * its setpoint (smallest e_c^2, e = measured - setpoint). */
                 mn_real_t cost_best = 0, cost_second = 0, s2 = 0;
                 int pick = -1, have_second = 0;
                 for (int c = 0; c < MN_WHEEL_COUNT; c++) {
                     if (v.candidate_mask & (1u << c)) {
                         mn_real_t s = v.residual_radps * sid->inv_null[c];
                         mn_real_t e = w[c] - obs->setpoint_radps[c];
-                        mn_real_t cost = s * (s - 2 * e);
+                        mn_real_t cost = e * e;
                         if (pick < 0 || cost < cost_best) {
                             if (pick >= 0) {
                                 cost_second = cost_best;

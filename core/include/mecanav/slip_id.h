@@ -38,7 +38,7 @@ typedef enum mn_slip_evidence {
 typedef struct mn_slip_config {
     mn_real_t residual_threshold_radps; /* |residual| above this means slip; > 0 (default 0.5) */
     mn_real_t gyro_tolerance_radps;     /* triplets whose rotation is within this of the best gyro
-                                           match are candidates; > 0 (default 0.1) */
+                                           match are candidates; > 0 (default 0.05) */
     mn_real_t wheel_free_speed_radps;   /* wheel speed at duty 1 and no load (motor model);
                                            0 = no motor model, torque sign from tracking error.
                                            Default: 7580 rpm / 15 = 52.9 rad/s */

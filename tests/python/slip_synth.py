@@ -1,0 +1,164 @@
+"""Synthetic single-wheel slips for measuring slip identifiers (test fixture, not product code).
+
+The model (docs/derivations/slip.md, "Synthetic single slips"):
+- true chassis twist v (robot frame) and a commanded chassis acceleration a; the RPM-loop
+  setpoints lead the true motion by a lag tau: setpoint = J (v + a tau) (consistent speeds, as
+  the position loop's inverse kinematics produce);
+- the wheel torque each wheel is asked for has the direction of J a (what accelerating the
+  chassis needs from each wheel); the slipping wheel k is one that is asked for torque;
+- physics of the slip: the wheel spins away from the ground in the direction of its torque
+  (faster under acceleration, slower under braking; a braking wheel at most locks);
+- motor command = back-EMF duty of the measured speed + R I / V, with the gripping wheels' current
+  proportional to their torque demand (the largest near the driver's current limit) and the
+  slipping wheel's current limited by friction but in the direction of its slip; duty noise;
+- measurement: counts of an x4 512-line encoder on a 15:1 gearhead over dt (quantisation), gyro
+  with white noise.
+All kinematics go through the C core (mecanav.kinematics); nothing here decides which wheel.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mecanav.kinematics import Kinematics
+from mecanav.odometry import MODES, Odometry
+
+LX, LY, RADIUS = 0.22, 0.25, 0.0762
+W_FREE = 7580 * 2 * math.pi / 60 / 15  # wheel rad/s at duty 1, no load
+RI_OVER_V = 0.9 * 6.0 / 24.0  # duty needed to push the driver's peak current through ~0.9 ohm
+RAD_PER_COUNT = 2 * math.pi / (512 * 4 * 15)
+DT = 0.01
+GYRO_NOISE = 0.005  # rad/s per sample
+DUTY_NOISE = 0.01
+
+
+@dataclass
+class Sample:
+    wheel: int            # the slipping wheel
+    slip_radps: float     # measured minus ground speed of that wheel
+    chassis: np.ndarray   # true twist
+    counts: np.ndarray    # count deltas over DT
+    gyro: float
+    setpoint: np.ndarray
+    motor_cmd: np.ndarray
+    braking: bool
+
+
+def make_sample(rng: np.random.Generator, kin: Kinematics, wheel: int, slip_model: str = "loop") -> Sample:
+    """slip_model "loop": the RPM loop drives the free-spinning wheel towards its setpoint, so the
+    slip is a fraction lambda ~ U(0.3, 1.1) of the setpoint's lead over the ground speed;
+    "free": the slip magnitude is drawn independently of the setpoints, U(1.5, 15) rad/s."""
+    while True:
+        v = np.array([rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2)])
+        wg = kin.inverse(v)
+        peak = np.max(np.abs(wg))
+        if peak > 0.85 * W_FREE:
+            v *= 0.85 * W_FREE / peak
+            wg = kin.inverse(v)
+        a = np.array([rng.uniform(-6, 6), rng.uniform(-6, 6), rng.uniform(-12, 12)])
+        demand = kin.inverse(a)  # wheel angular acceleration each wheel is asked for
+        if abs(demand[wheel]) < 0.25 * np.max(np.abs(demand)):
+            continue  # a wheel that is not asked for torque does not slip
+        tau = rng.uniform(0.02, 0.2)
+        setpoint = kin.inverse(v + a * tau)
+        sign = math.copysign(1.0, demand[wheel])
+        if slip_model == "loop":
+            mag = rng.uniform(0.3, 1.1) * abs(setpoint[wheel] - wg[wheel])
+            if mag < 1.5:
+                continue  # too small to matter (and to see against quantisation)
+        else:
+            mag = rng.uniform(1.5, 15.0)
+        braking = sign * wg[wheel] < 0
+        if braking:
+            mag = min(mag, abs(wg[wheel]))  # a braking wheel at most locks
+            if mag < 1.5:
+                continue
+        slip = sign * mag
+        w = wg.copy()
+        w[wheel] += slip
+        counts = np.round(w * DT / RAD_PER_COUNT).astype(np.int64)
+        # motor: duty = w / w_free + R I / V
+        t_ref = np.max(np.abs(demand)) / rng.uniform(0.6, 1.0)
+        current = np.clip(demand / t_ref, -1, 1)
+        current[wheel] = sign * rng.uniform(0.1, 0.7)
+        duty = w / W_FREE + RI_OVER_V * current + rng.normal(0, DUTY_NOISE, 4)
+        duty = np.clip(duty, -1, 1)
+        gyro = v[2] + rng.normal(0, GYRO_NOISE)
+        return Sample(wheel, slip, v, counts, gyro, setpoint, duty, braking)
+
+
+@dataclass
+class Tally:
+    n: int = 0
+    named_right: int = 0
+    named_wrong: int = 0
+    not_named: int = 0
+    trans_err: list = field(default_factory=list)
+    evidence: dict = field(default_factory=dict)
+    right_by_evidence: dict = field(default_factory=dict)
+
+    @property
+    def accuracy(self) -> float:
+        return self.named_right / self.n if self.n else float("nan")
+
+
+def run_study(n_per_wheel: int = 500, seed: int = 1, inputs: str = "cmd+setpoint", slip_model: str = "loop") -> dict:
+    """Per mode and per wheel: how often the slipping wheel is named, and the translation error.
+
+    inputs: "cmd+setpoint" (the paper's hardware), "setpoint" (no motor command) or "gyro" only."""
+    rng = np.random.default_rng(seed)
+    kin = Kinematics.mecanum(LX, LY, RADIUS)
+    modes = ("lsq-gyro", "paper-triplet", "slip-id")
+    odos = {m: Odometry(kin, mode=m) for m in modes}
+    tallies = {m: [Tally() for _ in range(4)] for m in modes}
+    base = np.zeros(4, dtype=np.int64)
+    for wheel in range(4):
+        for _ in range(n_per_wheel):
+            s = make_sample(rng, kin, wheel, slip_model)
+            sp = s.setpoint if "setpoint" in inputs else None
+            mc = s.motor_cmd if "cmd" in inputs else None
+            for m in modes:
+                odo = odos[m]
+                odo.reset(base)
+                rep = odo.update(base + s.counts, DT, gyro_rate_radps=s.gyro, setpoint_radps=sp, motor_cmd=mc)
+                t = tallies[m][wheel]
+                t.n += 1
+                if rep.slip_wheel == wheel:
+                    t.named_right += 1
+                elif rep.slip_wheel >= 0:
+                    t.named_wrong += 1
+                else:
+                    t.not_named += 1
+                t.trans_err.append(math.hypot(rep.chassis[0] - s.chassis[0], rep.chassis[1] - s.chassis[1]))
+                t.evidence[rep.evidence] = t.evidence.get(rep.evidence, 0) + 1
+                if rep.slip_wheel == wheel:
+                    t.right_by_evidence[rep.evidence] = t.right_by_evidence.get(rep.evidence, 0) + 1
+    return tallies
+
+
+def table(tallies: dict) -> str:
+    names = ("FL", "FR", "RL", "RR")
+    lines = [f"{'mode':<14}" + "".join(f"{n:>8}" for n in names) + "   mean |v err| m/s (per wheel)"]
+    for m, ts in tallies.items():
+        acc = "".join(f"{t.accuracy:8.3f}" for t in ts)
+        err = " ".join(f"{np.mean(t.trans_err):.4f}" for t in ts)
+        lines.append(f"{m:<14}{acc}   {err}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    import sys
+
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+    for model in ("loop", "free"):
+        for inputs in ("cmd+setpoint", "setpoint", "gyro"):
+            print(f"\nslip model {model}, inputs {inputs} ({n} slips per wheel, seed 1): fraction naming the slipping wheel")
+            t = run_study(n, 1, inputs, model)
+            print(table(t))
+            ev = t["slip-id"]
+            print("slip-id right/total per evidence:",
+                  {k: f"{sum(x.right_by_evidence.get(k, 0) for x in ev)}/{sum(x.evidence.get(k, 0) for x in ev)}"
+                   for k in sorted({k for x in ev for k in x.evidence})})
