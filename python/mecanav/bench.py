@@ -66,7 +66,8 @@ class OdomGeometry:
 
     ``counts_per_wheel_rev`` is the number of decoded encoder counts per wheel turn
     (encoder counts per channel per motor turn x decoding factor x gear ratio); ``gear_ratio``
-    is motor turns per wheel turn.
+    is motor turns per wheel turn; ``wheel_free_speed_radps`` the nominal no-load wheel speed at
+    full duty (the identifier's motor model, configured as the SIL's master configures it).
     """
 
     lx_m: float
@@ -74,6 +75,7 @@ class OdomGeometry:
     radius_m: float
     counts_per_wheel_rev: float
     gear_ratio: float = 15.0
+    wheel_free_speed_radps: float = 7580.0 * 2 * math.pi / 60 / 15.0
 
     def counts_to_m(self, counts) -> np.ndarray:
         return np.asarray(counts, dtype=float) * (2.0 * math.pi * self.radius_m / self.counts_per_wheel_rev)
@@ -166,9 +168,10 @@ def wpilib_odometry(inp: OdomInputs) -> tuple[float, float, float]:
     return (pose.X(), pose.Y(), pose.rotation().radians())
 
 
-def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
+def mecanav_odometry(inp: OdomInputs, mode: str, trace: list | None = None) -> tuple[float, float, float]:
     """mecanav's odometry (the C core, ``mn_odom_*`` through :mod:`mecanav._native`) in ``mode``,
-    replayed one position-loop tick at a time on the logged counts, gyro, setpoints and duties."""
+    replayed one position-loop tick at a time on the logged counts, gyro, setpoints and duties.
+    With ``trace`` (a list), the wheel each update named slipping (-1 = none) is appended."""
     from . import _native
 
     ffi, lib = _native.ffi, _native.lib
@@ -187,6 +190,7 @@ def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
     cfg.encoder.decoding = 4
     cfg.encoder.counts_per_turn = int(round(g.counts_per_wheel_rev / (4 * g.gear_ratio)))
     cfg.encoder.gear_ratio = g.gear_ratio
+    cfg.slip.wheel_free_speed_radps = g.wheel_free_speed_radps
     odo = ffi.new("mn_odometry_t *")
     pose = ffi.new("mn_pose2d_t *")
     pose.x_m, pose.y_m, pose.theta_rad = inp.start
@@ -203,6 +207,7 @@ def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
     gy = inp.gyro_radps.tolist()
     dts = np.diff(inp.t_s).tolist()
     update = lib.mn_odom_update
+    rep = ffi.new("mn_odom_report_t *") if trace is not None else ffi.NULL
     for k in range(1, len(cl)):
         ins.counts = cl[k]
         ins.gyro_rate_radps = gy[k]
@@ -210,7 +215,9 @@ def mecanav_odometry(inp: OdomInputs, mode: str) -> tuple[float, float, float]:
             ins.setpoint_radps = setp[k]
         if cmd is not None:
             ins.motor_cmd = cmd[k]
-        _ok(update(odo, ins, dts[k - 1], ffi.NULL), "mn_odom_update")
+        _ok(update(odo, ins, dts[k - 1], rep), "mn_odom_update")
+        if trace is not None:
+            trace.append(int(rep.slip_wheel))
     _ok(lib.mn_odom_get_pose(odo, pose), "mn_odom_get_pose")
     return (pose.x_m, pose.y_m, pose.theta_rad)
 
@@ -398,14 +405,15 @@ def bench_scenarios() -> list[Path]:
 
 
 def geometry_from_result(result) -> OdomGeometry:
-    """The nominal geometry the estimators assume, from a SIL RunResult's scenario."""
-    from . import sil as _sil  # noqa: F401  (the sil helper's module)
+    """The nominal geometry the estimators assume (what the firmware knows, no unit spread): the
+    robot parameters of the run's scenario as the SIL hands them to its master."""
+    from . import sil
 
-    return _sil_geometry(result)
-
-
-def _sil_geometry(result) -> OdomGeometry:
-    raise NotImplementedError("SIL geometry accessor not wired yet")
+    p = sil.native_config(result.scenario).plant
+    return OdomGeometry(lx_m=float(p.lx_m), ly_m=float(p.ly_m), radius_m=float(p.wheel_radius_m),
+                        counts_per_wheel_rev=4.0 * int(p.encoder_cpr) * float(p.gear_ratio),
+                        gear_ratio=float(p.gear_ratio),
+                        wheel_free_speed_radps=float(p.motor_no_load_speed_rpm) * 2 * math.pi / 60 / float(p.gear_ratio))
 
 
 def sil_runner(scenario: str | Path, seed: int, mode: str = "nested") -> tuple[dict, OdomGeometry, dict]:
@@ -424,6 +432,29 @@ def synthetic_runner(scenario: str | Path, seed: int, mode: str = "nested") -> t
     return synthetic_log(seed, slip_wheel=wheel), REFERENCE_GEOMETRY, {}
 
 
+SLIP_THRESHOLD_MPS = 0.05
+
+
+def slip_naming(log: Mapping[str, np.ndarray], named: Sequence[int], threshold_mps: float = SLIP_THRESHOLD_MPS) -> dict:
+    """How the identifier's named wheel compares with the plant's true contact slip, per tick
+    (rows 1..N-1, the updates): ticks where any wheel slips (|slip| > threshold), where exactly
+    one does and was named, where two or more slip at once, and false alarms."""
+    slip = np.stack([np.abs(np.asarray(log[f"slip_true_{w}"], dtype=float)) for w in WHEELS], axis=1)[1:]
+    named = np.asarray(named[: len(slip)])
+    over = slip > threshold_mps
+    n_over = over.sum(axis=1)
+    single = n_over == 1
+    true_wheel = np.where(single, np.argmax(over, axis=1), -1)
+    return {
+        "ticks": int(len(slip)),
+        "ticks_slipping": int((n_over > 0).sum()),
+        "ticks_single_wheel": int(single.sum()),
+        "ticks_multi_wheel": int((n_over > 1).sum()),
+        "single_named_right": int((single & (named == true_wheel)).sum()),
+        "false_alarms": int(((n_over == 0) & (named >= 0)).sum()),
+    }
+
+
 def _odometry_job(args) -> dict:
     runner, scenario, seed, mode, methods = args
     t0 = time.perf_counter()
@@ -431,6 +462,11 @@ def _odometry_job(args) -> dict:
     t_sim = time.perf_counter() - t0
     inp = OdomInputs.from_log(log, geom, label=f"{Path(str(scenario)).stem}#{seed}")
     errs = evaluate_run(inp, methods)
+    naming = None
+    if "slip-id" in methods and isinstance(errs.get("slip-id"), float):
+        named: list = []
+        mecanav_odometry(inp, "slip-id", trace=named)
+        naming = slip_naming(log, named)
     slip = [np.asarray(log[f"slip_true_{w}"], dtype=float) for w in WHEELS if f"slip_true_{w}" in log]
     return {
         "scenario": Path(str(scenario)).stem,
@@ -441,7 +477,23 @@ def _odometry_job(args) -> dict:
         "max_slip_mps": float(max((np.max(np.abs(s)) for s in slip), default=0.0)),
         "sim_wall_s": t_sim,
         "sim_realtime_factor": metrics.get("sim_realtime_factor"),
+        "slip_naming": naming,
     }
+
+
+def aggregate_naming(runs: Sequence[dict]) -> dict:
+    """Sum of the per-run :func:`slip_naming` counts per scenario, with the shares."""
+    out: dict = {}
+    for sc in sorted({r["scenario"] for r in runs}):
+        rs = [r["slip_naming"] for r in runs if r["scenario"] == sc and r.get("slip_naming")]
+        if not rs:
+            continue
+        tot = {k: int(sum(x[k] for x in rs)) for k in rs[0]}
+        sl = max(tot["ticks_slipping"], 1)
+        tot["share_multi_wheel"] = tot["ticks_multi_wheel"] / sl
+        tot["share_single_named_right"] = tot["single_named_right"] / max(tot["ticks_single_wheel"], 1)
+        out[sc] = tot
+    return out
 
 
 def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, runner=sil_runner,
@@ -456,6 +508,7 @@ def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, run
     else:
         runs = [_odometry_job(j) for j in jobs]
     out = aggregate_odometry(runs, methods)
+    out["slip_naming"] = aggregate_naming(runs)
     out["setup"] = {
         "scenarios": [Path(str(s)).stem for s in scenarios],
         "seeds": [int(s) for s in seeds],
@@ -625,6 +678,16 @@ def format_table(results: dict) -> str:
             for sc, d in by.items():
                 lines.append(f"| {sc} | " + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f")
                                                       for m in ODOM_METHODS) + " |")
+        nm = od.get("slip_naming")
+        if nm:
+            lines.append("")
+            lines.append(f"slip-id vs the plant's true slip (|slip| > {SLIP_THRESHOLD_MPS} m/s), position ticks over all seeds:")
+            lines.append("")
+            lines.append("| scenario | ticks slipping | 2+ wheels at once | one wheel: named right | false alarms |")
+            lines.append("|---|---:|---:|---:|---:|")
+            for sc, d in nm.items():
+                lines.append(f"| {sc} | {d['ticks_slipping']} | {d['ticks_multi_wheel']} ({100 * d['share_multi_wheel']:.0f} %) |"
+                             f" {d['single_named_right']}/{d['ticks_single_wheel']} | {d['false_alarms']} |")
         g = od.get("goals")
         if g:
             lines.append("")
@@ -635,11 +698,13 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("### Path following (same plant, same RPM loops, same rate)")
         lines.append("")
-        lines.append("| route | v m/s | controller | final error m | time to arrive s | arrived |")
-        lines.append("|---|---:|---|---:|---:|---|")
+        lines.append("| route | v m/s | controller | final error m (true) | time to arrive s |"
+                     " RMS error vs own reference m | max distance from polyline m | arrived |")
+        lines.append("|---|---:|---|---:|---:|---:|---:|---|")
         for r in tr["rows"]:
             lines.append(f"| {r.get('route', '')} | {_fmt(r['speed_mps'], '.1f')} | {r['controller']} |"
                          f" {_fmt(r.get('final_error_m'), '.4f')} | {_fmt(r.get('time_to_arrive_s'), '.2f')} |"
+                         f" {_fmt(r.get('rms_ref_error_m'), '.3f')} | {_fmt(r.get('max_path_error_m'), '.3f')} |"
                          f" {r.get('arrived')} |")
     elif tr:
         lines.append("")
@@ -730,7 +795,7 @@ def _section(name: str, fn: Callable[[], dict], log: Callable[[str], None]) -> d
 
 def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, workers: int = 2,
             sections: Sequence[str] = ("odometry", "tracking", "compute", "sim"),
-            command: str = "", log: Callable[[str], None] = print) -> dict:
+            command: str = "", log: Callable[[str], None] = print, callgrind: bool = True) -> dict:
     """Run the selected benchmark groups and return the results dict (see module docstring)."""
     t0 = time.perf_counter()
     results: dict = {
@@ -748,7 +813,7 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
     if "tracking" in sections:
         results["tracking"] = _section("tracking", lambda: tracking_bench(workers=workers), log)
     if "compute" in sections:
-        results["compute"] = _section("compute", compute_bench, log)
+        results["compute"] = _section("compute", lambda: compute_bench(callgrind), log)
     if "sim" in sections:
         results["sim"] = _section("sim", sim_bench, log)
     results["wall_s"] = time.perf_counter() - t0
@@ -781,15 +846,19 @@ def _tracking_scenario(route: str, speed_mps: float, seed: int) -> dict:
         "route": {"waypoints": [list(w) for w in wps], "tolerance_m": TRACKING_TOLERANCE_M},
         "speeds": {"v_max_mps": float(speed_mps), "a_max_mps2": TRACKING_A_MAX_MPS2},
         "controller": {"mode": "nested"},
+        # 5 s start-up gyro calibration at rest, as in bench/scenarios/*.toml
+        "sensors": {"gyro_calibration_s": 5.0},
     }
 
 
 def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: float,
                     omega_max: float, alpha_max: float, period_s: float):
-    """WPILib's arm: a trajectory through the route (TrajectoryGenerator with a trapezoidal
-    velocity profile, v_max = speed, a_max = TRACKING_A_MAX_MPS2, stopping at the goal) followed
+    """WPILib's arm: a trajectory through the route (TrajectoryGenerator: clamped cubic spline
+    through the waypoints, trapezoidal velocity profile with v_max = speed, a_max =
+    TRACKING_A_MAX_MPS2 along the path and as centripetal limit, stopping at the goal) followed
     by ``HolonomicDriveController`` with P gains equal to mecanav's position and heading gains.
-    Returns ``step(t_s, (x, y, theta)) -> (vx, vy, omega)`` robot-frame chassis speeds."""
+    Returns ``(step, total_time_s, reference)``: ``step(t_s, (x, y, theta)) -> (vx, vy, omega)``
+    robot-frame chassis speeds, ``reference(t_s) -> (x, y)`` the trajectory's position."""
     from wpimath.controller import HolonomicDriveController, PIDController, ProfiledPIDControllerRadians
     from wpimath.geometry import Pose2d, Rotation2d, Translation2d
     from wpimath.trajectory import TrajectoryConfig, TrajectoryGenerator, TrapezoidProfileRadians
@@ -799,7 +868,11 @@ def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: flo
     # spline end directions: along the first and last legs (the path tangent, not the heading)
     d0 = math.atan2(pts[1][1] - pts[0][1], pts[1][0] - pts[0][0])
     d1 = math.atan2(pts[-1][1] - pts[-2][1], pts[-1][0] - pts[-2][0])
+    from wpimath.trajectory.constraint import CentripetalAccelerationConstraint
+
     cfg = TrajectoryConfig(speed_mps, TRACKING_A_MAX_MPS2)
+    # the same acceleration bound in the turns (a careful WPILib user's setting)
+    cfg.addConstraint(CentripetalAccelerationConstraint(TRACKING_A_MAX_MPS2))
     traj = TrajectoryGenerator.generateTrajectory(
         Pose2d(pts[0][0], pts[0][1], Rotation2d(d0)), [Translation2d(*p) for p in pts[1:-1]],
         Pose2d(pts[-1][0], pts[-1][1], Rotation2d(d1)), cfg)
@@ -816,7 +889,11 @@ def wpilib_follower(route: str, speed_mps: float, kp_pos: float, kp_heading: flo
         cs = ctl.calculate(Pose2d(est[0], est[1], Rotation2d(est[2])), state, heading)
         return (cs.vx, cs.vy, cs.omega)
 
-    return step, t_end
+    def reference(t_s: float) -> tuple[float, float]:
+        p = traj.sample(min(t_s, t_end)).pose
+        return (p.X(), p.Y())
+
+    return step, t_end, reference
 
 
 def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -> dict:
@@ -840,43 +917,73 @@ def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -
     period = 1.0 / int(cfg.position_hz)
     follower = None
     if controller == "wpilib":
-        follower, t_plan = wpilib_follower(route, speed_mps, float(cfg.gains.pos_kp_per_s),
-                                           float(cfg.gains.heading_kp_per_s), float(cfg.omega_max_radps),
-                                           float(cfg.alpha_max_radps2), period)
+        follower, t_plan, ref_fn = wpilib_follower(route, speed_mps, _gain(cfg.gains, "k_pos_per_s", "pos_kp_per_s"),
+                                           _gain(cfg.gains, "k_heading_per_s", "heading_kp_per_s"),
+                                           float(cfg.omega_max_radps), float(cfg.alpha_max_radps2), period)
     elif controller != "mecanav":
         raise InputError("controller", controller, "mecanav / wpilib")
     cmd = ffi.new("mn_chassis_speeds_t *")
-    t, xs, ys, ths = [], [], [], []
+    t, xs, ys, ths, xe, ye, xr, yr = [], [], [], [], [], [], [], []
     k = 0
     t0 = time.perf_counter()
     while not lib.mns_finished(sim):
         if follower is not None:
             p = sim.master.odom.pose
             cmd.vx_mps, cmd.vy_mps, cmd.omega_radps = follower(k * period, (p.x_m, p.y_m, p.theta_rad))
-            lib.mns_set_chassis_command(sim, cmd)
+            st = lib.mns_set_chassis_command(sim, cmd)
+            if st != 0:
+                raise RuntimeError(f"mns_set_chassis_command: {ffi.string(lib.mn_status_str(st)).decode()}")
         if lib.mns_step(sim, rec) != 0:
             break
         t.append(rec.t_s)
         xs.append(rec.x_m)
         ys.append(rec.y_m)
         ths.append(rec.theta_rad)
+        xe.append(rec.x_est_m)
+        ye.append(rec.y_est_m)
+        if follower is not None:
+            rx, ry = ref_fn(k * period)
+        else:
+            rx, ry = rec.x_ref_m, rec.y_ref_m
+        xr.append(rx)
+        yr.append(ry)
         k += 1
     wall = time.perf_counter() - t0
     gx, gy, gth = TRACKING_ROUTES[route][-1]
-    d = np.hypot(np.asarray(xs) - gx, np.asarray(ys) - gy)
-    inside = d <= TRACKING_TOLERANCE_M
-    # time to arrive: first record from which the true position stays within tolerance to the end
-    if inside.size and inside[-1]:
-        first = int(len(inside) - np.argmax(~inside[::-1])) if not inside.all() else 0
-        t_arr = float(t[first]) if first < len(t) else None
-    else:
-        t_arr = None
+    d_true = np.hypot(np.asarray(xs) - gx, np.asarray(ys) - gy)
+    d_est = np.hypot(np.asarray(xe) - gx, np.asarray(ye) - gy)
+    t_arr = settle_time(np.asarray(t), d_est, TRACKING_TOLERANCE_M)
+    from .result import path_distance
+
+    poly = np.asarray([(0.0, 0.0)] + [w[:2] for w in TRACKING_ROUTES[route]], dtype=float)
+    dpath = path_distance(np.column_stack([xs, ys]), poly) if xs else np.zeros(0)
     return {"controller": controller, "route": route, "speed_mps": float(speed_mps), "seed": int(seed),
-            "final_error_m": float(d[-1]) if d.size else None,
+            "final_error_m": float(d_true[-1]) if d_true.size else None,
+            "final_error_est_m": float(d_est[-1]) if d_est.size else None,
             "final_heading_error_rad": float(abs((ths[-1] - gth + math.pi) % (2 * math.pi) - math.pi)) if ths else None,
-            "time_to_arrive_s": t_arr, "arrived": t_arr is not None, "duration_s": float(t[-1]) if t else 0.0,
-            "max_error_from_goal_after_arrival_m": float(d[first:].max()) if t_arr is not None else None,
-            "wall_s": wall}
+            "time_to_arrive_s": t_arr, "arrived": t_arr is not None,
+            "rms_path_error_m": float(np.sqrt(np.mean(dpath ** 2))) if dpath.size else None,
+            "rms_ref_error_m": float(np.sqrt(np.mean((np.asarray(xs) - xr) ** 2 + (np.asarray(ys) - yr) ** 2))) if xs else None,
+            "max_path_error_m": float(np.max(dpath)) if dpath.size else None,
+            "duration_s": float(t[-1]) if t else 0.0, "wall_s": wall}
+
+
+def settle_time(t: np.ndarray, dist: np.ndarray, tol: float) -> float | None:
+    """First time from which ``dist`` stays <= tol until the end (None if it ends outside)."""
+    inside = np.asarray(dist) <= tol
+    if inside.size == 0 or not inside[-1]:
+        return None
+    if inside.all():
+        return float(t[0])
+    last_out = len(inside) - 1 - int(np.argmax(~inside[::-1]))
+    return float(t[last_out + 1])
+
+
+def _gain(gains, *names: str) -> float:
+    for n in names:
+        if hasattr(gains, n):
+            return float(getattr(gains, n))
+    raise AttributeError(f"mns_gains_t has none of {names}")
 
 
 def _tracking_job(args) -> dict:
@@ -903,6 +1010,10 @@ def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
                 rows.append({"controller": c, "route": r, "speed_mps": v,
                              "final_error_m": float(np.mean([x["final_error_m"] for x in rs])),
                              "final_error_std_m": summarize(x["final_error_m"] for x in rs)["std"],
+                             "final_error_est_m": float(np.mean([x["final_error_est_m"] for x in rs])),
+                             "rms_path_error_m": float(np.mean([x["rms_path_error_m"] for x in rs])),
+                             "rms_ref_error_m": float(np.mean([x["rms_ref_error_m"] for x in rs])),
+                             "max_path_error_m": float(np.max([x["max_path_error_m"] for x in rs])),
                              "time_to_arrive_s": float(np.mean(arr)) if len(arr) == len(rs) else None,
                              "arrived": f"{len(arr)}/{len(rs)}"})
     return {"rows": rows, "runs": runs, "setup": {
@@ -911,8 +1022,14 @@ def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
         "plant": "reference robot, mu 0.7, SIL nested mode: RPM loops 1 kHz on the slaves, position 100 Hz, UART",
         "wpilib": "TrajectoryGenerator (trapezoidal velocity, v_max, a_max) + HolonomicDriveController, "
                   "P gains = mecanav's pos_kp_per_s / heading_kp_per_s, fed the master's odometry pose",
-        "final_error": "distance of the true position from the goal at the end of the run (same duration for both)",
-        "time_to_arrive": "first time from which the true position stays within tolerance_m of the goal"}}
+        "final_error": "distance of the true position from the goal at the end of the run (same duration for "
+                       "both); includes the odometry's error, which both arms share",
+        "final_error_est": "distance of the odometry's estimate from the goal at the end (the controller's own error)",
+        "time_to_arrive": "first time from which the estimated position stays within tolerance_m of the goal",
+        "rms_path_error": "RMS distance of the true position from the route polyline (start, waypoints); "
+                          "WPILib's spline rounds corners by design",
+        "rms_ref_error": "RMS distance of the true position from the arm's own reference at the same time "
+                         "(mecanav: posctl's reference; WPILib: trajectory sample)"}}
 
 
 def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
@@ -1002,8 +1119,57 @@ def callgrind_instructions(mode_index: int, n: int = 2000, exe: Path | None = No
 
 ODOM_MODE_INDEX = {"wheels": 0, "lsq-gyro": 1, "paper-triplet": 2, "slip-id": 3}
 
+_WPILIB_CG_SCRIPT = """
+import sys
+from wpimath.geometry import Pose2d, Rotation2d, Translation2d
+from wpimath.kinematics import MecanumDriveKinematics, MecanumDriveOdometry, MecanumDriveWheelPositions
+n = int(sys.argv[1])
+kin = MecanumDriveKinematics(Translation2d(0.22, 0.25), Translation2d(0.22, -0.25),
+                             Translation2d(-0.22, 0.25), Translation2d(-0.22, -0.25))
+odo = MecanumDriveOdometry(kin, Rotation2d(0), MecanumDriveWheelPositions(), Pose2d())
+pos, rot = [], []
+for i in range(n):
+    p = MecanumDriveWheelPositions()
+    d = 0.01 * i
+    p.frontLeft, p.frontRight, p.rearLeft, p.rearRight = d, d * 1.01 + (0.003 * i if (i // 50) % 2 else 0), d * 0.99, d
+    pos.append(p)
+    rot.append(Rotation2d(0.001 * i))
+for i in range(n):
+    odo.update(rot[i], pos[i])
+"""
+_WPILIB_UPDATE_SYMBOL = "frc::Odometry<frc::MecanumDriveWheelSpeeds, frc::MecanumDriveWheelPositions>::Update*"
 
-def compute_bench() -> dict:
+
+def wpilib_callgrind_instructions(n: int = 1000) -> float:
+    """Instructions per WPILib C++ ``Odometry<Mecanum...>::Update`` (inclusive: kinematics solve,
+    twist exponential), counted by callgrind inside robotpy-wpimath, (Ir(2n) - Ir(n)) / n. Excludes
+    the pybind11 call, so it compares with mecanav's C-only count."""
+    import shutil
+    import tempfile
+
+    if shutil.which("valgrind") is None:
+        raise FileNotFoundError("valgrind not installed")
+    totals = []
+    with tempfile.TemporaryDirectory() as d:
+        script = Path(d) / "wpi.py"
+        script.write_text(_WPILIB_CG_SCRIPT)
+        for k in (n, 2 * n):
+            out = Path(d) / f"cg.{k}"
+            p = subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={_WPILIB_UPDATE_SYMBOL}",
+                                f"--callgrind-out-file={out}", sys.executable, str(script), str(k)],
+                               capture_output=True, text=True, timeout=600)
+            if p.returncode != 0:
+                raise RuntimeError(f"callgrind on robotpy-wpimath failed: {p.stderr[-300:]}")
+            mt = re.search(r"^(?:summary|totals):\s*(\d+)", out.read_text(), re.M)
+            if not mt:
+                raise RuntimeError("no totals in callgrind output")
+            totals.append(int(mt.group(1)))
+    if totals[1] <= totals[0]:
+        raise RuntimeError(f"callgrind saw no WPILib update calls (symbol {_WPILIB_UPDATE_SYMBOL!r} not found?)")
+    return (totals[1] - totals[0]) / n
+
+
+def compute_bench(callgrind: bool = True) -> dict:
     """Host time per odometry update (C bench; through Python for mecanav and WPILib), instruction
     counts (callgrind), AVR cycles (build/cycles.json)."""
     rows: list[dict] = []
@@ -1036,18 +1202,31 @@ def compute_bench() -> dict:
         if isinstance(v, (int, float)) and ("ns" in k or "ratio" in k):
             rows.append({"what": f"bench_odometry (C): {k}", "value": v, "unit": "ns" if "ns" in k and "ratio" not in k else "",
                          "kind": "timing / ratio (C bench)", "includes": "C only, no Python"})
-    instr: dict = {}
-    for m, idx in ODOM_MODE_INDEX.items():
+    instr: dict = {} if callgrind else {"unavailable": "callgrind counts not requested"}
+    for m, idx in (ODOM_MODE_INDEX.items() if callgrind else ()):
         try:
             instr[m] = callgrind_instructions(idx)
         except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
             instr = {"unavailable": f"{type(exc).__name__}: {exc}"}
             break
+    try:
+        if not callgrind:
+            raise NotImplementedError("callgrind counts not requested")
+        wpi_instr = wpilib_callgrind_instructions()
+    except _MISSING + (RuntimeError, subprocess.TimeoutExpired) as exc:
+        wpi_instr = None
+        out["wpilib_instructions_per_update"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    else:
+        out["wpilib_instructions_per_update"] = wpi_instr
+        rows.append({"what": "WPILib C++ Odometry::Update: x86-64 instructions / update", "value": wpi_instr,
+                     "unit": "instr", "kind": "count (callgrind), ratio 1.00",
+                     "includes": "C++ only (kinematics solve + twist exp), robotpy-wpimath wheel build"})
     out["instructions_per_update"] = instr
     if "unavailable" not in instr:
         for m, v in instr.items():
+            ratio = f", ratio {v / wpi_instr:.2f} vs WPILib" if wpi_instr else ""
             rows.append({"what": f"mecanav {m}: x86-64 instructions / update", "value": v, "unit": "instr",
-                         "kind": "count (callgrind)", "includes": "mn_odom_update + callees, -O2 host build"})
+                         "kind": f"count (callgrind){ratio}", "includes": "mn_odom_update + callees, C only, -O2"})
     cyc = cycles_from_json()
     if cyc is not None:
         out["avr_cycles"] = cyc
