@@ -181,6 +181,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     n_out = ffi.new("uint32_t *")
     duration = float(sc.data["duration_s"])
     t0 = time.perf_counter()
+    c0 = time.process_time()
     while n_done < n_max and not lib.mns_finished(sim):
         k = min(chunk, n_max - n_done)
         _check_status(lib.mns_run(sim, buf + n_done, k, n_out), "mns_run")
@@ -190,12 +191,15 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         if n_out[0] == 0:
             break
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     raw = np.frombuffer(ffi.buffer(buf, n_done * ffi.sizeof("mns_log_record_t")), dtype=record_dtype(ffi)).copy()
     log = _columns(raw)
     sim_t = float(log["t"][-1]) if n_done else 0.0
     rtf = sim_t / wall if wall > 0 else float("inf")
     res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=sc.mode, seed=sc.seed, wall_time_s=wall)
     res.info.update(_run_info(sim))
+    res.info["cpu_time_s"] = cpu
+    res.info["sim_cpu_factor"] = sim_t / cpu if cpu > 0 else float("inf")
     return res
 
 

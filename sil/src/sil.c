@@ -221,9 +221,9 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     sim->ticks_per_rpm = c->plant_hz / c->rpm_hz;
     sim->rpm_per_pos = c->rpm_hz / c->position_hz;
 
-    /* Plant: the scenario's sensor and spread factors, substeps at plant_hz. The substep is made
-     * a hair longer than 1/plant_hz so that ceil(rpm period / substep) is exactly ticks_per_rpm
-     * despite rounding. */
+    /* Plant: the scenario's sensor and spread factors; its substep is the SIL's plant tick
+     * 1/plant_hz (replacing the robot's sim.substep_s), made a hair longer so that
+     * ceil(rpm period / substep) is exactly ticks_per_rpm despite rounding. */
     mnp_params_t p = c->plant;
     p.gyro_noise_density_dps_rthz *= c->gyro_noise_scale;
     p.gyro_bias_sigma_dps *= c->gyro_bias_scale;
@@ -232,9 +232,7 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     p.spread_motor_constants *= c->spread_scale;
     p.spread_friction *= c->spread_scale;
     double h = 1.0 / (double)c->plant_hz;
-    if (p.substep_s > h) {
-        p.substep_s = h * (1.0 + 1e-9);
-    }
+    p.substep_s = h * (1.0 + 1e-9);
     mnp_pose_t pose0 = {c->start_pose[0], c->start_pose[1], c->start_pose[2]};
     st = mnp_init(&sim->plant, &p, &c->floor, c->seed, &pose0);
     if (st != MN_OK) {

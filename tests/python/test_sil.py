@@ -160,3 +160,16 @@ def test_path_distance_against_hand_values():
     pts = np.array([[1.0, 0.5], [2.5, 0.5], [3.0, 2.0], [-1.0, 0.0]])
     d = result.path_distance(pts, poly)
     assert d == pytest.approx([0.5, 0.5, math.sqrt(2.0), 1.0])
+
+
+def test_plant_step_converged_at_10_khz():
+    # the SIL's plant tick (1/plant_hz) is the plant's substep: a run at 10 kHz follows the same
+    # path as one at 40 kHz to well under the 2 cm arrival tolerance (gyro noise drawn per substep
+    # differs, so the paths are not identical)
+    base = scenario.load("slippery_patch").to_dict()
+    base.pop("name")
+    fine = dict(base, controller=dict(base["controller"], plant_hz=40000))
+    a, b = sil.run(base), sil.run(fine)
+    n = min(len(a), len(b))
+    d = np.hypot(a.log["x"][:n] - b.log["x"][:n], a.log["y"][:n] - b.log["y"][:n])
+    assert np.max(d) < 0.003
