@@ -46,6 +46,21 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     plant_hz = 10000                  # 1000 .. 200000 [10000], a multiple of rpm_hz
     uart_baud = 115200                # 1200 .. 2000000 [115200]
 
+    [gains]                           # optional overrides of the tuned defaults (docs/sil.md)
+    rpm_kp = 0.02                     # slaves' wheel-speed PID: duty per rad/s of error
+    rpm_ki = 0.8                      # ... per rad of integrated error
+    rpm_kd = 0.0                      # ... per rad/s^2 (derivative on measurement)
+    rpm_kff = 0.0189                  # feedforward, duty per rad/s of setpoint [1 / free wheel speed]
+    rpm_slew_per_s = 0.0              # duty slew limit, 0 = none
+    k_pos_per_s = 4.0                 # position controller: along-track, cross-track, heading
+    k_cross_per_s = 4.0
+    k_heading_per_s = 4.0
+    single_rpm_kp = 0.02              # the single loop's PID and position gains; when none is given
+    single_rpm_ki = 0.8               # they follow the rate rule of docs/sil.md (lower below 70 Hz)
+    single_k_pos_per_s = 4.0
+    single_k_cross_per_s = 4.0
+    single_k_heading_per_s = 4.0
+
     [sensors]
     gyro_noise_scale = 1.0            # 0 .. 10, times the ADXRS450 noise density [1]
     gyro_bias_scale = 1.0             # 0 .. 10, times the ADXRS450 bias and drift [1]
@@ -159,6 +174,21 @@ _SCHEMA: dict[str, Any] = {
         "plant_hz": _Num(10000, 1000, 200000, integer=True),
         "uart_baud": _Num(115200, 1200, 2000000, integer=True),
     },
+    "gains": {  # every key optional: the C defaults (mns_config_default, docs/sil.md) otherwise
+        "rpm_kp": _Num(None, 0.0, 10.0),
+        "rpm_ki": _Num(None, 0.0, 100.0),
+        "rpm_kd": _Num(None, 0.0, 1.0),
+        "rpm_kff": _Num(None, 0.0, 1.0),
+        "rpm_slew_per_s": _Num(None, 0.0, 1000.0),
+        "k_pos_per_s": _Num(None, 0.0, 100.0, lo_open=True),
+        "k_cross_per_s": _Num(None, 0.0, 100.0, lo_open=True),
+        "k_heading_per_s": _Num(None, 0.0, 100.0, lo_open=True),
+        "single_rpm_kp": _Num(None, 0.0, 10.0),
+        "single_rpm_ki": _Num(None, 0.0, 100.0),
+        "single_k_pos_per_s": _Num(None, 0.0, 100.0, lo_open=True),
+        "single_k_cross_per_s": _Num(None, 0.0, 100.0, lo_open=True),
+        "single_k_heading_per_s": _Num(None, 0.0, 100.0, lo_open=True),
+    },
     "sensors": {
         "gyro_noise_scale": _Num(1.0, 0.0, 10.0),
         "gyro_bias_scale": _Num(1.0, 0.0, 10.0),
@@ -166,6 +196,7 @@ _SCHEMA: dict[str, Any] = {
         "gyro_calibration_s": _Num(1.0, 0.0, 60.0),
     },
 }
+_OPTIONAL_TABLES = {"gains"}  # their keys have no default here: absent = the C default
 _PATCH = {
     "x_min_m": _Num(None, -_POS, _POS),
     "x_max_m": _Num(None, -_POS, _POS),
@@ -201,7 +232,7 @@ def _check_table(prefix: str, data: Any, schema: dict[str, Any]) -> dict[str, An
             out[k] = spec.check(key, data[k])
         elif spec.default is not None:
             out[k] = spec.default
-        else:
+        elif prefix not in _OPTIONAL_TABLES:
             raise InputError(key, None, spec.allowed(), "missing")
     return out
 

@@ -90,6 +90,29 @@ def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int 
     cfg.gyro_noise_scale, cfg.gyro_bias_scale, cfg.spread_scale = se["gyro_noise_scale"], se["gyro_bias_scale"], se["spread_scale"]
     cfg.gyro_cal_s = se["gyro_calibration_s"]
     cfg.plant = _plant_params(ffi, lib, sc)[0]
+    cfg.gains.rpm_nested.kff = 1.0 / (cfg.plant.motor_no_load_speed_rpm * 2 * np.pi / 60 / cfg.plant.gear_ratio)
+    cfg.gains.rpm_single.kff = cfg.gains.rpm_nested.kff
+    _check_status(lib.mns_single_gains_for_rate(ffi.addressof(cfg.gains), cfg.position_hz), "mns_single_gains_for_rate")
+    g = d.get("gains", {})
+    for key, field in (("rpm_kp", "kp"), ("rpm_ki", "ki"), ("rpm_kd", "kd"), ("rpm_kff", "kff"),
+                       ("rpm_slew_per_s", "slew_per_s")):
+        if key in g:
+            setattr(cfg.gains.rpm_nested, field, g[key])
+            if key not in ("rpm_kp", "rpm_ki"):
+                setattr(cfg.gains.rpm_single, field, g[key])
+    for key in ("k_pos_per_s", "k_cross_per_s", "k_heading_per_s"):
+        if key in g:
+            setattr(cfg.gains, key, g[key])
+    single = {k: v for k, v in g.items() if k.startswith("single_")}
+    if single:
+        cfg.gains.single_auto = 0
+        for key, v in single.items():
+            if key == "single_rpm_kp":
+                cfg.gains.rpm_single.kp = v
+            elif key == "single_rpm_ki":
+                cfg.gains.rpm_single.ki = v
+            else:
+                setattr(cfg.gains, key, v)
     fl = d["floor"]
     _check_status(lib.mnp_floor_init(ffi.addressof(cfg.floor), fl["mu"]), "mnp_floor_init")
     for i, p in enumerate(fl["patch"]):

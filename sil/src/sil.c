@@ -59,6 +59,31 @@ static double nominal_duty(const mnp_params_t *p, double wheel_radps)
     return clamp(v / p->driver_supply_v, -1.0, 1.0);
 }
 
+/* The single loop's gains for its rate fs (docs/sil.md): the loop sees counts one tick old and
+ * holds its duty for a tick, so its gains shrink with the rate below ~70 Hz; tuned by sweeping a
+ * 1.5 m/s straight run at 10..100 Hz (rms path error + final error over two seeds). */
+static void single_gains_for_rate(mns_gains_t *g, uint32_t position_hz)
+{
+    double fs = (double)position_hz;
+    double k = fmin(4.0, 0.06 * fs);
+    g->single_k_pos_per_s = k;
+    g->single_k_cross_per_s = k;
+    g->single_k_heading_per_s = k;
+    g->rpm_single.ki = fmin(0.8, 0.008 * fs);
+}
+
+mn_status_t mns_single_gains_for_rate(mns_gains_t *gains, uint32_t position_hz)
+{
+    if (gains == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (position_hz == 0) {
+        return MN_ERR_RANGE;
+    }
+    single_gains_for_rate(gains, position_hz);
+    return MN_OK;
+}
+
 mn_status_t mns_config_default(mns_config_t *cfg)
 {
     if (cfg == NULL) {
@@ -97,8 +122,8 @@ mn_status_t mns_config_default(mns_config_t *cfg)
      * wheel speed is about K = 53 rad/s per unit duty with a mechanical time constant ~0.15 s. */
     double w_free = wheel_free_speed(&cfg->plant);
     mn_pid_config_t *n = &cfg->gains.rpm_nested;
-    n->kp = 0.06;
-    n->ki = 0.6;
+    n->kp = 0.02;
+    n->ki = 0.8;
     n->kd = 0.0;
     n->kff = 1.0 / w_free;
     n->kfriction = 0.0;
@@ -109,11 +134,11 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     n->out_max = 1.0;
     n->slew_per_s = 0.0;
     cfg->gains.rpm_single = *n;
-    cfg->gains.rpm_single.kp = 0.02;
-    cfg->gains.rpm_single.ki = 0.15;
-    cfg->gains.k_pos_per_s = 3.0;
-    cfg->gains.k_cross_per_s = 3.0;
-    cfg->gains.k_heading_per_s = 3.0;
+    cfg->gains.k_pos_per_s = 4.0;
+    cfg->gains.k_cross_per_s = 4.0;
+    cfg->gains.k_heading_per_s = 4.0;
+    cfg->gains.single_auto = 1;
+    single_gains_for_rate(&cfg->gains, cfg->position_hz);
     cfg->gains.corner_max_rad = 0.35;
     cfg->gains.open_speed_margin = 1.0;
     return MN_OK;
@@ -142,7 +167,8 @@ static mn_status_t check_config(const mns_config_t *c)
                             c->v_max_mps, c->a_max_mps2, c->omega_max_radps, c->alpha_max_radps2,
                             c->tolerance_m, c->heading_tolerance_rad, c->gyro_noise_scale,
                             c->gyro_bias_scale, c->spread_scale, c->gyro_cal_s, c->gains.k_pos_per_s, c->gains.k_cross_per_s,
-                            c->gains.k_heading_per_s, c->gains.corner_max_rad, c->gains.open_speed_margin};
+                            c->gains.k_heading_per_s, c->gains.single_k_pos_per_s,
+                            c->gains.single_k_cross_per_s, c->gains.single_k_heading_per_s, c->gains.corner_max_rad, c->gains.open_speed_margin};
     for (size_t i = 0; i < sizeof reals / sizeof reals[0]; i++) {
         if (!finite(reals[i])) {
             return MN_ERR_NONFINITE;
@@ -289,14 +315,18 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     if (st != MN_OK) {
         return st;
     }
+    const bool single = c->mode == MNS_MODE_SINGLE;
+    if (single && c->gains.single_auto) {
+        single_gains_for_rate(&sim->cfg.gains, c->position_hz);
+    }
     mn_posctl_config_t pc = {
         .vmax_mps = (mn_real_t)c->v_max_mps,
         .amax_mps2 = (mn_real_t)c->a_max_mps2,
         .omega_max_radps = (mn_real_t)c->omega_max_radps,
         .alpha_max_radps2 = (mn_real_t)c->alpha_max_radps2,
-        .k_pos_per_s = (mn_real_t)c->gains.k_pos_per_s,
-        .k_cross_per_s = (mn_real_t)c->gains.k_cross_per_s,
-        .k_heading_per_s = (mn_real_t)c->gains.k_heading_per_s,
+        .k_pos_per_s = (mn_real_t)(single ? c->gains.single_k_pos_per_s : c->gains.k_pos_per_s),
+        .k_cross_per_s = (mn_real_t)(single ? c->gains.single_k_cross_per_s : c->gains.k_cross_per_s),
+        .k_heading_per_s = (mn_real_t)(single ? c->gains.single_k_heading_per_s : c->gains.k_heading_per_s),
         .pos_tol_m = (mn_real_t)c->tolerance_m,
         .heading_tol_rad = (mn_real_t)c->heading_tolerance_rad,
         .corner_max_rad = (mn_real_t)c->gains.corner_max_rad,

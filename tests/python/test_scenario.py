@@ -64,6 +64,7 @@ def test_unknown_keys_named_with_dotted_path():
     d = _with("floor.patch", [{"x_min_m": 0, "x_max_m": 1, "y_min_m": 0, "y_max_m": 1, "mu": 0.2, "muu": 1}])
     _bad(d, "floor.patch[0].muu", "unknown key")
     _bad(_with("route.goal", {"x_m": 1, "z_m": 2}), "route.goal.z_m", "unknown key")
+    _bad(_with("gains.kp", 1.0), "gains.kp", "unknown key", "rpm_kp")
 
 
 def test_wrong_types_named():
@@ -85,6 +86,8 @@ def test_out_of_range_values_named_with_range():
     _bad(_with("duration_s", float("nan")), "duration_s", "not finite")
     _bad(_with("controller.mode", "turbo"), "controller.mode", "'turbo'", "'nested'")
     _bad(_with("route.goal", [1.0, 2.0, 9.0]), "route.goal[2]", "9")
+    _bad(_with("gains.rpm_kp", -0.1), "gains.rpm_kp", "-0.1", "0 <= value <= 10")
+    _bad(_with("gains.k_pos_per_s", 0.0), "gains.k_pos_per_s", "0 < value")
 
 
 def test_inconsistent_values_named():

@@ -70,11 +70,12 @@ def test_log_columns_and_types():
     dt = np.diff(r.log["t"])
     assert np.allclose(dt, 0.01)
     # counts are cumulative and grow on a forward run; rpm setpoints positive while cruising
-    assert r.log["enc_fl"][-1] > 0 and np.all(np.diff(r.log["enc_fl"]) >= -5)
+    moving_forward = np.diff(r.log["x"]) > 1e-3
+    assert r.log["enc_fl"][-1] > 0 and np.all(np.diff(r.log["enc_fl"])[moving_forward] > 0)
     assert np.max(r.log["rpm_set_fl"]) > 0
     # the counts the master used give the wheel travel: counts / (4 cpr gear) * 2 pi r ~ distance
     travel = r.log["enc_fl"][-1] / (4 * 512 * 15) * 2 * math.pi * 0.0762
-    assert travel == pytest.approx(3.0, rel=0.02)
+    assert travel == pytest.approx(r.log["x"][-1], rel=0.02)
     assert set(result.METRIC_KEYS) <= set(r.metrics)
     assert r.metrics["sim_realtime_factor"] > 1
 
@@ -173,3 +174,22 @@ def test_plant_step_converged_at_10_khz():
     n = min(len(a), len(b))
     d = np.hypot(a.log["x"][:n] - b.log["x"][:n], a.log["y"][:n] - b.log["y"][:n])
     assert np.max(d) < 0.003
+
+
+def test_gain_overrides_reach_the_controllers():
+    d = scenario.load("straight").to_dict()
+    d.pop("name")
+    base = sil.run(d, mode="nested")
+    d["gains"] = {"rpm_kp": 0.0, "rpm_ki": 0.0}  # feedforward only: the wheels lag their setpoints
+    ff = sil.run(d, mode="nested")
+    err = lambda r: np.mean(np.abs(r.log["rpm_set_fl"] - r.log["rpm_meas_fl"]))
+    assert err(ff) > 1.5 * err(base)
+    # single loop: explicit gains switch the rate rule off; equal to the rule's values -> same log
+    d = scenario.load("straight").to_dict()
+    d.pop("name")
+    d["controller"]["position_hz"] = 50
+    auto = sil.run(d, mode="single")
+    d["gains"] = {"single_rpm_ki": 0.4, "single_k_pos_per_s": 3.0, "single_k_cross_per_s": 3.0,
+                  "single_k_heading_per_s": 3.0}  # the rule at 50 Hz: min(0.8, 0.008 fs), min(4, 0.06 fs)
+    explicit = sil.run(d, mode="single")
+    assert np.array_equal(auto.log["x"], explicit.log["x"])

@@ -83,9 +83,14 @@ bool mns_uart_receive(mns_uart_t *uart, uint64_t now_tick, uint8_t *bytes, uint1
 typedef struct mns_gains {
     mn_pid_config_t rpm_nested;  /* slaves' wheel-speed PID at rpm_hz, output duty -1..1 */
     mn_pid_config_t rpm_single;  /* master's wheel-speed PID at position_hz (single mode) */
-    double k_pos_per_s;          /* position controller gains (mn_posctl_config_t) */
+    double k_pos_per_s;          /* position controller gains (mn_posctl_config_t), nested/open */
     double k_cross_per_s;
     double k_heading_per_s;
+    double single_k_pos_per_s;   /* the same for the single loop */
+    double single_k_cross_per_s;
+    double single_k_heading_per_s;
+    uint8_t single_auto;         /* 1: mns_init sets the single loop's rpm_single.ki and single_k_*
+                                    from position_hz by the rule of docs/sil.md; 0: as given */
     double corner_max_rad;
     double open_speed_margin;    /* open loop: duty scale on the nominal motor model (1 = nominal) */
 } mns_gains_t;
@@ -207,6 +212,10 @@ typedef enum mns_cmd_mode {
 /* Defaults: reference robot, uniform mu 0.7 floor, nested mode, 100 Hz / 1 kHz / 10 kHz,
  * 115200 baud, a 1 m goal straight ahead, tuned gains (docs/sil.md). */
 mn_status_t mns_config_default(mns_config_t *cfg);
+
+/* Set the single loop's gains (rpm_single.ki, single_k_*) for a loop at position_hz by the rule
+ * of docs/sil.md (what mns_init applies when gains.single_auto is 1). MN_ERR_RANGE for 0 Hz. */
+mn_status_t mns_single_gains_for_rate(mns_gains_t *gains, uint32_t position_hz);
 
 /* Validate cfg and set the simulation at t = 0 (plant at rest at the start pose, controllers
  * reset, path set). MN_ERR_NULL, MN_ERR_NONFINITE, MN_ERR_RANGE (rates not integer ratios,
