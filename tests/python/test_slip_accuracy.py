@@ -70,6 +70,7 @@ def test_identifier_names_wheel_when_torques_agree(v, a, k, mag):
     if not (demand[k] * demand[p] > 0 and min(abs(demand[k]), abs(demand[p])) > 5.0):
         assume(False)  # not the case this property is about
     wg = kin.inverse(v)
+    assume(np.max(np.abs(wg)) < 0.8 * slip_synth.W_FREE)  # a motor cannot drive beyond its free speed
     w = wg.copy()
     slip = math.copysign(mag, demand[k])
     w[k] += slip
