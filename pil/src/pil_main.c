@@ -14,6 +14,7 @@
  */
 #define _DEFAULT_SOURCE
 #include <errno.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <math.h>
 #include <stdio.h>
@@ -87,6 +88,13 @@ static void sleep_noop(avr_t *avr, avr_cycle_count_t how_long)
 }
 
 static int g_verbose;
+static volatile sig_atomic_t g_stop; /* SIGTERM / SIGINT: finish the run cleanly (files flushed) */
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    g_stop = 1;
+}
 
 /* simavr's messages: errors and warnings to stderr; its chatter (LOG_OUTPUT: "Loaded 1680 .text")
  * only with verbose = 1, so that stdout carries the harness's own lines (the pty path, the RTF). */
@@ -415,10 +423,13 @@ static void write_summary(pil_sim_t *s, double wall_s)
         for (int d = 0; d < 2; d++) {
             const pil_uart_dir_t *u = &s->link[l].dir[d];
             fprintf(f, "\"%s\": {\"bytes\": %llu, \"corrupted\": %llu, \"dropped\": %llu, \"overruns\": %llu, "
-                       "\"baud_mismatch\": %llu, \"cycles_per_byte\": %llu}%s",
+                       "\"baud_mismatch\": %llu, \"cycles_per_byte\": %llu, \"frames_sent\": %llu, \"frames_received\": %llu, "
+                       "\"frames_rejected\": %llu, \"frames_altered\": %llu}%s",
                     d == 0 ? "to_slave" : "to_master", (unsigned long long)u->bytes, (unsigned long long)u->corrupted,
                     (unsigned long long)u->dropped, (unsigned long long)u->overruns,
                     (unsigned long long)u->baud_mismatch, (unsigned long long)u->from_uart->cycles_per_byte,
+                    (unsigned long long)u->mon.frames_sent, (unsigned long long)u->mon.frames_received,
+                    (unsigned long long)u->mon.frames_rejected, (unsigned long long)u->mon.frames_altered,
                     d == 0 ? ", " : "");
         }
         fprintf(f, "}%s\n", l == 0 ? "," : "");
@@ -464,7 +475,7 @@ static int run(pil_sim_t *s)
     const avr_cycle_count_t poll = (avr_cycle_count_t)(HAL_F_CPU_HZ / 5000u); /* 200 us */
     avr_cycle_count_t t = 0, next_poll = poll;
     double wall0 = now_wall_s();
-    while (t < end && s->running[CHIP_MASTER]) {
+    while (t < end && s->running[CHIP_MASTER] && !g_stop) {
         avr_cycle_count_t target = t + q;
         for (int i = 0; i < CHIP_COUNT; i++) {
             avr_t *a = s->chip[i];
@@ -514,6 +525,8 @@ int main(int argc, char **argv)
         }
     }
     g_verbose = sim.cfg.verbose;
+    signal(SIGTERM, on_signal);
+    signal(SIGINT, on_signal);
     avr_global_logger_set(pil_logger);
     if (setup(&sim) != 0) return 1;
     int rc = run(&sim);

@@ -74,12 +74,54 @@ void pil_uart_quiet(avr_t *avr, char name)
     avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(name), &flags);
 }
 
+static void monitor_sent(pil_proto_monitor_t *m, uint8_t b)
+{
+    mn_proto_msg_t msg;
+    if (mn_proto_decoder_push(&m->sent_dec, b, &msg) == MN_PROTO_MSG) {
+        m->sent[m->sent_count % PIL_MON_HISTORY] = msg;
+        m->sent_count++;
+        m->frames_sent++;
+    }
+}
+
+static void monitor_received(pil_proto_monitor_t *m, uint8_t b)
+{
+    mn_proto_msg_t msg;
+    memset(&msg, 0, sizeof msg);
+    mn_proto_result_t r = mn_proto_decoder_push(&m->recv_dec, b, &msg);
+    if (r == MN_PROTO_NEED_MORE) {
+        return;
+    }
+    if (r != MN_PROTO_MSG) {
+        m->frames_rejected++;
+        return;
+    }
+    m->frames_received++;
+    uint32_t n = m->sent_count < PIL_MON_HISTORY ? m->sent_count : PIL_MON_HISTORY;
+    for (uint32_t i = 0; i < n; i++) {
+        const mn_proto_msg_t *s = &m->sent[(m->sent_count - 1u - i) % PIL_MON_HISTORY];
+        if (s->type == msg.type && s->seq == msg.seq) {
+            int len = mn_proto_payload_len(s->type, s->type == MN_MSG_HOST_SET_WAYPOINTS ? s->u.waypoints.count : 0);
+            (void)len;
+            /* compare the decoded payloads field by field through their byte images: both were
+             * produced by the same parser from a frame of the same type, padding zeroed */
+            mn_proto_msg_t a = *s;
+            if (memcmp(&a.u, &msg.u, sizeof a.u) == 0) {
+                return;
+            }
+            break;
+        }
+    }
+    m->frames_altered++;
+}
+
 static void on_output(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     pil_uart_dir_t *d = param;
     (void)irq;
     uint16_t byte = (uint16_t)(value & 0xFFu);
     d->bytes++;
+    monitor_sent(&d->mon, (uint8_t)byte);
     if (d->silenced) {
         d->dropped++;
         return;
@@ -99,6 +141,7 @@ static void on_output(struct avr_irq_t *irq, uint32_t value, void *param)
         d->overruns++;
         return;
     }
+    monitor_received(&d->mon, (uint8_t)byte);
     avr_raise_irq(d->to_input, byte);
 }
 
@@ -120,6 +163,8 @@ static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param)
 static int connect_dir(pil_uart_dir_t *d, pil_uart_link_t *l, avr_t *from, char uf, avr_t *to, char ut)
 {
     memset(d, 0, sizeof(*d));
+    mn_proto_decoder_init(&d->mon.sent_dec);
+    mn_proto_decoder_init(&d->mon.recv_dec);
     d->link = l;
     d->from = from;
     d->to = to;

@@ -26,8 +26,21 @@
 #include <stdint.h>
 #include "sim_avr.h"
 #include "avr_uart.h"
+#include "mecanav/protocol.h"
 
 typedef struct pil_uart_link pil_uart_link_t;
+
+/* Protocol monitor of one direction: decodes (with the core's decoder) what the sender put on
+ * the wire and, separately, what reached the receiver after the faults. A received message that
+ * decodes but differs from every sent message with its sequence number and type is "altered":
+ * a corrupted frame the receiver's decoder would have accepted. */
+enum { PIL_MON_HISTORY = 32 };
+typedef struct pil_proto_monitor {
+    mn_proto_decoder_t sent_dec, recv_dec;
+    mn_proto_msg_t sent[PIL_MON_HISTORY];
+    uint32_t sent_count;
+    uint64_t frames_sent, frames_received, frames_rejected, frames_altered;
+} pil_proto_monitor_t;
 
 typedef struct pil_uart_dir {
     pil_uart_link_t *link;
@@ -38,6 +51,7 @@ typedef struct pil_uart_dir {
     int silenced;
     double corrupt_rate;        /* probability per byte */
     uint64_t bytes, corrupted, dropped, overruns, baud_mismatch;
+    pil_proto_monitor_t mon;
 } pil_uart_dir_t;
 
 struct pil_uart_link {

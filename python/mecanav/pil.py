@@ -354,6 +354,33 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     return rep
 
 
+def load_scenario(source) -> tuple[Any, dict[str, Any]]:
+    """A scenario plus its ``[pil]`` table (PIL-only options, e.g. ``[pil.faults]``). The SIL's
+    loader knows nothing of ``[pil]``, so it is taken out before validation: the same file then
+    also runs in ``mecanav run`` once the table is removed, and everything else is checked by the
+    SIL's rules."""
+    import tomllib
+
+    from . import scenario as _scenario
+    from .errors import InputError
+
+    if isinstance(source, dict):
+        d = dict(source)
+        extra = d.pop("pil", {}) or {}
+        return _scenario.from_dict(d), extra
+    if isinstance(source, (str, Path)) and str(source).endswith(".toml") and Path(source).exists():
+        path = Path(source)
+        try:
+            d = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError("scenario", str(path), "a valid TOML file", str(exc)) from None
+        extra = d.pop("pil", {}) or {}
+        if not isinstance(extra, dict):
+            raise InputError("pil", extra, "a table")
+        return _scenario.from_dict(d, base_dir=path.parent, name=path.stem, path=path), extra
+    return _scenario.load(source), {}
+
+
 def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
         workdir: "str | Path | None" = None, faults: dict[str, Any] | None = None,
         firmware: dict[str, Path] | None = None, timeout_s: float = 900.0):
@@ -372,7 +399,10 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     from .errors import InputError
     from .result import RunResult
 
-    sc = _scenario.load(scenario)
+    sc, extra = load_scenario(scenario)
+    for k in extra:
+        if k != "faults":
+            raise InputError(f"pil.{k}", extra[k], "the table pil.faults", "unknown key")
     m = mode or sc.mode
     if m not in ODOM_MODES:
         raise InputError("mode", m, "a mode the firmware implements: " + ", ".join(ODOM_MODES),
@@ -383,7 +413,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         if not Path(p).exists():
             raise MecanavError(f"firmware {k} ELF {p} is missing; run `make firmware`")
     if faults is None:
-        faults = (sc.data.get("pil") or {}).get("faults") if isinstance(sc.data.get("pil"), dict) else None
+        faults = extra.get("faults")
     fault_keys = fault_settings(faults)
     tmp = None
     if workdir is None:

@@ -1,0 +1,163 @@
+"""The product firmware (build/firmware/{master,slave}.elf) in the co-simulation: the short PIL
+scenario against the SIL (agreement within the tolerance derived in docs/pil.md), the lost-link
+failsafe, the other faults, and `mecanav connect` on the PIL pseudo-terminal."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mecanav import pil, sil
+from mecanav.result import path_distance
+
+SCENARIO = Path(__file__).parent / "scenarios" / "pil_short.toml"
+
+# docs/pil.md, "SIL vs PIL agreement": both controllers latch arrival anywhere inside the 1 cm
+# disk around the goal in their own estimate (2 x 10 mm apart at worst), plus the odometry
+# difference from independent gyro-noise realisations (3 sigma of the angle random walk over the
+# run times the 1 m route: 2.3 mm), encoder x2 vs x4 quantisation (0.03 mm) and float vs double
+# (< 0.01 mm): 22.4 mm, rounded up to 25 mm. The same bound holds for the geometric distance of
+# the PIL path to the SIL path (the corner is a stop point latched the same way).
+TOL_FINAL_M = 0.025
+TOL_PATH_M = 0.025
+TOL_HEADING_RAD = 2 * 0.02 + 0.003  # both latch within 0.02 rad, plus the gyro random walk
+
+
+@pytest.fixture(scope="session")
+def product_fw() -> dict[str, Path]:
+    fw = pil.firmware_paths()
+    for p in (*fw.values(), pil.harness_path()):
+        if not p.exists():
+            pytest.fail(f"{p} is missing: `make pil-test` builds the firmware and the harness first")
+    return fw
+
+
+@pytest.fixture(scope="module")
+def pil_run(product_fw, tmp_path_factory):
+    return pil.run(SCENARIO, workdir=tmp_path_factory.mktemp("pil_short"))
+
+
+@pytest.fixture(scope="module")
+def sil_run():
+    sc, _ = pil.load_scenario(SCENARIO)
+    return sil.run(sc)
+
+
+def test_pil_run_arrives_and_reports(pil_run):
+    m = pil_run.metrics
+    assert m["arrived"]
+    assert m["final_error_m"] < 0.02
+    rep = pil_run.info["pil"]
+    assert rep["telemetry_frames"] > 400
+    assert sum(rep["telemetry_rejected"].values()) == 0
+    # loop timings measured on the marker pins: every iteration within its period
+    assert rep["master_loop_overruns"] == 0 and rep["loop_overrun_reports"] == 0
+    assert 0 < rep["master_cpu_load_pct"] < 100
+    for s in ("slave0", "slave1"):
+        assert 0 < rep[f"{s}_cpu_load_pct"] < 100
+    assert m["sim_realtime_factor"] > 0.3  # measured and printed; the >= 1x goal is a benchmark figure
+
+
+def test_sil_and_pil_agree(pil_run, sil_run):
+    s, p = sil_run.log, pil_run.log
+    assert sil_run.metrics["arrived"] and pil_run.metrics["arrived"]
+    d_final = math.hypot(s["x"][-1] - p["x"][-1], s["y"][-1] - p["y"][-1])
+    assert d_final <= TOL_FINAL_M, d_final
+    d_path = path_distance(np.column_stack([p["x"], p["y"]]), np.column_stack([s["x"], s["y"]]))
+    assert d_path.max() <= TOL_PATH_M, d_path.max()
+    dth = abs((s["theta"][-1] - p["theta"][-1] + math.pi) % (2 * math.pi) - math.pi)
+    assert dth <= TOL_HEADING_RAD
+    assert abs(sil_run.metrics["final_error_m"] - pil_run.metrics["final_error_m"]) <= TOL_FINAL_M
+
+
+def test_lost_link_brakes_within_50_ms_and_master_reports(product_fw, tmp_path):
+    r = pil.run(SCENARIO, faults={"silence_slave": 0, "silence_t_s": 1.0}, workdir=tmp_path)
+    rep = r.info["pil"]
+    fs = rep["failsafe"][0]
+    assert fs["fault_t_s"] == pytest.approx(1.0, abs=1e-3)
+    assert fs["brake_delay_s"] is not None and fs["brake_delay_s"] <= 0.050
+    # the master notices the silent slave and reports it in its telemetry
+    assert rep["first_slave_timeout_t_s"] is not None
+    assert 1.0 < rep["first_slave_timeout_t_s"] <= 1.0 + 0.050 + 0.010 + 0.010
+    # ... and stops the route: the other slave's wheels stop being driven too
+    L = r.log
+    late = L["t"] > rep["first_slave_timeout_t_s"] + 0.1
+    for w in ("rl", "rr"):
+        assert np.all(np.abs(L[f"rpm_set_{w}"][late]) < 1e-6)
+    assert not r.metrics["arrived"]
+
+
+def test_corrupted_frames_never_become_setpoints(product_fw, tmp_path):
+    r = pil.run(SCENARIO, faults={"corrupt_link": 1, "corrupt_rate": 0.003, "corrupt_t_s": 0.0}, workdir=tmp_path)
+    link = r.info["pil"]["links"]["slave1"]
+    for d in ("to_slave", "to_master"):
+        assert link[d]["corrupted"] > 5
+        # every corrupted frame rejected by the CRC; none decoded into something that was not sent
+        assert link[d]["frames_altered"] == 0
+        assert link[d]["frames_rejected"] >= 1
+    assert link["to_slave"]["frames_received"] + link["to_slave"]["frames_rejected"] <= link["to_slave"]["frames_sent"] + 1
+    # the robot stays on its route (the stale setpoints hold or the master stops it)
+    assert r.metrics["max_path_error_m"] < 0.05
+
+
+def test_frozen_encoder_is_flagged(product_fw, tmp_path):
+    r = pil.run(SCENARIO, faults={"freeze_wheel": 2, "freeze_t_s": 0.8}, workdir=tmp_path)
+    L = r.log
+    after = L["t"] > 1.0
+    # degraded odometry is flagged: the slip identifier judges some wheel slipping in most of the
+    # frames after the freeze (with the gyro it can name the diagonal pair, not the wheel:
+    # DESIGN section 3, so any wheel's flag counts)
+    flagged = np.zeros(np.count_nonzero(after), dtype=bool)
+    for w in ("fl", "fr", "rl", "rr"):
+        flagged |= L[f"slip_flag_{w}"][after] > 0
+    assert flagged.mean() > 0.2
+    assert r.info["pil"]["encoders"][2]["frozen"] == 1
+
+
+def test_dropped_gyro_is_reported_and_odometry_falls_back(product_fw, tmp_path):
+    r = pil.run(SCENARIO, faults={"gyro_drop_t_s": 0.8}, workdir=tmp_path)
+    rep = r.info["pil"]
+    assert rep["first_gyro_fault_t_s"] is not None and 0.8 <= rep["first_gyro_fault_t_s"] <= 0.8 + 0.1
+    L = r.log
+    # every frame after the drop carries the gyro fault flag
+    assert rep["gyro_fault_reports"] >= np.count_nonzero(L["t"] > 0.9)
+    # wheels-only odometry still brings the robot home on a non-slipping floor
+    assert r.metrics["arrived"]
+
+
+def test_connect_on_the_pil_pty(product_fw, tmp_path):
+    """`mecanav connect` against the PIL pseudo-terminal: goal sent, robot arrives, telemetry in the log."""
+    sc, _ = pil.load_scenario(SCENARIO)
+    wd = tmp_path
+    settings = pil.scenario_settings(sc, "nested-slip", sc.seed, wd, product_fw)
+    settings.update({"host": "pty", "realtime": 1, "host.pty_path_file": wd / "pty", "duration_s": 8.0,
+                     "out.summary": wd / "summary.json", "out.truth": wd / "truth.csv", "host.log": wd / "host.log"})
+    pil.write_settings(wd / "pil.cfg", settings)
+    harness = subprocess.Popen([str(pil.harness_path()), str(wd / "pil.cfg")], stdout=subprocess.DEVNULL)
+    try:
+        t_end = time.monotonic() + 10
+        while not (wd / "pty").exists() and time.monotonic() < t_end:
+            time.sleep(0.01)
+        port = (wd / "pty").read_text().strip()
+        time.sleep(0.3)  # let the chips boot (as a user would wait for the board)
+        goal = (0.5, 0.2, 0.0)
+        cli = subprocess.run([sys.executable, "-m", "mecanav.cli", "connect", port, "--goal", *map(str, goal),
+                              "--telemetry-ms", "20", "--until-arrived", "--duration", "6", "--log",
+                              str(wd / "telemetry.csv"), "--quiet"], capture_output=True, text=True, timeout=30)
+    finally:
+        harness.terminate()
+        harness.wait(timeout=10)
+    assert cli.returncode == 0, cli.stdout + cli.stderr
+    rows = np.genfromtxt(wd / "telemetry.csv", delimiter=",", names=True)
+    assert len(rows) > 20
+    assert rows["flags"][-1].astype(int) & 1  # the master reports arrival
+    assert math.hypot(rows["x_m"][-1] - goal[0], rows["y_m"][-1] - goal[1]) < 0.02  # its estimate
+    truth = pil.read_truth(wd / "truth.csv")
+    # the truth file is flushed at exit; the true position at the end is at the goal too
+    assert math.hypot(truth["x_m"][-1] - goal[0], truth["y_m"][-1] - goal[1]) < 0.03
