@@ -67,10 +67,10 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     spread_scale = 1.0                # 0 .. 10, times the unit-to-unit spread [1]
     gyro_calibration_s = 1.0          # 0 .. 60, start-up gyro bias averaging at rest [1]
 
-The robot is a name (``robots/<name>.toml``; ``reference`` is the plant's defaults), a path to a
-robot TOML, or an inline table with the same keys (``robot = {robot = {mass_kg = 25}}`` or, in a
-file, ``[robot.motor] resistance_ohm = 0.3``); every key is checked against the plant's parameter
-table (``mnp_param_desc``: key, type and range) before anything runs.
+The robot is a name (``robots/<name>.toml``), a path to a robot TOML (relative to the scenario
+file), or an inline table of the same sections (in a file: ``[robot.motor] resistance_ohm =
+0.3``); it is read by :func:`mecanav.robot.load_robot`, which checks every key, type and range
+against the plant's parameter table before anything runs.
 """
 
 from __future__ import annotations
@@ -271,76 +271,21 @@ def _check_robot(v: Any) -> Any:
     raise InputError("robot", v, "a robot name (robots/<name>.toml), a path to a robot file or an inline table")
 
 
-def _flatten(prefix: str, d: dict[str, Any], out: dict[str, Any]) -> dict[str, Any]:
-    for k, v in d.items():
-        key = f"{prefix}.{k}" if prefix else k
-        if isinstance(v, dict):
-            _flatten(key, v, out)
-        else:
-            out[key] = v
-    return out
+def _validate_robot(spec: Any, base_dir: Path | None) -> dict[str, dict[str, float]]:
+    """Load the robot through :mod:`mecanav.robot` (the plant's parameter table checks every key,
+    type and range) and return all its parameters as nested sections (picklable)."""
+    from . import robot as _robot
 
-
-def _robot_table(spec: Any, base_dir: Path | None) -> tuple[dict[str, Any], str]:
-    """The robot's keys as a flat {"section.name": value} dict and the key prefix for messages."""
-    if isinstance(spec, dict):
-        return _flatten("", spec, {}), "robot"
-    cands = []
-    p = Path(spec)
-    if p.suffix == ".toml":
-        cands += [p] if p.is_absolute() else ([base_dir / p] if base_dir else []) + [p, ROOT / p]
-    else:
-        cands.append(ROBOT_DIR / f"{spec}.toml")
-    for c in cands:
-        if c.is_file():
-            try:
-                with open(c, "rb") as f:
-                    return _flatten("", tomllib.load(f), {}), f"robot({c.name})"
-            except tomllib.TOMLDecodeError as exc:
-                raise InputError("robot", str(c), "a valid TOML robot file", str(exc)) from exc
-    if spec == "reference":
-        return {}, "robot"  # the plant's defaults are the reference robot
-    shipped = sorted(q.stem for q in ROBOT_DIR.glob("*.toml")) if ROBOT_DIR.is_dir() else []
-    raise InputError("robot", spec, "a robot file robots/<name>.toml, a path to one, or an inline table; shipped: "
-                     + ", ".join(shipped or ["reference"]))
-
-
-def _validate_robot(spec: Any, base_dir: Path | None) -> dict[str, float]:
-    """Check every robot key against the plant's parameter table (key, type and range).
-
-    Returns the flat {key: value} overrides of the plant's defaults (mnp_params_default)."""
-    flat, where = _robot_table(spec, base_dir)
-    if not flat:
-        return {}
-    from . import _native
-
-    ffi, lib = _native.ffi, _native.lib
-    idx = ffi.new("uint32_t *")
-    params = ffi.new("mnp_params_t *")
-    lib.mnp_params_default(params)
-    keys = [ffi.string(lib.mnp_param_desc(i).key).decode() for i in range(lib.mnp_param_count())]
-    out: dict[str, float] = {}
-    for key, v in flat.items():
-        name = f"{where}.{key}"
-        if lib.mnp_param_find(key.encode(), idx) != 0:
-            raise InputError(name, v, "one of the keys " + ", ".join(keys), "unknown key")
-        d = lib.mnp_param_desc(idx[0])
-        integer = d.kind == lib.MNP_PARAM_UINT
-        allowed = (f"{'an integer' if integer else 'a number'} with {d.min:g} <= value <= {d.max:g}"
-                   f" ({ffi.string(d.unit).decode()})")
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-            raise InputError(name, v, allowed, f"got {type(v).__name__}")
-        if not math.isfinite(v):
-            raise InputError(name, v, allowed, "not finite")
-        if lib.mnp_param_set(params, idx[0], float(v)) != 0:
-            raise InputError(name, v, allowed)
-        out[key] = float(v)
-    bad = ffi.new("uint32_t *")
-    if lib.mnp_params_check(params, bad) != 0:
-        d = lib.mnp_param_desc(bad[0])
-        k = ffi.string(d.key).decode()
-        raise InputError(f"{where}.{k}", flat.get(k), f"{d.min:g} .. {d.max:g}", "inconsistent robot parameters")
-    return out
+    if isinstance(spec, str) and spec.endswith(".toml") and base_dir is not None:
+        p = Path(spec)
+        if not p.is_absolute() and (base_dir / p).is_file():
+            spec = str(base_dir / p)
+    try:
+        params = _robot.load_robot(spec)
+    except InputError as exc:
+        name = exc.name if exc.name == "robot" or exc.name.startswith("robot ") else f"robot.{exc.name}"
+        raise InputError(name, exc.value, exc.allowed) from exc
+    return _robot.params_to_dict(params)
 
 
 def validate(data: dict[str, Any], *, base_dir: Path | None = None, name: str | None = None) -> dict[str, Any]:
@@ -395,7 +340,7 @@ def validate(data: dict[str, Any], *, base_dir: Path | None = None, name: str | 
 @dataclass
 class Scenario:
     """A validated scenario: ``data`` holds every key with its default filled in;
-    ``robot_params`` the robot's validated overrides of the plant defaults {"section.name": value}."""
+    ``robot_params`` every plant parameter of the robot as nested sections (mecanav.robot)."""
 
     data: dict[str, Any]
     path: Path | None = None

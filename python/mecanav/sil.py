@@ -55,14 +55,10 @@ def _check_status(status: int, what: str) -> None:
 
 
 def _plant_params(ffi, lib, sc: _scenario.Scenario):
-    """The robot's mnp_params_t: the plant's defaults with the scenario's validated robot keys."""
-    params = ffi.new("mnp_params_t *")
-    _check_status(lib.mnp_params_default(params), "mnp_params_default")
-    idx = ffi.new("uint32_t *")
-    for key, v in (sc.robot_params or {}).items():
-        _check_status(lib.mnp_param_find(key.encode(), idx), f"mnp_param_find({key})")
-        _check_status(lib.mnp_param_set(params, idx[0], float(v)), f"mnp_param_set({key})")
-    return params
+    """The robot's mnp_params_t (validated when the scenario was loaded)."""
+    from . import robot as _robot
+
+    return _robot.params_from_dict(sc.robot_params) if sc.robot_params else _robot.default_params()
 
 
 def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int | None = None):

@@ -369,7 +369,8 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
         }
         sl->cmd_mode = (c->mode == MNS_MODE_OPEN || c->mode == MNS_MODE_SINGLE) ? MNS_CMD_DUTY : MNS_CMD_SPEED;
         if ((st = mns_uart_init(&sim->down[s], c->uart_baud, c->plant_hz)) != MN_OK ||
-            (st = mns_uart_init(&sim->up[s], c->uart_baud, c->plant_hz)) != MN_OK) {
+            (st = mns_uart_init(&sim->up[s], c->uart_baud, c->plant_hz)) != MN_OK ||
+            (st = mn_proto_decoder_init(&sl->dec)) != MN_OK || (st = mn_proto_decoder_init(&m->dec[s])) != MN_OK) {
             return st;
         }
     }
@@ -390,7 +391,7 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
     uint16_t len;
     while (mns_uart_receive(&sim->down[s], sim->tick, buf, sizeof buf, &len)) {
         mns_msg_setpoint_t msg;
-        if (mns_wire_decode_setpoint(buf, len, &msg) != MN_OK) {
+        if (mns_wire_decode_setpoint(&sl->dec, buf, len, &msg) != MN_OK) {
             sl->frames_bad++;
             continue;
         }
@@ -401,6 +402,7 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
             }
         }
         sl->cmd_mode = msg.cmd_mode;
+        sl->ack_seq = msg.seq;
         for (int k = 0; k < 2; k++) {
             if (msg.cmd_mode == MNS_CMD_SPEED) {
                 sl->setpoint_radps[k] = msg.value[k];
@@ -447,7 +449,7 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
         }
     }
     if (sl->reply_due) {
-        mns_msg_status_t msg = {.seq = sl->seq++};
+        mns_msg_status_t msg = {.seq = sl->seq++, .ack_seq = sl->ack_seq};
         for (int k = 0; k < 2; k++) {
             msg.counts[k] = sl->latched[k];
             msg.meas_radps[k] = sl->meas_radps[k];
@@ -502,7 +504,7 @@ static void master_tick(mns_sim_t *sim, double dt_s)
     for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
         while (mns_uart_receive(&sim->up[s], sim->tick, buf, sizeof buf, &len)) {
             mns_msg_status_t msg;
-            if (mns_wire_decode_status(buf, len, &msg) != MN_OK) {
+            if (mns_wire_decode_status(&m->dec[s], buf, len, &msg) != MN_OK) {
                 m->frames_bad++;
                 continue;
             }

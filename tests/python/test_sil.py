@@ -101,7 +101,8 @@ def test_dict_scenario_and_robot_override():
     base = {"route": {"goal": [1.0, 0.0, 0.0]}, "duration_s": 6.0, "seed": 5}
     light = sil.run({**base, "robot": "reference"}, mode="open")
     heavy = sil.run({**base, "robot": {"robot": {"mass_kg": 40.0}}}, mode="open")
-    assert heavy.scenario.robot_params == {"robot.mass_kg": 40.0}
+    assert heavy.scenario.robot_params["robot"]["mass_kg"] == 40.0
+    assert light.scenario.robot_params["robot"]["mass_kg"] == 20.0
     # same constant drive, twice the mass: it accelerates later, so it lags all the way
     assert heavy.log["x"][50] < light.log["x"][50]
     r = sil.run({**base, "robot": {"robot": {"mass_kg": 40.0}}}, mode="nested")

@@ -12,7 +12,8 @@
  * byte as simavr counts: start, 8 data, parity slot, stop); frames queue behind each other on one
  * line; a frame is handed to the receiver at the receiver's first tick at or after the frame's
  * last bit, and never in the tick that sent it (at least one tick of latency). Frames are the real
- * bytes of the wire protocol (core/include/mecanav/protocol.h when present, see docs/sil.md).
+ * bytes of the wire protocol (core/include/mecanav/protocol.h), decoded by the core's streaming
+ * decoder at the receiver.
  *
  * Memory: mns_sim_t holds everything (no heap anywhere); the caller allocates it and the log
  * buffer. One log record per position-loop tick.
@@ -27,6 +28,7 @@
 #include "mecanav/odometry.h"
 #include "mecanav/posctl.h"
 #include "mecanav/plant.h"
+#include "mecanav/protocol.h"
 
 /* Controller modes (docs/sil.md). The non-slip nested and single modes use the odometry's
  * least-squares + gyro heading mode (MN_ODOM_LSQ_GYRO). */
@@ -149,6 +151,8 @@ typedef struct mns_slave {
     double duty[2];                 /* signed duty applied, -1..1 */
     bool reply_due;
     uint8_t seq;
+    uint8_t ack_seq;                /* seq of the last setpoint frame applied */
+    mn_proto_decoder_t dec;         /* the slave's streaming decoder (core protocol) */
     uint32_t frames_ok, frames_bad;
 } mns_slave_t;
 
@@ -173,6 +177,7 @@ typedef struct mns_master {
     double duty_cmd[MN_WHEEL_COUNT];       /* last duties sent (single / open) */
     double ref[3];                         /* reference pose for the log */
     uint8_t seq;
+    mn_proto_decoder_t dec[MNS_SLAVE_COUNT]; /* one streaming decoder per slave link */
     uint32_t frames_ok, frames_bad;
     /* open loop ("manual"): one constant drive per route segment */
     uint32_t open_segment;
