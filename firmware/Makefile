@@ -1,0 +1,54 @@
+# firmware/Makefile - AVR builds of the two boards (Debian gcc-avr 5.4 + avr-libc), -Werror.
+# Invoked by mk/firmware.mk (`make firmware`); usable alone: make -C firmware OUT=../build/firmware
+# Outputs: $(OUT)/slave.elf/.hex (ATmega32) and $(OUT)/master.elf/.hex (ATmega2560).
+ROOT  ?= ..
+OUT   ?= $(ROOT)/build/firmware
+CC     = avr-gcc
+OBJCOPY = avr-objcopy
+F_CPU  = 16000000UL
+
+CORE_SRC := $(sort $(wildcard $(ROOT)/core/src/*.c))
+WARN   := -Wall -Wextra -Werror -Wshadow
+COMMON := -Os -ffunction-sections -fdata-sections -DF_CPU=$(F_CPU) $(WARN) \
+          -I$(ROOT)/core/include -I$(ROOT)/core/src -I$(ROOT)/hal/include -I$(ROOT)/firmware/common
+CORE_CFLAGS := -std=c11 $(COMMON)
+FW_CFLAGS   := -std=gnu11 $(COMMON)
+LDFLAGS := -Wl,--gc-sections -Wl,--print-memory-usage
+
+# The protocol adapter: the core's protocol once it exists, the interim framing until then.
+ifneq ($(wildcard $(ROOT)/core/include/mecanav/protocol.h),)
+LINK_SRC := $(ROOT)/firmware/common/fwlink.c
+else
+LINK_SRC := $(ROOT)/firmware/common/fwlink_interim.c
+endif
+
+SLAVE_SRC  := $(ROOT)/hal/atmega32/hal_atmega32.c $(ROOT)/firmware/slave/slave.c $(LINK_SRC)
+MASTER_SRC := $(ROOT)/hal/atmega2560/hal_atmega2560.c $(wildcard $(ROOT)/firmware/master/*.c) $(LINK_SRC)
+
+.PHONY: all clean
+all: $(OUT)/slave.hex $(OUT)/master.hex
+
+define fw_object # board mcu source
+$(OUT)/$(1)/fw/$(notdir $(3:.c=.o)): $(3) | $(OUT)/$(1)/fw
+	$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(1) -MMD -c $$< -o $$@
+endef
+
+define build_board # name mcu sources
+$(OUT)/$(1)/core/%.o: $(ROOT)/core/src/%.c | $(OUT)/$(1)/core
+	$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -c $$< -o $$@
+$(foreach s,$(3),$(eval $(call fw_object,$(1),$(2),$(s))))
+$(OUT)/$(1).elf: $(patsubst $(ROOT)/core/src/%.c,$(OUT)/$(1)/core/%.o,$(CORE_SRC)) \
+                 $(foreach s,$(3),$(OUT)/$(1)/fw/$(notdir $(s:.c=.o)))
+	$(CC) -mmcu=$(2) $(LDFLAGS) $$^ -o $$@ -lm
+$(OUT)/$(1)/core $(OUT)/$(1)/fw:
+	mkdir -p $$@
+-include $(wildcard $(OUT)/$(1)/core/*.d $(OUT)/$(1)/fw/*.d)
+endef
+$(eval $(call build_board,slave,atmega32,$(SLAVE_SRC)))
+$(eval $(call build_board,master,atmega2560,$(MASTER_SRC)))
+
+$(OUT)/%.hex: $(OUT)/%.elf
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+clean:
+	rm -rf $(OUT)
