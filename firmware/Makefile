@@ -26,17 +26,17 @@ SLAVE_SRC  := $(ROOT)/hal/atmega32/hal_atmega32.c $(ROOT)/firmware/slave/slave.c
 MASTER_SRC := $(ROOT)/hal/atmega2560/hal_atmega2560.c $(wildcard $(ROOT)/firmware/master/*.c) $(LINK_SRC)
 
 .PHONY: all clean
-all: $(OUT)/slave.hex $(OUT)/master.hex
+all: $(OUT)/slave.hex $(OUT)/master.hex $(OUT)/master-bench.elf
 
-define fw_object # board mcu source
+define fw_object # board mcu source srcdir extra-flags
 $(OUT)/$(1)/fw/$(notdir $(3:.c=.o)): $(3) | $(OUT)/$(1)/fw
-	$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(1) -MMD -c $$< -o $$@
+	$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(4) $(5) -MMD -c $$< -o $$@
 endef
 
-define build_board # name mcu sources
+define build_board # name mcu sources srcdir extra-flags
 $(OUT)/$(1)/core/%.o: $(ROOT)/core/src/%.c | $(OUT)/$(1)/core
 	$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -c $$< -o $$@
-$(foreach s,$(3),$(eval $(call fw_object,$(1),$(2),$(s))))
+$(foreach s,$(3),$(eval $(call fw_object,$(1),$(2),$(s),$(4),$(5))))
 $(OUT)/$(1).elf: $(patsubst $(ROOT)/core/src/%.c,$(OUT)/$(1)/core/%.o,$(CORE_SRC)) \
                  $(foreach s,$(3),$(OUT)/$(1)/fw/$(notdir $(s:.c=.o)))
 	$(CC) -mmcu=$(2) $(LDFLAGS) $$^ -o $$@ -lm
@@ -44,8 +44,10 @@ $(OUT)/$(1)/core $(OUT)/$(1)/fw:
 	mkdir -p $$@
 -include $(wildcard $(OUT)/$(1)/core/*.d $(OUT)/$(1)/fw/*.d)
 endef
-$(eval $(call build_board,slave,atmega32,$(SLAVE_SRC)))
-$(eval $(call build_board,master,atmega2560,$(MASTER_SRC)))
+$(eval $(call build_board,slave,atmega32,$(SLAVE_SRC),slave,))
+$(eval $(call build_board,master,atmega2560,$(MASTER_SRC),master,))
+# Cycle-measurement variant of the master (firmware/master/bench.h), used by `make cycles`.
+$(eval $(call build_board,master-bench,atmega2560,$(MASTER_SRC),master,-DFW_BENCH))
 
 $(OUT)/%.hex: $(OUT)/%.elf
 	$(OBJCOPY) -O ihex -R .eeprom $< $@

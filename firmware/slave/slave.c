@@ -58,7 +58,10 @@ static void rpm_loop(void)
         g.speed_radps[m] = (mn_real_t)window * SLV_RADPS_PER_WINDOW_COUNT;
         if (g.enabled) {
             mn_real_t u = 0;
-            if (mn_pid_step(&g.pid[m], g.setpoint_radps[m], g.speed_radps[m], SLV_DT_S, &u) == MN_OK) {
+            hal_mark(1, m == 0);
+            mn_status_t st = mn_pid_step(&g.pid[m], g.setpoint_radps[m], g.speed_radps[m], SLV_DT_S, &u);
+            hal_mark(1, false);
+            if (st == MN_OK) {
                 g.duty[m] = u;
             }
             hal_motor_set(m, (int16_t)(g.duty[m] * (mn_real_t)HAL_MOTOR_DUTY_MAX));
@@ -131,9 +134,9 @@ int main(void)
     hal_irq_enable();
     for (;;) {
         hal_tick_wait();
-        hal_mark(true);
+        hal_mark(0, true);
         rpm_loop();
-        hal_mark(false);
+        hal_mark(0, false);
         link_service();
         if (g.since_setpoint_ms <= SLV_LINK_TIMEOUT_MS) {
             g.since_setpoint_ms++;

@@ -26,7 +26,7 @@ void hal_init(void)
     DDRB = (uint8_t)((1u << CS_BIT) | (1u << HAL_MST_SPI_SCK_BIT) | (1u << HAL_MST_SPI_MOSI_BIT) |
                      (1u << HAL_MST_LED_BIT));
     PORTA = 0;
-    DDRA = (uint8_t)(1u << HAL_MST_MARK_LOOP_BIT);
+    DDRA = (uint8_t)((1u << HAL_MST_MARK_LOOP_BIT) | (1u << HAL_MST_MARK_ODOM_BIT) | (1u << HAL_MST_MARK_POSCTL_BIT));
     /* SPI master, mode 0, MSB first, fosc/16 = 1 MHz, interrupt on completion. */
     SPCR = (uint8_t)((1u << SPIE) | (1u << SPE) | (1u << MSTR) | (1u << SPR0));
     (void)SPSR;
@@ -70,12 +70,16 @@ uint16_t hal_tick_period(void) { return TICK_OCR + 1u; }
 
 /* ---- markers ---- */
 
-void hal_mark(bool on)
+void hal_mark(uint8_t marker, bool on)
 {
+    if (marker > 2) {
+        return;
+    }
+    uint8_t bit = (uint8_t)(1u << (HAL_MST_MARK_LOOP_BIT + marker));
     if (on) {
-        PORTA |= (uint8_t)(1u << HAL_MST_MARK_LOOP_BIT);
+        PORTA |= bit;
     } else {
-        PORTA &= (uint8_t)~(1u << HAL_MST_MARK_LOOP_BIT);
+        PORTA &= (uint8_t)~bit;
     }
 }
 

@@ -37,7 +37,7 @@ void hal_init(void)
     PORTA = (uint8_t)((1u << HAL_SLV_M0_THERMAL_BIT) | (1u << HAL_SLV_M1_THERMAL_BIT));
     DDRA = 0;
     PORTC = 0;
-    DDRC = (uint8_t)((1u << HAL_SLV_MARK_RPM_BIT) | (1u << HAL_SLV_LED_BIT));
+    DDRC = (uint8_t)((1u << HAL_SLV_MARK_RPM_BIT) | (1u << HAL_SLV_MARK_PID_BIT) | (1u << HAL_SLV_LED_BIT));
 
     /* Timer1: mode 14 (WGM13:10 = 1110), prescaler 1, outputs disconnected until driven. */
     ICR1 = HAL_SLV_PWM_TOP;
@@ -86,12 +86,20 @@ uint16_t hal_tick_period(void) { return TICK_OCR + 1u; }
 
 /* ---- markers ---- */
 
-void hal_mark(bool on)
+void hal_mark(uint8_t marker, bool on)
 {
-    if (on) {
-        PORTC |= (uint8_t)(1u << HAL_SLV_MARK_RPM_BIT);
+    uint8_t bit;
+    if (marker == 0) {
+        bit = (uint8_t)(1u << HAL_SLV_MARK_RPM_BIT);
+    } else if (marker == 1) {
+        bit = (uint8_t)(1u << HAL_SLV_MARK_PID_BIT);
     } else {
-        PORTC &= (uint8_t)~(1u << HAL_SLV_MARK_RPM_BIT);
+        return;
+    }
+    if (on) {
+        PORTC |= bit;
+    } else {
+        PORTC &= (uint8_t)~bit;
     }
 }
 

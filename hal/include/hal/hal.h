@@ -55,9 +55,10 @@ uint16_t hal_tick_period(void);
 
 /* --- markers (measurement) ------------------------------------------------------------------- */
 
-/* Drive the loop marker pin (slave PC0 around the RPM loop, master PA0 around the position
- * loop). The simavr harnesses time the loops from these edges. */
-void hal_mark(bool on);
+/* Drive marker pin `marker` (hal/pins.h: slave 0 = PC0 around the RPM loop; master 0 = PA0
+ * around the position loop, 1 = PA1 around the odometry update, 2 = PA2 around the position
+ * controller). The simavr harness times the code from these edges. Unknown markers: no-op. */
+void hal_mark(uint8_t marker, bool on);
 
 /* Status LED on or off. */
 void hal_led(bool on);

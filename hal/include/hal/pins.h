@@ -63,6 +63,7 @@
  * PC1 = fault LED (on while braked by the link watchdog). */
 #define HAL_SLV_MARK_PORT 'C'
 #define HAL_SLV_MARK_RPM_BIT 0
+#define HAL_SLV_MARK_PID_BIT 6 /* PC6: marker 1, high during motor 0's PID step (PC2..5 = JTAG) */
 #define HAL_SLV_LED_PORT 'C'
 #define HAL_SLV_LED_BIT 1
 /* RPM-loop tick: Timer2 CTC, prescaler 64, OCR2 = 249 -> 1000 Hz (flag polled, no ISR). */
@@ -89,9 +90,12 @@
 #define HAL_MST_SPI_MISO_BIT 3
 #define HAL_MST_GYRO_CS_PORT 'B'
 #define HAL_MST_GYRO_CS_BIT 0
-/* Markers: PA0 high while the position-loop iteration runs; LED on PB7 (Arduino pin 13). */
+/* Markers: PA0 high while the position-loop iteration runs, PA1 during the odometry update,
+ * PA2 during the position-controller step; LED on PB7 (Arduino pin 13). */
 #define HAL_MST_MARK_PORT 'A'
 #define HAL_MST_MARK_LOOP_BIT 0
+#define HAL_MST_MARK_ODOM_BIT 1
+#define HAL_MST_MARK_POSCTL_BIT 2
 #define HAL_MST_LED_PORT 'B'
 #define HAL_MST_LED_BIT 7
 /* Position-loop tick: Timer1 CTC (mode 4), prescaler 64, OCR1A = 2499 -> 100 Hz (flag polled). */

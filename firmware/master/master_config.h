@@ -1,0 +1,28 @@
+/*
+ * firmware/master/master_config.h - the master's robot constants and controller tuning
+ * (reference robot, DESIGN section 4; the same values as the plant's defaults).
+ */
+#ifndef FW_MASTER_CONFIG_H
+#define FW_MASTER_CONFIG_H
+
+#include "hal/pins.h"
+
+#define MST_DT_S (1.0f / (float)HAL_MST_TICK_HZ)
+#define MST_LX_M 0.22f
+#define MST_LY_M 0.25f
+#define MST_WHEEL_RADIUS_M 0.0762f
+#define MST_ENC_LINES 512
+#define MST_ENC_DECODING 2 /* the slaves decode x2 (hal/pins.h) */
+#define MST_GEAR_RATIO 15.0f
+#define MST_TELEMETRY_DIV 5u      /* telemetry every 5 ticks = 20 Hz */
+#define MST_SLAVE_TIMEOUT_TICKS 5u /* 50 ms without a slave status: stop */
+#define MST_GYRO_DEAD_COUNT 10u
+
+/* Position controller: 2 m/s is the paper's fastest run. */
+#define MST_VMAX_MPS 2.0f
+#define MST_AMAX_MPS2 2.0f
+#define MST_OMEGA_MAX_RADPS 3.0f
+#define MST_ALPHA_MAX_RADPS2 6.0f
+#define MST_WHEEL_MAX_RADPS 45.0f /* below the 52.9 rad/s free speed: headroom for the RPM loop */
+
+#endif /* FW_MASTER_CONFIG_H */

@@ -1,0 +1,31 @@
+# mk/firmware.mk - AVR firmware of the two boards, its simavr tests and cycle measurements.
+#   make firmware        build/firmware/{slave,master}.{elf,hex} (+ master-bench.elf), -Werror
+#   make size-firmware   flash and RAM of each ELF against the chip's limits
+#   make firmware-test   the firmware in simavr (tests/firmware/fwsim.c): RPM loop, watchdog,
+#                        gyro parity, master <-> slaves protocol
+#   make cycles          measure in simavr, write build/cycles.json and print it
+FW_OUT   := $(BUILD)/firmware
+FWSIM    := $(FW_OUT)/fwsim
+FW_LINK_HOST := $(if $(wildcard core/include/mecanav/protocol.h),firmware/common/fwlink.c $(wildcard core/src/protocol*.c),firmware/common/fwlink_interim.c)
+
+.PHONY: firmware size-firmware firmware-test cycles
+
+firmware: $(BUILD)/.debian-ok
+	$(MAKE) --no-print-directory -C firmware ROOT=$(CURDIR) OUT=$(CURDIR)/$(FW_OUT) -j2 all
+
+size-firmware: firmware
+	tools/size-firmware.sh $(FW_OUT)
+
+$(FWSIM): tests/firmware/fwsim.c $(FW_LINK_HOST) $(wildcard firmware/common/*.h firmware/master/*.h hal/include/hal/*.h) | firmware
+	gcc -std=gnu11 -O2 -Wall -Wextra -Werror -Wno-unused-parameter -I hal/include -I firmware/common -I firmware/master \
+	  -I core/include -I core/src $(shell pkg-config --cflags simavr) tests/firmware/fwsim.c $(FW_LINK_HOST) \
+	  -o $@ $(shell pkg-config --libs simavr) -lelf -lm
+
+firmware-test: firmware $(FWSIM)
+	$(FWSIM) test $(FW_OUT)
+
+cycles: firmware $(FWSIM)
+	$(FWSIM) cycles $(FW_OUT) $(BUILD)/cycles.json
+	@cat $(BUILD)/cycles.json
+
+TEST_TARGETS += size-firmware firmware-test

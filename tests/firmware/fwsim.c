@@ -1,0 +1,1079 @@
+/*
+ * tests/firmware/fwsim.c - simavr harness for the mecanav firmware (host program, libsimavr 1.6).
+ *
+ * Runs the real ELF files (build/firmware/slave.elf, master.elf, master-bench.elf) in simavr
+ * with small simulated peripherals written here:
+ *   - a first-order DC motor + LMD18200 + quadrature encoder per slave motor (reads the PWM
+ *     registers, DIR and BRAKE pins; drives the encoder pins at the cycle the edges happen);
+ *   - an ADXRS450 on the master's SPI (real 32-bit frames with parity; can corrupt frames);
+ *   - UART links paced at the byte time (11 bit times per byte at the configured baud),
+ *     either AVR <-> AVR or harness <-> AVR using the firmware's own link code (fwlink).
+ * Every board is stepped one instruction at a time so that the harness can account cycles:
+ * idle = cycles with the PC inside hal_tick_wait (CPU load = 1 - idle), ISR durations from the
+ * vector to the return, loop durations from the marker pins.
+ *
+ * Usage: fwsim test BUILD_DIR          run every firmware test, exit 1 on a failure
+ *        fwsim cycles BUILD_DIR OUT.json   measure and write cycles.json
+ * simavr 1.6 fixes applied (DESIGN section 6): avr->sleep no-op, UART STDIO/POLL_SLEEP cleared.
+ */
+#define _GNU_SOURCE
+#include <math.h>
+#include <stdarg.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <avr_ioport.h>
+#include <avr_spi.h>
+#include <avr_uart.h>
+#include <sim_avr.h>
+#include <sim_elf.h>
+#include <sim_irq.h>
+
+#include "adxrs450.h"
+#include "fwlink.h"
+#include "hal/pins.h"
+
+#define F_HZ 16000000.0
+#define TWO_PI 6.283185307179586
+
+static int g_failures;
+static bool g_verbose;
+
+static void check(bool ok, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    printf("  %s ", ok ? "ok  " : "FAIL");
+    vprintf(fmt, ap);
+    printf("\n");
+    va_end(ap);
+    if (!ok) {
+        g_failures++;
+    }
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* ELF symbols (avr-nm)                                                                        */
+
+static bool sym_lookup(const char *elf, const char *name, uint32_t *addr, uint32_t *size)
+{
+    char cmd[1024];
+    snprintf(cmd, sizeof cmd, "avr-nm -S '%s'", elf);
+    FILE *p = popen(cmd, "r");
+    if (!p) {
+        return false;
+    }
+    char line[512];
+    bool found = false;
+    while (fgets(line, sizeof line, p)) {
+        unsigned a = 0, s = 0;
+        char t, n[256];
+        if (sscanf(line, "%x %x %c %255s", &a, &s, &t, n) == 4 && strcmp(n, name) == 0) {
+            *addr = a;
+            *size = s;
+            found = true;
+        }
+    }
+    pclose(p);
+    return found;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Boards                                                                                      */
+
+enum { MAX_VEC = 64, MAX_MARK = 4 };
+
+typedef struct mark_stat {
+    uint64_t rise, rise_isr;       /* cycle and ISR-cycle total at the rising edge */
+    int tag;
+    uint64_t n, sum, max;          /* pulse width without the interrupt handlers inside it */
+    uint64_t sum_raw, max_raw;     /* pulse width as seen on the pin */
+    uint64_t tag_n[4], tag_sum[4], tag_max[4];
+} mark_stat_t;
+
+typedef struct board {
+    avr_t *avr;
+    const char *name;
+    /* accounting */
+    uint32_t idle_lo, idle_hi;     /* hal_tick_wait byte address range */
+    uint64_t acc_total, acc_idle;  /* cycles since accounting was (re)started */
+    bool accounting;
+    /* interrupt handlers: from the vector to the return, per vector (4-byte vectors) */
+    uint32_t vec_bytes;            /* size of the vector table */
+    int isr_active;                /* vector number, or -1 */
+    uint16_t isr_sp;
+    uint64_t isr_start;
+    uint64_t isr_cycles_all;       /* all handler cycles since load */
+    uint64_t isr_n[MAX_VEC], isr_sum[MAX_VEC], isr_max[MAX_VEC];
+    /* marker pulses */
+    mark_stat_t mark[MAX_MARK];
+    bool mark_record;
+    uint32_t tag_addr;             /* data address of the tag byte (odometry mode), 0 = none */
+} board_t;
+
+static void no_sleep(avr_t *avr, avr_cycle_count_t how_long)
+{
+    (void)avr;
+    (void)how_long;
+}
+
+static void uart_quiet(avr_t *avr, char name)
+{
+    uint32_t f = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS(name), &f);
+    f &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(name), &f);
+}
+
+static void board_load(board_t *b, const char *elf, const char *mcu, const char *name)
+{
+    memset(b, 0, sizeof *b);
+    b->name = name;
+    b->isr_active = -1;
+    b->vec_bytes = strcmp(mcu, "atmega32") == 0 ? 21 * 4 : 57 * 4;
+    fflush(stdout); /* simavr prints "Loaded ..." on stdout: keep the test output clean */
+    int saved = dup(1);
+    int devnull = open("/dev/null", O_WRONLY);
+    dup2(devnull, 1);
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(elf, &fw) != 0) {
+        dup2(saved, 1);
+        fprintf(stderr, "fwsim: cannot read %s\n", elf);
+        exit(2);
+    }
+    b->avr = avr_make_mcu_by_name(mcu);
+    if (!b->avr) {
+        fprintf(stderr, "fwsim: simavr has no %s\n", mcu);
+        exit(2);
+    }
+    avr_init(b->avr);
+    b->avr->frequency = (uint32_t)F_HZ;
+    avr_load_firmware(b->avr, &fw);
+    fflush(stdout);
+    dup2(saved, 1);
+    close(saved);
+    close(devnull);
+    b->avr->frequency = (uint32_t)F_HZ;
+    b->avr->sleep = no_sleep;
+    b->avr->log = 0;
+    for (char c = '0'; c <= '3'; c++) {
+        uart_quiet(b->avr, c);
+    }
+    uint32_t a, s;
+    if (!sym_lookup(elf, "hal_tick_wait", &a, &s)) {
+        fprintf(stderr, "fwsim: no hal_tick_wait in %s\n", elf);
+        exit(2);
+    }
+    b->idle_lo = a;
+    b->idle_hi = a + s;
+}
+
+static inline uint16_t board_sp(const board_t *b) { return (uint16_t)(b->avr->data[R_SPL] | (b->avr->data[R_SPH] << 8)); }
+
+/* One instruction (plus the timers and interrupt dispatch simavr does after it). */
+static void board_step(board_t *b)
+{
+    avr_t *avr = b->avr;
+    uint32_t pc = avr->pc;
+    uint64_t c0 = avr->cycle;
+    avr_run(avr);
+    uint64_t dc = avr->cycle - c0;
+    if (b->accounting) {
+        b->acc_total += dc;
+        if (pc >= b->idle_lo && pc < b->idle_hi) {
+            b->acc_idle += dc;
+        }
+    }
+    if (b->isr_active < 0) {
+        if (avr->pc < b->vec_bytes && avr->pc >= 4 && !(pc < b->vec_bytes)) {
+            b->isr_active = (int)(avr->pc / 4);
+            b->isr_sp = board_sp(b);
+            b->isr_start = avr->cycle;
+        }
+    } else if (board_sp(b) == (uint16_t)(b->isr_sp + b->avr->address_size) && avr->pc >= b->vec_bytes) {
+        /* returned: SP back above the pushed return address. simavr charges no cycles for the
+         * interrupt response; the 4 cycles of the hardware's response are added here. */
+        uint64_t d = avr->cycle - b->isr_start + 4u;
+        int k = b->isr_active;
+        b->isr_cycles_all += d;
+        if (b->accounting && k < MAX_VEC) {
+            b->isr_n[k]++;
+            b->isr_sum[k] += d;
+            if (d > b->isr_max[k]) {
+                b->isr_max[k] = d;
+            }
+        }
+        b->isr_active = -1;
+    }
+}
+
+static void acc_start(board_t *b)
+{
+    b->accounting = true;
+    b->acc_total = b->acc_idle = 0;
+    memset(b->isr_n, 0, sizeof b->isr_n);
+    memset(b->isr_sum, 0, sizeof b->isr_sum);
+    memset(b->isr_max, 0, sizeof b->isr_max);
+    for (int k = 0; k < MAX_MARK; k++) {
+        mark_stat_t *m = &b->mark[k];
+        uint64_t rise = m->rise, rise_isr = m->rise_isr;
+        int tag = m->tag;
+        memset(m, 0, sizeof *m);
+        m->rise = rise;
+        m->rise_isr = rise_isr;
+        m->tag = tag;
+    }
+    b->mark_record = true;
+}
+
+static double load_pct(const board_t *b) { return b->acc_total ? 100.0 * (double)(b->acc_total - b->acc_idle) / (double)b->acc_total : 0; }
+
+static double mark_mean(const board_t *b, int k) { return b->mark[k].n ? (double)b->mark[k].sum / (double)b->mark[k].n : 0; }
+
+typedef struct mark_ref {
+    board_t *b;
+    int k;
+} mark_ref_t;
+
+static void mark_cb(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    mark_ref_t *r = param;
+    board_t *b = r->b;
+    mark_stat_t *m = &b->mark[r->k];
+    uint64_t isr = b->isr_cycles_all;
+    if (b->isr_active >= 0) {
+        isr += b->avr->cycle - b->isr_start; /* (markers are never driven from handlers) */
+    }
+    if (value) {
+        m->rise = b->avr->cycle;
+        m->rise_isr = isr;
+        m->tag = b->tag_addr ? b->avr->data[b->tag_addr] & 3 : 0;
+    } else if (m->rise && b->mark_record) {
+        uint64_t raw = b->avr->cycle - m->rise;
+        uint64_t d = raw - (isr - m->rise_isr);
+        m->n++;
+        m->sum += d;
+        m->sum_raw += raw;
+        if (d > m->max) {
+            m->max = d;
+        }
+        if (raw > m->max_raw) {
+            m->max_raw = raw;
+        }
+        m->tag_n[m->tag]++;
+        m->tag_sum[m->tag] += d;
+        if (d > m->tag_max[m->tag]) {
+            m->tag_max[m->tag] = d;
+        }
+    }
+}
+
+static void watch_marker(board_t *b, char port, int bit, int k)
+{
+    mark_ref_t *r = calloc(1, sizeof *r); /* lives as long as the board (freed at exit) */
+    r->b = b;
+    r->k = k;
+    avr_irq_register_notify(avr_io_getirq(b->avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit), mark_cb, r);
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* UART wires: bytes paced at 11 bit times (what simavr counts) into a receiver                */
+
+#define WIRE_Q 4096
+typedef struct wire {
+    avr_t *dst;
+    avr_irq_t *dst_irq;      /* receiver's UART_IRQ_INPUT, or NULL: harness receiver */
+    uint8_t q[WIRE_Q];
+    unsigned head, tail;
+    uint32_t byte_cycles;
+    bool busy;
+    uint64_t last_delivery;  /* cycle the last byte was delivered */
+    bool cut;                /* link cut: bytes are dropped */
+    /* harness receiver */
+    void (*on_byte)(void *ctx, uint8_t byte);
+    void *ctx;
+} wire_t;
+
+static avr_cycle_count_t wire_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    wire_t *w = param;
+    if (w->head == w->tail) {
+        w->busy = false;
+        return 0;
+    }
+    uint8_t b = w->q[w->tail];
+    w->tail = (w->tail + 1) % WIRE_Q;
+    w->last_delivery = when;
+    if (w->dst_irq) {
+        avr_raise_irq(w->dst_irq, b);
+    } else if (w->on_byte) {
+        w->on_byte(w->ctx, b);
+    }
+    return when + w->byte_cycles;
+}
+
+/* Timers run on the receiving board's clock (dst). */
+static void wire_put(wire_t *w, uint8_t byte)
+{
+    if (w->cut) {
+        return;
+    }
+    unsigned next = (w->head + 1) % WIRE_Q;
+    if (next == w->tail) {
+        return;
+    }
+    w->q[w->head] = byte;
+    w->head = next;
+    if (!w->busy) {
+        w->busy = true;
+        avr_cycle_timer_register(w->dst, w->byte_cycles, wire_tick, w);
+    }
+}
+
+static void wire_init(wire_t *w, avr_t *dst, char uart, uint32_t baud)
+{
+    memset(w, 0, sizeof *w);
+    w->dst = dst;
+    w->dst_irq = uart ? avr_io_getirq(dst, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_INPUT) : NULL;
+    w->byte_cycles = (uint32_t)(11.0 * F_HZ / baud);
+}
+
+static void wire_from_avr_cb(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    wire_put(param, (uint8_t)value);
+}
+
+/* Connect src's UART output to the wire. */
+static void wire_source(wire_t *w, avr_t *src, char uart)
+{
+    avr_irq_register_notify(avr_io_getirq(src, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUTPUT), wire_from_avr_cb, w);
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Slave plant: 2 x (LMD18200 + DC motor, first order + encoder)                              */
+
+/* ATmega32 data-space addresses (I/O address + 0x20, avr/iom32.h). */
+enum { M32_PORTB = 0x38, M32_PORTD = 0x32, M32_TCCR1A = 0x4F, M32_OCR1AL = 0x4A, M32_OCR1BL = 0x48, M32_ICR1L = 0x46 };
+
+typedef struct motor {
+    double w_radps;        /* wheel speed */
+    double theta_m_rad;    /* motor shaft angle */
+    long quarter;          /* quarter-period index of the encoder signals */
+    long a_edges;          /* signed count of A edges = what an exact x2 decoder counts */
+    bool forced;           /* speed forced (edge-rate tests): dynamics off */
+    double duty;           /* last applied bridge voltage fraction -1..1 */
+    bool braked;
+} motor_t;
+
+typedef struct slave_sim {
+    board_t b;
+    motor_t m[2];
+    uint32_t step_cycles;
+    double tau_s, free_radps, friction;
+    avr_irq_t *pin_a[2], *pin_b[2];
+    uint64_t both_braked_at; /* first cycle both BRAKE pins were high after arming */
+    bool brake_armed;
+    /* link to the harness (when no master) */
+    wire_t to_slave;
+    wire_t from_slave;
+    fw_link_rx_t link_rx;   /* harness-side decoder of status frames */
+    fw_link_rx_t link_tx;   /* harness-side encoder of setpoint frames */
+    fw_status_t last_status;
+    unsigned statuses;
+} slave_sim_t;
+
+static uint16_t rd16(const avr_t *avr, unsigned lo) { return (uint16_t)(avr->data[lo] | (avr->data[lo + 1] << 8)); }
+
+static void encoder_pins(slave_sim_t *s, int k)
+{
+    long q = s->m[k].quarter & 3;
+    /* quadrature: q 0: A0 B0, 1: A1 B0, 2: A1 B1, 3: A0 B1 (A leads B when q increases) */
+    avr_raise_irq(s->pin_a[k], (q == 1 || q == 2) ? 1 : 0);
+    avr_raise_irq(s->pin_b[k], (q >= 2) ? 1 : 0);
+}
+
+static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    slave_sim_t *s = param;
+    double dt = s->step_cycles / F_HZ;
+    uint8_t portb = avr->data[M32_PORTB], portd = avr->data[M32_PORTD], tccr1a = avr->data[M32_TCCR1A];
+    uint16_t top = rd16(avr, M32_ICR1L);
+    for (int k = 0; k < 2; k++) {
+        motor_t *m = &s->m[k];
+        bool com = k ? (tccr1a & 0x20) : (tccr1a & 0x80);
+        uint16_t ocr = rd16(avr, k ? M32_OCR1BL : M32_OCR1AL);
+        int pwm_bit = k ? HAL_SLV_M1_PWM_BIT : HAL_SLV_M0_PWM_BIT;
+        double duty = com ? (double)(ocr + 1) / (double)(top + 1) : ((portd >> pwm_bit) & 1);
+        if (duty > 1) {
+            duty = 1;
+        }
+        bool dir = (portb >> (k ? HAL_SLV_M1_DIR_BIT : HAL_SLV_M0_DIR_BIT)) & 1;
+        bool brake = (portb >> (k ? HAL_SLV_M1_BRAKE_BIT : HAL_SLV_M0_BRAKE_BIT)) & 1;
+        m->braked = brake && duty >= 1.0;
+        if (!m->forced) {
+            double target;
+            if (brake) {
+                /* BRAKE with PWM high: motor shorted (speed decays with tau); with PWM low:
+                 * all switches off, the motor coasts on friction only */
+                target = duty >= 1.0 ? 0 : m->w_radps * 0.999;
+                m->duty = 0;
+            } else {
+                m->duty = dir ? duty : -duty;
+                double fr = m->w_radps > 0.05 ? s->friction : (m->w_radps < -0.05 ? -s->friction : 0);
+                target = s->free_radps * (m->duty - fr);
+            }
+            m->w_radps += (target - m->w_radps) * dt / s->tau_s;
+        }
+        m->theta_m_rad += 15.0 * m->w_radps * dt; /* motor shaft = wheel x 15 (gearhead) */
+        long q = (long)floor(m->theta_m_rad / TWO_PI * 2048.0);
+        while (q != m->quarter) {
+            long prev = m->quarter;
+            m->quarter += (q > m->quarter) ? 1 : -1;
+            /* an A edge happens between quarters 0|1 and 2|3 (mod 4) */
+            long lo = prev < m->quarter ? prev : m->quarter;
+            if ((lo & 1) == 0) {
+                m->a_edges += (m->quarter > prev) ? 1 : -1;
+            }
+            encoder_pins(s, k);
+        }
+    }
+    if (s->brake_armed && !s->both_braked_at) {
+        bool b0 = (portb >> HAL_SLV_M0_BRAKE_BIT) & 1, b1 = (portb >> HAL_SLV_M1_BRAKE_BIT) & 1;
+        if (b0 && b1) {
+            s->both_braked_at = when;
+        }
+    }
+    return when + s->step_cycles;
+}
+
+static void status_byte(void *ctx, uint8_t byte)
+{
+    slave_sim_t *s = ctx;
+    fw_status_t st;
+    if (fw_link_feed_status(&s->link_rx, byte, &st) == FW_LINK_MSG) {
+        s->last_status = st;
+        s->statuses++;
+    }
+}
+
+/* Slave with its motors; link to the harness unless a master is attached later. */
+static void slave_init(slave_sim_t *s, const char *elf, const char *name)
+{
+    memset(s, 0, sizeof *s);
+    board_load(&s->b, elf, "atmega32", name);
+    s->step_cycles = 8;
+    s->tau_s = 0.05;
+    s->free_radps = 52.9;
+    s->friction = 0.04;
+    s->pin_a[0] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC0_A_PORT), HAL_SLV_ENC0_A_BIT);
+    s->pin_b[0] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC0_B_PORT), HAL_SLV_ENC0_B_BIT);
+    s->pin_a[1] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC1_A_PORT), HAL_SLV_ENC1_A_BIT);
+    s->pin_b[1] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC1_B_PORT), HAL_SLV_ENC1_B_BIT);
+    encoder_pins(s, 0);
+    encoder_pins(s, 1);
+    watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_RPM_BIT, 0);
+    watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_PID_BIT, 1);
+    avr_cycle_timer_register(s->b.avr, s->step_cycles, plant_tick, s);
+    wire_init(&s->to_slave, s->b.avr, '0', HAL_SLV_UART_BAUD);
+    wire_init(&s->from_slave, s->b.avr, 0, HAL_SLV_UART_BAUD);
+    s->from_slave.on_byte = status_byte;
+    s->from_slave.ctx = s;
+    wire_source(&s->from_slave, s->b.avr, '0');
+    fw_link_rx_init(&s->link_rx);
+    fw_link_rx_init(&s->link_tx);
+}
+
+static void slave_send(slave_sim_t *s, double w0, double w1, int enable)
+{
+    fw_setpoint_t sp = {{w0, w1}, (uint8_t)enable};
+    uint8_t f[FW_LINK_MAX_FRAME];
+    uint8_t n = fw_link_encode_setpoint(&s->link_tx, &sp, f, sizeof f);
+    for (uint8_t i = 0; i < n; i++) {
+        wire_put(&s->to_slave, f[i]);
+    }
+}
+
+/* Run one board until its cycle counter reaches `until`. */
+static void run_until(board_t *b, uint64_t until)
+{
+    while (b->avr->cycle < until && b->avr->state != cpu_Done && b->avr->state != cpu_Crashed) {
+        board_step(b);
+    }
+}
+
+/* Run the slave for ms milliseconds, sending a setpoint every period_ms (0 = none). */
+static void slave_run_ms(slave_sim_t *s, double ms, double w0, double w1, int enable, double period_ms)
+{
+    uint64_t end = s->b.avr->cycle + (uint64_t)(ms * F_HZ / 1000.0);
+    uint64_t next = s->b.avr->cycle;
+    while (s->b.avr->cycle < end) {
+        if (period_ms > 0 && s->b.avr->cycle >= next) {
+            slave_send(s, w0, w1, enable);
+            next += (uint64_t)(period_ms * F_HZ / 1000.0);
+        }
+        uint64_t until = period_ms > 0 && next < end ? next : end;
+        run_until(&s->b, until);
+    }
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Slave tests                                                                                 */
+
+/* Run ms milliseconds with setpoints every 10 ms; mean plant wheel speeds over that time. */
+static void mean_speeds(slave_sim_t *s, double ms, double w0, double w1, double mean[2])
+{
+    double sum[2] = {0, 0};
+    int n = 0;
+    for (int i = 0; i < (int)ms; i++) {
+        if (i % 10 == 0) {
+            slave_send(s, w0, w1, 1);
+        }
+        slave_run_ms(s, 1, w0, w1, 1, 0);
+        sum[0] += s->m[0].w_radps;
+        sum[1] += s->m[1].w_radps;
+        n++;
+    }
+    mean[0] = sum[0] / n;
+    mean[1] = sum[1] / n;
+}
+
+static void test_slave_rpm(const char *dir)
+{
+    char elf[1024];
+    snprintf(elf, sizeof elf, "%s/slave.elf", dir);
+    printf("slave: RPM loop on a simulated DC motor (tau 50 ms, free speed 52.9 rad/s, friction 4 %%)\n");
+    slave_sim_t *s = calloc(1, sizeof *s);
+    slave_init(s, elf, "slave");
+    slave_run_ms(s, 20, 0, 0, 0, 0);
+    uint8_t portb = s->b.avr->data[M32_PORTB];
+    check(((portb >> HAL_SLV_M0_BRAKE_BIT) & 1) && ((portb >> HAL_SLV_M1_BRAKE_BIT) & 1),
+          "motors braked at boot before any setpoint (PORTB=0x%02x)", portb);
+    const double sp0 = 20.0, sp1 = -12.0;
+    slave_run_ms(s, 800, sp0, sp1, 1, 10);
+    double mean[2];
+    mean_speeds(s, 200, sp0, sp1, mean);
+    double w0 = mean[0], w1 = mean[1];
+    check(fabs(w0 - sp0) < 0.02 * fabs(sp0), "motor 0 settles at %.3f rad/s for setpoint %.1f (within 2 %%)", w0, sp0);
+    check(fabs(w1 - sp1) < 0.02 * fabs(sp1), "motor 1 settles at %.3f rad/s for setpoint %.1f (within 2 %%)", w1, sp1);
+    /* with the friction offset, feedforward alone would give free*(sp/free - 0.04) = sp - 2.1 */
+    check(s->statuses > 90, "slave answered %u status frames to ~100 setpoint frames", s->statuses);
+    long true0 = s->m[0].a_edges, true1 = s->m[1].a_edges;
+    slave_run_ms(s, 0.5, sp0, sp1, 1, 0);
+    slave_send(s, sp0, sp1, 1);
+    unsigned before = s->statuses;
+    slave_run_ms(s, 5, sp0, sp1, 1, 0);
+    check(s->statuses == before + 1, "one status frame answers one setpoint frame (within 5 ms)");
+    long c0 = s->last_status.counts[0], c1 = s->last_status.counts[1];
+    long t0 = s->m[0].a_edges, t1 = s->m[1].a_edges; /* 5 ms later */
+    /* counts in the status were latched within the last 1 ms tick before the setpoint arrived */
+    check(c0 >= true0 && c0 <= t0 + 1 && c1 <= true1 && c1 >= t1 - 1,
+          "reported counts %ld/%ld lie between the plant's true x2 counts before (%ld/%ld) and after (%ld/%ld)", c0, c1,
+          true0, true1, t0, t1);
+    check(fabs(s->last_status.wheel_radps[0] - sp0) < 0.05 * fabs(sp0),
+          "reported wheel speed %.3f rad/s matches the plant (setpoint %.1f)", s->last_status.wheel_radps[0], sp0);
+
+    printf("slave: link watchdog brakes when the master goes silent\n");
+    uint8_t portb_run = s->b.avr->data[M32_PORTB];
+    check(!((portb_run >> HAL_SLV_M0_BRAKE_BIT) & 1) && !((portb_run >> HAL_SLV_M1_BRAKE_BIT) & 1),
+          "brakes released while setpoints arrive");
+    s->brake_armed = true;
+    slave_run_ms(s, 120, 0, 0, 0, 0); /* master silent */
+    uint64_t last = s->to_slave.last_delivery;
+    double latency_ms = s->both_braked_at ? (double)(s->both_braked_at - last) * 1000.0 / F_HZ : -1;
+    check(s->both_braked_at != 0 && latency_ms > 0 && latency_ms < 50.0,
+          "both motors braked %.2f ms after the last byte from the master (< 50 ms)", latency_ms);
+    check(fabs(s->m[0].w_radps) < 0.2 * sp0, "motor 0 decelerated under the brake (%.2f rad/s)", s->m[0].w_radps);
+    slave_run_ms(s, 100, sp0, sp1, 1, 10);
+    portb = s->b.avr->data[M32_PORTB];
+    check(!((portb >> HAL_SLV_M0_BRAKE_BIT) & 1), "driving again once setpoints return");
+    avr_terminate(s->b.avr);
+    free(s);
+}
+
+/* Highest encoder edge rate decoded without a miss, both motors at once, RPM loop running. */
+static double slave_edge_limit(const char *elf, double *rates, int nrates, bool print)
+{
+    double best = 0;
+    for (int i = 0; i < nrates; i++) {
+        slave_sim_t *s = calloc(1, sizeof *s);
+        slave_init(s, elf, "slave");
+        s->step_cycles = 2;
+        /* a_edges per second = motor rev/s * 1024 = w_wheel / 2pi * 15 * 1024 */
+        double w = rates[i] / (15.0 * 1024.0) * TWO_PI;
+        s->m[0].forced = s->m[1].forced = true;
+        slave_run_ms(s, 10, 0, 0, 0, 0); /* boot first: edges before the ISRs are enabled are lost */
+        s->m[0].w_radps = w;
+        s->m[1].w_radps = w * 0.97; /* not in phase with motor 0 */
+        slave_run_ms(s, 30, w, w, 1, 10);
+        s->m[0].w_radps = s->m[1].w_radps = 0;
+        slave_run_ms(s, 5, 0, 0, 0, 0);
+        slave_send(s, 0, 0, 0);
+        slave_run_ms(s, 8, 0, 0, 0, 0); /* frame in (0.6 ms) + tick (1 ms) + status out (1.4 ms) */
+        bool ok = s->last_status.counts[0] == s->m[0].a_edges && s->last_status.counts[1] == s->m[1].a_edges;
+        if (print) {
+            printf("    %7.0f edges/s per channel: counted %ld/%ld, true %ld/%ld %s\n", rates[i],
+                   (long)s->last_status.counts[0], (long)s->last_status.counts[1], s->m[0].a_edges, s->m[1].a_edges,
+                   ok ? "exact" : "MISSED");
+        }
+        avr_terminate(s->b.avr);
+        free(s);
+        if (!ok) {
+            break;
+        }
+        best = rates[i];
+    }
+    return best;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Master side: ADXRS450 model, fake or real slaves, host link                                 */
+
+typedef struct gyro_sim {
+    avr_t *avr;
+    avr_irq_t *miso;
+    double rate_dps;
+    uint32_t cmd;        /* bytes of the command being received */
+    uint32_t reply;      /* frame being shifted out */
+    int pos;
+    unsigned frames;
+    int corrupt_next;    /* corrupt this many upcoming replies (one bit flipped in the rate) */
+    unsigned corrupted;
+    bool cs_low;
+} gyro_sim_t;
+
+static uint32_t gyro_frame(double rate_dps, bool chk)
+{
+    long lsb = lround(rate_dps * ADX_LSB_PER_DPS);
+    uint32_t w = (1u << 29) | (1u << 26) | ((uint32_t)(uint16_t)(int16_t)lsb << 10); /* SQ0? ST=01 */
+    if (chk) {
+        w |= 0x02u;
+    }
+    /* P0 over bits 31..16, then P over all bits: odd parity (independent of adxrs450.c) */
+    if (!(__builtin_parity(w >> 16) & 1)) {
+        w |= 1u << 28;
+    }
+    if (!(__builtin_parity(w) & 1)) {
+        w |= 1u;
+    }
+    return w;
+}
+
+static void gyro_cs_cb(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    gyro_sim_t *g = param;
+    if (!value && !g->cs_low) {
+        g->cs_low = true;
+        g->pos = 0;
+        g->cmd = 0;
+    } else if (value && g->cs_low) {
+        g->cs_low = false;
+        g->frames++;
+        /* the answer to this command comes with the next frame */
+        bool chk = (g->cmd & 0x2u) != 0;
+        g->reply = gyro_frame(g->rate_dps, chk);
+        if (g->corrupt_next > 0) {
+            g->reply ^= 1u << 20; /* one rate bit: both parities now wrong */
+            g->corrupt_next--;
+            g->corrupted++;
+        }
+    }
+}
+
+static void gyro_mosi_cb(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    gyro_sim_t *g = param;
+    if (g->pos < 4) {
+        g->cmd = (g->cmd << 8) | (value & 0xFFu);
+        uint8_t out = (uint8_t)(g->reply >> (24 - 8 * g->pos));
+        g->pos++;
+        avr_raise_irq(g->miso, out);
+    }
+}
+
+static void gyro_attach(gyro_sim_t *g, avr_t *avr, double rate_dps)
+{
+    memset(g, 0, sizeof *g);
+    g->avr = avr;
+    g->rate_dps = rate_dps;
+    g->reply = 0; /* nothing before the first command */
+    g->miso = avr_io_getirq(avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_INPUT);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_OUTPUT), gyro_mosi_cb, g);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_MST_GYRO_CS_PORT), HAL_MST_GYRO_CS_BIT),
+                            gyro_cs_cb, g);
+}
+
+/* A harness stand-in for one slave: answers each setpoint frame with a status frame whose
+ * counts advance at the wheel speeds given (x2 counts). */
+typedef struct fake_slave {
+    wire_t to_master;
+    fw_link_rx_t rx, tx;
+    double counts[2];
+    double speed_radps[2];
+    double slip_extra[2];  /* extra rad/s on a wheel (slip) */
+    uint64_t last_cycle;
+    avr_t *master;
+    unsigned setpoints;
+    fw_setpoint_t last_sp;
+} fake_slave_t;
+
+static void fake_slave_byte(void *ctx, uint8_t byte)
+{
+    fake_slave_t *f = ctx;
+    fw_setpoint_t sp;
+    if (fw_link_feed_setpoint(&f->rx, byte, &sp) == FW_LINK_MSG) {
+        f->setpoints++;
+        f->last_sp = sp;
+        double dt = (double)(f->master->cycle - f->last_cycle) / F_HZ;
+        f->last_cycle = f->master->cycle;
+        fw_status_t st;
+        memset(&st, 0, sizeof st);
+        for (int k = 0; k < 2; k++) {
+            double w = f->speed_radps[k] + f->slip_extra[k];
+            f->counts[k] += w * dt / TWO_PI * 15.0 * 1024.0;
+            st.counts[k] = (int32_t)lround(f->counts[k]);
+            st.wheel_radps[k] = w;
+            st.duty[k] = f->speed_radps[k] / 52.9;
+        }
+        uint8_t fr[FW_LINK_MAX_FRAME];
+        uint8_t n = fw_link_encode_status(&f->tx, &st, fr, sizeof fr);
+        for (uint8_t i = 0; i < n; i++) {
+            wire_put(&f->to_master, fr[i]);
+        }
+    }
+}
+
+typedef struct master_sim {
+    board_t b;
+    gyro_sim_t gyro;
+    wire_t host_in;        /* harness -> master USART0 */
+    wire_t host_out;       /* master USART0 -> harness */
+    fw_host_link_t host_rx, host_tx;
+    fw_telemetry_t tm;
+    unsigned telemetry;
+    wire_t slave_out[2];   /* master USART1/2 -> (fake) slave */
+    fake_slave_t fake[2];
+} master_sim_t;
+
+static void telemetry_byte(void *ctx, uint8_t byte)
+{
+    master_sim_t *m = ctx;
+    fw_telemetry_t t;
+    if (fw_link_feed_telemetry(&m->host_rx, byte, &t) == FW_LINK_MSG) {
+        m->tm = t;
+        m->telemetry++;
+    }
+}
+
+static void master_init_sim(master_sim_t *m, const char *elf, double gyro_dps)
+{
+    memset(m, 0, sizeof *m);
+    board_load(&m->b, elf, "atmega2560", "master");
+    gyro_attach(&m->gyro, m->b.avr, gyro_dps);
+    watch_marker(&m->b, HAL_MST_MARK_PORT, HAL_MST_MARK_LOOP_BIT, 0);
+    watch_marker(&m->b, HAL_MST_MARK_PORT, HAL_MST_MARK_ODOM_BIT, 1);
+    watch_marker(&m->b, HAL_MST_MARK_PORT, HAL_MST_MARK_POSCTL_BIT, 2);
+    wire_init(&m->host_in, m->b.avr, '0', HAL_MST_HOST_BAUD);
+    wire_init(&m->host_out, m->b.avr, 0, HAL_MST_HOST_BAUD);
+    m->host_out.on_byte = telemetry_byte;
+    m->host_out.ctx = m;
+    wire_source(&m->host_out, m->b.avr, '0');
+    fw_host_init(&m->host_rx);
+    fw_host_init(&m->host_tx);
+}
+
+/* Fake slaves on USART1/2. */
+static void master_fake_slaves(master_sim_t *m, double speed_radps)
+{
+    for (int s = 0; s < 2; s++) {
+        fake_slave_t *f = &m->fake[s];
+        f->master = m->b.avr;
+        f->speed_radps[0] = f->speed_radps[1] = speed_radps;
+        fw_link_rx_init(&f->rx);
+        fw_link_rx_init(&f->tx);
+        wire_init(&f->to_master, m->b.avr, s ? '2' : '1', HAL_MST_SLAVE_BAUD);
+        wire_init(&m->slave_out[s], m->b.avr, 0, HAL_MST_SLAVE_BAUD);
+        m->slave_out[s].on_byte = fake_slave_byte;
+        m->slave_out[s].ctx = f;
+        wire_source(&m->slave_out[s], m->b.avr, s ? '2' : '1');
+    }
+}
+
+static void host_send(master_sim_t *m, const fw_host_cmd_t *c)
+{
+    uint8_t f[FW_HOST_MAX_FRAME];
+    uint8_t n = fw_link_encode_host_cmd(&m->host_tx, c, f, sizeof f);
+    for (uint8_t i = 0; i < n; i++) {
+        wire_put(&m->host_in, f[i]);
+    }
+}
+
+static void master_run_ms(master_sim_t *m, double ms)
+{
+    run_until(&m->b, m->b.avr->cycle + (uint64_t)(ms * F_HZ / 1000.0));
+}
+
+static void test_master_gyro(const char *dir)
+{
+    char elf[1024];
+    snprintf(elf, sizeof elf, "%s/master.elf", dir);
+    printf("master: ADXRS450 on SPI (30 deg/s), frames with bad parity rejected\n");
+    master_sim_t *m = calloc(1, sizeof *m);
+    master_init_sim(m, elf, 30.0);
+    master_fake_slaves(m, 0.0);
+    master_run_ms(m, 300);
+    check(m->gyro.frames >= 25, "%u gyro frames in 300 ms (one per 10 ms tick)", m->gyro.frames);
+    check(m->telemetry >= 5, "%u telemetry frames on USART0 in 300 ms (20 Hz)", m->telemetry);
+    double want = 30.0 * M_PI / 180.0;
+    check(fabs(m->tm.gyro_radps - want) < 0.5 / 80.0 * M_PI / 180.0 + 1e-6,
+          "gyro rate in telemetry %.6f rad/s = 30 deg/s (%.6f) to one LSB", m->tm.gyro_radps, want);
+    check(!(m->tm.faults & FW_MST_FAULT_GYRO) && m->tm.gyro_rejects == 0, "no gyro fault, 0 rejects before corruption");
+    check(m->fake[0].setpoints >= 25 && m->fake[1].setpoints >= 25, "setpoint frames to both slaves (%u, %u)",
+          m->fake[0].setpoints, m->fake[1].setpoints);
+    m->gyro.corrupt_next = 3;
+    m->gyro.rate_dps = 30.0; /* corrupted frames would read 30 deg/s +- 2^10 LSB = +-12.8 deg/s */
+    bool fault_seen = false;
+    double max_dev = 0;
+    for (int i = 0; i < 30; i++) {
+        master_run_ms(m, 10);
+        if (m->tm.faults & FW_MST_FAULT_GYRO) {
+            fault_seen = true;
+        }
+        double d = fabs(m->tm.gyro_radps - want);
+        if (d > max_dev) {
+            max_dev = d;
+        }
+    }
+    check(m->gyro.corrupted == 3, "3 frames corrupted on the wire");
+    check(m->tm.gyro_rejects == 3, "master rejected exactly those 3 frames (gyro_rejects = %u)", m->tm.gyro_rejects);
+    check(fault_seen, "gyro fault bit reported in telemetry");
+    check(max_dev < 1e-4, "no corrupted rate reached the telemetry (max deviation %.2e rad/s)", max_dev);
+    check(!(m->tm.faults & FW_MST_FAULT_GYRO), "fault clears once good frames return");
+    avr_terminate(m->b.avr);
+    free(m);
+}
+
+/* Master + two real slaves with motors, UARTs bridged; host sends a goal. */
+static void test_master_slaves(const char *dir)
+{
+    char melf[1024], selfp[1024];
+    snprintf(melf, sizeof melf, "%s/master.elf", dir);
+    snprintf(selfp, sizeof selfp, "%s/slave.elf", dir);
+    printf("master + 2 slaves: protocol over bridged UARTs, goal 1 m forward from the host\n");
+    master_sim_t *m = calloc(1, sizeof *m);
+    slave_sim_t *s[2];
+    master_init_sim(m, melf, 0.0);
+    for (int k = 0; k < 2; k++) {
+        s[k] = calloc(1, sizeof *s[k]);
+        slave_init(s[k], selfp, k ? "slave1" : "slave0");
+        s[k]->step_cycles = 16;
+        /* master USARTk+1 -> slave USART0 and back */
+        wire_init(&m->slave_out[k], s[k]->b.avr, '0', HAL_SLV_UART_BAUD);
+        wire_source(&m->slave_out[k], m->b.avr, k ? '2' : '1');
+        wire_t *back = &s[k]->from_slave;
+        wire_init(back, m->b.avr, k ? '2' : '1', HAL_MST_SLAVE_BAUD);
+        back->on_byte = NULL;
+    }
+    /* slave outputs are already routed to from_slave by slave_init: re-initialised above to
+     * feed the master's USART instead of the harness decoder */
+    board_t *boards[3] = {&m->b, &s[0]->b, &s[1]->b};
+    double t_ms = 0;
+    bool goal_sent = false;
+    double x_max = 0;
+    unsigned tm_running = 0;
+    double sp_err_max = 0;
+    while (t_ms < 3500) {
+        t_ms += 1;
+        uint64_t until = (uint64_t)(t_ms * F_HZ / 1000.0);
+        /* lockstep at 1 ms granularity with byte-level timers inside each board */
+        for (int k = 0; k < 3; k++) {
+            run_until(boards[k], until);
+        }
+        if (!goal_sent && t_ms >= 100) {
+            fw_host_cmd_t c = {FW_HOST_GOAL, 0, 1, 1.0, 0.0, 0.0};
+            host_send(m, &c);
+            goal_sent = true;
+        }
+        if (m->tm.posctl_mode == 1) {
+            tm_running++;
+        }
+        if (m->tm.x_m > x_max) {
+            x_max = m->tm.x_m;
+        }
+        if (t_ms > 600 && t_ms < 1200 && m->tm.posctl_mode == 1) {
+            for (int w = 0; w < 4; w++) {
+                double e = fabs(m->tm.wheel_radps[w] - m->tm.wheel_sp_radps[w]);
+                if (e > sp_err_max) {
+                    sp_err_max = e;
+                }
+            }
+        }
+    }
+    check(m->telemetry >= 65, "%u telemetry frames in 3.5 s (20 Hz)", m->telemetry);
+    check(!(m->tm.faults & (FW_MST_FAULT_SLAVE0 | FW_MST_FAULT_SLAVE1)), "no lost-slave fault (faults 0x%04x)",
+          m->tm.faults);
+    check(tm_running > 0 && x_max > 0.5, "robot moved under the position loop (x max %.3f m)", x_max);
+    check(fabs(m->tm.x_m - 1.0) < 0.03 && fabs(m->tm.y_m) < 0.03,
+          "odometry from the slaves' counts ends at (%.3f, %.3f) m, goal (1, 0) within 3 cm", m->tm.x_m, m->tm.y_m);
+    check(m->tm.posctl_mode == 2, "position controller reports arrived (mode %u)", m->tm.posctl_mode);
+    check(sp_err_max < 3.0, "slaves track the master's wheel setpoints (max |error| %.2f rad/s while cruising)",
+          sp_err_max);
+    for (int k = 0; k < 2; k++) {
+        avr_terminate(s[k]->b.avr);
+        free(s[k]);
+    }
+    avr_terminate(m->b.avr);
+    free(m);
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Cycles                                                                                      */
+
+static int do_cycles(const char *dir, const char *out)
+{
+    char selfp[1024], belf[1024];
+    snprintf(selfp, sizeof selfp, "%s/slave.elf", dir);
+    snprintf(belf, sizeof belf, "%s/master-bench.elf", dir);
+    const double v_mps = 2.0, r_m = 0.0762;
+    const double w_wheel = v_mps / r_m; /* 26.25 rad/s */
+    const double edge_rate = w_wheel / TWO_PI * 15.0 * 1024.0;
+
+    /* slave at 2 m/s, both motors */
+    slave_sim_t *s = calloc(1, sizeof *s);
+    slave_init(s, selfp, "slave");
+    slave_run_ms(s, 600, w_wheel, w_wheel, 1, 10);
+    acc_start(&s->b);
+    slave_run_ms(s, 300, w_wheel, w_wheel, 1, 10);
+    double rpm_mean = mark_mean(&s->b, 0);
+    double pid_mean = mark_mean(&s->b, 1);
+    double rpm_raw = s->b.mark[0].n ? (double)s->b.mark[0].sum_raw / (double)s->b.mark[0].n : 0;
+    uint64_t enc_n = s->b.isr_n[1] + s->b.isr_n[2]; /* INT0_vect = 1, INT1_vect = 2 */
+    double isr_mean = enc_n ? (double)(s->b.isr_sum[1] + s->b.isr_sum[2]) / (double)enc_n : 0;
+    uint64_t isr_max = s->b.isr_max[1] > s->b.isr_max[2] ? s->b.isr_max[1] : s->b.isr_max[2];
+    double slave_load = load_pct(&s->b);
+    double isr_rate = (double)enc_n / 0.3;
+    uint64_t rpm_max = s->b.mark[0].max;
+    avr_terminate(s->b.avr);
+    free(s);
+
+    double rates[] = {50e3, 64e3, 80e3, 100e3, 120e3, 140e3, 160e3, 180e3, 200e3, 240e3, 280e3};
+    printf("encoder edge-rate sweep (both motors, RPM loop and link running):\n");
+    double limit = slave_edge_limit(selfp, rates, (int)(sizeof rates / sizeof rates[0]), true);
+
+    /* master (bench build: goal far ahead, odometry mode rotated every 100 ticks), fake slaves
+     * at 2 m/s with wheel FL slipping +15 % half of the time, gyro at 0 deg/s */
+    master_sim_t *m = calloc(1, sizeof *m);
+    master_init_sim(m, belf, 0.0);
+    master_fake_slaves(m, w_wheel);
+    uint32_t a, sz;
+    if (sym_lookup(belf, "fw_bench_mode", &a, &sz)) {
+        m->b.tag_addr = a & 0xFFFFu;
+    }
+    master_run_ms(m, 500);
+    acc_start(&m->b);
+    for (int i = 0; i < 80; i++) {
+        m->fake[0].slip_extra[0] = (i % 10) < 5 ? 0.15 * w_wheel : 0;
+        master_run_ms(m, 50);
+    }
+    double master_load = load_pct(&m->b);
+    const char *names[4] = {"MN_ODOM_WHEELS", "MN_ODOM_LSQ_GYRO", "MN_ODOM_PAPER_TRIPLET", "MN_ODOM_SLIP_ID"};
+    double pl_mean[4], pl_max[4], odo_mean[4];
+    for (int k = 0; k < 4; k++) {
+        mark_stat_t *ms = &m->b.mark[0];
+        pl_mean[k] = ms->tag_n[k] ? (double)ms->tag_sum[k] / (double)ms->tag_n[k] : 0;
+        pl_max[k] = (double)ms->tag_max[k];
+        mark_stat_t *mo = &m->b.mark[1];
+        odo_mean[k] = mo->tag_n[k] ? (double)mo->tag_sum[k] / (double)mo->tag_n[k] : 0;
+    }
+    double posctl_mean = mark_mean(&m->b, 2);
+    unsigned overruns = m->tm.overruns;
+    avr_terminate(m->b.avr);
+    free(m);
+
+    FILE *f = fopen(out, "w");
+    if (!f) {
+        perror(out);
+        return 2;
+    }
+    fprintf(f, "{\n  \"conditions\": {\"speed_mps\": %.2f, \"wheel_radps\": %.3f, \"encoder_edges_per_s_per_channel\": %.0f,"
+               " \"f_cpu_hz\": 16000000, \"simulator\": \"simavr 1.6\", \"isr_cycles_include_4_cycle_response\": true},\n",
+            v_mps, w_wheel, edge_rate);
+    fprintf(f, "  \"position_loop_cycles\": {");
+    for (int k = 0; k < 4; k++) {
+        fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], pl_mean[k]);
+    }
+    fprintf(f, "},\n  \"position_loop_cycles_max\": {");
+    for (int k = 0; k < 4; k++) {
+        fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], pl_max[k]);
+    }
+    fprintf(f, "},\n");
+    fprintf(f, "  \"odometry_update_cycles\": {");
+    for (int k = 0; k < 4; k++) {
+        fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], odo_mean[k]);
+    }
+    fprintf(f, "},\n  \"posctl_step_cycles\": %.0f,\n", posctl_mean);
+    fprintf(f, "  \"rpm_loop_cycles_with_interrupts\": %.0f,\n", rpm_raw);
+    fprintf(f, "  \"pid_step_cycles\": %.0f,\n", pid_mean);
+    fprintf(f, "  \"rpm_loop_cycles\": %.0f,\n  \"rpm_loop_cycles_max\": %llu,\n", rpm_mean, (unsigned long long)rpm_max);
+    fprintf(f, "  \"encoder_isr_cycles\": %.1f,\n  \"encoder_isr_cycles_max\": %llu,\n  \"encoder_isr_per_s\": %.0f,\n",
+            isr_mean, (unsigned long long)isr_max, isr_rate);
+    fprintf(f, "  \"encoder_max_edges_per_s_per_channel\": %.0f,\n", limit);
+    fprintf(f, "  \"master_cpu_load_pct\": %.2f,\n  \"slave_cpu_load_pct\": %.2f,\n", master_load, slave_load);
+    fprintf(f, "  \"master_overruns\": %u,\n", overruns);
+    fprintf(f, "  \"goals\": {\"position_loop_slip_id_max_cycles\": 10000, \"rpm_loop_max_cycles\": 2000, \"cpu_load_max_pct\": 50}\n}\n");
+    fclose(f);
+    printf("cycles (simavr, 16 MHz, robot at %.1f m/s = %.0f encoder edges/s per channel):\n", v_mps, edge_rate);
+    for (int k = 0; k < 4; k++) {
+        printf("  position loop %-22s mean %6.0f  max %6.0f cycles (odometry %6.0f)%s\n", names[k], pl_mean[k], pl_max[k], odo_mean[k],
+               k == 3 ? (pl_mean[k] <= 10000 ? "  (goal <= 10000: met)" : "  (goal <= 10000: NOT met)") : "");
+    }
+    printf("  position controller step       mean %6.0f cycles\n", posctl_mean);
+    printf("  RPM loop, both motors          mean %6.0f  max %6llu cycles  (goal <= 2000: %s); %.0f with encoder ISRs inside\n",
+           rpm_mean, (unsigned long long)rpm_max, rpm_mean <= 2000 ? "met" : "NOT met", rpm_raw);
+    printf("  core mn_pid_step (one motor)   mean %6.0f cycles\n", pid_mean);
+    printf("  encoder ISR                    mean %6.1f  max %6llu cycles, %.0f ISR/s\n", isr_mean,
+           (unsigned long long)isr_max, isr_rate);
+    printf("  encoder limit                  %.0f edges/s per channel, both motors (2 m/s needs %.0f)\n", limit, edge_rate);
+    printf("  CPU load master %.1f %%, slave %.1f %%  (goal <= 50 %%)\n", master_load, slave_load);
+    printf("wrote %s\n", out);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 3) {
+        fprintf(stderr, "usage: fwsim test BUILD_DIR | fwsim cycles BUILD_DIR OUT.json\n");
+        return 2;
+    }
+    g_verbose = getenv("FWSIM_VERBOSE") != NULL;
+    if (strcmp(argv[1], "test") == 0) {
+        const char *only = argc > 3 ? argv[3] : "";
+        if (!*only || !strcmp(only, "slave")) {
+            test_slave_rpm(argv[2]);
+        }
+        if (!*only || !strcmp(only, "gyro")) {
+            test_master_gyro(argv[2]);
+        }
+        if (!*only || !strcmp(only, "link")) {
+            test_master_slaves(argv[2]);
+        }
+        printf("firmware tests: %s (%d failure%s)\n", g_failures ? "FAILED" : "passed", g_failures,
+               g_failures == 1 ? "" : "s");
+        return g_failures ? 1 : 0;
+    }
+    if (strcmp(argv[1], "cycles") == 0 && argc >= 4) {
+        return do_cycles(argv[2], argv[3]);
+    }
+    fprintf(stderr, "fwsim: unknown command %s\n", argv[1]);
+    return 2;
+}
