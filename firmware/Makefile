@@ -13,14 +13,9 @@ COMMON := -Os -ffunction-sections -fdata-sections -DF_CPU=$(F_CPU) $(WARN) \
           -I$(ROOT)/core/include -I$(ROOT)/core/src -I$(ROOT)/hal/include -I$(ROOT)/firmware/common
 CORE_CFLAGS := -std=c11 $(COMMON)
 FW_CFLAGS   := -std=gnu11 $(COMMON)
-LDFLAGS := -Wl,--gc-sections -Wl,--print-memory-usage
+LDFLAGS := -Wl,--gc-sections
 
-# The protocol adapter: the core's protocol once it exists, the interim framing until then.
-ifneq ($(wildcard $(ROOT)/core/include/mecanav/protocol.h),)
 LINK_SRC := $(ROOT)/firmware/common/fwlink.c
-else
-LINK_SRC := $(ROOT)/firmware/common/fwlink_interim.c
-endif
 
 SLAVE_SRC  := $(ROOT)/hal/atmega32/hal_atmega32.c $(ROOT)/firmware/slave/slave.c $(LINK_SRC)
 MASTER_SRC := $(ROOT)/hal/atmega2560/hal_atmega2560.c $(wildcard $(ROOT)/firmware/master/*.c) $(LINK_SRC)
@@ -30,18 +25,21 @@ all: $(OUT)/slave.hex $(OUT)/master.hex $(OUT)/master-bench.elf
 
 define fw_object # board mcu source srcdir extra-flags
 $(OUT)/$(1)/fw/$(notdir $(3:.c=.o)): $(3) | $(OUT)/$(1)/fw
-	$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(4) $(5) -MMD -c $$< -o $$@
+	@echo "  CC [$(1)] $$(notdir $$<)"
+	@$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(4) $(5) -MMD -c $$< -o $$@
 endef
 
 define build_board # name mcu sources srcdir extra-flags
 $(OUT)/$(1)/core/%.o: $(ROOT)/core/src/%.c | $(OUT)/$(1)/core
-	$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -c $$< -o $$@
+	@echo "  CC [$(1)] $$(notdir $$<)"
+	@$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -c $$< -o $$@
 $(foreach s,$(3),$(eval $(call fw_object,$(1),$(2),$(s),$(4),$(5))))
 $(OUT)/$(1).elf: $(patsubst $(ROOT)/core/src/%.c,$(OUT)/$(1)/core/%.o,$(CORE_SRC)) \
                  $(foreach s,$(3),$(OUT)/$(1)/fw/$(notdir $(s:.c=.o)))
-	$(CC) -mmcu=$(2) $(LDFLAGS) $$^ -o $$@ -lm
+	@echo "  LD $$(notdir $$@)"
+	@$(CC) -mmcu=$(2) $(LDFLAGS) $$^ -o $$@ -lm
 $(OUT)/$(1)/core $(OUT)/$(1)/fw:
-	mkdir -p $$@
+	@mkdir -p $$@
 -include $(wildcard $(OUT)/$(1)/core/*.d $(OUT)/$(1)/fw/*.d)
 endef
 $(eval $(call build_board,slave,atmega32,$(SLAVE_SRC),slave,))
@@ -50,7 +48,7 @@ $(eval $(call build_board,master,atmega2560,$(MASTER_SRC),master,))
 $(eval $(call build_board,master-bench,atmega2560,$(MASTER_SRC),master,-DFW_BENCH))
 
 $(OUT)/%.hex: $(OUT)/%.elf
-	$(OBJCOPY) -O ihex -R .eeprom $< $@
+	@$(OBJCOPY) -O ihex -R .eeprom $< $@
 
 clean:
 	rm -rf $(OUT)

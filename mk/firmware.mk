@@ -6,7 +6,7 @@
 #   make cycles          measure in simavr, write build/cycles.json and print it
 FW_OUT   := $(BUILD)/firmware
 FWSIM    := $(FW_OUT)/fwsim
-FW_LINK_HOST := $(if $(wildcard core/include/mecanav/protocol.h),firmware/common/fwlink.c $(wildcard core/src/protocol*.c),firmware/common/fwlink_interim.c)
+FW_HOST_SRC := firmware/common/fwlink.c $(wildcard core/src/*.c)
 
 .PHONY: firmware size-firmware firmware-test cycles
 
@@ -16,9 +16,9 @@ firmware: $(BUILD)/.debian-ok
 size-firmware: firmware
 	tools/size-firmware.sh $(FW_OUT)
 
-$(FWSIM): tests/firmware/fwsim.c $(FW_LINK_HOST) $(wildcard firmware/common/*.h firmware/master/*.h hal/include/hal/*.h) | firmware
+$(FWSIM): tests/firmware/fwsim.c $(FW_HOST_SRC) $(wildcard firmware/common/*.h firmware/master/*.h hal/include/hal/*.h) | firmware
 	gcc -std=gnu11 -O2 -Wall -Wextra -Werror -Wno-unused-parameter -I hal/include -I firmware/common -I firmware/master \
-	  -I core/include -I core/src $(shell pkg-config --cflags simavr) tests/firmware/fwsim.c $(FW_LINK_HOST) \
+	  -I core/include -I core/src $(shell pkg-config --cflags simavr) tests/firmware/fwsim.c $(FW_HOST_SRC) \
 	  -o $@ $(shell pkg-config --libs simavr) -lelf -lm
 
 firmware-test: firmware $(FWSIM)

@@ -15,14 +15,17 @@ volatile uint8_t fw_bench_mode;
 static void bench_tick(void)
 {
     static uint16_t n;
-    if (n % FW_BENCH_TICKS_PER_MODE == 0) {
-        fw_host_cmd_t c = {FW_HOST_ODOM_MODE, (uint8_t)((n / FW_BENCH_TICKS_PER_MODE) % MN_ODOM_MODE_COUNT), 0, 0, 0, 0};
-        host_command(&c);
-        fw_bench_mode = c.index;
-    }
+    static mn_proto_msg_t c;
     if (n == 20) { /* after the first slave statuses */
-        fw_host_cmd_t c = {FW_HOST_GOAL, 0, 1, 100.0f, 0, 0};
-        host_command(&c);
+        c.type = MN_MSG_HOST_SET_GOAL;
+        c.u.set_goal.goal = (mn_pose2d_t){100.0f, 0, 0};
+        (void)host_command(&c);
+    }
+    if (n >= 20 && (n - 20u) % FW_BENCH_TICKS_PER_MODE == 0) {
+        c.type = MN_MSG_HOST_START; /* restarts the path from the current pose in the new mode */
+        c.u.start.odom_mode = (uint8_t)(((n - 20u) / FW_BENCH_TICKS_PER_MODE) % MN_ODOM_MODE_COUNT);
+        (void)host_command(&c);
+        fw_bench_mode = c.u.start.odom_mode;
     }
     n++;
 }

@@ -10,12 +10,16 @@
  *   4. position controller (core mn_posctl_step) -> four wheel setpoints in rad/s.
  *   5. one setpoint frame to each slave (enable = 0 when stopped or a slave is lost).
  *   6. overrun check: the next tick already due -> overrun counted and reported.
- * Then, outside the measured loop: decode the slaves' status frames and host commands, and send
- * telemetry every MST_TELEMETRY_DIV ticks.
+ * Then, outside the measured loop: decode the slaves' status frames and host commands (each
+ * acknowledged with MASTER_ACK), and send MASTER_TELEMETRY every telemetry period (default
+ * 50 ms, HOST_SET_TELEMETRY changes it). Counters for tools: fw_diag (diag.h).
+ * Host commands (docs/protocol.md): SET_GOAL / SET_WAYPOINTS store the path (and replace it at
+ * once while running), START (odometry mode) starts it from the current pose, STOP stops.
  */
 #include <stddef.h>
 
 #include "adxrs450.h"
+#include "diag.h"
 #include "fwlink.h"
 #include "hal/hal.h"
 #include "master_config.h"
@@ -32,32 +36,30 @@ typedef struct master {
     bool odom_ready;
     uint8_t odom_mode;
     /* slaves */
-    fw_link_rx_t slink[2];
-    fw_status_t st[2];
+    fw_link_t slink[2];
+    mn_msg_slave_status_t st[2];
     bool st_fresh[2];
     uint8_t st_age[2];
-    uint8_t slave_faults;
+    bool slave_lost[2];
     mn_real_t wheel_sp[MN_WHEEL_COUNT];
     /* gyro */
     uint8_t gyro_frames;
-    uint8_t gyro_bad_run;
     bool gyro_valid;
     mn_real_t gyro_radps;
-    uint16_t gyro_rejects;
-    uint16_t gyro_parity_errors;
     /* host */
-    fw_host_link_t host;
+    fw_link_t host;
     mn_pose2d_t path[MN_POSCTL_MAX_WAYPOINTS];
     uint8_t path_count;
     bool running;
-    uint8_t telemetry_div;
-    /* timing */
-    uint16_t overruns;
-    uint16_t loop_ticks_max;
-    uint16_t faults; /* latched until reported */
+    uint16_t telemetry_period_ticks; /* 0 = off */
+    uint16_t telemetry_div;
+    uint32_t t_ms;
+    uint8_t flags; /* MN_TELEM_* latched until reported */
+    mn_proto_msg_t msg; /* one message buffer (the union is ~200 B) */
 } master_t;
 
-master_t g_master; /* not static: the simavr harness reads counters from it by symbol */
+master_t g_master;
+fw_diag_t fw_diag; /* read by name by the harnesses (diag.h) */
 #define g g_master
 
 static void gyro_step(void)
@@ -74,17 +76,18 @@ static void gyro_step(void)
             if (r == ADX_OK) {
                 g.gyro_radps = rate;
                 g.gyro_valid = true;
-                g.gyro_bad_run = 0;
+                fw_diag.gyro_bad_run = 0;
+                fw_diag.gyro_ok++;
             } else {
                 g.gyro_valid = false;
-                g.gyro_rejects++;
+                fw_diag.gyro_rejects++;
                 if (r == ADX_ERR_PARITY) {
-                    g.gyro_parity_errors++;
+                    fw_diag.gyro_parity++;
                 }
-                if (g.gyro_bad_run < 255u) {
-                    g.gyro_bad_run++;
+                if (fw_diag.gyro_bad_run < UINT16_MAX) {
+                    fw_diag.gyro_bad_run++;
                 }
-                g.faults |= FW_MST_FAULT_GYRO;
+                g.flags |= MN_TELEM_GYRO_FAULT;
             }
         }
     } else {
@@ -107,7 +110,13 @@ static void position_loop(void)
         }
         if (g.st_age[s] > MST_SLAVE_TIMEOUT_TICKS) {
             slaves_ok = false;
-            g.faults |= (uint16_t)(s ? FW_MST_FAULT_SLAVE1 : FW_MST_FAULT_SLAVE0);
+            g.flags |= MN_TELEM_SLAVE_TIMEOUT;
+            if (!g.slave_lost[s]) {
+                g.slave_lost[s] = true;
+                fw_diag.slave_timeouts[s]++;
+            }
+        } else {
+            g.slave_lost[s] = false;
         }
     }
 
@@ -121,10 +130,10 @@ static void position_loop(void)
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
         in.setpoint_radps[w] = g.wheel_sp[w];
     }
-    in.motor_cmd[MN_WHEEL_FL] = g.st[0].duty[0];
-    in.motor_cmd[MN_WHEEL_FR] = g.st[0].duty[1];
-    in.motor_cmd[MN_WHEEL_RL] = g.st[1].duty[0];
-    in.motor_cmd[MN_WHEEL_RR] = g.st[1].duty[1];
+    in.motor_cmd[MN_WHEEL_FL] = g.st[0].command[0];
+    in.motor_cmd[MN_WHEEL_FR] = g.st[0].command[1];
+    in.motor_cmd[MN_WHEEL_RL] = g.st[1].command[0];
+    in.motor_cmd[MN_WHEEL_RR] = g.st[1].command[1];
     in.setpoint_valid = g.running;
     in.motor_cmd_valid = true;
 
@@ -168,63 +177,80 @@ static void position_loop(void)
         }
     }
 
+    g.msg.type = MN_MSG_SLAVE_SETPOINT;
     for (uint8_t s = 0; s < 2; s++) {
-        fw_setpoint_t sp;
-        sp.wheel_radps[0] = g.wheel_sp[2 * s];
-        sp.wheel_radps[1] = g.wheel_sp[2 * s + 1];
-        sp.enable = enable;
-        uint8_t frame[FW_LINK_MAX_FRAME];
-        uint8_t n = fw_link_encode_setpoint(&g.slink[s], &sp, frame, sizeof frame);
+        mn_msg_slave_setpoint_t *sp = &g.msg.u.setpoint;
+        sp->w_radps[0] = g.wheel_sp[2 * s];
+        sp->w_radps[1] = g.wheel_sp[2 * s + 1];
+        /* stopped: brake (holds the robot); running: RPM loops on */
+        sp->flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
+        uint8_t frame[24]; /* setpoint: 17 B on the wire */
+        uint8_t n = fw_link_encode(&g.slink[s], &g.msg, frame, sizeof frame);
         (void)hal_uart_write(s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART, frame, n);
     }
 }
 
-static void start_path(void)
+static mn_status_t start_path(void)
 {
     mn_pose2d_t pose = {0, 0, 0};
-    if (g.odom_ready) {
-        (void)mn_odom_get_pose(&g.odom, &pose);
+    if (!g.odom_ready) {
+        return MN_ERR_STATE; /* no odometry yet: the slaves have not answered */
     }
-    if (g.path_count > 0 && mn_posctl_set_path(&g.pc, &pose, g.path, g.path_count) == MN_OK) {
+    (void)mn_odom_get_pose(&g.odom, &pose);
+    if (g.path_count == 0) {
+        return MN_ERR_STATE;
+    }
+    mn_status_t st = mn_posctl_set_path(&g.pc, &pose, g.path, g.path_count);
+    if (st == MN_OK) {
         g.running = true;
+    }
+    return st;
+}
+
+/* Apply one host command; returns the status acknowledged to the host. */
+static mn_status_t host_command(const mn_proto_msg_t *m)
+{
+    switch (m->type) {
+    case MN_MSG_HOST_SET_GOAL:
+        g.path[0] = m->u.set_goal.goal;
+        g.path_count = 1;
+        return g.running ? start_path() : MN_OK;
+    case MN_MSG_HOST_SET_WAYPOINTS:
+        if (m->u.waypoints.count < 1 || m->u.waypoints.count > MN_POSCTL_MAX_WAYPOINTS) {
+            return MN_ERR_RANGE;
+        }
+        for (uint8_t i = 0; i < m->u.waypoints.count; i++) {
+            g.path[i] = m->u.waypoints.wp[i];
+        }
+        g.path_count = m->u.waypoints.count;
+        return g.running ? start_path() : MN_OK;
+    case MN_MSG_HOST_START:
+        if (m->u.start.odom_mode >= MN_ODOM_MODE_COUNT) {
+            return MN_ERR_RANGE;
+        }
+        g.odom_mode = m->u.start.odom_mode;
+        if (g.odom_ready) {
+            (void)mn_odom_set_mode(&g.odom, (mn_odom_mode_t)g.odom_mode);
+        }
+        return start_path();
+    case MN_MSG_HOST_STOP:
+        (void)mn_posctl_stop(&g.pc);
+        g.running = false;
+        return MN_OK;
+    case MN_MSG_HOST_SET_TELEMETRY:
+        g.telemetry_period_ticks = (uint16_t)((m->u.telemetry_cfg.period_ms + 9u) / 10u);
+        return MN_OK;
+    default:
+        return MN_ERR_STATE; /* not a host command */
     }
 }
 
-static void host_command(const fw_host_cmd_t *c)
+static void send_host(void)
 {
-    mn_pose2d_t p = {c->x_m, c->y_m, c->theta_rad};
-    switch (c->kind) {
-    case FW_HOST_GOAL:
-        g.path[0] = p;
-        g.path_count = 1;
-        start_path();
-        break;
-    case FW_HOST_WAYPOINT:
-        if (c->index < MN_POSCTL_MAX_WAYPOINTS && c->count >= 1 && c->count <= MN_POSCTL_MAX_WAYPOINTS) {
-            g.path[c->index] = p;
-            if (c->index + 1u == c->count) {
-                g.path_count = c->count;
-                start_path();
-            }
-        }
-        break;
-    case FW_HOST_START:
-        start_path();
-        break;
-    case FW_HOST_STOP:
-        (void)mn_posctl_stop(&g.pc);
-        g.running = false;
-        break;
-    case FW_HOST_ODOM_MODE:
-        if (c->index < MN_ODOM_MODE_COUNT) {
-            g.odom_mode = c->index;
-            if (g.odom_ready) {
-                (void)mn_odom_set_mode(&g.odom, (mn_odom_mode_t)c->index);
-            }
-        }
-        break;
-    default:
-        break;
+    uint8_t frame[80]; /* telemetry: 76 B on the wire */
+    uint8_t n = fw_link_encode(&g.host, &g.msg, frame, sizeof frame);
+    if (n > 0) {
+        (void)hal_uart_write(HAL_MST_HOST_UART, frame, n);
     }
 }
 
@@ -234,61 +260,62 @@ static void service_links(void)
         int16_t c;
         uint8_t port = s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART;
         while ((c = hal_uart_getc(port)) >= 0) {
-            fw_status_t st;
-            if (fw_link_feed_status(&g.slink[s], (uint8_t)c, &st) == FW_LINK_MSG) {
-                g.st[s] = st;
+            mn_proto_result_t r = fw_link_push(&g.slink[s], (uint8_t)c, &g.msg);
+            if (r == MN_PROTO_MSG && g.msg.type == MN_MSG_SLAVE_STATUS) {
+                g.st[s] = g.msg.u.status;
                 g.st_fresh[s] = true;
-                if (st.faults) {
-                    g.faults |= FW_MST_FAULT_SLAVE_HW;
+                fw_diag.slave_status[s]++;
+                if (g.msg.u.status.faults & ~MN_FAULT_WATCHDOG) {
+                    g.flags |= MN_TELEM_SLAVE_FAULT; /* watchdog = braked while stopped: normal */
                 }
+            } else if (r >= MN_PROTO_ERR_COBS) {
+                fw_diag.slave_rejects[s]++;
             }
         }
     }
     int16_t c;
     while ((c = hal_uart_getc(HAL_MST_HOST_UART)) >= 0) {
-        fw_host_cmd_t cmd;
-        if (fw_link_feed_host_cmd(&g.host, (uint8_t)c, &cmd) == FW_LINK_MSG) {
-            host_command(&cmd);
+        mn_proto_result_t r = fw_link_push(&g.host, (uint8_t)c, &g.msg);
+        if (r == MN_PROTO_MSG) {
+            uint8_t seq = g.msg.seq, type = g.msg.type;
+            mn_status_t st = host_command(&g.msg);
+            fw_diag.host_cmds++;
+            g.msg.type = MN_MSG_MASTER_ACK;
+            g.msg.u.ack.acked_seq = seq;
+            g.msg.u.ack.acked_type = type;
+            g.msg.u.ack.status = (uint8_t)st;
+            send_host();
+        } else if (r >= MN_PROTO_ERR_COBS) {
+            fw_diag.host_rejects++;
         }
     }
 }
 
 static void send_telemetry(void)
 {
-    fw_telemetry_t t;
-    mn_pose2d_t pose = {0, 0, 0};
+    mn_msg_telemetry_t *t = &g.msg.u.telemetry;
+    g.msg.type = MN_MSG_MASTER_TELEMETRY;
+    t->t_ms = g.t_ms;
+    t->pose.x_m = t->pose.y_m = t->pose.theta_rad = 0;
     if (g.odom_ready) {
-        (void)mn_odom_get_pose(&g.odom, &pose);
+        (void)mn_odom_get_pose(&g.odom, &t->pose);
     }
-    t.x_m = pose.x_m;
-    t.y_m = pose.y_m;
-    t.theta_rad = pose.theta_rad;
-    t.vx_mps = g.rep.chassis.vx_mps;
-    t.vy_mps = g.rep.chassis.vy_mps;
-    t.omega_radps = g.rep.chassis.omega_radps;
-    t.gyro_radps = g.gyro_radps;
+    t->chassis = g.running ? g.out.chassis : (mn_chassis_speeds_t){0, 0, 0};
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-        t.wheel_sp_radps[w] = g.wheel_sp[w];
+        t->wheel_set_radps[w] = g.wheel_sp[w];
     }
-    t.wheel_radps[0] = g.st[0].wheel_radps[0];
-    t.wheel_radps[1] = g.st[0].wheel_radps[1];
-    t.wheel_radps[2] = g.st[1].wheel_radps[0];
-    t.wheel_radps[3] = g.st[1].wheel_radps[1];
-    t.faults = (uint16_t)(g.faults | (g.gyro_bad_run >= MST_GYRO_DEAD_COUNT ? FW_MST_FAULT_GYRO_DEAD : 0));
-    t.overruns = g.overruns;
-    /* timer counts of 4 us (prescaler 64 at 16 MHz) */
-    t.loop_us_max = (uint16_t)(g.loop_ticks_max * 4u);
-    t.gyro_rejects = g.gyro_rejects;
-    t.odom_mode = g.odom_mode;
-    t.posctl_mode = g.pc.mode;
-    t.slip_wheel = g.rep.slip_wheel;
-    t.target_index = g.pc.index;
-    uint8_t frame[FW_HOST_MAX_FRAME];
-    uint8_t n = fw_link_encode_telemetry(&g.host, &t, frame, sizeof frame);
-    if (n > 0 && hal_uart_write(HAL_MST_HOST_UART, frame, n)) {
-        g.faults = 0;
-        g.loop_ticks_max = 0;
-    }
+    t->wheel_meas_radps[MN_WHEEL_FL] = g.st[0].speed_radps[0];
+    t->wheel_meas_radps[MN_WHEEL_FR] = g.st[0].speed_radps[1];
+    t->wheel_meas_radps[MN_WHEEL_RL] = g.st[1].speed_radps[0];
+    t->wheel_meas_radps[MN_WHEEL_RR] = g.st[1].speed_radps[1];
+    t->gyro_radps = g.gyro_radps;
+    t->slip_mask = g.rep.slip_mask;
+    t->posctl_mode = g.pc.mode;
+    t->target_index = g.pc.index;
+    t->flags = (uint8_t)(g.flags | (g.pc.mode == MN_POSCTL_ARRIVED ? MN_TELEM_ARRIVED : 0) |
+                         (fw_diag.gyro_bad_run >= MST_GYRO_DEAD_COUNT ? MN_TELEM_GYRO_FAULT : 0));
+    g.flags = 0;
+    send_host();
 }
 
 static void master_init(void)
@@ -310,10 +337,12 @@ static void master_init(void)
     (void)mn_posctl_init(&g.pc, &pcfg, &g.kin);
     g.odom_mode = MN_ODOM_SLIP_ID;
     g.st_age[0] = g.st_age[1] = 255u;
+    g.slave_lost[0] = g.slave_lost[1] = true; /* not seen yet: not counted as a timeout */
     g.rep.slip_wheel = -1;
-    fw_link_rx_init(&g.slink[0]);
-    fw_link_rx_init(&g.slink[1]);
-    fw_host_init(&g.host);
+    g.telemetry_period_ticks = MST_TELEMETRY_DIV;
+    fw_link_init(&g.slink[0]);
+    fw_link_init(&g.slink[1]);
+    fw_link_init(&g.host);
 }
 
 #ifdef FW_BENCH
@@ -332,6 +361,7 @@ int main(void)
     hal_irq_enable();
     for (;;) {
         hal_tick_wait();
+        g.t_ms += 1000u / HAL_MST_TICK_HZ;
 #ifdef FW_BENCH
         bench_tick();
 #endif
@@ -339,19 +369,21 @@ int main(void)
         position_loop();
         hal_mark(0, false);
         uint16_t used = hal_tick_elapsed();
-        if (used > g.loop_ticks_max) {
-            g.loop_ticks_max = used;
+        fw_diag.loops++;
+        fw_diag.loop_ticks_last = used;
+        if (used > fw_diag.loop_ticks_max) {
+            fw_diag.loop_ticks_max = used;
         }
         if (hal_tick_overrun()) {
-            g.overruns++;
-            g.faults |= FW_MST_FAULT_OVERRUN;
+            fw_diag.overruns++;
+            g.flags |= MN_TELEM_LOOP_OVERRUN;
         }
         service_links();
-        if (++g.telemetry_div >= MST_TELEMETRY_DIV) {
+        if (g.telemetry_period_ticks && ++g.telemetry_div >= g.telemetry_period_ticks) {
             g.telemetry_div = 0;
             send_telemetry();
         }
-        hal_led(g.faults != 0);
+        hal_led(g.flags != 0);
         hal_wdt_kick();
     }
 }

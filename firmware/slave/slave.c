@@ -4,10 +4,12 @@
  * Every 1 ms tick (Timer2):
  *   1. RPM loop (marker PC0 high): encoder snapshot -> 32-bit counts -> wheel speed over a
  *      SLV_SPEED_WINDOW-tick window -> core PID (mn_pid_step) per motor -> PWM duty/DIR.
- *   2. link: feed received bytes to the protocol decoder; each valid setpoint frame updates the
- *      setpoints and is answered at once with a status frame (counts, speeds, duties, faults).
+ *   2. link: feed received bytes to the core protocol decoder; each valid SLAVE_SETPOINT frame
+ *      updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered at once with a
+ *      SLAVE_STATUS frame (counts, speeds, commands, faults, ack_seq).
  *   3. link watchdog: no valid setpoint for SLV_LINK_TIMEOUT_MS -> brake both motors, reset the
- *      PIDs, LED on, FW_SLV_FAULT_LINK set; a new setpoint with enable = 1 resumes.
+ *      PIDs, LED on, MN_FAULT_WATCHDOG set; the next setpoint with ENABLE resumes.
+ * Without ENABLE the motors coast (PWM 0); with BRAKE they are braked (BRAKE wins).
  * Same image on both slaves; the master knows which slave sits on which of its UARTs.
  */
 #include <stddef.h>
@@ -27,18 +29,25 @@ typedef struct slave {
     mn_real_t duty[HAL_MOTOR_COUNT];
     mn_real_t setpoint_radps[HAL_MOTOR_COUNT];
     bool enabled;
+    bool watchdog; /* braked by the link watchdog */
     uint16_t since_setpoint_ms;
-    uint8_t faults; /* latched until reported */
+    uint8_t faults; /* MN_FAULT_*, latched until reported */
+    uint8_t ack_seq;
     uint16_t rx_errors_seen;
-    fw_link_rx_t rx;
+    fw_link_t link;
+    mn_proto_msg_t msg; /* one message buffer (the union is ~200 B: not on the 2 KB stack) */
 } slave_t;
 
 static slave_t g;
 
-static void brake_all(void)
+static void stop_all(bool brake)
 {
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        hal_motor_brake(m);
+        if (brake) {
+            hal_motor_brake(m);
+        } else {
+            hal_motor_set(m, 0);
+        }
         g.duty[m] = 0;
         (void)mn_pid_reset(&g.pid[m], 0);
     }
@@ -72,22 +81,22 @@ static void rpm_loop(void)
 
 static void send_status(void)
 {
-    fw_status_t st;
+    mn_msg_slave_status_t *st = &g.msg.u.status;
+    g.msg.type = MN_MSG_SLAVE_STATUS;
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        st.counts[m] = g.counts[m];
-        st.wheel_radps[m] = g.speed_radps[m];
-        st.duty[m] = g.duty[m];
+        st->counts[m] = g.counts[m];
+        st->speed_radps[m] = g.speed_radps[m];
+        st->command[m] = g.duty[m];
     }
-    uint16_t rx_err = hal_uart_rx_errors(0);
+    uint16_t rx_err = (uint16_t)(hal_uart_rx_errors(0) + g.link.rejected);
     if (rx_err != g.rx_errors_seen) {
         g.rx_errors_seen = rx_err;
-        g.faults |= FW_SLV_FAULT_RX;
+        g.faults |= MN_FAULT_BAD_FRAME;
     }
-    uint8_t therm = hal_motor_faults();
-    st.faults = (uint8_t)(g.faults | (g.enabled ? 0 : FW_SLV_FAULT_LINK) |
-                          ((therm & 1u) ? FW_SLV_FAULT_THERM0 : 0) | ((therm & 2u) ? FW_SLV_FAULT_THERM1 : 0));
-    uint8_t frame[FW_LINK_MAX_FRAME];
-    uint8_t n = fw_link_encode_status(&g.rx, &st, frame, sizeof frame);
+    st->faults = (uint8_t)(g.faults | (g.watchdog ? MN_FAULT_WATCHDOG : 0) | (hal_motor_faults() ? MN_FAULT_THERMAL : 0));
+    st->ack_seq = g.ack_seq;
+    uint8_t frame[40]; /* status: 34 B on the wire */
+    uint8_t n = fw_link_encode(&g.link, &g.msg, frame, sizeof frame);
     if (n > 0 && hal_uart_write(0, frame, n)) {
         g.faults = 0; /* latched bits reported */
     }
@@ -97,22 +106,29 @@ static void link_service(void)
 {
     int16_t c;
     while ((c = hal_uart_getc(0)) >= 0) {
-        fw_setpoint_t sp;
-        fw_link_result_t r = fw_link_feed_setpoint(&g.rx, (uint8_t)c, &sp);
-        if (r == FW_LINK_MSG) {
-            g.since_setpoint_ms = 0;
-            if (sp.enable) {
-                g.setpoint_radps[0] = sp.wheel_radps[0];
-                g.setpoint_radps[1] = sp.wheel_radps[1];
-                g.enabled = true;
-                hal_led(false);
-            } else if (g.enabled) {
-                brake_all();
-            }
-            send_status();
-        } else if (r == FW_LINK_ERROR) {
-            g.faults |= FW_SLV_FAULT_RX;
+        if (fw_link_push(&g.link, (uint8_t)c, &g.msg) != MN_PROTO_MSG || g.msg.type != MN_MSG_SLAVE_SETPOINT) {
+            continue;
         }
+        const mn_msg_slave_setpoint_t *sp = &g.msg.u.setpoint;
+        g.since_setpoint_ms = 0;
+        g.watchdog = false;
+        g.ack_seq = g.msg.seq;
+        if (sp->flags & MN_SETPOINT_RESET_PID) {
+            for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
+                (void)mn_pid_reset(&g.pid[m], 0);
+            }
+        }
+        if (sp->flags & MN_SETPOINT_BRAKE) {
+            stop_all(true);
+        } else if (sp->flags & MN_SETPOINT_ENABLE) {
+            g.setpoint_radps[0] = sp->w_radps[0];
+            g.setpoint_radps[1] = sp->w_radps[1];
+            g.enabled = true;
+            hal_led(false);
+        } else {
+            stop_all(false);
+        }
+        send_status();
     }
 }
 
@@ -124,9 +140,10 @@ int main(void)
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
         (void)mn_pid_init(&g.pid[m], &cfg);
     }
-    fw_link_rx_init(&g.rx);
+    fw_link_init(&g.link);
     g.since_setpoint_ms = SLV_LINK_TIMEOUT_MS + 1u;
-    brake_all();
+    g.watchdog = true;
+    stop_all(true);
     hal_led(true);
     hal_uart_init(HAL_SLV_UART, HAL_SLV_UART_BAUD);
     hal_tick_start();
@@ -140,12 +157,13 @@ int main(void)
         link_service();
         if (g.since_setpoint_ms <= SLV_LINK_TIMEOUT_MS) {
             g.since_setpoint_ms++;
-        } else if (g.enabled) {
-            brake_all(); /* lost the master */
+        } else if (!g.watchdog) {
+            stop_all(true); /* lost the master */
+            g.watchdog = true;
             hal_led(true);
         }
         if (hal_tick_overrun()) {
-            g.faults |= FW_SLV_FAULT_OVERRUN;
+            g.faults |= MN_FAULT_LOOP_OVERRUN;
         }
         hal_wdt_kick();
     }

@@ -23,6 +23,7 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <stddef.h>
 #include <string.h>
 #include <fcntl.h>
 #include <unistd.h>
@@ -35,7 +36,9 @@
 #include <sim_irq.h>
 
 #include "adxrs450.h"
+#include "diag.h"
 #include "fwlink.h"
+#include "mecanav/odometry.h"
 #include "hal/pins.h"
 
 #define F_HZ 16000000.0
@@ -385,9 +388,8 @@ typedef struct slave_sim {
     /* link to the harness (when no master) */
     wire_t to_slave;
     wire_t from_slave;
-    fw_link_rx_t link_rx;   /* harness-side decoder of status frames */
-    fw_link_rx_t link_tx;   /* harness-side encoder of setpoint frames */
-    fw_status_t last_status;
+    fw_link_t link;         /* harness side: decoder of status frames, encoder of setpoints */
+    mn_msg_slave_status_t last_status;
     unsigned statuses;
 } slave_sim_t;
 
@@ -458,9 +460,9 @@ static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *pa
 static void status_byte(void *ctx, uint8_t byte)
 {
     slave_sim_t *s = ctx;
-    fw_status_t st;
-    if (fw_link_feed_status(&s->link_rx, byte, &st) == FW_LINK_MSG) {
-        s->last_status = st;
+    mn_proto_msg_t msg;
+    if (fw_link_push(&s->link, byte, &msg) == MN_PROTO_MSG && msg.type == MN_MSG_SLAVE_STATUS) {
+        s->last_status = msg.u.status;
         s->statuses++;
     }
 }
@@ -488,15 +490,20 @@ static void slave_init(slave_sim_t *s, const char *elf, const char *name)
     s->from_slave.on_byte = status_byte;
     s->from_slave.ctx = s;
     wire_source(&s->from_slave, s->b.avr, '0');
-    fw_link_rx_init(&s->link_rx);
-    fw_link_rx_init(&s->link_tx);
+    fw_link_init(&s->link);
 }
 
+/* enable: 1 = RPM loops on, 0 = brake */
 static void slave_send(slave_sim_t *s, double w0, double w1, int enable)
 {
-    fw_setpoint_t sp = {{w0, w1}, (uint8_t)enable};
-    uint8_t f[FW_LINK_MAX_FRAME];
-    uint8_t n = fw_link_encode_setpoint(&s->link_tx, &sp, f, sizeof f);
+    mn_proto_msg_t msg;
+    memset(&msg, 0, sizeof msg);
+    msg.type = MN_MSG_SLAVE_SETPOINT;
+    msg.u.setpoint.w_radps[0] = w0;
+    msg.u.setpoint.w_radps[1] = w1;
+    msg.u.setpoint.flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
+    uint8_t f[MN_PROTO_MAX_ENCODED];
+    uint8_t n = fw_link_encode(&s->link, &msg, f, sizeof f);
     for (uint8_t i = 0; i < n; i++) {
         wire_put(&s->to_slave, f[i]);
     }
@@ -578,8 +585,8 @@ static void test_slave_rpm(const char *dir)
     check(c0 >= true0 && c0 <= t0 + 1 && c1 <= true1 && c1 >= t1 - 1,
           "reported counts %ld/%ld lie between the plant's true x2 counts before (%ld/%ld) and after (%ld/%ld)", c0, c1,
           true0, true1, t0, t1);
-    check(fabs(s->last_status.wheel_radps[0] - sp0) < 0.05 * fabs(sp0),
-          "reported wheel speed %.3f rad/s matches the plant (setpoint %.1f)", s->last_status.wheel_radps[0], sp0);
+    check(fabs(s->last_status.speed_radps[0] - sp0) < 0.05 * fabs(sp0),
+          "reported wheel speed %.3f rad/s matches the plant (setpoint %.1f)", s->last_status.speed_radps[0], sp0);
 
     printf("slave: link watchdog brakes when the master goes silent\n");
     uint8_t portb_run = s->b.avr->data[M32_PORTB];
@@ -717,36 +724,38 @@ static void gyro_attach(gyro_sim_t *g, avr_t *avr, double rate_dps)
  * counts advance at the wheel speeds given (x2 counts). */
 typedef struct fake_slave {
     wire_t to_master;
-    fw_link_rx_t rx, tx;
+    fw_link_t link;
     double counts[2];
     double speed_radps[2];
     double slip_extra[2];  /* extra rad/s on a wheel (slip) */
     uint64_t last_cycle;
     avr_t *master;
     unsigned setpoints;
-    fw_setpoint_t last_sp;
+    mn_msg_slave_setpoint_t last_sp;
 } fake_slave_t;
 
 static void fake_slave_byte(void *ctx, uint8_t byte)
 {
     fake_slave_t *f = ctx;
-    fw_setpoint_t sp;
-    if (fw_link_feed_setpoint(&f->rx, byte, &sp) == FW_LINK_MSG) {
+    mn_proto_msg_t msg;
+    if (fw_link_push(&f->link, byte, &msg) == MN_PROTO_MSG && msg.type == MN_MSG_SLAVE_SETPOINT) {
         f->setpoints++;
-        f->last_sp = sp;
+        f->last_sp = msg.u.setpoint;
+        uint8_t seq = msg.seq;
         double dt = (double)(f->master->cycle - f->last_cycle) / F_HZ;
         f->last_cycle = f->master->cycle;
-        fw_status_t st;
-        memset(&st, 0, sizeof st);
+        memset(&msg, 0, sizeof msg);
+        msg.type = MN_MSG_SLAVE_STATUS;
         for (int k = 0; k < 2; k++) {
             double w = f->speed_radps[k] + f->slip_extra[k];
             f->counts[k] += w * dt / TWO_PI * 15.0 * 1024.0;
-            st.counts[k] = (int32_t)lround(f->counts[k]);
-            st.wheel_radps[k] = w;
-            st.duty[k] = f->speed_radps[k] / 52.9;
+            msg.u.status.counts[k] = (int32_t)lround(f->counts[k]);
+            msg.u.status.speed_radps[k] = w;
+            msg.u.status.command[k] = f->speed_radps[k] / 52.9;
         }
-        uint8_t fr[FW_LINK_MAX_FRAME];
-        uint8_t n = fw_link_encode_status(&f->tx, &st, fr, sizeof fr);
+        msg.u.status.ack_seq = seq;
+        uint8_t fr[MN_PROTO_MAX_ENCODED];
+        uint8_t n = fw_link_encode(&f->link, &msg, fr, sizeof fr);
         for (uint8_t i = 0; i < n; i++) {
             wire_put(&f->to_master, fr[i]);
         }
@@ -758,9 +767,12 @@ typedef struct master_sim {
     gyro_sim_t gyro;
     wire_t host_in;        /* harness -> master USART0 */
     wire_t host_out;       /* master USART0 -> harness */
-    fw_host_link_t host_rx, host_tx;
-    fw_telemetry_t tm;
+    fw_link_t host;
+    mn_msg_telemetry_t tm;
     unsigned telemetry;
+    mn_msg_ack_t ack;
+    unsigned acks;
+    uint32_t diag_addr;    /* data address of fw_diag */
     wire_t slave_out[2];   /* master USART1/2 -> (fake) slave */
     fake_slave_t fake[2];
 } master_sim_t;
@@ -768,12 +780,25 @@ typedef struct master_sim {
 static void telemetry_byte(void *ctx, uint8_t byte)
 {
     master_sim_t *m = ctx;
-    fw_telemetry_t t;
-    if (fw_link_feed_telemetry(&m->host_rx, byte, &t) == FW_LINK_MSG) {
-        m->tm = t;
-        m->telemetry++;
+    mn_proto_msg_t msg;
+    if (fw_link_push(&m->host, byte, &msg) == MN_PROTO_MSG) {
+        if (msg.type == MN_MSG_MASTER_TELEMETRY) {
+            m->tm = msg.u.telemetry;
+            m->telemetry++;
+        } else if (msg.type == MN_MSG_MASTER_ACK) {
+            m->ack = msg.u.ack;
+            m->acks++;
+        }
     }
 }
+
+/* One uint16_t counter of the master's fw_diag, read from its RAM. */
+static unsigned diag(const master_sim_t *m, size_t offset)
+{
+    const uint8_t *p = m->b.avr->data + m->diag_addr + offset;
+    return (unsigned)(p[0] | (p[1] << 8));
+}
+#define DIAG(m, field) diag((m), offsetof(fw_diag_t, field))
 
 static void master_init_sim(master_sim_t *m, const char *elf, double gyro_dps)
 {
@@ -788,8 +813,13 @@ static void master_init_sim(master_sim_t *m, const char *elf, double gyro_dps)
     m->host_out.on_byte = telemetry_byte;
     m->host_out.ctx = m;
     wire_source(&m->host_out, m->b.avr, '0');
-    fw_host_init(&m->host_rx);
-    fw_host_init(&m->host_tx);
+    fw_link_init(&m->host);
+    uint32_t a, sz;
+    if (!sym_lookup(elf, "fw_diag", &a, &sz) || sz != sizeof(fw_diag_t)) {
+        fprintf(stderr, "fwsim: no fw_diag of %zu bytes in %s\n", sizeof(fw_diag_t), elf);
+        exit(2);
+    }
+    m->diag_addr = a & 0xFFFFu;
 }
 
 /* Fake slaves on USART1/2. */
@@ -799,8 +829,7 @@ static void master_fake_slaves(master_sim_t *m, double speed_radps)
         fake_slave_t *f = &m->fake[s];
         f->master = m->b.avr;
         f->speed_radps[0] = f->speed_radps[1] = speed_radps;
-        fw_link_rx_init(&f->rx);
-        fw_link_rx_init(&f->tx);
+        fw_link_init(&f->link);
         wire_init(&f->to_master, m->b.avr, s ? '2' : '1', HAL_MST_SLAVE_BAUD);
         wire_init(&m->slave_out[s], m->b.avr, 0, HAL_MST_SLAVE_BAUD);
         m->slave_out[s].on_byte = fake_slave_byte;
@@ -809,10 +838,10 @@ static void master_fake_slaves(master_sim_t *m, double speed_radps)
     }
 }
 
-static void host_send(master_sim_t *m, const fw_host_cmd_t *c)
+static void host_send(master_sim_t *m, mn_proto_msg_t *c)
 {
-    uint8_t f[FW_HOST_MAX_FRAME];
-    uint8_t n = fw_link_encode_host_cmd(&m->host_tx, c, f, sizeof f);
+    uint8_t f[MN_PROTO_MAX_ENCODED];
+    uint8_t n = fw_link_encode(&m->host, c, f, sizeof f);
     for (uint8_t i = 0; i < n; i++) {
         wire_put(&m->host_in, f[i]);
     }
@@ -837,7 +866,8 @@ static void test_master_gyro(const char *dir)
     double want = 30.0 * M_PI / 180.0;
     check(fabs(m->tm.gyro_radps - want) < 0.5 / 80.0 * M_PI / 180.0 + 1e-6,
           "gyro rate in telemetry %.6f rad/s = 30 deg/s (%.6f) to one LSB", m->tm.gyro_radps, want);
-    check(!(m->tm.faults & FW_MST_FAULT_GYRO) && m->tm.gyro_rejects == 0, "no gyro fault, 0 rejects before corruption");
+    check(!(m->tm.flags & MN_TELEM_GYRO_FAULT) && DIAG(m, gyro_rejects) == 0 && DIAG(m, gyro_ok) >= 20,
+          "no gyro fault, %u frames accepted, 0 rejected before corruption", DIAG(m, gyro_ok));
     check(m->fake[0].setpoints >= 25 && m->fake[1].setpoints >= 25, "setpoint frames to both slaves (%u, %u)",
           m->fake[0].setpoints, m->fake[1].setpoints);
     m->gyro.corrupt_next = 3;
@@ -846,7 +876,7 @@ static void test_master_gyro(const char *dir)
     double max_dev = 0;
     for (int i = 0; i < 30; i++) {
         master_run_ms(m, 10);
-        if (m->tm.faults & FW_MST_FAULT_GYRO) {
+        if (m->tm.flags & MN_TELEM_GYRO_FAULT) {
             fault_seen = true;
         }
         double d = fabs(m->tm.gyro_radps - want);
@@ -855,10 +885,11 @@ static void test_master_gyro(const char *dir)
         }
     }
     check(m->gyro.corrupted == 3, "3 frames corrupted on the wire");
-    check(m->tm.gyro_rejects == 3, "master rejected exactly those 3 frames (gyro_rejects = %u)", m->tm.gyro_rejects);
+    check(DIAG(m, gyro_rejects) == 3 && DIAG(m, gyro_parity) == 3,
+          "master rejected exactly those 3 frames for parity (fw_diag.gyro_rejects = %u)", DIAG(m, gyro_rejects));
     check(fault_seen, "gyro fault bit reported in telemetry");
     check(max_dev < 1e-4, "no corrupted rate reached the telemetry (max deviation %.2e rad/s)", max_dev);
-    check(!(m->tm.faults & FW_MST_FAULT_GYRO), "fault clears once good frames return");
+    check(!(m->tm.flags & MN_TELEM_GYRO_FAULT), "fault clears once good frames return");
     avr_terminate(m->b.avr);
     free(m);
 }
@@ -900,19 +931,25 @@ static void test_master_slaves(const char *dir)
             run_until(boards[k], until);
         }
         if (!goal_sent && t_ms >= 100) {
-            fw_host_cmd_t c = {FW_HOST_GOAL, 0, 1, 1.0, 0.0, 0.0};
+            mn_proto_msg_t c;
+            memset(&c, 0, sizeof c);
+            c.type = MN_MSG_HOST_SET_GOAL;
+            c.u.set_goal.goal = (mn_pose2d_t){1.0, 0.0, 0.0};
+            host_send(m, &c);
+            c.type = MN_MSG_HOST_START;
+            c.u.start.odom_mode = MN_ODOM_SLIP_ID;
             host_send(m, &c);
             goal_sent = true;
         }
         if (m->tm.posctl_mode == 1) {
             tm_running++;
         }
-        if (m->tm.x_m > x_max) {
-            x_max = m->tm.x_m;
+        if (m->tm.pose.x_m > x_max) {
+            x_max = m->tm.pose.x_m;
         }
         if (t_ms > 600 && t_ms < 1200 && m->tm.posctl_mode == 1) {
             for (int w = 0; w < 4; w++) {
-                double e = fabs(m->tm.wheel_radps[w] - m->tm.wheel_sp_radps[w]);
+                double e = fabs(m->tm.wheel_meas_radps[w] - m->tm.wheel_set_radps[w]);
                 if (e > sp_err_max) {
                     sp_err_max = e;
                 }
@@ -920,11 +957,17 @@ static void test_master_slaves(const char *dir)
         }
     }
     check(m->telemetry >= 65, "%u telemetry frames in 3.5 s (20 Hz)", m->telemetry);
-    check(!(m->tm.faults & (FW_MST_FAULT_SLAVE0 | FW_MST_FAULT_SLAVE1)), "no lost-slave fault (faults 0x%04x)",
-          m->tm.faults);
+    check(m->acks == 2 && m->ack.status == MN_OK, "host commands SET_GOAL and START acknowledged (%u acks, last status %u)",
+          m->acks, m->ack.status);
+    check(DIAG(m, slave_timeouts[0]) == 0 && DIAG(m, slave_timeouts[1]) == 0 && DIAG(m, slave_rejects[0]) == 0 &&
+              DIAG(m, slave_rejects[1]) == 0,
+          "no lost slave, no rejected frame (status frames %u + %u; timeouts %u %u, rejects %u %u)", DIAG(m, slave_status[0]),
+          DIAG(m, slave_status[1]), DIAG(m, slave_timeouts[0]), DIAG(m, slave_timeouts[1]), DIAG(m, slave_rejects[0]),
+          DIAG(m, slave_rejects[1]));
     check(tm_running > 0 && x_max > 0.5, "robot moved under the position loop (x max %.3f m)", x_max);
-    check(fabs(m->tm.x_m - 1.0) < 0.03 && fabs(m->tm.y_m) < 0.03,
-          "odometry from the slaves' counts ends at (%.3f, %.3f) m, goal (1, 0) within 3 cm", m->tm.x_m, m->tm.y_m);
+    check(fabs(m->tm.pose.x_m - 1.0) < 0.03 && fabs(m->tm.pose.y_m) < 0.03,
+          "odometry from the slaves' counts ends at (%.3f, %.3f) m, goal (1, 0) within 3 cm", m->tm.pose.x_m,
+          m->tm.pose.y_m);
     check(m->tm.posctl_mode == 2, "position controller reports arrived (mode %u)", m->tm.posctl_mode);
     check(sp_err_max < 3.0, "slaves track the master's wheel setpoints (max |error| %.2f rad/s while cruising)",
           sp_err_max);
@@ -996,7 +1039,7 @@ static int do_cycles(const char *dir, const char *out)
         odo_mean[k] = mo->tag_n[k] ? (double)mo->tag_sum[k] / (double)mo->tag_n[k] : 0;
     }
     double posctl_mean = mark_mean(&m->b, 2);
-    unsigned overruns = m->tm.overruns;
+    unsigned overruns = DIAG(m, overruns);
     avr_terminate(m->b.avr);
     free(m);
 

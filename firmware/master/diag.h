@@ -1,0 +1,28 @@
+/*
+ * firmware/master/diag.h - the master's diagnostic counters, one global struct `fw_diag` at a
+ * fixed symbol so that a debugger or the simavr harnesses (tests/firmware, pil/) can read it by
+ * name (avr-nm) without a protocol message. Only uint16_t fields: the layout is the same on the
+ * AVR and on a PC (offsetof works on both sides).
+ */
+#ifndef FW_MASTER_DIAG_H
+#define FW_MASTER_DIAG_H
+
+#include <stdint.h>
+
+typedef struct fw_diag {
+    uint16_t loops;             /* position-loop iterations since boot (wraps) */
+    uint16_t overruns;          /* iterations that ended after the next tick was due */
+    uint16_t loop_ticks_max;    /* longest iteration, Timer1 counts of 4 us */
+    uint16_t loop_ticks_last;   /* last iteration, Timer1 counts of 4 us */
+    uint16_t gyro_ok;           /* gyro frames accepted */
+    uint16_t gyro_rejects;      /* gyro frames rejected (parity + status + fault) */
+    uint16_t gyro_parity;       /* of which: parity */
+    uint16_t gyro_bad_run;      /* rejected in a row (>= MST_GYRO_DEAD_COUNT: gyro dead) */
+    uint16_t slave_status[2];   /* status frames accepted per slave */
+    uint16_t slave_rejects[2];  /* frames rejected per slave link (protocol + UART errors) */
+    uint16_t slave_timeouts[2]; /* times a slave was declared lost */
+    uint16_t host_cmds;         /* host commands accepted */
+    uint16_t host_rejects;      /* host frames rejected */
+} fw_diag_t;
+
+#endif /* FW_MASTER_DIAG_H */
