@@ -17,14 +17,14 @@ LDFLAGS := -Wl,--gc-sections
 
 LINK_SRC := $(ROOT)/firmware/common/fwlink.c
 
-SLAVE_SRC  := $(ROOT)/hal/atmega32/hal_atmega32.c $(ROOT)/firmware/slave/slave.c $(LINK_SRC)
+SLAVE_SRC  := $(ROOT)/hal/atmega32/hal_atmega32.c $(ROOT)/hal/atmega32/encoder_isr.S $(ROOT)/firmware/slave/slave.c $(LINK_SRC)
 MASTER_SRC := $(ROOT)/hal/atmega2560/hal_atmega2560.c $(wildcard $(ROOT)/firmware/master/*.c) $(LINK_SRC)
 
 .PHONY: all clean
 all: $(OUT)/slave.hex $(OUT)/master.hex $(OUT)/master-bench.elf
 
 define fw_object # board mcu source srcdir extra-flags
-$(OUT)/$(1)/fw/$(notdir $(3:.c=.o)): $(3) | $(OUT)/$(1)/fw
+$(OUT)/$(1)/fw/$(basename $(notdir $(3))).o: $(3) | $(OUT)/$(1)/fw
 	@echo "  CC [$(1)] $$(notdir $$<)"
 	@$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(4) $(5) -MMD -c $$< -o $$@
 endef
@@ -35,7 +35,7 @@ $(OUT)/$(1)/core/%.o: $(ROOT)/core/src/%.c | $(OUT)/$(1)/core
 	@$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -c $$< -o $$@
 $(foreach s,$(3),$(eval $(call fw_object,$(1),$(2),$(s),$(4),$(5))))
 $(OUT)/$(1).elf: $(patsubst $(ROOT)/core/src/%.c,$(OUT)/$(1)/core/%.o,$(CORE_SRC)) \
-                 $(foreach s,$(3),$(OUT)/$(1)/fw/$(notdir $(s:.c=.o)))
+                 $(foreach s,$(3),$(OUT)/$(1)/fw/$(basename $(notdir $(s))).o)
 	@echo "  LD $$(notdir $$@)"
 	@$(CC) -mmcu=$(2) $(LDFLAGS) $$^ -o $$@ -lm
 $(OUT)/$(1)/core $(OUT)/$(1)/fw:

@@ -247,40 +247,19 @@ uint8_t hal_motor_faults(void)
     return (uint8_t)(((pins >> HAL_SLV_M0_THERMAL_BIT) & 1u) | (((pins >> HAL_SLV_M1_THERMAL_BIT) & 1u) << 1));
 }
 
-/* ---- encoders: x2 on channel A's edges, B read in the handler ---- */
-
-static volatile int16_t enc_count[HAL_MOTOR_COUNT];
+/* ---- encoders: x2 on channel A's edges, B read in the handler (encoder_isr.S) ---- */
 
 #if (HAL_SLV_ENC0_A_BIT != 2) || (HAL_SLV_ENC0_B_BIT != 6) || (HAL_SLV_ENC1_A_BIT != 3) || (HAL_SLV_ENC1_B_BIT != 7)
-#error "encoder handlers below are written for A0=PD2, B0=PD6, A1=PD3, B1=PD7"
+#error "encoder_isr.S is written for A0=PD2, B0=PD6, A1=PD3, B1=PD7"
 #endif
 
-/* A and B of encoder 0 are bits 2 and 6 of PIND: (p ^ (p << 4)) puts A xor B in bit 6. */
-ISR(INT0_vect)
-{
-    uint8_t p = PIND;
-    if ((uint8_t)(p ^ (uint8_t)(p << 4)) & (1u << 6)) {
-        enc_count[0]++;
-    } else {
-        enc_count[0]--;
-    }
-}
-
-ISR(INT1_vect)
-{
-    uint8_t p = PIND;
-    if ((uint8_t)(p ^ (uint8_t)(p << 4)) & (1u << 7)) {
-        enc_count[1]++;
-    } else {
-        enc_count[1]--;
-    }
-}
+extern volatile int16_t hal_enc_count[HAL_MOTOR_COUNT]; /* written by the handlers */
 
 void hal_encoder_read(int16_t counts[HAL_MOTOR_COUNT])
 {
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
     {
-        counts[0] = enc_count[0];
-        counts[1] = enc_count[1];
+        counts[0] = hal_enc_count[0];
+        counts[1] = hal_enc_count[1];
     }
 }

@@ -97,6 +97,7 @@ typedef struct mark_stat {
     uint64_t n, sum, max;          /* pulse width without the interrupt handlers inside it */
     uint64_t sum_raw, max_raw;     /* pulse width as seen on the pin */
     uint64_t tag_n[4], tag_sum[4], tag_max[4];
+    uint64_t gap_max;              /* longest time between two rising edges */
 } mark_stat_t;
 
 typedef struct board {
@@ -255,6 +256,9 @@ static void mark_cb(struct avr_irq_t *irq, uint32_t value, void *param)
         isr += b->avr->cycle - b->isr_start; /* (markers are never driven from handlers) */
     }
     if (value) {
+        if (m->rise && b->avr->cycle - m->rise > m->gap_max) {
+            m->gap_max = b->avr->cycle - m->rise;
+        }
         m->rise = b->avr->cycle;
         m->rise_isr = isr;
         m->tag = b->tag_addr ? b->avr->data[b->tag_addr] & 3 : 0;
@@ -627,7 +631,8 @@ static double slave_edge_limit(const char *elf, double *rates, int nrates, bool 
         slave_run_ms(s, 8, 0, 0, 0, 0); /* frame in (0.6 ms) + tick (1 ms) + status out (1.4 ms) */
         bool ok = s->last_status.counts[0] == s->m[0].a_edges && s->last_status.counts[1] == s->m[1].a_edges;
         if (print) {
-            printf("    %7.0f edges/s per channel: counted %ld/%ld, true %ld/%ld %s\n", rates[i],
+            printf("    %7.0f edges/s per channel: longest RPM-loop period %.2f ms, counted %ld/%ld, true %ld/%ld %s\n", rates[i],
+                   s->b.mark[0].gap_max * 1000.0 / F_HZ,
                    (long)s->last_status.counts[0], (long)s->last_status.counts[1], s->m[0].a_edges, s->m[1].a_edges,
                    ok ? "exact" : "MISSED");
         }
