@@ -619,6 +619,48 @@ static void test_accelerometer(void **state)
     assert_true(g_plant2.accel_mps2[0] == 0.0);
 }
 
+/*
+ * Random draws have the documented distributions (over 400 seeds): wheel radius uniform in
+ * r (1 +- f): mean r, variance (f r)^2 / 3 (sample-variance scatter for a uniform: 2.2 % over
+ * 1600 wheels; allowed 10 %); initial gyro bias N(0, sigma) (scatter 3.5 %, allowed 15 %); bias
+ * random walk: variance of the change over T is q^2 T (q raised to 0.1 deg/s/sqrt(s) and noise
+ * off so the run is short; scatter 7 %, allowed 25 %).
+ */
+static void test_random_draws(void **state)
+{
+    (void)state;
+    mnp_params_t p;
+    assert_int_equal(mnp_params_default(&p), MN_OK);
+    p.gyro_noise_density_dps_rthz = 0.0;
+    p.gyro_bias_drift_dps_rts = 0.1;
+    p.substep_s = 2e-4;
+    const int n = 400;
+    const double T = 1.0;
+    double sr = 0.0, sr2 = 0.0, sb2 = 0.0, sd2 = 0.0;
+    mnp_inputs_t idle;
+    assert_int_equal(mnp_inputs_idle(&idle, 24.0), MN_OK);
+    for (int k = 0; k < n; ++k) {
+        assert_int_equal(mnp_init(&g_plant, &p, NULL, (uint64_t)k * 7919u + 1u, NULL), MN_OK);
+        for (int i = 0; i < 4; ++i) {
+            double x = g_plant.unit.wheel_radius_m[i] / p.wheel_radius_m - 1.0;
+            sr += x;
+            sr2 += x * x;
+        }
+        double b0 = g_plant.gyro_bias_dps;
+        sb2 += b0 * b0;
+        for (int j = 0; j < 4; ++j) {
+            assert_int_equal(mnp_step(&g_plant, &idle, T / 4), MN_OK);
+        }
+        double db = g_plant.gyro_bias_dps - b0;
+        sd2 += db * db;
+    }
+    double f = p.spread_wheel_radius;
+    assert_true(fabs(sr / (4 * n)) < 0.1 * f);
+    assert_true(fabs(sr2 / (4 * n) / (f * f / 3.0) - 1.0) < 0.10);
+    assert_true(fabs(sb2 / n / (p.gyro_bias_sigma_dps * p.gyro_bias_sigma_dps) - 1.0) < 0.15);
+    assert_true(fabs(sd2 / n / (p.gyro_bias_drift_dps_rts * p.gyro_bias_drift_dps_rts * T) - 1.0) < 0.25);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -640,6 +682,7 @@ int main(void)
         cmocka_unit_test(test_gyro_quantisation_and_range),
         cmocka_unit_test(test_substep_convergence),
         cmocka_unit_test(test_accelerometer),
+        cmocka_unit_test(test_random_draws),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
