@@ -56,46 +56,53 @@ int main(void)
     const long steps = 400000; /* 40 s simulated */
     unsigned long substeps = (unsigned long)steps * (unsigned long)ceil(dt / p.substep_s - 1e-9);
 
-    mnp_inputs_t in;
-    mnp_inputs_idle(&in, 24.0);
-    double t0 = now_s();
-    mnp_init(&g_plant, &p, &fl, 1, NULL);
-    for (long k = 0; k < steps; ++k) {
-        /* change the command every 0.5 s: forward, strafe, turn, brake */
-        long phase = (k / 5000) % 4;
-        for (int i = 0; i < 4; ++i) {
-            double d = phase == 0 ? 0.6 : phase == 1 ? ((i == 0 || i == 3) ? -0.5 : 0.5)
-                     : phase == 2 ? ((i & 1) ? 0.4 : -0.4) : 0.0;
-            in.motor[i].pwm_duty = fabs(d);
-            in.motor[i].dir = d >= 0.0;
-            in.motor[i].brake = phase == 3;
+    double t_plant[2];
+    for (int mode = 0; mode < 2; ++mode) {
+        p.record_edges = mode == 0; /* 1: PIL (edge times), 0: SIL (counts only) */
+        mnp_inputs_t in;
+        mnp_inputs_idle(&in, 24.0);
+        double t0 = now_s();
+        mnp_init(&g_plant, &p, &fl, 1, NULL);
+        for (long k = 0; k < steps; ++k) {
+            /* change the command every 0.5 s: forward, strafe, turn, brake */
+            long phase = (k / 5000) % 4;
+            for (int i = 0; i < 4; ++i) {
+                double d = phase == 0 ? 0.6 : phase == 1 ? ((i == 0 || i == 3) ? -0.5 : 0.5)
+                         : phase == 2 ? ((i & 1) ? 0.4 : -0.4) : 0.0;
+                in.motor[i].pwm_duty = fabs(d);
+                in.motor[i].dir = d >= 0.0;
+                in.motor[i].brake = phase == 3;
+            }
+            if (mnp_step(&g_plant, &in, dt) != MN_OK) {
+                fprintf(stderr, "mnp_step failed\n");
+                return 1;
+            }
         }
-        if (mnp_step(&g_plant, &in, dt) != MN_OK) {
-            fprintf(stderr, "mnp_step failed\n");
-            return 1;
-        }
+        t_plant[mode] = now_s() - t0;
     }
-    double t_plant = now_s() - t0;
 
     body_t b = {0, 0, 0, 0, 0, 0};
     double f[4][2] = {{1.0, -0.5}, {1.0, 0.5}, {1.0, 0.5}, {1.0, -0.5}};
     double pos[4][2] = {{0.22, 0.25}, {0.22, -0.25}, {-0.22, 0.25}, {-0.22, -0.25}};
-    t0 = now_s();
+    double t0 = now_s();
     for (unsigned long k = 0; k < substeps; ++k) {
         f[0][1] = -0.5 + 1e-9 * (double)(k & 7); /* keep the compiler from hoisting the sums */
         body_step(&b, f, pos, 20.0, 1.3, p.substep_s);
     }
     double t_base = now_s() - t0;
 
-    double sps = (double)substeps / t_plant;
+    double sps = (double)substeps / t_plant[0];
+    double sps_ne = (double)substeps / t_plant[1];
     double sps_base = (double)substeps / t_base;
     printf("bench_plant: %lu substeps of %.0f us (%.1f s simulated, %.0f Hz steps)\n", substeps,
            p.substep_s * 1e6, (double)steps * dt, 1.0 / dt);
-    printf("  plant            : %12.0f substeps/s  (%.1f ns/substep, %.0fx real time)\n", sps,
-           1e9 / sps, sps * p.substep_s);
-    printf("  baseline (rigid body only): %12.0f substeps/s  (%.1f ns/substep)\n", sps_base, 1e9 / sps_base);
-    printf("  ratio plant / baseline cost: %.1f\n", sps_base / sps);
-    printf("  goal >= 1000000 substeps/s: %s  (final x = %.2f m, baseline x = %.3g)\n",
-           sps >= 1e6 ? "met" : "NOT met", g_plant.pose.x_m, b.x);
+    printf("  plant, edge times recorded (PIL): %10.0f substeps/s  %6.1f ns/substep  %5.0fx real time\n",
+           sps, 1e9 / sps, sps * p.substep_s);
+    printf("  plant, counts only (SIL)        : %10.0f substeps/s  %6.1f ns/substep  %5.0fx real time\n",
+           sps_ne, 1e9 / sps_ne, sps_ne * p.substep_s);
+    printf("  baseline, rigid body only       : %10.0f substeps/s  %6.1f ns/substep\n", sps_base, 1e9 / sps_base);
+    printf("  ratio plant / baseline cost     : %.1f (PIL), %.1f (SIL)\n", sps_base / sps, sps_base / sps_ne);
+    printf("  goal >= 1000000 substeps/s      : %s  (final x = %.2f m, baseline x = %.3g)\n",
+           sps >= 1e6 && sps_ne >= 1e6 ? "met" : "NOT met", g_plant.pose.x_m, b.x);
     return 0;
 }

@@ -284,8 +284,6 @@ mn_status_t mnp_init(mnp_plant_t *plant, const mnp_params_t *params, const mnp_f
     p->accel_filter_mps2[0] = p->unit.accel_bias_mps2[0];
     p->accel_filter_mps2[1] = p->unit.accel_bias_mps2[1];
 
-    double r_nom = q->wheel_radius_m;
-    (void)r_nom;
     p->j_motor_kgm2 = q->motor_rotor_inertia_kgm2 + q->gear_inertia_kgm2 +
                       q->wheel_inertia_kgm2 / (q->gear_ratio * q->gear_ratio);
     p->counts_per_rad = 4.0 * (double)q->encoder_cpr / (2.0 * PI);
@@ -414,7 +412,7 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
     double inv_ratio = 1.0 / q->gear_ratio;
 
     double fx = 0.0, fy = 0.0, tz = 0.0;
-    double fa[MNP_WHEELS], fb[MNP_WHEELS], wdot[MNP_WHEELS], w0m[MNP_WHEELS];
+    double fa[MNP_WHEELS], fb[MNP_WHEELS], w0m[MNP_WHEELS];
     for (int i = 0; i < MNP_WHEELS; ++i) {
         double xi = p->wheel_x_m[i], yi = p->wheel_y_m[i];
         /* contact point and friction under it */
@@ -453,8 +451,7 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
         double tf = p->unit.motor_coulomb_nm[i] * sg + p->unit.motor_viscous_nms[i] * wm;
         double tg = (1.0 - q->gear_efficiency) * fabs(tm) * sg;
         double tground = -r * p->ax[i] * fa[i] * inv_ratio;
-        wdot[i] = (tm - tf - tg + tground) / p->j_motor_kgm2;
-        double w1 = wm + wdot[i] * h;
+        double w1 = wm + (tm - tf - tg + tground) / p->j_motor_kgm2 * h;
         double wmid = 0.5 * (wm + w1);
         p->energy.supply_j += veff * imean * h;
         p->energy.motor_copper_j += p->unit.motor_resistance_ohm[i] * i2;
@@ -472,23 +469,30 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
         p->motor_speed_radps[i] = w1;
         mnp_encoder_t *en = &p->enc[i];
         int64_t cnew = (int64_t)floor(th1 * p->counts_per_rad);
-        while (en->count != cnew) {
-            int8_t dir = cnew > en->count ? 1 : -1;
-            double thb = (double)(dir > 0 ? en->count + 1 : en->count) / p->counts_per_rad;
-            en->count += dir;
-            encoder_levels(en->count, &en->a, &en->b);
-            if (en->edge_count < MNP_EDGE_CAPACITY) {
-                double f = (thb - th0) / (th1 - th0);
-                f = f < 0.0 ? 0.0 : (f > 1.0 ? 1.0 : f);
-                mnp_edge_t *ed = &en->edge[en->edge_count++];
-                ed->t_s = t_off + f * h;
-                ed->count = en->count;
-                ed->a = en->a;
-                ed->b = en->b;
-                ed->step = dir;
+        if (cnew != en->count) {
+            if (q->record_edges) {
+                int8_t dir = cnew > en->count ? 1 : -1;
+                double t_per_rad = h / (th1 - th0); /* nonzero: the count changed */
+                double rad_per_count = 1.0 / p->counts_per_rad;
+                while (en->count != cnew) {
+                    double thb = (double)(dir > 0 ? en->count + 1 : en->count) * rad_per_count;
+                    en->count += dir;
+                    if (en->edge_count < MNP_EDGE_CAPACITY) {
+                        double dt_e = (thb - th0) * t_per_rad;
+                        dt_e = dt_e < 0.0 ? 0.0 : (dt_e > h ? h : dt_e);
+                        mnp_edge_t *ed = &en->edge[en->edge_count++];
+                        ed->t_s = t_off + dt_e;
+                        ed->count = en->count;
+                        encoder_levels(en->count, &ed->a, &ed->b);
+                        ed->step = dir;
+                    } else {
+                        en->edges_dropped++;
+                    }
+                }
             } else {
-                en->edges_dropped++;
+                en->count = cnew;
             }
+            encoder_levels(en->count, &en->a, &en->b);
         }
     }
     /* chassis: semi-implicit Euler, forces rotated to the field with the substep's heading */
@@ -515,7 +519,6 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
     p->vx_mps = vx1;
     p->vy_mps = vy1;
     p->omega_radps = w1;
-    (void)wdot;
 
     /* gyro: white rate noise of one-sided density n (variance n^2 / (2 h)), bias random walk,
      * two real poles */

@@ -75,6 +75,7 @@ mn_status_t mnp_params_default(mnp_params_t *p)
     p->substep_s = 50e-6;
     p->slip_eps_mps = 0.01;
     p->friction_eps_radps = 1.0;
+    p->record_edges = 1;
     return MN_OK;
 }
 
@@ -129,6 +130,7 @@ static const mnp_param_desc_t k_table[] = {
     REAL("sim.substep_s", substep_s, "s", 1e-7, 2e-4, "docs/plant.md"),
     REAL("sim.slip_eps_mps", slip_eps_mps, "m/s", 1e-4, 1.0, "docs/plant.md"),
     REAL("sim.friction_eps_radps", friction_eps_radps, "rad/s", 1e-3, 100.0, "docs/plant.md"),
+    UINT("sim.record_edges", record_edges, "1", 0.0, 1.0, "1 for PIL; 0 saves time in SIL"),
 };
 
 #define TABLE_N ((uint32_t)(sizeof k_table / sizeof k_table[0]))

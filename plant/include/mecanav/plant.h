@@ -100,6 +100,7 @@ typedef struct mnp_params {
     double substep_s;                /* largest substep */
     double slip_eps_mps;             /* regularisation speed of contact friction */
     double friction_eps_radps;       /* regularisation speed of motor/gear Coulomb friction */
+    uint32_t record_edges;           /* 1: fill mnp_encoder_t.edge[] (PIL); 0: counts/levels only */
 } mnp_params_t;
 
 /* Fill *p with the reference robot (DESIGN section 4). MN_ERR_NULL for NULL. */
@@ -201,7 +202,8 @@ typedef struct mnp_encoder {
     int64_t count;                       /* cumulative x4 count since mnp_init */
     uint8_t a;                           /* current channel levels */
     uint8_t b;
-    uint32_t edge_count;                 /* edges stored in edge[] during the last step */
+    uint32_t edge_count;                 /* edges stored in edge[] during the last step (0 unless
+                                            params.record_edges) */
     uint32_t edges_dropped;              /* edges of the last step beyond MNP_EDGE_CAPACITY */
     mnp_edge_t edge[MNP_EDGE_CAPACITY];  /* in time order */
 } mnp_encoder_t;

@@ -162,6 +162,19 @@ static void test_deterministic_from_seed(void **state)
     run(&g_plant, &in, 0.2, 1e-3);
     run(&g_plant2, &in, 0.2, 1e-3);
     assert_memory_equal(&g_plant, &g_plant2, sizeof g_plant);
+    /* without edge recording: the same physics and counts, no edge list */
+    p.record_edges = 0;
+    assert_int_equal(mnp_init(&g_plant2, &p, NULL, 42, NULL), MN_OK);
+    run(&g_plant2, &in, 0.2, 1e-3);
+    assert_memory_equal(&g_plant.pose, &g_plant2.pose, sizeof g_plant.pose);
+    for (int i = 0; i < 4; ++i) {
+        assert_int_equal(g_plant.enc[i].count, g_plant2.enc[i].count);
+        assert_int_equal(g_plant.enc[i].a, g_plant2.enc[i].a);
+        assert_int_equal(g_plant.enc[i].b, g_plant2.enc[i].b);
+        assert_true(g_plant.enc[i].edge_count > 0);
+        assert_int_equal(g_plant2.enc[i].edge_count, 0);
+    }
+    p.record_edges = 1;
     assert_int_equal(mnp_init(&g_plant2, &p, NULL, 43, NULL), MN_OK);
     assert_true(g_plant.unit.wheel_radius_m[0] != g_plant2.unit.wheel_radius_m[0]);
     /* spread within its bounds */
