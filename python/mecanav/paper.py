@@ -127,8 +127,8 @@ class PaperConfig:
     #: patch length along x; shorter than the wheelbase (2 lx = 0.44 m) so that one wheel at a time is on it
     fig8_patch_len_m: float = 0.3
     fig10_sweep_hz: tuple = (50, 25, 20, 10)
-    #: fig9 extra arm: gyro bias after a zero-rate calibration at rest (x of the plant's bias)
-    fig9_zeroed_gyro_bias_scale: float = 0.1
+    #: start-up gyro bias averaging at rest (s), as the firmware does before it accepts a route
+    gyro_calibration_s: float = 1.0
     settle_margin_s: float = 3.0
 
     def single_rate(self) -> int:
@@ -158,6 +158,8 @@ class Experiment:
     goal: tuple
     conditions: str
     settings: list = field(default_factory=list)  # (setting, value, why)
+    #: even seeds run on the floor mirrored left<->right (y -> -y), odd seeds as drawn
+    mirror_even_seeds: bool = False
 
     def arm(self, name: str) -> Arm:
         return next(a for a in self.arms if a.name == name)
@@ -179,8 +181,21 @@ def _scenario(cfg: PaperConfig, name: str, length_m: float, speed_mps: float, ac
         "controller": {"mode": mode, "position_hz": position_hz or cfg.position_hz,
                        "rpm_hz": cfg.rpm_hz, "plant_hz": cfg.plant_hz, "uart_baud": cfg.uart_baud},
         "sensors": {"gyro_noise_scale": cfg.gyro_noise_scale, "gyro_bias_scale": cfg.gyro_bias_scale,
-                    "spread_scale": cfg.spread_scale},
+                    "spread_scale": cfg.spread_scale, "gyro_calibration_s": cfg.gyro_calibration_s},
     }
+
+
+def mirrored(sc: dict) -> dict:
+    """The scenario with its floor patches mirrored left <-> right (y -> -y)."""
+    out = copy.deepcopy(sc)
+    for p in out["floor"]["patch"]:
+        p["y_min_m"], p["y_max_m"] = -p["y_max_m"], -p["y_min_m"]
+    return out
+
+
+def arm_scenario(e: "Experiment", a: "Arm", seed: int) -> dict:
+    """The scenario one arm runs for one seed (the same for every arm of the experiment)."""
+    return mirrored(a.scenario) if e.mirror_even_seeds and seed % 2 == 0 else a.scenario
 
 
 def _with_sensors(sc: dict, **sensors) -> dict:
@@ -207,6 +222,9 @@ def _common_settings(cfg: PaperConfig) -> list:
          "comparison drive the same robot"),
         ("gyro noise / bias", f"x{cfg.gyro_noise_scale:g} / x{cfg.gyro_bias_scale:g} of the ADXRS450 datasheet",
          "the sensor the paper used, at its datasheet values"),
+        ("gyro start-up calibration", f"{cfg.gyro_calibration_s:g} s at rest",
+         "what a firmware does before it accepts a route: the robot stands still while the master "
+         "averages the gyro, and subtracts that bias afterwards"),
         ("rates (nested)", f"position {cfg.position_hz} Hz on the master, RPM {cfg.rpm_hz} Hz on the "
          f"slaves, plant {cfg.plant_hz} Hz", "the SIL's defaults: the master's loop with room for the "
          "slip negation, the slaves' loop fast enough that the wheel speed settles within one "
@@ -235,8 +253,8 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
         error_text="|Y - Y_dest| at the end of the run (the paper's error)",
         arms=[Arm("baseline", "open loop (\"manual\": constant drive from the nominal motor model)", "open", s9),
               Arm("improved", "closed position loop (nested, no slip negation)", "nested", s9),
-              Arm("gyro_zeroed", "closed position loop, gyro zeroed at rest before the run", "nested",
-                  _with_sensors(s9, gyro_bias_scale=cfg.fig9_zeroed_gyro_bias_scale), role="alt-improved")],
+              Arm("gyro_uncalibrated", "closed position loop without the start-up gyro calibration", "nested",
+                  _with_sensors(s9, gyro_calibration_s=0.0), role="alt-improved")],
         goal=(cfg.fig9_length_m, 0.0, 0.0),
         conditions=(f"straight {cfg.fig9_length_m:g} m along x at {cfg.fig9_speed_mps:g} m/s "
                     f"(a {cfg.fig9_accel_mps2:g} m/s^2), mu {cfg.floor_mu:g}"),
@@ -251,10 +269,10 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "at constant speed and stops at X_dest; with perfect timing, so only drift is measured"),
             ("closed-loop arm", "nested loops, least squares + gyro heading odometry",
              "the paper's closed loop here has no slip elimination"),
-            ("extra arm: gyro zeroed", f"gyro bias x{cfg.fig9_zeroed_gyro_bias_scale:g}",
-             "not the paper's comparison: what a firmware that averages the gyro at rest for ~1 s before "
-             "moving leaves of the bias (about the noise density, 0.015 deg/s, against the plant's "
-             "0.2 deg/s start-up bias); it shows how much of the closed loop's error is heading drift"),
+            ("extra arm: no gyro calibration", "gyro_calibration_s = 0",
+             "not the paper's comparison (the paper does not say whether it zeroed its gyro): the closed "
+             "loop with the gyro's start-up bias (0.2 deg/s sigma in the plant) left in, to show how much "
+             "of the closed loop's error is heading drift that no position feedback can see"),
         ]))
 
     s10n = _scenario(cfg, "fig10_single_vs_nested", cfg.fig10_length_m, cfg.fig10_speed_mps, cfg.fig10_accel_mps2)
@@ -327,9 +345,14 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "where it brakes, the two moments a wheel needs grip; under one side only, as real slip "
              "happens, and shorter than the wheelbase (0.44 m) so one wheel at a time slips: the "
              "case the paper's method is meant for (it \"works only if a single wheel slips\")"),
+            ("floor side", "odd seeds as drawn, even seeds mirrored left <-> right",
+             "the paper's rule breaks the tie between the two gyro-consistent triplets by the order of "
+             "its equations (9)-(12), which resolves a slipping left wheel correctly and a slipping "
+             "right wheel wrongly (see the finding); alternating the side gives both sides equal weight "
+             "instead of letting the choice of side decide the result"),
             ("third arm", "nested + mecanav's identifier", "shown for reference; it is not part of "
              "the paper's comparison"),
-        ]))
+        ], mirror_even_seeds=True))
     return exps
 
 
@@ -433,7 +456,8 @@ def _job(job, runner=None):
     log, metrics = res.log, dict(res.metrics)
     d = Path(job["tmp_root"]) / job["rel"]
     d.mkdir(parents=True, exist_ok=True)
-    info = {"experiment": job["key"], "arm": job["arm"], "mode": job["mode"], "seed": job["seed"]}
+    info = {"experiment": job["key"], "arm": job["arm"], "mode": job["mode"], "seed": job["seed"],
+            "floor_mirrored": job.get("mirrored", False)}
     outputs.write_json(d / "metrics.json", dict(metrics, run=info))
     outputs.write_text(d / "log.csv", outputs.log_csv_text(log))
     goal = job["goal"]
@@ -450,7 +474,7 @@ def _job(job, runner=None):
     }
     idx = _decimate(t.size)
     out = {
-        "key": job["key"], "arm": job["arm"], "role": job.get("role", ""), "seed": job["seed"], "mode": job["mode"], "rel": job["rel"],
+        "key": job["key"], "arm": job["arm"], "role": job.get("role", ""), "mirrored": job.get("mirrored", False), "seed": job["seed"], "mode": job["mode"], "rel": job["rel"],
         "metrics": metrics, "errors": errs, "wall_s": wall,
         "x": x[idx], "y": y[idx], "t": t[idx], "dist": dist[idx],
         "curves": {k: v[idx] for k, v in curves.items()},
@@ -509,7 +533,8 @@ def make_jobs(exps: list, seeds: list, tmp_root: Path) -> list:
         for a in e.arms:
             for s in seeds:
                 jobs.append({
-                    "key": e.key, "arm": a.name, "seed": s, "mode": a.mode, "scenario": a.scenario,
+                    "key": e.key, "arm": a.name, "seed": s, "mode": a.mode, "scenario": arm_scenario(e, a, s),
+                    "mirrored": bool(e.mirror_even_seeds and s % 2 == 0),
                     "goal": e.goal, "tmp_root": str(tmp_root), "rel": f"runs/{e.key}/{a.name}/seed-{s:03d}",
                     "oscillation": e.key == "fig10_single_vs_nested" and s == seeds[0]
                     and (a.role == "" or a.scenario["controller"]["position_hz"] == min(
@@ -555,6 +580,12 @@ def summarize(exps: list, results: list, seeds: list) -> dict:
             io = [r["errors"]["odom_m"] for r in imp]
             entry["odometry_error_m"] = {"baseline": analysis.mean_std(bo), "improved": analysis.mean_std(io),
                                          "improvement_pct": analysis.improvement_summary(bo, io)}
+            sides = {}
+            for side, flag in (("as_drawn", False), ("mirrored", True)):
+                sides[side] = {arm: analysis.mean_std([r["errors"][e.error] for r in _by(results, e.key, arm)
+                                                       if r["mirrored"] == flag])
+                               for arm in [a.name for a in e.arms]}
+            entry["by_floor_side"] = sides
             # the odometry replay in the nested-loop runs vs the loop's own estimate (same method)
             chk = [abs(r["replay"]["lsq_gyro"] - r["errors"]["odom_m"]) for r in base if "replay" in r]
             if chk:
@@ -764,7 +795,24 @@ def _finding(e: Experiment, s: dict) -> str:
     txt = (f"Measured improvement {p['mean']:.0f} % (95 % CI {p['ci95_low']:.0f} to {p['ci95_high']:.0f} %) "
            f"over {len(s['seeds'])} seeds.")
     if e.paper_improvement_pct is None:
-        return txt + " The paper gives no number for this figure."
+        txt += " The paper gives no number for this figure."
+        x = s.get("extra_arms", {}).get("identifier")
+        if e.key == "fig8_slip_negation" and x:
+            bs = s.get("by_floor_side", {})
+            if bs:
+                a, m = bs["as_drawn"]["improved"], bs["mirrored"]["improved"]
+                txt += (f" The paper's rule gives {_mm(a)} mm on the floor as drawn (the slipping wheels "
+                        f"during the acceleration are left wheels, which its tie-break resolves) and "
+                        f"{_mm(m)} mm on the mirrored floor (right wheels: it negates the wrong one), "
+                        f"against {_mm(bs['as_drawn']['baseline'])} / {_mm(bs['mirrored']['baseline'])} mm "
+                        "without negation.")
+            p = s["improvement_pct"]
+            if p["ci95_low"] <= 0 <= p["ci95_high"]:
+                txt += (" Over both sides it is not measurably better than least squares, with a larger "
+                        "spread: what DESIGN section 3 predicts for the rule implemented literally.")
+            txt += (f" mecanav's identifier in the same loop: {_mm(x['error_m'])} mm "
+                    f"({_pct(x['improvement_pct'])} better than without negation), on both sides alike.")
+        return txt
     if p["ci95_high"] < e.paper_improvement_pct:
         return txt + f" This is below the paper's {e.paper_improvement_pct:.0f} %. " + _why_below(e, s)
     if p["ci95_low"] > e.paper_improvement_pct:
@@ -776,13 +824,13 @@ def _why_below(e: Experiment, s: dict) -> str:
     """Why a result is below the paper's, from the runs' own numbers."""
     ex = s.get("extra_arms", {})
     if e.key == "fig9_open_vs_closed":
-        txt = ("The closed loop's remaining error is heading drift: its odometry takes the heading from "
-               "the gyro, whose start-up bias (0.2 deg/s sigma in the plant, not calibrated away) turns "
-               "into a sideways error that grows with distance and that no position feedback can see. ")
-        z = ex.get("gyro_zeroed")
+        txt = ("The closed loop's remaining error is mostly heading drift: its odometry takes the heading "
+               "from the gyro, and what is left of the gyro's bias turns into a sideways error that grows "
+               "with distance and that no position feedback can see. ")
+        z = ex.get("gyro_uncalibrated")
         if z:
-            txt += (f"With the gyro zeroed at rest before the run the closed loop's error is "
-                    f"{_mm(z['error_m'])} mm and the improvement {_pct(z['improvement_pct'])}. ")
+            txt += (f"Without the start-up calibration the closed loop's error is {_mm(z['error_m'])} mm "
+                    f"and the improvement {_pct(z['improvement_pct'])}. ")
         return txt + ("The open loop drifts only as much as the modelled spread makes it (motor "
                       "constants +-5 %, wheel radius +-0.5 %); the paper's manual run had an operator "
                       "and a real floor, and the paper gives neither its spread nor its run length.")
@@ -795,11 +843,15 @@ def _why_below(e: Experiment, s: dict) -> str:
                "nominal motor model, tuned at its rate) tracks wheel speed almost as well as the fast "
                "RPM loop: the drive's mechanical time constant (~0.15 s) is long against its period, and "
                "both arms then share the same dominant error (the gyro's heading drift). ")
+        slower = sorted(((x["position_hz"], x) for x in ex.values()), reverse=True)
+        if slower:
+            txt += ("Slower single loops (sensitivity rows): " + ", ".join(
+                f"{hz} Hz {_mm(x['error_m'])} mm" for hz, x in slower)
+                + f", against the nested loop's {_mm(s['improved_error_m'])} mm. ")
         if bad:
             hz, x = bad[-1]
-            txt += (f"The slower single loops show where the paper's behaviour appears: down to "
-                    f"{min(ok) if ok else '-'} Hz the single loop stays close to the nested one; at {hz} Hz it "
-                    f"oscillates (close-up figure) and the nested loop is {_pct(x['improvement_pct'])} better. ")
+            txt += (f"The paper's behaviour appears at {hz} Hz: the single loop oscillates (close-up figure) "
+                    f"and the nested loop is {_pct(x['improvement_pct'])} better. ")
         return txt + ("The paper gives neither its loop rates nor its gains; its single loop most likely ran "
                       "much slower than this budget (unoptimised floating point, blocking UART reads) or "
                       "without feedforward.")
@@ -838,12 +890,20 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
                 rp.Para("**Finding.** " + _finding(e, s)))
         if e.key == "fig8_slip_negation":
             o = s["odometry_error_m"]
+            bs = s["by_floor_side"]
             doc.add(rp.Para(
                 f"Odometry error at the end: {_mm(o['baseline'])} mm without, {_mm(o['improved'])} mm "
-                f"with the paper's negation ({_pct(o['improvement_pct'])}). DESIGN section 3 explains "
-                "why the paper's rule cannot do much better than least squares: when one wheel slips, "
-                "two triplets match the gyro (the one without the slipping wheel and the one without "
-                "its diagonal partner), so the rule names the wrong wheel about half the time."))
+                f"with the paper's negation ({_pct(o['improvement_pct'])}). DESIGN section 3: when one "
+                "wheel slips, two triplets match the gyro exactly (the one without the slipping wheel and "
+                "the one without its diagonal partner); the paper's closest-triplet rule then keeps the "
+                "first in its order (9)-(12), i.e. excluding V1 = FL, V2 = RL, V3 = RR, V4 = FR, so it "
+                "negates a slipping left wheel correctly and a slipping right wheel wrongly (the wrong "
+                "triplet carries the whole slip)."),
+                rp.Table(["floor", "seeds"] + [a.label for a in e.arms],
+                         [["as drawn (patches as listed)", "odd"] + [_mm(bs["as_drawn"][a.name]) for a in e.arms],
+                          ["mirrored left <-> right", "even"] + [_mm(bs["mirrored"][a.name]) for a in e.arms]]),
+                rp.Para("Final position error (mm) by floor side: where the paper's rule does well and "
+                        "where its tie-break works against it."))
         for path, (_, cap) in figs.items():
             if path.startswith(f"figures/{e.key}"):
                 doc.add(rp.Figure(path, cap))
@@ -947,6 +1007,8 @@ def run_paper(out_dir, seeds: int = DEFAULT_SEEDS, jobs: int | None = None, cfg:
             for a in e.arms:
                 p = tmp / "runs" / e.key / a.name
                 outputs.write_text(p / "scenario.toml", scenario_toml(a.scenario))
+                if e.mirror_even_seeds:
+                    outputs.write_text(p / "scenario_mirrored.toml", scenario_toml(mirrored(a.scenario)))
             outputs.write_text(tmp / "runs" / e.key / "scenario.toml", scenario_toml(e.arm("improved").scenario))
         summary = summarize(exps, results, seed_list)
         wall = time.perf_counter() - t0
