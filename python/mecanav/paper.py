@@ -811,7 +811,9 @@ def _finding(e: Experiment, s: dict) -> str:
                 txt += (" Over both sides it is not measurably better than least squares, with a larger "
                         "spread: what DESIGN section 3 predicts for the rule implemented literally.")
             txt += (f" mecanav's identifier in the same loop: {_mm(x['error_m'])} mm "
-                    f"({_pct(x['improvement_pct'])} better than without negation), on both sides alike.")
+                    f"({_pct(x['improvement_pct'])} better than without negation)"
+                    + (f"; {_mm(bs['as_drawn']['identifier'])} / {_mm(bs['mirrored']['identifier'])} mm by floor side."
+                       if bs and "identifier" in bs["as_drawn"] else "."))
         return txt
     if p["ci95_high"] < e.paper_improvement_pct:
         return txt + f" This is below the paper's {e.paper_improvement_pct:.0f} %. " + _why_below(e, s)
