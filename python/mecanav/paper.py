@@ -500,6 +500,12 @@ def _progress(total: int, desc: str):
                 mininterval=0.2 if tty else 10.0, leave=tty, dynamic_ncols=True)
 
 
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_jobs(jobs: list, n_workers: int, runner=None, desc: str = "mecanav paper") -> list:
     """Run the jobs, up to ``n_workers`` at once in worker processes, with a progress bar."""
     results = []
@@ -510,16 +516,24 @@ def run_jobs(jobs: list, n_workers: int, runner=None, desc: str = "mecanav paper
                 results.append(_job(j, runner))
                 bar.update(1)
         else:
-            with cf.ProcessPoolExecutor(max_workers=n_workers) as ex:
+            # Workers ignore SIGINT: Ctrl-C reaches the whole process group, and a worker that dies
+            # of KeyboardInterrupt would leave the pool waiting forever. The main process stops
+            # the workers itself and re-raises (the caller's AtomicDir then removes everything).
+            ex = cf.ProcessPoolExecutor(max_workers=n_workers, initializer=_ignore_sigint)
+            futs = []
+            try:
                 futs = [ex.submit(_job, j, runner) for j in jobs]
-                try:
-                    for f in cf.as_completed(futs):
-                        results.append(f.result())
-                        bar.update(1)
-                except BaseException:
-                    for f in futs:
-                        f.cancel()
-                    raise
+                for f in cf.as_completed(futs):
+                    results.append(f.result())
+                    bar.update(1)
+            except BaseException:
+                for f in futs:
+                    f.cancel()
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.terminate()
+                ex.shutdown(wait=True, cancel_futures=True)
+                raise
+            ex.shutdown(wait=True)
     finally:
         bar.close()
     order = {(j["key"], j["arm"], j["seed"]): n for n, j in enumerate(jobs)}

@@ -91,3 +91,29 @@ def test_cli_bad_scenario_key_writes_nothing(tmp_path):
     assert cli.main(["run", str(bad), "--out", str(out)]) == 2
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_ctrl_c_during_the_paper_run_leaves_nothing(tmp_path):
+    """SIGINT to the whole process group (what Ctrl-C does) while the workers run: exit 130 quickly,
+    no report directory, no temporary directory."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "rep"
+    p = subprocess.Popen([sys.executable, "-m", "mecanav.cli", "paper", "--out", str(out), "--seeds", "40",
+                          "--jobs", "2"], start_new_session=True, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(3.0)
+    os.killpg(p.pid, signal.SIGINT)
+    try:
+        _, err = p.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        raise AssertionError("mecanav paper did not stop after Ctrl-C")
+    assert p.returncode == 130, err
+    assert "interrupted" in err
+    assert os.listdir(tmp_path) == []
