@@ -523,6 +523,19 @@ def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, run
 # --------------------------------------------------------------------------------------------
 # Compute: host time per odometry update, measured in this process
 # --------------------------------------------------------------------------------------------
+def _interleaved(fns: Mapping[str, Callable[[int], object]], n: int, rounds: int = 7) -> dict:
+    """ns per call of each fn(i), n calls per round, rounds interleaved (A B C A B C ...) so that a
+    change of machine load hits every candidate alike; the minimum over rounds is kept."""
+    best = {k: math.inf for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t0 = time.perf_counter_ns()
+            for i in range(n):
+                fn(i)
+            best[k] = min(best[k], (time.perf_counter_ns() - t0) / n)
+    return best
+
+
 def _time_loop(fn: Callable[[int], object], n: int, repeats: int = 5) -> float:
     """Best-of-``repeats`` seconds per call of fn(i) over n calls (best = least disturbed by load)."""
     best = math.inf
@@ -534,7 +547,7 @@ def _time_loop(fn: Callable[[int], object], n: int, repeats: int = 5) -> float:
     return best
 
 
-def wpilib_update_ns(n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+def wpilib_update_ns(n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY, *, fns_only: bool = False) -> dict:
     """ns per robotpy-wpimath ``MecanumDriveOdometry.update`` from Python, two figures:
     ``update_only`` (the call with prebuilt Rotation2d / wheel positions: C++ work + pybind11
     call overhead) and ``with_inputs`` (also building those objects from plain floats each tick,
@@ -568,9 +581,8 @@ def wpilib_update_ns(n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY
     def empty(i):
         return None
 
-    base = _time_loop(empty, n)
-    return {"update_only_ns": _time_loop(upd, n), "with_inputs_ns": _time_loop(upd_in, n),
-            "python_call_ns": base}
+    fns = {"update_only_ns": upd, "with_inputs_ns": upd_in, "python_call_ns": empty}
+    return fns if fns_only else _interleaved(fns, n)
 
 
 def cycles_from_json(path: Path = ROOT / "build" / "cycles.json") -> dict | None:
@@ -586,9 +598,10 @@ def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s:
 
     The C benches print human-readable lines; every ``key = number`` / ``key: number`` pair and
     every JSON object line is collected into ``values``."""
-    exe = Path(build_dir) / f"bench_{name}"
-    if not exe.exists():
-        return {"unavailable": f"{exe} not built"}
+    cands = [Path(build_dir) / f"bench_{name}", Path(build_dir) / f"bench_bench_{name}"]
+    exe = next((c for c in cands if c.exists()), None)
+    if exe is None:
+        return {"unavailable": f"{cands[0]} not built"}
     t0 = time.perf_counter()
     p = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout_s)
     out = {"returncode": p.returncode, "wall_s": time.perf_counter() - t0, "stdout": p.stdout[-8000:]}
@@ -637,9 +650,11 @@ def machine_info() -> dict:
 def _fmt(v, spec: str = ".3f") -> str:
     if v is None:
         return "n/a"
-    if isinstance(v, (int, float)):
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
         if isinstance(v, float) and not math.isfinite(v):
             return "n/a"
+        if abs(v) >= 1e5:
+            return f"{v:,.0f}"
         return format(v, spec)
     return str(v)
 
@@ -1032,7 +1047,8 @@ def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
                          "(mecanav: posctl's reference; WPILib: trajectory sample)"}}
 
 
-def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY, *,
+                      fns_only: bool = False) -> dict:
     """ns per ``mn_odom_update`` called from Python through cffi, like :func:`wpilib_update_ns`:
     ``update_only`` (prebuilt input structs: C work + cffi call overhead) and ``with_inputs``
     (also writing the four counts and the gyro rate from Python floats each tick)."""
@@ -1084,7 +1100,8 @@ def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERE
         one.gyro_rate_radps = 0.01
         update(odo, one, 0.01, null)
 
-    return {"update_only_ns": _time_loop(upd, n), "with_inputs_ns": _time_loop(upd_in, n)}
+    fns = {"update_only_ns": upd, "with_inputs_ns": upd_in}
+    return fns if fns_only else _interleaved(fns, n)
 
 
 def callgrind_instructions(mode_index: int, n: int = 2000, exe: Path | None = None) -> float:
@@ -1174,19 +1191,24 @@ def compute_bench(callgrind: bool = True) -> dict:
     counts (callgrind), AVR cycles (build/cycles.json)."""
     rows: list[dict] = []
     out: dict = {"rows": rows}
-    wp = wpilib_update_ns()
+    fns = {f"wpilib/{k}": f for k, f in wpilib_update_ns(fns_only=True).items()}
+    try:
+        for m in ODOM_MODE_INDEX:
+            fns.update({f"{m}/{k}": f for k, f in mecanav_update_ns(m, fns_only=True).items()})
+    except _MISSING as exc:
+        out["mecanav_python"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
+    timed = _interleaved(fns, 20000)
+    wp = {k.split("/", 1)[1]: v for k, v in timed.items() if k.startswith("wpilib/")}
     out["wpilib"] = wp
+    out["timing_method"] = "min over 7 interleaved rounds of 20,000 calls each"
     rows.append({"what": "Python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
                  "kind": "timing (baseline)", "includes": "Python loop + call"})
     rows.append({"what": "WPILib MecanumDriveOdometry.update (Python)", "value": wp["update_only_ns"], "unit": "ns",
                  "kind": "timing, ratio 1.00", "includes": "C++ update + pybind11 call, prebuilt inputs"})
     rows.append({"what": "WPILib update + building its inputs (Python)", "value": wp["with_inputs_ns"],
                  "unit": "ns", "kind": "timing", "includes": "Rotation2d + WheelPositions from floats"})
-    try:
-        mn = {m: mecanav_update_ns(m) for m in ODOM_MODE_INDEX}
-    except _MISSING as exc:
-        out["mecanav_python"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
-    else:
+    if "mecanav_python" not in out:
+        mn = {m: {k.split("/", 1)[1]: v for k, v in timed.items() if k.startswith(m + "/")} for m in ODOM_MODE_INDEX}
         out["mecanav_python"] = mn
         for m, v in mn.items():
             rows.append({"what": f"mecanav mn_odom_update {m} (Python)", "value": v["update_only_ns"], "unit": "ns",
@@ -1256,10 +1278,18 @@ def sim_bench() -> dict:
     rows = out["rows"]
     cp = run_c_bench("plant")
     out["c_bench_plant"] = cp
-    for k, v in sorted(cp.get("values", {}).items()):
-        if isinstance(v, (int, float)):
-            rows.append({"what": f"bench_plant (C): {k}", "value": v, "unit": "", "kind": "C bench",
-                         "notes": "see the bench's own baseline"})
+    pv = cp.get("values", {})
+    plant_rate = pv.get("plant")
+    if isinstance(plant_rate, float):
+        base = pv.get("baseline (rigid body only)")
+        rows.append({"what": "plant substeps per second (bench_plant, C)", "value": plant_rate, "unit": "1/s",
+                     "kind": "timing" + (f", {plant_rate / base:.3f} x the rigid-body-only loop" if base else ""),
+                     "notes": "goal >= 1,000,000; baseline = same run"})
+        if base:
+            rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
+                         "kind": "timing (baseline)", "notes": "same invocation"})
+    elif "unavailable" in cp or pv:
+        out["plant_note"] = cp.get("unavailable", "bench_plant printed no 'plant: N substeps/s' line")
     try:
         from . import sil
 

@@ -141,3 +141,44 @@ def test_slip_naming_counts():
     d = bench.slip_naming(log, named)
     assert d == {"ticks": 4, "ticks_slipping": 3, "ticks_single_wheel": 2, "ticks_multi_wheel": 1,
                  "single_named_right": 1, "false_alarms": 1}
+
+
+def _has_sil():
+    from mecanav import _native
+
+    return hasattr(_native.lib, "mns_set_chassis_command") and _has_odometry()
+
+
+@pytest.mark.skipif(not _has_sil(), reason="SIL not in this build yet")
+def test_replay_of_a_sil_log_reproduces_the_masters_estimate():
+    # The SIL's master runs lsq-gyro odometry on the counts and gyro it logs: replaying the log
+    # through mecanav's core and through WPILib must land on the master's own final estimate.
+    # Not to the last bit: the master skips a tick when a slave frame is late and integrates the
+    # two ticks' counts at once; the replay takes a zero step and then the double one. Over 6 m
+    # that differs by micrometres; a wrong conversion (counts, wheel order, gyro) by centimetres.
+    from mecanav import sil
+
+    r = sil.run(str(bench.SCENARIO_DIR / "patch_one_side.toml"), mode="nested", seed=4)
+    inp = bench.OdomInputs.from_log(r.log, bench.geometry_from_result(r))
+    est = (float(r.log["x_est"][-1]), float(r.log["y_est"][-1]))
+    for m in ("lsq-gyro", "wpilib"):
+        f = bench.mecanav_odometry(inp, "lsq-gyro") if m == "lsq-gyro" else bench.wpilib_odometry(inp)
+        assert math.hypot(f[0] - est[0], f[1] - est[1]) < 1e-4, m
+
+
+@pytest.mark.skipif(not _has_sil(), reason="SIL not in this build yet")
+def test_tracking_rows_are_means_of_the_runs():
+    res = bench.tracking_bench(workers=1, seeds=(1, 2), speeds=(1.5,), routes=("straight_4m",))
+    assert len(res["runs"]) == 4
+    for c in ("mecanav", "wpilib"):
+        runs = [r for r in res["runs"] if r["controller"] == c]
+        row = next(r for r in res["rows"] if r["controller"] == c)
+        assert row["final_error_m"] == pytest.approx(np.mean([r["final_error_m"] for r in runs]))
+        assert row["time_to_arrive_s"] == pytest.approx(np.mean([r["time_to_arrive_s"] for r in runs]))
+        assert row["arrived"] == "2/2"
+        # 4 m at 1.5 m/s with a = 2 m/s^2 takes 4/1.5 + 1.5/2 = 3.4 s at best
+        assert 3.4 - 0.6 < row["time_to_arrive_s"] < 3.4 + 2.0
+    # the two arms really are different controllers
+    a = [r["rms_ref_error_m"] for r in res["runs"] if r["controller"] == "mecanav"]
+    b = [r["rms_ref_error_m"] for r in res["runs"] if r["controller"] == "wpilib"]
+    assert a != b
