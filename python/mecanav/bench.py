@@ -524,15 +524,18 @@ def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, run
 # Compute: host time per odometry update, measured in this process
 # --------------------------------------------------------------------------------------------
 def _interleaved(fns: Mapping[str, Callable[[int], object]], n: int, rounds: int = 7) -> dict:
-    """ns per call of each fn(i), n calls per round, rounds interleaved (A B C A B C ...) so that a
-    change of machine load hits every candidate alike; the minimum over rounds is kept."""
+    """CPU ns of this thread per call of each fn(i), n calls per round, rounds interleaved
+    (A B C A B C ...) so that a change of machine load hits every candidate alike; the minimum
+    over rounds is kept. CPU time, not wall time: time spent descheduled on the shared machine
+    does not count (cache and frequency effects of the load still do)."""
     best = {k: math.inf for k in fns}
+    clock = time.thread_time_ns
     for _ in range(rounds):
         for k, fn in fns.items():
-            t0 = time.perf_counter_ns()
+            t0 = clock()
             for i in range(n):
                 fn(i)
-            best[k] = min(best[k], (time.perf_counter_ns() - t0) / n)
+            best[k] = min(best[k], (clock() - t0) / n)
     return best
 
 
@@ -593,7 +596,36 @@ def cycles_from_json(path: Path = ROOT / "build" / "cycles.json") -> dict | None
         return None
 
 
-def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s: float = 300) -> dict:
+def area_json(filename: str, bench_name: str, json_args: Sequence[str], build: Path = ROOT / "build") -> dict:
+    """The JSON another area's bench target wrote into build/ (``make bench`` runs those targets
+    first, in the same invocation). Without the file, the bench executable is run here with
+    ``json_args + [tmpfile]``. Returns the JSON plus ``source``."""
+    import tempfile
+
+    path = Path(build) / filename
+    if path.exists():
+        try:
+            d = json.loads(path.read_text())
+            d["source"] = f"{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path} (written " \
+                          f"{_dt.datetime.fromtimestamp(path.stat().st_mtime, _dt.timezone.utc):%Y-%m-%d %H:%M:%S} UTC)"
+            return d
+        except (OSError, ValueError):
+            pass
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d) / filename
+        r = run_c_bench(bench_name, args=[*json_args, str(tmp)])
+        if "unavailable" in r:
+            return r
+        try:
+            out = json.loads(tmp.read_text())
+        except (OSError, ValueError):
+            return {"unavailable": f"bench_{bench_name} wrote no JSON", "stdout": r.get("stdout", "")}
+        out["source"] = f"bench_{bench_name} run by mecanav bench"
+        return out
+
+
+def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s: float = 300,
+                args: Sequence[str] = ()) -> dict:
     """Run a host bench executable ``bench_<name>`` and return its stdout (and parsed numbers).
 
     The C benches print human-readable lines; every ``key = number`` / ``key: number`` pair and
@@ -603,7 +635,7 @@ def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s:
     if exe is None:
         return {"unavailable": f"{cands[0]} not built"}
     t0 = time.perf_counter()
-    p = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout_s)
+    p = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout_s)
     out = {"returncode": p.returncode, "wall_s": time.perf_counter() - t0, "stdout": p.stdout[-8000:]}
     out["values"] = parse_bench_output(p.stdout)
     return out
@@ -1200,30 +1232,30 @@ def compute_bench(callgrind: bool = True) -> dict:
     timed = _interleaved(fns, 20000)
     wp = {k.split("/", 1)[1]: v for k, v in timed.items() if k.startswith("wpilib/")}
     out["wpilib"] = wp
-    out["timing_method"] = "min over 7 interleaved rounds of 20,000 calls each"
+    out["timing_method"] = "thread CPU time, min over 7 interleaved rounds of 20,000 calls each"
     rows.append({"what": "Python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
-                 "kind": "timing (baseline)", "includes": "Python loop + call"})
+                 "kind": "CPU timing (baseline)", "includes": "Python loop + call"})
     rows.append({"what": "WPILib MecanumDriveOdometry.update (Python)", "value": wp["update_only_ns"], "unit": "ns",
-                 "kind": "timing, ratio 1.00", "includes": "C++ update + pybind11 call, prebuilt inputs"})
+                 "kind": "CPU timing, ratio 1.00", "includes": "C++ update + pybind11 call, prebuilt inputs"})
     rows.append({"what": "WPILib update + building its inputs (Python)", "value": wp["with_inputs_ns"],
-                 "unit": "ns", "kind": "timing", "includes": "Rotation2d + WheelPositions from floats"})
+                 "unit": "ns", "kind": "CPU timing, ratio 1.00", "includes": "Rotation2d + WheelPositions from floats"})
     if "mecanav_python" not in out:
         mn = {m: {k.split("/", 1)[1]: v for k, v in timed.items() if k.startswith(m + "/")} for m in ODOM_MODE_INDEX}
         out["mecanav_python"] = mn
         for m, v in mn.items():
             rows.append({"what": f"mecanav mn_odom_update {m} (Python)", "value": v["update_only_ns"], "unit": "ns",
-                         "kind": f"timing, ratio {v['update_only_ns'] / wp['update_only_ns']:.2f} vs WPILib",
+                         "kind": f"CPU timing, ratio {v['update_only_ns'] / wp['update_only_ns']:.2f} vs WPILib",
                          "includes": "C update + cffi call, prebuilt inputs"})
         for m, v in mn.items():
             rows.append({"what": f"mecanav {m} + writing inputs (Python)", "value": v["with_inputs_ns"], "unit": "ns",
-                         "kind": f"timing, ratio {v['with_inputs_ns'] / wp['with_inputs_ns']:.2f} vs WPILib",
+                         "kind": f"CPU timing, ratio {v['with_inputs_ns'] / wp['with_inputs_ns']:.2f} vs WPILib",
                          "includes": "counts + gyro set from Python each tick"})
-    c = run_c_bench("odometry")
+    c = area_json("bench_odometry.json", "odometry", ["--json"])
     out["c_bench_odometry"] = c
-    for k, v in sorted(c.get("values", {}).items()):
-        if isinstance(v, (int, float)) and ("ns" in k or "ratio" in k):
-            rows.append({"what": f"bench_odometry (C): {k}", "value": v, "unit": "ns" if "ns" in k and "ratio" not in k else "",
-                         "kind": "timing / ratio (C bench)", "includes": "C only, no Python"})
+    for m, v in (c.get("modes") or {}).items():
+        rows.append({"what": f"bench_odometry (C): {m}", "value": v.get("ns_per_update"), "unit": "ns",
+                     "kind": f"timing, ratio {v.get('ratio_vs_wheels', float('nan')):.2f} vs wheels (same run)",
+                     "includes": "C only, incl. report"})
     instr: dict = {} if callgrind else {"unavailable": "callgrind counts not requested"}
     for m, idx in (ODOM_MODE_INDEX.items() if callgrind else ()):
         try:
@@ -1290,6 +1322,19 @@ def sim_bench() -> dict:
                          "kind": "timing (baseline)", "notes": "same invocation"})
     elif "unavailable" in cp or pv:
         out["plant_note"] = cp.get("unavailable", "bench_plant printed no 'plant: N substeps/s' line")
+    sj = ROOT / "build" / "bench-sil.json"
+    if sj.exists():
+        try:
+            d = json.loads(sj.read_text())
+        except ValueError:
+            d = None
+        if d and "sil_rtf" in d:
+            out["sil_area_bench"] = d
+            rows.append({"what": f"SIL real-time factor, {d.get('scenario')} (bench/sil_rtf.py, wall)", "value": d["sil_rtf"],
+                         "unit": "x", "kind": f"timing, {d.get('ratio_sil_vs_plant', float('nan')):.2f} x plant alone",
+                         "notes": f"goal >= 200x; CPU-time RTF {d.get('sil_rtf_cpu', float('nan')):.0f}x"})
+            rows.append({"what": "baseline: plant alone, same substep and simulated time", "value": d.get("plant_alone_rtf"),
+                         "unit": "x", "kind": "timing (baseline)", "notes": "same invocation (bench-sil)"})
     try:
         from . import sil
 
@@ -1301,9 +1346,9 @@ def sim_bench() -> dict:
                 best = r if best is None or r.metrics["sim_realtime_factor"] > best.metrics["sim_realtime_factor"] else best
             rtf[mode] = {"rtf": best.metrics["sim_realtime_factor"], "sim_s": best.metrics["duration_s"],
                          "wall_s": best.wall_time_s}
-            rows.append({"what": f"SIL real-time factor, default scenario, {mode}", "value": rtf[mode]["rtf"],
+            rows.append({"what": f"SIL RTF via mecanav.sil.run, default scenario, {mode}", "value": rtf[mode]["rtf"],
                          "unit": "x", "kind": "timing (best of 3)",
-                         "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; goal >= 200x"})
+                         "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; incl. Python chunking"})
         out["sil"] = rtf
     except _MISSING as exc:
         out["sil"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
