@@ -74,6 +74,7 @@ def test_identifier_names_wheel_when_torques_agree(v, a, k, mag):
     w = wg.copy()
     slip = math.copysign(mag, demand[k])
     w[k] += slip
+    assume(abs(w[k]) < 0.9 * slip_synth.W_FREE)  # nor spin a slipping wheel beyond it
     current = np.clip(demand / np.max(np.abs(demand)), -1, 1)
     current[k] = math.copysign(0.4, slip)
     duty = np.clip(w / slip_synth.W_FREE + slip_synth.RI_OVER_V * current, -1, 1)
