@@ -6,6 +6,8 @@
 #define MECANAV_MN_MATH_H
 
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 #include "mecanav/mn_types.h"
 
 #if MN_REAL_IS_FLOAT
@@ -28,8 +30,21 @@ static inline mn_real_t mn_fmod(mn_real_t x, mn_real_t y) { return fmod(x, y); }
 
 #define MN_PI MN_R(3.14159265358979323846)
 
-/* True when x is neither NaN nor infinite (works for float and double without isfinite()). */
-static inline int mn_is_finite(mn_real_t x) { return (x - x) == (x - x) && x == x; }
+/* True when x is neither NaN nor infinite: the IEEE-754 exponent field is not all ones. Looking
+ * at the bits costs a few integer instructions; on the AVR the arithmetic test (x - x == x - x)
+ * was a soft-float subtraction and two comparisons, ~300 cycles per call. */
+static inline int mn_is_finite(mn_real_t x)
+{
+#if MN_REAL_IS_FLOAT
+    uint32_t b;
+    memcpy(&b, &x, sizeof b);
+    return (b & UINT32_C(0x7F800000)) != UINT32_C(0x7F800000);
+#else
+    uint64_t b;
+    memcpy(&b, &x, sizeof b);
+    return (b & UINT64_C(0x7FF0000000000000)) != UINT64_C(0x7FF0000000000000);
+#endif
+}
 
 /* Wrap an angle to [-pi, pi). */
 static inline mn_real_t mn_wrap_angle(mn_real_t a)

@@ -5,6 +5,7 @@
 #include <stddef.h>
 #include <string.h>
 #include <math.h>
+#include <stdlib.h>
 #include <cmocka.h>
 
 #include "mecanav/pid.h"
@@ -295,6 +296,144 @@ static void test_closed_loop_first_order_motor(void **state)
     assert_true(fabs(w - sp) < 1e-3 * sp);
 }
 
+/* ---- fixed-point variant against the float law ------------------------------------------- */
+
+/* Encoder speed counts over an 8 ms window of a 512-line x4 encoder on a 15:1 gearhead:
+ * one count = 2 pi / (2048 * 15) rad of wheel per 8 ms. Output: PWM TOP 799 -> 1/799 duty. */
+#define SL (2 * 3.14159265358979323846 / (2048.0 * 15.0) / 0.008)
+#define OL (1.0 / 799.0)
+
+static mn_pid_config_t q_cfg(void)
+{
+    mn_pid_config_t c = base_cfg();
+    c.kp = 0.02;
+    c.ki = 0.5;
+    c.kd = 0.0002;
+    c.d_filter_tau_s = 0.003; /* alpha = 0.001 / 0.004 = 1/4 exactly: a power of two */
+    c.kff = 0.019;
+    c.kfriction = 0.03;
+    c.friction_deadband_radps = 0.2;
+    c.integral_max = 0.4;
+    c.slew_per_s = 40;
+    return c;
+}
+
+static void test_pidq_init_and_errors(void **state)
+{
+    (void)state;
+    mn_pidq_t q;
+    memset(&q, 0x5A, sizeof q);
+    mn_pidq_t before = q;
+    mn_pid_config_t c = q_cfg();
+    mn_pidq_scale_t sc = {SL, OL};
+    assert_int_equal(mn_pidq_init(NULL, &c, &sc, 0.001), MN_ERR_NULL);
+    assert_int_equal(mn_pidq_init(&q, &c, NULL, 0.001), MN_ERR_NULL);
+    assert_int_equal(mn_pidq_init(&q, &c, &sc, 0), MN_ERR_RANGE);
+    assert_int_equal(mn_pidq_init(&q, &c, &sc, NAN), MN_ERR_NONFINITE);
+    mn_pidq_scale_t bad = {0, OL};
+    assert_int_equal(mn_pidq_init(&q, &c, &bad, 0.001), MN_ERR_RANGE);
+    bad.speed_lsb_radps = SL;
+    bad.output_lsb = 1e-4; /* +-1 duty = +-10000 LSB > 8191 */
+    assert_int_equal(mn_pidq_init(&q, &c, &bad, 0.001), MN_ERR_RANGE);
+    mn_pid_config_t tiny = c;
+    tiny.ki = 1e-7; /* ki dt in LSB/LSB far below 2^-16 * 8 */
+    assert_int_equal(mn_pidq_init(&q, &tiny, &sc, 0.001), MN_ERR_RANGE);
+    mn_pid_config_t neg = c;
+    neg.kp = -1;
+    assert_int_equal(mn_pidq_init(&q, &neg, &sc, 0.001), MN_ERR_RANGE);
+    assert_memory_equal(&q, &before, sizeof q);
+
+    assert_int_equal(mn_pidq_init(&q, &c, &sc, 0.001), MN_OK);
+    /* kd/dt = 0.2 duty per rad/s -> 0.2 * SL * 799 = 4.085 LSB/LSB, the largest gain:
+     * gains are kept <= 8191: 4.085 * 2^11 = 8366 > 8191, 4.085 * 2^10 = 4183 -> shift 10 */
+    assert_int_equal(q.shift, 10);
+    assert_int_equal(q.d_shift, 2);
+    /* the smallest gain, ki dt = 0.5 * 0.001 * SL * 799 * 2^10 = 10.46 -> 10: the largest error */
+    const double gi = 0.5 * 0.001 * SL / OL * 1024;
+    assert_int_equal(q.ki_q, 10);
+    assert_double_equal(q.gain_error_max, fabs(10 - gi) / gi, 1e-6);
+    int16_t l = 0;
+    assert_int_equal(mn_pidq_speed_lsb(&sc, 10 * SL + 0.4 * SL, &l), MN_OK);
+    assert_int_equal(l, 10);
+    assert_int_equal(mn_pidq_speed_lsb(&sc, -10.6 * SL, &l), MN_OK);
+    assert_int_equal(l, -11);
+    assert_int_equal(mn_pidq_speed_lsb(&sc, 1e9, &l), MN_OK);
+    assert_int_equal(l, 32767);
+    assert_int_equal(mn_pidq_speed_lsb(&sc, NAN, &l), MN_ERR_NONFINITE);
+}
+
+/* Open loop, random inputs inside the limits: the fixed-point output follows the float one to
+ * within rounding (half an LSB) plus the gains' rounding error on the terms. */
+static void test_pidq_matches_float_open_loop(void **state)
+{
+    (void)state;
+    mn_pid_config_t c = q_cfg();
+    c.out_min = -8;
+    c.out_max = 8; /* wide: no clamp, isolates the arithmetic */
+    c.slew_per_s = 0;
+    c.integral_max = 8;
+    const mn_pidq_scale_t sc = {SL, 1.0 / 1000.0};
+    mn_pidq_t q;
+    mn_pid_t pid;
+    assert_int_equal(mn_pidq_init(&q, &c, &sc, 0.001), MN_OK);
+    assert_int_equal(mn_pid_init(&pid, &c), MN_OK);
+    unsigned seed = 12345;
+    int16_t sp = 200, meas = 180;
+    double worst = 0;
+    for (int k = 0; k < 3000; ++k) {
+        seed = seed * 1103515245u + 12345u;
+        meas = (int16_t)(meas + (int)((seed >> 16) % 21) - 10);
+        if (k % 500 == 0) {
+            sp = (int16_t)(-300 + (int)((seed >> 8) % 600));
+        }
+        int16_t uq = mn_pidq_step(&q, sp, meas);
+        mn_real_t uf;
+        assert_int_equal(mn_pid_step(&pid, sp * SL, meas * SL, 0.001, &uf), MN_OK);
+        double uf_lsb = uf / sc.output_lsb;
+        double terms = (fabs(pid.last_p) + fabs(pid.integral) + fabs(pid.last_d) + fabs(pid.last_ff)) / sc.output_lsb;
+        double tol = 1.0 + 2 * q.gain_error_max * terms;
+        worst = fmax(worst, fabs(uq - uf_lsb));
+        if (!(fabs(uq - uf_lsb) <= tol)) {
+            fail_msg("step %d: fixed %d LSB, float %.3f LSB, tol %.3f", k, uq, uf_lsb, tol);
+        }
+    }
+    assert_true(worst > 0); /* the comparison saw rounding, it is not comparing a copy */
+}
+
+/* Closed loop on the first-order motor at 1 kHz with clamp and slew: both reach the setpoint
+ * and their speed traces stay close. */
+static void test_pidq_closed_loop_motor(void **state)
+{
+    (void)state;
+    const double K = 52.0, T = 0.05, dt = 0.001, a = exp(-dt / T);
+    mn_pid_config_t c = q_cfg();
+    const mn_pidq_scale_t sc = {SL, OL};
+    mn_pidq_t q;
+    mn_pid_t pid;
+    assert_int_equal(mn_pidq_init(&q, &c, &sc, dt), MN_OK);
+    assert_int_equal(mn_pid_init(&pid, &c), MN_OK);
+    double wq = 0, wf = 0, max_diff = 0;
+    int16_t sp_lsb;
+    assert_int_equal(mn_pidq_speed_lsb(&sc, 30.0, &sp_lsb), MN_OK);
+    int16_t prev_out = 0;
+    for (int k = 0; k < 1500; ++k) {
+        /* measurement quantised to speed counts, as the firmware would see it */
+        int16_t m_lsb = (int16_t)lround(wq / SL);
+        int16_t uq = mn_pidq_step(&q, sp_lsb, m_lsb);
+        assert_true(abs(uq - prev_out) <= (int)ceil(40 * dt / OL) + 1); /* slew: 40 duty/s */
+        assert_true(uq <= 799 && uq >= -799);
+        prev_out = uq;
+        mn_real_t uf;
+        assert_int_equal(mn_pid_step(&pid, sp_lsb * SL, lround(wf / SL) * SL, dt, &uf), MN_OK);
+        wq = a * wq + (1 - a) * K * (uq * OL);
+        wf = a * wf + (1 - a) * K * uf;
+        max_diff = fmax(max_diff, fabs(wq - wf));
+    }
+    assert_true(fabs(wq - sp_lsb * SL) < 2 * SL); /* within two speed counts */
+    assert_true(fabs(wf - sp_lsb * SL) < 2 * SL);
+    assert_true(max_diff < 0.5);                   /* rad/s, over the whole transient */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -308,6 +447,9 @@ int main(void)
         cmocka_unit_test(test_anti_windup),
         cmocka_unit_test(test_bad_input_leaves_state),
         cmocka_unit_test(test_closed_loop_first_order_motor),
+        cmocka_unit_test(test_pidq_init_and_errors),
+        cmocka_unit_test(test_pidq_matches_float_open_loop),
+        cmocka_unit_test(test_pidq_closed_loop_motor),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
