@@ -1,0 +1,389 @@
+/*
+ * firmware/master/master.c - ATmega2560 master: position loop (the paper's upper layer).
+ *
+ * Every 10 ms tick (Timer1), with marker PA0 high around steps 1..6 (the "position loop"):
+ *   1. gyro: the ADXRS450 answer to the previous tick's command (adxrs450.c checks parity,
+ *      status and fault bits; a rejected frame makes this update wheels-only), next command sent.
+ *   2. wheel counts from the slaves' latest status frames (FL, FR from slave 0; RL, RR from 1).
+ *   3. odometry (core mn_odom_update, mode selectable by the host) with the RPM setpoints and
+ *      motor commands as slip evidence.
+ *   4. position controller (core mn_posctl_step) -> four wheel setpoints in rad/s.
+ *   5. one setpoint frame to each slave (enable = 0 when stopped or a slave is lost).
+ *   6. overrun check: the next tick already due -> overrun counted and reported.
+ * Then, outside the measured loop: decode the slaves' status frames and host commands (each
+ * acknowledged with MASTER_ACK), and send MASTER_TELEMETRY every telemetry period (default
+ * 50 ms, HOST_SET_TELEMETRY changes it). Counters for tools: fw_diag (diag.h).
+ * Host commands (docs/protocol.md): SET_GOAL / SET_WAYPOINTS store the path (and replace it at
+ * once while running), START (odometry mode) starts it from the current pose, STOP stops.
+ */
+#include <stddef.h>
+
+#include "adxrs450.h"
+#include "diag.h"
+#include "fwlink.h"
+#include "hal/hal.h"
+#include "master_config.h"
+#include "mecanav/kinematics.h"
+#include "mecanav/odometry.h"
+#include "mecanav/posctl.h"
+
+typedef struct master {
+    mn_kinematics_t kin;
+    mn_odometry_t odom;
+    mn_posctl_t pc;
+    mn_odom_report_t rep;
+    mn_posctl_output_t out;
+    bool odom_ready;
+    uint8_t odom_mode;
+    /* slaves */
+    fw_link_t slink[2];
+    mn_msg_slave_status_t st[2];
+    bool st_fresh[2];
+    uint8_t st_age[2];
+    bool slave_lost[2];
+    mn_real_t wheel_sp[MN_WHEEL_COUNT];
+    /* gyro */
+    uint8_t gyro_frames;
+    bool gyro_valid;
+    mn_real_t gyro_radps;
+    /* host */
+    fw_link_t host;
+    mn_pose2d_t path[MN_POSCTL_MAX_WAYPOINTS];
+    uint8_t path_count;
+    bool running;
+    uint16_t telemetry_period_ticks; /* 0 = off */
+    uint16_t telemetry_div;
+    uint32_t t_ms;
+    uint8_t flags; /* MN_TELEM_* latched until reported */
+    mn_proto_msg_t msg; /* one message buffer (the union is ~200 B) */
+} master_t;
+
+master_t g_master;
+fw_diag_t fw_diag; /* read by name by the harnesses (diag.h) */
+#define g g_master
+
+static void gyro_step(void)
+{
+    uint32_t rx;
+    if (hal_spi_poll32(&rx)) {
+        if (g.gyro_frames < ADX_STARTUP_FRAMES) {
+            g.gyro_frames++; /* answers to the CHK start-up sequence: not rate data */
+            g.gyro_valid = false;
+        } else {
+            uint8_t bits;
+            mn_real_t rate = 0;
+            adx_result_t r = adx_parse(rx, &rate, &bits);
+            if (r == ADX_OK) {
+                g.gyro_radps = rate;
+                g.gyro_valid = true;
+                fw_diag.gyro_bad_run = 0;
+                fw_diag.gyro_ok++;
+            } else {
+                g.gyro_valid = false;
+                fw_diag.gyro_rejects++;
+                if (r == ADX_ERR_PARITY) {
+                    fw_diag.gyro_parity++;
+                }
+                if (fw_diag.gyro_bad_run < UINT16_MAX) {
+                    fw_diag.gyro_bad_run++;
+                }
+                g.flags |= MN_TELEM_GYRO_FAULT;
+            }
+        }
+    } else {
+        g.gyro_valid = false; /* no answer this tick (SPI still busy): do not reuse the old rate */
+    }
+    (void)hal_spi_start32(adx_command(g.gyro_frames < ADX_STARTUP_FRAMES / 2u));
+}
+
+static void position_loop(void)
+{
+    gyro_step();
+
+    bool slaves_ok = true;
+    for (uint8_t s = 0; s < 2; s++) {
+        if (g.st_fresh[s]) {
+            g.st_fresh[s] = false;
+            g.st_age[s] = 0;
+        } else if (g.st_age[s] < 255u) {
+            g.st_age[s]++;
+        }
+        if (g.st_age[s] > MST_SLAVE_TIMEOUT_TICKS) {
+            slaves_ok = false;
+            g.flags |= MN_TELEM_SLAVE_TIMEOUT;
+            if (!g.slave_lost[s]) {
+                g.slave_lost[s] = true;
+                fw_diag.slave_timeouts[s]++;
+            }
+        } else {
+            g.slave_lost[s] = false;
+        }
+    }
+
+    mn_odom_input_t in;
+    in.counts[MN_WHEEL_FL] = g.st[0].counts[0];
+    in.counts[MN_WHEEL_FR] = g.st[0].counts[1];
+    in.counts[MN_WHEEL_RL] = g.st[1].counts[0];
+    in.counts[MN_WHEEL_RR] = g.st[1].counts[1];
+    in.gyro_rate_radps = g.gyro_radps;
+    in.gyro_valid = g.gyro_valid;
+    for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
+        in.setpoint_radps[w] = g.wheel_sp[w];
+    }
+    in.motor_cmd[MN_WHEEL_FL] = g.st[0].command[0];
+    in.motor_cmd[MN_WHEEL_FR] = g.st[0].command[1];
+    in.motor_cmd[MN_WHEEL_RL] = g.st[1].command[0];
+    in.motor_cmd[MN_WHEEL_RR] = g.st[1].command[1];
+    in.setpoint_valid = g.running;
+    in.motor_cmd_valid = true;
+
+    if (!g.odom_ready) {
+        if (g.st_age[0] == 0 && g.st_age[1] == 0) {
+            mn_odom_config_t oc;
+            mn_pose2d_t zero = {0, 0, 0};
+            (void)mn_odom_config_default(&oc);
+            oc.mode = g.odom_mode;
+            oc.encoder.counts_per_turn = MST_ENC_LINES;
+            oc.encoder.decoding = MST_ENC_DECODING;
+            oc.encoder.gear_ratio = MST_GEAR_RATIO;
+            g.odom_ready = mn_odom_init(&g.odom, &g.kin, &oc, in.counts, &zero) == MN_OK;
+        }
+    } else {
+        hal_mark(1, true);
+        (void)mn_odom_update(&g.odom, &in, MST_DT_S, &g.rep);
+        hal_mark(1, false);
+    }
+
+    if (!slaves_ok && g.running) {
+        (void)mn_posctl_stop(&g.pc);
+        g.running = false;
+    }
+    mn_pose2d_t pose = {0, 0, 0};
+    if (g.odom_ready) {
+        (void)mn_odom_get_pose(&g.odom, &pose);
+    }
+    bool enable = false;
+    hal_mark(2, true);
+    bool stepped = g.running && mn_posctl_step(&g.pc, &pose, MST_DT_S, &g.out) == MN_OK;
+    hal_mark(2, false);
+    if (stepped) {
+        enable = true;
+        for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
+            g.wheel_sp[w] = g.out.wheels.w_radps[w];
+        }
+    } else {
+        for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
+            g.wheel_sp[w] = 0;
+        }
+    }
+
+    g.msg.type = MN_MSG_SLAVE_SETPOINT;
+    for (uint8_t s = 0; s < 2; s++) {
+        mn_msg_slave_setpoint_t *sp = &g.msg.u.setpoint;
+        sp->w_radps[0] = g.wheel_sp[2 * s];
+        sp->w_radps[1] = g.wheel_sp[2 * s + 1];
+        /* stopped: brake (holds the robot); running: RPM loops on */
+        sp->flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
+        uint8_t frame[24]; /* setpoint: 17 B on the wire */
+        uint8_t n = fw_link_encode(&g.slink[s], &g.msg, frame, sizeof frame);
+        (void)hal_uart_write(s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART, frame, n);
+    }
+}
+
+static mn_status_t start_path(void)
+{
+    mn_pose2d_t pose = {0, 0, 0};
+    if (!g.odom_ready) {
+        return MN_ERR_STATE; /* no odometry yet: the slaves have not answered */
+    }
+    (void)mn_odom_get_pose(&g.odom, &pose);
+    if (g.path_count == 0) {
+        return MN_ERR_STATE;
+    }
+    mn_status_t st = mn_posctl_set_path(&g.pc, &pose, g.path, g.path_count);
+    if (st == MN_OK) {
+        g.running = true;
+    }
+    return st;
+}
+
+/* Apply one host command; returns the status acknowledged to the host. */
+static mn_status_t host_command(const mn_proto_msg_t *m)
+{
+    switch (m->type) {
+    case MN_MSG_HOST_SET_GOAL:
+        g.path[0] = m->u.set_goal.goal;
+        g.path_count = 1;
+        return g.running ? start_path() : MN_OK;
+    case MN_MSG_HOST_SET_WAYPOINTS:
+        if (m->u.waypoints.count < 1 || m->u.waypoints.count > MN_POSCTL_MAX_WAYPOINTS) {
+            return MN_ERR_RANGE;
+        }
+        for (uint8_t i = 0; i < m->u.waypoints.count; i++) {
+            g.path[i] = m->u.waypoints.wp[i];
+        }
+        g.path_count = m->u.waypoints.count;
+        return g.running ? start_path() : MN_OK;
+    case MN_MSG_HOST_START:
+        if (m->u.start.odom_mode >= MN_ODOM_MODE_COUNT) {
+            return MN_ERR_RANGE;
+        }
+        g.odom_mode = m->u.start.odom_mode;
+        if (g.odom_ready) {
+            (void)mn_odom_set_mode(&g.odom, (mn_odom_mode_t)g.odom_mode);
+        }
+        return start_path();
+    case MN_MSG_HOST_STOP:
+        (void)mn_posctl_stop(&g.pc);
+        g.running = false;
+        return MN_OK;
+    case MN_MSG_HOST_SET_TELEMETRY:
+        g.telemetry_period_ticks = (uint16_t)((m->u.telemetry_cfg.period_ms + 9u) / 10u);
+        return MN_OK;
+    default:
+        return MN_ERR_STATE; /* not a host command */
+    }
+}
+
+static void send_host(void)
+{
+    uint8_t frame[80]; /* telemetry: 76 B on the wire */
+    uint8_t n = fw_link_encode(&g.host, &g.msg, frame, sizeof frame);
+    if (n > 0) {
+        (void)hal_uart_write(HAL_MST_HOST_UART, frame, n);
+    }
+}
+
+static void service_links(void)
+{
+    for (uint8_t s = 0; s < 2; s++) {
+        int16_t c;
+        uint8_t port = s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART;
+        while ((c = hal_uart_getc(port)) >= 0) {
+            mn_proto_result_t r = fw_link_push(&g.slink[s], (uint8_t)c, &g.msg);
+            if (r == MN_PROTO_MSG && g.msg.type == MN_MSG_SLAVE_STATUS) {
+                g.st[s] = g.msg.u.status;
+                g.st_fresh[s] = true;
+                fw_diag.slave_status[s]++;
+                if (g.msg.u.status.faults & ~MN_FAULT_WATCHDOG) {
+                    g.flags |= MN_TELEM_SLAVE_FAULT; /* watchdog = braked while stopped: normal */
+                }
+            } else if (r >= MN_PROTO_ERR_COBS) {
+                fw_diag.slave_rejects[s]++;
+            }
+        }
+    }
+    int16_t c;
+    while ((c = hal_uart_getc(HAL_MST_HOST_UART)) >= 0) {
+        mn_proto_result_t r = fw_link_push(&g.host, (uint8_t)c, &g.msg);
+        if (r == MN_PROTO_MSG) {
+            uint8_t seq = g.msg.seq, type = g.msg.type;
+            mn_status_t st = host_command(&g.msg);
+            fw_diag.host_cmds++;
+            g.msg.type = MN_MSG_MASTER_ACK;
+            g.msg.u.ack.acked_seq = seq;
+            g.msg.u.ack.acked_type = type;
+            g.msg.u.ack.status = (uint8_t)st;
+            send_host();
+        } else if (r >= MN_PROTO_ERR_COBS) {
+            fw_diag.host_rejects++;
+        }
+    }
+}
+
+static void send_telemetry(void)
+{
+    mn_msg_telemetry_t *t = &g.msg.u.telemetry;
+    g.msg.type = MN_MSG_MASTER_TELEMETRY;
+    t->t_ms = g.t_ms;
+    t->pose.x_m = t->pose.y_m = t->pose.theta_rad = 0;
+    if (g.odom_ready) {
+        (void)mn_odom_get_pose(&g.odom, &t->pose);
+    }
+    t->chassis = g.running ? g.out.chassis : (mn_chassis_speeds_t){0, 0, 0};
+    for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
+        t->wheel_set_radps[w] = g.wheel_sp[w];
+    }
+    t->wheel_meas_radps[MN_WHEEL_FL] = g.st[0].speed_radps[0];
+    t->wheel_meas_radps[MN_WHEEL_FR] = g.st[0].speed_radps[1];
+    t->wheel_meas_radps[MN_WHEEL_RL] = g.st[1].speed_radps[0];
+    t->wheel_meas_radps[MN_WHEEL_RR] = g.st[1].speed_radps[1];
+    t->gyro_radps = g.gyro_radps;
+    t->slip_mask = g.rep.slip_mask;
+    t->posctl_mode = g.pc.mode;
+    t->target_index = g.pc.index;
+    t->flags = (uint8_t)(g.flags | (g.pc.mode == MN_POSCTL_ARRIVED ? MN_TELEM_ARRIVED : 0) |
+                         (fw_diag.gyro_bad_run >= MST_GYRO_DEAD_COUNT ? MN_TELEM_GYRO_FAULT : 0));
+    g.flags = 0;
+    send_host();
+}
+
+static void master_init(void)
+{
+    (void)mn_kin_init_mecanum(&g.kin, MST_LX_M, MST_LY_M, MST_WHEEL_RADIUS_M);
+    mn_posctl_config_t pcfg = {
+        .vmax_mps = MST_VMAX_MPS,
+        .amax_mps2 = MST_AMAX_MPS2,
+        .omega_max_radps = MST_OMEGA_MAX_RADPS,
+        .alpha_max_radps2 = MST_ALPHA_MAX_RADPS2,
+        .k_pos_per_s = 2.0f,
+        .k_cross_per_s = 2.0f,
+        .k_heading_per_s = 2.0f,
+        .pos_tol_m = 0.01f,
+        .heading_tol_rad = 0.02f,
+        .corner_max_rad = 0.35f,
+        .wheel_max_radps = MST_WHEEL_MAX_RADPS,
+    };
+    (void)mn_posctl_init(&g.pc, &pcfg, &g.kin);
+    g.odom_mode = MN_ODOM_SLIP_ID;
+    g.st_age[0] = g.st_age[1] = 255u;
+    g.slave_lost[0] = g.slave_lost[1] = true; /* not seen yet: not counted as a timeout */
+    g.rep.slip_wheel = -1;
+    g.telemetry_period_ticks = MST_TELEMETRY_DIV;
+    fw_link_init(&g.slink[0]);
+    fw_link_init(&g.slink[1]);
+    fw_link_init(&g.host);
+}
+
+#ifdef FW_BENCH
+#include "bench.h"
+#endif
+
+int main(void)
+{
+    hal_init();
+    master_init();
+    hal_uart_init(HAL_MST_HOST_UART, HAL_MST_HOST_BAUD);
+    hal_uart_init(HAL_MST_SLAVE0_UART, HAL_MST_SLAVE_BAUD);
+    hal_uart_init(HAL_MST_SLAVE1_UART, HAL_MST_SLAVE_BAUD);
+    hal_tick_start();
+    hal_wdt_start();
+    hal_irq_enable();
+    for (;;) {
+        hal_tick_wait();
+        g.t_ms += 1000u / HAL_MST_TICK_HZ;
+#ifdef FW_BENCH
+        bench_tick();
+#endif
+        hal_mark(0, true);
+        position_loop();
+        hal_mark(0, false);
+        uint16_t used = hal_tick_elapsed();
+        fw_diag.loops++;
+        fw_diag.loop_ticks_last = used;
+        if (used > fw_diag.loop_ticks_max) {
+            fw_diag.loop_ticks_max = used;
+        }
+        if (hal_tick_overrun()) {
+            fw_diag.overruns++;
+            g.flags |= MN_TELEM_LOOP_OVERRUN;
+        }
+        service_links();
+        if (g.telemetry_period_ticks && ++g.telemetry_div >= g.telemetry_period_ticks) {
+            g.telemetry_div = 0;
+            send_telemetry();
+        }
+        hal_led(g.flags != 0);
+        hal_wdt_kick();
+    }
+}
