@@ -34,7 +34,8 @@ $(PIL_FW_DIR)/%_m32.elf: tests/pil/fw/%.c hal/include/hal/pins.h | $(BUILD)/.deb
 PIL_TEST_FW := $(PIL_FW_DIR)/test_master_m2560.elf $(PIL_FW_DIR)/test_slave_m32.elf
 pil-fw: $(PIL_TEST_FW)
 
-pil-test: native $(PIL_BIN) $(PIL_TEST_FW)
+# The product firmware (mk/firmware.mk) is built first: tests/pil/test_firmware.py runs it.
+pil-test: native $(PIL_BIN) $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
 	$(PY) -m pytest -q tests/pil
 
 TEST_TARGETS += pil-test

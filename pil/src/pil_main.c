@@ -404,7 +404,9 @@ static void write_summary(pil_sim_t *s, double wall_s)
     if (f == NULL) return;
     avr_cycle_count_t now = s->chip[CHIP_MASTER]->cycle;
     const mnp_plant_t *p = &s->plant;
+    double cpu_s = (double)clock() / (double)CLOCKS_PER_SEC;
     fprintf(f, "{\n  \"sim_time_s\": %.6f,\n  \"wall_time_s\": %.6f,\n  \"sim_realtime_factor\": %.4f,\n", t, wall_s, rtf);
+    fprintf(f, "  \"cpu_time_s\": %.6f,\n  \"sim_per_cpu_s\": %.4f,\n", cpu_s, cpu_s > 0 ? t / cpu_s : 0.0);
     fprintf(f, "  \"seed\": %llu,\n  \"plant_dt_s\": %.6g,\n  \"quantum_cycles\": %u,\n",
             (unsigned long long)s->cfg.seed, s->cfg.plant_dt_s, s->cfg.quantum_cycles);
     fprintf(f, "  \"chips\": {\n");

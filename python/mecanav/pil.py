@@ -311,7 +311,9 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     P = _proto()
     lib = P.lib
     tel = [m for _, m in msgs if m.type == "telemetry"]
-    flags = np.array([m.fields["flags"] for m in tel], dtype=np.int64)
+    # report counts from the route start on (during boot the slaves' first status frames are not
+    # there yet and the master rightly flags them)
+    flags = np.array([m.fields["flags"] for m in tel if m.fields["t_ms"] / 1000.0 >= t0], dtype=np.int64)
 
     def first(bit: int) -> float | None:
         for m in tel:
@@ -323,6 +325,8 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     f_cpu = float(F_CPU_HZ)
     rep = {
         "telemetry_frames": len(tel),
+        "harness_cpu_s": h.summary.get("cpu_time_s"),
+        "sim_per_cpu_s": h.summary.get("sim_per_cpu_s"),
         "telemetry_rejected": {k: int(dec.counts.get(k, 0)) for k in ("cobs", "crc", "length", "value", "type", "version", "short", "overflow")}
         if isinstance(getattr(dec, "counts", None), dict) else {},
         "loop_overrun_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_LOOP_OVERRUN))),
