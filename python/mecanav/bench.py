@@ -50,6 +50,8 @@ ODOM_METHODS = ("wheels", "wpilib", "paper-triplet", "slip-id")
 #: mecanav odometry mode of each mecanav estimator (names of mecanav.odometry's modes).
 MECANAV_MODES = {"wheels": "wheels", "paper-triplet": "paper-triplet", "slip-id": "slip-id",
                  "lsq-gyro": "lsq-gyro"}
+#: Diagnostics scored on the same runs (not competitors): see oracle_triplet_odometry.
+DIAGNOSTIC_METHODS = ("oracle-triplet",)
 TRACKING_SPEEDS_MPS = (0.5, 1.5, 2.0)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -100,6 +102,7 @@ class OdomInputs:
     setpoint_radps: np.ndarray | None = None
     command: np.ndarray | None = None
     label: str = ""
+    slip_true_mps: np.ndarray | None = None  # the plant's contact slip (N, 4): diagnostics only
 
     @classmethod
     def from_log(cls, log: Mapping[str, np.ndarray], geometry: OdomGeometry, label: str = "") -> "OdomInputs":
@@ -122,6 +125,8 @@ class OdomInputs:
             setpoint_radps=setp,
             command=cmd,
             label=label,
+            slip_true_mps=(np.stack([np.asarray(log[f"slip_true_{w}"], dtype=float) for w in WHEELS], axis=1)
+                           if all(f"slip_true_{w}" in log for w in WHEELS) else None),
         )
 
 
@@ -234,13 +239,54 @@ def _ok(status: int, fn: str) -> None:
         check_status(status, fn)
 
 
+def oracle_triplet_odometry(inp: OdomInputs, threshold_mps: float | None = None) -> tuple[float, float, float]:
+    """Diagnostic, not a competitor: knows from the plant which wheel slips most (|contact slip| >
+    threshold) and takes the translation from the core's triplet without it (``mn_kin_forward_
+    triplet``; least squares ``mn_kin_forward`` when nothing slips), heading from the gyro,
+    integrated by the core's exact arc (``mn_odom_integrate_twist``). The error left is what a
+    perfect single-wheel identifier would leave: the bound for any wheel-naming method."""
+    from . import _native
+
+    if inp.slip_true_mps is None:
+        raise NotImplementedError("the log has no slip_true columns")
+    thr = SLIP_THRESHOLD_MPS if threshold_mps is None else threshold_mps
+    ffi, lib = _native.ffi, _native.lib
+    g = inp.geometry
+    kin = ffi.new("mn_kinematics_t *")
+    _ok(lib.mn_kin_init_mecanum(kin, g.lx_m, g.ly_m, g.radius_m), "mn_kin_init_mecanum")
+    rad_per_count = 2 * math.pi / g.counts_per_wheel_rev
+    counts = _wrap_int32(inp.counts)
+    dc = np.diff(counts, axis=0)
+    dc = (dc + 2**31) % 2**32 - 2**31  # wrap-safe deltas, as the core takes them
+    dts = np.diff(inp.t_s)
+    slip = np.abs(inp.slip_true_mps)
+    pose = ffi.new("mn_pose2d_t *")
+    pose.x_m, pose.y_m, pose.theta_rad = inp.start
+    ws = ffi.new("mn_wheel_speeds_t *")
+    cs = ffi.new("mn_chassis_speeds_t *")
+    for k in range(1, len(counts)):
+        dt = float(dts[k - 1])
+        if dt <= 0:
+            continue
+        ws.w_radps = (dc[k - 1] * (rad_per_count / dt)).tolist()
+        if slip[k].max() > thr:
+            _ok(lib.mn_kin_forward_triplet(kin, ws, int(np.argmax(slip[k])), cs), "mn_kin_forward_triplet")
+        else:
+            _ok(lib.mn_kin_forward(kin, ws, cs), "mn_kin_forward")
+        cs.omega_radps = float(inp.gyro_radps[k])
+        _ok(lib.mn_odom_integrate_twist(pose, cs, dt), "mn_odom_integrate_twist")
+    return (pose.x_m, pose.y_m, pose.theta_rad)
+
+
 def estimator(method: str) -> Callable[[OdomInputs], tuple[float, float, float]]:
     if method == "wpilib":
         return wpilib_odometry
+    if method == "oracle-triplet":
+        return oracle_triplet_odometry
     if method in MECANAV_MODES:
         mode = MECANAV_MODES[method]
         return lambda inp: mecanav_odometry(inp, mode)
-    raise InputError("method", method, " / ".join(ODOM_METHODS))
+    raise InputError("method", method, " / ".join(ODOM_METHODS + DIAGNOSTIC_METHODS))
 
 
 def final_position_error(est: Sequence[float], true: Sequence[float]) -> float:
@@ -392,7 +438,11 @@ def synthetic_log(seed: int, *, duration_s: float = 4.0, rate_hz: float = 100.0,
             rows[f"enc_{w}"].append(int(math.floor(dist[i] * cps)))
             sp = (ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight)[i]
             rows[f"rpm_set_{w}"].append(sp / g.radius_m * 60 / (2 * math.pi))
-            rows[f"slip_true_{w}"].append(0.0)
+            s_now = 0.0
+            if slip_wheel == i and k > 0:
+                ts = tk - 0.5 / rate_hz  # the interval ending at t_k
+                s_now = slip_mps if ts < t_acc else (-slip_mps if (ts > t_brake and slip_braking) else 0.0)
+            rows[f"slip_true_{w}"].append(s_now)
     return {k: np.asarray(v) for k, v in rows.items()}
 
 
@@ -709,22 +759,25 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("| method | mean error m | std m | n | ratio vs WPILib |")
         lines.append("|---|---:|---:|---:|---:|")
-        for m in ODOM_METHODS:
+        for m in ODOM_METHODS + DIAGNOSTIC_METHODS:
             e = od.get(m)
             if not e:
                 continue
             em = e["error_m"]
             note = " (unavailable)" if em.get("n", 0) == 0 else ""
+            if m in DIAGNOSTIC_METHODS:
+                note += " (diagnostic: knows the slipping wheel)"
             lines.append(f"| {m}{note} | {_fmt(em['mean'], '.4f')} | {_fmt(em['std'], '.4f')} | {em['n']} |"
                          f" {_fmt(e.get('ratio_vs_wpilib'), '.3f')} |")
         by = od.get("by_scenario", {})
         if by:
             lines.append("")
-            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ODOM_METHODS) + " |")
-            lines.append("|---|" + "---:|" * len(ODOM_METHODS))
+            ms = [m for m in ODOM_METHODS + DIAGNOSTIC_METHODS if m in od]
+            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ms) + " |")
+            lines.append("|---|" + "---:|" * len(ms))
             for sc, d in by.items():
                 lines.append(f"| {sc} | " + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f")
-                                                      for m in ODOM_METHODS) + " |")
+                                                      for m in ms) + " |")
         nm = od.get("slip_naming")
         if nm:
             lines.append("")
@@ -853,7 +906,8 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
     scen = list(scenarios) if scenarios else bench_scenarios()
     if "odometry" in sections:
         def odo():
-            r = odometry_bench(scen, range(1, seeds + 1), workers=workers)
+            r = odometry_bench(scen, range(1, seeds + 1), workers=workers,
+                               methods=ODOM_METHODS + DIAGNOSTIC_METHODS)
             r["goals"] = odometry_goals(r)
             return r
         results["odometry"] = _section("odometry", odo, log)

@@ -182,3 +182,13 @@ def test_tracking_rows_are_means_of_the_runs():
     a = [r["rms_ref_error_m"] for r in res["runs"] if r["controller"] == "mecanav"]
     b = [r["rms_ref_error_m"] for r in res["runs"] if r["controller"] == "wpilib"]
     assert a != b
+
+
+@pytest.mark.skipif(not _has_odometry(), reason="mn_odom_* not in this build yet")
+def test_oracle_triplet_removes_a_known_single_slip():
+    # told which wheel slips, the triplet without it is exact: back to the no-slip error
+    inp = _inputs(slip_wheel=2)
+    assert np.abs(inp.slip_true_mps[:, 2]).max() == pytest.approx(0.4)
+    e_or = bench.final_position_error(bench.oracle_triplet_odometry(inp), inp.true_final)
+    e_wp = bench.final_position_error(bench.wpilib_odometry(inp), inp.true_final)
+    assert e_or < 0.01 < e_wp
