@@ -5,8 +5,11 @@
 BENCH_SEEDS ?= 20
 BENCH_ARGS  ?=
 
+# The AVR rows need `make cycles` (firmware area), the PIL row the PIL harness and firmware ELFs.
+BENCH_REPORT_DEPS := $(if $(wildcard mk/firmware.mk),firmware cycles) $(if $(wildcard mk/pil.mk),pil)
+
 .SECONDEXPANSION:
-bench-report: native $$(filter-out bench-report,$$(BENCH_TARGETS))
+bench-report: native $(BENCH_REPORT_DEPS) $$(filter-out bench-report,$$(BENCH_TARGETS))
 	cmake -S . -B $(BUILD)/host -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
 	cmake --build $(BUILD)/host -j 2 > /dev/null
 	$(VENV)/bin/mecanav bench --seeds $(BENCH_SEEDS) --workers 2 --out bench/results.json $(BENCH_ARGS)

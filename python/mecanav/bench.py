@@ -735,7 +735,7 @@ def _fmt(v, spec: str = ".3f") -> str:
     if isinstance(v, (int, float)) and not isinstance(v, bool):
         if isinstance(v, float) and not math.isfinite(v):
             return "n/a"
-        if abs(v) >= 1e5:
+        if abs(v) >= 1e4:
             return f"{v:,.0f}"
         return format(v, spec)
     return str(v)
@@ -1338,10 +1338,15 @@ def compute_bench(callgrind: bool = True) -> dict:
     cyc = cycles_from_json()
     if cyc is not None:
         out["avr_cycles"] = cyc
-        for k, v in _flatten(cyc).items():
-            if isinstance(v, (int, float)):
-                rows.append({"what": f"AVR {k}", "value": v, "unit": "cycles", "kind": "count (simavr)",
-                             "includes": "from build/cycles.json"})
+        flat = _flatten(cyc)
+        for k, v in flat.items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool):
+                continue
+            if k.startswith(("conditions.", "goals.")) or "_max" in k or k.endswith("_per_s"):
+                continue
+            unit = "%" if k.endswith("_pct") else ("" if "overruns" in k else "cycles")
+            rows.append({"what": f"AVR {k}", "value": v, "unit": unit, "kind": "count (simavr)" if unit == "cycles" else "simavr",
+                         "includes": "build/cycles.json (make cycles), 16 MHz"})
     else:
         out["avr_cycles"] = {"unavailable": "build/cycles.json not present (make cycles)"}
     return out
@@ -1419,22 +1424,27 @@ def pil_rtf(sil_res: dict, scenario: str = "straight", timeout_s: float = 240) -
     import shutil
     import tempfile
 
-    exe = shutil.which("mecanav") or str(Path(sys.executable).with_name("mecanav"))
+    exe = str(Path(sys.executable).with_name("mecanav"))
+    if not Path(exe).exists():
+        exe = shutil.which("mecanav") or exe
     try:
         from .commands import pil as _pil  # noqa: F401
     except ImportError as exc:
         return {"unavailable": f"mecanav pil not present ({exc})"}
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        p = subprocess.run([exe, "pil", scenario, "--out", d], capture_output=True, text=True, timeout=timeout_s)
+        scen_path = ROOT / "scenarios" / f"{scenario}.toml"
+        p = subprocess.run([exe, "pil", str(scen_path), "--out", str(Path(d) / "run"), "--no-plots", "--no-mcap"],
+                           capture_output=True, text=True, timeout=timeout_s)
         wall = time.perf_counter() - t0
         if p.returncode != 0:
             return {"unavailable": f"mecanav pil exited {p.returncode}: {p.stderr.strip()[-300:]}"}
         try:
-            m = json.loads((Path(d) / "metrics.json").read_text())
+            m = json.loads((Path(d) / "run" / "metrics.json").read_text())
         except (OSError, ValueError) as exc:
             return {"unavailable": f"no metrics.json from mecanav pil ({exc})"}
-    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall}
+    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall,
+           "sim_s": m.get("duration_s"), "metrics": {k: v for k, v in m.items() if not isinstance(v, dict)}}
     base = sil_res.get("nested", {}).get("rtf") if isinstance(sil_res, dict) else None
     if base and out["rtf"]:
         out["notes"] = f"{scenario}; SIL/PIL speed ratio {base / out['rtf']:.0f} (same invocation)"
