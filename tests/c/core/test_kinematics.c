@@ -115,6 +115,41 @@ static void test_residual_hand_formula(void **state)
     assert_near(c.w_radps[1] - c.w_radps[2], 2 * (LX + LY) * 1.7 / RAD, 1e-12);
 }
 
+/* Triplet inverses of the X layout solved by hand (docs/derivations/kinematics.md, section 2). */
+static void test_triplet_closed_forms(void **state)
+{
+    (void)state;
+    mn_kinematics_t kin;
+    assert_int_equal(mn_kin_init_mecanum(&kin, LX, LY, RAD), MN_OK);
+    const double h = RAD / 2, g = RAD / (2 * (LX + LY));
+    /* rows vx, vy, omega; columns FL, FR, RL, RR */
+    const double t[4][3][4] = {
+        {{0, 0, h, h}, {0, h, 0, -h}, {0, g, -g, 0}},  /* without FL */
+        {{0, 0, h, h}, {-h, 0, h, 0}, {-g, 0, 0, g}},  /* without FR */
+        {{h, h, 0, 0}, {0, h, 0, -h}, {-g, 0, 0, g}},  /* without RL */
+        {{h, h, 0, 0}, {-h, 0, h, 0}, {0, g, -g, 0}},  /* without RR */
+    };
+    for (int k = 0; k < 4; k++) {
+        for (int r = 0; r < 3; r++) {
+            for (int i = 0; i < 4; i++) {
+                assert_near(kin.triplet[k][r][i], t[k][r][i], 1e-12);
+            }
+        }
+    }
+    /* least squares and null vector */
+    const double q = RAD / 4, u = RAD / (4 * (LX + LY));
+    const double f[3][4] = {{q, q, q, q}, {-q, q, q, -q}, {-u, u, -u, u}};
+    for (int r = 0; r < 3; r++) {
+        for (int i = 0; i < 4; i++) {
+            assert_near(kin.fwd[r][i], f[r][i], 1e-12);
+        }
+    }
+    const double n[4] = {0.5, 0.5, -0.5, -0.5};
+    for (int i = 0; i < 4; i++) {
+        assert_near(kin.null_vec[i], n[i], 1e-12);
+    }
+}
+
 static void test_desaturate_keeps_ratios(void **state)
 {
     (void)state;
@@ -209,6 +244,7 @@ int main(void)
         cmocka_unit_test(test_inverse_matches_design),
         cmocka_unit_test(test_forward_inverse_identity),
         cmocka_unit_test(test_residual_hand_formula),
+        cmocka_unit_test(test_triplet_closed_forms),
         cmocka_unit_test(test_desaturate_keeps_ratios),
         cmocka_unit_test(test_bad_input),
     };
