@@ -694,6 +694,16 @@ def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s:
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
 
+def substep_rates(text: str) -> dict:
+    """``label: N substeps/s`` lines of the plant bench -> {label: N}."""
+    out = {}
+    for line in text.splitlines():
+        m = re.match(rf"^\s*(.+?)\s*:\s*({_NUM})\s+substeps/s", line)
+        if m:
+            out[m.group(1).strip()] = float(m.group(2))
+    return out
+
+
 def parse_bench_output(text: str) -> dict:
     """Collect JSON object lines and ``name = value`` / ``name: value`` pairs from bench output."""
     vals: dict[str, object] = {}
@@ -1369,18 +1379,20 @@ def sim_bench() -> dict:
     rows = out["rows"]
     cp = run_c_bench("plant")
     out["c_bench_plant"] = cp
-    pv = cp.get("values", {})
-    plant_rate = pv.get("plant")
-    if isinstance(plant_rate, float):
-        base = pv.get("baseline (rigid body only)")
-        rows.append({"what": "plant substeps per second (bench_plant, C)", "value": plant_rate, "unit": "1/s",
-                     "kind": "timing" + (f", {plant_rate / base:.3f} x the rigid-body-only loop" if base else ""),
+    rates = substep_rates(cp.get("stdout", ""))
+    out["plant_substeps_per_s"] = rates
+    base = next((v for k, v in rates.items() if "baseline" in k), None)
+    for k, v in rates.items():
+        if "baseline" in k:
+            continue
+        rows.append({"what": f"plant substeps/s: {k} (bench_plant, C)", "value": v, "unit": "1/s",
+                     "kind": "timing" + (f", {v / base:.3f} x the rigid-body-only loop" if base else ""),
                      "notes": "goal >= 1,000,000; baseline = same run"})
-        if base:
-            rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
-                         "kind": "timing (baseline)", "notes": "same invocation"})
-    elif "unavailable" in cp or pv:
-        out["plant_note"] = cp.get("unavailable", "bench_plant printed no 'plant: N substeps/s' line")
+    if base:
+        rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
+                     "kind": "timing (baseline)", "notes": "same invocation"})
+    if not rates:
+        out["plant_note"] = cp.get("unavailable", "bench_plant printed no '<label>: N substeps/s' line")
     sj = ROOT / "build" / "bench-sil.json"
     if sj.exists():
         try:
