@@ -119,3 +119,14 @@ def test_cli_robot_command(tmp_path, capsys):
     f.write_text("[gear]\nefficiency = 2\n")
     assert cli.main(["robot", str(f)]) == 2
     assert "gear.efficiency" in capsys.readouterr().err
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import mecanav.plant
+    import mecanav.robot
+
+    for mod in (mecanav.robot, mecanav.plant):
+        res = doctest.testmod(mod)
+        assert res.attempted > 0 and res.failed == 0
