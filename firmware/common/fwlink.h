@@ -1,0 +1,32 @@
+/*
+ * firmware/common/fwlink.h - one protocol link (a UART) of the firmware: the core's streaming
+ * decoder plus the sender's sequence counter. The framing, CRC and messages are the core's
+ * (core/include/mecanav/protocol.h, docs/protocol.md); this only pairs decoder and encoder per
+ * link. Portable C: the simavr harness uses it for its side of the links too.
+ */
+#ifndef FW_FWLINK_H
+#define FW_FWLINK_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "mecanav/protocol.h"
+
+typedef struct fw_link {
+    mn_proto_decoder_t dec;
+    uint8_t tx_seq;       /* sequence number of the next frame sent */
+    uint16_t rejected;    /* frames rejected by the decoder since init */
+} fw_link_t;
+
+/* Empty decoder, counters zero, first frame sent with seq 0. */
+void fw_link_init(fw_link_t *link);
+
+/* Encode msg (type and payload set by the caller; seq is taken from the link) into out, capacity
+ * cap. Returns the bytes written including the delimiter, 0 on an encoding error (nothing sent). */
+uint8_t fw_link_encode(fw_link_t *link, mn_proto_msg_t *msg, uint8_t *out, uint8_t cap);
+
+/* Feed one received byte. MN_PROTO_MSG: *msg holds a valid message. A rejection (any result
+ * >= MN_PROTO_ERR_COBS) also increments link->rejected. */
+mn_proto_result_t fw_link_push(fw_link_t *link, uint8_t byte, mn_proto_msg_t *msg);
+
+#endif /* FW_FWLINK_H */
