@@ -222,4 +222,77 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     return res
 
 
-__all__ = ["run", "MODES", "LOG_COLUMNS", "EXTRA_COLUMNS", "WHEELS", "native_config"]
+class Simulation:
+    """Step-wise SIL run: one position-loop tick per :meth:`step`, records kept in C memory.
+
+    For harnesses that look at the state between ticks or drive the robot with their own path
+    follower (:meth:`set_chassis_command`). :meth:`result` returns the same RunResult as
+    :func:`run` for the ticks done so far.
+
+    >>> s = Simulation("straight", mode="nested", seed=2)
+    >>> while s.step():
+    ...     pass
+    >>> s.result().metrics["arrived"]
+    True
+    """
+
+    def __init__(self, scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None):
+        sc = _scenario.load(scenario)
+        if mode is not None and mode not in MODES:
+            raise InputError("mode", mode, "one of " + ", ".join(MODES))
+        self.scenario = sc.with_overrides(mode=mode, seed=seed)
+        self._ffi, self._lib = _native()
+        self.config = native_config(self.scenario)
+        self.sim = self._ffi.new("mns_sim_t *")
+        _check_status(self._lib.mns_init(self.sim, self.config), "mns_init")
+        self._cap = int(self._lib.mns_max_records(self.config))
+        self._buf = self._ffi.new("mns_log_record_t[]", self._cap)
+        self.n = 0
+        self.wall_time_s = 0.0
+
+    @property
+    def finished(self) -> bool:
+        return bool(self._lib.mns_finished(self.sim))
+
+    @property
+    def t_s(self) -> float:
+        return float(self.sim.t_s)
+
+    def step(self) -> bool:
+        """Run one position tick; False (and nothing done) once the run has finished."""
+        if self.finished or self.n >= self._cap:
+            return False
+        t0 = time.perf_counter()
+        _check_status(self._lib.mns_step(self.sim, self._buf + self.n), "mns_step")
+        self.wall_time_s += time.perf_counter() - t0
+        self.n += 1
+        return True
+
+    def last(self):
+        """The last record (cffi ``mns_log_record_t``), or None before the first step."""
+        return self._buf[self.n - 1] if self.n else None
+
+    def set_chassis_command(self, vx_mps: float | None, vy_mps: float = 0.0, omega_radps: float = 0.0) -> None:
+        """Drive with a robot-frame chassis command from the next tick on (None: back to the
+        position controller). Not in open-loop mode."""
+        if vx_mps is None:
+            _check_status(self._lib.mns_set_chassis_command(self.sim, self._ffi.NULL), "mns_set_chassis_command")
+            return
+        cmd = self._ffi.new("mn_chassis_speeds_t *", [vx_mps, vy_mps, omega_radps])
+        st = self._lib.mns_set_chassis_command(self.sim, cmd)
+        if st == self._lib.MN_ERR_NONFINITE:
+            raise InputError("chassis command", (vx_mps, vy_mps, omega_radps), "finite speeds")
+        _check_status(st, "mns_set_chassis_command")
+
+    def result(self) -> RunResult:
+        ffi = self._ffi
+        raw = np.frombuffer(ffi.buffer(self._buf, self.n * ffi.sizeof("mns_log_record_t")), dtype=record_dtype(ffi)).copy()
+        sim_t = float(raw["t_s"][-1]) if self.n else 0.0
+        rtf = sim_t / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+        res = RunResult.from_log(_columns(raw), self.scenario, sim_realtime_factor=rtf, mode=self.scenario.mode,
+                                 seed=self.scenario.seed, wall_time_s=self.wall_time_s)
+        res.info.update(_run_info(self.sim))
+        return res
+
+
+__all__ = ["run", "Simulation", "MODES", "LOG_COLUMNS", "EXTRA_COLUMNS", "WHEELS", "native_config"]

@@ -194,3 +194,30 @@ def test_gain_overrides_reach_the_controllers():
                   "single_k_heading_per_s": 3.0}  # the rule at 50 Hz: min(0.8, 0.008 fs), min(4, 0.06 fs)
     explicit = sil.run(d, mode="single")
     assert np.array_equal(auto.log["x"], explicit.log["x"])
+
+
+def test_stepwise_simulation_matches_run():
+    whole = sil.run("l_route", mode="nested", seed=3)
+    s = sil.Simulation("l_route", mode="nested", seed=3)
+    while s.step():
+        pass
+    assert not s.step()
+    stepped = s.result()
+    for k in whole.log:
+        assert np.array_equal(whole.log[k], stepped.log[k]), k
+    assert stepped.metrics["final_error_m"] == whole.metrics["final_error_m"]
+
+
+def test_stepwise_external_command():
+    s = sil.Simulation("straight", mode="nested", seed=1)
+    s.set_chassis_command(0.0, 0.4, 0.0)  # strafe left instead of the route
+    for _ in range(150):
+        s.step()
+    assert s.last().y_m > 0.3 and abs(s.last().x_m) < 0.05
+    with pytest.raises(InputError):
+        s.set_chassis_command(float("nan"))
+    y_off = s.last().y_m
+    s.set_chassis_command(None)  # back to the route: it returns to the line and heads for x = 3
+    for _ in range(100):
+        s.step()
+    assert s.last().y_m < y_off - 0.1 and s.last().x_m > 0.05
