@@ -2,7 +2,8 @@
 
 The log has one row per position-loop tick. Column names (``LOG_COLUMNS``) are those of issue 4's
 ``log.csv``, in that order, followed by extra columns (``EXTRA_COLUMNS``: motor currents, duties,
-the reference's progress along the route). Units: s, m, rad, rad/s, counts, rpm, m/s.
+the reference's progress along the route). Units: s, m, rad, rad/s, counts, rpm, m/s. ``gyro_rate`` is the rate the master's odometry used:
+the chip's LSB-quantised reading minus the bias measured at start-up (``gyro_raw`` is the reading).
 
 Metrics (:func:`compute_metrics`) are computed from the log and the scenario's route only:
 
@@ -42,6 +43,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     *(f"duty_{w}" for w in WHEELS),  # signed PWM duty the slave commands, -1..1
     "vx", "vy", "omega",  # true chassis twist in the field frame (m/s, m/s, rad/s)
     "arrived",  # the position controller's arrival flag (0/1)
+    "gyro_raw",  # the ADXRS450 reading before the start-up bias is removed (rad/s, LSB-quantised)
 )
 
 METRIC_KEYS: tuple[str, ...] = (

@@ -125,7 +125,7 @@ _WHEEL_ARRAYS = {
 _SCALARS = {
     "t_s": "t", "x_m": "x", "y_m": "y", "theta_rad": "theta", "x_est_m": "x_est", "y_est_m": "y_est",
     "theta_est_rad": "theta_est", "x_ref_m": "x_ref", "y_ref_m": "y_ref", "theta_ref_rad": "theta_ref",
-    "gyro_rate_radps": "gyro_rate", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
+    "gyro_rate_radps": "gyro_rate", "gyro_raw_radps": "gyro_raw", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
 }
 _CTYPES = {"double": "<f8", "int32_t": "<i4", "uint8_t": "u1"}
 

@@ -649,6 +649,7 @@ static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
     r->y_ref_m = m->ref[1];
     r->theta_ref_rad = m->ref[2];
     r->gyro_rate_radps = m->gyro_radps;
+    r->gyro_raw_radps = m->gyro_radps + m->gyro_bias_radps;
     for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
         for (int k = 0; k < 2; k++) {
             int w = sim->slave[s].wheel[k];

@@ -221,3 +221,13 @@ def test_stepwise_external_command():
     for _ in range(100):
         s.step()
     assert s.last().y_m < y_off - 0.1 and s.last().x_m > 0.05
+
+
+def test_gyro_reading_is_lsb_quantised():
+    r = sil.run("square", mode="nested", seed=2)
+    lsb = np.radians(1.0 / 80.0)  # ADXRS450: 80 LSB per deg/s
+    words = r.log["gyro_raw"] / lsb
+    assert np.allclose(words, np.round(words), atol=1e-6)
+    bias = r.log["gyro_raw"] - r.log["gyro_rate"]
+    assert np.allclose(bias, bias[0])  # one start-up bias, subtracted from every sample
+    assert abs(bias[0]) < np.radians(1.0)

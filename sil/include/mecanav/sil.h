@@ -125,7 +125,9 @@ typedef struct mns_log_record {
     double x_est_m, y_est_m, theta_est_rad;     /* master's odometry */
     double x_ref_m, y_ref_m, theta_ref_rad;     /* position controller's reference */
     int32_t enc_counts[MN_WHEEL_COUNT];         /* cumulative x4 counts the master used this tick */
-    double gyro_rate_radps;                     /* as the master read it (LSB quantised) */
+    double gyro_rate_radps;                     /* as the odometry used it: the chip's LSB-quantised
+                                                   reading minus the start-up bias */
+    double gyro_raw_radps;                      /* the chip's reading (rate word / 80 LSB per deg/s) */
     double rpm_set[MN_WHEEL_COUNT];             /* wheel rpm setpoint in force on the slave */
     double rpm_meas[MN_WHEEL_COUNT];            /* wheel rpm the slave measured at its last tick */
     double slip_true_mps[MN_WHEEL_COUNT];       /* contact slip speed from the plant */
