@@ -283,6 +283,7 @@ def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
     for w in WHEELS:
         log[f"enc_{w}"] = np.round(_interp(ts, tt, tr[f"count_{w}"])).astype(np.int64)
     log["gyro_rate"] = np.array([m.fields["gyro_radps"] for _, m in tel], dtype=float)
+    log["gyro_raw"] = log["gyro_rate"]  # the firmware removes no start-up bias: reading = rate used
     to_rpm = 60.0 / (2.0 * np.pi)
     wset = np.array([m.fields["wheel_set_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
     wmeas = np.array([m.fields["wheel_meas_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
@@ -302,7 +303,8 @@ def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
     log["omega"] = _interp(ts, tt, tr["omega_radps"])
     log["arrived"] = flags & 1
     log["_flags"] = flags
-    return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS, "_flags")}
+    # a column the SIL has and the firmware cannot report: NaN (documented in docs/pil.md)
+    return {k: log.get(k, np.full(len(ts), np.nan)) for k in (*LOG_COLUMNS, *EXTRA_COLUMNS, "_flags")}
 
 
 def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
