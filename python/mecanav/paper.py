@@ -63,10 +63,10 @@ SINGLE_LOOP_OPS = [
 #: and SPI interrupt handlers. 1.5 is a round allowance (call/return and 4-byte float moves cost
 #: ~20-40 cycles around every ~140-cycle operation).
 OVERHEAD = 1.5
-#: Bytes on each master<->slave line per iteration: the setpoint/duty frame out and the counts
-#: frame back (payload + type + sequence + CRC-16 + COBS byte + delimiter; docs/paper.md).
-UART_FRAME_BYTES = {"master->slave (2 duties, int16)": 4 + 1 + 1 + 2 + 1 + 1,
-                    "slave->master (2 counts, int32)": 8 + 1 + 1 + 2 + 1 + 1}
+#: Bytes on each master<->slave line per iteration: the wire protocol's frames (docs/protocol.md:
+#: payload + 6 framing bytes + COBS code + delimiter), as the SIL sends them once per loop tick.
+UART_FRAME_BYTES = {"master->slave SLAVE_SETPOINT (2 x f32 + flags)": 9 + 6 + 1 + 1,
+                    "slave->master SLAVE_STATUS (2 counts, 2 speeds, 2 duties, faults, ack)": 26 + 6 + 1 + 1}
 GYRO_SPI_S = 4 * 8 / 2_000_000  # one 32-bit ADXRS450 transfer at SPI fosc/8 = 2 MHz
 
 

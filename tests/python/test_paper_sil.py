@@ -117,3 +117,11 @@ def test_ctrl_c_during_the_paper_run_leaves_nothing(tmp_path):
     assert p.returncode == 130, err
     assert "interrupted" in err
     assert os.listdir(tmp_path) == []
+
+
+def test_single_loop_budget_uses_the_frames_the_sil_sends():
+    """The budget's UART bytes per loop tick are those the SIL's links carry (two slaves, one frame
+    each way per tick)."""
+    r = sil.run("straight", mode="single", seed=1)
+    per_tick = r.info["uart_bytes"] / r.info["position_ticks"]
+    assert per_tick == pytest.approx(2 * sum(paper.UART_FRAME_BYTES.values()), rel=0.01)
