@@ -50,6 +50,8 @@ ODOM_METHODS = ("wheels", "wpilib", "paper-triplet", "slip-id")
 #: mecanav odometry mode of each mecanav estimator (names of mecanav.odometry's modes).
 MECANAV_MODES = {"wheels": "wheels", "paper-triplet": "paper-triplet", "slip-id": "slip-id",
                  "lsq-gyro": "lsq-gyro"}
+#: Diagnostics scored on the same runs (not competitors): see oracle_triplet_odometry.
+DIAGNOSTIC_METHODS = ("oracle-triplet",)
 TRACKING_SPEEDS_MPS = (0.5, 1.5, 2.0)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -100,6 +102,7 @@ class OdomInputs:
     setpoint_radps: np.ndarray | None = None
     command: np.ndarray | None = None
     label: str = ""
+    slip_true_mps: np.ndarray | None = None  # the plant's contact slip (N, 4): diagnostics only
 
     @classmethod
     def from_log(cls, log: Mapping[str, np.ndarray], geometry: OdomGeometry, label: str = "") -> "OdomInputs":
@@ -122,6 +125,8 @@ class OdomInputs:
             setpoint_radps=setp,
             command=cmd,
             label=label,
+            slip_true_mps=(np.stack([np.asarray(log[f"slip_true_{w}"], dtype=float) for w in WHEELS], axis=1)
+                           if all(f"slip_true_{w}" in log for w in WHEELS) else None),
         )
 
 
@@ -234,13 +239,54 @@ def _ok(status: int, fn: str) -> None:
         check_status(status, fn)
 
 
+def oracle_triplet_odometry(inp: OdomInputs, threshold_mps: float | None = None) -> tuple[float, float, float]:
+    """Diagnostic, not a competitor: knows from the plant which wheel slips most (|contact slip| >
+    threshold) and takes the translation from the core's triplet without it (``mn_kin_forward_
+    triplet``; least squares ``mn_kin_forward`` when nothing slips), heading from the gyro,
+    integrated by the core's exact arc (``mn_odom_integrate_twist``). The error left is what a
+    perfect single-wheel identifier would leave: the bound for any wheel-naming method."""
+    from . import _native
+
+    if inp.slip_true_mps is None:
+        raise NotImplementedError("the log has no slip_true columns")
+    thr = SLIP_THRESHOLD_MPS if threshold_mps is None else threshold_mps
+    ffi, lib = _native.ffi, _native.lib
+    g = inp.geometry
+    kin = ffi.new("mn_kinematics_t *")
+    _ok(lib.mn_kin_init_mecanum(kin, g.lx_m, g.ly_m, g.radius_m), "mn_kin_init_mecanum")
+    rad_per_count = 2 * math.pi / g.counts_per_wheel_rev
+    counts = _wrap_int32(inp.counts)
+    dc = np.diff(counts, axis=0)
+    dc = (dc + 2**31) % 2**32 - 2**31  # wrap-safe deltas, as the core takes them
+    dts = np.diff(inp.t_s)
+    slip = np.abs(inp.slip_true_mps)
+    pose = ffi.new("mn_pose2d_t *")
+    pose.x_m, pose.y_m, pose.theta_rad = inp.start
+    ws = ffi.new("mn_wheel_speeds_t *")
+    cs = ffi.new("mn_chassis_speeds_t *")
+    for k in range(1, len(counts)):
+        dt = float(dts[k - 1])
+        if dt <= 0:
+            continue
+        ws.w_radps = (dc[k - 1] * (rad_per_count / dt)).tolist()
+        if slip[k].max() > thr:
+            _ok(lib.mn_kin_forward_triplet(kin, ws, int(np.argmax(slip[k])), cs), "mn_kin_forward_triplet")
+        else:
+            _ok(lib.mn_kin_forward(kin, ws, cs), "mn_kin_forward")
+        cs.omega_radps = float(inp.gyro_radps[k])
+        _ok(lib.mn_odom_integrate_twist(pose, cs, dt), "mn_odom_integrate_twist")
+    return (pose.x_m, pose.y_m, pose.theta_rad)
+
+
 def estimator(method: str) -> Callable[[OdomInputs], tuple[float, float, float]]:
     if method == "wpilib":
         return wpilib_odometry
+    if method == "oracle-triplet":
+        return oracle_triplet_odometry
     if method in MECANAV_MODES:
         mode = MECANAV_MODES[method]
         return lambda inp: mecanav_odometry(inp, mode)
-    raise InputError("method", method, " / ".join(ODOM_METHODS))
+    raise InputError("method", method, " / ".join(ODOM_METHODS + DIAGNOSTIC_METHODS))
 
 
 def final_position_error(est: Sequence[float], true: Sequence[float]) -> float:
@@ -392,7 +438,11 @@ def synthetic_log(seed: int, *, duration_s: float = 4.0, rate_hz: float = 100.0,
             rows[f"enc_{w}"].append(int(math.floor(dist[i] * cps)))
             sp = (ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight)[i]
             rows[f"rpm_set_{w}"].append(sp / g.radius_m * 60 / (2 * math.pi))
-            rows[f"slip_true_{w}"].append(0.0)
+            s_now = 0.0
+            if slip_wheel == i and k > 0:
+                ts = tk - 0.5 / rate_hz  # the interval ending at t_k
+                s_now = slip_mps if ts < t_acc else (-slip_mps if (ts > t_brake and slip_braking) else 0.0)
+            rows[f"slip_true_{w}"].append(s_now)
     return {k: np.asarray(v) for k, v in rows.items()}
 
 
@@ -644,6 +694,16 @@ def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s:
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
 
+def substep_rates(text: str) -> dict:
+    """``label: N substeps/s`` lines of the plant bench -> {label: N}."""
+    out = {}
+    for line in text.splitlines():
+        m = re.match(rf"^\s*(.+?)\s*:\s*({_NUM})\s+substeps/s", line)
+        if m:
+            out[m.group(1).strip()] = float(m.group(2))
+    return out
+
+
 def parse_bench_output(text: str) -> dict:
     """Collect JSON object lines and ``name = value`` / ``name: value`` pairs from bench output."""
     vals: dict[str, object] = {}
@@ -685,7 +745,7 @@ def _fmt(v, spec: str = ".3f") -> str:
     if isinstance(v, (int, float)) and not isinstance(v, bool):
         if isinstance(v, float) and not math.isfinite(v):
             return "n/a"
-        if abs(v) >= 1e5:
+        if abs(v) >= 1e4:
             return f"{v:,.0f}"
         return format(v, spec)
     return str(v)
@@ -709,22 +769,25 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("| method | mean error m | std m | n | ratio vs WPILib |")
         lines.append("|---|---:|---:|---:|---:|")
-        for m in ODOM_METHODS:
+        for m in ODOM_METHODS + DIAGNOSTIC_METHODS:
             e = od.get(m)
             if not e:
                 continue
             em = e["error_m"]
             note = " (unavailable)" if em.get("n", 0) == 0 else ""
+            if m in DIAGNOSTIC_METHODS:
+                note += " (diagnostic: knows the slipping wheel)"
             lines.append(f"| {m}{note} | {_fmt(em['mean'], '.4f')} | {_fmt(em['std'], '.4f')} | {em['n']} |"
                          f" {_fmt(e.get('ratio_vs_wpilib'), '.3f')} |")
         by = od.get("by_scenario", {})
         if by:
             lines.append("")
-            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ODOM_METHODS) + " |")
-            lines.append("|---|" + "---:|" * len(ODOM_METHODS))
+            ms = [m for m in ODOM_METHODS + DIAGNOSTIC_METHODS if m in od]
+            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ms) + " |")
+            lines.append("|---|" + "---:|" * len(ms))
             for sc, d in by.items():
                 lines.append(f"| {sc} | " + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f")
-                                                      for m in ODOM_METHODS) + " |")
+                                                      for m in ms) + " |")
         nm = od.get("slip_naming")
         if nm:
             lines.append("")
@@ -853,7 +916,8 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
     scen = list(scenarios) if scenarios else bench_scenarios()
     if "odometry" in sections:
         def odo():
-            r = odometry_bench(scen, range(1, seeds + 1), workers=workers)
+            r = odometry_bench(scen, range(1, seeds + 1), workers=workers,
+                               methods=ODOM_METHODS + DIAGNOSTIC_METHODS)
             r["goals"] = odometry_goals(r)
             return r
         results["odometry"] = _section("odometry", odo, log)
@@ -1284,10 +1348,15 @@ def compute_bench(callgrind: bool = True) -> dict:
     cyc = cycles_from_json()
     if cyc is not None:
         out["avr_cycles"] = cyc
-        for k, v in _flatten(cyc).items():
-            if isinstance(v, (int, float)):
-                rows.append({"what": f"AVR {k}", "value": v, "unit": "cycles", "kind": "count (simavr)",
-                             "includes": "from build/cycles.json"})
+        flat = _flatten(cyc)
+        for k, v in flat.items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool):
+                continue
+            if k.startswith(("conditions.", "goals.")) or "_max" in k or k.endswith("_per_s"):
+                continue
+            unit = "%" if k.endswith("_pct") else ("" if "overruns" in k else "cycles")
+            rows.append({"what": f"AVR {k}", "value": v, "unit": unit, "kind": "count (simavr)" if unit == "cycles" else "simavr",
+                         "includes": "build/cycles.json (make cycles), 16 MHz"})
     else:
         out["avr_cycles"] = {"unavailable": "build/cycles.json not present (make cycles)"}
     return out
@@ -1310,18 +1379,20 @@ def sim_bench() -> dict:
     rows = out["rows"]
     cp = run_c_bench("plant")
     out["c_bench_plant"] = cp
-    pv = cp.get("values", {})
-    plant_rate = pv.get("plant")
-    if isinstance(plant_rate, float):
-        base = pv.get("baseline (rigid body only)")
-        rows.append({"what": "plant substeps per second (bench_plant, C)", "value": plant_rate, "unit": "1/s",
-                     "kind": "timing" + (f", {plant_rate / base:.3f} x the rigid-body-only loop" if base else ""),
+    rates = substep_rates(cp.get("stdout", ""))
+    out["plant_substeps_per_s"] = rates
+    base = next((v for k, v in rates.items() if "baseline" in k), None)
+    for k, v in rates.items():
+        if "baseline" in k:
+            continue
+        rows.append({"what": f"plant substeps/s: {k} (bench_plant, C)", "value": v, "unit": "1/s",
+                     "kind": "timing" + (f", {v / base:.3f} x the rigid-body-only loop" if base else ""),
                      "notes": "goal >= 1,000,000; baseline = same run"})
-        if base:
-            rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
-                         "kind": "timing (baseline)", "notes": "same invocation"})
-    elif "unavailable" in cp or pv:
-        out["plant_note"] = cp.get("unavailable", "bench_plant printed no 'plant: N substeps/s' line")
+    if base:
+        rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
+                     "kind": "timing (baseline)", "notes": "same invocation"})
+    if not rates:
+        out["plant_note"] = cp.get("unavailable", "bench_plant printed no '<label>: N substeps/s' line")
     sj = ROOT / "build" / "bench-sil.json"
     if sj.exists():
         try:
@@ -1365,22 +1436,27 @@ def pil_rtf(sil_res: dict, scenario: str = "straight", timeout_s: float = 240) -
     import shutil
     import tempfile
 
-    exe = shutil.which("mecanav") or str(Path(sys.executable).with_name("mecanav"))
+    exe = str(Path(sys.executable).with_name("mecanav"))
+    if not Path(exe).exists():
+        exe = shutil.which("mecanav") or exe
     try:
         from .commands import pil as _pil  # noqa: F401
     except ImportError as exc:
         return {"unavailable": f"mecanav pil not present ({exc})"}
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        p = subprocess.run([exe, "pil", scenario, "--out", d], capture_output=True, text=True, timeout=timeout_s)
+        scen_path = ROOT / "scenarios" / f"{scenario}.toml"
+        p = subprocess.run([exe, "pil", str(scen_path), "--out", str(Path(d) / "run"), "--no-plots", "--no-mcap"],
+                           capture_output=True, text=True, timeout=timeout_s)
         wall = time.perf_counter() - t0
         if p.returncode != 0:
             return {"unavailable": f"mecanav pil exited {p.returncode}: {p.stderr.strip()[-300:]}"}
         try:
-            m = json.loads((Path(d) / "metrics.json").read_text())
+            m = json.loads((Path(d) / "run" / "metrics.json").read_text())
         except (OSError, ValueError) as exc:
             return {"unavailable": f"no metrics.json from mecanav pil ({exc})"}
-    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall}
+    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall,
+           "sim_s": m.get("duration_s"), "metrics": {k: v for k, v in m.items() if not isinstance(v, dict)}}
     base = sil_res.get("nested", {}).get("rtf") if isinstance(sil_res, dict) else None
     if base and out["rtf"]:
         out["notes"] = f"{scenario}; SIL/PIL speed ratio {base / out['rtf']:.0f} (same invocation)"
