@@ -127,6 +127,8 @@ class PaperConfig:
     #: patch length along x; shorter than the wheelbase (2 lx = 0.44 m) so that one wheel at a time is on it
     fig8_patch_len_m: float = 0.3
     fig10_sweep_hz: tuple = (50, 25, 20, 10)
+    #: fig10 diagnostic arm: a single loop this slow that keeps the fast loop's gains (not retuned)
+    fig10_untuned_hz: int = 10
     #: start-up gyro bias averaging at rest (s), as the firmware does before it accepts a route
     gyro_calibration_s: float = 1.0
     settle_margin_s: float = 3.0
@@ -196,6 +198,17 @@ def mirrored(sc: dict) -> dict:
 def arm_scenario(e: "Experiment", a: "Arm", seed: int) -> dict:
     """The scenario one arm runs for one seed (the same for every arm of the experiment)."""
     return mirrored(a.scenario) if e.mirror_even_seeds and seed % 2 == 0 else a.scenario
+
+
+#: The SIL's single-loop gains at 100 Hz (docs/sil.md: equal to the nested loop's there).
+UNTUNED_SINGLE_GAINS = {"single_rpm_kp": 0.02, "single_rpm_ki": 0.8, "single_k_pos_per_s": 4.0,
+                        "single_k_cross_per_s": 4.0, "single_k_heading_per_s": 4.0}
+
+
+def _with_gains(sc: dict, gains: dict) -> dict:
+    out = copy.deepcopy(sc)
+    out.setdefault("gains", {}).update(gains)
+    return out
 
 
 def _with_sensors(sc: dict, **sensors) -> dict:
@@ -284,9 +297,15 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
         error_text="path error: RMS over the run of the distance from the true position to the route",
         arms=[Arm("baseline", f"single loop (position + RPM control together at {single_hz} Hz)", "single", s10s),
               Arm("improved", f"nested loops (position {cfg.position_hz} Hz, RPM {cfg.rpm_hz} Hz)", "nested", s10n)]
-        + [Arm(f"single_{hz}hz", f"single loop at {hz} Hz (slower master, sensitivity)", "single",
+        + [Arm(f"single_{hz}hz", f"single loop at {hz} Hz (gains for its rate)", "single",
                _with_rate(s10n, hz), role="alt-baseline")
-           for hz in cfg.fig10_sweep_hz if hz < single_hz and cfg.rpm_hz % hz == 0],
+           for hz in cfg.fig10_sweep_hz if hz < single_hz and cfg.rpm_hz % hz == 0]
+        + [Arm(f"single_{cfg.fig10_untuned_hz}hz_untuned",
+               f"single loop at {cfg.fig10_untuned_hz} Hz keeping the 100 Hz gains (not retuned, diagnostic)",
+               "single", _with_gains(_with_rate(s10n, cfg.fig10_untuned_hz), UNTUNED_SINGLE_GAINS),
+               role="alt-baseline")]
+        + [Arm(f"nested_{single_hz}hz", f"nested loops with the position loop at {single_hz} Hz "
+               "(the single loop's rate, diagnostic)", "nested", _with_rate(s10n, single_hz), role="alt-improved")],
         goal=(cfg.fig10_length_m, 0.0, 0.0),
         conditions=(f"straight {cfg.fig10_length_m:g} m at {cfg.fig10_speed_mps:g} m/s "
                     f"(a {cfg.fig10_accel_mps2:g} m/s^2), single loop {single_hz} Hz, nested "
@@ -307,7 +326,14 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "the baseline gets its own tuning, not the nested loop's gains"),
             ("slower single loops", ", ".join(f"{hz} Hz" for hz in cfg.fig10_sweep_hz),
              "extra arms, not the paper's comparison: how slow the single loop must be before it "
-             "oscillates (a master busier than our budget assumes, e.g. with unoptimised float code)"),
+             "oscillates (a master busier than our budget assumes, e.g. with unoptimised float code); "
+             "each with the SIL's gains for its rate"),
+            ("untuned single loop", f"{cfg.fig10_untuned_hz} Hz with the gains the SIL uses at 100 Hz "
+             "(" + ", ".join(f"{k} {v:g}" for k, v in UNTUNED_SINGLE_GAINS.items()) + ")",
+             "diagnostic, not a baseline: a slow single loop whose gains were not lowered for its rate, "
+             "one way a real single loop ends up oscillating"),
+            ("nested at the single loop's rate", f"position loop {single_hz} Hz",
+             "diagnostic: separates the effect of the master's rate from that of the loop structure"),
         ]))
 
     L8, pl = cfg.fig8_length_m, cfg.fig8_patch_len_m
@@ -550,9 +576,7 @@ def make_jobs(exps: list, seeds: list, tmp_root: Path) -> list:
                     "key": e.key, "arm": a.name, "seed": s, "mode": a.mode, "scenario": arm_scenario(e, a, s),
                     "mirrored": bool(e.mirror_even_seeds and s % 2 == 0),
                     "goal": e.goal, "tmp_root": str(tmp_root), "rel": f"runs/{e.key}/{a.name}/seed-{s:03d}",
-                    "oscillation": e.key == "fig10_single_vs_nested" and s == seeds[0]
-                    and (a.role == "" or a.scenario["controller"]["position_hz"] == min(
-                        x.scenario["controller"]["position_hz"] for x in e.arms)),
+                    "oscillation": e.key == "fig10_single_vs_nested" and s == seeds[0],
                     "replay": e.key == "fig8_slip_negation" and a.name in ("baseline", "improved"),
                 })
     return jobs
@@ -699,14 +723,18 @@ def figures(exps: list, results: list) -> dict:
             f"{e.title}: {ylabel.split(' (')[0]} against distance travelled, every seed.")
     e10 = by_key.get("fig10_single_vs_nested")
     if e10:
+        slow = [a for a in e10.arms if a.name.startswith("single_") and not a.name.endswith("untuned")]
+        slow = min(slow, key=lambda a: a.scenario["controller"]["position_hz"], default=None)
+        shown = [a for a in e10.arms if a.role == "" or a is slow or a.name.endswith("untuned")]
         osc = [(a.label, next((r["osc"] for r in _by(results, e10.key, a.name) if "osc" in r), None))
-               for a in e10.arms]
+               for a in shown]
         osc = [(label, o) for label, o in osc if o is not None]
         if osc:
             figs["figures/fig10_oscillation.png"] = (
                 _oscillation_figure(osc),
                 "Fig. 10 close-up, first seed: lateral deviation, heading and the front-left wheel's "
-                "measured speed against time for both arms (the single loop's oscillation).")
+                "measured speed against time for both arms, the slowest tuned single loop and the "
+                "untuned one (where a single loop oscillates).")
     sm = summarize_slip_methods(exps, results, sorted({r["seed"] for r in results}))
     labels, means, stds = [], [], []
     for key, label, _ in SLIP_METHODS:
@@ -777,13 +805,13 @@ def table_rows(exps: list, summary: dict) -> list:
                          _pct(o["improvement_pct"]), "no number", "same runs"])
         for name, x in s.get("extra_arms", {}).items():
             if x["role"] == "alt-baseline":
-                rows.append([f"{e.key}: {x['mode']} at {x['position_hz']} Hz vs {s['improved']['mode']} "
-                             "(sensitivity, not the paper's)", _mm(x["error_m"]), _mm(s["improved_error_m"]),
-                             _pct(x["improvement_pct"]), "-", "same seeds and scenario"])
+                rows.append([f"{e.key}: {x['label']} vs {s['improved']['mode']} (not in the paper)",
+                             _mm(x["error_m"]), _mm(s["improved_error_m"]),
+                             _pct(x["improvement_pct"]), "-", "same seeds and route"])
             else:
                 rows.append([f"{e.key}: {s['baseline']['mode']} vs {x['label']} (not in the paper)",
                              _mm(s["baseline_error_m"]), _mm(x["error_m"]), _pct(x["improvement_pct"]), "-",
-                             "same seeds and scenario"])
+                             "same seeds and route"])
     sm = summary["slip_methods"]
     base = sm["methods"]["lsq_gyro"]
     for key, label, _ in SLIP_METHODS:
@@ -851,26 +879,39 @@ def _why_below(e: Experiment, s: dict) -> str:
                       "constants +-5 %, wheel radius +-0.5 %); the paper's manual run had an operator "
                       "and a real floor, and the paper gives neither its spread nor its run length.")
     if e.key == "fig10_single_vs_nested":
-        bad = sorted((x["position_hz"], x) for x in ex.values()
-                     if x["improvement_pct"]["mean"] is not None and x["improvement_pct"]["ci95_low"] > 50)
-        ok = sorted(x["position_hz"] for x in ex.values()
-                    if x["improvement_pct"]["mean"] is not None and x["improvement_pct"]["ci95_low"] <= 50)
-        txt = ("At the rate the hardware budget allows, the single loop (a PI with feedforward from the "
-               "nominal motor model, tuned at its rate) tracks wheel speed almost as well as the fast "
-               "RPM loop: the drive's mechanical time constant (~0.15 s) is long against its period, and "
-               "both arms then share the same dominant error (the gyro's heading drift). ")
-        slower = sorted(((x["position_hz"], x) for x in ex.values()), reverse=True)
-        if slower:
-            txt += ("Slower single loops (sensitivity rows): " + ", ".join(
-                f"{hz} Hz {_mm(x['error_m'])} mm" for hz, x in slower)
-                + f", against the nested loop's {_mm(s['improved_error_m'])} mm. ")
-        if bad:
-            hz, x = bad[-1]
-            txt += (f"The paper's behaviour appears at {hz} Hz: the single loop oscillates (close-up figure) "
-                    f"and the nested loop is {_pct(x['improvement_pct'])} better. ")
-        return txt + ("The paper gives neither its loop rates nor its gains; its single loop most likely ran "
-                      "much slower than this budget (unoptimised floating point, blocking UART reads) or "
-                      "without feedforward.")
+        p = s["improvement_pct"]
+        b, i = _mm(s["baseline_error_m"]), _mm(s["improved_error_m"])
+        if p["ci95_high"] < 0:
+            txt = (f"Here the single loop at the rate the budget allows is better than the nested loop "
+                   f"({b} vs {i} mm): with gains set for its rate (a PI with feedforward from the nominal "
+                   "motor model, docs/sil.md) it holds the wheel speeds well enough, since the drive's "
+                   "mechanical time constant (~0.15 s) is long against its "
+                   f"{1000 / e.arm('baseline').scenario['controller']['position_hz']:.0f} ms period. ")
+        elif p["ci95_low"] <= 0:
+            txt = f"The two loops are not measurably different here ({b} vs {i} mm). "
+        else:
+            txt = f"The nested loop is better ({i} vs {b} mm), but by less than the paper's figure. "
+        ex_list = [(x["position_hz"], n, x) for n, x in ex.items()]
+        same_rate = [x for hz, n, x in ex_list if x["role"] == "alt-improved"]
+        if same_rate:
+            x = same_rate[0]
+            txt += (f"The nested loop with its position loop at the single loop's {x['position_hz']} Hz: "
+                    f"{_mm(x['error_m'])} mm (the master's rate alone). ")
+        tuned = sorted(((hz, x) for hz, n, x in ex_list if x["role"] == "alt-baseline" and not n.endswith("untuned")),
+                       reverse=True)
+        if tuned:
+            txt += ("Slower single loops, gains for their rate: " + ", ".join(
+                f"{hz} Hz {_mm(x['error_m'])} mm" for hz, x in tuned) + ". ")
+            bad = [hz for hz, x in tuned if x["improvement_pct"]["ci95_low"] > 50]
+            txt += (f"The paper's margin appears at {max(bad)} Hz. " if bad else
+                    f"None of them falls behind the nested loop by the paper's margin. ")
+        un = [(hz, x) for hz, n, x in ex_list if n.endswith("untuned")]
+        if un:
+            hz, x = un[0]
+            txt += (f"A {hz} Hz single loop that keeps the 100 Hz gains: {_mm(x['error_m'])} mm "
+                    f"(nested {_pct(x['improvement_pct'])} better; close-up figure). ")
+        return txt + ("The paper gives neither its loop rates nor its gains, so which of these its single "
+                      "loop was cannot be told from it.")
     return ""
 
 
