@@ -822,13 +822,7 @@ def format_table(results: dict) -> str:
     co = results.get("compute")
     if co and co.get("rows"):
         lines.append("")
-        lines.append("### Compute (host)")
-        lines.append("")
-        lines.append("| what | value | unit | kind | includes |")
-        lines.append("|---|---:|---|---|---|")
-        for r in co["rows"]:
-            lines.append(f"| {r['what']} | {_fmt(r.get('value'), '.4g')} | {r.get('unit', '')} | {r.get('kind', '')} |"
-                         f" {r.get('includes', '')} |")
+        lines.extend(_compute_table(co))
     si = results.get("sim")
     if si and si.get("rows"):
         lines.append("")
@@ -842,6 +836,61 @@ def format_table(results: dict) -> str:
     lines.append("")
     lines.append(f"total wall time: {_fmt(results.get('wall_s'), '.1f')} s")
     return "\n".join(lines)
+
+
+_AVR_MODE = {"wheels": "MN_ODOM_WHEELS", "lsq-gyro": "MN_ODOM_LSQ_GYRO", "paper-triplet": "MN_ODOM_PAPER_TRIPLET",
+             "slip-id": "MN_ODOM_SLIP_ID"}
+
+
+def _compute_table(co: dict) -> list[str]:
+    """One row per odometry implementation; the figures and what they include in the header."""
+    def cell(v, ref=None, spec=".0f"):
+        if not isinstance(v, (int, float)):
+            return "n/a"
+        return f"{v:{spec}}" + (f" ({v / ref:.2f})" if isinstance(ref, (int, float)) and ref else "")
+
+    wp = co.get("wpilib", {})
+    mn = co.get("mecanav_python", {})
+    cb = (co.get("c_bench_odometry") or {}).get("modes") or {}
+    ins = co.get("instructions_per_update") or {}
+    wins = co.get("wpilib_instructions_per_update")
+    avr = co.get("avr_cycles") or {}
+    odo_cyc = avr.get("odometry_update_cycles") or {}
+    pos_cyc = avr.get("position_loop_cycles") or {}
+    out = ["### Compute: one odometry update",
+           "",
+           "Python columns: thread CPU ns per call from Python, min of 7 interleaved rounds (ratio to WPILib in "
+           "the same process); 'update' = prebuilt inputs, '+ inputs' = also building them from floats. "
+           "C: bench_odometry, ns (ratio to wheels, same run). Instructions: callgrind count, C/C++ only (ratio "
+           "to WPILib). AVR: simavr cycle counts of the firmware (odometry update / whole position loop).",
+           "",
+           "| implementation | Python: update ns | Python: + inputs ns | C ns | x86-64 instructions | AVR cycles |",
+           "|---|---:|---:|---:|---:|---:|",
+           f"| WPILib MecanumDriveOdometry | {cell(wp.get('update_only_ns'), wp.get('update_only_ns'))} |"
+           f" {cell(wp.get('with_inputs_ns'), wp.get('with_inputs_ns'))} | n/a | {cell(wins, wins)} | n/a |"]
+    for m in ODOM_MODE_INDEX:
+        p = mn.get(m, {}) if isinstance(mn, dict) else {}
+        c = cb.get(m, {})
+        cns = c.get("ns_per_update")
+        cstr = f"{cns:.0f} ({c.get('ratio_vs_wheels', float('nan')):.2f})" if isinstance(cns, (int, float)) else "n/a"
+        a1, a2 = odo_cyc.get(_AVR_MODE[m]), pos_cyc.get(_AVR_MODE[m])
+        astr = f"{a1:,.0f} / {a2:,.0f}" if isinstance(a1, (int, float)) and isinstance(a2, (int, float)) else "n/a"
+        out.append(f"| mecanav {m} | {cell(p.get('update_only_ns'), wp.get('update_only_ns'))} |"
+                   f" {cell(p.get('with_inputs_ns'), wp.get('with_inputs_ns'))} | {cstr} |"
+                   f" {cell(ins.get(m) if isinstance(ins, dict) else None, wins)} | {astr} |")
+    extra = []
+    if isinstance(wp.get("python_call_ns"), (int, float)):
+        extra.append(f"empty Python call {wp['python_call_ns']:.0f} ns")
+    for key, label in (("posctl_step_cycles", "AVR position controller step"), ("rpm_loop_cycles", "AVR RPM loop (both motors)"),
+                       ("encoder_isr_cycles", "encoder ISR"), ("master_cpu_load_pct", "master CPU load %"),
+                       ("slave_cpu_load_pct", "slave CPU load %")):
+        v = avr.get(key)
+        if isinstance(v, (int, float)):
+            extra.append(f"{label} {v:,.0f}" if "pct" not in key else f"{label} {v:.0f}")
+    if extra:
+        out.append("")
+        out.append("; ".join(extra) + (" (at 2 m/s, build/cycles.json)" if avr else ""))
+    return out
 
 
 def odometry_goals(od: dict) -> dict:
