@@ -1,6 +1,7 @@
 /* posctl.c - field-frame position controller (the law is documented in mecanav/posctl.h). */
 #include "mecanav/posctl.h"
 
+#include "mn_bits.h"
 #include "mn_math.h"
 
 #define SEG_MIN_LEN_M MN_R(1e-6)
@@ -38,6 +39,33 @@ mn_status_t mn_posctl_check_config(const mn_posctl_config_t *cfg)
     return MN_OK;
 }
 
+/* Wrap to [-pi, pi): two comparisons for the usual case (|a| < 3 pi), fmod otherwise. */
+static mn_real_t wrap_fast(mn_real_t a)
+{
+    if (a >= MN_PI) {
+        a -= 2 * MN_PI;
+    } else if (a < -MN_PI) {
+        a += 2 * MN_PI;
+    } else {
+        return a;
+    }
+    if (a >= MN_PI || a < -MN_PI) {
+        a = mn_wrap_angle(a);
+    }
+    return a;
+}
+
+static void derive_cfg(mn_posctl_t *pc)
+{
+    const mn_posctl_config_t *c = &pc->cfg;
+    pc->cos_corner = mn_cos(c->corner_max_rad);
+    pc->pos_tol2 = c->pos_tol_m * c->pos_tol_m;
+    pc->vmax2 = c->vmax_mps * c->vmax_mps;
+    pc->two_amax = 2 * c->amax_mps2;
+    pc->two_alpha = 2 * c->alpha_max_radps2;
+    pc->dt_cached_s = 0;
+}
+
 /* Stop points and the path length from each waypoint to the next stop point. */
 static void derive_stops(mn_posctl_t *pc)
 {
@@ -73,7 +101,8 @@ mn_status_t mn_posctl_init(mn_posctl_t *pc, const mn_posctl_config_t *cfg, const
         return st;
     }
     pc->cfg = *cfg;
-    pc->cos_corner = mn_cos(cfg->corner_max_rad);
+    derive_cfg(pc);
+    pc->dv_max = pc->dv_max2 = pc->dw_max = 0;
     pc->kin = kin;
     pc->start.x_m = pc->start.y_m = pc->start.theta_rad = 0;
     for (int i = 0; i < MN_POSCTL_MAX_WAYPOINTS; ++i) {
@@ -101,7 +130,7 @@ mn_status_t mn_posctl_set_config(mn_posctl_t *pc, const mn_posctl_config_t *cfg)
         return st;
     }
     pc->cfg = *cfg;
-    pc->cos_corner = mn_cos(cfg->corner_max_rad);
+    derive_cfg(pc);
     derive_stops(pc);
     return MN_OK;
 }
@@ -165,15 +194,19 @@ mn_status_t mn_posctl_stop(mn_posctl_t *pc)
 }
 
 /* sign(d) min(vmax, sqrt(2 a |d|), k |d|); the square root only on the braking ramp. */
-static mn_real_t profile_speed(mn_real_t d, mn_real_t vmax, mn_real_t a, mn_real_t k)
+static mn_real_t profile_speed(mn_real_t d, mn_real_t vmax, mn_real_t vmax2, mn_real_t two_a, mn_real_t k)
 {
-    mn_real_t ad = mn_fabs(d);
+    const mn_real_t ad = mn_fabs(d);
+    const mn_real_t two_a_d = two_a * ad;
     mn_real_t v = k * ad;
+    mn_real_t v2;
     if (v > vmax) {
         v = vmax;
+        v2 = vmax2;
+    } else {
+        v2 = v * v;
     }
-    mn_real_t two_a_d = 2 * a * ad;
-    if (two_a_d < v * v) {
+    if (two_a_d < v2) {
         v = mn_sqrt(two_a_d);
     }
     return d < 0 ? -v : v;
@@ -191,7 +224,7 @@ static void segment_errors(const mn_posctl_t *pc, uint8_t i, const mn_pose2d_t *
     se->s = rx * ux + ry * uy;
     se->c = ry * ux - rx * uy;
     se->d = (pc->seg_len_m[i] - se->s) + pc->to_stop_m[i];
-    se->e = mn_wrap_angle(pc->wp[i].theta_rad - p->theta_rad);
+    se->e = wrap_fast(pc->wp[i].theta_rad - p->theta_rad);
 }
 
 mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t dt_s, mn_posctl_output_t *out)
@@ -233,9 +266,8 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
             break;
         }
         if ((pc->stop_mask >> idx) & 1u) {
-            const mn_real_t dx = pc->wp[idx].x_m - pose->x_m, dy = pc->wp[idx].y_m - pose->y_m;
-            const int reached = dx * dx + dy * dy <= cfg->pos_tol_m * cfg->pos_tol_m &&
-                                mn_fabs(se.e) <= cfg->heading_tol_rad;
+            /* at a stop point d = |AB| - s, so |B - p|^2 = d^2 + c^2 */
+            const int reached = se.d * se.d + se.c * se.c <= pc->pos_tol2 && mn_fabs(se.e) <= cfg->heading_tol_rad;
             if (!reached) {
                 break;
             }
@@ -253,12 +285,18 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
 
     /* Targets in the field frame. */
     const mn_real_t ux = pc->seg_ux[idx], uy = pc->seg_uy[idx];
-    const mn_real_t vt = profile_speed(se.d, cfg->vmax_mps, cfg->amax_mps2, cfg->k_pos_per_s);
+    if (mn_bits(dt_s) != mn_bits(pc->dt_cached_s)) {
+        pc->dv_max = cfg->amax_mps2 * dt_s; /* derived values only: the state proper is untouched */
+        pc->dv_max2 = pc->dv_max * pc->dv_max;
+        pc->dw_max = cfg->alpha_max_radps2 * dt_s;
+        pc->dt_cached_s = dt_s;
+    }
+    const mn_real_t vt = profile_speed(se.d, cfg->vmax_mps, pc->vmax2, pc->two_amax, cfg->k_pos_per_s);
     const mn_real_t vn = -cfg->k_cross_per_s * se.c;
     mn_real_t tvx = vt * ux - vn * uy;
     mn_real_t tvy = vt * uy + vn * ux;
     const mn_real_t v2 = tvx * tvx + tvy * tvy;
-    if (v2 > cfg->vmax_mps * cfg->vmax_mps) {
+    if (v2 > pc->vmax2) {
         const mn_real_t k = cfg->vmax_mps / mn_sqrt(v2);
         tvx *= k;
         tvy *= k;
@@ -266,8 +304,8 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     /* Acceleration limit on the change of the command, |dv| <= amax dt (a vector limit), with
      * priority to the cross-track component: the along-track change gets what is left. */
     mn_real_t dvx = tvx - pc->vfx_mps, dvy = tvy - pc->vfy_mps;
-    const mn_real_t dv_max = cfg->amax_mps2 * dt_s;
-    const mn_real_t dv_max2 = dv_max * dv_max;
+    const mn_real_t dv_max = pc->dv_max;
+    const mn_real_t dv_max2 = pc->dv_max2;
     if (dvx * dvx + dvy * dvy > dv_max2) {
         mn_real_t dn = dvy * ux - dvx * uy; /* components along n and t */
         mn_real_t dtl = dvx * ux + dvy * uy;
@@ -290,9 +328,10 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     }
     mn_real_t vfx = pc->vfx_mps + dvx, vfy = pc->vfy_mps + dvy;
 
-    const mn_real_t tw = profile_speed(se.e, cfg->omega_max_radps, cfg->alpha_max_radps2, cfg->k_heading_per_s);
+    const mn_real_t tw = profile_speed(se.e, cfg->omega_max_radps, cfg->omega_max_radps * cfg->omega_max_radps,
+                                       pc->two_alpha, cfg->k_heading_per_s);
     mn_real_t dw = tw - pc->omega_radps;
-    const mn_real_t dw_max = cfg->alpha_max_radps2 * dt_s;
+    const mn_real_t dw_max = pc->dw_max;
     if (dw > dw_max) {
         dw = dw_max;
     } else if (dw < -dw_max) {

@@ -2,9 +2,20 @@
 #include "mecanav/protocol.h"
 
 #include <float.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "mn_math.h"
+
+/* One byte of CRC-16/CCITT-FALSE without a table (the polynomial x^16 + x^12 + x^5 + 1 worked
+ * out for a whole byte: ~20 AVR instructions instead of an 8-step bit loop or a 512-byte table
+ * that would land in the ATmega32's RAM). */
+static uint16_t crc_byte(uint16_t crc, uint8_t b)
+{
+    uint8_t x = (uint8_t)((crc >> 8) ^ b);
+    x ^= (uint8_t)(x >> 4);
+    return (uint16_t)((uint16_t)(crc << 8) ^ (uint16_t)((uint16_t)x << 12) ^ (uint16_t)((uint16_t)x << 5) ^ x);
+}
 
 uint16_t mn_crc16_ccitt(uint16_t crc, const uint8_t *data, size_t n)
 {
@@ -12,10 +23,7 @@ uint16_t mn_crc16_ccitt(uint16_t crc, const uint8_t *data, size_t n)
         return crc;
     }
     for (size_t i = 0; i < n; ++i) {
-        crc ^= (uint16_t)((uint16_t)data[i] << 8);
-        for (uint8_t b = 0; b < 8; ++b) {
-            crc = (crc & 0x8000u) ? (uint16_t)((crc << 1) ^ 0x1021u) : (uint16_t)(crc << 1);
-        }
+        crc = crc_byte(crc, data[i]);
     }
     return crc;
 }
@@ -75,7 +83,7 @@ static void cw_raw(cobs_writer_t *w, uint8_t b)
 
 static void cw_u8(cobs_writer_t *w, uint8_t b)
 {
-    w->crc = mn_crc16_ccitt(w->crc, &b, 1);
+    w->crc = crc_byte(w->crc, b);
     cw_raw(w, b);
 }
 
@@ -316,18 +324,28 @@ static void rd_pose(reader_t *r, mn_pose2d_t *p)
     p->theta_rad = rd_f32(r);
 }
 
-mn_proto_result_t mn_proto_parse(const uint8_t *frame, size_t n, mn_proto_msg_t *msg)
+/* Size of the part of mn_proto_msg_t that a message of this type uses (header + its member). */
+static size_t used_size(uint8_t type)
 {
-    if (frame == NULL || msg == NULL || n < (size_t)(MN_PROTO_HEADER_LEN + MN_PROTO_CRC_LEN)) {
-        return MN_PROTO_ERR_SHORT;
+    const size_t h = offsetof(mn_proto_msg_t, u);
+    mn_proto_msg_t *z = NULL;
+    switch (type) {
+    case MN_MSG_SLAVE_SETPOINT: return h + sizeof z->u.setpoint;
+    case MN_MSG_SLAVE_STATUS: return h + sizeof z->u.status;
+    case MN_MSG_HOST_SET_GOAL: return h + sizeof z->u.set_goal;
+    case MN_MSG_HOST_SET_WAYPOINTS: return h + sizeof z->u.waypoints;
+    case MN_MSG_HOST_START: return h + sizeof z->u.start;
+    case MN_MSG_HOST_SET_TELEMETRY: return h + sizeof z->u.telemetry_cfg;
+    case MN_MSG_MASTER_ACK: return h + sizeof z->u.ack;
+    case MN_MSG_MASTER_TELEMETRY: return h + sizeof z->u.telemetry;
+    default: return h;
     }
-    if (n > (size_t)MN_PROTO_MAX_FRAME) {
-        return MN_PROTO_ERR_OVERFLOW;
-    }
-    const uint16_t crc = mn_crc16_ccitt(0xFFFF, frame, n - 2);
-    if (crc != (uint16_t)(((uint16_t)frame[n - 2] << 8) | frame[n - 1])) {
-        return MN_PROTO_ERR_CRC;
-    }
+}
+
+/* Everything after the CRC check. Only the header and the message's own union member are
+ * written to *msg, and only on success (decoded into a local first). */
+static mn_proto_result_t parse_checked(const uint8_t *frame, size_t n, mn_proto_msg_t *msg)
+{
     if (frame[0] != MN_PROTO_VERSION) {
         return MN_PROTO_ERR_VERSION;
     }
@@ -341,8 +359,9 @@ mn_proto_result_t mn_proto_parse(const uint8_t *frame, size_t n, mn_proto_msg_t 
     if (frame[3] != plen || (size_t)expect != plen) {
         return MN_PROTO_ERR_LENGTH;
     }
+    const size_t used = used_size(type);
     mn_proto_msg_t m;
-    memset(&m, 0, sizeof m);
+    memset(&m, 0, used);
     m.type = type;
     m.seq = frame[2];
     reader_t r = {frame + MN_PROTO_HEADER_LEN, false};
@@ -416,8 +435,23 @@ mn_proto_result_t mn_proto_parse(const uint8_t *frame, size_t n, mn_proto_msg_t 
     if (r.bad_value) {
         return MN_PROTO_ERR_VALUE;
     }
-    *msg = m;
+    memcpy(msg, &m, used);
     return MN_PROTO_MSG;
+}
+
+mn_proto_result_t mn_proto_parse(const uint8_t *frame, size_t n, mn_proto_msg_t *msg)
+{
+    if (frame == NULL || msg == NULL || n < (size_t)(MN_PROTO_HEADER_LEN + MN_PROTO_CRC_LEN)) {
+        return MN_PROTO_ERR_SHORT;
+    }
+    if (n > (size_t)MN_PROTO_MAX_FRAME) {
+        return MN_PROTO_ERR_OVERFLOW;
+    }
+    const uint16_t crc = mn_crc16_ccitt(0xFFFF, frame, n - 2);
+    if (crc != (uint16_t)(((uint16_t)frame[n - 2] << 8) | frame[n - 1])) {
+        return MN_PROTO_ERR_CRC;
+    }
+    return parse_checked(frame, n, msg);
 }
 
 /* ---- streaming decoder ------------------------------------------------------------------ */
@@ -425,6 +459,7 @@ mn_proto_result_t mn_proto_parse(const uint8_t *frame, size_t n, mn_proto_msg_t 
 static void dec_restart(mn_proto_decoder_t *d)
 {
     d->n = 0;
+    d->crc = 0xFFFF;
     d->left = 0;
     d->code = 0;
     d->overflow = false;
@@ -436,6 +471,7 @@ mn_status_t mn_proto_decoder_init(mn_proto_decoder_t *dec)
         return MN_ERR_NULL;
     }
     memset(dec, 0, sizeof *dec);
+    dec->crc = 0xFFFF;
     return MN_OK;
 }
 
@@ -446,6 +482,7 @@ static void dec_append(mn_proto_decoder_t *d, uint8_t b)
         return;
     }
     d->buf[d->n++] = b;
+    d->crc = crc_byte(d->crc, b); /* running CRC: over data + its CRC (MSB first) it ends at 0 */
 }
 
 static mn_proto_result_t dec_count(mn_proto_decoder_t *d, mn_proto_result_t r)
@@ -470,15 +507,20 @@ mn_proto_result_t mn_proto_decoder_push(mn_proto_decoder_t *dec, uint8_t byte, m
         if (dec->left != 0) {
             return dec_count(dec, MN_PROTO_ERR_COBS);
         }
-        mn_proto_msg_t m;
-        const mn_proto_result_t r = mn_proto_parse(dec->buf, dec->n, &m);
+        mn_proto_result_t r;
+        if (dec->n < (uint16_t)(MN_PROTO_HEADER_LEN + MN_PROTO_CRC_LEN)) {
+            r = MN_PROTO_ERR_SHORT;
+        } else if (dec->crc != 0) {
+            r = MN_PROTO_ERR_CRC;
+        } else {
+            r = parse_checked(dec->buf, dec->n, msg); /* writes msg only on success */
+        }
         if (r == MN_PROTO_MSG) {
             if (dec->have_seq) {
-                dec->seq_lost += (uint8_t)(m.seq - dec->last_seq - 1u);
+                dec->seq_lost += (uint8_t)(msg->seq - dec->last_seq - 1u);
             }
             dec->have_seq = true;
-            dec->last_seq = m.seq;
-            *msg = m;
+            dec->last_seq = msg->seq;
         }
         return dec_count(dec, r);
     }

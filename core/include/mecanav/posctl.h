@@ -83,6 +83,14 @@ typedef struct mn_posctl_output {
 typedef struct mn_posctl {
     mn_posctl_config_t cfg;
     mn_real_t cos_corner;                       /* cos(corner_max_rad) */
+    mn_real_t pos_tol2;                         /* derived from cfg: pos_tol^2, vmax^2, 2 amax, 2 alpha */
+    mn_real_t vmax2;
+    mn_real_t two_amax;
+    mn_real_t two_alpha;
+    mn_real_t dt_cached_s;                      /* per-dt limits below valid for this dt (0 = none) */
+    mn_real_t dv_max;                           /* amax dt */
+    mn_real_t dv_max2;
+    mn_real_t dw_max;                           /* alpha_max dt */
     const mn_kinematics_t *kin;                 /* bound at init, must outlive the controller */
     mn_pose2d_t start;                          /* A of segment 0 */
     mn_pose2d_t wp[MN_POSCTL_MAX_WAYPOINTS];

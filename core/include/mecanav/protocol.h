@@ -156,15 +156,17 @@ typedef enum mn_proto_result {
 
 /* Streaming decoder state. Fixed size, no heap. */
 typedef struct mn_proto_decoder {
-    uint8_t buf[4 + (1 + 12 * 16) + 2]; /* MN_PROTO_MAX_FRAME */
+    /* small fields first: on the AVR they stay within reach of a displacement load */
     uint16_t n;              /* decoded bytes in buf */
+    uint16_t crc;            /* running CRC of buf[0..n) */
     uint8_t left;            /* bytes left in the current COBS block */
     uint8_t code;            /* code byte of the current block (0 = none yet) */
     bool overflow;           /* discarding until the next delimiter */
     bool have_seq;
     uint8_t last_seq;
-    uint32_t counts[10];     /* MN_PROTO_RESULT_COUNT: outcomes per result (NEED_MORE unused) */
     uint32_t seq_lost;       /* frames missing according to the sequence numbers */
+    uint32_t counts[10];     /* MN_PROTO_RESULT_COUNT: outcomes per result (NEED_MORE unused) */
+    uint8_t buf[4 + (1 + 12 * 16) + 2]; /* MN_PROTO_MAX_FRAME */
 } mn_proto_decoder_t;
 
 /* CRC-16/CCITT-FALSE of n bytes, continuing from crc (start with 0xFFFF). */
@@ -181,14 +183,16 @@ int mn_proto_payload_len(uint8_t type, uint8_t count);
 mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap, size_t *out_len);
 
 /* Parse an unstuffed frame (version..CRC) into msg. Returns MN_PROTO_MSG or a rejection;
- * msg is written only on MN_PROTO_MSG. */
+ * msg is written only on MN_PROTO_MSG, and then only its type, seq and the union member of
+ * that type (the other union bytes keep their previous content). */
 mn_proto_result_t mn_proto_parse(const uint8_t *frame, size_t n, mn_proto_msg_t *msg);
 
 /* Empty decoder, zero counters. */
 mn_status_t mn_proto_decoder_init(mn_proto_decoder_t *dec);
 
-/* Feed one received byte. On MN_PROTO_MSG *msg holds the message (msg is not written
- * otherwise). Every outcome other than NEED_MORE is counted in dec->counts. */
+/* Feed one received byte. On MN_PROTO_MSG *msg holds the message (written as by
+ * mn_proto_parse; not written otherwise). Every outcome other than NEED_MORE is counted in
+ * dec->counts. The CRC is computed as the bytes arrive, so the work per byte is even. */
 mn_proto_result_t mn_proto_decoder_push(mn_proto_decoder_t *dec, uint8_t byte, mn_proto_msg_t *msg);
 
 /* Feed up to n bytes, stopping after the first byte that completes a frame (a message or a

@@ -239,6 +239,7 @@ static void test_stream_with_noise(void **state)
     while (pos < len) {
         size_t used = 0;
         mn_proto_msg_t m;
+        memset(&m, 0, sizeof m); /* only the message's own union member is written */
         mn_proto_result_t r = mn_proto_decoder_feed(&d, stream + pos, len - pos, &used, &m);
         assert_true(used > 0);
         pos += used;
