@@ -105,3 +105,44 @@ def test_floor_patch_through_python():
     assert list(st.mu) == [0.15, 0.7, 0.7, 0.7]
     assert abs(st.slip_mps[0]) > 0.05
     assert max(abs(st.slip_mps[i]) for i in (1, 2, 3)) < 0.01
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+_motor = st.tuples(st.floats(0.0, 1.0), st.integers(0, 1), st.integers(0, 1))
+_phase = st.tuples(st.lists(_motor, min_size=4, max_size=4), st.floats(0.0, 30.0),
+                   st.sampled_from([1e-5, 3e-5, 1e-4, 1e-3, 7e-3]), st.integers(1, 60))
+
+
+@settings(max_examples=25, deadline=None)
+@given(phases=st.lists(_phase, min_size=1, max_size=5), seed=st.integers(0, 2**64 - 1))
+def test_any_pin_sequence_keeps_invariants(phases, seed):
+    """Whatever the firmware does with the pins (any duty, DIR, BRAKE, battery, step length):
+    the state stays finite, |i| never exceeds the driver limit, the energy ledger closes
+    (supply = losses + kinetic + magnetic) to 1 % of the energy that went through it, counts
+    follow the motor angle to +-1 and the edge lists sum to the change of count."""
+    pl = Plant(seed=seed)
+    s = pl.state
+    lim = s.params.driver_current_limit_a
+    k4 = 4 * s.params.encoder_cpr / (2 * math.pi)
+    for motors, vbat, dt, n in phases:
+        duty = [m[0] for m in motors]
+        dirs = [m[1] for m in motors]
+        brakes = [m[2] for m in motors]
+        for _ in range(n):
+            c0 = [s.enc[i].count for i in range(4)]
+            pl.step(duty, dt, dir=dirs, brake=brakes, battery_v=vbat)
+            for i in range(4):
+                assert abs(s.motor_current_a[i]) <= lim + 1e-9
+                e = s.enc[i]
+                assert abs(e.count - s.motor_angle_rad[i] * k4) <= 1.0
+                assert c0[i] + sum(e.edge[j].step for j in range(e.edge_count)) == e.count or e.edges_dropped > 0
+    vals = [s.pose.x_m, s.pose.y_m, s.pose.theta_rad, s.vx_mps, s.vy_mps, s.omega_radps, s.gyro_rate_radps]
+    vals += list(s.motor_speed_radps) + list(s.motor_current_a) + list(s.slip_mps)
+    assert all(math.isfinite(v) for v in vals)
+    en = s.energy
+    losses = en.motor_copper_j + en.driver_j + en.motor_friction_j + en.gear_loss_j + en.slip_j + en.rolling_j
+    for x in (en.motor_copper_j, en.driver_j, en.slip_j, en.rolling_j):
+        assert x >= 0.0
+    through = abs(en.supply_j) + losses + en.kinetic_j + en.kinetic0_j
+    assert abs(en.supply_j - (losses + en.kinetic_j - en.kinetic0_j + en.magnetic_j)) <= 0.01 * through + 1e-9
