@@ -47,8 +47,8 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     uart_baud = 115200                # 1200 .. 2000000 [115200]
 
     [gains]                           # optional overrides of the tuned defaults (docs/sil.md)
-    rpm_kp = 0.02                     # slaves' wheel-speed PID: duty per rad/s of error
-    rpm_ki = 0.8                      # ... per rad of integrated error
+    rpm_kp = 0.06                     # slaves' wheel-speed PID: duty per rad/s of error
+    rpm_ki = 3.0                      # ... per rad of integrated error
     rpm_kd = 0.0                      # ... per rad/s^2 (derivative on measurement)
     rpm_kff = 0.0189                  # feedforward, duty per rad/s of setpoint [1 / free wheel speed]
     rpm_slew_per_s = 0.0              # duty slew limit, 0 = none

@@ -122,8 +122,8 @@ mn_status_t mns_config_default(mns_config_t *cfg)
      * wheel speed is about K = 53 rad/s per unit duty with a mechanical time constant ~0.15 s. */
     double w_free = wheel_free_speed(&cfg->plant);
     mn_pid_config_t *n = &cfg->gains.rpm_nested;
-    n->kp = 0.02;
-    n->ki = 0.8;
+    n->kp = 0.06;
+    n->ki = 3.0;
     n->kd = 0.0;
     n->kff = 1.0 / w_free;
     n->kfriction = 0.0;
@@ -134,6 +134,7 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     n->out_max = 1.0;
     n->slew_per_s = 0.0;
     cfg->gains.rpm_single = *n;
+    cfg->gains.rpm_single.kp = 0.02;
     cfg->gains.k_pos_per_s = 4.0;
     cfg->gains.k_cross_per_s = 4.0;
     cfg->gains.k_heading_per_s = 4.0;

@@ -45,10 +45,12 @@ def test_slippery_patch_crossing_reaches_the_goal(mode):
     assert r.metrics["final_error_m"] < 0.05
     # the front-left wheel really slipped on the tile, the right wheels (on mu 0.7) much less
     fl = np.max(np.abs(r.log["slip_true_fl"]))
-    assert fl > 0.05
-    assert fl > 4 * max(np.max(np.abs(r.log["slip_true_fr"])), np.max(np.abs(r.log["slip_true_rr"])))
-    if mode == "nested-slip":
-        assert r.log["slip_flag_fl"].sum() > 0
+    assert fl > 0.1
+    assert fl > 2 * max(np.max(np.abs(r.log["slip_true_fr"])), np.max(np.abs(r.log["slip_true_rr"])))
+    if mode in ("nested-slip", "nested-slip-paper"):
+        assert r.log["slip_flag_fl"].sum() > 0 and r.log["slip_flag_fr"].sum() == 0
+    else:
+        assert not any(r.log[f"slip_flag_{w}"].any() for w in result.WHEELS)  # LSQ_GYRO names none
 
 
 @pytest.mark.parametrize("mode", CLOSED)
