@@ -68,6 +68,7 @@ mn_status_t mn_slip_config_default(mn_slip_config_t *cfg)
         return MN_ERR_NULL;
     }
     cfg->residual_threshold_radps = MN_R(0.5);
+    cfg->pair_threshold_radps = MN_R(1.0);
     cfg->gyro_tolerance_radps = MN_R(0.05);
     cfg->wheel_free_speed_radps = MN_SLIP_FREE_SPEED_DEFAULT;
     cfg->torque_deadband = MN_R(0.02);
@@ -77,15 +78,58 @@ mn_status_t mn_slip_config_default(mn_slip_config_t *cfg)
 
 static mn_status_t check_config(const mn_slip_config_t *cfg)
 {
-    if (!mn_is_finite(cfg->residual_threshold_radps) || !mn_is_finite(cfg->gyro_tolerance_radps) ||
+    if (!mn_is_finite(cfg->residual_threshold_radps) || !mn_is_finite(cfg->pair_threshold_radps) ||
+        !mn_is_finite(cfg->gyro_tolerance_radps) ||
         !mn_is_finite(cfg->wheel_free_speed_radps) || !mn_is_finite(cfg->torque_deadband)) {
         return MN_ERR_NONFINITE;
     }
-    if (!(cfg->residual_threshold_radps > 0) || !(cfg->gyro_tolerance_radps > 0) ||
+    if (!(cfg->residual_threshold_radps > 0) || !(cfg->pair_threshold_radps > 0) || !(cfg->gyro_tolerance_radps > 0) ||
         !(cfg->wheel_free_speed_radps >= 0) || !(cfg->torque_deadband >= 0)) {
         return MN_ERR_RANGE;
     }
     return MN_OK;
+}
+
+/* Pairwise mode: split the four wheels into two pairs whose translation rows are parallel (the
+ * mecanum diagonals), with an invertible 2x2 system of one row per pair. */
+static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
+{
+    static const uint8_t splits[3][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2}};
+    const mn_real_t eps = MN_R(1e-4);
+    s->pairwise = false;
+    for (int k = 0; k < 3 && !s->pairwise; k++) {
+        int ok = 1;
+        for (int p = 0; p < 2 && ok; p++) {
+            const mn_real_t *a = kin->inv[splits[k][2 * p]], *b = kin->inv[splits[k][2 * p + 1]];
+            mn_real_t aa = a[0] * a[0] + a[1] * a[1], bb = b[0] * b[0] + b[1] * b[1];
+            mn_real_t cr = a[0] * b[1] - a[1] * b[0];
+            if (!(aa > 0) || !(bb > 0) || !(cr * cr <= eps * eps * aa * bb)) {
+                ok = 0;
+                break;
+            }
+            s->pair[p][0] = splits[k][2 * p];
+            s->pair[p][1] = splits[k][2 * p + 1];
+            s->pair_lambda[p] = (a[0] * b[0] + a[1] * b[1]) / aa;
+            s->pair_inv_lambda[p] = MN_R(1.0) / s->pair_lambda[p];
+        }
+        if (!ok) {
+            continue;
+        }
+        const mn_real_t *r0 = kin->inv[s->pair[0][0]], *r1 = kin->inv[s->pair[1][0]];
+        mn_real_t det = r0[0] * r1[1] - r0[1] * r1[0];
+        mn_real_t n0 = r0[0] * r0[0] + r0[1] * r0[1], n1 = r1[0] * r1[0] + r1[1] * r1[1];
+        if (!(det * det > eps * eps * n0 * n1)) {
+            continue;
+        }
+        mn_real_t k_det = MN_R(1.0) / det;
+        s->pair_solve[0][0] = r1[1] * k_det;
+        s->pair_solve[0][1] = -r0[1] * k_det;
+        s->pair_solve[1][0] = -r1[0] * k_det;
+        s->pair_solve[1][1] = r0[0] * k_det;
+        s->pairwise = true;
+    }
+    s->pair_last[0] = s->pair_last[1] = -1;
+    s->pair_hold[0] = s->pair_hold[1] = 0;
 }
 
 mn_status_t mn_slip_id_init(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_config_t *cfg)
@@ -107,6 +151,7 @@ mn_status_t mn_slip_id_init(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     s.inv_free_speed = cfg->wheel_free_speed_radps > 0 ? MN_R(1.0) / cfg->wheel_free_speed_radps : 0;
     s.last_wheel = -1;
     s.hold_left = 0;
+    find_pairs(&s, kin);
     s.initialised = true;
     *sid = s;
     return MN_OK;
@@ -122,6 +167,8 @@ mn_status_t mn_slip_id_reset(mn_slip_id_t *sid)
     }
     sid->last_wheel = -1;
     sid->hold_left = 0;
+    sid->pair_last[0] = sid->pair_last[1] = -1;
+    sid->pair_hold[0] = sid->pair_hold[1] = 0;
     return MN_OK;
 }
 
@@ -166,6 +213,107 @@ static int torque_sign(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int i)
     return 0;
 }
 
+/* +1 when slip s has the sign of torque sign sg, -1 when the opposite, 0 when unknown. */
+static int agreement(mn_real_t s, int sg)
+{
+    return (s > 0) ? sg : (s < 0 ? -sg : 0);
+}
+
+/* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
+static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a, mn_real_t sa, int b, mn_real_t sb,
+                       int last, uint8_t hold, uint8_t *evidence, int *strong)
+{
+    *strong = 0;
+    if (obs->motor_cmd_valid) {
+        int ga = agreement(sa, torque_sign(sid, obs, a)), gb = agreement(sb, torque_sign(sid, obs, b));
+        if (ga != gb) {
+            *evidence = MN_SLIP_EV_TORQUE;
+            *strong = 1;
+            return ga > gb ? a : b;
+        }
+    }
+    const int have_history = hold > 0 && (last == a || last == b);
+    if (obs->setpoint_valid) {
+        mn_real_t ea = obs->wheel_radps[a] - obs->setpoint_radps[a];
+        mn_real_t eb = obs->wheel_radps[b] - obs->setpoint_radps[b];
+        mn_real_t ca = ea * ea, cb = eb * eb;
+        int pick = ca <= cb ? a : b;
+        mn_real_t s2 = pick == a ? sa * sa : sb * sb;
+        int clear = mn_fabs(ca - cb) > MN_SLIP_TRACKING_MARGIN * s2;
+        if (!clear && have_history) {
+            *evidence = MN_SLIP_EV_HISTORY;
+            return last;
+        }
+        *evidence = MN_SLIP_EV_TRACKING;
+        *strong = clear;
+        return pick;
+    }
+    if (have_history) {
+        *evidence = MN_SLIP_EV_HISTORY;
+        return last;
+    }
+    *evidence = MN_SLIP_EV_NO_INFO;
+    return -1;
+}
+
+/* Pairwise identification with the gyro's rotation (see slip_id.h). Fills v, updates history. */
+static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
+                            mn_slip_verdict_t *v)
+{
+    const mn_real_t *w = obs->wheel_radps;
+    const mn_real_t g = obs->gyro_rate_radps;
+    mn_real_t beta[2], best_slip = 0;
+    for (int p = 0; p < 2; p++) {
+        const int i = sid->pair[p][0], j = sid->pair[p][1];
+        /* translation part of each wheel's speed, rotation taken from the gyro */
+        mn_real_t bi = w[i] - kin->inv[i][2] * g;
+        mn_real_t bj = w[j] - kin->inv[j][2] * g;
+        mn_real_t d = bj - sid->pair_lambda[p] * bi; /* rad/s of wheel j */
+        v->pair_discrepancy_radps[p] = d;
+        int named = -1, strong = 0;
+        uint8_t ev = MN_SLIP_EV_NONE;
+        mn_real_t slip = 0;
+        if (mn_fabs(d) > sid->cfg.pair_threshold_radps) {
+            v->candidate_mask = (uint8_t)(v->candidate_mask | (1u << i) | (1u << j));
+            mn_real_t si = -d * sid->pair_inv_lambda[p]; /* if i slips: measured b_i = true + si */
+            mn_real_t sj = d;
+            named = decide_pair(sid, obs, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p], &ev, &strong);
+        }
+        if (named == i) {
+            beta[p] = bj * sid->pair_inv_lambda[p];
+            slip = -d * sid->pair_inv_lambda[p];
+        } else if (named == j) {
+            beta[p] = bi;
+            slip = d;
+        } else {
+            beta[p] = MN_R(0.5) * (bi + bj * sid->pair_inv_lambda[p]);
+        }
+        if (named >= 0) {
+            v->slip_mask = (uint8_t)(v->slip_mask | (1u << named));
+            if (v->slip_wheel < 0 || mn_fabs(slip) > mn_fabs(best_slip)) {
+                v->slip_wheel = (int8_t)named;
+                v->slip_radps = slip;
+                v->evidence = ev;
+                best_slip = slip;
+            }
+        } else if (ev == MN_SLIP_EV_NO_INFO && v->evidence == MN_SLIP_EV_NONE) {
+            v->evidence = ev;
+        }
+        if (strong) {
+            sid->pair_last[p] = (int8_t)named;
+            sid->pair_hold[p] = sid->cfg.hold_updates;
+        } else if (sid->pair_hold[p] > 0) {
+            sid->pair_hold[p]--;
+            if (sid->pair_hold[p] == 0) {
+                sid->pair_last[p] = -1;
+            }
+        }
+    }
+    v->chassis.vx_mps = sid->pair_solve[0][0] * beta[0] + sid->pair_solve[0][1] * beta[1];
+    v->chassis.vy_mps = sid->pair_solve[1][0] * beta[0] + sid->pair_solve[1][1] * beta[1];
+    v->chassis.omega_radps = g;
+}
+
 mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
                               mn_slip_verdict_t *out)
 {
@@ -188,6 +336,15 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
     v.slip_wheel = -1;
     v.evidence = MN_SLIP_EV_NONE;
     v.slip_radps = 0;
+    v.pair_discrepancy_radps[0] = v.pair_discrepancy_radps[1] = 0;
+
+    if (sid->pairwise && obs->gyro_valid) {
+        mn_slip_id_t s = *sid; /* history committed with the verdict */
+        update_pairwise(&s, kin, obs, &v);
+        *sid = s;
+        *out = v;
+        return MN_OK;
+    }
 
     int named = -1, strong = 0;
     if (mn_fabs(v.residual_radps) > sid->cfg.residual_threshold_radps) {

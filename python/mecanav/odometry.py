@@ -42,7 +42,7 @@ EVIDENCE = {
     lib.MN_SLIP_EV_HISTORY: "history",
     lib.MN_SLIP_EV_NO_INFO: "no-info",
 }
-SLIP_KEYS = ("residual_threshold_radps", "gyro_tolerance_radps", "wheel_free_speed_radps", "torque_deadband",
+SLIP_KEYS = ("residual_threshold_radps", "pair_threshold_radps", "gyro_tolerance_radps", "wheel_free_speed_radps", "torque_deadband",
              "hold_updates")
 
 
@@ -80,7 +80,7 @@ def _slip_config(c, slip: dict | None) -> None:
             c.hold_updates = int(value)
             continue
         v = _finite(f"slip.{key}", value)
-        positive = key in ("residual_threshold_radps", "gyro_tolerance_radps")
+        positive = key in ("residual_threshold_radps", "pair_threshold_radps", "gyro_tolerance_radps")
         if (positive and not v > 0) or v < 0:
             raise InputError(f"slip.{key}", value, "> 0" if positive else ">= 0")
         setattr(c, key, v)

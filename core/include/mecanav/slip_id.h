@@ -3,8 +3,11 @@
  *
  * The gyro and the kinematic residual can only tell which DIAGONAL PAIR slipped (DESIGN section 3:
  * the two triplets that contain the other complete diagonal pair give the same rotation, so two
- * triplets always match the gyro). Inside the pair this identifier uses what the paper's hardware
- * has, in this order (method, derivation and limits: docs/derivations/slip.md):
+ * triplets always match the gyro). With the gyro's rotation the wheels of a diagonal pair (equal
+ * translation rows) must agree with each other; their discrepancy is that pair's slip, so each
+ * pair is judged on its own and one slipping wheel per pair (e.g. both front wheels under hard
+ * acceleration, or one side on a wet patch) is handled. Inside a pair the identifier uses what the
+ * paper's hardware has, in this order (method, derivation and limits: docs/derivations/slip.md):
  *   1. torque direction: a slipping wheel spins away from the ground in the direction of the torque
  *      its motor applies (faster under acceleration, slower under braking). The torque sign comes
  *      from the motor command and a DC-motor model (duty - speed / free speed); without a command,
@@ -13,7 +16,10 @@
  *      minus setpoint wheel speeds with the candidate's slip taken out).
  *   3. history: when the cues above are ambiguous, the wheel named in the recent past is kept
  *      (hysteresis of hold_updates updates).
- * Then it negates the slip: chassis speeds from the triplet that excludes the named wheel.
+ * Then it negates the slip: the translation from the gripping wheel(s) of each pair and the gyro's
+ * rotation (for a single slip this is the triplet that excludes the named wheel). Layouts without
+ * two parallel pairs, or updates without a valid gyro, use the single-slip rule on the residual:
+ * candidates from the gyro mismatch of the four triplets, same cues, triplet without the wheel.
  *
  * The identifier is stateless except for its short history; all matrices come from
  * mn_kinematics_t (precomputed, robot frame). No trig, no division in mn_slip_id_update().
@@ -37,6 +43,8 @@ typedef enum mn_slip_evidence {
 /* Tuning. mn_slip_config_default() gives values for the reference robot (DESIGN section 4). */
 typedef struct mn_slip_config {
     mn_real_t residual_threshold_radps; /* |residual| above this means slip; > 0 (default 0.5) */
+    mn_real_t pair_threshold_radps;     /* |pair discrepancy| above this means one wheel of the
+                                           pair slips, in rad/s of wheel; > 0 (default 1.0) */
     mn_real_t gyro_tolerance_radps;     /* triplets whose rotation is within this of the best gyro
                                            match are candidates; > 0 (default 0.05) */
     mn_real_t wheel_free_speed_radps;   /* wheel speed at duty 1 and no load (motor model);
@@ -69,9 +77,11 @@ typedef struct mn_slip_verdict {
     uint8_t evidence;                              /* mn_slip_evidence_t */
     mn_real_t slip_radps;                          /* estimated slip speed of the named wheel
                                                       (measured minus ground-consistent), 0 if none */
-    mn_chassis_speeds_t chassis;                   /* robot-frame chassis speeds with the slip negated
-                                                      (triplet without the named wheel, else least
-                                                      squares); omega from the wheels */
+    mn_real_t pair_discrepancy_radps[2];           /* pairwise mode: slip seen in each diagonal pair
+                                                      (0 in the single-slip rule) */
+    mn_chassis_speeds_t chassis;                   /* robot-frame chassis speeds with the slip negated;
+                                                      omega from the gyro in pairwise mode, from the
+                                                      wheels otherwise */
 } mn_slip_verdict_t;
 
 /* Identifier state: configuration, precomputed 1/n_k and the short history. */
@@ -81,6 +91,15 @@ typedef struct mn_slip_id {
     mn_real_t inv_free_speed;           /* 1 / wheel_free_speed_radps, 0 without motor model */
     int8_t last_wheel;                  /* wheel named recently, -1 */
     uint8_t hold_left;                  /* updates left in which last_wheel is kept */
+    /* Pairwise mode (layouts with two pairs of wheels whose translation rows are parallel, e.g.
+     * the mecanum diagonals FL-RR and FR-RL): precomputed at init. */
+    bool pairwise;
+    uint8_t pair[2][2];                 /* wheel indices i, j of each pair */
+    mn_real_t pair_lambda[2];           /* row_j = lambda row_i (translation part of kin->inv) */
+    mn_real_t pair_inv_lambda[2];
+    mn_real_t pair_solve[2][2];         /* inverse of [row_i(pair 0); row_i(pair 1)] */
+    int8_t pair_last[2];                /* history per pair */
+    uint8_t pair_hold[2];
     bool initialised;
 } mn_slip_id_t;
 
