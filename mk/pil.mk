@@ -34,8 +34,16 @@ $(PIL_FW_DIR)/%_m32.elf: tests/pil/fw/%.c hal/include/hal/pins.h | $(BUILD)/.deb
 PIL_TEST_FW := $(PIL_FW_DIR)/test_master_m2560.elf $(PIL_FW_DIR)/test_slave_m32.elf
 pil-fw: $(PIL_TEST_FW)
 
+# Unit tests of the parts' pure functions (cmocka).
+PIL_UNIT := $(PIL_DIR)/test_parts
+$(PIL_UNIT): tests/pil/test_parts.c $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_SRC) | $(BUILD)/.debian-ok
+	@mkdir -p $(PIL_DIR)
+	$(CC) $(PIL_CFLAGS) -o $@ tests/pil/test_parts.c $(filter-out pil/src/pil_main.c,$(PIL_SRC)) $(PIL_LIB_SRC) \
+	  $(PIL_LDLIBS) $(shell pkg-config --libs cmocka 2>/dev/null)
+
 # The product firmware (mk/firmware.mk) is built first: tests/pil/test_firmware.py runs it.
-pil-test: native $(PIL_BIN) $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
+pil-test: native $(PIL_BIN) $(PIL_UNIT) $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
+	$(PIL_UNIT)
 	$(PY) -m pytest -q tests/pil
 
 TEST_TARGETS += pil-test

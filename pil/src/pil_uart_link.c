@@ -101,12 +101,12 @@ static void monitor_received(pil_proto_monitor_t *m, uint8_t b)
     for (uint32_t i = 0; i < n; i++) {
         const mn_proto_msg_t *s = &m->sent[(m->sent_count - 1u - i) % PIL_MON_HISTORY];
         if (s->type == msg.type && s->seq == msg.seq) {
-            int len = mn_proto_payload_len(s->type, s->type == MN_MSG_HOST_SET_WAYPOINTS ? s->u.waypoints.count : 0);
-            (void)len;
-            /* compare the decoded payloads field by field through their byte images: both were
-             * produced by the same parser from a frame of the same type, padding zeroed */
-            mn_proto_msg_t a = *s;
-            if (memcmp(&a.u, &msg.u, sizeof a.u) == 0) {
+            /* same message iff it encodes to the same bytes (the parser fills only the type's own
+             * union member, so the structs themselves are not comparable) */
+            uint8_t ea[MN_PROTO_MAX_ENCODED], eb[MN_PROTO_MAX_ENCODED];
+            size_t na = 0, nb = 0;
+            if (mn_proto_encode(s, ea, sizeof ea, &na) == MN_OK && mn_proto_encode(&msg, eb, sizeof eb, &nb) == MN_OK &&
+                na == nb && memcmp(ea, eb, na) == 0) {
                 return;
             }
             break;

@@ -95,6 +95,11 @@ def test_lost_link_brakes_within_50_ms_and_master_reports(product_fw, tmp_path):
 
 def test_corrupted_frames_never_become_setpoints(product_fw, tmp_path):
     r = pil.run(SCENARIO, faults={"corrupt_link": 1, "corrupt_rate": 0.003, "corrupt_t_s": 0.0}, workdir=tmp_path)
+    clean = r.info["pil"]["links"]["slave0"]
+    for d in ("to_slave", "to_master"):  # the monitor matches every frame of the clean link
+        assert clean[d]["frames_sent"] > 400
+        assert clean[d]["frames_received"] == clean[d]["frames_sent"]
+        assert clean[d]["frames_altered"] == 0 and clean[d]["frames_rejected"] == 0
     link = r.info["pil"]["links"]["slave1"]
     for d in ("to_slave", "to_master"):
         assert link[d]["corrupted"] > 5
