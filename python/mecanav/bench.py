@@ -808,6 +808,11 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("### Path following (same plant, same RPM loops, same rate)")
         lines.append("")
+        st = tr.get("setup", {})
+        lines.append(f"Mean over seeds {st.get('seeds')}; a_max {st.get('a_max_mps2')} m/s^2; arrival = the estimate stays"
+                     f" within {st.get('tolerance_m')} m of the goal; times are simulated seconds (deterministic, not"
+                     " wall-clock).")
+        lines.append("")
         lines.append("| route | v m/s | controller | final error m (true) | time to arrive s |"
                      " RMS error vs own reference m | max distance from polyline m | arrived |")
         lines.append("|---|---:|---|---:|---:|---:|---:|---|")
@@ -1466,8 +1471,9 @@ def sim_bench() -> dict:
                 best = r if best is None or r.metrics["sim_realtime_factor"] > best.metrics["sim_realtime_factor"] else best
             rtf[mode] = {"rtf": best.metrics["sim_realtime_factor"], "sim_s": best.metrics["duration_s"],
                          "wall_s": best.wall_time_s}
+            pa = (out.get("sil_area_bench") or {}).get("plant_alone_rtf")
             rows.append({"what": f"SIL RTF via mecanav.sil.run, default scenario, {mode}", "value": rtf[mode]["rtf"],
-                         "unit": "x", "kind": "timing (best of 3)",
+                         "unit": "x", "kind": "timing (best of 3)" + (f", {rtf[mode]['rtf'] / pa:.2f} x plant alone" if pa else ""),
                          "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; incl. Python chunking"})
         out["sil"] = rtf
     except _MISSING as exc:
