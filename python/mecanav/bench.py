@@ -1479,6 +1479,10 @@ def sim_bench() -> dict:
     except _MISSING as exc:
         out["sil"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
     out["pil"] = pil_rtf(out.get("sil", {}))
+    if "unavailable" in out["pil"]:
+        why = " ".join(str(out["pil"]["unavailable"]).split())
+        rows.append({"what": "PIL real-time factor", "value": None, "unit": "x", "kind": "not measured",
+                     "notes": (why[:160] + " ...") if len(why) > 160 else why})
     if "rtf" in out["pil"]:
         rows.append({"what": "PIL real-time factor (simavr: 1 x ATmega2560 + 2 x ATmega32)", "value": out["pil"]["rtf"],
                      "unit": "x", "kind": "timing", "notes": out["pil"].get("notes", "")})
