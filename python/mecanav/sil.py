@@ -194,24 +194,30 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     sim = ffi.new("mns_sim_t *")
     _check_status(lib.mns_init(sim, cfg), "mns_init")
     n_max = int(lib.mns_max_records(cfg))
-    buf = ffi.new("mns_log_record_t[]", n_max)
+    # one simulated second per chunk, copied out after each: memory follows the records written
     chunk = max(1, int(sc.data["controller"]["position_hz"]))
+    buf = ffi.new("mns_log_record_t[]", chunk)
+    dtype = record_dtype(ffi)
+    size = ffi.sizeof("mns_log_record_t")
+    parts = []
     n_done = 0
     n_out = ffi.new("uint32_t *")
     duration = float(sc.data["duration_s"])
-    t0 = time.perf_counter()
-    c0 = time.process_time()
+    wall = cpu = 0.0
     while n_done < n_max and not lib.mns_finished(sim):
         k = min(chunk, n_max - n_done)
-        _check_status(lib.mns_run(sim, buf + n_done, k, n_out), "mns_run")
+        t0, c0 = time.perf_counter(), time.process_time()
+        st = lib.mns_run(sim, buf, k, n_out)
+        wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
+        _check_status(st, "mns_run")
+        parts.append(np.frombuffer(ffi.buffer(buf, int(n_out[0]) * size), dtype=dtype).copy())
         n_done += int(n_out[0])
         if progress is not None:
             progress(min(float(sim.t_s), duration), duration)
         if n_out[0] == 0:
             break
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
-    raw = np.frombuffer(ffi.buffer(buf, n_done * ffi.sizeof("mns_log_record_t")), dtype=record_dtype(ffi)).copy()
+    raw = np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
     log = _columns(raw)
     sim_t = float(log["t"][-1]) if n_done else 0.0
     rtf = sim_t / wall if wall > 0 else float("inf")
@@ -246,7 +252,8 @@ class Simulation:
         self.sim = self._ffi.new("mns_sim_t *")
         _check_status(self._lib.mns_init(self.sim, self.config), "mns_init")
         self._cap = int(self._lib.mns_max_records(self.config))
-        self._buf = self._ffi.new("mns_log_record_t[]", self._cap)
+        self._chunk = max(1, int(self.config.position_hz))
+        self._bufs: list = []  # buffers of _chunk records, allocated as the run goes
         self.n = 0
         self.wall_time_s = 0.0
 
@@ -262,15 +269,18 @@ class Simulation:
         """Run one position tick; False (and nothing done) once the run has finished."""
         if self.finished or self.n >= self._cap:
             return False
+        if self.n == len(self._bufs) * self._chunk:
+            self._bufs.append(self._ffi.new("mns_log_record_t[]", self._chunk))
+        rec = self._bufs[-1] + (self.n % self._chunk)
         t0 = time.perf_counter()
-        _check_status(self._lib.mns_step(self.sim, self._buf + self.n), "mns_step")
+        _check_status(self._lib.mns_step(self.sim, rec), "mns_step")
         self.wall_time_s += time.perf_counter() - t0
         self.n += 1
         return True
 
     def last(self):
         """The last record (cffi ``mns_log_record_t``), or None before the first step."""
-        return self._buf[self.n - 1] if self.n else None
+        return self._bufs[(self.n - 1) // self._chunk][(self.n - 1) % self._chunk] if self.n else None
 
     def set_chassis_command(self, vx_mps: float | None, vy_mps: float = 0.0, omega_radps: float = 0.0) -> None:
         """Drive with a robot-frame chassis command from the next tick on (None: back to the
@@ -286,7 +296,10 @@ class Simulation:
 
     def result(self) -> RunResult:
         ffi = self._ffi
-        raw = np.frombuffer(ffi.buffer(self._buf, self.n * ffi.sizeof("mns_log_record_t")), dtype=record_dtype(ffi)).copy()
+        size, dtype = ffi.sizeof("mns_log_record_t"), record_dtype(ffi)
+        parts = [np.frombuffer(ffi.buffer(b, min(self._chunk, self.n - i * self._chunk) * size), dtype=dtype)
+                 for i, b in enumerate(self._bufs)]
+        raw = np.concatenate(parts).copy() if parts else np.zeros(0, dtype=dtype)
         sim_t = float(raw["t_s"][-1]) if self.n else 0.0
         rtf = sim_t / self.wall_time_s if self.wall_time_s > 0 else float("inf")
         res = RunResult.from_log(_columns(raw), self.scenario, sim_realtime_factor=rtf, mode=self.scenario.mode,
