@@ -1,5 +1,6 @@
 /* SIL runner: closed-loop modes reach their goal, same seed -> identical log, different seed ->
- * different log, bad configurations rejected, the links' latency as the baud arithmetic says. */
+ * different log, bad configurations rejected, the links' latency as the baud arithmetic says,
+ * a corrupted frame rejected by the receiver's decoder. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -142,6 +143,25 @@ static void test_link_latency_in_the_running_sim(void **state)
     (void)len;
 }
 
+static void test_corrupted_frame_rejected_by_the_slave(void **state)
+{
+    (void)state;
+    mns_config_t c = straight(MNS_MODE_NESTED, 1.0, 0.5);
+    assert_int_equal(mns_init(&sim_a, &c), MN_OK);
+    assert_int_equal(mns_step(&sim_a, NULL), MN_OK);
+    /* a frame with a flipped bit on the master -> slave 0 line: the slave's decoder rejects it
+     * (CRC), counts it, keeps its last setpoints, and the run goes on */
+    uint8_t junk[17] = {0x05, 0x01, 0x01, 0x07, 0x09, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x12, 0x13, 0x14, 0x15, 0x00};
+    assert_int_equal(mns_uart_send(&sim_a.down[0], sim_a.tick, junk, sizeof junk), MN_OK);
+    uint32_t ok_before = sim_a.slave[0].frames_ok;
+    assert_int_equal(mns_step(&sim_a, NULL), MN_OK);
+    assert_int_equal(sim_a.slave[0].frames_bad, 1);
+    assert_int_equal(sim_a.slave[0].frames_ok, ok_before + 1); /* the master's next frame still arrived */
+    uint32_t n = 0;
+    assert_int_equal(mns_run(&sim_a, log_a, CAP, &n), MN_OK);
+    assert_true(log_a[n - 1].arrived);
+}
+
 static void test_external_chassis_command(void **state)
 {
     (void)state;
@@ -171,6 +191,7 @@ int main(void)
         cmocka_unit_test(test_same_seed_identical_log_other_seed_different),
         cmocka_unit_test(test_bad_config_rejected),
         cmocka_unit_test(test_link_latency_in_the_running_sim),
+        cmocka_unit_test(test_corrupted_frame_rejected_by_the_slave),
         cmocka_unit_test(test_external_chassis_command),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
