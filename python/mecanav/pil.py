@@ -283,6 +283,7 @@ def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
     for w in WHEELS:
         log[f"enc_{w}"] = np.round(_interp(ts, tt, tr[f"count_{w}"])).astype(np.int64)
     log["gyro_rate"] = np.array([m.fields["gyro_radps"] for _, m in tel], dtype=float)
+    log["gyro_raw"] = log["gyro_rate"]  # the firmware removes no start-up bias: reading = rate used
     to_rpm = 60.0 / (2.0 * np.pi)
     wset = np.array([m.fields["wheel_set_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
     wmeas = np.array([m.fields["wheel_meas_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
@@ -302,7 +303,8 @@ def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
     log["omega"] = _interp(ts, tt, tr["omega_radps"])
     log["arrived"] = flags & 1
     log["_flags"] = flags
-    return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS, "_flags")}
+    # a column the SIL has and the firmware cannot report: NaN (documented in docs/pil.md)
+    return {k: log.get(k, np.full(len(ts), np.nan)) for k in (*LOG_COLUMNS, *EXTRA_COLUMNS, "_flags")}
 
 
 def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
@@ -311,7 +313,9 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     P = _proto()
     lib = P.lib
     tel = [m for _, m in msgs if m.type == "telemetry"]
-    flags = np.array([m.fields["flags"] for m in tel], dtype=np.int64)
+    # report counts from the route start on (during boot the slaves' first status frames are not
+    # there yet and the master rightly flags them)
+    flags = np.array([m.fields["flags"] for m in tel if m.fields["t_ms"] / 1000.0 >= t0], dtype=np.int64)
 
     def first(bit: int) -> float | None:
         for m in tel:
@@ -323,6 +327,8 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     f_cpu = float(F_CPU_HZ)
     rep = {
         "telemetry_frames": len(tel),
+        "harness_cpu_s": h.summary.get("cpu_time_s"),
+        "sim_per_cpu_s": h.summary.get("sim_per_cpu_s"),
         "telemetry_rejected": {k: int(dec.counts.get(k, 0)) for k in ("cobs", "crc", "length", "value", "type", "version", "short", "overflow")}
         if isinstance(getattr(dec, "counts", None), dict) else {},
         "loop_overrun_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_LOOP_OVERRUN))),
@@ -354,6 +360,33 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     return rep
 
 
+def load_scenario(source) -> tuple[Any, dict[str, Any]]:
+    """A scenario plus its ``[pil]`` table (PIL-only options, e.g. ``[pil.faults]``). The SIL's
+    loader knows nothing of ``[pil]``, so it is taken out before validation: the same file then
+    also runs in ``mecanav run`` once the table is removed, and everything else is checked by the
+    SIL's rules."""
+    import tomllib
+
+    from . import scenario as _scenario
+    from .errors import InputError
+
+    if isinstance(source, dict):
+        d = dict(source)
+        extra = d.pop("pil", {}) or {}
+        return _scenario.from_dict(d), extra
+    if isinstance(source, (str, Path)) and str(source).endswith(".toml") and Path(source).exists():
+        path = Path(source)
+        try:
+            d = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError("scenario", str(path), "a valid TOML file", str(exc)) from None
+        extra = d.pop("pil", {}) or {}
+        if not isinstance(extra, dict):
+            raise InputError("pil", extra, "a table")
+        return _scenario.from_dict(d, base_dir=path.parent, name=path.stem, path=path), extra
+    return _scenario.load(source), {}
+
+
 def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
         workdir: "str | Path | None" = None, faults: dict[str, Any] | None = None,
         firmware: dict[str, Path] | None = None, timeout_s: float = 900.0):
@@ -372,7 +405,10 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     from .errors import InputError
     from .result import RunResult
 
-    sc = _scenario.load(scenario)
+    sc, extra = load_scenario(scenario)
+    for k in extra:
+        if k != "faults":
+            raise InputError(f"pil.{k}", extra[k], "the table pil.faults", "unknown key")
     m = mode or sc.mode
     if m not in ODOM_MODES:
         raise InputError("mode", m, "a mode the firmware implements: " + ", ".join(ODOM_MODES),
@@ -383,7 +419,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         if not Path(p).exists():
             raise MecanavError(f"firmware {k} ELF {p} is missing; run `make firmware`")
     if faults is None:
-        faults = (sc.data.get("pil") or {}).get("faults") if isinstance(sc.data.get("pil"), dict) else None
+        faults = extra.get("faults")
     fault_keys = fault_settings(faults)
     tmp = None
     if workdir is None:
