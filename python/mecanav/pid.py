@@ -124,3 +124,60 @@ class Pid:
         """P, I, D and feedforward of the last step (output units) and whether it was limited."""
         return {"p": float(self._c.last_p), "i": float(self._c.integral), "d": float(self._c.last_d),
                 "ff": float(self._c.last_ff), "limited": bool(self._c.last_limited)}
+
+
+class PidQ:
+    """Fixed-point variant (``mn_pidq_t``), the law the ATmega32 slave runs.
+
+    Speeds are integer counts of ``speed_lsb_radps``, the output integer counts of
+    ``output_lsb``; ``dt_s`` is fixed. Quantisation rules are in ``mecanav/pid.h``.
+
+    >>> q = PidQ(PidConfig(kp=0.02, ki=0.5, integral_max=0.5), speed_lsb_radps=0.0256,
+    ...          output_lsb=1 / 799, dt_s=0.001)
+    >>> q.speed_lsb(30.0), q.speed_lsb(10.0)            # round(30 / 0.0256), round(10 / 0.0256)
+    (1172, 391)
+    >>> q.step(1172, 391)    # (kp + ki dt) = 0.4193 counts per count, x 781 = 327.5; gains in 2^-14
+    327
+    """
+
+    def __init__(self, config: PidConfig, speed_lsb_radps: float, output_lsb: float, dt_s: float):
+        self._scale = ffi.new("mn_pidq_scale_t *")
+        for name, v in (("speed_lsb_radps", speed_lsb_radps), ("output_lsb", output_lsb), ("dt_s", dt_s)):
+            x = _finite(name, v)
+            if not x > 0:
+                raise InputError(name, v, "a finite number > 0")
+        self._scale.speed_lsb_radps = float(speed_lsb_radps)
+        self._scale.output_lsb = float(output_lsb)
+        self._c = ffi.new("mn_pidq_t *")
+        st = lib.mn_pidq_init(self._c, config._to_c(), self._scale, float(dt_s))
+        check_status(st, "mn_pidq_init", {"config": "gains representable: each >= 8/2^shift and <= 8191 LSB/LSB",
+                                          "out_min/out_max": "within +-8191 output LSB"})
+        self.config = config
+        self.dt_s = float(dt_s)
+
+    def speed_lsb(self, speed_radps: float) -> int:
+        """rad/s -> nearest speed count (saturated to +-32767)."""
+        out = ffi.new("int16_t *")
+        check_status(lib.mn_pidq_speed_lsb(self._scale, _finite("speed_radps", speed_radps), out),
+                     "mn_pidq_speed_lsb", {"speed_radps": "finite"})
+        return int(out[0])
+
+    def step(self, setpoint_lsb: int, measurement_lsb: int) -> int:
+        for name, v in (("setpoint_lsb", setpoint_lsb), ("measurement_lsb", measurement_lsb)):
+            if isinstance(v, bool) or not isinstance(v, int) or not -32768 <= v <= 32767:
+                raise InputError(name, v, "an integer -32768..32767")
+        return int(lib.mn_pidq_step(self._c, setpoint_lsb, measurement_lsb))
+
+    def reset(self, output_lsb: int = 0) -> None:
+        if isinstance(output_lsb, bool) or not isinstance(output_lsb, int) or not -32768 <= output_lsb <= 32767:
+            raise InputError("output_lsb", output_lsb, "an integer -32768..32767")
+        check_status(lib.mn_pidq_reset(self._c, output_lsb), "mn_pidq_reset")
+
+    @property
+    def shift(self) -> int:
+        return int(self._c.shift)
+
+    @property
+    def gain_error_max(self) -> float:
+        """Largest relative rounding error of a non-zero gain."""
+        return float(self._c.gain_error_max)

@@ -158,3 +158,36 @@ def test_docstring_examples_run():
     for mod in (mecanav.pid, mecanav.posctl, mecanav.protocol):
         res = doctest.testmod(mod)
         assert res.attempted > 0 and res.failed == 0, mod.__name__
+
+
+def test_pidq_follows_float_pid_in_closed_loop():
+    from mecanav.pid import PidQ
+
+    K, T, dt = 52.0, 0.05, 0.001
+    cfg = PidConfig(kp=0.02, ki=0.5, kff=0.019, integral_max=0.4, slew_per_s=40)
+    sl, ol = 2 * math.pi / (2048 * 15) / 0.008, 1 / 799
+    q, f = PidQ(cfg, sl, ol, dt), Pid(cfg)
+    a = math.exp(-dt / T)
+    wq = wf = 0.0
+    sp = q.speed_lsb(25.0)
+    for _ in range(1500):
+        uq = q.step(sp, round(wq / sl)) * ol
+        uf = f.step(sp * sl, round(wf / sl) * sl, dt)
+        wq = a * wq + (1 - a) * K * uq
+        wf = a * wf + (1 - a) * K * uf
+        assert abs(wq - wf) < 0.5
+    assert abs(wq - sp * sl) < 2 * sl and abs(wf - sp * sl) < 2 * sl
+
+
+def test_pidq_bad_input():
+    from mecanav.pid import PidQ
+
+    with pytest.raises(InputError) as e:
+        PidQ(PidConfig(kp=0.02), speed_lsb_radps=0.0, output_lsb=1 / 799, dt_s=0.001)
+    assert e.value.name == "speed_lsb_radps"
+    with pytest.raises(InputError):
+        PidQ(PidConfig(kp=0.02), speed_lsb_radps=0.02, output_lsb=1e-5, dt_s=0.001)  # 1 duty = 1e5 LSB
+    q = PidQ(PidConfig(kp=0.02), 0.0256, 1 / 799, 0.001)
+    with pytest.raises(InputError) as e:
+        q.step(40000, 0)
+    assert e.value.name == "setpoint_lsb"
