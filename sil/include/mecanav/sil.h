@@ -217,7 +217,9 @@ typedef enum mns_cmd_mode {
 } mns_cmd_mode_t;
 
 /* Defaults: reference robot, uniform mu 0.7 floor, nested mode, 100 Hz / 1 kHz / 10 kHz,
- * 115200 baud, a 1 m goal straight ahead, tuned gains (docs/sil.md). */
+ * 115200 baud, a 1 m goal straight ahead, tuned gains (docs/sil.md). The PIDs' feedforward kff is
+ * 1 / free wheel speed of the reference motor and gear: recompute it after changing cfg->plant's
+ * motor or gear (mecanav.sil does). */
 mn_status_t mns_config_default(mns_config_t *cfg);
 
 /* Set the single loop's gains (rpm_single.ki, single_k_*) for a loop at position_hz by the rule
