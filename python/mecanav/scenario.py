@@ -11,6 +11,7 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     description = "..."               # free text [""]
     seed = 1                          # 0 .. 2**32-1 [1]
     duration_s = 20.0                 # 0 < t <= 3600, the run stops here at the latest [60]
+    settle_s = 0.5                    # 0 .. 60: ... or this long after arrival; 0 = run to duration_s
     robot = "default"                 # a robot file robots/<name>.toml, a path, or an inline table
 
     [floor]
@@ -145,6 +146,7 @@ _SCHEMA: dict[str, Any] = {
     "description": _Str(""),
     "seed": _Num(1, 0, SEED_MAX, integer=True),
     "duration_s": _Num(60.0, 0.0, 3600.0, lo_open=True),
+    "settle_s": _Num(0.5, 0.0, 60.0),
     "robot": None,  # special: str or table
     "floor": {
         "mu": _Num(0.7, 0.0, 2.0, lo_open=True),

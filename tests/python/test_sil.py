@@ -233,3 +233,13 @@ def test_gyro_reading_is_lsb_quantised():
     bias = r.log["gyro_raw"] - r.log["gyro_rate"]
     assert np.allclose(bias, bias[0])  # one start-up bias, subtracted from every sample
     assert abs(bias[0]) < np.radians(1.0)
+
+
+def test_settle_zero_runs_to_duration():
+    d = scenario.load("straight").to_dict()
+    d.pop("name")
+    d["settle_s"] = 0.0
+    d["duration_s"] = 9.0
+    r = sil.run(d)
+    assert len(r) == 901 and r.log["t"][-1] == pytest.approx(9.0)
+    assert r.log["arrived"][-1] == 1
