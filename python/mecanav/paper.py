@@ -803,15 +803,6 @@ def table_rows(exps: list, summary: dict) -> list:
             o = s["odometry_error_m"]
             rows.append([f"{e.key} (odometry error at the end)", _mm(o["baseline"]), _mm(o["improved"]),
                          _pct(o["improvement_pct"]), "no number", "same runs"])
-        for name, x in s.get("extra_arms", {}).items():
-            if x["role"] == "alt-baseline":
-                rows.append([f"{e.key}: {x['label']} vs {s['improved']['mode']} (not in the paper)",
-                             _mm(x["error_m"]), _mm(s["improved_error_m"]),
-                             _pct(x["improvement_pct"]), "-", "same seeds and route"])
-            else:
-                rows.append([f"{e.key}: {s['baseline']['mode']} vs {x['label']} (not in the paper)",
-                             _mm(s["baseline_error_m"]), _mm(x["error_m"]), _pct(x["improvement_pct"]), "-",
-                             "same seeds and route"])
     sm = summary["slip_methods"]
     base = sm["methods"]["lsq_gyro"]
     for key, label, _ in SLIP_METHODS:
@@ -821,6 +812,24 @@ def table_rows(exps: list, summary: dict) -> list:
         pct = _pct(m["improvement_vs_lsq_gyro_pct"]) if "improvement_vs_lsq_gyro_pct" in m else "n/a"
         rows.append([f"slip_methods: {label} vs least squares + gyro", _mm(base["error_m"]), _mm(m["error_m"]),
                      pct, "-", "the fig8 runs; error: odometry error at the end"])
+    return rows
+
+
+EXTRA_HEADER = ["experiment", "compared arms", "baseline error (mm)", "improved error (mm)", "improvement (95 % CI)"]
+
+
+def extra_rows(exps: list, summary: dict) -> list:
+    """Sensitivity and diagnostic arms (not the paper's comparisons), against the main arms."""
+    rows = []
+    for e in exps:
+        s = summary[e.key]
+        for name, x in s.get("extra_arms", {}).items():
+            if x["role"] == "alt-baseline":
+                rows.append([e.key, f"{x['label']} vs {s['improved']['label']}", _mm(x["error_m"]),
+                             _mm(s["improved_error_m"]), _pct(x["improvement_pct"])])
+            else:
+                rows.append([e.key, f"{s['baseline']['label']} vs {x['label']}", _mm(s["baseline_error_m"]),
+                             _mm(x["error_m"]), _pct(x["improvement_pct"])])
     return rows
 
 
@@ -928,6 +937,9 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
                 f"{meta['version']}."),
         rp.Heading("Results"),
         rp.Table(TABLE_HEADER, table_rows(exps, summary)),
+        rp.Para("Sensitivity and diagnostic arms (same seeds and route; not part of the paper's "
+                "comparisons, each explained in its experiment's section):"),
+        rp.Table(EXTRA_HEADER, extra_rows(exps, summary)),
         rp.Para("Errors are means over seeds +- the sample standard deviation. Improvement = "
                 "100 (1 - mean improved / mean baseline); the interval is a " + CI_METHOD + ". "
                 "Every run's metrics.json and log.csv are under `runs/<experiment>/<arm>/seed-NNN/`; "
