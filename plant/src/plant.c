@@ -288,6 +288,7 @@ mn_status_t mnp_init(mnp_plant_t *plant, const mnp_params_t *params, const mnp_f
                       q->wheel_inertia_kgm2 / (q->gear_ratio * q->gear_ratio);
     p->counts_per_rad = 4.0 * (double)q->encoder_cpr / (2.0 * PI);
     for (int i = 0; i < MNP_WHEELS; ++i) {
+        p->driver_temp_c[i] = q->driver_ambient_c;
         encoder_levels(0, &p->enc[i].a, &p->enc[i].b);
         p->normal_load_n[i] = q->mass_kg * G_MPS2 / MNP_WHEELS;
     }
@@ -352,7 +353,16 @@ static double motor_current(const mnp_plant_t *p, int i, const mnp_motor_input_t
     double ilim = q->driver_current_limit_a;
     double v;
     int off = 0;
-    if (!in->brake) {
+    if (p->driver_shutdown[i]) {
+        off = 1; /* thermal shutdown: every switch off, as BRAKE high with PWM low */
+        if (i0 == 0.0) {
+            *i_end = 0.0;
+            *v_eff = e;
+            *i2_int = 0.0;
+            return 0.0;
+        }
+        v = i0 > 0.0 ? -vbat : vbat;
+    } else if (!in->brake) {
         v = (in->dir ? 1.0 : -1.0) * in->pwm_duty * vbat;
     } else if (in->pwm_duty >= 0.5) {
         v = 0.0;
@@ -456,6 +466,17 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
         p->energy.supply_j += veff * imean * h;
         p->energy.motor_copper_j += p->unit.motor_resistance_ohm[i] * i2;
         p->energy.driver_j += 2.0 * q->driver_switch_resistance_ohm * i2;
+        /* driver junction: first-order thermal model heated by the conduction loss */
+        double pd = 2.0 * q->driver_switch_resistance_ohm * i2 / h;
+        double tj = p->driver_temp_c[i];
+        tj += (q->driver_ambient_c + pd * q->driver_thermal_resistance_k_per_w - tj) * (h / q->driver_thermal_time_constant_s);
+        p->driver_temp_c[i] = tj;
+        if (tj >= q->driver_shutdown_c) {
+            p->driver_shutdown[i] = 1;
+        } else if (tj <= q->driver_shutdown_c - q->driver_shutdown_hysteresis_k) {
+            p->driver_shutdown[i] = 0;
+        }
+        p->driver_thermal_flag[i] = (uint8_t)(tj >= q->driver_warning_c);
         p->energy.motor_friction_j += tf * wmid * h;
         p->energy.gear_loss_j += tg * wmid * h;
         p->motor_current_a[i] = i1;

@@ -53,6 +53,12 @@ mn_status_t mnp_params_default(mnp_params_t *p)
     p->driver_current_limit_a = 6.0;     /* peak output rating (the chip trips near 10 A) */
     p->driver_supply_v = 24.0;
     p->driver_sense_a_per_a = 377e-6;
+    p->driver_thermal_resistance_k_per_w = 5.0; /* * TO-220 theta_jc 1 K/W + pad + a small heatsink */
+    p->driver_thermal_time_constant_s = 60.0;   /* * heatsink thermal mass */
+    p->driver_ambient_c = 25.0;
+    p->driver_warning_c = 145.0;                /* thermal flag */
+    p->driver_shutdown_c = 170.0;
+    p->driver_shutdown_hysteresis_k = 20.0;     /* * */
     /* encoder [D4] */
     p->encoder_cpr = 512;
     /* gyro [ADX] [D4] */
@@ -113,6 +119,12 @@ static const mnp_param_desc_t k_table[] = {
     REAL("driver.current_limit_a", driver_current_limit_a, "A", 0.01, 100.0, "LMD18200 peak rating"),
     REAL("driver.supply_v", driver_supply_v, "V", 0.0, 100.0, "DESIGN 4"),
     REAL("driver.sense_a_per_a", driver_sense_a_per_a, "A/A", 0.0, 1.0, "LMD18200"),
+    REAL("driver.thermal_resistance_k_per_w", driver_thermal_resistance_k_per_w, "K/W", 0.01, 200.0, "* with heatsink"),
+    REAL("driver.thermal_time_constant_s", driver_thermal_time_constant_s, "s", 0.01, 1e5, "*"),
+    REAL("driver.ambient_c", driver_ambient_c, "degC", -40.0, 100.0, "*"),
+    REAL("driver.warning_c", driver_warning_c, "degC", 0.0, 300.0, "LMD18200 thermal flag"),
+    REAL("driver.shutdown_c", driver_shutdown_c, "degC", 0.0, 300.0, "LMD18200 thermal shutdown"),
+    REAL("driver.shutdown_hysteresis_k", driver_shutdown_hysteresis_k, "K", 0.0, 100.0, "*"),
     UINT("encoder.cpr", encoder_cpr, "1/turn", 1.0, 1000000.0, "DESIGN 4"),
     REAL("gyro.noise_density_dps_rthz", gyro_noise_density_dps_rthz, "deg/s/sqrt(Hz)", 0.0, 10.0, "ADXRS450"),
     REAL("gyro.bias_sigma_dps", gyro_bias_sigma_dps, "deg/s", 0.0, 100.0, "*"),
@@ -231,6 +243,22 @@ mn_status_t mnp_params_check(const mnp_params_t *p, uint32_t *bad_index)
             }
             return st;
         }
+    }
+    /* cross-checks: the thermal levels must be ordered so that shutdown can end */
+    uint32_t k;
+    if (!(p->driver_shutdown_c - p->driver_shutdown_hysteresis_k > p->driver_ambient_c)) {
+        (void)mnp_param_find("driver.shutdown_hysteresis_k", &k);
+        if (bad_index != NULL) {
+            *bad_index = k;
+        }
+        return MN_ERR_RANGE;
+    }
+    if (!(p->driver_warning_c <= p->driver_shutdown_c)) {
+        (void)mnp_param_find("driver.warning_c", &k);
+        if (bad_index != NULL) {
+            *bad_index = k;
+        }
+        return MN_ERR_RANGE;
     }
     return MN_OK;
 }

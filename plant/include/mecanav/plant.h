@@ -9,7 +9,7 @@
  *  - normal loads: static share plus load transfer from the chassis acceleration (CG height);
  *  - per wheel a DC motor (R, L, kt, kv, rotor inertia, Coulomb + viscous friction) through a
  *    gearhead (ratio, efficiency) driven by an LMD18200 (averaged PWM voltage, two switch
- *    resistances in the current path, current limit, brake);
+ *    resistances in the current path, current limit, brake, thermal flag and shutdown);
  *  - encoder on the motor shaft (quadrature levels, x4 counts, edge times inside a step);
  *  - ADXRS450 gyro (noise density, bias + random-walk drift, bandwidth, 80 LSB/(deg/s),
  *    +-300 deg/s saturation) and an optional planar accelerometer;
@@ -78,6 +78,12 @@ typedef struct mnp_params {
     double driver_current_limit_a;   /* |i| is held at or below this */
     double driver_supply_v;          /* nominal supply (the battery voltage is an input) */
     double driver_sense_a_per_a;     /* current-sense output, A per A of motor current */
+    double driver_thermal_resistance_k_per_w; /* junction to ambient, heatsink included */
+    double driver_thermal_time_constant_s;
+    double driver_ambient_c;
+    double driver_warning_c;         /* thermal flag output goes active at this junction temperature */
+    double driver_shutdown_c;        /* all switches off at this temperature ... */
+    double driver_shutdown_hysteresis_k; /* ... until it has cooled by this much */
     /* encoder (motor shaft) */
     uint32_t encoder_cpr;            /* counts per turn per channel (x4 = 4 * cpr edges) */
     /* gyro (ADXRS450) */
@@ -106,7 +112,8 @@ typedef struct mnp_params {
 /* Fill *p with the reference robot (DESIGN section 4). MN_ERR_NULL for NULL. */
 mn_status_t mnp_params_default(mnp_params_t *p);
 
-/* MN_OK when every parameter is in its table range (mnp_param_desc), else MN_ERR_RANGE
+/* MN_OK when every parameter is in its table range (mnp_param_desc) and the driver's thermal
+ * levels are ordered (ambient < shutdown - hysteresis, warning <= shutdown), else MN_ERR_RANGE
  * (MN_ERR_NONFINITE for NaN/inf); *bad_index (may be NULL) receives the first bad entry. */
 mn_status_t mnp_params_check(const mnp_params_t *p, uint32_t *bad_index);
 
@@ -271,6 +278,9 @@ typedef struct mnp_plant {
     double wheel_speed_radps[4];
     double motor_voltage_v[4];           /* averaged terminal voltage applied by the bridge */
     double driver_sense_a[4];            /* LMD18200 current-sense output current, A */
+    double driver_temp_c[4];             /* junction temperature */
+    uint8_t driver_thermal_flag[4];      /* 1 while the junction is at or above the warning level */
+    uint8_t driver_shutdown[4];          /* 1 while thermal shutdown holds the bridge off */
     double slip_mps[4];                  /* contact slip velocity along a_i (m/s) */
     double normal_load_n[4];
     double friction_force_n[4];          /* along a_i, on the robot */

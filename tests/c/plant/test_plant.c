@@ -674,6 +674,56 @@ static void test_random_draws(void **state)
     assert_true(fabs(sd2 / n / (p.gyro_bias_drift_dps_rts * p.gyro_bias_drift_dps_rts * T) - 1.0) < 0.25);
 }
 
+/*
+ * LMD18200 thermal model: junction temperature T' = (T_amb + P R_th - T) / tau with the
+ * conduction loss P = i^2 * 2 R_sw. A heavy robot (1000 kg) keeps every driver at its 6 A limit
+ * for seconds: P = 36 * 0.6 = 21.6 W. With R_th = 51 K/W (no heatsink) and tau = 2 s:
+ * T = 25 + 1101.6 (1 - exp(-t / 2)), so the thermal flag (145 C) rises at 2 ln(1101.6/981.6)
+ * = 0.2307 s and shutdown (170 C) at 2 ln(1101.6/956.6) = 0.2823 s; the bridge then turns off
+ * (current to 0) and cooling from 170 C to 150 C takes 2 ln(145/125) = 0.2968 s before restart.
+ * Tolerance: 1 % + the 1 ms step.
+ */
+static void test_driver_thermal_shutdown(void **state)
+{
+    (void)state;
+    mnp_params_t p = nominal();
+    p.mass_kg = 1000.0;
+    p.yaw_inertia_kgm2 = 60.0;
+    p.driver_thermal_resistance_k_per_w = 51.0;
+    p.driver_thermal_time_constant_s = 2.0;
+    assert_int_equal(mnp_init(&g_plant, &p, NULL, 3, NULL), MN_OK);
+    mnp_inputs_t in = drive(1, 1, 1, 1, 24.0);
+    double t_flag = -1.0, t_shut = -1.0, t_restart = -1.0;
+    for (int k = 1; k <= 1000 && t_restart < 0.0; ++k) {
+        assert_int_equal(mnp_step(&g_plant, &in, 1e-3), MN_OK);
+        double t = k * 1e-3;
+        if (t_flag < 0.0 && g_plant.driver_thermal_flag[0]) {
+            t_flag = t;
+        }
+        if (t_shut < 0.0 && g_plant.driver_shutdown[0]) {
+            t_shut = t;
+        }
+        if (t_shut < 0.0) {
+            assert_true(fabs(g_plant.motor_current_a[0] - 6.0) < 1e-9); /* held at the limit */
+        } else if (g_plant.driver_shutdown[0] && t > t_shut + 0.005) {
+            assert_true(g_plant.motor_current_a[0] == 0.0);
+            assert_int_equal(g_plant.driver_thermal_flag[0], 1);
+        }
+        if (t_shut > 0.0 && t_restart < 0.0 && !g_plant.driver_shutdown[0]) {
+            t_restart = t;
+        }
+    }
+    assert_true(fabs(t_flag - 0.2307) < 0.01 * 0.2307 + 1e-3);
+    assert_true(fabs(t_shut - 0.2823) < 0.01 * 0.2823 + 1e-3);
+    assert_true(fabs(t_restart - t_shut - 0.2968) < 0.01 * 0.2968 + 2e-3);
+    /* thermal levels must be ordered */
+    p.driver_shutdown_hysteresis_k = 160.0;
+    uint32_t bad, idx;
+    assert_int_equal(mnp_params_check(&p, &bad), MN_ERR_RANGE);
+    assert_int_equal(mnp_param_find("driver.shutdown_hysteresis_k", &idx), MN_OK);
+    assert_int_equal(bad, idx);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -696,6 +746,7 @@ int main(void)
         cmocka_unit_test(test_substep_convergence),
         cmocka_unit_test(test_accelerometer),
         cmocka_unit_test(test_random_draws),
+        cmocka_unit_test(test_driver_thermal_shutdown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
