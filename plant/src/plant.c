@@ -353,33 +353,31 @@ static double motor_current(const mnp_plant_t *p, int i, const mnp_motor_input_t
     double ilim = q->driver_current_limit_a;
     double v;
     int off = 0;
-    if (p->driver_shutdown[i]) {
-        off = 1; /* thermal shutdown: every switch off, as BRAKE high with PWM low */
-        if (i0 == 0.0) {
-            *i_end = 0.0;
-            *v_eff = e;
-            *i2_int = 0.0;
-            return 0.0;
-        }
-        v = i0 > 0.0 ? -vbat : vbat;
-    } else if (!in->brake) {
-        v = (in->dir ? 1.0 : -1.0) * in->pwm_duty * vbat;
-    } else if (in->pwm_duty >= 0.5) {
-        v = 0.0;
-    } else {
+    if (p->driver_shutdown[i] || (in->brake && in->pwm_duty < 0.5)) {
+        /* every switch off (BRAKE high with PWM low, or thermal shutdown): current flows only
+         * through the body diodes, which clamp the terminals to the supply (drop neglected) */
         off = 1;
         if (i0 == 0.0) {
-            *i_end = 0.0;
-            *v_eff = e; /* open circuit: the terminals show the back-EMF */
-            *i2_int = 0.0;
-            return 0.0;
+            if (!(fabs(e) > vbat)) {
+                *i_end = 0.0;
+                *v_eff = e; /* open circuit: the terminals show the back-EMF */
+                *i2_int = 0.0;
+                return 0.0;
+            }
+            v = e > 0.0 ? vbat : -vbat; /* back-EMF above the supply: the diodes start to conduct */
+        } else {
+            v = i0 > 0.0 ? -vbat : vbat;
         }
-        v = i0 > 0.0 ? -vbat : vbat; /* body diodes clamp to the supply (diode drop neglected) */
+    } else if (!in->brake) {
+        v = (in->dir ? 1.0 : -1.0) * in->pwm_duty * vbat;
+    } else {
+        v = 0.0; /* BRAKE high with PWM high: shorted through the high-side switches */
     }
     double iss = (v - e) / rt;
     double i1 = iss + (i0 - iss) * E;
     int clamp = 0;
     if (off) {
+        /* diodes block the reverse current: the current stops at zero */
         if ((i0 > 0.0 && i1 < 0.0) || (i0 < 0.0 && i1 > 0.0)) {
             i1 = 0.0;
             clamp = 1;
@@ -399,7 +397,8 @@ static double motor_current(const mnp_plant_t *p, int i, const mnp_motor_input_t
     double g2 = 0.5 * tau * (1.0 - E * E);
     *i_end = i1;
     *v_eff = v;
-    *i2_int = iss * iss * h + 2.0 * iss * d * g1 + d * d * g2;
+    double i2 = iss * iss * h + 2.0 * iss * d * g1 + d * d * g2;
+    *i2_int = i2 > 0.0 ? i2 : 0.0; /* >= 0 exactly; rounding can leave -1e-16 */
     return iss + d * g1 / h;
 }
 

@@ -181,7 +181,9 @@ typedef struct mnp_pose {
  *              (sign-magnitude PWM): averaged terminal voltage = (dir ? +1 : -1) * duty * V_bat.
  *   brake = 1: duty >= 0.5: both high-side switches on (short-circuit brake);
  *              duty <  0.5: all switches off (the current decays through the body diodes into
- *              the supply, then the motor coasts open-circuit). */
+ *              the supply, then the motor coasts open-circuit; a back-EMF above the supply
+ *              drives current through the diodes, which the current limit does not act on).
+ * Thermal shutdown of a driver acts as the all-off state. */
 typedef struct mnp_motor_input {
     double pwm_duty;   /* 0..1 */
     uint8_t dir;       /* 0 or 1 */
