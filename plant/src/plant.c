@@ -288,6 +288,7 @@ mn_status_t mnp_init(mnp_plant_t *plant, const mnp_params_t *params, const mnp_f
                       q->wheel_inertia_kgm2 / (q->gear_ratio * q->gear_ratio);
     p->counts_per_rad = 4.0 * (double)q->encoder_cpr / (2.0 * PI);
     for (int i = 0; i < MNP_WHEELS; ++i) {
+        p->driver_temp_c[i] = q->driver_ambient_c;
         encoder_levels(0, &p->enc[i].a, &p->enc[i].b);
         p->normal_load_n[i] = q->mass_kg * G_MPS2 / MNP_WHEELS;
     }
@@ -352,24 +353,31 @@ static double motor_current(const mnp_plant_t *p, int i, const mnp_motor_input_t
     double ilim = q->driver_current_limit_a;
     double v;
     int off = 0;
-    if (!in->brake) {
-        v = (in->dir ? 1.0 : -1.0) * in->pwm_duty * vbat;
-    } else if (in->pwm_duty >= 0.5) {
-        v = 0.0;
-    } else {
+    if (p->driver_shutdown[i] || (in->brake && in->pwm_duty < 0.5)) {
+        /* every switch off (BRAKE high with PWM low, or thermal shutdown): current flows only
+         * through the body diodes, which clamp the terminals to the supply (drop neglected) */
         off = 1;
         if (i0 == 0.0) {
-            *i_end = 0.0;
-            *v_eff = e; /* open circuit: the terminals show the back-EMF */
-            *i2_int = 0.0;
-            return 0.0;
+            if (!(fabs(e) > vbat)) {
+                *i_end = 0.0;
+                *v_eff = e; /* open circuit: the terminals show the back-EMF */
+                *i2_int = 0.0;
+                return 0.0;
+            }
+            v = e > 0.0 ? vbat : -vbat; /* back-EMF above the supply: the diodes start to conduct */
+        } else {
+            v = i0 > 0.0 ? -vbat : vbat;
         }
-        v = i0 > 0.0 ? -vbat : vbat; /* body diodes clamp to the supply (diode drop neglected) */
+    } else if (!in->brake) {
+        v = (in->dir ? 1.0 : -1.0) * in->pwm_duty * vbat;
+    } else {
+        v = 0.0; /* BRAKE high with PWM high: shorted through the high-side switches */
     }
     double iss = (v - e) / rt;
     double i1 = iss + (i0 - iss) * E;
     int clamp = 0;
     if (off) {
+        /* diodes block the reverse current: the current stops at zero */
         if ((i0 > 0.0 && i1 < 0.0) || (i0 < 0.0 && i1 > 0.0)) {
             i1 = 0.0;
             clamp = 1;
@@ -389,7 +397,8 @@ static double motor_current(const mnp_plant_t *p, int i, const mnp_motor_input_t
     double g2 = 0.5 * tau * (1.0 - E * E);
     *i_end = i1;
     *v_eff = v;
-    *i2_int = iss * iss * h + 2.0 * iss * d * g1 + d * d * g2;
+    double i2 = iss * iss * h + 2.0 * iss * d * g1 + d * d * g2;
+    *i2_int = i2 > 0.0 ? i2 : 0.0; /* >= 0 exactly; rounding can leave -1e-16 */
     return iss + d * g1 / h;
 }
 
@@ -456,6 +465,17 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
         p->energy.supply_j += veff * imean * h;
         p->energy.motor_copper_j += p->unit.motor_resistance_ohm[i] * i2;
         p->energy.driver_j += 2.0 * q->driver_switch_resistance_ohm * i2;
+        /* driver junction: first-order thermal model heated by the conduction loss */
+        double pd = 2.0 * q->driver_switch_resistance_ohm * i2 / h;
+        double tj = p->driver_temp_c[i];
+        tj += (q->driver_ambient_c + pd * q->driver_thermal_resistance_k_per_w - tj) * (h / q->driver_thermal_time_constant_s);
+        p->driver_temp_c[i] = tj;
+        if (tj >= q->driver_shutdown_c) {
+            p->driver_shutdown[i] = 1;
+        } else if (tj <= q->driver_shutdown_c - q->driver_shutdown_hysteresis_k) {
+            p->driver_shutdown[i] = 0;
+        }
+        p->driver_thermal_flag[i] = (uint8_t)(tj >= q->driver_warning_c);
         p->energy.motor_friction_j += tf * wmid * h;
         p->energy.gear_loss_j += tg * wmid * h;
         p->motor_current_a[i] = i1;
