@@ -13,13 +13,22 @@ PIL_CFLAGS     := -std=c11 -O2 -g -Wall -Wextra -Werror -Wshadow \
                   -Ipil/src -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include -Ihal/include \
                   $(patsubst -I%,-isystem %,$(shell pkg-config --cflags simavr 2>/dev/null))
 PIL_LDLIBS     := $(shell pkg-config --libs simavr 2>/dev/null) -lelf -lutil -lm
+# core/ and plant/ are compiled as their own build compiles them (their CMake build owns -Werror
+# for them); pil/src is -Werror here.
+PIL_LIB_CFLAGS := -std=c11 -O2 -g -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include
+PIL_LIB_OBJ    := $(patsubst %.c,$(PIL_DIR)/lib/%.o,$(subst $(PIL_PLANT_DIR)/plant/,plant/,$(PIL_LIB_SRC)))
+$(PIL_DIR)/lib/core/src/%.o: core/src/%.c $(wildcard core/include/mecanav/*.h core/src/*.h) | $(BUILD)/.debian-ok
+	@mkdir -p $(dir $@)
+	$(CC) $(PIL_LIB_CFLAGS) -c -o $@ $<
+$(PIL_DIR)/lib/plant/src/%.o: $(PIL_PLANT_DIR)/plant/src/%.c $(wildcard $(PIL_PLANT_DIR)/plant/include/mecanav/*.h core/include/mecanav/*.h) | $(BUILD)/.debian-ok
+	@mkdir -p $(dir $@)
+	$(CC) $(PIL_LIB_CFLAGS) -c -o $@ $<
 
 pil: $(PIL_BIN)
 
-$(PIL_BIN): $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_SRC) hal/include/hal/pins.h mk/pil.mk | $(BUILD)/.debian-ok
-	@test -f $(PIL_PLANT_DIR)/plant/include/mecanav/plant.h || { echo "pil: plant/include/mecanav/plant.h is missing"; exit 1; }
+$(PIL_BIN): $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_OBJ) hal/include/hal/pins.h mk/pil.mk | $(BUILD)/.debian-ok
 	@mkdir -p $(PIL_DIR)
-	$(CC) $(PIL_CFLAGS) -o $@ $(PIL_SRC) $(PIL_LIB_SRC) $(PIL_LDLIBS)
+	$(CC) $(PIL_CFLAGS) -o $@ $(PIL_SRC) $(PIL_LIB_OBJ) $(PIL_LDLIBS)
 
 # Test firmware of the harness's own (tests/pil/fw): exercises every part without the real firmware.
 PIL_FW_DIR    := $(PIL_DIR)/fw
@@ -36,9 +45,9 @@ pil-fw: $(PIL_TEST_FW)
 
 # Unit tests of the parts' pure functions (cmocka).
 PIL_UNIT := $(PIL_DIR)/test_parts
-$(PIL_UNIT): tests/pil/test_parts.c $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_SRC) | $(BUILD)/.debian-ok
+$(PIL_UNIT): tests/pil/test_parts.c $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_OBJ) | $(BUILD)/.debian-ok
 	@mkdir -p $(PIL_DIR)
-	$(CC) $(PIL_CFLAGS) -o $@ tests/pil/test_parts.c $(filter-out pil/src/pil_main.c,$(PIL_SRC)) $(PIL_LIB_SRC) \
+	$(CC) $(PIL_CFLAGS) -o $@ tests/pil/test_parts.c $(filter-out pil/src/pil_main.c,$(PIL_SRC)) $(PIL_LIB_OBJ) \
 	  $(PIL_LDLIBS) $(shell pkg-config --libs cmocka 2>/dev/null)
 
 # The product firmware (mk/firmware.mk) is built first: tests/pil/test_firmware.py runs it.
