@@ -245,7 +245,7 @@ mn_status_t mnp_params_check(const mnp_params_t *p, uint32_t *bad_index)
         }
     }
     /* cross-checks: the thermal levels must be ordered so that shutdown can end */
-    uint32_t k;
+    uint32_t k = 0;
     if (!(p->driver_shutdown_c - p->driver_shutdown_hysteresis_k > p->driver_ambient_c)) {
         (void)mnp_param_find("driver.shutdown_hysteresis_k", &k);
         if (bad_index != NULL) {
