@@ -611,8 +611,7 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         for (int w = 0; w < MN_WHEEL_COUNT; w++) {
             mn_real_t out = (mn_real_t)m->duty_cmd[w];
             if (updated) {
-                mn_real_t dt_pid = (mn_real_t)(dt_s * 1.0);
-                if (mn_pid_step(&m->pid[w], (mn_real_t)sp[w], m->report.wheel_radps[w], dt_pid, &out) != MN_OK) {
+                if (mn_pid_step(&m->pid[w], (mn_real_t)sp[w], m->report.wheel_radps[w], (mn_real_t)dt_s, &out) != MN_OK) {
                     out = (mn_real_t)m->duty_cmd[w];
                 }
             }
