@@ -801,8 +801,13 @@ def format_table(results: dict) -> str:
         g = od.get("goals")
         if g:
             lines.append("")
-            lines.append("goals: " + "; ".join(f"{k}: {_fmt(v.get('value'), '.3f')} (goal <= {v.get('goal')}) "
-                                               f"{'MET' if v.get('met') else 'NOT MET'}" for k, v in g.items()))
+            lines.append("goals (ratio of mean errors over all runs; per scenario in brackets):")
+            lines.append("")
+            for k, v in g.items():
+                ps = ", ".join(f"{sc} {_fmt(x, '.2f')}" for sc, x in (v.get("per_scenario") or {}).items())
+                lines.append(f"- {k}: {_fmt(v.get('value'), '.3f')} (goal <= {v.get('goal')}): "
+                             f"{'MET' if v.get('met') else 'NOT MET'} overall, "
+                             f"{'met' if v.get('met_in_every_scenario') else 'not met'} in every scenario ({ps})")
     tr = results.get("tracking")
     if tr and tr.get("rows"):
         lines.append("")
@@ -905,10 +910,20 @@ def odometry_goals(od: dict) -> dict:
 
     sid, wp, pp = mean("slip-id"), mean("wpilib"), mean("paper-triplet")
     goals = {}
+    per = {}
+    for sc, d in (od.get("by_scenario") or {}).items():
+        a = d.get("slip-id", {}).get("error_m", {}).get("mean")
+        b = d.get("wpilib", {}).get("error_m", {}).get("mean")
+        c = d.get("paper-triplet", {}).get("error_m", {}).get("mean")
+        per[sc] = {"vs_wpilib": a / b if a is not None and b else None, "vs_paper": a / c if a is not None and c else None}
     if sid is not None and wp:
         goals["slip-id / wpilib"] = {"value": sid / wp, "goal": 0.2, "met": sid / wp <= 0.2}
     if sid is not None and pp:
         goals["slip-id / paper-triplet"] = {"value": sid / pp, "goal": 0.5, "met": sid / pp <= 0.5}
+    for k, key, lim in (("slip-id / wpilib", "vs_wpilib", 0.2), ("slip-id / paper-triplet", "vs_paper", 0.5)):
+        if k in goals:
+            goals[k]["per_scenario"] = {sc: v[key] for sc, v in per.items()}
+            goals[k]["met_in_every_scenario"] = all(v[key] is not None and v[key] <= lim for v in per.values())
     return goals
 
 

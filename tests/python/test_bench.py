@@ -155,7 +155,9 @@ def test_replay_of_a_sil_log_reproduces_the_masters_estimate():
     # through mecanav's core and through WPILib must land on the master's own final estimate.
     # Not to the last bit: the master skips a tick when a slave frame is late and integrates the
     # two ticks' counts at once; the replay takes a zero step and then the double one. Over 6 m
-    # that differs by micrometres; a wrong conversion (counts, wheel order, gyro) by centimetres.
+    # with the robot yawing on the patch that differs by a fraction of a millimetre; a radius,
+    # gear ratio or counts-per-turn wrong by 0.1 % shows as 6 mm, a wrong wheel order or sign as
+    # centimetres to metres.
     from mecanav import sil
 
     r = sil.run(str(bench.SCENARIO_DIR / "patch_one_side.toml"), mode="nested", seed=4)
@@ -163,7 +165,7 @@ def test_replay_of_a_sil_log_reproduces_the_masters_estimate():
     est = (float(r.log["x_est"][-1]), float(r.log["y_est"][-1]))
     for m in ("lsq-gyro", "wpilib"):
         f = bench.mecanav_odometry(inp, "lsq-gyro") if m == "lsq-gyro" else bench.wpilib_odometry(inp)
-        assert math.hypot(f[0] - est[0], f[1] - est[1]) < 1e-4, m
+        assert math.hypot(f[0] - est[0], f[1] - est[1]) < 1e-3, m
 
 
 @pytest.mark.skipif(not _has_sil(), reason="SIL not in this build yet")
