@@ -238,3 +238,49 @@ def test_statistics():
     s = analysis.improvement_summary(b, i)
     assert s["ci95_low"] < s["mean"] < s["ci95_high"]
     assert 70 < s["ci95_low"] and s["ci95_high"] < 90
+
+
+class _Stream:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_progress_bar_on_a_terminal_and_silent_for_short_runs_elsewhere():
+    from mecanav.commands.run import ProgressBar
+
+    tty = _Stream(True)
+    bar = ProgressBar("always", stream=tty)
+    bar(5.0, 10.0)  # the SIL's progress(simulated_s, duration_s)
+    bar(10.0, 10.0)
+    bar.close()
+    assert "100%" in tty.text
+    log = _Stream(False)
+    bar = ProgressBar("auto", stream=log)  # not a terminal: only after 10 s
+    bar(0.5)
+    bar(1.0)
+    bar.close()
+    assert log.text == ""
+
+
+def test_scenario_toml_round_trips():
+    import tomllib
+
+    from mecanav import paper
+
+    sc = paper.experiments(paper.PaperConfig())
+    for e in sc:
+        for a in e.arms:
+            back = tomllib.loads(paper.scenario_toml(a.scenario))
+            want = {k: v for k, v in a.scenario.items()}
+            if not want["floor"]["patch"]:
+                want = dict(want, floor={k: v for k, v in want["floor"].items() if k != "patch"})
+            assert back == want

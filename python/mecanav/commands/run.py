@@ -45,7 +45,8 @@ class ProgressBar:
         if policy == "never":
             self.bar = None
             return
-        if policy == "always" or tty:
+        self.live = policy == "always" or tty
+        if self.live:
             delay, interval = (0.0 if policy == "always" else 0.5), 0.1
         else:
             delay, interval = 10.0, 10.0
@@ -60,6 +61,8 @@ class ProgressBar:
         n = int(round(1000 * min(max(frac, 0.0), 1.0)))
         if n > self.bar.n:
             self.bar.update(n - self.bar.n)
+            if n >= 1000 and self.live:
+                self.bar.refresh()
 
     def close(self) -> None:
         if self.bar is not None:
