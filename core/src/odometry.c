@@ -294,6 +294,7 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
         obs.gyro_valid = true;
         obs.setpoint_valid = in->setpoint_valid;
         obs.motor_cmd_valid = in->motor_cmd_valid;
+        obs.dt_s = dt_s;
         st = mn_slip_id_update(&sid, kin, &obs, &v);
         if (st != MN_OK) {
             return st;

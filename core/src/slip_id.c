@@ -73,6 +73,7 @@ mn_status_t mn_slip_config_default(mn_slip_config_t *cfg)
     cfg->wheel_free_speed_radps = MN_SLIP_FREE_SPEED_DEFAULT;
     cfg->torque_deadband = MN_R(0.02);
     cfg->hold_updates = 5;
+    cfg->load_accel_mps2 = 0; /* off: see docs/derivations/slip.md (measured no better than chance) */
     return MN_OK;
 }
 
@@ -80,11 +81,12 @@ static mn_status_t check_config(const mn_slip_config_t *cfg)
 {
     if (!mn_is_finite(cfg->residual_threshold_radps) || !mn_is_finite(cfg->pair_threshold_radps) ||
         !mn_is_finite(cfg->gyro_tolerance_radps) ||
-        !mn_is_finite(cfg->wheel_free_speed_radps) || !mn_is_finite(cfg->torque_deadband)) {
+        !mn_is_finite(cfg->wheel_free_speed_radps) || !mn_is_finite(cfg->torque_deadband) ||
+        !mn_is_finite(cfg->load_accel_mps2)) {
         return MN_ERR_NONFINITE;
     }
     if (!(cfg->residual_threshold_radps > 0) || !(cfg->pair_threshold_radps > 0) || !(cfg->gyro_tolerance_radps > 0) ||
-        !(cfg->wheel_free_speed_radps >= 0) || !(cfg->torque_deadband >= 0)) {
+        !(cfg->wheel_free_speed_radps >= 0) || !(cfg->torque_deadband >= 0) || !(cfg->load_accel_mps2 >= 0)) {
         return MN_ERR_RANGE;
     }
     return MN_OK;
@@ -130,6 +132,19 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
     }
     s->pair_last[0] = s->pair_last[1] = -1;
     s->pair_hold[0] = s->pair_hold[1] = 0;
+    /* Load transfer on a rigid chassis: the normal-load change of wheel c under acceleration
+     * (a_x, a_y) is ~ -m h (a_x x_c / sum x^2 + a_y y_c / sum y^2) (a plane through the contacts). */
+    mn_real_t sxx = 0, syy = 0;
+    for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+        sxx += kin->wheel[c].x_m * kin->wheel[c].x_m;
+        syy += kin->wheel[c].y_m * kin->wheel[c].y_m;
+    }
+    for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+        s->load_x[c] = sxx > 0 ? kin->wheel[c].x_m / sxx : 0;
+        s->load_y[c] = syy > 0 ? kin->wheel[c].y_m / syy : 0;
+    }
+    s->prev_vx_mps = s->prev_vy_mps = 0;
+    s->have_prev = false;
 }
 
 mn_status_t mn_slip_id_init(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_config_t *cfg)
@@ -169,6 +184,7 @@ mn_status_t mn_slip_id_reset(mn_slip_id_t *sid)
     sid->hold_left = 0;
     sid->pair_last[0] = sid->pair_last[1] = -1;
     sid->pair_hold[0] = sid->pair_hold[1] = 0;
+    sid->have_prev = false;
     return MN_OK;
 }
 
@@ -193,7 +209,20 @@ static mn_status_t check_obs(const mn_slip_obs_t *obs)
             }
         }
     }
+    if (!mn_is_finite(obs->dt_s)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (obs->dt_s < 0) {
+        return MN_ERR_RANGE;
+    }
     return MN_OK;
+}
+
+/* Drive torque of wheel i in units of the stall torque at full duty. DC motor: current ~
+ * (V duty - ke w) / R, i.e. proportional to duty - w / w_free. */
+static mn_real_t torque_of(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int i)
+{
+    return obs->motor_cmd[i] - obs->wheel_radps[i] * sid->inv_free_speed;
 }
 
 /* Sign of the drive torque of wheel i: +1, -1, or 0 when unknown / inside the deadband. */
@@ -202,8 +231,7 @@ static int torque_sign(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int i)
     if (!obs->motor_cmd_valid) {
         return 0;
     }
-    /* DC motor: current ~ (V duty - ke w) / R, i.e. proportional to duty - w / w_free. */
-    mn_real_t t = obs->motor_cmd[i] - obs->wheel_radps[i] * sid->inv_free_speed;
+    mn_real_t t = torque_of(sid, obs, i);
     if (t > sid->cfg.torque_deadband) {
         return 1;
     }
@@ -221,7 +249,7 @@ static int agreement(mn_real_t s, int sg)
 
 /* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
 static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a, mn_real_t sa, int b, mn_real_t sb,
-                       int last, uint8_t hold, uint8_t *evidence, int *strong)
+                       int last, uint8_t hold, const mn_real_t *accel, uint8_t *evidence, int *strong)
 {
     *strong = 0;
     if (obs->motor_cmd_valid) {
@@ -231,6 +259,21 @@ static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a,
             *strong = 1;
             return ga > gb ? a : b;
         }
+        if (ga > 0) {
+            /* both slip in the sense of their torque (the pair is driven in opposite senses): the
+             * wheel pushed harder is the one whose demand exceeded its friction limit */
+            mn_real_t ta = mn_fabs(torque_of(sid, obs, a)), tb = mn_fabs(torque_of(sid, obs, b));
+            *evidence = MN_SLIP_EV_TORQUE_MAG;
+            *strong = 1;
+            return ta >= tb ? a : b;
+        }
+    }
+    if (accel != NULL) {
+        /* the wheel the acceleration unloads slips first */
+        mn_real_t ua = accel[0] * sid->load_x[a] + accel[1] * sid->load_y[a];
+        mn_real_t ub = accel[0] * sid->load_x[b] + accel[1] * sid->load_y[b];
+        *evidence = MN_SLIP_EV_LOAD;
+        return ua >= ub ? a : b;
     }
     const int have_history = hold > 0 && (last == a || last == b);
     if (obs->setpoint_valid) {
@@ -263,6 +306,19 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     const mn_real_t *w = obs->wheel_radps;
     const mn_real_t g = obs->gyro_rate_radps;
     mn_real_t beta[2], best_slip = 0;
+    /* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
+     * direction matters, so dv is used unscaled and the centripetal term times dt. */
+    mn_real_t accel[2] = {0, 0};
+    int have_accel = 0;
+    if (sid->have_prev && obs->dt_s > 0 && sid->cfg.load_accel_mps2 > 0) {
+        /* LS translation of this update (independent of the naming) minus the previous estimate */
+        mn_chassis_speeds_t ls;
+        mn__translation(kin->fwd, w, &ls);
+        accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * obs->dt_s;
+        accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * obs->dt_s;
+        mn_real_t lim = sid->cfg.load_accel_mps2 * obs->dt_s;
+        have_accel = accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
+    }
     for (int p = 0; p < 2; p++) {
         const int i = sid->pair[p][0], j = sid->pair[p][1];
         /* translation part of each wheel's speed, rotation taken from the gyro */
@@ -277,7 +333,8 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
             v->candidate_mask = (uint8_t)(v->candidate_mask | (1u << i) | (1u << j));
             mn_real_t si = -d * sid->pair_inv_lambda[p]; /* if i slips: measured b_i = true + si */
             mn_real_t sj = d;
-            named = decide_pair(sid, obs, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p], &ev, &strong);
+            named = decide_pair(sid, obs, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p],
+                                have_accel ? accel : NULL, &ev, &strong);
         }
         if (named == i) {
             beta[p] = bj * sid->pair_inv_lambda[p];
@@ -312,6 +369,9 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     v->chassis.vx_mps = sid->pair_solve[0][0] * beta[0] + sid->pair_solve[0][1] * beta[1];
     v->chassis.vy_mps = sid->pair_solve[1][0] * beta[0] + sid->pair_solve[1][1] * beta[1];
     v->chassis.omega_radps = g;
+    sid->prev_vx_mps = v->chassis.vx_mps;
+    sid->prev_vy_mps = v->chassis.vy_mps;
+    sid->have_prev = true;
 }
 
 mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
@@ -378,23 +438,31 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
              * it must have the sign of wheel c's torque. Agreement +1, unknown 0, contradiction -1;
              * a unique best agreement names the wheel. */
             int best_agree = -2, n_best = 0, torque_pick = -1;
+            mn_real_t best_mag = 0;
             for (int c = 0; c < MN_WHEEL_COUNT; c++) {
                 if (v.candidate_mask & (1u << c)) {
                     mn_real_t s = v.residual_radps * sid->inv_null[c];
                     int sg = torque_sign(sid, obs, c);
                     int agree = (s > 0) ? sg : (s < 0 ? -sg : 0);
+                    mn_real_t mag = obs->motor_cmd_valid ? mn_fabs(torque_of(sid, obs, c)) : 0;
                     if (agree > best_agree) {
                         best_agree = agree;
                         n_best = 1;
                         torque_pick = c;
+                        best_mag = mag;
                     } else if (agree == best_agree) {
                         n_best++;
+                        if (mag > best_mag) {
+                            best_mag = mag;
+                            torque_pick = c;
+                        }
                     }
                 }
             }
-            if (obs->motor_cmd_valid && n_best == 1) {
+            if (obs->motor_cmd_valid && (n_best == 1 || best_agree > 0)) {
+                /* unique best agreement, else (several agree) the wheel pushed hardest */
+                v.evidence = n_best == 1 ? MN_SLIP_EV_TORQUE : MN_SLIP_EV_TORQUE_MAG;
                 named = torque_pick;
-                v.evidence = MN_SLIP_EV_TORQUE;
                 strong = 1;
             } else if (obs->setpoint_valid) {
                 /* Cue 2: the RPM loop drives a wheel that lost grip to its setpoint while the

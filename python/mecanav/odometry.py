@@ -41,8 +41,10 @@ EVIDENCE = {
     lib.MN_SLIP_EV_TRACKING: "tracking",
     lib.MN_SLIP_EV_HISTORY: "history",
     lib.MN_SLIP_EV_NO_INFO: "no-info",
+    lib.MN_SLIP_EV_LOAD: "load",
+    lib.MN_SLIP_EV_TORQUE_MAG: "torque-magnitude",
 }
-SLIP_KEYS = ("residual_threshold_radps", "pair_threshold_radps", "gyro_tolerance_radps", "wheel_free_speed_radps", "torque_deadband",
+SLIP_KEYS = ("residual_threshold_radps", "pair_threshold_radps", "load_accel_mps2", "gyro_tolerance_radps", "wheel_free_speed_radps", "torque_deadband",
              "hold_updates")
 
 

@@ -10,7 +10,9 @@ The model (docs/derivations/slip.md, "Synthetic single slips"):
   (faster under acceleration, slower under braking; a braking wheel at most locks);
 - motor command = back-EMF duty of the measured speed + R I / V, with the gripping wheels' current
   proportional to their torque demand (the largest near the driver's current limit) and the
-  slipping wheel's current limited by friction but in the direction of its slip; duty noise;
+  slipping wheel's current 1-1.5x its demand (the RPM loop keeps pushing a wheel that broke
+  traction: its error and integral grow; the current is the loop's output, not the friction);
+  duty noise;
 - measurement: counts of an x4 512-line encoder on a 15:1 gearhead over dt (quantisation), gyro
   with white noise.
 All kinematics go through the C core (mecanav.kinematics); nothing here decides which wheel.
@@ -83,7 +85,9 @@ def make_sample(rng: np.random.Generator, kin: Kinematics, wheel: int, slip_mode
         # motor: duty = w / w_free + R I / V
         t_ref = np.max(np.abs(demand)) / rng.uniform(0.6, 1.0)
         current = np.clip(demand / t_ref, -1, 1)
-        current[wheel] = sign * rng.uniform(0.1, 0.7)
+        # the slipping wheel's current is the RPM loop's output, not the ground friction: the loop
+        # keeps pushing at least as hard as the demand that broke traction (error and integral grow)
+        current[wheel] = sign * min(1.0, abs(current[wheel]) * rng.uniform(1.0, 1.5))
         duty = w / W_FREE + RI_OVER_V * current + rng.normal(0, DUTY_NOISE, 4)
         duty = np.clip(duty, -1, 1)
         gyro = v[2] + rng.normal(0, GYRO_NOISE)

@@ -9,12 +9,13 @@
  * acceleration, or one side on a wet patch) is handled. Inside a pair the identifier uses what the
  * paper's hardware has, in this order (method, derivation and limits: docs/derivations/slip.md):
  *   1. torque direction: a slipping wheel spins away from the ground in the direction of the torque
- *      its motor applies (faster under acceleration, slower under braking). The torque sign comes
- *      from the motor command and a DC-motor model (duty - speed / free speed); without a command,
- *      from the RPM loop's tracking error (setpoint - measured).
- *   2. tracking: the candidate whose removal leaves the smallest chassis tracking error (measured
- *      minus setpoint wheel speeds with the candidate's slip taken out).
- *   3. history: when the cues above are ambiguous, the wheel named in the recent past is kept
+ *      its motor applies (faster under acceleration, slower under braking). The torque comes from
+ *      the motor command and a DC-motor model (duty - speed / free speed). When both candidates
+ *      slip in their torque's sense, the one pushed harder (larger |torque|) is named.
+ *   2. (optional, off by default) load transfer: the wheel the chassis acceleration unloads.
+ *   3. tracking (no motor command): the candidate nearest its RPM setpoint (a wheel that lost grip
+ *      is brought to its setpoint by the fast RPM loop while the gripping wheels lag).
+ *   4. history: when the cues above are ambiguous, the wheel named in the recent past is kept
  *      (hysteresis of hold_updates updates).
  * Then it negates the slip: the translation from the gripping wheel(s) of each pair and the gyro's
  * rotation (for a single slip this is the triplet that excludes the named wheel). Layouts without
@@ -37,7 +38,9 @@ typedef enum mn_slip_evidence {
     MN_SLIP_EV_TORQUE = 2,   /* exactly one candidate slips in the direction of its torque */
     MN_SLIP_EV_TRACKING = 3, /* smallest chassis tracking error once the candidate's slip is removed */
     MN_SLIP_EV_HISTORY = 4,  /* ambiguous now; kept the wheel named in the recent past */
-    MN_SLIP_EV_NO_INFO = 5   /* slip detected but no gyro / setpoints: wheel not named */
+    MN_SLIP_EV_NO_INFO = 5,  /* slip detected but no gyro / setpoints: wheel not named */
+    MN_SLIP_EV_LOAD = 6,     /* load transfer: the wheel the chassis acceleration unloads */
+    MN_SLIP_EV_TORQUE_MAG = 7 /* both slip in their torque's sense: the wheel pushed harder */
 } mn_slip_evidence_t;
 
 /* Tuning. mn_slip_config_default() gives values for the reference robot (DESIGN section 4). */
@@ -53,6 +56,9 @@ typedef struct mn_slip_config {
     mn_real_t torque_deadband;          /* |duty - w/w_free| (or |tracking error| / free speed) below
                                            this: torque sign unknown; >= 0 (default 0.02) */
     uint8_t hold_updates;               /* hysteresis length in updates (default 5) */
+    mn_real_t load_accel_mps2;          /* load-transfer cue: used when the estimated chassis
+                                           acceleration exceeds this (m/s^2); 0 = cue off
+                                           (default 0: off) */
 } mn_slip_config_t;
 
 /* What the identifier sees in one update. Wheel order FL, FR, RL, RR. */
@@ -64,6 +70,8 @@ typedef struct mn_slip_obs {
     bool setpoint_valid;
     mn_real_t motor_cmd[MN_WHEEL_COUNT];      /* motor command, duty -1..1 */
     bool motor_cmd_valid;
+    mn_real_t dt_s;                           /* time since the previous observation (0 = unknown:
+                                                 no acceleration estimate, no load-transfer cue) */
 } mn_slip_obs_t;
 
 /* Verdict of one update. */
@@ -100,6 +108,11 @@ typedef struct mn_slip_id {
     mn_real_t pair_solve[2][2];         /* inverse of [row_i(pair 0); row_i(pair 1)] */
     int8_t pair_last[2];                /* history per pair */
     uint8_t pair_hold[2];
+    /* Load transfer: wheel c unloads by ~ a_x load_x[c] + a_y load_y[c] (x_c / sum x^2, ...). */
+    mn_real_t load_x[MN_WHEEL_COUNT];
+    mn_real_t load_y[MN_WHEEL_COUNT];
+    mn_real_t prev_vx_mps, prev_vy_mps; /* previous chassis estimate (pairwise mode) */
+    bool have_prev;
     bool initialised;
 } mn_slip_id_t;
 

@@ -143,6 +143,69 @@ static void test_history(void **state)
     assert_int_equal(v.evidence, MN_SLIP_EV_NO_INFO);
 }
 
+/* Both front wheels slip (hard acceleration unloads the front): one wheel per diagonal pair is
+ * named and the chassis speed is recovered exactly from the rear wheels and the gyro. */
+static void test_two_pairs(void **state)
+{
+    (void)state;
+    mn_kinematics_t kin;
+    mn_slip_id_t sid;
+    setup(&sid, &kin);
+    assert_true(sid.pairwise);
+    mn_slip_obs_t o;
+    accel_obs(&o, -1, 1);
+    double w[4];
+    wheels(1.2, 0.3, 0.4, w);
+    for (int i = 0; i < 4; i++) {
+        o.wheel_radps[i] = w[i] + (i == 0 ? 5.0 : (i == 1 ? 3.0 : 0.0));
+        o.setpoint_radps[i] = w[i] + 2.0;
+        o.motor_cmd[i] = o.wheel_radps[i] / WFREE + 0.2;
+    }
+    o.gyro_rate_radps = 0.4;
+    mn_slip_verdict_t v;
+    assert_int_equal(mn_slip_id_update(&sid, &kin, &o, &v), MN_OK);
+    assert_int_equal(v.slip_mask, (1 << 0) | (1 << 1));
+    assert_int_equal(v.slip_wheel, 0); /* the larger slip */
+    assert_near(v.slip_radps, 5.0, 1e-9);
+    assert_near(v.chassis.vx_mps, 1.2, 1e-9);
+    assert_near(v.chassis.vy_mps, 0.3, 1e-9);
+    assert_near(v.chassis.omega_radps, 0.4, 0);
+    /* pair (FL, RR) sees FL's slip as RR - FL translation discrepancy, in wheel units */
+    assert_near(fabs(v.pair_discrepancy_radps[0]), 5.0, 1e-9);
+    assert_near(fabs(v.pair_discrepancy_radps[1]), 3.0, 1e-9);
+}
+
+/* A spin-up: FL and RR are driven in opposite senses, so both hypotheses agree with their
+ * torque; the wheel pushed harder is named. */
+static void test_torque_magnitude(void **state)
+{
+    (void)state;
+    for (int k = 0; k < 2; k++) {
+        const int slipper = k == 0 ? 0 : 3;
+        mn_kinematics_t kin;
+        mn_slip_id_t sid;
+        setup(&sid, &kin);
+        mn_slip_obs_t o;
+        accel_obs(&o, -1, 1);
+        double w[4];
+        wheels(0.0, 0.0, 1.0, w); /* w_fl < 0, w_rr > 0 */
+        for (int i = 0; i < 4; i++) {
+            o.wheel_radps[i] = w[i];
+            o.motor_cmd[i] = w[i] / WFREE + (w[i] > 0 ? 0.1 : -0.1);
+        }
+        /* slip in the sense of the torque: FL more negative, or RR more positive */
+        o.wheel_radps[slipper] += slipper == 0 ? -4.0 : 4.0;
+        o.motor_cmd[slipper] = o.wheel_radps[slipper] / WFREE + (slipper == 0 ? -0.3 : 0.3);
+        o.gyro_rate_radps = 1.0;
+        mn_slip_verdict_t v;
+        assert_int_equal(mn_slip_id_update(&sid, &kin, &o, &v), MN_OK);
+        assert_int_equal(v.slip_wheel, slipper);
+        assert_int_equal(v.evidence, MN_SLIP_EV_TORQUE_MAG);
+        assert_near(v.chassis.vx_mps, 0, 1e-9);
+        assert_near(v.chassis.vy_mps, 0, 1e-9);
+    }
+}
+
 static void test_bad_input(void **state)
 {
     (void)state;
@@ -185,6 +248,8 @@ int main(void)
         cmocka_unit_test(test_torque_names_each_wheel),
         cmocka_unit_test(test_tracking_cue),
         cmocka_unit_test(test_history),
+        cmocka_unit_test(test_two_pairs),
+        cmocka_unit_test(test_torque_magnitude),
         cmocka_unit_test(test_bad_input),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
