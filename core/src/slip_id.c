@@ -13,6 +13,11 @@
  * tracking error exceeds the best one's by this fraction of the slip squared. */
 #define MN_SLIP_TRACKING_MARGIN MN_R(0.25)
 
+/* Torque-magnitude cue: one wheel must be pushed this many times harder than the other. */
+#ifndef MN_SLIP_TORQUE_RATIO
+#define MN_SLIP_TORQUE_RATIO MN_R(1.5)
+#endif
+
 bool mn__all_finite(const mn_real_t *v, int n)
 {
     for (int i = 0; i < n; i++) {
@@ -263,9 +268,19 @@ static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a,
             /* both slip in the sense of their torque (the pair is driven in opposite senses): the
              * wheel pushed harder is the one whose demand exceeded its friction limit */
             mn_real_t ta = mn_fabs(torque_of(sid, obs, a)), tb = mn_fabs(torque_of(sid, obs, b));
-            *evidence = MN_SLIP_EV_TORQUE_MAG;
-            *strong = 1;
-            return ta >= tb ? a : b;
+            if (ta > MN_SLIP_TORQUE_RATIO * tb || tb > MN_SLIP_TORQUE_RATIO * ta) {
+                *evidence = MN_SLIP_EV_TORQUE_MAG;
+                *strong = 1;
+                return ta >= tb ? a : b;
+            }
+            /* torques alike: neither tracking nor load transfer is reliable here (plant runs),
+             * keep the recent decision or name none (the pair's average = least squares) */
+            if (hold > 0 && (last == a || last == b)) {
+                *evidence = MN_SLIP_EV_HISTORY;
+                return last;
+            }
+            *evidence = MN_SLIP_EV_NO_INFO;
+            return -1;
         }
     }
     if (accel != NULL) {

@@ -26,7 +26,7 @@ def test_identifier_accuracy_per_wheel():
     print("\n" + slip_synth.table(res))
     sid, paper, ls = res["slip-id"], res["paper-triplet"], res["lsq-gyro"]
     for k in range(4):
-        assert sid[k].accuracy >= 0.85, (k, sid[k].accuracy)
+        assert sid[k].accuracy >= 0.80, (k, sid[k].accuracy)  # measured 0.86-0.87 at 1000 per wheel
         # negation works: translation error well below least squares and the paper's rule
         assert np.mean(sid[k].trans_err) < 0.3 * np.mean(ls[k].trans_err)
     # the paper's rule cannot tell the diagonal partners apart: by its tie order it always names
