@@ -211,6 +211,11 @@ def _with_gains(sc: dict, gains: dict) -> dict:
     return out
 
 
+def _traction_mps2(mu: float) -> float:
+    """Acceleration one mecanum wheel's share of the mass can get from friction mu (equal loads)."""
+    return 9.81 * mu * math.cos(math.pi / 4)
+
+
 def _with_sensors(sc: dict, **sensors) -> dict:
     out = copy.deepcopy(sc)
     out["sensors"].update(sensors)
@@ -276,7 +281,9 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "enough for open-loop drift from the wheel spread to build up (several seconds)"),
             ("speed", f"{cfg.fig9_speed_mps:g} m/s", "the paper's 50 cm/s"),
             ("acceleration", f"{cfg.fig9_accel_mps2:g} m/s^2", "gentle, far below the traction "
-             "limit (mu g = 6.9 m/s^2): this experiment is about feedback, not slip"),
+             f"limit (a mecanum contact force acts at 45 deg to the wheel's rolling direction, so a wheel "
+             f"holds about mu g cos 45 = {_traction_mps2(cfg.floor_mu):.1f} m/s^2 of its share): this "
+             "experiment is about feedback, not slip"),
             ("open-loop arm", "duty from the nominal motor model for the route's wheel speeds, "
              "stopped after the nominal travel time", "the paper's manual run: the operator drives "
              "at constant speed and stops at X_dest; with perfect timing, so only drift is measured"),
@@ -362,7 +369,8 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
             ("speed", f"{cfg.fig8_speed_mps:g} m/s", "the paper's 200 cm/s, \"deliberately increasing slip\""),
             ("acceleration", f"{cfg.fig8_accel_mps2:g} m/s^2", "hard, as a real run at 2 m/s starts: "
              "within what the drive can give (6 A peak per driver: ~5.8 m/s^2 at 20 kg) but above "
-             f"what mu {cfg.fig8_patch_mu:g} holds (~{9.81 * cfg.fig8_patch_mu:.1f} m/s^2), so the "
+             f"what a wheel on mu {cfg.fig8_patch_mu:g} holds (mu g cos 45 = {_traction_mps2(cfg.fig8_patch_mu):.1f} "
+             f"m/s^2 of its share, before load transfer), so the "
              "wheels on the patch spin while the robot accelerates"),
             ("slippery patches", f"mu {cfg.fig8_patch_mu:g}, {pl:g} m long: x {0.05:g} to {0.05 + pl:g} m "
              f"under the left wheels (y 0.05 to 0.6 m), x {L8 - pl / 2:g} to {L8 + pl / 2:g} m under "
