@@ -151,6 +151,12 @@ def method_bars(labels, means_m, stds_m, title: str = "") -> Figure:
     ax.bar(pos, [1000.0 * m for m in means_m], yerr=[1000.0 * s for s in stds_m], capsize=4,
            color=[f"C{n}" for n in pos])
     ax.set_xticks(list(pos), labels, rotation=15, ha="right")
+    vals = [1000.0 * m for m in means_m]
+    if vals and min(vals) > 0 and max(vals) / min(vals) > 20:
+        ax.set_yscale("log")  # one method far off: keep the others readable
+    for x, v in zip(pos, vals):
+        ax.annotate(f"{v:.1f} mm", (x + 0.06, v), textcoords="offset points", xytext=(2, 3), ha="left",
+                    fontsize="small")
     ax.set_ylabel("odometry error at the end (mm)")
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_title(title)
