@@ -801,12 +801,22 @@ def format_table(results: dict) -> str:
         g = od.get("goals")
         if g:
             lines.append("")
-            lines.append("goals: " + "; ".join(f"{k}: {_fmt(v.get('value'), '.3f')} (goal <= {v.get('goal')}) "
-                                               f"{'MET' if v.get('met') else 'NOT MET'}" for k, v in g.items()))
+            lines.append("goals (ratio of mean errors over all runs; per scenario in brackets):")
+            lines.append("")
+            for k, v in g.items():
+                ps = ", ".join(f"{sc} {_fmt(x, '.2f')}" for sc, x in (v.get("per_scenario") or {}).items())
+                lines.append(f"- {k}: {_fmt(v.get('value'), '.3f')} (goal <= {v.get('goal')}): "
+                             f"{'MET' if v.get('met') else 'NOT MET'} overall, "
+                             f"{'met' if v.get('met_in_every_scenario') else 'not met'} in every scenario ({ps})")
     tr = results.get("tracking")
     if tr and tr.get("rows"):
         lines.append("")
         lines.append("### Path following (same plant, same RPM loops, same rate)")
+        lines.append("")
+        st = tr.get("setup", {})
+        lines.append(f"Mean over seeds {st.get('seeds')}; a_max {st.get('a_max_mps2')} m/s^2; arrival = the estimate stays"
+                     f" within {st.get('tolerance_m')} m of the goal; times are simulated seconds (deterministic, not"
+                     " wall-clock).")
         lines.append("")
         lines.append("| route | v m/s | controller | final error m (true) | time to arrive s |"
                      " RMS error vs own reference m | max distance from polyline m | arrived |")
@@ -900,10 +910,20 @@ def odometry_goals(od: dict) -> dict:
 
     sid, wp, pp = mean("slip-id"), mean("wpilib"), mean("paper-triplet")
     goals = {}
+    per = {}
+    for sc, d in (od.get("by_scenario") or {}).items():
+        a = d.get("slip-id", {}).get("error_m", {}).get("mean")
+        b = d.get("wpilib", {}).get("error_m", {}).get("mean")
+        c = d.get("paper-triplet", {}).get("error_m", {}).get("mean")
+        per[sc] = {"vs_wpilib": a / b if a is not None and b else None, "vs_paper": a / c if a is not None and c else None}
     if sid is not None and wp:
         goals["slip-id / wpilib"] = {"value": sid / wp, "goal": 0.2, "met": sid / wp <= 0.2}
     if sid is not None and pp:
         goals["slip-id / paper-triplet"] = {"value": sid / pp, "goal": 0.5, "met": sid / pp <= 0.5}
+    for k, key, lim in (("slip-id / wpilib", "vs_wpilib", 0.2), ("slip-id / paper-triplet", "vs_paper", 0.5)):
+        if k in goals:
+            goals[k]["per_scenario"] = {sc: v[key] for sc, v in per.items()}
+            goals[k]["met_in_every_scenario"] = all(v[key] is not None and v[key] <= lim for v in per.values())
     return goals
 
 
@@ -1466,13 +1486,18 @@ def sim_bench() -> dict:
                 best = r if best is None or r.metrics["sim_realtime_factor"] > best.metrics["sim_realtime_factor"] else best
             rtf[mode] = {"rtf": best.metrics["sim_realtime_factor"], "sim_s": best.metrics["duration_s"],
                          "wall_s": best.wall_time_s}
+            pa = (out.get("sil_area_bench") or {}).get("plant_alone_rtf")
             rows.append({"what": f"SIL RTF via mecanav.sil.run, default scenario, {mode}", "value": rtf[mode]["rtf"],
-                         "unit": "x", "kind": "timing (best of 3)",
+                         "unit": "x", "kind": "timing (best of 3)" + (f", {rtf[mode]['rtf'] / pa:.2f} x plant alone" if pa else ""),
                          "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; incl. Python chunking"})
         out["sil"] = rtf
     except _MISSING as exc:
         out["sil"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
     out["pil"] = pil_rtf(out.get("sil", {}))
+    if "unavailable" in out["pil"]:
+        why = " ".join(str(out["pil"]["unavailable"]).split())
+        rows.append({"what": "PIL real-time factor", "value": None, "unit": "x", "kind": "not measured",
+                     "notes": (why[:160] + " ...") if len(why) > 160 else why})
     if "rtf" in out["pil"]:
         rows.append({"what": "PIL real-time factor (simavr: 1 x ATmega2560 + 2 x ATmega32)", "value": out["pil"]["rtf"],
                      "unit": "x", "kind": "timing", "notes": out["pil"].get("notes", "")})
