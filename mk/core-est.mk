@@ -15,3 +15,28 @@ slip-accuracy: native
 	PYTHONPATH=tests/python $(PY) tests/python/slip_synth.py $(SLIP_N)
 
 BENCH_TARGETS += bench-odometry
+
+# odom-cycles: AVR (ATmega2560, -Os) cycles per odometry update in each mode and per calibration
+# sample, measured in simavr (bench/avr/odom_cycles.c; runner tools/avr_cycles.c).
+.PHONY: odom-cycles
+ODOM_CYC_DIR := $(BUILD)/odom-cycles
+ODOM_CYC_SRC := core/src/odometry.c core/src/slip_id.c core/src/calibration.c core/src/kinematics.c core/src/mn_types.c
+ODOM_AVRCF   := -std=c11 -Os -Wall -Wextra -Werror -ffunction-sections -fdata-sections -Wl,--gc-sections \
+                -DF_CPU=16000000UL -Icore/include -Icore/src
+
+$(ODOM_CYC_DIR)/avr_cycles: tools/avr_cycles.c $(BUILD)/.debian-ok
+	@mkdir -p $(ODOM_CYC_DIR)
+	gcc -std=gnu11 -O2 -Wall -Wextra -Werror $(shell pkg-config --cflags simavr) $< -o $@ $(shell pkg-config --libs simavr) -lelf
+
+$(ODOM_CYC_DIR)/odom_atmega2560.elf: bench/avr/odom_cycles.c $(ODOM_CYC_SRC) $(wildcard core/include/mecanav/*.h) $(wildcard core/src/*.h) $(BUILD)/.debian-ok
+	@mkdir -p $(ODOM_CYC_DIR)
+	avr-gcc -mmcu=atmega2560 $(ODOM_AVRCF) bench/avr/odom_cycles.c $(ODOM_CYC_SRC) -lm -o $@
+
+odom-cycles: $(ODOM_CYC_DIR)/avr_cycles $(ODOM_CYC_DIR)/odom_atmega2560.elf
+	@set -e; e=$(ODOM_CYC_DIR)/odom_atmega2560.elf; \
+	a=$$(avr-nm $$e | awk '$$3 == "mn_bench_result" {print $$1}'); \
+	{ echo "# AVR cycles per call at 16 MHz in simavr (ATmega2560, avr-gcc -Os, mean of 32)"; \
+	  $(ODOM_CYC_DIR)/avr_cycles $$e atmega2560 $$a odom_wheels odom_lsq_gyro odom_paper_triplet odom_slip_id calib_add_wheels; \
+	} > $(BUILD)/odom-cycles.txt; cat $(BUILD)/odom-cycles.txt
+
+BENCH_TARGETS += odom-cycles

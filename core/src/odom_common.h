@@ -16,6 +16,11 @@ void mn__consistency(const mn_kinematics_t *kin, const mn_real_t w[MN_WHEEL_COUN
 /* Rows 0 and 1 (vx, vy) of a 3x4 matrix applied to w. */
 void mn__translation(const mn_real_t m[3][MN_WHEEL_COUNT], const mn_real_t w[MN_WHEEL_COUNT], mn_chassis_speeds_t *out);
 
+/* The identifier after its input checks and the consistency figures: v arrives with
+ * residual_radps, triplet_omega_radps and gyro_mismatch_radps filled; the rest is decided here. */
+#include "mecanav/slip_id.h"
+void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs, mn_slip_verdict_t *v);
+
 /* All of the values finite? */
 bool mn__all_finite(const mn_real_t *v, int n);
 

@@ -2,9 +2,10 @@
  * odometry.c - dead reckoning from encoder counts and a gyro (see mecanav/odometry.h and
  * docs/derivations/odometry.md).
  *
- * Cost per update (AVR soft float): one division (1/dt), one sin/cos pair of the heading, the
- * residual and the four triplet rotations (zeros skipped), one 2x4 translation product; no other
- * trig (the arc factors sin(d)/d and (1-cos d)/d use their Taylor series for small steps).
+ * Cost per update (AVR soft float): one division (1/dt), no trig (the heading's cosine and sine are
+ * carried in the state and rotated by the step, whose sin d, cos d and arc factors sin(d)/d,
+ * (1-cos d)/d come from their Taylor series for small steps; renormalised every 16 updates), the
+ * residual and the triplet rotations (zeros skipped), one 2x4 translation product.
  */
 #include "mecanav/odometry.h"
 
@@ -23,12 +24,18 @@ const mn_paper_wheel_t mn_paper_wheel_map[MN_WHEEL_COUNT] = {
 /* |heading step| below which the arc factors use their series (error far below the precision). */
 #define MN_ODOM_SERIES_MAX_RAD MN_R(0.25)
 
+/* Longest update interval accepted (s): bounds every displacement, so finite inputs give a
+ * finite pose and an update that passed its checks cannot fail. */
+#define MN_ODOM_MAX_DT_S MN_R(60.0)
+
 /* Two mismatches closer than this are a tie in the paper's closest-triplet rule. */
 #if MN_REAL_IS_FLOAT
 #define MN_ODOM_TIE_RADPS MN_R(1e-5)
 #else
 #define MN_ODOM_TIE_RADPS MN_R(1e-9)
 #endif
+
+static void make_rows(mn_odometry_t *o, const mn_kinematics_t *kin);
 
 mn_status_t mn_odom_rad_per_count(const mn_encoder_config_t *enc, mn_real_t *rad_per_count)
 {
@@ -91,11 +98,15 @@ mn_status_t mn_odom_init(mn_odometry_t *odom, const mn_kinematics_t *kin, const 
     }
     o.kin = kin;
     o.cfg = *cfg;
+    make_rows(&o, kin);
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         o.last_counts[i] = counts[i];
     }
     o.pose = *pose;
     o.pose.theta_rad = mn_wrap_angle(pose->theta_rad);
+    o.heading_cs[0] = mn_cos(o.pose.theta_rad);
+    o.heading_cs[1] = mn_sin(o.pose.theta_rad);
+    o.renorm_count = 0;
     o.initialised = true;
     *odom = o;
     return MN_OK;
@@ -117,6 +128,9 @@ mn_status_t mn_odom_reset(mn_odometry_t *odom, const int32_t counts[MN_WHEEL_COU
     }
     odom->pose = *pose;
     odom->pose.theta_rad = mn_wrap_angle(pose->theta_rad);
+    odom->heading_cs[0] = mn_cos(odom->pose.theta_rad);
+    odom->heading_cs[1] = mn_sin(odom->pose.theta_rad);
+    odom->renorm_count = 0;
     (void)mn_slip_id_reset(&odom->slip);
     return MN_OK;
 }
@@ -163,29 +177,51 @@ static mn_real_t wrap_step(mn_real_t a)
     return a;
 }
 
-/* Exact arc, no checks. Robot-frame displacement dx, dy over a heading change dth. */
-static void integrate(mn_pose2d_t *p, mn_real_t dx, mn_real_t dy, mn_real_t dth)
+/* Exact arc, no checks. Robot-frame displacement dx, dy over a heading change dth, from the pose
+ * p whose heading has cosine/sine cs[0], cs[1]; cs is rotated by dth (no trig for small steps). */
+static void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t dx, mn_real_t dy, mn_real_t dth)
 {
-    mn_real_t a, b; /* a = sin(d)/d, b = (1 - cos(d))/d */
+    mn_real_t a, b, cd, sd; /* a = sin(d)/d, b = (1 - cos(d))/d, cd = cos d, sd = sin d */
     if (mn_fabs(dth) < MN_ODOM_SERIES_MAX_RAD) {
         mn_real_t t = dth * dth;
 #if MN_REAL_IS_FLOAT
-        a = MN_R(1.0) - t * (MN_R(1.0) / 6 - t * (MN_R(1.0) / 120));
-        b = dth * (MN_R(0.5) - t * (MN_R(1.0) / 24 - t * (MN_R(1.0) / 720)));
+        mn_real_t h; /* (1 - cos d)/d^2 */
+        if (t < MN_R(0.0025)) { /* |d| < 0.05 rad: the next terms are below float precision */
+            a = MN_R(1.0) - t * (MN_R(1.0) / 6);
+            h = MN_R(0.5) - t * (MN_R(1.0) / 24);
+        } else {
+            a = MN_R(1.0) - t * (MN_R(1.0) / 6 - t * (MN_R(1.0) / 120));
+            h = MN_R(0.5) - t * (MN_R(1.0) / 24 - t * (MN_R(1.0) / 720));
+        }
 #else
         a = 1.0 - t * (1.0 / 6 - t * (1.0 / 120 - t * (1.0 / 5040 - t * (1.0 / 362880))));
-        b = dth * (0.5 - t * (1.0 / 24 - t * (1.0 / 720 - t * (1.0 / 40320 - t * (1.0 / 3628800)))));
+        mn_real_t h = 0.5 - t * (1.0 / 24 - t * (1.0 / 720 - t * (1.0 / 40320 - t * (1.0 / 3628800))));
 #endif
+        b = dth * h;
+        cd = MN_R(1.0) - t * h;
+        sd = dth * a;
     } else {
-        a = mn_sin(dth) / dth;
-        b = (MN_R(1.0) - mn_cos(dth)) / dth;
+        cd = mn_cos(dth);
+        sd = mn_sin(dth);
+        a = sd / dth;
+        b = (MN_R(1.0) - cd) / dth;
     }
     mn_real_t lx = a * dx - b * dy;
     mn_real_t ly = b * dx + a * dy;
-    mn_real_t c = mn_cos(p->theta_rad), s = mn_sin(p->theta_rad);
+    mn_real_t c = cs[0], s = cs[1];
     p->x_m += c * lx - s * ly;
     p->y_m += s * lx + c * ly;
     p->theta_rad = wrap_step(p->theta_rad + dth);
+    cs[0] = c * cd - s * sd;
+    cs[1] = s * cd + c * sd;
+}
+
+/* Keep |(cos, sin)| = 1 against rounding: one Newton step of 1/sqrt (no division, no sqrt). */
+static void renormalise(mn_real_t cs[2])
+{
+    mn_real_t k = MN_R(1.5) - MN_R(0.5) * (cs[0] * cs[0] + cs[1] * cs[1]);
+    cs[0] *= k;
+    cs[1] *= k;
 }
 
 mn_status_t mn_odom_integrate_twist(mn_pose2d_t *pose, const mn_chassis_speeds_t *twist, mn_real_t dt_s)
@@ -201,7 +237,8 @@ mn_status_t mn_odom_integrate_twist(mn_pose2d_t *pose, const mn_chassis_speeds_t
         return MN_ERR_RANGE;
     }
     mn_pose2d_t p = *pose;
-    integrate(&p, twist->vx_mps * dt_s, twist->vy_mps * dt_s, twist->omega_radps * dt_s);
+    mn_real_t cs[2] = {mn_cos(p.theta_rad), mn_sin(p.theta_rad)};
+    integrate(&p, cs, twist->vx_mps * dt_s, twist->vy_mps * dt_s, twist->omega_radps * dt_s);
     if (!pose_finite(&p)) {
         return MN_ERR_NONFINITE;
     }
@@ -219,12 +256,88 @@ static int32_t count_delta(int32_t now, int32_t last)
     return -(int32_t)(~u) - 1;
 }
 
+/* Prepare a matrix row for count deltas (see mn_odom_row_t). */
+static void make_row(mn_odom_row_t *rw, const mn_real_t *m)
+{
+    mn_real_t mag = 0;
+    rw->uniform = true;
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        mn_real_t a = mn_fabs(m[i]);
+        rw->sign[i] = m[i] > 0 ? 1 : (m[i] < 0 ? -1 : 0);
+        if (a != 0) {
+            if (mag == 0) {
+                mag = a;
+            } else if (mn_fabs(a - mag) > MN_R(1e-6) * mag) {
+                rw->uniform = false;
+            }
+        }
+    }
+    rw->mag = mag;
+}
+
+static bool same_row(const mn_odom_row_t *a, const mn_odom_row_t *b)
+{
+    if (!a->uniform || !b->uniform || mn_fabs(a->mag - b->mag) > MN_R(1e-6) * a->mag) {
+        return false;
+    }
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        if (a->sign[i] != b->sign[i]) {
+            return false;
+        }
+    }
+    return true;
+}
+
+static void make_rows(mn_odometry_t *o, const mn_kinematics_t *kin)
+{
+    make_row(&o->row_residual, kin->null_vec);
+    for (int r = 0; r < 3; r++) {
+        make_row(&o->row_fwd[r], kin->fwd[r]);
+    }
+    for (int k = 0; k < MN_WHEEL_COUNT; k++) {
+        for (int r = 0; r < 3; r++) {
+            make_row(&o->row_tri[k][r], kin->triplet[k][r]);
+        }
+        o->tri_omega_alias[k] = (uint8_t)k;
+        for (int j = 0; j < k; j++) {
+            if (same_row(&o->row_tri[k][2], &o->row_tri[j][2])) {
+                o->tri_omega_alias[k] = (uint8_t)j;
+                break;
+            }
+        }
+    }
+}
+
+/* row . w for count deltas d (|d| < 2^28 when small) or wheel speeds w; scale = rad/s per count. */
+static mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m, const int32_t d[MN_WHEEL_COUNT], bool small,
+                          const mn_real_t w[MN_WHEEL_COUNT], mn_real_t scale)
+{
+    if (rw->uniform && small) {
+        int32_t acc = 0;
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            if (rw->sign[i] > 0) {
+                acc += d[i];
+            } else if (rw->sign[i] < 0) {
+                acc -= d[i];
+            }
+        }
+        return (mn_real_t)acc * (rw->mag * scale);
+    }
+    mn_real_t acc = 0;
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        if (m[i] != 0) {
+            acc += m[i] * w[i];
+        }
+    }
+    return acc;
+}
+
 static mn_status_t check_input(const mn_odom_input_t *in, mn_real_t dt_s)
 {
     if (!mn_is_finite(dt_s)) {
         return MN_ERR_NONFINITE;
     }
-    if (!(dt_s > 0)) {
+    if (!(dt_s > 0) || !(dt_s <= MN_ODOM_MAX_DT_S)) {
         return MN_ERR_RANGE;
     }
     if (in->gyro_valid && !mn_is_finite(in->gyro_rate_radps)) {
@@ -266,8 +379,12 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
         return MN_ERR_RANGE; /* dt so small that 1/dt overflows */
     }
     mn_real_t k = odom->rad_per_count * inv_dt;
+    int32_t d[MN_WHEEL_COUNT];
+    bool small = true;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        r.wheel_radps[i] = (mn_real_t)count_delta(in->counts[i], odom->last_counts[i]) * k;
+        d[i] = count_delta(in->counts[i], odom->last_counts[i]);
+        small = small && d[i] < (1L << 28) && d[i] > -(1L << 28);
+        r.wheel_radps[i] = (mn_real_t)d[i] * k;
     }
     const bool gyro = in->gyro_valid;
     uint8_t mode = odom->cfg.mode;
@@ -281,7 +398,23 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
     r.mode_used = mode;
     r.gyro_used = false;
 
-    mn_slip_id_t sid = odom->slip; /* committed only on success */
+    /* Consistency figures (every mode reports them): residual and the triplets' rotations. */
+    r.residual_radps = eval_row(&odom->row_residual, kin->null_vec, d, small, r.wheel_radps, k);
+    for (int t = 0; t < MN_WHEEL_COUNT; t++) {
+        const int a = odom->tri_omega_alias[t];
+        mn_real_t om = 0;
+        if (a != t) {
+            r.triplet_omega_radps[t] = r.triplet_omega_radps[a];
+            r.gyro_mismatch_radps[t] = r.gyro_mismatch_radps[a];
+            continue;
+        }
+        if (kin->triplet_mask & (1u << t)) {
+            om = eval_row(&odom->row_tri[t][2], kin->triplet[t][2], d, small, r.wheel_radps, k);
+        }
+        r.triplet_omega_radps[t] = om;
+        r.gyro_mismatch_radps[t] = gyro ? om - in->gyro_rate_radps : 0;
+    }
+
     if (mode == MN_ODOM_SLIP_ID) {
         mn_slip_obs_t obs;
         mn_slip_verdict_t v;
@@ -295,23 +428,20 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
         obs.setpoint_valid = in->setpoint_valid;
         obs.motor_cmd_valid = in->motor_cmd_valid;
         obs.dt_s = dt_s;
-        st = mn_slip_id_update(&sid, kin, &obs, &v);
-        if (st != MN_OK) {
-            return st;
-        }
-        r.residual_radps = v.residual_radps;
+        v.residual_radps = r.residual_radps;
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            r.triplet_omega_radps[i] = v.triplet_omega_radps[i];
-            r.gyro_mismatch_radps[i] = v.gyro_mismatch_radps[i];
+            v.triplet_omega_radps[i] = r.triplet_omega_radps[i];
+            v.gyro_mismatch_radps[i] = r.gyro_mismatch_radps[i];
         }
+        /* inputs were checked above; from here on the update cannot fail (dt_s is bounded, so
+         * finite inputs give a finite pose), so the identifier's history is updated in place */
+        mn__slip_id_decide(&odom->slip, kin, &obs, &v);
         r.slip_mask = v.slip_mask;
         r.slip_wheel = v.slip_wheel;
         r.triplet_used = v.slip_wheel;
         r.evidence = v.evidence;
         r.chassis = v.chassis;
     } else {
-        mn__consistency(kin, r.wheel_radps, in->gyro_rate_radps, gyro, &r.residual_radps, r.triplet_omega_radps,
-                        r.gyro_mismatch_radps);
         const bool slip_seen = mn_fabs(r.residual_radps) > odom->cfg.slip.residual_threshold_radps;
         if (mode == MN_ODOM_PAPER_TRIPLET) {
             /* Paper III.A: the triplet whose R w is closest to R w_gyro; scan in the paper's order
@@ -330,24 +460,23 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
                 }
             }
             if (best >= 0) {
-                mn__translation(kin->triplet[best], r.wheel_radps, &r.chassis);
+                r.chassis.vx_mps = eval_row(&odom->row_tri[best][0], kin->triplet[best][0], d, small, r.wheel_radps, k);
+                r.chassis.vy_mps = eval_row(&odom->row_tri[best][1], kin->triplet[best][1], d, small, r.wheel_radps, k);
                 r.triplet_used = (int8_t)best;
                 if (slip_seen) {
                     r.slip_wheel = (int8_t)best;
                     r.slip_mask = (uint8_t)(1u << best);
                 }
             } else {
-                mn__translation(kin->fwd, r.wheel_radps, &r.chassis);
+                r.chassis.vx_mps = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r.wheel_radps, k);
+                r.chassis.vy_mps = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r.wheel_radps, k);
             }
         } else {
-            mn__translation(kin->fwd, r.wheel_radps, &r.chassis);
+            r.chassis.vx_mps = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r.wheel_radps, k);
+            r.chassis.vy_mps = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r.wheel_radps, k);
         }
         if (mode == MN_ODOM_WHEELS) {
-            mn_real_t om = 0;
-            for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-                om += kin->fwd[2][i] * r.wheel_radps[i];
-            }
-            r.chassis.omega_radps = om;
+            r.chassis.omega_radps = eval_row(&odom->row_fwd[2], kin->fwd[2], d, small, r.wheel_radps, k);
         }
     }
     if (mode != MN_ODOM_WHEELS) {
@@ -356,13 +485,19 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
     }
 
     mn_pose2d_t p = odom->pose;
-    integrate(&p, r.chassis.vx_mps * dt_s, r.chassis.vy_mps * dt_s, r.chassis.omega_radps * dt_s);
-    if (!pose_finite(&p)) {
-        return MN_ERR_NONFINITE;
+    mn_real_t cs[2] = {odom->heading_cs[0], odom->heading_cs[1]};
+    integrate(&p, cs, r.chassis.vx_mps * dt_s, r.chassis.vy_mps * dt_s, r.chassis.omega_radps * dt_s);
+    if (!mn_is_finite(p.x_m) || !mn_is_finite(p.y_m)) {
+        return MN_ERR_NONFINITE; /* not reachable with checked inputs; kept as a guard */
+    }
+    if (++odom->renorm_count >= 16) {
+        odom->renorm_count = 0;
+        renormalise(cs);
     }
     /* Commit. */
     odom->pose = p;
-    odom->slip = sid;
+    odom->heading_cs[0] = cs[0];
+    odom->heading_cs[1] = cs[1];
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         odom->last_counts[i] = in->counts[i];
     }

@@ -118,6 +118,9 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
             s->pair[p][1] = splits[k][2 * p + 1];
             s->pair_lambda[p] = (a[0] * b[0] + a[1] * b[1]) / aa;
             s->pair_inv_lambda[p] = MN_R(1.0) / s->pair_lambda[p];
+            s->pair_c[p] = b[2] - s->pair_lambda[p] * a[2];
+            s->pair_e[p] = MN_R(0.5) * (a[2] + b[2] * s->pair_inv_lambda[p]);
+            s->pair_unit[p] = mn_fabs(s->pair_lambda[p] - MN_R(1.0)) < MN_R(1e-6);
         }
         if (!ok) {
             continue;
@@ -336,29 +339,38 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     }
     for (int p = 0; p < 2; p++) {
         const int i = sid->pair[p][0], j = sid->pair[p][1];
-        /* translation part of each wheel's speed, rotation taken from the gyro */
-        mn_real_t bi = w[i] - kin->inv[i][2] * g;
-        mn_real_t bj = w[j] - kin->inv[j][2] * g;
-        mn_real_t d = bj - sid->pair_lambda[p] * bi; /* rad/s of wheel j */
+        /* translation part of each wheel's speed b = w - inv[.][2] g (rotation from the gyro);
+         * the pair's wheels must agree: d = b_j - lambda b_i, in rad/s of wheel j */
+        const bool unit = sid->pair_unit[p];
+        mn_real_t d = (unit ? w[j] - w[i] : w[j] - sid->pair_lambda[p] * w[i]);
+        if (sid->pair_c[p] != 0) {
+            d -= sid->pair_c[p] * g;
+        }
         v->pair_discrepancy_radps[p] = d;
         int named = -1, strong = 0;
         uint8_t ev = MN_SLIP_EV_NONE;
         mn_real_t slip = 0;
         if (mn_fabs(d) > sid->cfg.pair_threshold_radps) {
             v->candidate_mask = (uint8_t)(v->candidate_mask | (1u << i) | (1u << j));
-            mn_real_t si = -d * sid->pair_inv_lambda[p]; /* if i slips: measured b_i = true + si */
+            mn_real_t si = unit ? -d : -d * sid->pair_inv_lambda[p]; /* if i slips: b_i = true + si */
             mn_real_t sj = d;
             named = decide_pair(sid, obs, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p],
                                 have_accel ? accel : NULL, &ev, &strong);
+            if (named == i) {
+                slip = si;
+            } else if (named == j) {
+                slip = sj;
+            }
         }
+        /* the pair's translation row . v from its gripping wheel(s) */
         if (named == i) {
-            beta[p] = bj * sid->pair_inv_lambda[p];
-            slip = -d * sid->pair_inv_lambda[p];
+            mn_real_t bj = w[j] - kin->inv[j][2] * g;
+            beta[p] = unit ? bj : bj * sid->pair_inv_lambda[p];
         } else if (named == j) {
-            beta[p] = bi;
-            slip = d;
+            beta[p] = w[i] - kin->inv[i][2] * g;
         } else {
-            beta[p] = MN_R(0.5) * (bi + bj * sid->pair_inv_lambda[p]);
+            mn_real_t m = MN_R(0.5) * (unit ? w[i] + w[j] : w[i] + w[j] * sid->pair_inv_lambda[p]);
+            beta[p] = sid->pair_e[p] != 0 ? m - sid->pair_e[p] * g : m;
         }
         if (named >= 0) {
             v->slip_mask = (uint8_t)(v->slip_mask | (1u << named));
@@ -389,46 +401,29 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     sid->have_prev = true;
 }
 
-mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
-                              mn_slip_verdict_t *out)
+void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs, mn_slip_verdict_t *vp)
 {
-    if (sid == NULL || kin == NULL || obs == NULL || out == NULL) {
-        return MN_ERR_NULL;
-    }
-    if (!sid->initialised) {
-        return MN_ERR_STATE;
-    }
-    mn_status_t st = check_obs(obs);
-    if (st != MN_OK) {
-        return st;
-    }
     const mn_real_t *w = obs->wheel_radps;
-    mn_slip_verdict_t v;
-    mn__consistency(kin, w, obs->gyro_rate_radps, obs->gyro_valid, &v.residual_radps, v.triplet_omega_radps,
-                    v.gyro_mismatch_radps);
-    v.candidate_mask = 0;
-    v.slip_mask = 0;
-    v.slip_wheel = -1;
-    v.evidence = MN_SLIP_EV_NONE;
-    v.slip_radps = 0;
-    v.pair_discrepancy_radps[0] = v.pair_discrepancy_radps[1] = 0;
+    vp->candidate_mask = 0;
+    vp->slip_mask = 0;
+    vp->slip_wheel = -1;
+    vp->evidence = MN_SLIP_EV_NONE;
+    vp->slip_radps = 0;
+    vp->pair_discrepancy_radps[0] = vp->pair_discrepancy_radps[1] = 0;
 
     if (sid->pairwise && obs->gyro_valid) {
-        mn_slip_id_t s = *sid; /* history committed with the verdict */
-        update_pairwise(&s, kin, obs, &v);
-        *sid = s;
-        *out = v;
-        return MN_OK;
+        update_pairwise(sid, kin, obs, vp);
+        return;
     }
 
     int named = -1, strong = 0;
-    if (mn_fabs(v.residual_radps) > sid->cfg.residual_threshold_radps) {
+    if (mn_fabs(vp->residual_radps) > sid->cfg.residual_threshold_radps) {
         /* Candidates: wheels the residual can see whose triplet matches the gyro best. */
         mn_real_t best = 0;
         int have_best = 0;
         for (int k = 0; k < MN_WHEEL_COUNT; k++) {
             if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k))) {
-                mn_real_t m = mn_fabs(v.gyro_mismatch_radps[k]);
+                mn_real_t m = mn_fabs(vp->gyro_mismatch_radps[k]);
                 if (!have_best || m < best) {
                     best = m;
                     have_best = 1;
@@ -438,14 +433,14 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
         int ncand = 0;
         for (int k = 0; k < MN_WHEEL_COUNT && have_best; k++) {
             if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k)) &&
-                (!obs->gyro_valid || mn_fabs(v.gyro_mismatch_radps[k]) <= best + sid->cfg.gyro_tolerance_radps)) {
-                v.candidate_mask = (uint8_t)(v.candidate_mask | (1u << k));
+                (!obs->gyro_valid || mn_fabs(vp->gyro_mismatch_radps[k]) <= best + sid->cfg.gyro_tolerance_radps)) {
+                vp->candidate_mask = (uint8_t)(vp->candidate_mask | (1u << k));
                 named = k;
                 ncand++;
             }
         }
         if (ncand == 1 && obs->gyro_valid) {
-            v.evidence = MN_SLIP_EV_GYRO;
+            vp->evidence = MN_SLIP_EV_GYRO;
             strong = 1;
         } else if (ncand > 1) {
             named = -1;
@@ -455,8 +450,8 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
             int best_agree = -2, n_best = 0, torque_pick = -1;
             mn_real_t best_mag = 0;
             for (int c = 0; c < MN_WHEEL_COUNT; c++) {
-                if (v.candidate_mask & (1u << c)) {
-                    mn_real_t s = v.residual_radps * sid->inv_null[c];
+                if (vp->candidate_mask & (1u << c)) {
+                    mn_real_t s = vp->residual_radps * sid->inv_null[c];
                     int sg = torque_sign(sid, obs, c);
                     int agree = (s > 0) ? sg : (s < 0 ? -sg : 0);
                     mn_real_t mag = obs->motor_cmd_valid ? mn_fabs(torque_of(sid, obs, c)) : 0;
@@ -476,7 +471,7 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
             }
             if (obs->motor_cmd_valid && (n_best == 1 || best_agree > 0)) {
                 /* unique best agreement, else (several agree) the wheel pushed hardest */
-                v.evidence = n_best == 1 ? MN_SLIP_EV_TORQUE : MN_SLIP_EV_TORQUE_MAG;
+                vp->evidence = n_best == 1 ? MN_SLIP_EV_TORQUE : MN_SLIP_EV_TORQUE_MAG;
                 named = torque_pick;
                 strong = 1;
             } else if (obs->setpoint_valid) {
@@ -486,8 +481,8 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
                 mn_real_t cost_best = 0, cost_second = 0, s2 = 0;
                 int pick = -1, have_second = 0;
                 for (int c = 0; c < MN_WHEEL_COUNT; c++) {
-                    if (v.candidate_mask & (1u << c)) {
-                        mn_real_t s = v.residual_radps * sid->inv_null[c];
+                    if (vp->candidate_mask & (1u << c)) {
+                        mn_real_t s = vp->residual_radps * sid->inv_null[c];
                         mn_real_t e = w[c] - obs->setpoint_radps[c];
                         mn_real_t cost = e * e;
                         if (pick < 0 || cost < cost_best) {
@@ -506,39 +501,39 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
                 }
                 int clear = have_second && (cost_second - cost_best) > MN_SLIP_TRACKING_MARGIN * s2;
                 if (!clear && sid->hold_left > 0 && sid->last_wheel >= 0 &&
-                    (v.candidate_mask & (1u << sid->last_wheel))) {
+                    (vp->candidate_mask & (1u << sid->last_wheel))) {
                     named = sid->last_wheel;
-                    v.evidence = MN_SLIP_EV_HISTORY;
+                    vp->evidence = MN_SLIP_EV_HISTORY;
                 } else {
                     named = pick;
-                    v.evidence = MN_SLIP_EV_TRACKING;
+                    vp->evidence = MN_SLIP_EV_TRACKING;
                     strong = clear;
                 }
-            } else if (sid->hold_left > 0 && sid->last_wheel >= 0 && (v.candidate_mask & (1u << sid->last_wheel))) {
+            } else if (sid->hold_left > 0 && sid->last_wheel >= 0 && (vp->candidate_mask & (1u << sid->last_wheel))) {
                 named = sid->last_wheel;
-                v.evidence = MN_SLIP_EV_HISTORY;
+                vp->evidence = MN_SLIP_EV_HISTORY;
             } else {
-                v.evidence = MN_SLIP_EV_NO_INFO;
+                vp->evidence = MN_SLIP_EV_NO_INFO;
             }
         } else {
             named = -1;
-            v.evidence = MN_SLIP_EV_NO_INFO;
+            vp->evidence = MN_SLIP_EV_NO_INFO;
         }
     }
 
     if (named >= 0) {
-        v.slip_wheel = (int8_t)named;
-        v.slip_mask = (uint8_t)(1u << named);
-        v.slip_radps = v.residual_radps * sid->inv_null[named];
-        mn__translation(kin->triplet[named], w, &v.chassis);
-        v.chassis.omega_radps = v.triplet_omega_radps[named];
+        vp->slip_wheel = (int8_t)named;
+        vp->slip_mask = (uint8_t)(1u << named);
+        vp->slip_radps = vp->residual_radps * sid->inv_null[named];
+        mn__translation(kin->triplet[named], w, &vp->chassis);
+        vp->chassis.omega_radps = vp->triplet_omega_radps[named];
     } else {
-        mn__translation(kin->fwd, w, &v.chassis);
+        mn__translation(kin->fwd, w, &vp->chassis);
         mn_real_t om = 0;
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
             om += kin->fwd[2][i] * w[i];
         }
-        v.chassis.omega_radps = om;
+        vp->chassis.omega_radps = om;
     }
 
     /* History: a wheel named on strong evidence is kept for hold_updates ambiguous updates. */
@@ -551,6 +546,26 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
             sid->last_wheel = -1;
         }
     }
+}
+
+mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
+                              mn_slip_verdict_t *out)
+{
+    if (sid == NULL || kin == NULL || obs == NULL || out == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!sid->initialised) {
+        return MN_ERR_STATE;
+    }
+    mn_status_t st = check_obs(obs);
+    if (st != MN_OK) {
+        return st;
+    }
+    const mn_real_t *w = obs->wheel_radps;
+    mn_slip_verdict_t v;
+    mn__consistency(kin, w, obs->gyro_rate_radps, obs->gyro_valid, &v.residual_radps, v.triplet_omega_radps,
+                    v.gyro_mismatch_radps);
+    mn__slip_id_decide(sid, kin, obs, &v);
     *out = v;
     return MN_OK;
 }

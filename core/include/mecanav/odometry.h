@@ -96,6 +96,15 @@ typedef struct mn_odom_report {
     mn_chassis_speeds_t chassis;                   /* robot-frame speeds integrated this update */
 } mn_odom_report_t;
 
+/* One row of a kinematic matrix prepared for count deltas: when its non-zero entries have one
+ * magnitude (every row of the mecanum X layout), row . w = mag * sum(sign_i * delta_i) * scale
+ * in integer adds plus one conversion (AVR: no soft-float multiply per wheel). */
+typedef struct mn_odom_row {
+    int8_t sign[MN_WHEEL_COUNT];
+    mn_real_t mag;
+    bool uniform;
+} mn_odom_row_t;
+
 /* Odometry state. Holds a pointer to the kinematics: it must outlive the odometry. */
 typedef struct mn_odometry {
     const mn_kinematics_t *kin;
@@ -104,6 +113,12 @@ typedef struct mn_odometry {
     mn_slip_id_t slip;
     int32_t last_counts[MN_WHEEL_COUNT];
     mn_pose2d_t pose;
+    mn_real_t heading_cs[2];                  /* cos, sin of pose.theta_rad, carried (no trig per update) */
+    mn_odom_row_t row_residual;               /* kin->null_vec */
+    mn_odom_row_t row_fwd[3];                 /* kin->fwd */
+    mn_odom_row_t row_tri[MN_WHEEL_COUNT][3]; /* kin->triplet */
+    uint8_t tri_omega_alias[MN_WHEEL_COUNT];  /* triplet k's rotation row equals triplet alias[k]'s */
+    uint8_t renorm_count;
     bool initialised;
 } mn_odometry_t;
 

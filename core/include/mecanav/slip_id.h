@@ -106,6 +106,9 @@ typedef struct mn_slip_id {
     mn_real_t pair_lambda[2];           /* row_j = lambda row_i (translation part of kin->inv) */
     mn_real_t pair_inv_lambda[2];
     mn_real_t pair_solve[2][2];         /* inverse of [row_i(pair 0); row_i(pair 1)] */
+    mn_real_t pair_c[2];                /* discrepancy d = (w_j - lambda w_i) - c g */
+    mn_real_t pair_e[2];                /* pair's mean translation = (w_i + w_j/lambda)/2 - e g */
+    bool pair_unit[2];                  /* lambda == 1: no multiply */
     int8_t pair_last[2];                /* history per pair */
     uint8_t pair_hold[2];
     /* Load transfer: wheel c unloads by ~ a_x load_x[c] + a_y load_y[c] (x_c / sum x^2, ...). */
