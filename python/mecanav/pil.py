@@ -128,7 +128,14 @@ def run_harness(settings: dict[str, Any], workdir: "str | Path", *, host_script:
 
 # Controller modes the firmware implements (nested loops; the odometry mode is the host's choice,
 # mapped as the SIL maps them so that the two runs compare like with like).
-ODOM_MODES = {"nested": 1, "nested-slip-paper": 2, "nested-slip": 3}  # mn_odom_mode_t
+def _modes() -> dict[str, int]:
+    from ._native import lib
+
+    return {"nested": int(lib.MN_ODOM_LSQ_GYRO), "nested-slip-paper": int(lib.MN_ODOM_PAPER_TRIPLET),
+            "nested-slip": int(lib.MN_ODOM_SLIP_ID)}
+
+
+ODOM_MODES = _modes()  # mn_odom_mode_t per controller mode, as sil.c maps them
 ROUTE_T_S = 0.5
 """Harness time at which the host sends the route and starts: the chips boot, the slaves' first
 status frames arrive and the master initialises its odometry well before (a few ticks). The
@@ -138,7 +145,26 @@ TRUTH_PERIOD_S = 0.005
 
 # What the firmware knows at compile time (firmware/master/master_config.h): a scenario asking for
 # other limits runs with these and the run's info says so.
-FIRMWARE_SPEEDS = {"v_max_mps": 2.0, "a_max_mps2": 2.0, "omega_max_radps": 3.0, "alpha_max_radps2": 6.0}
+_FW_SPEED_MACROS = {"v_max_mps": "MST_VMAX_MPS", "a_max_mps2": "MST_AMAX_MPS2",
+                    "omega_max_radps": "MST_OMEGA_MAX_RADPS", "alpha_max_radps2": "MST_ALPHA_MAX_RADPS2"}
+
+
+def firmware_speeds(config_h: Path | None = None) -> dict[str, float]:
+    """The speed limits compiled into the master firmware, read from master_config.h (empty when
+    the file or a macro is missing)."""
+    import re
+
+    path = config_h or REPO_ROOT / "firmware" / "master" / "master_config.h"
+    try:
+        text = path.read_text()
+    except OSError:
+        return {}
+    out = {}
+    for key, macro in _FW_SPEED_MACROS.items():
+        mt = re.search(rf"#define\s+{macro}\s+([0-9.eE+-]+)f?", text)
+        if mt:
+            out[key] = float(mt.group(1))
+    return out
 
 
 def _proto():
@@ -439,10 +465,11 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         log.pop("_flags")
         rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
         res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=m, seed=sc.seed, wall_time_s=wall)
-        speeds = {k: float(sc.data["speeds"][k]) for k in FIRMWARE_SPEEDS}
+        fw_speeds = firmware_speeds()
+        speeds = {k: float(sc.data["speeds"][k]) for k in fw_speeds}
         res.info["pil"] = firmware_report(h, msgs, dec, ROUTE_T_S)
-        res.info["pil"]["speeds_used"] = dict(FIRMWARE_SPEEDS)
-        res.info["pil"]["speeds_differ_from_scenario"] = speeds != FIRMWARE_SPEEDS
+        res.info["pil"]["speeds_used"] = fw_speeds
+        res.info["pil"]["speeds_differ_from_scenario"] = speeds != fw_speeds
         res.info["pil"]["route_t_s"] = ROUTE_T_S
         res.info["pil"]["harness_summary"] = h.summary
         return res

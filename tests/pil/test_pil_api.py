@@ -1,0 +1,75 @@
+"""mecanav.pil / mecanav.connect without the simulator: input checking, scenario [pil] table,
+firmware limits, the host link's frames (through the core protocol) on a loopback port."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from mecanav import pil
+from mecanav.errors import InputError
+
+
+def test_fault_settings_map_and_reject():
+    s = pil.fault_settings({"silence_slave": 1, "silence_t_s": 0.5, "corrupt_link": "host", "corrupt_rate": 0.01,
+                            "corrupt_t_s": 0.0, "gyro_bad_parity_every": 9})
+    assert s["fault.silence_slave"] == 1
+    assert s["fault.silence_t_s"] == pytest.approx(pil.ROUTE_T_S + 0.5)  # relative to the route start
+    assert s["fault.corrupt_link"] == "host" and s["gyro.bad_parity_every"] == 9
+    for bad in ({"silence_slave": 2, "silence_t_s": 1}, {"corrupt_rate": 1.5}, {"freeze_wheel": 4, "freeze_t_s": 1},
+                {"gyro_drop_t_s": -1}, {"unknown": 1}, {"silence_slave": 0}):
+        with pytest.raises(InputError):
+            pil.fault_settings(bad)
+
+
+def test_scenario_pil_table(tmp_path):
+    base = (pil.REPO_ROOT / "tests" / "pil" / "scenarios" / "pil_short.toml").read_text()
+    f = tmp_path / "s.toml"
+    f.write_text(base + "\n[pil.faults]\ngyro_drop_t_s = 1.0\n")
+    sc, extra = pil.load_scenario(f)
+    assert extra == {"faults": {"gyro_drop_t_s": 1.0}}
+    assert sc.seed == 7
+    f.write_text(base + "\n[pil]\nbogus = 1\n")
+    with pytest.raises(InputError):
+        pil.run(f)
+
+
+def test_firmware_speeds_read_from_the_config_header(tmp_path):
+    h = tmp_path / "master_config.h"
+    h.write_text("#define MST_VMAX_MPS 1.5f\n#define MST_AMAX_MPS2 2.5f\n")
+    assert pil.firmware_speeds(h) == {"v_max_mps": 1.5, "a_max_mps2": 2.5}
+    assert pil.firmware_speeds(tmp_path / "missing.h") == {}
+
+
+def test_modes_the_firmware_lacks_are_input_errors():
+    with pytest.raises(InputError):
+        pil.run(pil.REPO_ROOT / "tests" / "pil" / "scenarios" / "pil_short.toml", mode="open")
+    r = subprocess.run([sys.executable, "-m", "mecanav.cli", "pil", "tests/pil/scenarios/pil_short.toml", "--out",
+                        "/nonexistent-dir/x", "--seed", "-1"], capture_output=True, text=True, cwd=pil.REPO_ROOT)
+    assert r.returncode == 2
+
+
+def test_host_link_frames_on_a_loopback_port():
+    import serial
+
+    from mecanav import protocol as P
+    from mecanav.connect import HostLink
+
+    ser = serial.serial_for_url("loop://", timeout=0.05)
+    link = HostLink("loop://", serial_obj=ser)
+    link.set_telemetry(20)
+    link.set_waypoints([(1, 0, 0), (1, 1, 0.5)])
+    link.start("nested-slip")
+    link.stop()
+    msgs = link.poll()  # the loopback returns what was sent: decode it as the master would
+    assert [m.type for m in msgs] == ["set_telemetry", "set_waypoints", "start", "stop"]
+    assert [m.seq for m in msgs] == [0, 1, 2, 3]
+    assert msgs[1].fields["wp"] == [(1.0, 0.0, 0.0), (1.0, 1.0, 0.5)] or tuple(msgs[1].fields["wp"]) == ((1.0, 0.0, 0.0), (1.0, 1.0, 0.5))
+    assert msgs[2].fields["odom_mode"] == 3  # MN_ODOM_SLIP_ID
+    with pytest.raises(InputError):
+        link.set_goal((1, float("nan"), 0))
+    with pytest.raises(InputError):
+        link.set_waypoints([])
+    assert int(P.lib.MN_ODOM_SLIP_ID) == 3
