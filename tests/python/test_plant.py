@@ -151,3 +151,15 @@ def test_any_pin_sequence_keeps_invariants(phases, seed):
     assert en.slip_j >= -1e-9 and en.rolling_j >= -1e-9
     through = abs(en.supply_j) + losses + en.kinetic_j + en.kinetic0_j
     assert abs(en.supply_j - (losses + en.kinetic_j - en.kinetic0_j + en.magnetic_j)) <= 0.01 * through + 1e-9
+
+
+def test_plant_check_command_all_within_tolerance(capsys):
+    """The printed validation table (mecanav plant-check): every check within its tolerance."""
+    from mecanav import cli
+
+    assert cli.main(["plant-check"]) == 0
+    out = capsys.readouterr().out
+    for name in ("max_acceleration", "free_speed", "time_constant", "energy", "patch"):
+        assert name in out
+    assert " NO " not in out
+    assert cli.main(["plant-check", "no_such_check"]) == 2

@@ -125,8 +125,9 @@ def test_docstring_examples_run():
     import doctest
 
     import mecanav.plant
+    import mecanav.plant_validation
     import mecanav.robot
 
-    for mod in (mecanav.robot, mecanav.plant):
+    for mod in (mecanav.robot, mecanav.plant, mecanav.plant_validation):
         res = doctest.testmod(mod)
         assert res.attempted > 0 and res.failed == 0
