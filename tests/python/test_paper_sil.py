@@ -107,7 +107,11 @@ def test_ctrl_c_during_the_paper_run_leaves_nothing(tmp_path):
                           "--jobs", "2"], start_new_session=True, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(3.0)
+    deadline = time.monotonic() + 60
+    while not any(".tmp-" in n for n in os.listdir(tmp_path)):  # the runs have started
+        assert p.poll() is None and time.monotonic() < deadline, "mecanav paper did not start"
+        time.sleep(0.05)
+    time.sleep(1.0)
     os.killpg(p.pid, signal.SIGINT)
     try:
         _, err = p.communicate(timeout=30)
