@@ -200,9 +200,19 @@ def arm_scenario(e: "Experiment", a: "Arm", seed: int) -> dict:
     return mirrored(a.scenario) if e.mirror_even_seeds and seed % 2 == 0 else a.scenario
 
 
-#: The SIL's single-loop gains at 100 Hz (docs/sil.md: equal to the nested loop's there).
-UNTUNED_SINGLE_GAINS = {"single_rpm_kp": 0.02, "single_rpm_ki": 0.8, "single_k_pos_per_s": 4.0,
-                        "single_k_cross_per_s": 4.0, "single_k_heading_per_s": 4.0}
+def untuned_single_gains(rate_hz: int = 100) -> dict:
+    """The single loop's gains that the SIL's per-rate rule gives at ``rate_hz`` (scenario keys)."""
+    from . import _native
+
+    ffi, lib = _native.ffi, _native.lib
+    cfg = ffi.new("mns_config_t *")
+    lib.mns_config_default(cfg)
+    lib.mns_single_gains_for_rate(ffi.addressof(cfg.gains), rate_hz)
+    g = cfg.gains
+    return {"single_rpm_kp": round(float(g.rpm_single.kp), 9), "single_rpm_ki": round(float(g.rpm_single.ki), 9),
+            "single_k_pos_per_s": round(float(g.single_k_pos_per_s), 9),
+            "single_k_cross_per_s": round(float(g.single_k_cross_per_s), 9),
+            "single_k_heading_per_s": round(float(g.single_k_heading_per_s), 9)}
 
 
 def _with_gains(sc: dict, gains: dict) -> dict:
@@ -249,9 +259,11 @@ def _common_settings(cfg: PaperConfig) -> list:
          "position tick (the paper's Fig. 3), the plant 10x the fastest controller"),
         ("UART", f"{cfg.uart_baud} baud, 11 bit times per byte, one-tick latency",
          "a standard AVR rate at 16 MHz; the paper gives none"),
-        ("gains", "the SIL's tuned defaults (docs/sil.md), the same for every experiment",
-         "tuned once for the nested loop as a user's default and, for the single loop, at its own "
-         "rate; nothing is tuned per experiment"),
+        ("gains", "the SIL's tuned defaults (docs/sil.md), the same for every experiment; each "
+         "experiment lists its arms' values",
+         "tuned once by the SIL (a sweep of the PID and position gains on a 1.5 m/s straight run) as a "
+         "user's default; the single loop's by the SIL's rule for its rate (found by the same sweep at "
+         "10-100 Hz), so the baseline is tuned with the same care; nothing is tuned per experiment"),
         ("seeds", "1..N, the same for both arms", "pairs the runs: the comparison sees only the "
          "controller's effect"),
     ]
@@ -262,6 +274,7 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
     cfg = cfg or PaperConfig()
     single_hz = cfg.single_rate()
     budget = single_loop_budget(cfg.uart_baud, cfg.rpm_hz)
+    untuned = untuned_single_gains(cfg.position_hz)
     exps = []
 
     s9 = _scenario(cfg, "fig9_open_vs_closed", cfg.fig9_length_m, cfg.fig9_speed_mps, cfg.fig9_accel_mps2)
@@ -308,8 +321,8 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
                _with_rate(s10n, hz), role="alt-baseline")
            for hz in cfg.fig10_sweep_hz if hz < single_hz and cfg.rpm_hz % hz == 0]
         + [Arm(f"single_{cfg.fig10_untuned_hz}hz_untuned",
-               f"single loop at {cfg.fig10_untuned_hz} Hz keeping the 100 Hz gains (not retuned, diagnostic)",
-               "single", _with_gains(_with_rate(s10n, cfg.fig10_untuned_hz), UNTUNED_SINGLE_GAINS),
+               f"single loop at {cfg.fig10_untuned_hz} Hz keeping the {cfg.position_hz} Hz gains (not retuned, diagnostic)",
+               "single", _with_gains(_with_rate(s10n, cfg.fig10_untuned_hz), untuned),
                role="alt-baseline")]
         + [Arm(f"nested_{single_hz}hz", f"nested loops with the position loop at {single_hz} Hz "
                "(the single loop's rate, diagnostic)", "nested", _with_rate(s10n, single_hz), role="alt-improved")],
@@ -335,8 +348,8 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "extra arms, not the paper's comparison: how slow the single loop must be before it "
              "oscillates (a master busier than our budget assumes, e.g. with unoptimised float code); "
              "each with the SIL's gains for its rate"),
-            ("untuned single loop", f"{cfg.fig10_untuned_hz} Hz with the gains the SIL uses at 100 Hz "
-             "(" + ", ".join(f"{k} {v:g}" for k, v in UNTUNED_SINGLE_GAINS.items()) + ")",
+            ("untuned single loop", f"{cfg.fig10_untuned_hz} Hz with the single-loop gains the SIL uses at "
+             f"{cfg.position_hz} Hz (" + ", ".join(f"{k} {v:g}" for k, v in untuned.items()) + ")",
              "diagnostic, not a baseline: a slow single loop whose gains were not lowered for its rate, "
              "one way a real single loop ends up oscillating"),
             ("nested at the single loop's rate", f"position loop {single_hz} Hz",
@@ -423,6 +436,32 @@ def run_errors(log: dict, metrics: dict, goal) -> dict:
         "final_m": float(metrics["final_error_m"]),
         "odom_m": float(metrics["odom_final_error_m"]),
     }
+
+
+def arm_gains(scenario: dict, mode: str) -> str:
+    """The controller gains an arm runs with, read from the SIL's configuration for its scenario
+    (the single loop's after the SIL's per-rate rule), as text for the report."""
+    from . import _native
+    from . import scenario as _sc
+    from . import sil
+
+    cfg = sil.native_config(_sc.from_dict(scenario), mode=mode)
+    g = cfg.gains
+    hz = int(cfg.position_hz)
+    if mode == "open":
+        return f"none (open loop); duty scale on the nominal motor model {g.open_speed_margin:g}"
+    if mode == "single":
+        if g.single_auto:
+            _native.lib.mns_single_gains_for_rate(_native.ffi.addressof(cfg.gains), hz)
+        p = g.rpm_single
+        return (f"master PID at {hz} Hz: kp {p.kp:.3g}, ki {p.ki:.3g}, kd {p.kd:.3g}, kff {p.kff:.3g} "
+                f"duty per rad/s; position k_pos {g.single_k_pos_per_s:.3g}, k_cross "
+                f"{g.single_k_cross_per_s:.3g}, k_heading {g.single_k_heading_per_s:.3g} 1/s"
+                + ("" if g.single_auto else " (given, not the per-rate rule)"))
+    p = g.rpm_nested
+    return (f"slave PID at {int(cfg.rpm_hz)} Hz: kp {p.kp:.3g}, ki {p.ki:.3g}, kd {p.kd:.3g}, kff {p.kff:.3g} "
+            f"duty per rad/s; position ({hz} Hz) k_pos {g.k_pos_per_s:.3g}, k_cross {g.k_cross_per_s:.3g}, "
+            f"k_heading {g.k_heading_per_s:.3g} 1/s")
 
 
 def replay_geometry(scenario: dict):
@@ -925,7 +964,7 @@ def _why_below(e: Experiment, s: dict) -> str:
         un = [(hz, x) for hz, n, x in ex_list if n.endswith("untuned")]
         if un:
             hz, x = un[0]
-            txt += (f"A {hz} Hz single loop that keeps the 100 Hz gains: {_mm(x['error_m'])} mm "
+            txt += (f"A {hz} Hz single loop that keeps the gains of a 100 Hz one: {_mm(x['error_m'])} mm "
                     f"(nested {_pct(x['improvement_pct'])} better; close-up figure). ")
         return txt + ("The paper gives neither its loop rates nor its gains, so which of these its single "
                       "loop was cannot be told from it.")
@@ -964,6 +1003,8 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
                            f"{(s[a.name] if a.name in ('baseline', 'improved') else s['extra_arms'][a.name])['arrived']}"
                            f"/{len(s['seeds'])}"] for a in e.arms]),
                 rp.Table(["setting", "value", "why"], [list(map(str, x)) for x in e.settings]),
+                rp.Table(["arm", "gains (from the SIL's configuration of this scenario)"],
+                         [[a.label, arm_gains(a.scenario, a.mode)] for a in e.arms]),
                 rp.Para("**Finding.** " + _finding(e, s)))
         if e.key == "fig8_slip_negation":
             o = s["odometry_error_m"]
