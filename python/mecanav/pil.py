@@ -173,9 +173,50 @@ def _proto():
     return protocol
 
 
-def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S) -> list[tuple[float, bytes]]:
+def host_commands(entries: Any) -> list[tuple[float, str, dict[str, Any]]]:
+    """Scenario ``[[pil.host]]`` entries -> (t_s after the route start, message type, fields).
+
+    Each entry: ``t_s`` and ``type`` = "stop", "start" (optional ``mode``), "set_goal" (``goal`` =
+    [x, y, theta]), "set_waypoints" (``waypoints``) or "set_telemetry" (``period_ms``)."""
+    from .errors import InputError
+
+    out = []
+    if entries is None:
+        return out
+    if not isinstance(entries, list):
+        raise InputError("pil.host", entries, "an array of tables [[pil.host]]")
+    for i, e in enumerate(entries):
+        key = f"pil.host[{i}]"
+        if not isinstance(e, dict) or "t_s" not in e or "type" not in e:
+            raise InputError(key, e, "a table with t_s and type")
+        t = e["t_s"]
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or t < 0:
+            raise InputError(f"{key}.t_s", t, "a time >= 0 s after the route start")
+        typ = e["type"]
+        extra = {k: v for k, v in e.items() if k not in ("t_s", "type")}
+        if typ == "stop" and not extra:
+            out.append((float(t), "stop", {}))
+        elif typ == "start" and set(extra) <= {"mode"}:
+            m = extra.get("mode", "nested-slip")
+            if m not in ODOM_MODES:
+                raise InputError(f"{key}.mode", m, "one of " + ", ".join(ODOM_MODES))
+            out.append((float(t), "start", {"odom_mode": ODOM_MODES[m]}))
+        elif typ == "set_goal" and set(extra) == {"goal"}:
+            out.append((float(t), "set_goal", {"goal": tuple(float(v) for v in extra["goal"])}))
+        elif typ == "set_waypoints" and set(extra) == {"waypoints"}:
+            out.append((float(t), "set_waypoints", {"wp": [tuple(float(v) for v in w) for w in extra["waypoints"]]}))
+        elif typ == "set_telemetry" and set(extra) == {"period_ms"}:
+            out.append((float(t), "set_telemetry", {"period_ms": int(extra["period_ms"])}))
+        else:
+            raise InputError(key, e, "type stop | start [mode] | set_goal goal | set_waypoints waypoints | "
+                             "set_telemetry period_ms")
+    return out
+
+
+def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S,
+                    extra: list[tuple[float, str, dict[str, Any]]] | None = None) -> list[tuple[float, bytes]]:
     """The scripted host session of a scenario: telemetry on, the route, start (with the odometry
-    mode), as ``mecanav connect`` would send them."""
+    mode), as ``mecanav connect`` would send them; then the scenario's ``[[pil.host]]`` commands."""
     P = _proto()
     wps = [tuple(map(float, w)) for w in sc.waypoints]
     msgs = [
@@ -183,6 +224,8 @@ def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S) -> list[tuple[f
         (t_route_s - 0.01, P.encode(P.Message("set_waypoints", 1, {"wp": wps}))),
         (t_route_s, P.encode(P.Message("start", 2, {"odom_mode": ODOM_MODES[mode]}))),
     ]
+    for k, (t, typ, fields) in enumerate(extra or []):
+        msgs.append((t_route_s + t, P.encode(P.Message(typ, (3 + k) & 0xFF, fields))))
     # a leading 0x00 resynchronises the master's decoder (protocol.h: empty frames are ignored)
     return [(t, b"\x00" + b) for t, b in msgs]
 
@@ -433,8 +476,9 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
 
     sc, extra = load_scenario(scenario)
     for k in extra:
-        if k != "faults":
-            raise InputError(f"pil.{k}", extra[k], "the table pil.faults", "unknown key")
+        if k not in ("faults", "host"):
+            raise InputError(f"pil.{k}", extra[k], "the tables pil.faults and [[pil.host]]", "unknown key")
+    cmds = host_commands(extra.get("host"))
     m = mode or sc.mode
     if m not in ODOM_MODES:
         raise InputError("mode", m, "a mode the firmware implements: " + ", ".join(ODOM_MODES),
@@ -458,7 +502,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         settings = scenario_settings(sc, m, sc.seed, wd, fw)
         settings.update(fault_keys)
         t0 = time.perf_counter()
-        h = run_harness(settings, wd, host_script=host_script_for(sc, m), timeout_s=timeout_s)
+        h = run_harness(settings, wd, host_script=host_script_for(sc, m, extra=cmds), timeout_s=timeout_s)
         wall = time.perf_counter() - t0
         msgs, dec = decode_host(h.host_rx)
         log = _log_from(h, msgs, ROUTE_T_S)

@@ -166,3 +166,18 @@ def test_connect_on_the_pil_pty(product_fw, tmp_path):
     truth = pil.read_truth(wd / "truth.csv")
     # the truth file is flushed at exit; the true position at the end is at the goal too
     assert math.hypot(truth["x_m"][-1] - goal[0], truth["y_m"][-1] - goal[1]) < 0.03
+
+
+def test_scripted_stop_from_the_scenario(product_fw, tmp_path):
+    """A [[pil.host]] stop command at 1.0 s: the master stops the route (setpoints 0)."""
+    f = tmp_path / "stop.toml"
+    f.write_text(SCENARIO.read_text() + '\n[[pil.host]]\nt_s = 1.0\ntype = "stop"\n')
+    r = pil.run(f, workdir=tmp_path / "run")
+    L = r.log
+    late = L["t"] > 1.05
+    for w in ("fl", "fr", "rl", "rr"):
+        assert np.all(np.abs(L[f"rpm_set_{w}"][late]) < 1e-6)
+    assert not r.metrics["arrived"]
+    # stopped where it was at 1 s, not at the goal
+    i = np.searchsorted(L["t"], 1.0)
+    assert math.hypot(L["x"][-1] - L["x"][i], L["y"][-1] - L["y"][i]) < 0.15
