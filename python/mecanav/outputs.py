@@ -149,6 +149,53 @@ def write_json(path: Path, obj) -> None:
     write_text(path, json.dumps(analysis.finite_or_none(obj), indent=2, sort_keys=False) + "\n")
 
 
+_BARE_KEY = __import__("re").compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _toml_key(k) -> str:
+    k = str(k)
+    return k if _BARE_KEY.match(k) else json.dumps(k)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        return "nan" if f != f else ("inf" if f == float("inf") else "-inf" if f == -float("inf") else repr(f))
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"no TOML form for {v!r}")
+
+
+def _is_table_array(v) -> bool:
+    return isinstance(v, (list, tuple)) and len(v) > 0 and all(isinstance(x, dict) for x in v)
+
+
+def toml_text(d: dict) -> str:
+    """A dict of the shape of a scenario file as TOML: top-level keys, then one ``[table]`` per
+    dict (deeper dicts inline), arrays of tables as ``[[table.key]]``. ``tomllib`` reads it back
+    to the same dict."""
+    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
+    for name, t in d.items():
+        if not isinstance(t, dict):
+            continue
+        lines += ["", f"[{_toml_key(name)}]"]
+        lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in t.items() if not _is_table_array(v)]
+        for k, arr in t.items():
+            if _is_table_array(arr):
+                for item in arr:
+                    lines += ["", f"[[{_toml_key(name)}.{_toml_key(k)}]]"]
+                    lines += [f"{_toml_key(a)} = {_toml_value(b)}" for a, b in item.items()]
+    return "\n".join(lines) + "\n"
+
+
 def log_csv_text(log: dict) -> str:
     """The log as CSV: header line, then one row per position-loop tick.
 
@@ -256,6 +303,12 @@ def write_run_files(directory: Path, result, *, plots: bool = True, mcap: bool =
     write_json(directory / "metrics.json", metrics)
     write_text(directory / "log.csv", log_csv_text(result.log))
     written = ["metrics.json", "log.csv"]
+    sc = getattr(result, "scenario", None)
+    if sc is not None and hasattr(sc, "to_dict"):
+        # the scenario as run (defaults filled in, --mode/--seed applied): `mecanav run` reruns it
+        write_text(directory / "scenario.toml", "# the scenario of this run, every default filled in\n"
+                   + toml_text(sc.to_dict()))
+        written.append("scenario.toml")
     if plots:
         figs = run_figures(result.log, name)
         write_figures(directory, figs)

@@ -1062,36 +1062,9 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
     return doc
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(v)
-
-
 def scenario_toml(sc: dict) -> str:
     """A scenario dict (the shape :mod:`mecanav.scenario` reads) as TOML text."""
-    lines = []
-    tables = []
-    for k, v in sc.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {_toml_value(v)}")
-    for name, t in tables:
-        sub = [(k, v) for k, v in t.items() if isinstance(v, list) and v and isinstance(v[0], dict)]
-        lines += ["", f"[{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in t.items()
-                                      if not (isinstance(v, list) and v and isinstance(v[0], dict))
-                                      and not (isinstance(v, list) and not v and k == "patch")]
-        for k, arr in sub:
-            for item in arr:
-                lines += ["", f"[[{name}.{k}]]"] + [f"{a} = {_toml_value(b)}" for a, b in item.items()]
-    return "\n".join(lines) + "\n"
+    return outputs.toml_text(sc)
 
 
 def run_paper(out_dir, seeds: int = DEFAULT_SEEDS, jobs: int | None = None, cfg: PaperConfig | None = None,

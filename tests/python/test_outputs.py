@@ -279,8 +279,4 @@ def test_scenario_toml_round_trips():
     sc = paper.experiments(paper.PaperConfig())
     for e in sc:
         for a in e.arms:
-            back = tomllib.loads(paper.scenario_toml(a.scenario))
-            want = {k: v for k, v in a.scenario.items()}
-            if not want["floor"]["patch"]:
-                want = dict(want, floor={k: v for k, v in want["floor"].items() if k != "patch"})
-            assert back == want
+            assert tomllib.loads(paper.scenario_toml(a.scenario)) == a.scenario

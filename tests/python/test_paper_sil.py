@@ -82,6 +82,12 @@ def test_cli_run_on_a_shipped_scenario_writes_what_the_api_returns(tmp_path):
     for k in ("final_error_m", "rms_path_error_m", "odom_final_error_m", "arrived"):
         assert m[k] == r.metrics[k]
     assert m["run"]["seed"] == 3 and m["run"]["mode"] == "nested"
+    # the scenario.toml written beside it is the scenario as run: rerunning it gives the same log
+    from mecanav import scenario
+    again = scenario.load(out / "scenario.toml")
+    assert again.data == r.scenario.data
+    r2 = sil.run(out / "scenario.toml")
+    np.testing.assert_array_equal(r2.log["x"], r.log["x"])
 
 
 def test_cli_bad_scenario_key_writes_nothing(tmp_path):
