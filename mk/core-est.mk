@@ -33,10 +33,10 @@ $(ODOM_CYC_DIR)/odom_atmega2560.elf: bench/avr/odom_cycles.c $(ODOM_CYC_SRC) $(w
 	avr-gcc -mmcu=atmega2560 $(ODOM_AVRCF) bench/avr/odom_cycles.c $(ODOM_CYC_SRC) -lm -o $@
 
 odom-cycles: $(ODOM_CYC_DIR)/avr_cycles $(ODOM_CYC_DIR)/odom_atmega2560.elf
-	@set -e; e=$(ODOM_CYC_DIR)/odom_atmega2560.elf; \
+	@set -eo pipefail; e=$(ODOM_CYC_DIR)/odom_atmega2560.elf; \
 	a=$$(avr-nm $$e | awk '$$3 == "mn_bench_result" {print $$1}'); \
 	{ echo "# AVR cycles per call at 16 MHz in simavr (ATmega2560, avr-gcc -Os, mean of 32)"; \
-	  $(ODOM_CYC_DIR)/avr_cycles $$e atmega2560 $$a odom_wheels odom_lsq_gyro odom_paper_triplet odom_slip_id calib_add_wheels; \
+	  $(ODOM_CYC_DIR)/avr_cycles $$e atmega2560 $$a odom_wheels odom_lsq_gyro odom_paper_triplet odom_slip_id calib_add_wheels | grep -v "^Loaded"; \
 	} > $(BUILD)/odom-cycles.txt; cat $(BUILD)/odom-cycles.txt
 
 BENCH_TARGETS += odom-cycles
