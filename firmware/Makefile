@@ -6,10 +6,11 @@ OUT   ?= $(ROOT)/build/firmware
 CC     = avr-gcc
 OBJCOPY = avr-objcopy
 F_CPU  = 16000000UL
+OPT   ?= -O2
 
 CORE_SRC := $(sort $(wildcard $(ROOT)/core/src/*.c))
 WARN   := -Wall -Wextra -Werror -Wshadow
-COMMON := -Os -ffunction-sections -fdata-sections -DF_CPU=$(F_CPU) $(WARN) \
+COMMON := $(OPT) -ffunction-sections -fdata-sections -DF_CPU=$(F_CPU) $(WARN) \
           -I$(ROOT)/core/include -I$(ROOT)/core/src -I$(ROOT)/hal/include -I$(ROOT)/firmware/common
 CORE_CFLAGS := -std=c11 $(COMMON)
 FW_CFLAGS   := -std=gnu11 $(COMMON)
@@ -21,7 +22,7 @@ SLAVE_SRC  := $(ROOT)/hal/atmega32/hal_atmega32.c $(ROOT)/hal/atmega32/encoder_i
 MASTER_SRC := $(ROOT)/hal/atmega2560/hal_atmega2560.c $(wildcard $(ROOT)/firmware/master/*.c) $(LINK_SRC)
 
 .PHONY: all clean
-all: $(OUT)/slave.hex $(OUT)/master.hex $(OUT)/master-bench.elf
+all: $(OUT)/slave.hex $(OUT)/master.hex $(OUT)/master-bench.elf $(OUT)/slave-x1.elf
 
 define fw_object # board mcu source srcdir extra-flags
 $(OUT)/$(1)/fw/$(basename $(notdir $(3))).o: $(3) | $(OUT)/$(1)/fw
@@ -44,6 +45,8 @@ $(OUT)/$(1)/core $(OUT)/$(1)/fw:
 endef
 $(eval $(call build_board,slave,atmega32,$(SLAVE_SRC),slave,))
 $(eval $(call build_board,master,atmega2560,$(MASTER_SRC),master,))
+# x1-decoding variant of the slave (INT0/INT1 on rising edges only), measured by `make cycles`.
+$(eval $(call build_board,slave-x1,atmega32,$(SLAVE_SRC),slave,-DHAL_SLV_ENC_DECODING=1))
 # Cycle-measurement variant of the master (firmware/master/bench.h), used by `make cycles`.
 $(eval $(call build_board,master-bench,atmega2560,$(MASTER_SRC),master,-DFW_BENCH))
 

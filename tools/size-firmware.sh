@@ -17,7 +17,7 @@ report() { # elf chip flash-limit ram-limit stack-reserve
     status=1
   fi
 }
-echo "firmware size per board (avr-gcc -Os, static RAM without the stack):"
+echo "firmware size per board (avr-gcc -O2, static RAM without the stack):"
 report "$dir/slave.elf" atmega32 $((32 * 1024)) $((2 * 1024)) 512
 report "$dir/master.elf" atmega2560 $((256 * 1024)) $((8 * 1024)) 1024
 exit $status

@@ -3,7 +3,8 @@
  *
  * Every 1 ms tick (Timer2):
  *   1. RPM loop (marker PC0 high): encoder snapshot -> 32-bit counts -> wheel speed over a
- *      SLV_SPEED_WINDOW-tick window -> core PID (mn_pid_step) per motor -> PWM duty/DIR.
+ *      SLV_SPEED_WINDOW-tick window -> core integer PID (mn_pidq_step, pid_fixed.h: the float
+ *      mn_pid_step costs ~3000 cycles a motor here) per motor -> PWM counts and DIR.
  *   2. link: feed received bytes to the core protocol decoder; each valid SLAVE_SETPOINT frame
  *      updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered at once with a
  *      SLAVE_STATUS frame (counts, speeds, commands, faults, ack_seq).
@@ -17,17 +18,18 @@
 #include "fwlink.h"
 #include "hal/hal.h"
 #include "mecanav/pid.h"
+#include "mecanav/pid_fixed.h"
 #include "slave_config.h"
 
 typedef struct slave {
-    mn_pid_t pid[HAL_MOTOR_COUNT];
+    mn_pidq_t pid[HAL_MOTOR_COUNT];
     int16_t raw_prev[HAL_MOTOR_COUNT];
     int32_t counts[HAL_MOTOR_COUNT];
-    int32_t hist[SLV_SPEED_WINDOW][HAL_MOTOR_COUNT]; /* counts SLV_SPEED_WINDOW ticks ago */
+    int16_t hist[SLV_SPEED_WINDOW][HAL_MOTOR_COUNT]; /* counts (low 16 bits) a window ago */
     uint8_t hist_pos;
-    mn_real_t speed_radps[HAL_MOTOR_COUNT];
-    mn_real_t duty[HAL_MOTOR_COUNT];
-    mn_real_t setpoint_radps[HAL_MOTOR_COUNT];
+    int16_t speed[HAL_MOTOR_COUNT];    /* input units (SLV_RADPS_PER_UNIT) */
+    int16_t pwm[HAL_MOTOR_COUNT];      /* output units: PWM counts, +-HAL_MOTOR_DUTY_MAX */
+    int32_t setpoint[HAL_MOTOR_COUNT]; /* input units */
     bool enabled;
     bool watchdog; /* braked by the link watchdog */
     uint16_t since_setpoint_ms;
@@ -48,46 +50,59 @@ static void stop_all(bool brake)
         } else {
             hal_motor_set(m, 0);
         }
-        g.duty[m] = 0;
-        (void)mn_pid_reset(&g.pid[m], 0);
+        g.pwm[m] = 0;
+        (void)mn_pidq_reset(&g.pid[m], 0);
     }
     g.enabled = false;
+}
+
+static inline void rpm_motor(uint8_t m, int16_t raw)
+{
+    /* 16-bit window arithmetic is exact: a window holds far fewer than 32768 counts */
+    int16_t delta = (int16_t)(raw - g.raw_prev[m]);
+    g.raw_prev[m] = raw;
+    g.counts[m] += delta;
+    int16_t now = (int16_t)g.counts[m];
+    int16_t window = (int16_t)(now - g.hist[g.hist_pos][m]);
+    g.hist[g.hist_pos][m] = now;
+    int16_t v = (int16_t)(window * SLV_SPEED_SUBUNITS);
+    g.speed[m] = v > SLV_INPUT_MAX ? SLV_INPUT_MAX : (v < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : v);
+    if (g.enabled) {
+        int32_t u = 0;
+        mn_status_t st = mn_pidq_step(&g.pid[m], g.setpoint[m], g.speed[m], &u);
+        if (st == MN_OK) {
+            g.pwm[m] = (int16_t)u;
+        }
+        hal_motor_set(m, g.pwm[m]);
+    }
 }
 
 static void rpm_loop(void)
 {
     int16_t raw[HAL_MOTOR_COUNT];
     hal_encoder_read(raw);
-    int32_t *old = g.hist[g.hist_pos];
-    for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        g.counts[m] += (int16_t)(raw[m] - g.raw_prev[m]);
-        g.raw_prev[m] = raw[m];
-        int16_t window = (int16_t)(g.counts[m] - old[m]);
-        old[m] = g.counts[m];
-        g.speed_radps[m] = (mn_real_t)window * SLV_RADPS_PER_WINDOW_COUNT;
-        if (g.enabled) {
-            mn_real_t u = 0;
-            hal_mark(1, m == 0);
-            mn_status_t st = mn_pid_step(&g.pid[m], g.setpoint_radps[m], g.speed_radps[m], SLV_DT_S, &u);
-            hal_mark(1, false);
-            if (st == MN_OK) {
-                g.duty[m] = u;
-            }
-            hal_motor_set(m, (int16_t)(g.duty[m] * (mn_real_t)HAL_MOTOR_DUTY_MAX));
-        }
-    }
-    g.hist_pos = (uint8_t)((g.hist_pos + 1u) % SLV_SPEED_WINDOW);
+    rpm_motor(0, raw[0]);
+    rpm_motor(1, raw[1]);
+    g.hist_pos = (uint8_t)((g.hist_pos + 1u) & (SLV_SPEED_WINDOW - 1u));
+}
+
+static mn_real_t __attribute__((noinline)) to_radps(int32_t units) { return (mn_real_t)units * SLV_RADPS_PER_UNIT; }
+
+static mn_real_t __attribute__((noinline)) to_duty(int32_t pwm)
+{
+    return (mn_real_t)pwm * (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
 }
 
 static void send_status(void)
 {
     mn_msg_slave_status_t *st = &g.msg.u.status;
     g.msg.type = MN_MSG_SLAVE_STATUS;
-    for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        st->counts[m] = g.counts[m];
-        st->speed_radps[m] = g.speed_radps[m];
-        st->command[m] = g.duty[m];
-    }
+    st->counts[0] = g.counts[0];
+    st->counts[1] = g.counts[1];
+    st->speed_radps[0] = to_radps(g.speed[0]);
+    st->speed_radps[1] = to_radps(g.speed[1]);
+    st->command[0] = to_duty(g.pwm[0]);
+    st->command[1] = to_duty(g.pwm[1]);
     uint16_t rx_err = (uint16_t)(hal_uart_rx_errors(0) + g.link.rejected);
     if (rx_err != g.rx_errors_seen) {
         g.rx_errors_seen = rx_err;
@@ -115,14 +130,17 @@ static void link_service(void)
         g.ack_seq = g.msg.seq;
         if (sp->flags & MN_SETPOINT_RESET_PID) {
             for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-                (void)mn_pid_reset(&g.pid[m], 0);
+                (void)mn_pidq_reset(&g.pid[m], g.pwm[m]);
             }
         }
         if (sp->flags & MN_SETPOINT_BRAKE) {
             stop_all(true);
         } else if (sp->flags & MN_SETPOINT_ENABLE) {
-            g.setpoint_radps[0] = sp->w_radps[0];
-            g.setpoint_radps[1] = sp->w_radps[1];
+            for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
+                mn_real_t u = sp->w_radps[m] * (mn_real_t)(1.0 / SLV_RADPS_PER_UNIT);
+                u = u > SLV_INPUT_MAX ? SLV_INPUT_MAX : (u < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : u);
+                g.setpoint[m] = (int32_t)(u >= 0 ? u + 0.5f : u - 0.5f);
+            }
             g.enabled = true;
             hal_led(false);
         } else {
@@ -137,8 +155,13 @@ int main(void)
     hal_init();
     mn_pid_config_t cfg;
     slv_pid_config(&cfg);
+    const mn_pidq_scale_t scale = {SLV_RADPS_PER_UNIT, (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX), SLV_INPUT_MAX};
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        (void)mn_pid_init(&g.pid[m], &cfg);
+        if (mn_pidq_init(&g.pid[m], &cfg, SLV_DT_S, &scale) != MN_OK) {
+            for (;;) {
+                hal_led(true); /* configuration rejected: stay braked, the watchdog resets us */
+            }
+        }
     }
     fw_link_init(&g.link);
     g.since_setpoint_ms = SLV_LINK_TIMEOUT_MS + 1u;
@@ -154,7 +177,9 @@ int main(void)
         hal_mark(0, true);
         rpm_loop();
         hal_mark(0, false);
+        hal_mark(1, true);
         link_service();
+        hal_mark(1, false);
         if (g.since_setpoint_ms <= SLV_LINK_TIMEOUT_MS) {
             g.since_setpoint_ms++;
         } else if (!g.watchdog) {

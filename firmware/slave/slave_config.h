@@ -10,12 +10,17 @@
 
 #define SLV_DT_S ((mn_real_t)1.0f / (mn_real_t)HAL_SLV_TICK_HZ)
 #define SLV_GEAR_RATIO 15
-#define SLV_SPEED_WINDOW 4u /* ticks: 4 ms window -> 0.10 rad/s per count at the wheel */
+#define SLV_SPEED_WINDOW 4u /* ticks (a power of two): 4 ms window -> 0.10 rad/s per count (x2) */
 /* 2 pi / (1024 counts * 15) / (4 * 1 ms) */
 #define SLV_RADPS_PER_WINDOW_COUNT \
     ((mn_real_t)(6.283185307179586 / ((double)HAL_SLV_ENC_COUNTS_PER_REV * SLV_GEAR_RATIO) / \
                  ((double)SLV_SPEED_WINDOW / HAL_SLV_TICK_HZ)))
 #define SLV_LINK_TIMEOUT_MS 30u /* brake after 30 ms without a setpoint (budget 50 ms) */
+/* Integer RPM loop (core pid_fixed.h): input unit = 1/8 encoder count per speed window
+ * (0.0128 rad/s of the wheel), output unit = one PWM count (1/800 duty). */
+#define SLV_SPEED_SUBUNITS 8
+#define SLV_RADPS_PER_UNIT (SLV_RADPS_PER_WINDOW_COUNT / (mn_real_t)SLV_SPEED_SUBUNITS)
+#define SLV_INPUT_MAX ((int16_t)(56.0 / SLV_RADPS_PER_UNIT)) /* 56 rad/s: above the 52.9 rad/s free speed */
 /* Wheel free speed at full duty: 7580 rpm / 15 = 52.9 rad/s -> feedforward 1/52.9 per rad/s. */
 #define SLV_WHEEL_FREE_RADPS 52.9f
 

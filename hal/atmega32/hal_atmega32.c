@@ -37,7 +37,7 @@ void hal_init(void)
     PORTA = (uint8_t)((1u << HAL_SLV_M0_THERMAL_BIT) | (1u << HAL_SLV_M1_THERMAL_BIT));
     DDRA = 0;
     PORTC = 0;
-    DDRC = (uint8_t)((1u << HAL_SLV_MARK_RPM_BIT) | (1u << HAL_SLV_MARK_PID_BIT) | (1u << HAL_SLV_LED_BIT));
+    DDRC = (uint8_t)((1u << HAL_SLV_MARK_RPM_BIT) | (1u << HAL_SLV_MARK_LINK_BIT) | (1u << HAL_SLV_LED_BIT));
 
     /* Timer1: mode 14 (WGM13:10 = 1110), prescaler 1, outputs disconnected until driven. */
     ICR1 = HAL_SLV_PWM_TOP;
@@ -46,8 +46,13 @@ void hal_init(void)
     TCCR1A = (uint8_t)(1u << WGM11);
     TCCR1B = (uint8_t)((1u << WGM13) | (1u << WGM12) | (1u << CS10));
 
-    /* Encoders: INT0 and INT1 on any logical change (ISCn1:0 = 01). Enabled by hal_irq_enable. */
+    /* Encoders: INT0 and INT1 on any logical change (ISCn1:0 = 01, x2 decoding) or on the rising
+     * edge only (ISCn1:0 = 11, x1: the same handler counts A != B = B low = forward). */
+#if HAL_SLV_ENC_DECODING == 2
     MCUCR = (uint8_t)((MCUCR & 0xF0u) | (1u << ISC00) | (1u << ISC10));
+#else
+    MCUCR = (uint8_t)((MCUCR & 0xF0u) | (1u << ISC01) | (1u << ISC00) | (1u << ISC11) | (1u << ISC10));
+#endif
     GIFR = (uint8_t)((1u << INTF0) | (1u << INTF1));
 }
 
@@ -92,7 +97,7 @@ void hal_mark(uint8_t marker, bool on)
     if (marker == 0) {
         bit = (uint8_t)(1u << HAL_SLV_MARK_RPM_BIT);
     } else if (marker == 1) {
-        bit = (uint8_t)(1u << HAL_SLV_MARK_PID_BIT);
+        bit = (uint8_t)(1u << HAL_SLV_MARK_LINK_BIT);
     } else {
         return;
     }
@@ -135,10 +140,14 @@ void hal_uart_init(uint8_t port, uint32_t baud)
     UCSRB = (uint8_t)((1u << RXCIE) | (1u << RXEN) | (1u << TXEN));
 }
 
+/* Both UART handlers re-enable interrupts as soon as their flag is cleared (reading UDR clears
+ * RXC; masking UDRIE stops UDRE), so that an encoder edge waits at most ~20 cycles for them:
+ * the encoder handlers' latency bounds the highest edge rate (see docs/firmware.md). */
 ISR(USART_RXC_vect)
 {
     uint8_t status = UCSRA;
     uint8_t byte = UDR;
+    sei();
     uint8_t next = (uint8_t)((rx_head + 1u) & (RX_SIZE - 1u));
     if ((status & ((1u << FE) | (1u << DOR))) || next == rx_tail) {
         rx_errors++;
@@ -150,12 +159,15 @@ ISR(USART_RXC_vect)
 
 ISR(USART_UDRE_vect)
 {
+    UCSRB &= (uint8_t)~(1u << UDRIE);
+    sei();
     if (tx_tail == tx_head) {
-        UCSRB &= (uint8_t)~(1u << UDRIE);
         return;
     }
     UDR = tx_buf[tx_tail];
     tx_tail = (uint8_t)((tx_tail + 1u) & (TX_SIZE - 1u));
+    cli();
+    UCSRB |= (uint8_t)(1u << UDRIE);
 }
 
 bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len)
@@ -173,7 +185,7 @@ bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len)
         head = (uint8_t)((head + 1u) & (TX_SIZE - 1u));
     }
     tx_head = head;
-    UCSRB |= (uint8_t)(1u << UDRIE);
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { UCSRB |= (uint8_t)(1u << UDRIE); }
     return true;
 }
 

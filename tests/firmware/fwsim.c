@@ -89,7 +89,21 @@ static bool sym_lookup(const char *elf, const char *name, uint32_t *addr, uint32
 /* ------------------------------------------------------------------------------------------ */
 /* Boards                                                                                      */
 
-enum { MAX_VEC = 64, MAX_MARK = 4 };
+enum { MAX_VEC = 64, MAX_MARK = 4, MAX_SYMS = 1024 };
+
+/* Flat profile of the code inside one marker's pulses: cycles and calls per function. */
+typedef struct prof_sym {
+    uint32_t lo, hi;
+    char name[48];
+} prof_sym_t;
+
+typedef struct profile {
+    prof_sym_t *sym;
+    int nsym;
+    uint64_t cycles[MAX_MARK][MAX_SYMS];
+    uint64_t calls[MAX_MARK][MAX_SYMS];
+    uint64_t pulses[MAX_MARK];
+} profile_t;
 
 typedef struct mark_stat {
     uint64_t rise, rise_isr;       /* cycle and ISR-cycle total at the rising edge */
@@ -118,6 +132,8 @@ typedef struct board {
     mark_stat_t mark[MAX_MARK];
     bool mark_record;
     uint32_t tag_addr;             /* data address of the tag byte (odometry mode), 0 = none */
+    profile_t *prof;               /* NULL = no profiling */
+    uint8_t marks_high;            /* bit k: marker k is high */
 } board_t;
 
 static void no_sleep(avr_t *avr, avr_cycle_count_t how_long)
@@ -180,6 +196,54 @@ static void board_load(board_t *b, const char *elf, const char *mcu, const char 
 
 static inline uint16_t board_sp(const board_t *b) { return (uint16_t)(b->avr->data[R_SPL] | (b->avr->data[R_SPH] << 8)); }
 
+static int sym_find(const profile_t *p, uint32_t pc)
+{
+    int lo = 0, hi = p->nsym - 1;
+    while (lo <= hi) {
+        int mid = (lo + hi) / 2;
+        if (pc < p->sym[mid].lo) {
+            hi = mid - 1;
+        } else if (pc >= p->sym[mid].hi) {
+            lo = mid + 1;
+        } else {
+            return mid;
+        }
+    }
+    return -1;
+}
+
+static int sym_cmp(const void *a, const void *b)
+{
+    const prof_sym_t *x = a, *y = b;
+    return x->lo < y->lo ? -1 : x->lo > y->lo;
+}
+
+static profile_t *profile_load(const char *elf)
+{
+    profile_t *p = calloc(1, sizeof *p);
+    p->sym = calloc(MAX_SYMS, sizeof *p->sym);
+    char cmd[1024];
+    snprintf(cmd, sizeof cmd, "avr-nm -S '%s'", elf);
+    FILE *f = popen(cmd, "r");
+    char line[512];
+    while (f && fgets(line, sizeof line, f) && p->nsym < MAX_SYMS) {
+        unsigned a = 0, sz = 0;
+        char t, n[256];
+        if (sscanf(line, "%x %x %c %255s", &a, &sz, &t, n) == 4 && (t == 'T' || t == 't' || t == 'W') && sz > 0 &&
+            a < 0x800000u) {
+            prof_sym_t *ps = &p->sym[p->nsym++];
+            ps->lo = a;
+            ps->hi = a + sz;
+            snprintf(ps->name, sizeof ps->name, "%.47s", n);
+        }
+    }
+    if (f) {
+        pclose(f);
+    }
+    qsort(p->sym, (size_t)p->nsym, sizeof *p->sym, sym_cmp);
+    return p;
+}
+
 /* One instruction (plus the timers and interrupt dispatch simavr does after it). */
 static void board_step(board_t *b)
 {
@@ -188,6 +252,19 @@ static void board_step(board_t *b)
     uint64_t c0 = avr->cycle;
     avr_run(avr);
     uint64_t dc = avr->cycle - c0;
+    if (b->prof && b->marks_high && b->isr_active < 0) {
+        int k = sym_find(b->prof, pc);
+        if (k >= 0) {
+            for (int m = 0; m < MAX_MARK; m++) {
+                if (b->marks_high & (1u << m)) {
+                    b->prof->cycles[m][k] += dc;
+                    if (pc == b->prof->sym[k].lo) {
+                        b->prof->calls[m][k]++;
+                    }
+                }
+            }
+        }
+    }
     if (b->accounting) {
         b->acc_total += dc;
         if (pc >= b->idle_lo && pc < b->idle_hi) {
@@ -256,13 +333,20 @@ static void mark_cb(struct avr_irq_t *irq, uint32_t value, void *param)
         isr += b->avr->cycle - b->isr_start; /* (markers are never driven from handlers) */
     }
     if (value) {
+        b->marks_high |= (uint8_t)(1u << r->k);
+        if (b->prof) {
+            b->prof->pulses[r->k]++;
+        }
         if (m->rise && b->avr->cycle - m->rise > m->gap_max) {
             m->gap_max = b->avr->cycle - m->rise;
         }
         m->rise = b->avr->cycle;
         m->rise_isr = isr;
         m->tag = b->tag_addr ? b->avr->data[b->tag_addr] & 3 : 0;
-    } else if (m->rise && b->mark_record) {
+    } else if (!value) {
+        b->marks_high &= (uint8_t)~(1u << r->k);
+    }
+    if (!value && m->rise && b->mark_record) {
         uint64_t raw = b->avr->cycle - m->rise;
         uint64_t d = raw - (isr - m->rise_isr);
         m->n++;
@@ -487,7 +571,7 @@ static void slave_init(slave_sim_t *s, const char *elf, const char *name)
     encoder_pins(s, 0);
     encoder_pins(s, 1);
     watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_RPM_BIT, 0);
-    watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_PID_BIT, 1);
+    watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_LINK_BIT, 1);
     avr_cycle_timer_register(s->b.avr, s->step_cycles, plant_tick, s);
     wire_init(&s->to_slave, s->b.avr, '0', HAL_SLV_UART_BAUD);
     wire_init(&s->from_slave, s->b.avr, 0, HAL_SLV_UART_BAUD);
@@ -513,10 +597,17 @@ static void slave_send(slave_sim_t *s, double w0, double w1, int enable)
     }
 }
 
-/* Run one board until its cycle counter reaches `until`. */
+/* Run one board until its cycle counter reaches `until`. A board that stopped (crashed, or
+ * `cli; sleep`) ends the program: every later result would be meaningless. */
 static void run_until(board_t *b, uint64_t until)
 {
-    while (b->avr->cycle < until && b->avr->state != cpu_Done && b->avr->state != cpu_Crashed) {
+    while (b->avr->cycle < until) {
+        if (b->avr->state == cpu_Done || b->avr->state == cpu_Crashed) {
+            printf("  FAIL %s stopped (%s) at pc 0x%05x, cycle %llu\n", b->name,
+                   b->avr->state == cpu_Crashed ? "crashed" : "done", (unsigned)b->avr->pc,
+                   (unsigned long long)b->avr->cycle);
+            exit(1);
+        }
         board_step(b);
     }
 }
@@ -987,6 +1078,44 @@ static void test_master_slaves(const char *dir)
 /* ------------------------------------------------------------------------------------------ */
 /* Cycles                                                                                      */
 
+typedef struct prof_row {
+    int k;
+    uint64_t cyc;
+} prof_row_t;
+
+static int row_cmp(const void *a, const void *b)
+{
+    const prof_row_t *x = a, *y = b;
+    return x->cyc < y->cyc ? 1 : x->cyc > y->cyc ? -1 : 0;
+}
+
+/* Print the heaviest functions inside marker m's pulses, per pulse; also into the JSON file. */
+static void profile_print(const profile_t *p, int m, const char *title, FILE *json, int top)
+{
+    prof_row_t rows[MAX_SYMS];
+    int n = 0;
+    uint64_t total = 0;
+    for (int k = 0; k < p->nsym; k++) {
+        if (p->cycles[m][k]) {
+            rows[n].k = k;
+            rows[n].cyc = p->cycles[m][k];
+            total += rows[n].cyc;
+            n++;
+        }
+    }
+    qsort(rows, (size_t)n, sizeof rows[0], row_cmp);
+    double np = p->pulses[m] ? (double)p->pulses[m] : 1;
+    printf("  profile of %s (%.0f cycles per call, self time):\n", title, total / np);
+    fprintf(json, "    \"%s\": {\"cycles_per_call\": %.0f, \"functions\": [", title, total / np);
+    for (int i = 0; i < n && i < top; i++) {
+        const prof_sym_t *s = &p->sym[rows[i].k];
+        double cyc = rows[i].cyc / np, calls = p->calls[m][rows[i].k] / np;
+        printf("    %-28s %8.0f cycles %6.1f calls\n", s->name, cyc, calls);
+        fprintf(json, "%s{\"name\": \"%s\", \"cycles\": %.0f, \"calls\": %.1f}", i ? ", " : "", s->name, cyc, calls);
+    }
+    fprintf(json, "]}");
+}
+
 static int do_cycles(const char *dir, const char *out)
 {
     char selfp[1024], belf[1024];
@@ -1001,9 +1130,20 @@ static int do_cycles(const char *dir, const char *out)
     slave_init(s, selfp, "slave");
     slave_run_ms(s, 600, w_wheel, w_wheel, 1, 10);
     acc_start(&s->b);
+    profile_t *sprof = profile_load(selfp);
+    s->b.prof = sprof;
     slave_run_ms(s, 300, w_wheel, w_wheel, 1, 10);
+    s->b.prof = NULL;
     double rpm_mean = mark_mean(&s->b, 0);
-    double pid_mean = mark_mean(&s->b, 1);
+    /* one PID step: mn_pidq_step and the integer multiply helpers it calls, from the profile */
+    double pid_mean = 0;
+    for (int k = 0; k < sprof->nsym; k++) {
+        const char *n = sprof->sym[k].name;
+        if (!strcmp(n, "mn_pidq_step") || !strncmp(n, "__mul", 5)) {
+            pid_mean += (double)sprof->cycles[0][k];
+        }
+    }
+    pid_mean /= 2.0 * (double)(sprof->pulses[0] ? sprof->pulses[0] : 1);
     double rpm_raw = s->b.mark[0].n ? (double)s->b.mark[0].sum_raw / (double)s->b.mark[0].n : 0;
     uint64_t enc_n = s->b.isr_n[1] + s->b.isr_n[2]; /* INT0_vect = 1, INT1_vect = 2 */
     double isr_mean = enc_n ? (double)(s->b.isr_sum[1] + s->b.isr_sum[2]) / (double)enc_n : 0;
@@ -1014,7 +1154,21 @@ static int do_cycles(const char *dir, const char *out)
     avr_terminate(s->b.avr);
     free(s);
 
-    double rates[] = {50e3, 64e3, 80e3, 100e3, 120e3, 140e3, 160e3, 180e3, 200e3, 240e3, 280e3};
+    /* the same at x1 decoding (slave-x1.elf: rising edges of A only) */
+    char x1elf[1100];
+    snprintf(x1elf, sizeof x1elf, "%s/slave-x1.elf", dir);
+    s = calloc(1, sizeof *s);
+    slave_init(s, x1elf, "slave-x1");
+    slave_run_ms(s, 600, w_wheel, w_wheel, 1, 10);
+    acc_start(&s->b);
+    slave_run_ms(s, 300, w_wheel, w_wheel, 1, 10);
+    double x1_load = load_pct(&s->b);
+    double x1_isr_rate = (double)(s->b.isr_n[1] + s->b.isr_n[2]) / 0.3;
+    double x1_speed_err = fabs(s->m[0].w_radps - w_wheel);
+    avr_terminate(s->b.avr);
+    free(s);
+
+    double rates[] = {50e3, 64e3, 72e3, 80e3, 90e3, 100e3, 110e3, 120e3, 140e3, 160e3, 180e3, 200e3};
     printf("encoder edge-rate sweep (both motors, RPM loop and link running):\n");
     double limit = slave_edge_limit(selfp, rates, (int)(sizeof rates / sizeof rates[0]), true);
 
@@ -1045,8 +1199,42 @@ static int do_cycles(const char *dir, const char *out)
     }
     double posctl_mean = mark_mean(&m->b, 2);
     unsigned overruns = DIAG(m, overruns);
+    /* profile one second of MN_ODOM_SLIP_ID */
+    for (int i = 0; i < 500 && m->b.avr->data[m->b.tag_addr] != MN_ODOM_SLIP_ID; i++) {
+        master_run_ms(m, 10);
+    }
+    master_run_ms(m, 20);
+    profile_t *mprof = profile_load(belf);
+    m->b.prof = mprof;
+    for (int i = 0; i < 16; i++) {
+        m->fake[0].slip_extra[0] = (i % 10) < 5 ? 0.15 * w_wheel : 0;
+        master_run_ms(m, 50);
+    }
+    m->b.prof = NULL;
     avr_terminate(m->b.avr);
     free(m);
+
+    char pout[1100];
+    snprintf(pout, sizeof pout, "%.*s_profile.json", (int)(strlen(out) > 5 ? strlen(out) - 5 : strlen(out)), out);
+    FILE *pj = fopen(pout, "w");
+    if (!pj) {
+        perror(pout);
+        return 2;
+    }
+    printf("where the cycles go (simavr flat profile, per call of the marked code, interrupts excluded):\n");
+    fprintf(pj, "{\n  \"note\": \"self cycles and calls per marked iteration, interrupt handlers excluded\",\n  \"slave\": {\n");
+    profile_print(sprof, 0, "rpm_loop", pj, 12);
+    fprintf(pj, ",\n");
+    profile_print(sprof, 1, "link_service", pj, 12);
+    fprintf(pj, "\n  },\n  \"master_slip_id\": {\n");
+    profile_print(mprof, 0, "position_loop", pj, 16);
+    fprintf(pj, ",\n");
+    profile_print(mprof, 1, "mn_odom_update", pj, 16);
+    fprintf(pj, ",\n");
+    profile_print(mprof, 2, "mn_posctl_step", pj, 16);
+    fprintf(pj, "\n  }\n}\n");
+    fclose(pj);
+    printf("wrote %s\n", pout);
 
     FILE *f = fopen(out, "w");
     if (!f) {
@@ -1078,6 +1266,7 @@ static int do_cycles(const char *dir, const char *out)
     fprintf(f, "  \"encoder_max_edges_per_s_per_channel\": %.0f,\n", limit);
     fprintf(f, "  \"master_cpu_load_pct\": %.2f,\n  \"slave_cpu_load_pct\": %.2f,\n", master_load, slave_load);
     fprintf(f, "  \"master_overruns\": %u,\n", overruns);
+    fprintf(f, "  \"slave_x1_cpu_load_pct\": %.2f,\n  \"slave_x1_encoder_isr_per_s\": %.0f,\n", x1_load, x1_isr_rate);
     fprintf(f, "  \"goals\": {\"position_loop_slip_id_max_cycles\": 10000, \"rpm_loop_max_cycles\": 2000, \"cpu_load_max_pct\": 50}\n}\n");
     fclose(f);
     printf("cycles (simavr, 16 MHz, robot at %.1f m/s = %.0f encoder edges/s per channel):\n", v_mps, edge_rate);
@@ -1088,11 +1277,13 @@ static int do_cycles(const char *dir, const char *out)
     printf("  position controller step       mean %6.0f cycles\n", posctl_mean);
     printf("  RPM loop, both motors          mean %6.0f  max %6llu cycles  (goal <= 2000: %s); %.0f with encoder ISRs inside\n",
            rpm_mean, (unsigned long long)rpm_max, rpm_mean <= 2000 ? "met" : "NOT met", rpm_raw);
-    printf("  core mn_pid_step (one motor)   mean %6.0f cycles\n", pid_mean);
+    printf("  core mn_pidq_step (one motor)  mean %6.0f cycles (profile: self + multiply helpers)\n", pid_mean);
     printf("  encoder ISR                    mean %6.1f  max %6llu cycles, %.0f ISR/s\n", isr_mean,
            (unsigned long long)isr_max, isr_rate);
     printf("  encoder limit                  %.0f edges/s per channel, both motors (2 m/s needs %.0f)\n", limit, edge_rate);
     printf("  CPU load master %.1f %%, slave %.1f %%  (goal <= 50 %%)\n", master_load, slave_load);
+    printf("  slave with x1 decoding: CPU load %.1f %%, %.0f ISR/s, speed error at 2 m/s %.3f rad/s\n", x1_load,
+           x1_isr_rate, x1_speed_err);
     printf("wrote %s\n", out);
     return 0;
 }

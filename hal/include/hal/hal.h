@@ -55,7 +55,8 @@ uint16_t hal_tick_period(void);
 
 /* --- markers (measurement) ------------------------------------------------------------------- */
 
-/* Drive marker pin `marker` (hal/pins.h: slave 0 = PC0 around the RPM loop; master 0 = PA0
+/* Drive marker pin `marker` (hal/pins.h: slave 0 = PC0 around the RPM loop, 1 = PC6 around the
+ * link service; master 0 = PA0
  * around the position loop, 1 = PA1 around the odometry update, 2 = PA2 around the position
  * controller). The simavr harness times the code from these edges. Unknown markers: no-op. */
 void hal_mark(uint8_t marker, bool on);

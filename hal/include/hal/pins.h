@@ -39,7 +39,11 @@
 /* Quadrature encoders (512 lines per channel, on the motor shaft). Channel A on INT0/INT1, any
  * logical change (ISCn = 01): x2 decoding, 1024 counts per motor turn. Channel B a plain input on
  * the same port, read in the ISR: count += (A xor B) ? +1 : -1, so A leading B = forward = +. */
-#define HAL_SLV_ENC_COUNTS_PER_REV 1024 /* x2 of 512 lines */
+#ifndef HAL_SLV_ENC_DECODING
+#define HAL_SLV_ENC_DECODING 2 /* 2: x2 (default, both edges of A); 1: x1 (rising edges of A) */
+#endif
+#define HAL_SLV_ENC_LINES 512
+#define HAL_SLV_ENC_COUNTS_PER_REV (HAL_SLV_ENC_LINES * HAL_SLV_ENC_DECODING) /* 1024 at x2 */
 #define HAL_SLV_ENC0_A_PORT 'D' /* INT0 */
 #define HAL_SLV_ENC0_A_BIT 2
 #define HAL_SLV_ENC0_B_PORT 'D'
@@ -63,7 +67,7 @@
  * PC1 = fault LED (on while braked by the link watchdog). */
 #define HAL_SLV_MARK_PORT 'C'
 #define HAL_SLV_MARK_RPM_BIT 0
-#define HAL_SLV_MARK_PID_BIT 6 /* PC6: marker 1, high during motor 0's PID step (PC2..5 = JTAG) */
+#define HAL_SLV_MARK_LINK_BIT 6 /* PC6: marker 1, high while the link is serviced (PC2..5 = JTAG) */
 #define HAL_SLV_LED_PORT 'C'
 #define HAL_SLV_LED_BIT 1
 /* RPM-loop tick: Timer2 CTC, prescaler 64, OCR2 = 249 -> 1000 Hz (flag polled, no ISR). */
