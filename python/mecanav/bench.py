@@ -50,6 +50,8 @@ ODOM_METHODS = ("wheels", "wpilib", "paper-triplet", "slip-id")
 #: mecanav odometry mode of each mecanav estimator (names of mecanav.odometry's modes).
 MECANAV_MODES = {"wheels": "wheels", "paper-triplet": "paper-triplet", "slip-id": "slip-id",
                  "lsq-gyro": "lsq-gyro"}
+#: Diagnostics scored on the same runs (not competitors): see oracle_triplet_odometry.
+DIAGNOSTIC_METHODS = ("oracle-triplet",)
 TRACKING_SPEEDS_MPS = (0.5, 1.5, 2.0)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -100,6 +102,7 @@ class OdomInputs:
     setpoint_radps: np.ndarray | None = None
     command: np.ndarray | None = None
     label: str = ""
+    slip_true_mps: np.ndarray | None = None  # the plant's contact slip (N, 4): diagnostics only
 
     @classmethod
     def from_log(cls, log: Mapping[str, np.ndarray], geometry: OdomGeometry, label: str = "") -> "OdomInputs":
@@ -122,6 +125,8 @@ class OdomInputs:
             setpoint_radps=setp,
             command=cmd,
             label=label,
+            slip_true_mps=(np.stack([np.asarray(log[f"slip_true_{w}"], dtype=float) for w in WHEELS], axis=1)
+                           if all(f"slip_true_{w}" in log for w in WHEELS) else None),
         )
 
 
@@ -234,13 +239,54 @@ def _ok(status: int, fn: str) -> None:
         check_status(status, fn)
 
 
+def oracle_triplet_odometry(inp: OdomInputs, threshold_mps: float | None = None) -> tuple[float, float, float]:
+    """Diagnostic, not a competitor: knows from the plant which wheel slips most (|contact slip| >
+    threshold) and takes the translation from the core's triplet without it (``mn_kin_forward_
+    triplet``; least squares ``mn_kin_forward`` when nothing slips), heading from the gyro,
+    integrated by the core's exact arc (``mn_odom_integrate_twist``). The error left is what a
+    perfect single-wheel identifier would leave: the bound for any wheel-naming method."""
+    from . import _native
+
+    if inp.slip_true_mps is None:
+        raise NotImplementedError("the log has no slip_true columns")
+    thr = SLIP_THRESHOLD_MPS if threshold_mps is None else threshold_mps
+    ffi, lib = _native.ffi, _native.lib
+    g = inp.geometry
+    kin = ffi.new("mn_kinematics_t *")
+    _ok(lib.mn_kin_init_mecanum(kin, g.lx_m, g.ly_m, g.radius_m), "mn_kin_init_mecanum")
+    rad_per_count = 2 * math.pi / g.counts_per_wheel_rev
+    counts = _wrap_int32(inp.counts)
+    dc = np.diff(counts, axis=0)
+    dc = (dc + 2**31) % 2**32 - 2**31  # wrap-safe deltas, as the core takes them
+    dts = np.diff(inp.t_s)
+    slip = np.abs(inp.slip_true_mps)
+    pose = ffi.new("mn_pose2d_t *")
+    pose.x_m, pose.y_m, pose.theta_rad = inp.start
+    ws = ffi.new("mn_wheel_speeds_t *")
+    cs = ffi.new("mn_chassis_speeds_t *")
+    for k in range(1, len(counts)):
+        dt = float(dts[k - 1])
+        if dt <= 0:
+            continue
+        ws.w_radps = (dc[k - 1] * (rad_per_count / dt)).tolist()
+        if slip[k].max() > thr:
+            _ok(lib.mn_kin_forward_triplet(kin, ws, int(np.argmax(slip[k])), cs), "mn_kin_forward_triplet")
+        else:
+            _ok(lib.mn_kin_forward(kin, ws, cs), "mn_kin_forward")
+        cs.omega_radps = float(inp.gyro_radps[k])
+        _ok(lib.mn_odom_integrate_twist(pose, cs, dt), "mn_odom_integrate_twist")
+    return (pose.x_m, pose.y_m, pose.theta_rad)
+
+
 def estimator(method: str) -> Callable[[OdomInputs], tuple[float, float, float]]:
     if method == "wpilib":
         return wpilib_odometry
+    if method == "oracle-triplet":
+        return oracle_triplet_odometry
     if method in MECANAV_MODES:
         mode = MECANAV_MODES[method]
         return lambda inp: mecanav_odometry(inp, mode)
-    raise InputError("method", method, " / ".join(ODOM_METHODS))
+    raise InputError("method", method, " / ".join(ODOM_METHODS + DIAGNOSTIC_METHODS))
 
 
 def final_position_error(est: Sequence[float], true: Sequence[float]) -> float:
@@ -392,7 +438,11 @@ def synthetic_log(seed: int, *, duration_s: float = 4.0, rate_hz: float = 100.0,
             rows[f"enc_{w}"].append(int(math.floor(dist[i] * cps)))
             sp = (ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight)[i]
             rows[f"rpm_set_{w}"].append(sp / g.radius_m * 60 / (2 * math.pi))
-            rows[f"slip_true_{w}"].append(0.0)
+            s_now = 0.0
+            if slip_wheel == i and k > 0:
+                ts = tk - 0.5 / rate_hz  # the interval ending at t_k
+                s_now = slip_mps if ts < t_acc else (-slip_mps if (ts > t_brake and slip_braking) else 0.0)
+            rows[f"slip_true_{w}"].append(s_now)
     return {k: np.asarray(v) for k, v in rows.items()}
 
 
@@ -523,6 +573,22 @@ def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, run
 # --------------------------------------------------------------------------------------------
 # Compute: host time per odometry update, measured in this process
 # --------------------------------------------------------------------------------------------
+def _interleaved(fns: Mapping[str, Callable[[int], object]], n: int, rounds: int = 7) -> dict:
+    """CPU ns of this thread per call of each fn(i), n calls per round, rounds interleaved
+    (A B C A B C ...) so that a change of machine load hits every candidate alike; the minimum
+    over rounds is kept. CPU time, not wall time: time spent descheduled on the shared machine
+    does not count (cache and frequency effects of the load still do)."""
+    best = {k: math.inf for k in fns}
+    clock = time.thread_time_ns
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t0 = clock()
+            for i in range(n):
+                fn(i)
+            best[k] = min(best[k], (clock() - t0) / n)
+    return best
+
+
 def _time_loop(fn: Callable[[int], object], n: int, repeats: int = 5) -> float:
     """Best-of-``repeats`` seconds per call of fn(i) over n calls (best = least disturbed by load)."""
     best = math.inf
@@ -534,7 +600,7 @@ def _time_loop(fn: Callable[[int], object], n: int, repeats: int = 5) -> float:
     return best
 
 
-def wpilib_update_ns(n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+def wpilib_update_ns(n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY, *, fns_only: bool = False) -> dict:
     """ns per robotpy-wpimath ``MecanumDriveOdometry.update`` from Python, two figures:
     ``update_only`` (the call with prebuilt Rotation2d / wheel positions: C++ work + pybind11
     call overhead) and ``with_inputs`` (also building those objects from plain floats each tick,
@@ -568,9 +634,8 @@ def wpilib_update_ns(n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY
     def empty(i):
         return None
 
-    base = _time_loop(empty, n)
-    return {"update_only_ns": _time_loop(upd, n), "with_inputs_ns": _time_loop(upd_in, n),
-            "python_call_ns": base}
+    fns = {"update_only_ns": upd, "with_inputs_ns": upd_in, "python_call_ns": empty}
+    return fns if fns_only else _interleaved(fns, n)
 
 
 def cycles_from_json(path: Path = ROOT / "build" / "cycles.json") -> dict | None:
@@ -581,22 +646,62 @@ def cycles_from_json(path: Path = ROOT / "build" / "cycles.json") -> dict | None
         return None
 
 
-def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s: float = 300) -> dict:
+def area_json(filename: str, bench_name: str, json_args: Sequence[str], build: Path = ROOT / "build") -> dict:
+    """The JSON another area's bench target wrote into build/ (``make bench`` runs those targets
+    first, in the same invocation). Without the file, the bench executable is run here with
+    ``json_args + [tmpfile]``. Returns the JSON plus ``source``."""
+    import tempfile
+
+    path = Path(build) / filename
+    if path.exists():
+        try:
+            d = json.loads(path.read_text())
+            d["source"] = f"{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path} (written " \
+                          f"{_dt.datetime.fromtimestamp(path.stat().st_mtime, _dt.timezone.utc):%Y-%m-%d %H:%M:%S} UTC)"
+            return d
+        except (OSError, ValueError):
+            pass
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d) / filename
+        r = run_c_bench(bench_name, args=[*json_args, str(tmp)])
+        if "unavailable" in r:
+            return r
+        try:
+            out = json.loads(tmp.read_text())
+        except (OSError, ValueError):
+            return {"unavailable": f"bench_{bench_name} wrote no JSON", "stdout": r.get("stdout", "")}
+        out["source"] = f"bench_{bench_name} run by mecanav bench"
+        return out
+
+
+def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s: float = 300,
+                args: Sequence[str] = ()) -> dict:
     """Run a host bench executable ``bench_<name>`` and return its stdout (and parsed numbers).
 
     The C benches print human-readable lines; every ``key = number`` / ``key: number`` pair and
     every JSON object line is collected into ``values``."""
-    exe = Path(build_dir) / f"bench_{name}"
-    if not exe.exists():
-        return {"unavailable": f"{exe} not built"}
+    cands = [Path(build_dir) / f"bench_{name}", Path(build_dir) / f"bench_bench_{name}"]
+    exe = next((c for c in cands if c.exists()), None)
+    if exe is None:
+        return {"unavailable": f"{cands[0]} not built"}
     t0 = time.perf_counter()
-    p = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout_s)
+    p = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout_s)
     out = {"returncode": p.returncode, "wall_s": time.perf_counter() - t0, "stdout": p.stdout[-8000:]}
     out["values"] = parse_bench_output(p.stdout)
     return out
 
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def substep_rates(text: str) -> dict:
+    """``label: N substeps/s`` lines of the plant bench -> {label: N}."""
+    out = {}
+    for line in text.splitlines():
+        m = re.match(rf"^\s*(.+?)\s*:\s*({_NUM})\s+substeps/s", line)
+        if m:
+            out[m.group(1).strip()] = float(m.group(2))
+    return out
 
 
 def parse_bench_output(text: str) -> dict:
@@ -637,9 +742,11 @@ def machine_info() -> dict:
 def _fmt(v, spec: str = ".3f") -> str:
     if v is None:
         return "n/a"
-    if isinstance(v, (int, float)):
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
         if isinstance(v, float) and not math.isfinite(v):
             return "n/a"
+        if abs(v) >= 1e4:
+            return f"{v:,.0f}"
         return format(v, spec)
     return str(v)
 
@@ -662,22 +769,25 @@ def format_table(results: dict) -> str:
         lines.append("")
         lines.append("| method | mean error m | std m | n | ratio vs WPILib |")
         lines.append("|---|---:|---:|---:|---:|")
-        for m in ODOM_METHODS:
+        for m in ODOM_METHODS + DIAGNOSTIC_METHODS:
             e = od.get(m)
             if not e:
                 continue
             em = e["error_m"]
             note = " (unavailable)" if em.get("n", 0) == 0 else ""
+            if m in DIAGNOSTIC_METHODS:
+                note += " (diagnostic: knows the slipping wheel)"
             lines.append(f"| {m}{note} | {_fmt(em['mean'], '.4f')} | {_fmt(em['std'], '.4f')} | {em['n']} |"
                          f" {_fmt(e.get('ratio_vs_wpilib'), '.3f')} |")
         by = od.get("by_scenario", {})
         if by:
             lines.append("")
-            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ODOM_METHODS) + " |")
-            lines.append("|---|" + "---:|" * len(ODOM_METHODS))
+            ms = [m for m in ODOM_METHODS + DIAGNOSTIC_METHODS if m in od]
+            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ms) + " |")
+            lines.append("|---|" + "---:|" * len(ms))
             for sc, d in by.items():
                 lines.append(f"| {sc} | " + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f")
-                                                      for m in ODOM_METHODS) + " |")
+                                                      for m in ms) + " |")
         nm = od.get("slip_naming")
         if nm:
             lines.append("")
@@ -691,12 +801,22 @@ def format_table(results: dict) -> str:
         g = od.get("goals")
         if g:
             lines.append("")
-            lines.append("goals: " + "; ".join(f"{k}: {_fmt(v.get('value'), '.3f')} (goal <= {v.get('goal')}) "
-                                               f"{'MET' if v.get('met') else 'NOT MET'}" for k, v in g.items()))
+            lines.append("goals (ratio of mean errors over all runs; per scenario in brackets):")
+            lines.append("")
+            for k, v in g.items():
+                ps = ", ".join(f"{sc} {_fmt(x, '.2f')}" for sc, x in (v.get("per_scenario") or {}).items())
+                lines.append(f"- {k}: {_fmt(v.get('value'), '.3f')} (goal <= {v.get('goal')}): "
+                             f"{'MET' if v.get('met') else 'NOT MET'} overall, "
+                             f"{'met' if v.get('met_in_every_scenario') else 'not met'} in every scenario ({ps})")
     tr = results.get("tracking")
     if tr and tr.get("rows"):
         lines.append("")
         lines.append("### Path following (same plant, same RPM loops, same rate)")
+        lines.append("")
+        st = tr.get("setup", {})
+        lines.append(f"Mean over seeds {st.get('seeds')}; a_max {st.get('a_max_mps2')} m/s^2; arrival = the estimate stays"
+                     f" within {st.get('tolerance_m')} m of the goal; times are simulated seconds (deterministic, not"
+                     " wall-clock).")
         lines.append("")
         lines.append("| route | v m/s | controller | final error m (true) | time to arrive s |"
                      " RMS error vs own reference m | max distance from polyline m | arrived |")
@@ -712,13 +832,7 @@ def format_table(results: dict) -> str:
     co = results.get("compute")
     if co and co.get("rows"):
         lines.append("")
-        lines.append("### Compute (host)")
-        lines.append("")
-        lines.append("| what | value | unit | kind | includes |")
-        lines.append("|---|---:|---|---|---|")
-        for r in co["rows"]:
-            lines.append(f"| {r['what']} | {_fmt(r.get('value'), '.4g')} | {r.get('unit', '')} | {r.get('kind', '')} |"
-                         f" {r.get('includes', '')} |")
+        lines.extend(_compute_table(co))
     si = results.get("sim")
     if si and si.get("rows"):
         lines.append("")
@@ -734,6 +848,61 @@ def format_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+_AVR_MODE = {"wheels": "MN_ODOM_WHEELS", "lsq-gyro": "MN_ODOM_LSQ_GYRO", "paper-triplet": "MN_ODOM_PAPER_TRIPLET",
+             "slip-id": "MN_ODOM_SLIP_ID"}
+
+
+def _compute_table(co: dict) -> list[str]:
+    """One row per odometry implementation; the figures and what they include in the header."""
+    def cell(v, ref=None, spec=".0f"):
+        if not isinstance(v, (int, float)):
+            return "n/a"
+        return f"{v:{spec}}" + (f" ({v / ref:.2f})" if isinstance(ref, (int, float)) and ref else "")
+
+    wp = co.get("wpilib", {})
+    mn = co.get("mecanav_python", {})
+    cb = (co.get("c_bench_odometry") or {}).get("modes") or {}
+    ins = co.get("instructions_per_update") or {}
+    wins = co.get("wpilib_instructions_per_update")
+    avr = co.get("avr_cycles") or {}
+    odo_cyc = avr.get("odometry_update_cycles") or {}
+    pos_cyc = avr.get("position_loop_cycles") or {}
+    out = ["### Compute: one odometry update",
+           "",
+           "Python columns: thread CPU ns per call from Python, min of 7 interleaved rounds (ratio to WPILib in "
+           "the same process); 'update' = prebuilt inputs, '+ inputs' = also building them from floats. "
+           "C: bench_odometry, ns (ratio to wheels, same run). Instructions: callgrind count, C/C++ only (ratio "
+           "to WPILib). AVR: simavr cycle counts of the firmware (odometry update / whole position loop).",
+           "",
+           "| implementation | Python: update ns | Python: + inputs ns | C ns | x86-64 instructions | AVR cycles |",
+           "|---|---:|---:|---:|---:|---:|",
+           f"| WPILib MecanumDriveOdometry | {cell(wp.get('update_only_ns'), wp.get('update_only_ns'))} |"
+           f" {cell(wp.get('with_inputs_ns'), wp.get('with_inputs_ns'))} | n/a | {cell(wins, wins)} | n/a |"]
+    for m in ODOM_MODE_INDEX:
+        p = mn.get(m, {}) if isinstance(mn, dict) else {}
+        c = cb.get(m, {})
+        cns = c.get("ns_per_update")
+        cstr = f"{cns:.0f} ({c.get('ratio_vs_wheels', float('nan')):.2f})" if isinstance(cns, (int, float)) else "n/a"
+        a1, a2 = odo_cyc.get(_AVR_MODE[m]), pos_cyc.get(_AVR_MODE[m])
+        astr = f"{a1:,.0f} / {a2:,.0f}" if isinstance(a1, (int, float)) and isinstance(a2, (int, float)) else "n/a"
+        out.append(f"| mecanav {m} | {cell(p.get('update_only_ns'), wp.get('update_only_ns'))} |"
+                   f" {cell(p.get('with_inputs_ns'), wp.get('with_inputs_ns'))} | {cstr} |"
+                   f" {cell(ins.get(m) if isinstance(ins, dict) else None, wins)} | {astr} |")
+    extra = []
+    if isinstance(wp.get("python_call_ns"), (int, float)):
+        extra.append(f"empty Python call {wp['python_call_ns']:.0f} ns")
+    for key, label in (("posctl_step_cycles", "AVR position controller step"), ("rpm_loop_cycles", "AVR RPM loop (both motors)"),
+                       ("encoder_isr_cycles", "encoder ISR"), ("master_cpu_load_pct", "master CPU load %"),
+                       ("slave_cpu_load_pct", "slave CPU load %")):
+        v = avr.get(key)
+        if isinstance(v, (int, float)):
+            extra.append(f"{label} {v:,.0f}" if "pct" not in key else f"{label} {v:.0f}")
+    if extra:
+        out.append("")
+        out.append("; ".join(extra) + (" (at 2 m/s, build/cycles.json)" if avr else ""))
+    return out
+
+
 def odometry_goals(od: dict) -> dict:
     """The issue's goals for the identifier, computed from the summary."""
     def mean(m):
@@ -741,10 +910,20 @@ def odometry_goals(od: dict) -> dict:
 
     sid, wp, pp = mean("slip-id"), mean("wpilib"), mean("paper-triplet")
     goals = {}
+    per = {}
+    for sc, d in (od.get("by_scenario") or {}).items():
+        a = d.get("slip-id", {}).get("error_m", {}).get("mean")
+        b = d.get("wpilib", {}).get("error_m", {}).get("mean")
+        c = d.get("paper-triplet", {}).get("error_m", {}).get("mean")
+        per[sc] = {"vs_wpilib": a / b if a is not None and b else None, "vs_paper": a / c if a is not None and c else None}
     if sid is not None and wp:
         goals["slip-id / wpilib"] = {"value": sid / wp, "goal": 0.2, "met": sid / wp <= 0.2}
     if sid is not None and pp:
         goals["slip-id / paper-triplet"] = {"value": sid / pp, "goal": 0.5, "met": sid / pp <= 0.5}
+    for k, key, lim in (("slip-id / wpilib", "vs_wpilib", 0.2), ("slip-id / paper-triplet", "vs_paper", 0.5)):
+        if k in goals:
+            goals[k]["per_scenario"] = {sc: v[key] for sc, v in per.items()}
+            goals[k]["met_in_every_scenario"] = all(v[key] is not None and v[key] <= lim for v in per.values())
     return goals
 
 
@@ -806,7 +985,8 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
     scen = list(scenarios) if scenarios else bench_scenarios()
     if "odometry" in sections:
         def odo():
-            r = odometry_bench(scen, range(1, seeds + 1), workers=workers)
+            r = odometry_bench(scen, range(1, seeds + 1), workers=workers,
+                               methods=ODOM_METHODS + DIAGNOSTIC_METHODS)
             r["goals"] = odometry_goals(r)
             return r
         results["odometry"] = _section("odometry", odo, log)
@@ -1032,7 +1212,8 @@ def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
                          "(mecanav: posctl's reference; WPILib: trajectory sample)"}}
 
 
-def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY) -> dict:
+def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERENCE_GEOMETRY, *,
+                      fns_only: bool = False) -> dict:
     """ns per ``mn_odom_update`` called from Python through cffi, like :func:`wpilib_update_ns`:
     ``update_only`` (prebuilt input structs: C work + cffi call overhead) and ``with_inputs``
     (also writing the four counts and the gyro rate from Python floats each tick)."""
@@ -1084,7 +1265,8 @@ def mecanav_update_ns(mode: str, n: int = 20000, geometry: OdomGeometry = REFERE
         one.gyro_rate_radps = 0.01
         update(odo, one, 0.01, null)
 
-    return {"update_only_ns": _time_loop(upd, n), "with_inputs_ns": _time_loop(upd_in, n)}
+    fns = {"update_only_ns": upd, "with_inputs_ns": upd_in}
+    return fns if fns_only else _interleaved(fns, n)
 
 
 def callgrind_instructions(mode_index: int, n: int = 2000, exe: Path | None = None) -> float:
@@ -1174,34 +1356,39 @@ def compute_bench(callgrind: bool = True) -> dict:
     counts (callgrind), AVR cycles (build/cycles.json)."""
     rows: list[dict] = []
     out: dict = {"rows": rows}
-    wp = wpilib_update_ns()
-    out["wpilib"] = wp
-    rows.append({"what": "Python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
-                 "kind": "timing (baseline)", "includes": "Python loop + call"})
-    rows.append({"what": "WPILib MecanumDriveOdometry.update (Python)", "value": wp["update_only_ns"], "unit": "ns",
-                 "kind": "timing, ratio 1.00", "includes": "C++ update + pybind11 call, prebuilt inputs"})
-    rows.append({"what": "WPILib update + building its inputs (Python)", "value": wp["with_inputs_ns"],
-                 "unit": "ns", "kind": "timing", "includes": "Rotation2d + WheelPositions from floats"})
+    fns = {f"wpilib/{k}": f for k, f in wpilib_update_ns(fns_only=True).items()}
     try:
-        mn = {m: mecanav_update_ns(m) for m in ODOM_MODE_INDEX}
+        for m in ODOM_MODE_INDEX:
+            fns.update({f"{m}/{k}": f for k, f in mecanav_update_ns(m, fns_only=True).items()})
     except _MISSING as exc:
         out["mecanav_python"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
-    else:
+    timed = _interleaved(fns, 20000)
+    wp = {k.split("/", 1)[1]: v for k, v in timed.items() if k.startswith("wpilib/")}
+    out["wpilib"] = wp
+    out["timing_method"] = "thread CPU time, min over 7 interleaved rounds of 20,000 calls each"
+    rows.append({"what": "Python call baseline (empty function)", "value": wp["python_call_ns"], "unit": "ns",
+                 "kind": "CPU timing (baseline)", "includes": "Python loop + call"})
+    rows.append({"what": "WPILib MecanumDriveOdometry.update (Python)", "value": wp["update_only_ns"], "unit": "ns",
+                 "kind": "CPU timing, ratio 1.00", "includes": "C++ update + pybind11 call, prebuilt inputs"})
+    rows.append({"what": "WPILib update + building its inputs (Python)", "value": wp["with_inputs_ns"],
+                 "unit": "ns", "kind": "CPU timing, ratio 1.00", "includes": "Rotation2d + WheelPositions from floats"})
+    if "mecanav_python" not in out:
+        mn = {m: {k.split("/", 1)[1]: v for k, v in timed.items() if k.startswith(m + "/")} for m in ODOM_MODE_INDEX}
         out["mecanav_python"] = mn
         for m, v in mn.items():
             rows.append({"what": f"mecanav mn_odom_update {m} (Python)", "value": v["update_only_ns"], "unit": "ns",
-                         "kind": f"timing, ratio {v['update_only_ns'] / wp['update_only_ns']:.2f} vs WPILib",
+                         "kind": f"CPU timing, ratio {v['update_only_ns'] / wp['update_only_ns']:.2f} vs WPILib",
                          "includes": "C update + cffi call, prebuilt inputs"})
         for m, v in mn.items():
             rows.append({"what": f"mecanav {m} + writing inputs (Python)", "value": v["with_inputs_ns"], "unit": "ns",
-                         "kind": f"timing, ratio {v['with_inputs_ns'] / wp['with_inputs_ns']:.2f} vs WPILib",
+                         "kind": f"CPU timing, ratio {v['with_inputs_ns'] / wp['with_inputs_ns']:.2f} vs WPILib",
                          "includes": "counts + gyro set from Python each tick"})
-    c = run_c_bench("odometry")
+    c = area_json("bench_odometry.json", "odometry", ["--json"])
     out["c_bench_odometry"] = c
-    for k, v in sorted(c.get("values", {}).items()):
-        if isinstance(v, (int, float)) and ("ns" in k or "ratio" in k):
-            rows.append({"what": f"bench_odometry (C): {k}", "value": v, "unit": "ns" if "ns" in k and "ratio" not in k else "",
-                         "kind": "timing / ratio (C bench)", "includes": "C only, no Python"})
+    for m, v in (c.get("modes") or {}).items():
+        rows.append({"what": f"bench_odometry (C): {m}", "value": v.get("ns_per_update"), "unit": "ns",
+                     "kind": f"timing, ratio {v.get('ratio_vs_wheels', float('nan')):.2f} vs wheels (same run)",
+                     "includes": "C only, incl. report"})
     instr: dict = {} if callgrind else {"unavailable": "callgrind counts not requested"}
     for m, idx in (ODOM_MODE_INDEX.items() if callgrind else ()):
         try:
@@ -1230,10 +1417,15 @@ def compute_bench(callgrind: bool = True) -> dict:
     cyc = cycles_from_json()
     if cyc is not None:
         out["avr_cycles"] = cyc
-        for k, v in _flatten(cyc).items():
-            if isinstance(v, (int, float)):
-                rows.append({"what": f"AVR {k}", "value": v, "unit": "cycles", "kind": "count (simavr)",
-                             "includes": "from build/cycles.json"})
+        flat = _flatten(cyc)
+        for k, v in flat.items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool):
+                continue
+            if k.startswith(("conditions.", "goals.")) or "_max" in k or k.endswith("_per_s"):
+                continue
+            unit = "%" if k.endswith("_pct") else ("" if "overruns" in k else "cycles")
+            rows.append({"what": f"AVR {k}", "value": v, "unit": unit, "kind": "count (simavr)" if unit == "cycles" else "simavr",
+                         "includes": "build/cycles.json (make cycles), 16 MHz"})
     else:
         out["avr_cycles"] = {"unavailable": "build/cycles.json not present (make cycles)"}
     return out
@@ -1256,10 +1448,33 @@ def sim_bench() -> dict:
     rows = out["rows"]
     cp = run_c_bench("plant")
     out["c_bench_plant"] = cp
-    for k, v in sorted(cp.get("values", {}).items()):
-        if isinstance(v, (int, float)):
-            rows.append({"what": f"bench_plant (C): {k}", "value": v, "unit": "", "kind": "C bench",
-                         "notes": "see the bench's own baseline"})
+    rates = substep_rates(cp.get("stdout", ""))
+    out["plant_substeps_per_s"] = rates
+    base = next((v for k, v in rates.items() if "baseline" in k), None)
+    for k, v in rates.items():
+        if "baseline" in k:
+            continue
+        rows.append({"what": f"plant substeps/s: {k} (bench_plant, C)", "value": v, "unit": "1/s",
+                     "kind": "timing" + (f", {v / base:.3f} x the rigid-body-only loop" if base else ""),
+                     "notes": "goal >= 1,000,000; baseline = same run"})
+    if base:
+        rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
+                     "kind": "timing (baseline)", "notes": "same invocation"})
+    if not rates:
+        out["plant_note"] = cp.get("unavailable", "bench_plant printed no '<label>: N substeps/s' line")
+    sj = ROOT / "build" / "bench-sil.json"
+    if sj.exists():
+        try:
+            d = json.loads(sj.read_text())
+        except ValueError:
+            d = None
+        if d and "sil_rtf" in d:
+            out["sil_area_bench"] = d
+            rows.append({"what": f"SIL real-time factor, {d.get('scenario')} (bench/sil_rtf.py, wall)", "value": d["sil_rtf"],
+                         "unit": "x", "kind": f"timing, {d.get('ratio_sil_vs_plant', float('nan')):.2f} x plant alone",
+                         "notes": f"goal >= 200x; CPU-time RTF {d.get('sil_rtf_cpu', float('nan')):.0f}x"})
+            rows.append({"what": "baseline: plant alone, same substep and simulated time", "value": d.get("plant_alone_rtf"),
+                         "unit": "x", "kind": "timing (baseline)", "notes": "same invocation (bench-sil)"})
     try:
         from . import sil
 
@@ -1271,13 +1486,18 @@ def sim_bench() -> dict:
                 best = r if best is None or r.metrics["sim_realtime_factor"] > best.metrics["sim_realtime_factor"] else best
             rtf[mode] = {"rtf": best.metrics["sim_realtime_factor"], "sim_s": best.metrics["duration_s"],
                          "wall_s": best.wall_time_s}
-            rows.append({"what": f"SIL real-time factor, default scenario, {mode}", "value": rtf[mode]["rtf"],
-                         "unit": "x", "kind": "timing (best of 3)",
-                         "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; goal >= 200x"})
+            pa = (out.get("sil_area_bench") or {}).get("plant_alone_rtf")
+            rows.append({"what": f"SIL RTF via mecanav.sil.run, default scenario, {mode}", "value": rtf[mode]["rtf"],
+                         "unit": "x", "kind": "timing (best of 3)" + (f", {rtf[mode]['rtf'] / pa:.2f} x plant alone" if pa else ""),
+                         "notes": f"{rtf[mode]['sim_s']:.1f} s simulated; incl. Python chunking"})
         out["sil"] = rtf
     except _MISSING as exc:
         out["sil"] = {"unavailable": f"{type(exc).__name__}: {exc}"}
     out["pil"] = pil_rtf(out.get("sil", {}))
+    if "unavailable" in out["pil"]:
+        why = " ".join(str(out["pil"]["unavailable"]).split())
+        rows.append({"what": "PIL real-time factor", "value": None, "unit": "x", "kind": "not measured",
+                     "notes": (why[:160] + " ...") if len(why) > 160 else why})
     if "rtf" in out["pil"]:
         rows.append({"what": "PIL real-time factor (simavr: 1 x ATmega2560 + 2 x ATmega32)", "value": out["pil"]["rtf"],
                      "unit": "x", "kind": "timing", "notes": out["pil"].get("notes", "")})
@@ -1290,22 +1510,27 @@ def pil_rtf(sil_res: dict, scenario: str = "straight", timeout_s: float = 240) -
     import shutil
     import tempfile
 
-    exe = shutil.which("mecanav") or str(Path(sys.executable).with_name("mecanav"))
+    exe = str(Path(sys.executable).with_name("mecanav"))
+    if not Path(exe).exists():
+        exe = shutil.which("mecanav") or exe
     try:
         from .commands import pil as _pil  # noqa: F401
     except ImportError as exc:
         return {"unavailable": f"mecanav pil not present ({exc})"}
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        p = subprocess.run([exe, "pil", scenario, "--out", d], capture_output=True, text=True, timeout=timeout_s)
+        scen_path = ROOT / "scenarios" / f"{scenario}.toml"
+        p = subprocess.run([exe, "pil", str(scen_path), "--out", str(Path(d) / "run"), "--no-plots", "--no-mcap"],
+                           capture_output=True, text=True, timeout=timeout_s)
         wall = time.perf_counter() - t0
         if p.returncode != 0:
             return {"unavailable": f"mecanav pil exited {p.returncode}: {p.stderr.strip()[-300:]}"}
         try:
-            m = json.loads((Path(d) / "metrics.json").read_text())
+            m = json.loads((Path(d) / "run" / "metrics.json").read_text())
         except (OSError, ValueError) as exc:
             return {"unavailable": f"no metrics.json from mecanav pil ({exc})"}
-    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall}
+    out = {"rtf": m.get("sim_realtime_factor"), "scenario": scenario, "wall_s": wall,
+           "sim_s": m.get("duration_s"), "metrics": {k: v for k, v in m.items() if not isinstance(v, dict)}}
     base = sil_res.get("nested", {}).get("rtf") if isinstance(sil_res, dict) else None
     if base and out["rtf"]:
         out["notes"] = f"{scenario}; SIL/PIL speed ratio {base / out['rtf']:.0f} (same invocation)"

@@ -63,10 +63,10 @@ SINGLE_LOOP_OPS = [
 #: and SPI interrupt handlers. 1.5 is a round allowance (call/return and 4-byte float moves cost
 #: ~20-40 cycles around every ~140-cycle operation).
 OVERHEAD = 1.5
-#: Bytes on each master<->slave line per iteration: the setpoint/duty frame out and the counts
-#: frame back (payload + type + sequence + CRC-16 + COBS byte + delimiter; docs/paper.md).
-UART_FRAME_BYTES = {"master->slave (2 duties, int16)": 4 + 1 + 1 + 2 + 1 + 1,
-                    "slave->master (2 counts, int32)": 8 + 1 + 1 + 2 + 1 + 1}
+#: Bytes on each master<->slave line per iteration: the wire protocol's frames (docs/protocol.md:
+#: payload + 6 framing bytes + COBS code + delimiter), as the SIL sends them once per loop tick.
+UART_FRAME_BYTES = {"master->slave SLAVE_SETPOINT (2 x f32 + flags)": 9 + 6 + 1 + 1,
+                    "slave->master SLAVE_STATUS (2 counts, 2 speeds, 2 duties, faults, ack)": 26 + 6 + 1 + 1}
 GYRO_SPI_S = 4 * 8 / 2_000_000  # one 32-bit ADXRS450 transfer at SPI fosc/8 = 2 MHz
 
 
@@ -127,6 +127,8 @@ class PaperConfig:
     #: patch length along x; shorter than the wheelbase (2 lx = 0.44 m) so that one wheel at a time is on it
     fig8_patch_len_m: float = 0.3
     fig10_sweep_hz: tuple = (50, 25, 20, 10)
+    #: fig10 diagnostic arm: a single loop this slow that keeps the fast loop's gains (not retuned)
+    fig10_untuned_hz: int = 10
     #: start-up gyro bias averaging at rest (s), as the firmware does before it accepts a route
     gyro_calibration_s: float = 1.0
     settle_margin_s: float = 3.0
@@ -198,6 +200,22 @@ def arm_scenario(e: "Experiment", a: "Arm", seed: int) -> dict:
     return mirrored(a.scenario) if e.mirror_even_seeds and seed % 2 == 0 else a.scenario
 
 
+#: The SIL's single-loop gains at 100 Hz (docs/sil.md: equal to the nested loop's there).
+UNTUNED_SINGLE_GAINS = {"single_rpm_kp": 0.02, "single_rpm_ki": 0.8, "single_k_pos_per_s": 4.0,
+                        "single_k_cross_per_s": 4.0, "single_k_heading_per_s": 4.0}
+
+
+def _with_gains(sc: dict, gains: dict) -> dict:
+    out = copy.deepcopy(sc)
+    out.setdefault("gains", {}).update(gains)
+    return out
+
+
+def _traction_mps2(mu: float) -> float:
+    """Acceleration one mecanum wheel's share of the mass can get from friction mu (equal loads)."""
+    return 9.81 * mu * math.cos(math.pi / 4)
+
+
 def _with_sensors(sc: dict, **sensors) -> dict:
     out = copy.deepcopy(sc)
     out["sensors"].update(sensors)
@@ -263,7 +281,9 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "enough for open-loop drift from the wheel spread to build up (several seconds)"),
             ("speed", f"{cfg.fig9_speed_mps:g} m/s", "the paper's 50 cm/s"),
             ("acceleration", f"{cfg.fig9_accel_mps2:g} m/s^2", "gentle, far below the traction "
-             "limit (mu g = 6.9 m/s^2): this experiment is about feedback, not slip"),
+             f"limit (a mecanum contact force acts at 45 deg to the wheel's rolling direction, so a wheel "
+             f"holds about mu g cos 45 = {_traction_mps2(cfg.floor_mu):.1f} m/s^2 of its share): this "
+             "experiment is about feedback, not slip"),
             ("open-loop arm", "duty from the nominal motor model for the route's wheel speeds, "
              "stopped after the nominal travel time", "the paper's manual run: the operator drives "
              "at constant speed and stops at X_dest; with perfect timing, so only drift is measured"),
@@ -284,9 +304,15 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
         error_text="path error: RMS over the run of the distance from the true position to the route",
         arms=[Arm("baseline", f"single loop (position + RPM control together at {single_hz} Hz)", "single", s10s),
               Arm("improved", f"nested loops (position {cfg.position_hz} Hz, RPM {cfg.rpm_hz} Hz)", "nested", s10n)]
-        + [Arm(f"single_{hz}hz", f"single loop at {hz} Hz (slower master, sensitivity)", "single",
+        + [Arm(f"single_{hz}hz", f"single loop at {hz} Hz (gains for its rate)", "single",
                _with_rate(s10n, hz), role="alt-baseline")
-           for hz in cfg.fig10_sweep_hz if hz < single_hz and cfg.rpm_hz % hz == 0],
+           for hz in cfg.fig10_sweep_hz if hz < single_hz and cfg.rpm_hz % hz == 0]
+        + [Arm(f"single_{cfg.fig10_untuned_hz}hz_untuned",
+               f"single loop at {cfg.fig10_untuned_hz} Hz keeping the 100 Hz gains (not retuned, diagnostic)",
+               "single", _with_gains(_with_rate(s10n, cfg.fig10_untuned_hz), UNTUNED_SINGLE_GAINS),
+               role="alt-baseline")]
+        + [Arm(f"nested_{single_hz}hz", f"nested loops with the position loop at {single_hz} Hz "
+               "(the single loop's rate, diagnostic)", "nested", _with_rate(s10n, single_hz), role="alt-improved")],
         goal=(cfg.fig10_length_m, 0.0, 0.0),
         conditions=(f"straight {cfg.fig10_length_m:g} m at {cfg.fig10_speed_mps:g} m/s "
                     f"(a {cfg.fig10_accel_mps2:g} m/s^2), single loop {single_hz} Hz, nested "
@@ -307,7 +333,14 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
              "the baseline gets its own tuning, not the nested loop's gains"),
             ("slower single loops", ", ".join(f"{hz} Hz" for hz in cfg.fig10_sweep_hz),
              "extra arms, not the paper's comparison: how slow the single loop must be before it "
-             "oscillates (a master busier than our budget assumes, e.g. with unoptimised float code)"),
+             "oscillates (a master busier than our budget assumes, e.g. with unoptimised float code); "
+             "each with the SIL's gains for its rate"),
+            ("untuned single loop", f"{cfg.fig10_untuned_hz} Hz with the gains the SIL uses at 100 Hz "
+             "(" + ", ".join(f"{k} {v:g}" for k, v in UNTUNED_SINGLE_GAINS.items()) + ")",
+             "diagnostic, not a baseline: a slow single loop whose gains were not lowered for its rate, "
+             "one way a real single loop ends up oscillating"),
+            ("nested at the single loop's rate", f"position loop {single_hz} Hz",
+             "diagnostic: separates the effect of the master's rate from that of the loop structure"),
         ]))
 
     L8, pl = cfg.fig8_length_m, cfg.fig8_patch_len_m
@@ -336,7 +369,8 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
             ("speed", f"{cfg.fig8_speed_mps:g} m/s", "the paper's 200 cm/s, \"deliberately increasing slip\""),
             ("acceleration", f"{cfg.fig8_accel_mps2:g} m/s^2", "hard, as a real run at 2 m/s starts: "
              "within what the drive can give (6 A peak per driver: ~5.8 m/s^2 at 20 kg) but above "
-             f"what mu {cfg.fig8_patch_mu:g} holds (~{9.81 * cfg.fig8_patch_mu:.1f} m/s^2), so the "
+             f"what a wheel on mu {cfg.fig8_patch_mu:g} holds (mu g cos 45 = {_traction_mps2(cfg.fig8_patch_mu):.1f} "
+             f"m/s^2 of its share, before load transfer), so the "
              "wheels on the patch spin while the robot accelerates"),
             ("slippery patches", f"mu {cfg.fig8_patch_mu:g}, {pl:g} m long: x {0.05:g} to {0.05 + pl:g} m "
              f"under the left wheels (y 0.05 to 0.6 m), x {L8 - pl / 2:g} to {L8 + pl / 2:g} m under "
@@ -500,6 +534,12 @@ def _progress(total: int, desc: str):
                 mininterval=0.2 if tty else 10.0, leave=tty, dynamic_ncols=True)
 
 
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_jobs(jobs: list, n_workers: int, runner=None, desc: str = "mecanav paper") -> list:
     """Run the jobs, up to ``n_workers`` at once in worker processes, with a progress bar."""
     results = []
@@ -510,16 +550,24 @@ def run_jobs(jobs: list, n_workers: int, runner=None, desc: str = "mecanav paper
                 results.append(_job(j, runner))
                 bar.update(1)
         else:
-            with cf.ProcessPoolExecutor(max_workers=n_workers) as ex:
+            # Workers ignore SIGINT: Ctrl-C reaches the whole process group, and a worker that dies
+            # of KeyboardInterrupt would leave the pool waiting forever. The main process stops
+            # the workers itself and re-raises (the caller's AtomicDir then removes everything).
+            ex = cf.ProcessPoolExecutor(max_workers=n_workers, initializer=_ignore_sigint)
+            futs = []
+            try:
                 futs = [ex.submit(_job, j, runner) for j in jobs]
-                try:
-                    for f in cf.as_completed(futs):
-                        results.append(f.result())
-                        bar.update(1)
-                except BaseException:
-                    for f in futs:
-                        f.cancel()
-                    raise
+                for f in cf.as_completed(futs):
+                    results.append(f.result())
+                    bar.update(1)
+            except BaseException:
+                for f in futs:
+                    f.cancel()
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.terminate()
+                ex.shutdown(wait=True, cancel_futures=True)
+                raise
+            ex.shutdown(wait=True)
     finally:
         bar.close()
     order = {(j["key"], j["arm"], j["seed"]): n for n, j in enumerate(jobs)}
@@ -536,9 +584,7 @@ def make_jobs(exps: list, seeds: list, tmp_root: Path) -> list:
                     "key": e.key, "arm": a.name, "seed": s, "mode": a.mode, "scenario": arm_scenario(e, a, s),
                     "mirrored": bool(e.mirror_even_seeds and s % 2 == 0),
                     "goal": e.goal, "tmp_root": str(tmp_root), "rel": f"runs/{e.key}/{a.name}/seed-{s:03d}",
-                    "oscillation": e.key == "fig10_single_vs_nested" and s == seeds[0]
-                    and (a.role == "" or a.scenario["controller"]["position_hz"] == min(
-                        x.scenario["controller"]["position_hz"] for x in e.arms)),
+                    "oscillation": e.key == "fig10_single_vs_nested" and s == seeds[0],
                     "replay": e.key == "fig8_slip_negation" and a.name in ("baseline", "improved"),
                 })
     return jobs
@@ -685,14 +731,18 @@ def figures(exps: list, results: list) -> dict:
             f"{e.title}: {ylabel.split(' (')[0]} against distance travelled, every seed.")
     e10 = by_key.get("fig10_single_vs_nested")
     if e10:
+        slow = [a for a in e10.arms if a.name.startswith("single_") and not a.name.endswith("untuned")]
+        slow = min(slow, key=lambda a: a.scenario["controller"]["position_hz"], default=None)
+        shown = [a for a in e10.arms if a.role == "" or a is slow or a.name.endswith("untuned")]
         osc = [(a.label, next((r["osc"] for r in _by(results, e10.key, a.name) if "osc" in r), None))
-               for a in e10.arms]
+               for a in shown]
         osc = [(label, o) for label, o in osc if o is not None]
         if osc:
             figs["figures/fig10_oscillation.png"] = (
                 _oscillation_figure(osc),
                 "Fig. 10 close-up, first seed: lateral deviation, heading and the front-left wheel's "
-                "measured speed against time for both arms (the single loop's oscillation).")
+                "measured speed against time for both arms, the slowest tuned single loop and the "
+                "untuned one (where a single loop oscillates).")
     sm = summarize_slip_methods(exps, results, sorted({r["seed"] for r in results}))
     labels, means, stds = [], [], []
     for key, label, _ in SLIP_METHODS:
@@ -761,15 +811,6 @@ def table_rows(exps: list, summary: dict) -> list:
             o = s["odometry_error_m"]
             rows.append([f"{e.key} (odometry error at the end)", _mm(o["baseline"]), _mm(o["improved"]),
                          _pct(o["improvement_pct"]), "no number", "same runs"])
-        for name, x in s.get("extra_arms", {}).items():
-            if x["role"] == "alt-baseline":
-                rows.append([f"{e.key}: {x['mode']} at {x['position_hz']} Hz vs {s['improved']['mode']} "
-                             "(sensitivity, not the paper's)", _mm(x["error_m"]), _mm(s["improved_error_m"]),
-                             _pct(x["improvement_pct"]), "-", "same seeds and scenario"])
-            else:
-                rows.append([f"{e.key}: {s['baseline']['mode']} vs {x['label']} (not in the paper)",
-                             _mm(s["baseline_error_m"]), _mm(x["error_m"]), _pct(x["improvement_pct"]), "-",
-                             "same seeds and scenario"])
     sm = summary["slip_methods"]
     base = sm["methods"]["lsq_gyro"]
     for key, label, _ in SLIP_METHODS:
@@ -779,6 +820,24 @@ def table_rows(exps: list, summary: dict) -> list:
         pct = _pct(m["improvement_vs_lsq_gyro_pct"]) if "improvement_vs_lsq_gyro_pct" in m else "n/a"
         rows.append([f"slip_methods: {label} vs least squares + gyro", _mm(base["error_m"]), _mm(m["error_m"]),
                      pct, "-", "the fig8 runs; error: odometry error at the end"])
+    return rows
+
+
+EXTRA_HEADER = ["experiment", "compared arms", "baseline error (mm)", "improved error (mm)", "improvement (95 % CI)"]
+
+
+def extra_rows(exps: list, summary: dict) -> list:
+    """Sensitivity and diagnostic arms (not the paper's comparisons), against the main arms."""
+    rows = []
+    for e in exps:
+        s = summary[e.key]
+        for name, x in s.get("extra_arms", {}).items():
+            if x["role"] == "alt-baseline":
+                rows.append([e.key, f"{x['label']} vs {s['improved']['label']}", _mm(x["error_m"]),
+                             _mm(s["improved_error_m"]), _pct(x["improvement_pct"])])
+            else:
+                rows.append([e.key, f"{s['baseline']['label']} vs {x['label']}", _mm(s["baseline_error_m"]),
+                             _mm(x["error_m"]), _pct(x["improvement_pct"])])
     return rows
 
 
@@ -837,26 +896,39 @@ def _why_below(e: Experiment, s: dict) -> str:
                       "constants +-5 %, wheel radius +-0.5 %); the paper's manual run had an operator "
                       "and a real floor, and the paper gives neither its spread nor its run length.")
     if e.key == "fig10_single_vs_nested":
-        bad = sorted((x["position_hz"], x) for x in ex.values()
-                     if x["improvement_pct"]["mean"] is not None and x["improvement_pct"]["ci95_low"] > 50)
-        ok = sorted(x["position_hz"] for x in ex.values()
-                    if x["improvement_pct"]["mean"] is not None and x["improvement_pct"]["ci95_low"] <= 50)
-        txt = ("At the rate the hardware budget allows, the single loop (a PI with feedforward from the "
-               "nominal motor model, tuned at its rate) tracks wheel speed almost as well as the fast "
-               "RPM loop: the drive's mechanical time constant (~0.15 s) is long against its period, and "
-               "both arms then share the same dominant error (the gyro's heading drift). ")
-        slower = sorted(((x["position_hz"], x) for x in ex.values()), reverse=True)
-        if slower:
-            txt += ("Slower single loops (sensitivity rows): " + ", ".join(
-                f"{hz} Hz {_mm(x['error_m'])} mm" for hz, x in slower)
-                + f", against the nested loop's {_mm(s['improved_error_m'])} mm. ")
-        if bad:
-            hz, x = bad[-1]
-            txt += (f"The paper's behaviour appears at {hz} Hz: the single loop oscillates (close-up figure) "
-                    f"and the nested loop is {_pct(x['improvement_pct'])} better. ")
-        return txt + ("The paper gives neither its loop rates nor its gains; its single loop most likely ran "
-                      "much slower than this budget (unoptimised floating point, blocking UART reads) or "
-                      "without feedforward.")
+        p = s["improvement_pct"]
+        b, i = _mm(s["baseline_error_m"]), _mm(s["improved_error_m"])
+        if p["ci95_high"] < 0:
+            txt = (f"Here the single loop at the rate the budget allows is better than the nested loop "
+                   f"({b} vs {i} mm): with gains set for its rate (a PI with feedforward from the nominal "
+                   "motor model, docs/sil.md) it holds the wheel speeds well enough, since the drive's "
+                   "mechanical time constant (~0.15 s) is long against its "
+                   f"{1000 / e.arm('baseline').scenario['controller']['position_hz']:.0f} ms period. ")
+        elif p["ci95_low"] <= 0:
+            txt = f"The two loops are not measurably different here ({b} vs {i} mm). "
+        else:
+            txt = f"The nested loop is better ({i} vs {b} mm), but by less than the paper's figure. "
+        ex_list = [(x["position_hz"], n, x) for n, x in ex.items()]
+        same_rate = [x for hz, n, x in ex_list if x["role"] == "alt-improved"]
+        if same_rate:
+            x = same_rate[0]
+            txt += (f"The nested loop with its position loop at the single loop's {x['position_hz']} Hz: "
+                    f"{_mm(x['error_m'])} mm (the master's rate alone). ")
+        tuned = sorted(((hz, x) for hz, n, x in ex_list if x["role"] == "alt-baseline" and not n.endswith("untuned")),
+                       reverse=True)
+        if tuned:
+            txt += ("Slower single loops, gains for their rate: " + ", ".join(
+                f"{hz} Hz {_mm(x['error_m'])} mm" for hz, x in tuned) + ". ")
+            bad = [hz for hz, x in tuned if x["improvement_pct"]["ci95_low"] > 50]
+            txt += (f"The paper's margin appears at {max(bad)} Hz. " if bad else
+                    f"None of them falls behind the nested loop by the paper's margin. ")
+        un = [(hz, x) for hz, n, x in ex_list if n.endswith("untuned")]
+        if un:
+            hz, x = un[0]
+            txt += (f"A {hz} Hz single loop that keeps the 100 Hz gains: {_mm(x['error_m'])} mm "
+                    f"(nested {_pct(x['improvement_pct'])} better; close-up figure). ")
+        return txt + ("The paper gives neither its loop rates nor its gains, so which of these its single "
+                      "loop was cannot be told from it.")
     return ""
 
 
@@ -873,6 +945,9 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
                 f"{meta['version']}."),
         rp.Heading("Results"),
         rp.Table(TABLE_HEADER, table_rows(exps, summary)),
+        rp.Para("Sensitivity and diagnostic arms (same seeds and route; not part of the paper's "
+                "comparisons, each explained in its experiment's section):"),
+        rp.Table(EXTRA_HEADER, extra_rows(exps, summary)),
         rp.Para("Errors are means over seeds +- the sample standard deviation. Improvement = "
                 "100 (1 - mean improved / mean baseline); the interval is a " + CI_METHOD + ". "
                 "Every run's metrics.json and log.csv are under `runs/<experiment>/<arm>/seed-NNN/`; "

@@ -55,14 +55,10 @@ def _check_status(status: int, what: str) -> None:
 
 
 def _plant_params(ffi, lib, sc: _scenario.Scenario):
-    """The robot's mnp_params_t: the plant's defaults with the scenario's validated robot keys."""
-    params = ffi.new("mnp_params_t *")
-    _check_status(lib.mnp_params_default(params), "mnp_params_default")
-    idx = ffi.new("uint32_t *")
-    for key, v in (sc.robot_params or {}).items():
-        _check_status(lib.mnp_param_find(key.encode(), idx), f"mnp_param_find({key})")
-        _check_status(lib.mnp_param_set(params, idx[0], float(v)), f"mnp_param_set({key})")
-    return params
+    """The robot's mnp_params_t (validated when the scenario was loaded)."""
+    from . import robot as _robot
+
+    return _robot.params_from_dict(sc.robot_params) if sc.robot_params else _robot.default_params()
 
 
 def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int | None = None):
@@ -75,6 +71,7 @@ def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int 
     c = d["controller"]
     cfg.position_hz, cfg.rpm_hz, cfg.plant_hz, cfg.uart_baud = c["position_hz"], c["rpm_hz"], c["plant_hz"], c["uart_baud"]
     cfg.duration_s = d["duration_s"]
+    cfg.settle_s = d["settle_s"]
     cfg.seed = sc.seed if seed is None else seed
     cfg.start_pose = list(sc.start)
     wps = sc.waypoints
@@ -129,7 +126,7 @@ _WHEEL_ARRAYS = {
 _SCALARS = {
     "t_s": "t", "x_m": "x", "y_m": "y", "theta_rad": "theta", "x_est_m": "x_est", "y_est_m": "y_est",
     "theta_est_rad": "theta_est", "x_ref_m": "x_ref", "y_ref_m": "y_ref", "theta_ref_rad": "theta_ref",
-    "gyro_rate_radps": "gyro_rate", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
+    "gyro_rate_radps": "gyro_rate", "gyro_raw_radps": "gyro_raw", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
 }
 _CTYPES = {"double": "<f8", "int32_t": "<i4", "uint8_t": "u1"}
 
@@ -198,24 +195,30 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     sim = ffi.new("mns_sim_t *")
     _check_status(lib.mns_init(sim, cfg), "mns_init")
     n_max = int(lib.mns_max_records(cfg))
-    buf = ffi.new("mns_log_record_t[]", n_max)
+    # one simulated second per chunk, copied out after each: memory follows the records written
     chunk = max(1, int(sc.data["controller"]["position_hz"]))
+    buf = ffi.new("mns_log_record_t[]", chunk)
+    dtype = record_dtype(ffi)
+    size = ffi.sizeof("mns_log_record_t")
+    parts = []
     n_done = 0
     n_out = ffi.new("uint32_t *")
     duration = float(sc.data["duration_s"])
-    t0 = time.perf_counter()
-    c0 = time.process_time()
+    wall = cpu = 0.0
     while n_done < n_max and not lib.mns_finished(sim):
         k = min(chunk, n_max - n_done)
-        _check_status(lib.mns_run(sim, buf + n_done, k, n_out), "mns_run")
+        t0, c0 = time.perf_counter(), time.process_time()
+        st = lib.mns_run(sim, buf, k, n_out)
+        wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
+        _check_status(st, "mns_run")
+        parts.append(np.frombuffer(ffi.buffer(buf, int(n_out[0]) * size), dtype=dtype).copy())
         n_done += int(n_out[0])
         if progress is not None:
             progress(min(float(sim.t_s), duration), duration)
         if n_out[0] == 0:
             break
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
-    raw = np.frombuffer(ffi.buffer(buf, n_done * ffi.sizeof("mns_log_record_t")), dtype=record_dtype(ffi)).copy()
+    raw = np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
     log = _columns(raw)
     sim_t = float(log["t"][-1]) if n_done else 0.0
     rtf = sim_t / wall if wall > 0 else float("inf")
@@ -226,4 +229,84 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     return res
 
 
-__all__ = ["run", "MODES", "LOG_COLUMNS", "EXTRA_COLUMNS", "WHEELS", "native_config"]
+class Simulation:
+    """Step-wise SIL run: one position-loop tick per :meth:`step`, records kept in C memory.
+
+    For harnesses that look at the state between ticks or drive the robot with their own path
+    follower (:meth:`set_chassis_command`). :meth:`result` returns the same RunResult as
+    :func:`run` for the ticks done so far.
+
+    >>> s = Simulation("straight", mode="nested", seed=2)
+    >>> while s.step():
+    ...     pass
+    >>> s.result().metrics["arrived"]
+    True
+    """
+
+    def __init__(self, scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None):
+        sc = _scenario.load(scenario)
+        if mode is not None and mode not in MODES:
+            raise InputError("mode", mode, "one of " + ", ".join(MODES))
+        self.scenario = sc.with_overrides(mode=mode, seed=seed)
+        self._ffi, self._lib = _native()
+        self.config = native_config(self.scenario)
+        self.sim = self._ffi.new("mns_sim_t *")
+        _check_status(self._lib.mns_init(self.sim, self.config), "mns_init")
+        self._cap = int(self._lib.mns_max_records(self.config))
+        self._chunk = max(1, int(self.config.position_hz))
+        self._bufs: list = []  # buffers of _chunk records, allocated as the run goes
+        self.n = 0
+        self.wall_time_s = 0.0
+
+    @property
+    def finished(self) -> bool:
+        return bool(self._lib.mns_finished(self.sim))
+
+    @property
+    def t_s(self) -> float:
+        return float(self.sim.t_s)
+
+    def step(self) -> bool:
+        """Run one position tick; False (and nothing done) once the run has finished."""
+        if self.finished or self.n >= self._cap:
+            return False
+        if self.n == len(self._bufs) * self._chunk:
+            self._bufs.append(self._ffi.new("mns_log_record_t[]", self._chunk))
+        rec = self._bufs[-1] + (self.n % self._chunk)
+        t0 = time.perf_counter()
+        _check_status(self._lib.mns_step(self.sim, rec), "mns_step")
+        self.wall_time_s += time.perf_counter() - t0
+        self.n += 1
+        return True
+
+    def last(self):
+        """The last record (cffi ``mns_log_record_t``), or None before the first step."""
+        return self._bufs[(self.n - 1) // self._chunk][(self.n - 1) % self._chunk] if self.n else None
+
+    def set_chassis_command(self, vx_mps: float | None, vy_mps: float = 0.0, omega_radps: float = 0.0) -> None:
+        """Drive with a robot-frame chassis command from the next tick on (None: back to the
+        position controller). Not in open-loop mode."""
+        if vx_mps is None:
+            _check_status(self._lib.mns_set_chassis_command(self.sim, self._ffi.NULL), "mns_set_chassis_command")
+            return
+        cmd = self._ffi.new("mn_chassis_speeds_t *", [vx_mps, vy_mps, omega_radps])
+        st = self._lib.mns_set_chassis_command(self.sim, cmd)
+        if st == self._lib.MN_ERR_NONFINITE:
+            raise InputError("chassis command", (vx_mps, vy_mps, omega_radps), "finite speeds")
+        _check_status(st, "mns_set_chassis_command")
+
+    def result(self) -> RunResult:
+        ffi = self._ffi
+        size, dtype = ffi.sizeof("mns_log_record_t"), record_dtype(ffi)
+        parts = [np.frombuffer(ffi.buffer(b, min(self._chunk, self.n - i * self._chunk) * size), dtype=dtype)
+                 for i, b in enumerate(self._bufs)]
+        raw = np.concatenate(parts).copy() if parts else np.zeros(0, dtype=dtype)
+        sim_t = float(raw["t_s"][-1]) if self.n else 0.0
+        rtf = sim_t / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+        res = RunResult.from_log(_columns(raw), self.scenario, sim_realtime_factor=rtf, mode=self.scenario.mode,
+                                 seed=self.scenario.seed, wall_time_s=self.wall_time_s)
+        res.info.update(_run_info(self.sim))
+        return res
+
+
+__all__ = ["run", "Simulation", "MODES", "LOG_COLUMNS", "EXTRA_COLUMNS", "WHEELS", "native_config"]

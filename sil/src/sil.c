@@ -122,8 +122,8 @@ mn_status_t mns_config_default(mns_config_t *cfg)
      * wheel speed is about K = 53 rad/s per unit duty with a mechanical time constant ~0.15 s. */
     double w_free = wheel_free_speed(&cfg->plant);
     mn_pid_config_t *n = &cfg->gains.rpm_nested;
-    n->kp = 0.02;
-    n->ki = 0.8;
+    n->kp = 0.06;
+    n->ki = 3.0;
     n->kd = 0.0;
     n->kff = 1.0 / w_free;
     n->kfriction = 0.0;
@@ -134,6 +134,7 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     n->out_max = 1.0;
     n->slew_per_s = 0.0;
     cfg->gains.rpm_single = *n;
+    cfg->gains.rpm_single.kp = 0.02;
     cfg->gains.k_pos_per_s = 4.0;
     cfg->gains.k_cross_per_s = 4.0;
     cfg->gains.k_heading_per_s = 4.0;
@@ -369,7 +370,8 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
         }
         sl->cmd_mode = (c->mode == MNS_MODE_OPEN || c->mode == MNS_MODE_SINGLE) ? MNS_CMD_DUTY : MNS_CMD_SPEED;
         if ((st = mns_uart_init(&sim->down[s], c->uart_baud, c->plant_hz)) != MN_OK ||
-            (st = mns_uart_init(&sim->up[s], c->uart_baud, c->plant_hz)) != MN_OK) {
+            (st = mns_uart_init(&sim->up[s], c->uart_baud, c->plant_hz)) != MN_OK ||
+            (st = mn_proto_decoder_init(&sl->dec)) != MN_OK || (st = mn_proto_decoder_init(&m->dec[s])) != MN_OK) {
             return st;
         }
     }
@@ -390,7 +392,7 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
     uint16_t len;
     while (mns_uart_receive(&sim->down[s], sim->tick, buf, sizeof buf, &len)) {
         mns_msg_setpoint_t msg;
-        if (mns_wire_decode_setpoint(buf, len, &msg) != MN_OK) {
+        if (mns_wire_decode_setpoint(&sl->dec, buf, len, &msg) != MN_OK) {
             sl->frames_bad++;
             continue;
         }
@@ -401,6 +403,7 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
             }
         }
         sl->cmd_mode = msg.cmd_mode;
+        sl->ack_seq = msg.seq;
         for (int k = 0; k < 2; k++) {
             if (msg.cmd_mode == MNS_CMD_SPEED) {
                 sl->setpoint_radps[k] = msg.value[k];
@@ -447,7 +450,7 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
         }
     }
     if (sl->reply_due) {
-        mns_msg_status_t msg = {.seq = sl->seq++};
+        mns_msg_status_t msg = {.seq = sl->seq++, .ack_seq = sl->ack_seq};
         for (int k = 0; k < 2; k++) {
             msg.counts[k] = sl->latched[k];
             msg.meas_radps[k] = sl->meas_radps[k];
@@ -502,7 +505,7 @@ static void master_tick(mns_sim_t *sim, double dt_s)
     for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
         while (mns_uart_receive(&sim->up[s], sim->tick, buf, sizeof buf, &len)) {
             mns_msg_status_t msg;
-            if (mns_wire_decode_status(buf, len, &msg) != MN_OK) {
+            if (mns_wire_decode_status(&m->dec[s], buf, len, &msg) != MN_OK) {
                 m->frames_bad++;
                 continue;
             }
@@ -608,8 +611,7 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         for (int w = 0; w < MN_WHEEL_COUNT; w++) {
             mn_real_t out = (mn_real_t)m->duty_cmd[w];
             if (updated) {
-                mn_real_t dt_pid = (mn_real_t)(dt_s * 1.0);
-                if (mn_pid_step(&m->pid[w], (mn_real_t)sp[w], m->report.wheel_radps[w], dt_pid, &out) != MN_OK) {
+                if (mn_pid_step(&m->pid[w], (mn_real_t)sp[w], m->report.wheel_radps[w], (mn_real_t)dt_s, &out) != MN_OK) {
                     out = (mn_real_t)m->duty_cmd[w];
                 }
             }
@@ -647,6 +649,7 @@ static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
     r->y_ref_m = m->ref[1];
     r->theta_ref_rad = m->ref[2];
     r->gyro_rate_radps = m->gyro_radps;
+    r->gyro_raw_radps = m->gyro_radps + m->gyro_bias_radps;
     for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
         for (int k = 0; k < 2; k++) {
             int w = sim->slave[s].wheel[k];

@@ -91,3 +91,37 @@ def test_cli_bad_scenario_key_writes_nothing(tmp_path):
     assert cli.main(["run", str(bad), "--out", str(out)]) == 2
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_ctrl_c_during_the_paper_run_leaves_nothing(tmp_path):
+    """SIGINT to the whole process group (what Ctrl-C does) while the workers run: exit 130 quickly,
+    no report directory, no temporary directory."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "rep"
+    p = subprocess.Popen([sys.executable, "-m", "mecanav.cli", "paper", "--out", str(out), "--seeds", "40",
+                          "--jobs", "2"], start_new_session=True, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(3.0)
+    os.killpg(p.pid, signal.SIGINT)
+    try:
+        _, err = p.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        raise AssertionError("mecanav paper did not stop after Ctrl-C")
+    assert p.returncode == 130, err
+    assert "interrupted" in err
+    assert os.listdir(tmp_path) == []
+
+
+def test_single_loop_budget_uses_the_frames_the_sil_sends():
+    """The budget's UART bytes per loop tick are those the SIL's links carry (two slaves, one frame
+    each way per tick)."""
+    r = sil.run("straight", mode="single", seed=1)
+    per_tick = r.info["uart_bytes"] / r.info["position_ticks"]
+    assert per_tick == pytest.approx(2 * sum(paper.UART_FRAME_BYTES.values()), rel=0.01)

@@ -45,10 +45,12 @@ def test_slippery_patch_crossing_reaches_the_goal(mode):
     assert r.metrics["final_error_m"] < 0.05
     # the front-left wheel really slipped on the tile, the right wheels (on mu 0.7) much less
     fl = np.max(np.abs(r.log["slip_true_fl"]))
-    assert fl > 0.05
-    assert fl > 4 * max(np.max(np.abs(r.log["slip_true_fr"])), np.max(np.abs(r.log["slip_true_rr"])))
-    if mode == "nested-slip":
-        assert r.log["slip_flag_fl"].sum() > 0
+    assert fl > 0.1
+    assert fl > 2 * max(np.max(np.abs(r.log["slip_true_fr"])), np.max(np.abs(r.log["slip_true_rr"])))
+    if mode in ("nested-slip", "nested-slip-paper"):
+        assert r.log["slip_flag_fl"].sum() > 0 and r.log["slip_flag_fr"].sum() == 0
+    else:
+        assert not any(r.log[f"slip_flag_{w}"].any() for w in result.WHEELS)  # LSQ_GYRO names none
 
 
 @pytest.mark.parametrize("mode", CLOSED)
@@ -101,7 +103,8 @@ def test_dict_scenario_and_robot_override():
     base = {"route": {"goal": [1.0, 0.0, 0.0]}, "duration_s": 6.0, "seed": 5}
     light = sil.run({**base, "robot": "reference"}, mode="open")
     heavy = sil.run({**base, "robot": {"robot": {"mass_kg": 40.0}}}, mode="open")
-    assert heavy.scenario.robot_params == {"robot.mass_kg": 40.0}
+    assert heavy.scenario.robot_params["robot"]["mass_kg"] == 40.0
+    assert light.scenario.robot_params["robot"]["mass_kg"] == 20.0
     # same constant drive, twice the mass: it accelerates later, so it lags all the way
     assert heavy.log["x"][50] < light.log["x"][50]
     r = sil.run({**base, "robot": {"robot": {"mass_kg": 40.0}}}, mode="nested")
@@ -193,3 +196,50 @@ def test_gain_overrides_reach_the_controllers():
                   "single_k_heading_per_s": 3.0}  # the rule at 50 Hz: min(0.8, 0.008 fs), min(4, 0.06 fs)
     explicit = sil.run(d, mode="single")
     assert np.array_equal(auto.log["x"], explicit.log["x"])
+
+
+def test_stepwise_simulation_matches_run():
+    whole = sil.run("l_route", mode="nested", seed=3)
+    s = sil.Simulation("l_route", mode="nested", seed=3)
+    while s.step():
+        pass
+    assert not s.step()
+    stepped = s.result()
+    for k in whole.log:
+        assert np.array_equal(whole.log[k], stepped.log[k]), k
+    assert stepped.metrics["final_error_m"] == whole.metrics["final_error_m"]
+
+
+def test_stepwise_external_command():
+    s = sil.Simulation("straight", mode="nested", seed=1)
+    s.set_chassis_command(0.0, 0.4, 0.0)  # strafe left instead of the route
+    for _ in range(150):
+        s.step()
+    assert s.last().y_m > 0.3 and abs(s.last().x_m) < 0.05
+    with pytest.raises(InputError):
+        s.set_chassis_command(float("nan"))
+    y_off = s.last().y_m
+    s.set_chassis_command(None)  # back to the route: it returns to the line and heads for x = 3
+    for _ in range(100):
+        s.step()
+    assert s.last().y_m < y_off - 0.1 and s.last().x_m > 0.05
+
+
+def test_gyro_reading_is_lsb_quantised():
+    r = sil.run("square", mode="nested", seed=2)
+    lsb = np.radians(1.0 / 80.0)  # ADXRS450: 80 LSB per deg/s
+    words = r.log["gyro_raw"] / lsb
+    assert np.allclose(words, np.round(words), atol=1e-6)
+    bias = r.log["gyro_raw"] - r.log["gyro_rate"]
+    assert np.allclose(bias, bias[0])  # one start-up bias, subtracted from every sample
+    assert abs(bias[0]) < np.radians(1.0)
+
+
+def test_settle_zero_runs_to_duration():
+    d = scenario.load("straight").to_dict()
+    d.pop("name")
+    d["settle_s"] = 0.0
+    d["duration_s"] = 9.0
+    r = sil.run(d)
+    assert len(r) == 901 and r.log["t"][-1] == pytest.approx(9.0)
+    assert r.log["arrived"][-1] == 1

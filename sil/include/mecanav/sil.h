@@ -12,7 +12,8 @@
  * byte as simavr counts: start, 8 data, parity slot, stop); frames queue behind each other on one
  * line; a frame is handed to the receiver at the receiver's first tick at or after the frame's
  * last bit, and never in the tick that sent it (at least one tick of latency). Frames are the real
- * bytes of the wire protocol (core/include/mecanav/protocol.h when present, see docs/sil.md).
+ * bytes of the wire protocol (core/include/mecanav/protocol.h), decoded by the core's streaming
+ * decoder at the receiver.
  *
  * Memory: mns_sim_t holds everything (no heap anywhere); the caller allocates it and the log
  * buffer. One log record per position-loop tick.
@@ -27,6 +28,7 @@
 #include "mecanav/odometry.h"
 #include "mecanav/posctl.h"
 #include "mecanav/plant.h"
+#include "mecanav/protocol.h"
 
 /* Controller modes (docs/sil.md). The non-slip nested and single modes use the odometry's
  * least-squares + gyro heading mode (MN_ODOM_LSQ_GYRO). */
@@ -123,7 +125,9 @@ typedef struct mns_log_record {
     double x_est_m, y_est_m, theta_est_rad;     /* master's odometry */
     double x_ref_m, y_ref_m, theta_ref_rad;     /* position controller's reference */
     int32_t enc_counts[MN_WHEEL_COUNT];         /* cumulative x4 counts the master used this tick */
-    double gyro_rate_radps;                     /* as the master read it (LSB quantised) */
+    double gyro_rate_radps;                     /* as the odometry used it: the chip's LSB-quantised
+                                                   reading minus the start-up bias */
+    double gyro_raw_radps;                      /* the chip's reading (rate word / 80 LSB per deg/s) */
     double rpm_set[MN_WHEEL_COUNT];             /* wheel rpm setpoint in force on the slave */
     double rpm_meas[MN_WHEEL_COUNT];            /* wheel rpm the slave measured at its last tick */
     double slip_true_mps[MN_WHEEL_COUNT];       /* contact slip speed from the plant */
@@ -149,6 +153,8 @@ typedef struct mns_slave {
     double duty[2];                 /* signed duty applied, -1..1 */
     bool reply_due;
     uint8_t seq;
+    uint8_t ack_seq;                /* seq of the last setpoint frame applied */
+    mn_proto_decoder_t dec;         /* the slave's streaming decoder (core protocol) */
     uint32_t frames_ok, frames_bad;
 } mns_slave_t;
 
@@ -173,6 +179,7 @@ typedef struct mns_master {
     double duty_cmd[MN_WHEEL_COUNT];       /* last duties sent (single / open) */
     double ref[3];                         /* reference pose for the log */
     uint8_t seq;
+    mn_proto_decoder_t dec[MNS_SLAVE_COUNT]; /* one streaming decoder per slave link */
     uint32_t frames_ok, frames_bad;
     /* open loop ("manual"): one constant drive per route segment */
     uint32_t open_segment;
@@ -210,7 +217,9 @@ typedef enum mns_cmd_mode {
 } mns_cmd_mode_t;
 
 /* Defaults: reference robot, uniform mu 0.7 floor, nested mode, 100 Hz / 1 kHz / 10 kHz,
- * 115200 baud, a 1 m goal straight ahead, tuned gains (docs/sil.md). */
+ * 115200 baud, a 1 m goal straight ahead, tuned gains (docs/sil.md). The PIDs' feedforward kff is
+ * 1 / free wheel speed of the reference motor and gear: recompute it after changing cfg->plant's
+ * motor or gear (mecanav.sil does). */
 mn_status_t mns_config_default(mns_config_t *cfg);
 
 /* Set the single loop's gains (rpm_single.ki, single_k_*) for a loop at position_hz by the rule
