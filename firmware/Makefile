@@ -27,13 +27,13 @@ all: $(OUT)/slave.hex $(OUT)/master.hex $(OUT)/master-bench.elf $(OUT)/slave-x1.
 define fw_object # board mcu source srcdir extra-flags
 $(OUT)/$(1)/fw/$(basename $(notdir $(3))).o: $(3) | $(OUT)/$(1)/fw
 	@echo "  CC [$(1)] $$(notdir $$<)"
-	@$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(4) $(5) -MMD -c $$< -o $$@
+	@$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(4) $(5) -MMD -MP -c $$< -o $$@
 endef
 
 define build_board # name mcu sources srcdir extra-flags
 $(OUT)/$(1)/core/%.o: $(ROOT)/core/src/%.c | $(OUT)/$(1)/core
 	@echo "  CC [$(1)] $$(notdir $$<)"
-	@$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -c $$< -o $$@
+	@$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -MP -c $$< -o $$@
 $(foreach s,$(3),$(eval $(call fw_object,$(1),$(2),$(s),$(4),$(5))))
 $(OUT)/$(1).elf: $(patsubst $(ROOT)/core/src/%.c,$(OUT)/$(1)/core/%.o,$(CORE_SRC)) \
                  $(foreach s,$(3),$(OUT)/$(1)/fw/$(basename $(notdir $(s))).o)

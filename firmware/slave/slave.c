@@ -3,7 +3,7 @@
  *
  * Every 1 ms tick (Timer2):
  *   1. RPM loop (marker PC0 high): encoder snapshot -> 32-bit counts -> wheel speed over a
- *      SLV_SPEED_WINDOW-tick window -> core integer PID (mn_pidq_step, pid_fixed.h: the float
+ *      SLV_SPEED_WINDOW-tick window -> core integer PID (mn_pidq_step, pid.h: the float
  *      mn_pid_step costs ~3000 cycles a motor here) per motor -> PWM counts and DIR.
  *   2. link: feed received bytes to the core protocol decoder; each valid SLAVE_SETPOINT frame
  *      updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered at once with a
@@ -18,7 +18,6 @@
 #include "fwlink.h"
 #include "hal/hal.h"
 #include "mecanav/pid.h"
-#include "mecanav/pid_fixed.h"
 #include "slave_config.h"
 
 typedef struct slave {
@@ -29,7 +28,8 @@ typedef struct slave {
     uint8_t hist_pos;
     int16_t speed[HAL_MOTOR_COUNT];    /* input units (SLV_RADPS_PER_UNIT) */
     int16_t pwm[HAL_MOTOR_COUNT];      /* output units: PWM counts, +-HAL_MOTOR_DUTY_MAX */
-    int32_t setpoint[HAL_MOTOR_COUNT]; /* input units */
+    int16_t setpoint[HAL_MOTOR_COUNT]; /* input units */
+    mn_pidq_scale_t scale;
     bool enabled;
     bool watchdog; /* braked by the link watchdog */
     uint16_t since_setpoint_ms;
@@ -65,14 +65,11 @@ static inline void rpm_motor(uint8_t m, int16_t raw)
     int16_t now = (int16_t)g.counts[m];
     int16_t window = (int16_t)(now - g.hist[g.hist_pos][m]);
     g.hist[g.hist_pos][m] = now;
+    hal_encoder_speed_hint(m, (int16_t)(window / (int16_t)SLV_SPEED_WINDOW));
     int16_t v = (int16_t)(window * SLV_SPEED_SUBUNITS);
     g.speed[m] = v > SLV_INPUT_MAX ? SLV_INPUT_MAX : (v < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : v);
     if (g.enabled) {
-        int32_t u = 0;
-        mn_status_t st = mn_pidq_step(&g.pid[m], g.setpoint[m], g.speed[m], &u);
-        if (st == MN_OK) {
-            g.pwm[m] = (int16_t)u;
-        }
+        g.pwm[m] = mn_pidq_step(&g.pid[m], g.setpoint[m], g.speed[m]);
         hal_motor_set(m, g.pwm[m]);
     }
 }
@@ -137,9 +134,9 @@ static void link_service(void)
             stop_all(true);
         } else if (sp->flags & MN_SETPOINT_ENABLE) {
             for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-                mn_real_t u = sp->w_radps[m] * (mn_real_t)(1.0 / SLV_RADPS_PER_UNIT);
-                u = u > SLV_INPUT_MAX ? SLV_INPUT_MAX : (u < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : u);
-                g.setpoint[m] = (int32_t)(u >= 0 ? u + 0.5f : u - 0.5f);
+                int16_t lsb = 0;
+                (void)mn_pidq_speed_lsb(&g.scale, sp->w_radps[m], &lsb);
+                g.setpoint[m] = lsb > SLV_INPUT_MAX ? SLV_INPUT_MAX : (lsb < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : lsb);
             }
             g.enabled = true;
             hal_led(false);
@@ -155,9 +152,10 @@ int main(void)
     hal_init();
     mn_pid_config_t cfg;
     slv_pid_config(&cfg);
-    const mn_pidq_scale_t scale = {SLV_RADPS_PER_UNIT, (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX), SLV_INPUT_MAX};
+    g.scale.speed_lsb_radps = SLV_RADPS_PER_UNIT;
+    g.scale.output_lsb = (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        if (mn_pidq_init(&g.pid[m], &cfg, SLV_DT_S, &scale) != MN_OK) {
+        if (mn_pidq_init(&g.pid[m], &cfg, &g.scale, SLV_DT_S) != MN_OK) {
             for (;;) {
                 hal_led(true); /* configuration rejected: stay braked, the watchdog resets us */
             }

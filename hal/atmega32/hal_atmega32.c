@@ -36,6 +36,7 @@ void hal_init(void)
     /* Thermal flags PA2/PA3: inputs with pull-ups. Markers/LED PC0/PC1: outputs, low. */
     PORTA = (uint8_t)((1u << HAL_SLV_M0_THERMAL_BIT) | (1u << HAL_SLV_M1_THERMAL_BIT));
     DDRA = 0;
+    EEDR = 0; /* encoder x1-mode flags (encoder_isr.S) */
     PORTC = 0;
     DDRC = (uint8_t)((1u << HAL_SLV_MARK_RPM_BIT) | (1u << HAL_SLV_MARK_LINK_BIT) | (1u << HAL_SLV_LED_BIT));
 
@@ -266,6 +267,50 @@ uint8_t hal_motor_faults(void)
 #endif
 
 extern volatile int16_t hal_enc_count[HAL_MOTOR_COUNT]; /* written by the handlers */
+
+/* Adaptive decoding (x2 units throughout): rising-edge-only interrupts above X1_ON counts per ms,
+ * back to every edge below X1_OFF. At speed the direction cannot dither, so x1 loses nothing;
+ * at low speed x2 keeps counting right when the shaft oscillates about an edge. */
+#define X1_ON_CPMS 24  /* ~9.8 rad/s of the wheel, 24 000 edges/s */
+#define X1_OFF_CPMS 16
+
+void hal_encoder_speed_hint(uint8_t motor, int16_t counts_per_ms)
+{
+#if HAL_SLV_ENC_DECODING == 2
+    static int8_t last_dir[HAL_MOTOR_COUNT] = {1, 1};
+    if (motor >= HAL_MOTOR_COUNT) {
+        return;
+    }
+    uint8_t mode = (uint8_t)(1u << motor), req = (uint8_t)(1u << (motor + 2));
+    int16_t a = counts_per_ms < 0 ? (int16_t)-counts_per_ms : counts_per_ms;
+    if (counts_per_ms != 0) {
+        last_dir[motor] = counts_per_ms > 0 ? 1 : -1;
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        uint8_t e = EEDR;
+        bool x1 = (e & mode) != 0;
+        bool want = x1 ? (a >= X1_OFF_CPMS) : (a > X1_ON_CPMS);
+        if (x1 && a == 0) {
+            /* Stopped while still x1 (a stop too quick for a rising edge to carry the request):
+             * switch here. With A low the x1 count lags x2 by the last falling edge. */
+            uint8_t a_mask = (uint8_t)(1u << (motor ? HAL_SLV_ENC1_A_BIT : HAL_SLV_ENC0_A_BIT));
+            if (!(PIND & a_mask)) {
+                hal_enc_count[motor] = (int16_t)(hal_enc_count[motor] + last_dir[motor]);
+            }
+            MCUCR &= (uint8_t)~(1u << (motor ? ISC11 : ISC01));
+            GIFR = (uint8_t)(1u << (motor ? INTF1 : INTF0));
+            EEDR = (uint8_t)(e & ~(mode | req));
+        } else {
+            /* the handler applies the request (encoder_isr.S); withdraw it if no longer wanted */
+            EEDR = want != x1 ? (uint8_t)(e | req) : (uint8_t)(e & ~req);
+        }
+    }
+#else
+    (void)motor;
+    (void)counts_per_ms;
+#endif
+}
 
 void hal_encoder_read(int16_t counts[HAL_MOTOR_COUNT])
 {

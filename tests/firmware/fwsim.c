@@ -460,6 +460,7 @@ typedef struct motor {
     double theta_m_rad;    /* motor shaft angle */
     long quarter;          /* quarter-period index of the encoder signals */
     long a_edges;          /* signed count of A edges = what an exact x2 decoder counts */
+    long a_toggles;        /* unsigned number of A edges */
     bool forced;           /* speed forced (edge-rate tests): dynamics off */
     double duty;           /* last applied bridge voltage fraction -1..1 */
     bool braked;
@@ -532,6 +533,7 @@ static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *pa
             long lo = prev < m->quarter ? prev : m->quarter;
             if ((lo & 1) == 0) {
                 m->a_edges += (m->quarter > prev) ? 1 : -1;
+                m->a_toggles++;
             }
             encoder_pins(s, k);
         }
@@ -701,6 +703,61 @@ static void test_slave_rpm(const char *dir)
     free(s);
 }
 
+/* The shaft oscillating about an edge of A (a motor held at rest vibrates), then a run up to
+ * speed (decoder in x1) and a quick reversal: every edge counted exactly. */
+static void test_slave_dither(const char *dir)
+{
+    char elf[1024];
+    snprintf(elf, sizeof elf, "%s/slave.elf", dir);
+    printf("slave: encoder dither at rest, speed-up, reversal (adaptive x2/x1 decoding)\n");
+    slave_sim_t *s = calloc(1, sizeof *s);
+    slave_init(s, elf, "slave");
+    s->step_cycles = 4;
+    s->m[0].forced = s->m[1].forced = true;
+    slave_run_ms(s, 10, 0, 0, 0, 0);
+    /* quarter period of the motor angle = 2 pi / 2048; put the shaft 0.2 quarter before an A edge
+     * and swing it +-0.6 quarter at 300 Hz: A toggles back and forth, B never moves */
+    const double quarter = TWO_PI / 2048.0;
+    s->m[0].theta_m_rad = s->m[1].theta_m_rad = 0.8 * quarter;
+    const double amp = 0.6 * quarter, f = 300.0;
+    for (int i = 0; i < 100 * 8; i++) { /* 100 ms in 1/8 ms steps */
+        double t = i / 8000.0;
+        double w_motor = amp * TWO_PI * f * cos(TWO_PI * f * t); /* d/dt of amp sin(2 pi f t) */
+        s->m[0].w_radps = w_motor / 15.0;
+        s->m[1].w_radps = -w_motor / 15.0;
+        slave_run_ms(s, 0.125, 0, 0, 0, 0);
+    }
+    s->m[0].w_radps = s->m[1].w_radps = 0;
+    slave_run_ms(s, 10, 0, 0, 0, 0);
+    slave_send(s, 0, 0, 0);
+    slave_run_ms(s, 8, 0, 0, 0, 0);
+    check(s->m[0].a_edges == s->last_status.counts[0] && s->m[1].a_edges == s->last_status.counts[1] &&
+              s->statuses > 0 && s->m[0].a_toggles >= 50 && s->m[1].a_toggles >= 50,
+          "dither: counted %ld/%ld, plant %ld/%ld after %ld/%ld A edges back and forth", (long)s->last_status.counts[0],
+          (long)s->last_status.counts[1], s->m[0].a_edges, s->m[1].a_edges, s->m[0].a_toggles, s->m[1].a_toggles);
+    /* up to 20 rad/s (50 000 edges/s: x1 engaged), down, reverse to -20 within 40 ms, stop */
+    for (int i = 0; i <= 200; i++) {
+        double w = 20.0 * (i < 50 ? i / 50.0 : (i < 100 ? 1.0 : (i < 140 ? 1.0 - 2.0 * (i - 100) / 40.0 : -1.0)));
+        if (i == 200) {
+            w = 0;
+        }
+        s->m[0].w_radps = w;
+        s->m[1].w_radps = -0.9 * w;
+        slave_run_ms(s, 1, 0, 0, 0, 0);
+    }
+    for (int k = 9; k >= 0; k--) {
+        slave_run_ms(s, 1, 0, 0, 0, 0);
+    }
+    slave_run_ms(s, 10, 0, 0, 0, 0);
+    slave_send(s, 0, 0, 0);
+    slave_run_ms(s, 8, 0, 0, 0, 0);
+    check(s->m[0].a_edges == s->last_status.counts[0] && s->m[1].a_edges == s->last_status.counts[1],
+          "run up, reversal, stop: counted %ld/%ld, plant %ld/%ld", (long)s->last_status.counts[0],
+          (long)s->last_status.counts[1], s->m[0].a_edges, s->m[1].a_edges);
+    avr_terminate(s->b.avr);
+    free(s);
+}
+
 /* Highest encoder edge rate decoded without a miss, both motors at once, RPM loop running. */
 static double slave_edge_limit(const char *elf, double *rates, int nrates, bool print)
 {
@@ -716,7 +773,13 @@ static double slave_edge_limit(const char *elf, double *rates, int nrates, bool 
         s->m[0].w_radps = w;
         s->m[1].w_radps = w * 0.97; /* not in phase with motor 0 */
         slave_run_ms(s, 30, w, w, 1, 10);
-        s->m[0].w_radps = s->m[1].w_radps = 0;
+        /* stop within 10 ms (a physical deceleration: the adaptive x1/x2 decoder switches back
+         * on the way down, as on the robot; an instant stop is not something a motor can do) */
+        for (int k = 9; k >= 0; k--) {
+            s->m[0].w_radps = w * k / 10.0;
+            s->m[1].w_radps = 0.97 * w * k / 10.0;
+            slave_run_ms(s, 1, 0, 0, 1, 0);
+        }
         slave_run_ms(s, 5, 0, 0, 0, 0);
         slave_send(s, 0, 0, 0);
         slave_run_ms(s, 8, 0, 0, 0, 0); /* frame in (0.6 ms) + tick (1 ms) + status out (1.4 ms) */
@@ -1299,6 +1362,7 @@ int main(int argc, char **argv)
         const char *only = argc > 3 ? argv[3] : "";
         if (!*only || !strcmp(only, "slave")) {
             test_slave_rpm(argv[2]);
+            test_slave_dither(argv[2]);
         }
         if (!*only || !strcmp(only, "gyro")) {
             test_master_gyro(argv[2]);

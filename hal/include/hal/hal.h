@@ -100,6 +100,13 @@ uint8_t hal_motor_faults(void);
  * int16 differences at least once per 32767 counts (every tick is plenty). */
 void hal_encoder_read(int16_t counts[HAL_MOTOR_COUNT]);
 
+/* Tell the decoder how fast encoder `motor` turns (signed counts per ms, e.g. from the speed
+ * window). At x2 the HAL switches that encoder to rising-edge interrupts (counting 2 per edge,
+ * same units) above ~24 counts/ms and back below ~16, halving the interrupt load at speed while
+ * keeping x2's immunity to dither at low speed. The interrupt handler makes the switch right
+ * after a rising edge, where both modes' counts agree. No-op when built for x1. */
+void hal_encoder_speed_hint(uint8_t motor, int16_t counts_per_ms);
+
 /* --- gyro SPI [master] ----------------------------------------------------------------------- */
 
 /* Start one 32-bit SPI transfer to the ADXRS450 (CS low, 4 bytes MSB first, CS high),
