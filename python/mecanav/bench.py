@@ -783,11 +783,14 @@ def format_table(results: dict) -> str:
         if by:
             lines.append("")
             ms = [m for m in ODOM_METHODS + DIAGNOSTIC_METHODS if m in od]
-            lines.append("| scenario | " + " | ".join(f"{m} mean m" for m in ms) + " |")
-            lines.append("|---|" + "---:|" * len(ms))
+            lines.append("| scenario | distance m | max slip m/s | " + " | ".join(f"{m} mean m" for m in ms) + " |")
+            lines.append("|---|---:|---:|" + "---:|" * len(ms))
             for sc, d in by.items():
-                lines.append(f"| {sc} | " + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f")
-                                                      for m in ms) + " |")
+                rs = [r for r in od.get("runs", []) if r.get("scenario") == sc]
+                dist = float(np.mean([r["distance_m"] for r in rs])) if rs else None
+                slip = float(np.max([r["max_slip_mps"] for r in rs])) if rs else None
+                lines.append(f"| {sc} | {_fmt(dist, '.1f')} | {_fmt(slip, '.2f')} | "
+                             + " | ".join(_fmt(d.get(m, {}).get("error_m", {}).get("mean"), ".4f") for m in ms) + " |")
         nm = od.get("slip_naming")
         if nm:
             lines.append("")

@@ -201,3 +201,10 @@ def test_substep_rates():
             "  plant, counts only (SIL)        :    1818943 substeps/s   549.8 ns/substep\n"
             "  baseline, rigid body only       :   10627923 substeps/s    94.1 ns/substep\n")
     assert bench.substep_rates(text) == {"plant, counts only (SIL)": 1818943.0, "baseline, rigid body only": 10627923.0}
+
+
+def test_cli_rejects_bad_seed_count(capsys):
+    from mecanav import cli
+
+    assert cli.main(["bench", "--seeds", "0", "--only", "compute"]) == 2
+    assert "--seeds" in capsys.readouterr().err
