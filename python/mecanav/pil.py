@@ -128,7 +128,14 @@ def run_harness(settings: dict[str, Any], workdir: "str | Path", *, host_script:
 
 # Controller modes the firmware implements (nested loops; the odometry mode is the host's choice,
 # mapped as the SIL maps them so that the two runs compare like with like).
-ODOM_MODES = {"nested": 1, "nested-slip-paper": 2, "nested-slip": 3}  # mn_odom_mode_t
+def _modes() -> dict[str, int]:
+    from ._native import lib
+
+    return {"nested": int(lib.MN_ODOM_LSQ_GYRO), "nested-slip-paper": int(lib.MN_ODOM_PAPER_TRIPLET),
+            "nested-slip": int(lib.MN_ODOM_SLIP_ID)}
+
+
+ODOM_MODES = _modes()  # mn_odom_mode_t per controller mode, as sil.c maps them
 ROUTE_T_S = 0.5
 """Harness time at which the host sends the route and starts: the chips boot, the slaves' first
 status frames arrive and the master initialises its odometry well before (a few ticks). The
@@ -138,7 +145,26 @@ TRUTH_PERIOD_S = 0.005
 
 # What the firmware knows at compile time (firmware/master/master_config.h): a scenario asking for
 # other limits runs with these and the run's info says so.
-FIRMWARE_SPEEDS = {"v_max_mps": 2.0, "a_max_mps2": 2.0, "omega_max_radps": 3.0, "alpha_max_radps2": 6.0}
+_FW_SPEED_MACROS = {"v_max_mps": "MST_VMAX_MPS", "a_max_mps2": "MST_AMAX_MPS2",
+                    "omega_max_radps": "MST_OMEGA_MAX_RADPS", "alpha_max_radps2": "MST_ALPHA_MAX_RADPS2"}
+
+
+def firmware_speeds(config_h: Path | None = None) -> dict[str, float]:
+    """The speed limits compiled into the master firmware, read from master_config.h (empty when
+    the file or a macro is missing)."""
+    import re
+
+    path = config_h or REPO_ROOT / "firmware" / "master" / "master_config.h"
+    try:
+        text = path.read_text()
+    except OSError:
+        return {}
+    out = {}
+    for key, macro in _FW_SPEED_MACROS.items():
+        mt = re.search(rf"#define\s+{macro}\s+([0-9.eE+-]+)f?", text)
+        if mt:
+            out[key] = float(mt.group(1))
+    return out
 
 
 def _proto():
@@ -147,9 +173,50 @@ def _proto():
     return protocol
 
 
-def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S) -> list[tuple[float, bytes]]:
+def host_commands(entries: Any) -> list[tuple[float, str, dict[str, Any]]]:
+    """Scenario ``[[pil.host]]`` entries -> (t_s after the route start, message type, fields).
+
+    Each entry: ``t_s`` and ``type`` = "stop", "start" (optional ``mode``), "set_goal" (``goal`` =
+    [x, y, theta]), "set_waypoints" (``waypoints``) or "set_telemetry" (``period_ms``)."""
+    from .errors import InputError
+
+    out = []
+    if entries is None:
+        return out
+    if not isinstance(entries, list):
+        raise InputError("pil.host", entries, "an array of tables [[pil.host]]")
+    for i, e in enumerate(entries):
+        key = f"pil.host[{i}]"
+        if not isinstance(e, dict) or "t_s" not in e or "type" not in e:
+            raise InputError(key, e, "a table with t_s and type")
+        t = e["t_s"]
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or t < 0:
+            raise InputError(f"{key}.t_s", t, "a time >= 0 s after the route start")
+        typ = e["type"]
+        extra = {k: v for k, v in e.items() if k not in ("t_s", "type")}
+        if typ == "stop" and not extra:
+            out.append((float(t), "stop", {}))
+        elif typ == "start" and set(extra) <= {"mode"}:
+            m = extra.get("mode", "nested-slip")
+            if m not in ODOM_MODES:
+                raise InputError(f"{key}.mode", m, "one of " + ", ".join(ODOM_MODES))
+            out.append((float(t), "start", {"odom_mode": ODOM_MODES[m]}))
+        elif typ == "set_goal" and set(extra) == {"goal"}:
+            out.append((float(t), "set_goal", {"goal": tuple(float(v) for v in extra["goal"])}))
+        elif typ == "set_waypoints" and set(extra) == {"waypoints"}:
+            out.append((float(t), "set_waypoints", {"wp": [tuple(float(v) for v in w) for w in extra["waypoints"]]}))
+        elif typ == "set_telemetry" and set(extra) == {"period_ms"}:
+            out.append((float(t), "set_telemetry", {"period_ms": int(extra["period_ms"])}))
+        else:
+            raise InputError(key, e, "type stop | start [mode] | set_goal goal | set_waypoints waypoints | "
+                             "set_telemetry period_ms")
+    return out
+
+
+def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S,
+                    extra: list[tuple[float, str, dict[str, Any]]] | None = None) -> list[tuple[float, bytes]]:
     """The scripted host session of a scenario: telemetry on, the route, start (with the odometry
-    mode), as ``mecanav connect`` would send them."""
+    mode), as ``mecanav connect`` would send them; then the scenario's ``[[pil.host]]`` commands."""
     P = _proto()
     wps = [tuple(map(float, w)) for w in sc.waypoints]
     msgs = [
@@ -157,6 +224,8 @@ def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S) -> list[tuple[f
         (t_route_s - 0.01, P.encode(P.Message("set_waypoints", 1, {"wp": wps}))),
         (t_route_s, P.encode(P.Message("start", 2, {"odom_mode": ODOM_MODES[mode]}))),
     ]
+    for k, (t, typ, fields) in enumerate(extra or []):
+        msgs.append((t_route_s + t, P.encode(P.Message(typ, (3 + k) & 0xFF, fields))))
     # a leading 0x00 resynchronises the master's decoder (protocol.h: empty frames are ignored)
     return [(t, b"\x00" + b) for t, b in msgs]
 
@@ -407,8 +476,9 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
 
     sc, extra = load_scenario(scenario)
     for k in extra:
-        if k != "faults":
-            raise InputError(f"pil.{k}", extra[k], "the table pil.faults", "unknown key")
+        if k not in ("faults", "host"):
+            raise InputError(f"pil.{k}", extra[k], "the tables pil.faults and [[pil.host]]", "unknown key")
+    cmds = host_commands(extra.get("host"))
     m = mode or sc.mode
     if m not in ODOM_MODES:
         raise InputError("mode", m, "a mode the firmware implements: " + ", ".join(ODOM_MODES),
@@ -432,17 +502,18 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         settings = scenario_settings(sc, m, sc.seed, wd, fw)
         settings.update(fault_keys)
         t0 = time.perf_counter()
-        h = run_harness(settings, wd, host_script=host_script_for(sc, m), timeout_s=timeout_s)
+        h = run_harness(settings, wd, host_script=host_script_for(sc, m, extra=cmds), timeout_s=timeout_s)
         wall = time.perf_counter() - t0
         msgs, dec = decode_host(h.host_rx)
         log = _log_from(h, msgs, ROUTE_T_S)
         log.pop("_flags")
         rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
         res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=m, seed=sc.seed, wall_time_s=wall)
-        speeds = {k: float(sc.data["speeds"][k]) for k in FIRMWARE_SPEEDS}
+        fw_speeds = firmware_speeds()
+        speeds = {k: float(sc.data["speeds"][k]) for k in fw_speeds}
         res.info["pil"] = firmware_report(h, msgs, dec, ROUTE_T_S)
-        res.info["pil"]["speeds_used"] = dict(FIRMWARE_SPEEDS)
-        res.info["pil"]["speeds_differ_from_scenario"] = speeds != FIRMWARE_SPEEDS
+        res.info["pil"]["speeds_used"] = fw_speeds
+        res.info["pil"]["speeds_differ_from_scenario"] = speeds != fw_speeds
         res.info["pil"]["route_t_s"] = ROUTE_T_S
         res.info["pil"]["harness_summary"] = h.summary
         return res
