@@ -9,14 +9,17 @@ Four groups, each a key of ``bench/results.json``:
     heading, as FRC teams use it), the paper's triplet rule and mecanav's slip identifier. The
     error of a run is the distance between the estimator's final position and the plant's true
     final position. Reported per method: ``error_m`` {mean, std (sample, ddof=1), n} and
-    ``ratio_vs_wpilib`` (mean error / WPILib's mean error on the same runs).
+    ``ratio_vs_wpilib`` (mean error / WPILib's mean error on the same runs); also per scenario,
+    the diagnostic ``oracle-triplet`` (a perfect single-wheel namer) and the identifier's naming
+    against the plant's true slip (``slip_naming``).
 ``tracking``
     Path following at 0.5, 1.5 and 2.0 m/s: mecanav's position controller vs WPILib's
     ``HolonomicDriveController`` fed by a ``TrapezoidProfile``-timed trajectory, both driving the
     same plant through the same RPM loops at the same rate.
 ``compute``
     Host time per odometry update per mode (the C bench, and through Python), next to
-    robotpy-wpimath's update in the same process; AVR cycles from ``build/cycles.json``.
+    robotpy-wpimath's update in the same process; callgrind instruction counts of both; AVR
+    cycles from ``build/cycles.json``.
 ``sim``
     Plant substeps per second, SIL and PIL real-time factors.
 
@@ -36,7 +39,7 @@ import re
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Mapping, Sequence
 
@@ -586,17 +589,6 @@ def _interleaved(fns: Mapping[str, Callable[[int], object]], n: int, rounds: int
             for i in range(n):
                 fn(i)
             best[k] = min(best[k], (clock() - t0) / n)
-    return best
-
-
-def _time_loop(fn: Callable[[int], object], n: int, repeats: int = 5) -> float:
-    """Best-of-``repeats`` seconds per call of fn(i) over n calls (best = least disturbed by load)."""
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter_ns()
-        for i in range(n):
-            fn(i)
-        best = min(best, (time.perf_counter_ns() - t0) / n)
     return best
 
 
@@ -1516,10 +1508,10 @@ def pil_rtf(sil_res: dict, scenario: str = "straight", timeout_s: float = 240) -
     exe = str(Path(sys.executable).with_name("mecanav"))
     if not Path(exe).exists():
         exe = shutil.which("mecanav") or exe
-    try:
-        from .commands import pil as _pil  # noqa: F401
-    except ImportError as exc:
-        return {"unavailable": f"mecanav pil not present ({exc})"}
+    import importlib.util
+
+    if importlib.util.find_spec("mecanav.commands.pil") is None:
+        return {"unavailable": "mecanav pil not present"}
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         scen_path = ROOT / "scenarios" / f"{scenario}.toml"
