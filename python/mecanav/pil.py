@@ -95,7 +95,7 @@ def read_truth(path: Path) -> dict[str, np.ndarray]:
 
 
 def run_harness(settings: dict[str, Any], workdir: "str | Path", *, host_script: list[tuple[float, bytes]] | None = None,
-                timeout_s: float = 600.0, check: bool = True) -> HarnessRun:
+                timeout_s: float = 600.0, check: bool = True, show_output: bool = False) -> HarnessRun:
     """Run build/pil/mecanav-pil with ``settings`` in ``workdir``.
 
     The output files (truth.csv, host.log, summary.json) are placed in workdir unless the settings
@@ -114,7 +114,11 @@ def run_harness(settings: dict[str, Any], workdir: "str | Path", *, host_script:
     s.update(settings)
     cfg = wd / "pil.cfg"
     write_settings(cfg, s)
-    proc = subprocess.run([str(exe), str(cfg)], cwd=wd, capture_output=True, text=True, timeout=timeout_s)
+    if show_output:  # interactive (pty): the user sees the pty path and the RTF line as they come
+        proc = subprocess.run([str(exe), str(cfg)], cwd=wd, stderr=subprocess.PIPE, text=True, timeout=timeout_s)
+        proc.stdout = ""
+    else:
+        proc = subprocess.run([str(exe), str(cfg)], cwd=wd, capture_output=True, text=True, timeout=timeout_s)
     if check and proc.returncode != 0:
         raise MecanavError(f"mecanav-pil failed ({proc.returncode}): {proc.stderr.strip()[-2000:]}")
     summary = json.loads(Path(s["out.summary"]).read_text()) if Path(s["out.summary"]).exists() else {}
@@ -458,7 +462,7 @@ def load_scenario(source) -> tuple[Any, dict[str, Any]]:
 
 def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
         workdir: "str | Path | None" = None, faults: dict[str, Any] | None = None,
-        firmware: dict[str, Path] | None = None, timeout_s: float = 900.0):
+        firmware: dict[str, Path] | None = None, timeout_s: float = 900.0, pty: bool = False):
     """Run one scenario on the product firmware in the co-simulation; returns a RunResult.
 
     The log has the SIL's columns (one row per telemetry message, 100 Hz): the true state from the
@@ -467,6 +471,8 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     holds the firmware's reports, the loop measurements, the failsafe timings and the link
     counters; ``metrics["sim_realtime_factor"]`` is the harness's.
     Faults: ``faults`` dict or the scenario's ``[pil.faults]`` table (see :func:`fault_settings`).
+    ``pty=True``: no scripted host; the master's USART0 is a pseudo-terminal (its path is printed)
+    for ``mecanav connect``, the run is paced to real time, and the log starts at power-up.
     """
     import tempfile
 
@@ -502,19 +508,25 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         settings = scenario_settings(sc, m, sc.seed, wd, fw)
         settings.update(fault_keys)
         t0 = time.perf_counter()
-        h = run_harness(settings, wd, host_script=host_script_for(sc, m, extra=cmds), timeout_s=timeout_s)
+        if pty:
+            settings.update({"host": "pty", "realtime": 1, "host.pty_path_file": wd / "pty_path"})
+            h = run_harness(settings, wd, timeout_s=timeout_s + settings["duration_s"], show_output=True)
+            t_route = 0.0
+        else:
+            h = run_harness(settings, wd, host_script=host_script_for(sc, m, extra=cmds), timeout_s=timeout_s)
+            t_route = ROUTE_T_S
         wall = time.perf_counter() - t0
         msgs, dec = decode_host(h.host_rx)
-        log = _log_from(h, msgs, ROUTE_T_S)
+        log = _log_from(h, msgs, t_route)
         log.pop("_flags")
         rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
         res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=m, seed=sc.seed, wall_time_s=wall)
         fw_speeds = firmware_speeds()
         speeds = {k: float(sc.data["speeds"][k]) for k in fw_speeds}
-        res.info["pil"] = firmware_report(h, msgs, dec, ROUTE_T_S)
+        res.info["pil"] = firmware_report(h, msgs, dec, t_route)
         res.info["pil"]["speeds_used"] = fw_speeds
         res.info["pil"]["speeds_differ_from_scenario"] = speeds != fw_speeds
-        res.info["pil"]["route_t_s"] = ROUTE_T_S
+        res.info["pil"]["route_t_s"] = t_route
         res.info["pil"]["harness_summary"] = h.summary
         return res
     finally:

@@ -26,6 +26,9 @@ def add_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-mcap", action="store_true", help="skip the MCAP file")
+    p.add_argument("--pty", action="store_true",
+                   help="no scripted route: expose the master's host UART as a pseudo-terminal (path printed) "
+                        "for `mecanav connect`, run in real time for the scenario's duration")
 
 
 def run(args) -> int:
@@ -40,7 +43,7 @@ def run(args) -> int:
     out = outputs.check_destination(args.out)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="mecanav-pil-") as wd:
-        result = pil.run(args.scenario, mode=args.mode, seed=args.seed, workdir=wd)
+        result = pil.run(args.scenario, mode=args.mode, seed=args.seed, workdir=wd, pty=args.pty)
         t_run = time.perf_counter() - t0
         info = outputs.run_info(result, mode=args.mode, seed=args.seed, source=args.scenario)
         info["runner"] = "pil"
