@@ -1,8 +1,8 @@
 /*
  * bench_plant.c - plant substeps per second on one core (issue 3 goal: >= 1,000,000, i.e. >= 100x
  * real time at a 10 kHz step), with the ratio to a baseline measured in the same run: a bare
- * planar rigid body (the plant's chassis update alone, four constant wheel forces, semi-implicit
- * Euler) over the same number of substeps. The scenario is a drive with a slip patch, at the SIL's
+ * planar rigid body (the plant's chassis update alone, four constant wheel forces, the same
+ * Euler scheme) over the same number of substeps. The scenario is a drive with a slip patch, at the SIL's
  * 10 kHz step (2 substeps of 50 us each).
  */
 #define _POSIX_C_SOURCE 199309L

@@ -515,7 +515,8 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
             encoder_levels(en->count, &en->a, &en->b);
         }
     }
-    /* chassis: semi-implicit Euler, forces rotated to the field with the substep's heading */
+    /* chassis: explicit Euler for velocities, mean velocity for positions; forces rotated to the
+     * field with the substep's heading */
     double fxf = c * fx - s * fy, fyf = s * fx + c * fy;
     double vx1 = vx + fxf / m * h, vy1 = vy + fyf / m * h;
     double w1 = w + tz / q->yaw_inertia_kgm2 * h;

@@ -24,7 +24,8 @@
  *
  * Integration: mnp_step(dt) runs ceil(dt / substep_s) equal substeps; in each one the motor
  * current is advanced with the exact solution of L di/dt = v - R i - e (stable for any step),
- * the mechanical states with semi-implicit (symplectic) Euler and midpoint work accounting.
+ * velocities by explicit Euler with the forces of the substep's start, positions and angles
+ * with the mean of the old and new velocity, work terms with the same mean velocities.
  * No allocation, no global state, deterministic for a seed and a sequence of inputs and dts.
  *
  * The structs below are public so that C and Python can read the outputs directly; treat every

@@ -584,7 +584,7 @@ static void test_gyro_quantisation_and_range(void **state)
 
 /*
  * Substep convergence: the slip-limited acceleration run at the default 50 us substep and at
- * 12.5 us agrees to 0.1 % in speed and 1 mm in position after 0.3 s (the semi-implicit scheme is
+ * 12.5 us agrees to 0.1 % in speed and 1 mm in position after 0.3 s (the scheme is
  * first order; docs/plant.md "Integration").
  */
 static void test_substep_convergence(void **state)
