@@ -257,6 +257,7 @@ class SlipVerdict:
     slip_wheel: int
     evidence: str
     slip_radps: float
+    pair_discrepancy_radps: tuple
     chassis: tuple
 
 
@@ -303,6 +304,7 @@ class SlipIdentifier:
             slip_wheel=int(v.slip_wheel),
             evidence=EVIDENCE.get(int(v.evidence), str(int(v.evidence))),
             slip_radps=v.slip_radps,
+            pair_discrepancy_radps=tuple(v.pair_discrepancy_radps),
             chassis=(v.chassis.vx_mps, v.chassis.vy_mps, v.chassis.omega_radps),
         )
 

@@ -87,3 +87,30 @@ def test_identifier_names_wheel_when_torques_agree(v, a, k, mag):
     assert verdict.slip_radps == pytest.approx(slip, abs=1e-9)
     assert np.allclose(verdict.chassis, v, atol=1e-9)
 
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5)),
+       st.tuples(st.floats(-6, 6), st.floats(-6, 6), st.floats(-12, 12)),
+       st.sampled_from([0, 3]), st.sampled_from([1, 2]), st.floats(1.5, 8.0), st.floats(1.5, 8.0))
+def test_one_slip_per_diagonal_pair(v, a, ka, kb, mag_a, mag_b):
+    """One wheel slipping in each diagonal pair at once (e.g. both front wheels, or one side): with
+    the gyro each pair is judged on its own; when each pair is driven in one sense both wheels are
+    named and the chassis speed is recovered exactly."""
+    kin = Kinematics.mecanum(LX, LY, R)
+    demand = kin.inverse(a)
+    for k in (ka, kb):
+        p = PARTNER[k]
+        assume(demand[k] * demand[p] > 0 and min(abs(demand[k]), abs(demand[p])) > 5.0)
+    wg = kin.inverse(v)
+    w = wg.copy()
+    w[ka] += math.copysign(mag_a, demand[ka])
+    w[kb] += math.copysign(mag_b, demand[kb])
+    assume(np.max(np.abs(w)) < 0.9 * slip_synth.W_FREE)
+    current = np.clip(demand / np.max(np.abs(demand)), -1, 1)
+    duty = np.clip(w / slip_synth.W_FREE + slip_synth.RI_OVER_V * current, -1, 1)
+    assume(np.all(np.abs(duty - w / slip_synth.W_FREE) > 0.05))
+    verdict = SlipIdentifier(kin).update(w, gyro_rate_radps=v[2], motor_cmd=duty)
+    assert verdict.slip_mask == (1 << ka) | (1 << kb)
+    assert np.allclose(verdict.chassis, v, atol=1e-9)
+    assert sorted(abs(x) for x in verdict.pair_discrepancy_radps) == pytest.approx(sorted([mag_a, mag_b]), abs=1e-9)

@@ -89,7 +89,9 @@ typedef struct mn_odom_report {
     mn_real_t gyro_mismatch_radps[MN_WHEEL_COUNT]; /* triplet_omega - gyro (0 without gyro) */
     uint8_t slip_mask;                             /* bit k: wheel k judged slipping */
     int8_t slip_wheel;                             /* wheel named slipping 0..3, or -1 */
-    int8_t triplet_used;                           /* wheel excluded from the translation, -1 = all four */
+    int8_t triplet_used;                           /* wheel excluded from the translation, -1 = all four
+                                                      (slip-id with two named wheels: the one with the
+                                                      larger slip; slip_mask has both) */
     uint8_t evidence;                              /* mn_slip_evidence_t (MN_ODOM_SLIP_ID mode) */
     uint8_t mode_used;                             /* mode actually applied (fallback without gyro) */
     bool gyro_used;                                /* heading came from the gyro */
