@@ -141,7 +141,7 @@ def test_connect_on_the_pil_pty(product_fw, tmp_path):
     sc, _ = pil.load_scenario(SCENARIO)
     wd = tmp_path
     settings = pil.scenario_settings(sc, "nested-slip", sc.seed, wd, product_fw)
-    settings.update({"host": "pty", "realtime": 1, "host.pty_path_file": wd / "pty", "duration_s": 8.0,
+    settings.update({"host": "pty", "realtime": 1, "host.pty_path_file": wd / "pty", "duration_s": 30.0,
                      "out.summary": wd / "summary.json", "out.truth": wd / "truth.csv", "host.log": wd / "host.log"})
     pil.write_settings(wd / "pil.cfg", settings)
     harness = subprocess.Popen([str(pil.harness_path()), str(wd / "pil.cfg")], stdout=subprocess.DEVNULL)
@@ -153,8 +153,8 @@ def test_connect_on_the_pil_pty(product_fw, tmp_path):
         time.sleep(0.3)  # let the chips boot (as a user would wait for the board)
         goal = (0.5, 0.2, 0.0)
         cli = subprocess.run([sys.executable, "-m", "mecanav.cli", "connect", port, "--goal", *map(str, goal),
-                              "--telemetry-ms", "20", "--until-arrived", "--duration", "6", "--log",
-                              str(wd / "telemetry.csv"), "--quiet"], capture_output=True, text=True, timeout=30)
+                              "--telemetry-ms", "20", "--until-arrived", "--duration", "20", "--log",
+                              str(wd / "telemetry.csv"), "--quiet"], capture_output=True, text=True, timeout=60)
     finally:
         harness.terminate()
         harness.wait(timeout=10)

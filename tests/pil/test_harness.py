@@ -196,3 +196,13 @@ def test_pty_host_link(test_fw, tmp_path):
     assert truth["x_m"][-1] > 0.05  # the duty command reached the wheels
     # real-time pacing: 1.5 s simulated take at least ~1.5 s
     assert summary["wall_time_s"] >= 1.4
+
+
+def test_deterministic_for_a_seed(test_fw, tmp_path):
+    """Same settings and seed -> byte-identical truth and host logs (no wall clock, no threads)."""
+    script = [(0.02, duty_cmd(300, -200, 100, 250))]
+    runs = [pil.run_harness(base(test_fw, duration_s=0.4), tmp_path / f"r{i}", host_script=script) for i in range(2)]
+    assert (runs[0].workdir / "truth.csv").read_bytes() == (runs[1].workdir / "truth.csv").read_bytes()
+    assert runs[0].host_rx == runs[1].host_rx
+    other = pil.run_harness(base(test_fw, duration_s=0.4, seed=4), tmp_path / "r_other", host_script=script)
+    assert (other.workdir / "truth.csv").read_bytes() != (runs[0].workdir / "truth.csv").read_bytes()
