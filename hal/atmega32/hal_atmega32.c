@@ -36,8 +36,9 @@ void hal_init(void)
     /* Thermal flags PA2/PA3: inputs with pull-ups. Markers/LED PC0/PC1: outputs, low. */
     PORTA = (uint8_t)((1u << HAL_SLV_M0_THERMAL_BIT) | (1u << HAL_SLV_M1_THERMAL_BIT));
     DDRA = 0;
+    EEDR = 0; /* encoder x1-mode flags (encoder_isr.S) */
     PORTC = 0;
-    DDRC = (uint8_t)((1u << HAL_SLV_MARK_RPM_BIT) | (1u << HAL_SLV_MARK_PID_BIT) | (1u << HAL_SLV_LED_BIT));
+    DDRC = (uint8_t)((1u << HAL_SLV_MARK_RPM_BIT) | (1u << HAL_SLV_MARK_LINK_BIT) | (1u << HAL_SLV_LED_BIT));
 
     /* Timer1: mode 14 (WGM13:10 = 1110), prescaler 1, outputs disconnected until driven. */
     ICR1 = HAL_SLV_PWM_TOP;
@@ -46,8 +47,13 @@ void hal_init(void)
     TCCR1A = (uint8_t)(1u << WGM11);
     TCCR1B = (uint8_t)((1u << WGM13) | (1u << WGM12) | (1u << CS10));
 
-    /* Encoders: INT0 and INT1 on any logical change (ISCn1:0 = 01). Enabled by hal_irq_enable. */
+    /* Encoders: INT0 and INT1 on any logical change (ISCn1:0 = 01, x2 decoding) or on the rising
+     * edge only (ISCn1:0 = 11, x1: the same handler counts A != B = B low = forward). */
+#if HAL_SLV_ENC_DECODING == 2
     MCUCR = (uint8_t)((MCUCR & 0xF0u) | (1u << ISC00) | (1u << ISC10));
+#else
+    MCUCR = (uint8_t)((MCUCR & 0xF0u) | (1u << ISC01) | (1u << ISC00) | (1u << ISC11) | (1u << ISC10));
+#endif
     GIFR = (uint8_t)((1u << INTF0) | (1u << INTF1));
 }
 
@@ -92,7 +98,7 @@ void hal_mark(uint8_t marker, bool on)
     if (marker == 0) {
         bit = (uint8_t)(1u << HAL_SLV_MARK_RPM_BIT);
     } else if (marker == 1) {
-        bit = (uint8_t)(1u << HAL_SLV_MARK_PID_BIT);
+        bit = (uint8_t)(1u << HAL_SLV_MARK_LINK_BIT);
     } else {
         return;
     }
@@ -135,10 +141,14 @@ void hal_uart_init(uint8_t port, uint32_t baud)
     UCSRB = (uint8_t)((1u << RXCIE) | (1u << RXEN) | (1u << TXEN));
 }
 
+/* Both UART handlers re-enable interrupts as soon as their flag is cleared (reading UDR clears
+ * RXC; masking UDRIE stops UDRE), so that an encoder edge waits at most ~20 cycles for them:
+ * the encoder handlers' latency bounds the highest edge rate (see docs/firmware.md). */
 ISR(USART_RXC_vect)
 {
     uint8_t status = UCSRA;
     uint8_t byte = UDR;
+    sei();
     uint8_t next = (uint8_t)((rx_head + 1u) & (RX_SIZE - 1u));
     if ((status & ((1u << FE) | (1u << DOR))) || next == rx_tail) {
         rx_errors++;
@@ -150,12 +160,15 @@ ISR(USART_RXC_vect)
 
 ISR(USART_UDRE_vect)
 {
+    UCSRB &= (uint8_t)~(1u << UDRIE);
+    sei();
     if (tx_tail == tx_head) {
-        UCSRB &= (uint8_t)~(1u << UDRIE);
         return;
     }
     UDR = tx_buf[tx_tail];
     tx_tail = (uint8_t)((tx_tail + 1u) & (TX_SIZE - 1u));
+    cli();
+    UCSRB |= (uint8_t)(1u << UDRIE);
 }
 
 bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len)
@@ -173,7 +186,7 @@ bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len)
         head = (uint8_t)((head + 1u) & (TX_SIZE - 1u));
     }
     tx_head = head;
-    UCSRB |= (uint8_t)(1u << UDRIE);
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { UCSRB |= (uint8_t)(1u << UDRIE); }
     return true;
 }
 
@@ -254,6 +267,50 @@ uint8_t hal_motor_faults(void)
 #endif
 
 extern volatile int16_t hal_enc_count[HAL_MOTOR_COUNT]; /* written by the handlers */
+
+/* Adaptive decoding (x2 units throughout): rising-edge-only interrupts above X1_ON counts per ms,
+ * back to every edge below X1_OFF. At speed the direction cannot dither, so x1 loses nothing;
+ * at low speed x2 keeps counting right when the shaft oscillates about an edge. */
+#define X1_ON_CPMS 24  /* ~9.8 rad/s of the wheel, 24 000 edges/s */
+#define X1_OFF_CPMS 16
+
+void hal_encoder_speed_hint(uint8_t motor, int16_t counts_per_ms)
+{
+#if HAL_SLV_ENC_DECODING == 2
+    static int8_t last_dir[HAL_MOTOR_COUNT] = {1, 1};
+    if (motor >= HAL_MOTOR_COUNT) {
+        return;
+    }
+    uint8_t mode = (uint8_t)(1u << motor), req = (uint8_t)(1u << (motor + 2));
+    int16_t a = counts_per_ms < 0 ? (int16_t)-counts_per_ms : counts_per_ms;
+    if (counts_per_ms != 0) {
+        last_dir[motor] = counts_per_ms > 0 ? 1 : -1;
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        uint8_t e = EEDR;
+        bool x1 = (e & mode) != 0;
+        bool want = x1 ? (a >= X1_OFF_CPMS) : (a > X1_ON_CPMS);
+        if (x1 && a == 0) {
+            /* Stopped while still x1 (a stop too quick for a rising edge to carry the request):
+             * switch here. With A low the x1 count lags x2 by the last falling edge. */
+            uint8_t a_mask = (uint8_t)(1u << (motor ? HAL_SLV_ENC1_A_BIT : HAL_SLV_ENC0_A_BIT));
+            if (!(PIND & a_mask)) {
+                hal_enc_count[motor] = (int16_t)(hal_enc_count[motor] + last_dir[motor]);
+            }
+            MCUCR &= (uint8_t)~(1u << (motor ? ISC11 : ISC01));
+            GIFR = (uint8_t)(1u << (motor ? INTF1 : INTF0));
+            EEDR = (uint8_t)(e & ~(mode | req));
+        } else {
+            /* the handler applies the request (encoder_isr.S); withdraw it if no longer wanted */
+            EEDR = want != x1 ? (uint8_t)(e | req) : (uint8_t)(e & ~req);
+        }
+    }
+#else
+    (void)motor;
+    (void)counts_per_ms;
+#endif
+}
 
 void hal_encoder_read(int16_t counts[HAL_MOTOR_COUNT])
 {
