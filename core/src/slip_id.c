@@ -448,7 +448,7 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
              * it must have the sign of wheel c's torque. Agreement +1, unknown 0, contradiction -1;
              * a unique best agreement names the wheel. */
             int best_agree = -2, n_best = 0, torque_pick = -1;
-            mn_real_t best_mag = 0;
+            mn_real_t best_mag = 0, second_mag = 0;
             for (int c = 0; c < MN_WHEEL_COUNT; c++) {
                 if (vp->candidate_mask & (1u << c)) {
                     mn_real_t s = vp->residual_radps * sid->inv_null[c];
@@ -460,20 +460,34 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
                         n_best = 1;
                         torque_pick = c;
                         best_mag = mag;
+                        second_mag = 0;
                     } else if (agree == best_agree) {
                         n_best++;
                         if (mag > best_mag) {
+                            second_mag = best_mag;
                             best_mag = mag;
                             torque_pick = c;
+                        } else if (mag > second_mag) {
+                            second_mag = mag;
                         }
                     }
                 }
             }
-            if (obs->motor_cmd_valid && (n_best == 1 || best_agree > 0)) {
-                /* unique best agreement, else (several agree) the wheel pushed hardest */
+            const int torque_alike = obs->motor_cmd_valid && n_best > 1 && best_agree > 0 &&
+                                     !(best_mag > MN_SLIP_TORQUE_RATIO * second_mag);
+            if (obs->motor_cmd_valid && (n_best == 1 || (best_agree > 0 && !torque_alike))) {
+                /* unique best agreement, else (several agree) the wheel pushed clearly hardest */
                 vp->evidence = n_best == 1 ? MN_SLIP_EV_TORQUE : MN_SLIP_EV_TORQUE_MAG;
                 named = torque_pick;
                 strong = 1;
+            } else if (torque_alike) {
+                /* as in the pairwise rule: keep the recent decision or name none */
+                if (sid->hold_left > 0 && sid->last_wheel >= 0 && (vp->candidate_mask & (1u << sid->last_wheel))) {
+                    named = sid->last_wheel;
+                    vp->evidence = MN_SLIP_EV_HISTORY;
+                } else {
+                    vp->evidence = MN_SLIP_EV_NO_INFO;
+                }
             } else if (obs->setpoint_valid) {
                 /* Cue 2: the RPM loop drives a wheel that lost grip to its setpoint while the
                  * gripping wheels lag under load: the slipping wheel is the candidate closest to

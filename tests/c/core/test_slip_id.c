@@ -206,6 +206,49 @@ static void test_torque_magnitude(void **state)
     }
 }
 
+/* A layout without parallel diagonal pairs: the single-slip rule, where the gyro alone names the
+ * wheel (only the triplet without it matches). */
+static void test_general_layout_gyro_names_wheel(void **state)
+{
+    (void)state;
+    const mn_wheel_geom_t g[4] = {
+        {0.30, 0.21, 0.1, -0.7, 0.05},
+        {0.28, -0.26, -0.05, 0.8, 0.06},
+        {-0.25, 0.24, 0.0, 0.6, 0.05},
+        {-0.31, -0.2, 0.2, -0.75, 0.055},
+    };
+    mn_kinematics_t kin;
+    assert_int_equal(mn_kin_init(&kin, g), MN_OK);
+    mn_slip_config_t cfg;
+    mn_slip_config_default(&cfg);
+    /* this layout is close to an X: FR's and RL's triplets differ by only ~0.026 rad/s under an
+     * 8 rad/s slip, so the gyro must be trusted to better than that (an exact gyro here) */
+    cfg.gyro_tolerance_radps = 0.01;
+    mn_slip_id_t sid;
+    assert_int_equal(mn_slip_id_init(&sid, &kin, &cfg), MN_OK);
+    assert_false(sid.pairwise);
+    const mn_chassis_speeds_t ch = {0.8, -0.3, 0.5};
+    for (int k = 0; k < 4; k++) {
+        mn_wheel_speeds_t w;
+        assert_int_equal(mn_kin_inverse(&kin, &ch, &w), MN_OK);
+        mn_slip_obs_t o;
+        memset(&o, 0, sizeof o);
+        for (int i = 0; i < 4; i++) {
+            o.wheel_radps[i] = w.w_radps[i] + (i == k ? 8.0 : 0.0);
+        }
+        o.gyro_valid = true;
+        o.gyro_rate_radps = ch.omega_radps;
+        mn_slip_verdict_t v;
+        assert_int_equal(mn_slip_id_reset(&sid), MN_OK);
+        assert_int_equal(mn_slip_id_update(&sid, &kin, &o, &v), MN_OK);
+        assert_int_equal(v.slip_wheel, k);
+        assert_int_equal(v.evidence, MN_SLIP_EV_GYRO);
+        assert_near(v.chassis.vx_mps, ch.vx_mps, 1e-9);
+        assert_near(v.chassis.vy_mps, ch.vy_mps, 1e-9);
+        assert_near(v.chassis.omega_radps, ch.omega_radps, 1e-9);
+    }
+}
+
 static void test_bad_input(void **state)
 {
     (void)state;
@@ -249,6 +292,7 @@ int main(void)
         cmocka_unit_test(test_tracking_cue),
         cmocka_unit_test(test_history),
         cmocka_unit_test(test_two_pairs),
+        cmocka_unit_test(test_general_layout_gyro_names_wheel),
         cmocka_unit_test(test_torque_magnitude),
         cmocka_unit_test(test_bad_input),
     };
