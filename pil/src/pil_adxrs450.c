@@ -50,11 +50,11 @@ uint32_t pil_adxrs450_respond(uint32_t cmd, int16_t rate_lsb, int first_frame)
         uint32_t addr = (cmd >> 17) & 0x1FFu;
         uint16_t v = 0;
         if (addr == 0x00) {
-            v = (uint16_t)((uint16_t)rate_lsb << 0);
+            v = (uint16_t)rate_lsb; /* RATE1:RATE0 */
         } else if (addr == 0x0C) {
-            v = 0x5201;
+            v = 0x5201; /* PID1:PID0, part ID 0x52xx */
         }
-        /* response: 0111 (ST = 11 read) at 31:28 style: bits 31:29 = 011 */
+        /* read response: bits 31:29 = 011, data D15..D0 at 20:5 */
         r = (0x3u << 29) | ((uint32_t)v << 5);
         return with_parity(r);
     }

@@ -64,7 +64,7 @@ def test_pil_run_arrives_and_reports(pil_run):
     assert m["sim_realtime_factor"] > 0.3  # measured and printed; the >= 1x goal is a benchmark figure
 
 
-def test_sil_and_pil_agree(pil_run, sil_run):
+def check_agreement(sil_run, pil_run):
     s, p = sil_run.log, pil_run.log
     assert sil_run.metrics["arrived"] and pil_run.metrics["arrived"]
     d_final = math.hypot(s["x"][-1] - p["x"][-1], s["y"][-1] - p["y"][-1])
@@ -74,6 +74,16 @@ def test_sil_and_pil_agree(pil_run, sil_run):
     dth = abs((s["theta"][-1] - p["theta"][-1] + math.pi) % (2 * math.pi) - math.pi)
     assert dth <= TOL_HEADING_RAD
     assert abs(sil_run.metrics["final_error_m"] - pil_run.metrics["final_error_m"]) <= TOL_FINAL_M
+
+
+def test_sil_and_pil_agree(pil_run, sil_run):
+    check_agreement(sil_run, pil_run)
+
+
+def test_sil_and_pil_agree_with_lsq_gyro_odometry(product_fw, tmp_path):
+    """The same check in mode "nested" (least-squares translation, heading from the gyro)."""
+    sc, _ = pil.load_scenario(SCENARIO)
+    check_agreement(sil.run(sc, mode="nested"), pil.run(SCENARIO, mode="nested", workdir=tmp_path))
 
 
 def test_lost_link_brakes_within_50_ms_and_master_reports(product_fw, tmp_path):
