@@ -34,6 +34,10 @@ def add_arguments(p) -> None:
     p.add_argument("--log", default=None, help="write the telemetry to this CSV file")
     p.add_argument("--plot", action="store_true", help="live plot of the estimated path (matplotlib)")
     p.add_argument("--quiet", action="store_true", help="no telemetry lines on the terminal")
+    p.add_argument("--wait", type=float, default=None,
+                   help="seconds to wait after opening the port before sending (default: 2.0 on a real "
+                        "port, whose DTR line resets an Arduino-Mega-style board into its boot loader; "
+                        "0 on a pseudo-terminal)")
 
 
 def run(args) -> int:
@@ -44,6 +48,9 @@ def run(args) -> int:
     if args.duration is not None and args.duration <= 0:
         raise InputError("--duration", args.duration, "a time > 0 s")
     plot = LivePlot() if args.plot else None
+    wait = args.wait if args.wait is not None else (0.0 if str(args.port).startswith(("/dev/pts/", "loop://")) else 2.0)
+    if wait < 0:
+        raise InputError("--wait", args.wait, "a time >= 0 s")
 
     def show(t):
         if not args.quiet:
@@ -52,6 +59,11 @@ def run(args) -> int:
             plot(t)
 
     with HostLink(args.port, args.baud) as link:
+        if wait > 0:
+            import time
+
+            time.sleep(wait)
+            link.poll()  # drop whatever the boot loader printed
         summary = session(link, goal=args.goal, waypoints=args.waypoint, start=args.start, stop=args.stop,
                           mode=args.mode, telemetry_ms=args.telemetry_ms, duration_s=args.duration,
                           until_arrived=args.until_arrived, on_telemetry=show, log_path=args.log)
