@@ -97,7 +97,7 @@ static void on_cs(struct avr_irq_t *irq, uint32_t value, void *param)
 static void on_mosi(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     pil_adxrs450_t *g = param;
-    avr_irq_t *miso = irq - SPI_IRQ_OUTPUT + SPI_IRQ_INPUT;
+    (void)irq;
     uint8_t out = 0xFF; /* CS high: MISO floats high (pull-up) */
     if (g->cs_low) {
         if (g->byte_index < 4) {
@@ -111,8 +111,14 @@ static void on_mosi(struct avr_irq_t *irq, uint32_t value, void *param)
             out = 0x00;
         }
     }
-    avr_raise_irq(miso, out);
+    avr_raise_irq(g->irq + ADX_IRQ_MISO, out);
 }
+
+static const char *adx_irq_names[ADX_IRQ_COUNT] = {
+    [ADX_IRQ_MOSI] = "8<adxrs450.mosi",
+    [ADX_IRQ_CS] = "<adxrs450.cs",
+    [ADX_IRQ_MISO] = "8>adxrs450.miso",
+};
 
 int pil_adxrs450_init(avr_t *avr, pil_adxrs450_t *g, pil_pin_t cs)
 {
@@ -120,13 +126,19 @@ int pil_adxrs450_init(avr_t *avr, pil_adxrs450_t *g, pil_pin_t cs)
     g->avr = avr;
     g->cs = cs;
     g->cs_low = 0;
-    avr_irq_t *spi_out = avr_io_getirq(avr, AVR_IOCTL_SPI_GETIRQ(0) /* AVR_SPI_DECLARE leaves the name 0 */, SPI_IRQ_OUTPUT);
+    /* AVR_SPI_DECLARE leaves the SPI unit's name 0 (not '0') on both cores */
+    avr_irq_t *spi_out = avr_io_getirq(avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_OUTPUT);
+    avr_irq_t *spi_in = avr_io_getirq(avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_INPUT);
     avr_irq_t *cs_irq = pil_pin_irq(avr, cs);
-    if (spi_out == NULL || cs_irq == NULL) {
+    if (spi_out == NULL || spi_in == NULL || cs_irq == NULL) {
         return -1;
     }
-    avr_irq_register_notify(spi_out, on_mosi, g);
-    avr_irq_register_notify(cs_irq, on_cs, g);
+    g->irq = avr_alloc_irq(&avr->irq_pool, 0, ADX_IRQ_COUNT, adx_irq_names);
+    avr_irq_register_notify(g->irq + ADX_IRQ_MOSI, on_mosi, g);
+    avr_irq_register_notify(g->irq + ADX_IRQ_CS, on_cs, g);
+    avr_connect_irq(spi_out, g->irq + ADX_IRQ_MOSI);
+    avr_connect_irq(g->irq + ADX_IRQ_MISO, spi_in);
+    avr_connect_irq(cs_irq, g->irq + ADX_IRQ_CS);
     g->next_response = pil_adxrs450_respond(0, 0, 1);
     return 0;
 }

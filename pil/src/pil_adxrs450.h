@@ -28,8 +28,18 @@
 #include "sim_avr.h"
 #include "pil_pins.h"
 
+/* The part's pins as IRQs (simavr style), wired by pil_adxrs450_init with avr_connect_irq:
+ * SPI_IRQ_OUTPUT -> ADX_IRQ_MOSI, ADX_IRQ_MISO -> SPI_IRQ_INPUT, CS port pin -> ADX_IRQ_CS. */
+enum {
+    ADX_IRQ_MOSI = 0, /* in: one byte from the master */
+    ADX_IRQ_CS,       /* in: chip-select level (active low) */
+    ADX_IRQ_MISO,     /* out: the byte shifted back */
+    ADX_IRQ_COUNT
+};
+
 typedef struct pil_adxrs450 {
     avr_t *avr;
+    avr_irq_t *irq;             /* ADX_IRQ_COUNT IRQs */
     pil_pin_t cs;
     int cs_low;
     int byte_index;             /* 0..3 inside the current frame */

@@ -3,6 +3,11 @@
 
 #include <string.h>
 
+static const char *enc_irq_names[ENC_IRQ_COUNT] = {
+    [ENC_IRQ_OUT_A] = ">encoder.a",
+    [ENC_IRQ_OUT_B] = ">encoder.b",
+};
+
 static avr_cycle_count_t enc_timer(avr_t *avr, avr_cycle_count_t when, void *param)
 {
     pil_encoder_t *enc = param;
@@ -17,10 +22,12 @@ static avr_cycle_count_t enc_timer(avr_t *avr, avr_cycle_count_t when, void *par
         if (a != enc->a) {
             enc->a = a;
             pil_pin_drive(avr, enc->pin_a, a);
+            avr_raise_irq(enc->irq + ENC_IRQ_OUT_A, a);
         }
         if (b != enc->b) {
             enc->b = b;
             pil_pin_drive(avr, enc->pin_b, b);
+            avr_raise_irq(enc->irq + ENC_IRQ_OUT_B, b);
         }
         enc->edges_out++;
     }
@@ -38,6 +45,7 @@ int pil_encoder_init(avr_t *avr, pil_encoder_t *enc, pil_pin_t pin_a, pil_pin_t 
     enc->pin_b = pin_b;
     enc->a = a;
     enc->b = b;
+    enc->irq = avr_alloc_irq(&avr->irq_pool, 0, ENC_IRQ_COUNT, enc_irq_names);
     if (pil_pin_drive(avr, pin_a, a) != 0 || pil_pin_drive(avr, pin_b, b) != 0) {
         return -1;
     }

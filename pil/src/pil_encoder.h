@@ -18,10 +18,19 @@
 #include "sim_irq.h"
 #include "pil_pins.h"
 
+/* Output IRQs (simavr style) carrying the two channel levels as they change, for tracing (VCD) or
+ * other listeners; the pins themselves are driven through the port (see above). */
+enum {
+    ENC_IRQ_OUT_A = 0,
+    ENC_IRQ_OUT_B,
+    ENC_IRQ_COUNT
+};
+
 enum { PIL_ENC_QUEUE = 8192 }; /* edges; > 2 plant steps at 4 m/s with 1 ms steps */
 
 typedef struct pil_encoder {
     avr_t *avr;
+    avr_irq_t *irq;                 /* ENC_IRQ_COUNT IRQs */
     pil_pin_t pin_a, pin_b;
     struct { avr_cycle_count_t cycle; uint8_t a, b; } q[PIL_ENC_QUEUE];
     uint32_t head, tail;            /* ring indices: pop at head, push at tail */
