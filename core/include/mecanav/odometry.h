@@ -16,8 +16,10 @@
  *                          whose rotation is closest to the gyro's (its closest-triplet rule also
  *                          covers several slipping wheels); ties go to the lower paper equation
  *                          number (9)..(12). Heading from the gyro.
- *   MN_ODOM_SLIP_ID        mecanav's identifier (slip_id.h) names the wheel, translation from the
- *                          triplet without it; heading from the gyro.
+ *   MN_ODOM_SLIP_ID        mecanav's identifier (slip_id.h) names the slipping wheel of each
+ *                          diagonal pair; translation from the other wheels and the gyro's
+ *                          rotation (one slip: the triplet without the named wheel); heading from
+ *                          the gyro.
  * Without a valid gyro reading every mode falls back to MN_ODOM_WHEELS for that update (the
  * report says so).
  *
