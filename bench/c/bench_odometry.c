@@ -1,6 +1,7 @@
 /*
  * bench_odometry.c - host nanoseconds per mn_odom_update() in each mode, with the ratio to the
- * wheels-only mode measured in the same run (interleaved rounds, median of rounds).
+ * wheels-only mode measured in the same run (interleaved rounds in rotating order, median of
+ * rounds).
  *
  * Input: a fixed pseudo-random log of 4096 updates at 100 Hz of the reference robot (consistent
  * motion, one wheel slipping in about a third of them, with setpoints, motor commands and gyro),
@@ -114,7 +115,8 @@ int main(int argc, char **argv)
     int32_t zero[4] = {0, 0, 0, 0};
     mn_pose2d_t p0 = {0, 0, 0};
     for (int r = 0; r < rounds; r++) {
-        for (int m = 0; m < MN_ODOM_MODE_COUNT; m++) {
+        for (int mi = 0; mi < MN_ODOM_MODE_COUNT; mi++) {
+            const int m = (mi + r) % MN_ODOM_MODE_COUNT; /* rotate the order: no mode always first */
             mn_odometry_t o;
             cfg.mode = (uint8_t)m;
             mn_odom_init(&o, &kin, &cfg, zero, &p0);
