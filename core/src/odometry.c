@@ -107,6 +107,7 @@ mn_status_t mn_odom_init(mn_odometry_t *odom, const mn_kinematics_t *kin, const 
     o.heading_cs[0] = mn_cos(o.pose.theta_rad);
     o.heading_cs[1] = mn_sin(o.pose.theta_rad);
     o.renorm_count = 0;
+    o.theta_comp = 0;
     o.initialised = true;
     *odom = o;
     return MN_OK;
@@ -131,6 +132,7 @@ mn_status_t mn_odom_reset(mn_odometry_t *odom, const int32_t counts[MN_WHEEL_COU
     odom->heading_cs[0] = mn_cos(odom->pose.theta_rad);
     odom->heading_cs[1] = mn_sin(odom->pose.theta_rad);
     odom->renorm_count = 0;
+    odom->theta_comp = 0;
     (void)mn_slip_id_reset(&odom->slip);
     return MN_OK;
 }
@@ -179,7 +181,8 @@ static mn_real_t wrap_step(mn_real_t a)
 
 /* Exact arc, no checks. Robot-frame displacement dx, dy over a heading change dth, from the pose
  * p whose heading has cosine/sine cs[0], cs[1]; cs is rotated by dth (no trig for small steps). */
-static void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t dx, mn_real_t dy, mn_real_t dth)
+static void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t *theta_comp, mn_real_t dx, mn_real_t dy,
+                      mn_real_t dth)
 {
     mn_real_t a, b, cd, sd; /* a = sin(d)/d, b = (1 - cos(d))/d, cd = cos d, sd = sin d */
     if (mn_fabs(dth) < MN_ODOM_SERIES_MAX_RAD) {
@@ -211,7 +214,15 @@ static void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t dx, mn_real_t d
     mn_real_t c = cs[0], s = cs[1];
     p->x_m += c * lx - s * ly;
     p->y_m += s * lx + c * ly;
-    p->theta_rad = wrap_step(p->theta_rad + dth);
+    if (theta_comp != NULL) {
+        /* compensated (Kahan) sum: in float, 10 min of 100 Hz steps would otherwise drift ~1e-3 rad */
+        mn_real_t yk = dth - *theta_comp;
+        mn_real_t tk = p->theta_rad + yk;
+        *theta_comp = (tk - p->theta_rad) - yk;
+        p->theta_rad = wrap_step(tk);
+    } else {
+        p->theta_rad = wrap_step(p->theta_rad + dth);
+    }
     cs[0] = c * cd - s * sd;
     cs[1] = s * cd + c * sd;
 }
@@ -238,7 +249,7 @@ mn_status_t mn_odom_integrate_twist(mn_pose2d_t *pose, const mn_chassis_speeds_t
     }
     mn_pose2d_t p = *pose;
     mn_real_t cs[2] = {mn_cos(p.theta_rad), mn_sin(p.theta_rad)};
-    integrate(&p, cs, twist->vx_mps * dt_s, twist->vy_mps * dt_s, twist->omega_radps * dt_s);
+    integrate(&p, cs, NULL, twist->vx_mps * dt_s, twist->vy_mps * dt_s, twist->omega_radps * dt_s);
     if (!pose_finite(&p)) {
         return MN_ERR_NONFINITE;
     }
@@ -486,7 +497,8 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
 
     mn_pose2d_t p = odom->pose;
     mn_real_t cs[2] = {odom->heading_cs[0], odom->heading_cs[1]};
-    integrate(&p, cs, r.chassis.vx_mps * dt_s, r.chassis.vy_mps * dt_s, r.chassis.omega_radps * dt_s);
+    mn_real_t comp = odom->theta_comp;
+    integrate(&p, cs, &comp, r.chassis.vx_mps * dt_s, r.chassis.vy_mps * dt_s, r.chassis.omega_radps * dt_s);
     if (!mn_is_finite(p.x_m) || !mn_is_finite(p.y_m)) {
         return MN_ERR_NONFINITE; /* not reachable with checked inputs; kept as a guard */
     }
@@ -498,6 +510,7 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
     odom->pose = p;
     odom->heading_cs[0] = cs[0];
     odom->heading_cs[1] = cs[1];
+    odom->theta_comp = comp;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         odom->last_counts[i] = in->counts[i];
     }

@@ -122,6 +122,7 @@ typedef struct mn_odometry {
     mn_odom_row_t row_fwd[3];                 /* kin->fwd */
     mn_odom_row_t row_tri[MN_WHEEL_COUNT][3]; /* kin->triplet */
     uint8_t tri_omega_alias[MN_WHEEL_COUNT];  /* triplet k's rotation row equals triplet alias[k]'s */
+    mn_real_t theta_comp;                     /* compensation of the heading's running sum */
     uint8_t renorm_count;
     bool initialised;
 } mn_odometry_t;
