@@ -108,7 +108,7 @@ static void position_loop(void)
         } else if (g.st_age[s] < 255u) {
             g.st_age[s]++;
         }
-        if (g.st_age[s] > MST_SLAVE_TIMEOUT_TICKS) {
+        if (g.st_age[s] >= MST_SLAVE_TIMEOUT_TICKS) {
             slaves_ok = false;
             g.flags |= MN_TELEM_SLAVE_TIMEOUT;
             if (!g.slave_lost[s]) {

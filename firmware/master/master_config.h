@@ -15,7 +15,7 @@
 #define MST_ENC_DECODING 2 /* the slaves decode x2 (hal/pins.h) */
 #define MST_GEAR_RATIO 15.0f
 #define MST_TELEMETRY_DIV 5u      /* telemetry every 5 ticks = 20 Hz */
-#define MST_SLAVE_TIMEOUT_TICKS 5u /* 50 ms without a slave status: stop */
+#define MST_SLAVE_TIMEOUT_TICKS 3u /* 3 ticks (2 status frames missing) without a slave status: stop */
 #define MST_GYRO_DEAD_COUNT 10u
 
 /* Position controller: 2 m/s is the paper's fastest run. */

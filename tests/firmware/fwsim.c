@@ -39,6 +39,7 @@
 #include "diag.h"
 #include "fwlink.h"
 #include "mecanav/odometry.h"
+#include "mecanav/posctl.h"
 #include "hal/pins.h"
 
 #define F_HZ 16000000.0
@@ -812,14 +813,15 @@ typedef struct gyro_sim {
     int pos;
     unsigned frames;
     int corrupt_next;    /* corrupt this many upcoming replies (one bit flipped in the rate) */
+    bool st_error;       /* answer with ST = 00 (the chip's "error" status), parity right */
     unsigned corrupted;
     bool cs_low;
 } gyro_sim_t;
 
-static uint32_t gyro_frame(double rate_dps, bool chk)
+static uint32_t gyro_frame(double rate_dps, bool chk, bool st_error)
 {
     long lsb = lround(rate_dps * ADX_LSB_PER_DPS);
-    uint32_t w = (1u << 29) | (1u << 26) | ((uint32_t)(uint16_t)(int16_t)lsb << 10); /* SQ0? ST=01 */
+    uint32_t w = (1u << 29) | (st_error ? 0u : (1u << 26)) | ((uint32_t)(uint16_t)(int16_t)lsb << 10); /* ST = 01 */
     if (chk) {
         w |= 0x02u;
     }
@@ -846,7 +848,7 @@ static void gyro_cs_cb(struct avr_irq_t *irq, uint32_t value, void *param)
         g->frames++;
         /* the answer to this command comes with the next frame */
         bool chk = (g->cmd & 0x2u) != 0;
-        g->reply = gyro_frame(g->rate_dps, chk);
+        g->reply = gyro_frame(g->rate_dps, chk, g->st_error);
         if (g->corrupt_next > 0) {
             g->reply ^= 1u << 20; /* one rate bit: both parities now wrong */
             g->corrupt_next--;
@@ -1049,6 +1051,120 @@ static void test_master_gyro(const char *dir)
     check(fault_seen, "gyro fault bit reported in telemetry");
     check(max_dev < 1e-4, "no corrupted rate reached the telemetry (max deviation %.2e rad/s)", max_dev);
     check(!(m->tm.flags & MN_TELEM_GYRO_FAULT), "fault clears once good frames return");
+    avr_terminate(m->b.avr);
+    free(m);
+}
+
+/* Host commands and the master's defined behaviour on faults, with simulated slaves. */
+static void host_cmd(master_sim_t *m, uint8_t type, uint8_t arg)
+{
+    mn_proto_msg_t c;
+    memset(&c, 0, sizeof c);
+    c.type = type;
+    if (type == MN_MSG_HOST_START) {
+        c.u.start.odom_mode = arg;
+    } else if (type == MN_MSG_HOST_SET_WAYPOINTS) {
+        c.u.waypoints.count = 3;
+        c.u.waypoints.wp[0] = (mn_pose2d_t){1.0, 0.0, 0.0};
+        c.u.waypoints.wp[1] = (mn_pose2d_t){1.0, 1.0, 0.0};
+        c.u.waypoints.wp[2] = (mn_pose2d_t){0.0, 1.0, 1.5};
+    }
+    host_send(m, &c);
+}
+
+static void test_master_faults(const char *dir)
+{
+    char elf[1024];
+    snprintf(elf, sizeof elf, "%s/master.elf", dir);
+    printf("master: host commands, gyro failure, lost slave\n");
+    master_sim_t *m = calloc(1, sizeof *m);
+    master_init_sim(m, elf, 0.0);
+    master_fake_slaves(m, 0.0);
+    master_run_ms(m, 100);
+    host_cmd(m, MN_MSG_HOST_SET_WAYPOINTS, 0);
+    host_cmd(m, MN_MSG_HOST_START, 7); /* no such odometry mode */
+    master_run_ms(m, 30);
+    check(m->acks == 2 && m->ack.acked_type == MN_MSG_HOST_START && m->ack.status == MN_ERR_RANGE,
+          "START with odometry mode 7 refused (ack status %u)", m->ack.status);
+    host_cmd(m, MN_MSG_HOST_START, MN_ODOM_SLIP_ID);
+    master_run_ms(m, 100);
+    check(m->acks == 3 && m->ack.status == MN_OK && m->tm.posctl_mode == MN_POSCTL_RUNNING && m->tm.target_index == 0,
+          "3 waypoints + START acknowledged, controller running towards waypoint 0");
+    bool moving = false;
+    for (int w = 0; w < 4; w++) {
+        moving |= fabs(m->tm.wheel_set_radps[w]) > 0.1;
+    }
+    check(moving && (m->fake[0].last_sp.flags & MN_SETPOINT_ENABLE), "wheel setpoints sent with ENABLE");
+
+    /* gyro answers "error" (ST = 00) for 300 ms while the wheels report 0.5 m/s forward */
+    const double w05 = 0.5 / 0.0762;
+    for (int k = 0; k < 2; k++) {
+        m->fake[k].speed_radps[0] = m->fake[k].speed_radps[1] = w05;
+    }
+    master_run_ms(m, 60);
+    double x0 = m->tm.pose.x_m;
+    unsigned rej0 = DIAG(m, gyro_rejects);
+    m->gyro.st_error = true;
+    unsigned flagged = 0, frames = 0;
+    for (int i = 0; i < 30; i++) {
+        unsigned before = m->telemetry;
+        master_run_ms(m, 10);
+        if (m->telemetry != before && i >= 2) {
+            frames++;
+            flagged += (m->tm.flags & MN_TELEM_GYRO_FAULT) != 0;
+        }
+    }
+    double x1 = m->tm.pose.x_m;
+    check(frames >= 4 && flagged == frames, "GYRO_FAULT in every telemetry frame while the gyro reports errors (%u/%u)",
+          flagged, frames);
+    check(DIAG(m, gyro_rejects) - rej0 >= 28 && DIAG(m, gyro_parity) == 0,
+          "each error frame rejected for its status, not parity (%u)", DIAG(m, gyro_rejects) - rej0);
+    check(fabs((x1 - x0) - 0.15) < 0.03, "odometry goes on from the wheels: %.3f m in 0.3 s at 0.5 m/s", x1 - x0);
+    m->gyro.st_error = false;
+    master_run_ms(m, 100);
+    check(!(m->tm.flags & MN_TELEM_GYRO_FAULT), "gyro fault clears when valid frames return");
+
+    /* slave 1 goes silent */
+    m->fake[1].to_master.cut = true;
+    uint64_t cut_at = m->b.avr->cycle;
+    uint64_t timeout_at = 0, brake_at = 0;
+    for (int i = 0; i < 150 && !(timeout_at && brake_at); i++) {
+        master_run_ms(m, 1);
+        if (!timeout_at && (m->tm.flags & MN_TELEM_SLAVE_TIMEOUT)) {
+            timeout_at = m->b.avr->cycle;
+        }
+        if (!brake_at && (m->fake[0].last_sp.flags & MN_SETPOINT_BRAKE)) {
+            brake_at = m->b.avr->cycle;
+        }
+    }
+    master_run_ms(m, 30);
+    double brake_ms = brake_at ? (double)(brake_at - cut_at) * 1000.0 / F_HZ : -1.0;
+    check(brake_at && brake_ms < 50.0, "remaining slave commanded to BRAKE %.0f ms after slave 1 went silent (< 50 ms)",
+          brake_ms);
+    check(timeout_at && DIAG(m, slave_timeouts[1]) == 1 && DIAG(m, slave_timeouts[0]) == 0,
+          "SLAVE_TIMEOUT in the telemetry %.0f ms after (50 ms telemetry period), slave 1 lost once",
+          timeout_at ? (double)(timeout_at - cut_at) * 1000.0 / F_HZ : -1.0);
+    check(m->tm.posctl_mode == MN_POSCTL_IDLE && (m->fake[0].last_sp.flags & MN_SETPOINT_BRAKE) &&
+              m->fake[0].last_sp.w_radps[0] == 0 && m->fake[0].last_sp.w_radps[1] == 0,
+          "path stopped, the remaining slave gets BRAKE and zero setpoints");
+
+    /* a host frame with a bad CRC is rejected and not acknowledged */
+    m->fake[1].to_master.cut = false;
+    unsigned acks = m->acks, rej = DIAG(m, host_rejects);
+    mn_proto_msg_t c;
+    memset(&c, 0, sizeof c);
+    c.type = MN_MSG_HOST_STOP;
+    uint8_t f[MN_PROTO_MAX_ENCODED];
+    uint8_t n = fw_link_encode(&m->host, &c, f, sizeof f);
+    f[1] ^= 0x40;
+    for (uint8_t i = 0; i < n; i++) {
+        wire_put(&m->host_in, f[i]);
+    }
+    master_run_ms(m, 30);
+    check(m->acks == acks && DIAG(m, host_rejects) == rej + 1, "corrupted host frame rejected, not acknowledged");
+    host_cmd(m, MN_MSG_HOST_STOP, 0);
+    master_run_ms(m, 30);
+    check(m->acks == acks + 1 && m->ack.acked_type == MN_MSG_HOST_STOP && m->ack.status == MN_OK, "STOP acknowledged");
     avr_terminate(m->b.avr);
     free(m);
 }
@@ -1366,6 +1482,9 @@ int main(int argc, char **argv)
         }
         if (!*only || !strcmp(only, "gyro")) {
             test_master_gyro(argv[2]);
+        }
+        if (!*only || !strcmp(only, "faults")) {
+            test_master_faults(argv[2]);
         }
         if (!*only || !strcmp(only, "link")) {
             test_master_slaves(argv[2]);
