@@ -12,6 +12,7 @@ static avr_cycle_count_t enc_timer(avr_t *avr, avr_cycle_count_t when, void *par
 {
     pil_encoder_t *enc = param;
     (void)when;
+    (void)avr;
     while (enc->head != enc->tail && enc->q[enc->head].cycle <= avr->cycle) {
         uint8_t a = enc->q[enc->head].a;
         uint8_t b = enc->q[enc->head].b;
@@ -21,12 +22,12 @@ static avr_cycle_count_t enc_timer(avr_t *avr, avr_cycle_count_t when, void *par
         }
         if (a != enc->a) {
             enc->a = a;
-            pil_pin_drive(avr, enc->pin_a, a);
+            pil_pin_drive_port(enc->port_a, enc->pin_a.bit, a);
             avr_raise_irq(enc->irq + ENC_IRQ_OUT_A, a);
         }
         if (b != enc->b) {
             enc->b = b;
-            pil_pin_drive(avr, enc->pin_b, b);
+            pil_pin_drive_port(enc->port_b, enc->pin_b.bit, b);
             avr_raise_irq(enc->irq + ENC_IRQ_OUT_B, b);
         }
         enc->edges_out++;
@@ -46,9 +47,13 @@ int pil_encoder_init(avr_t *avr, pil_encoder_t *enc, pil_pin_t pin_a, pil_pin_t 
     enc->a = a;
     enc->b = b;
     enc->irq = avr_alloc_irq(&avr->irq_pool, 0, ENC_IRQ_COUNT, enc_irq_names);
-    if (pil_pin_drive(avr, pin_a, a) != 0 || pil_pin_drive(avr, pin_b, b) != 0) {
+    enc->port_a = pil_pin_port(avr, pin_a);
+    enc->port_b = pil_pin_port(avr, pin_b);
+    if (enc->port_a == NULL || enc->port_b == NULL) {
         return -1;
     }
+    pil_pin_drive_port(enc->port_a, pin_a.bit, a);
+    pil_pin_drive_port(enc->port_b, pin_b.bit, b);
     return 0;
 }
 

@@ -32,6 +32,7 @@ typedef struct pil_encoder {
     avr_t *avr;
     avr_irq_t *irq;                 /* ENC_IRQ_COUNT IRQs */
     pil_pin_t pin_a, pin_b;
+    struct avr_ioport_t *port_a, *port_b;
     struct { avr_cycle_count_t cycle; uint8_t a, b; } q[PIL_ENC_QUEUE];
     uint32_t head, tail;            /* ring indices: pop at head, push at tail */
     uint8_t a, b;                   /* levels currently on the pins */

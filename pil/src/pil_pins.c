@@ -38,19 +38,29 @@ static avr_ioport_t *find_port(avr_t *avr, char name)
     return NULL;
 }
 
+struct avr_ioport_t *pil_pin_port(avr_t *avr, pil_pin_t pin)
+{
+    return find_port(avr, pin.port);
+}
+
 int pil_pin_drive(avr_t *avr, pil_pin_t pin, int level)
 {
     avr_ioport_t *port = find_port(avr, pin.port);
     if (port == NULL) {
         return -1;
     }
-    uint8_t mask = (uint8_t)(1u << pin.bit);
+    pil_pin_drive_port(port, pin.bit, level);
+    return 0;
+}
+
+void pil_pin_drive_port(struct avr_ioport_t *port, uint8_t bit, int level)
+{
+    uint8_t mask = (uint8_t)(1u << bit);
     port->external.pull_mask |= mask;
     if (level) {
         port->external.pull_value |= mask;
     } else {
         port->external.pull_value &= (uint8_t)~mask;
     }
-    avr_raise_irq(port->io.irq + pin.bit, level ? 1u : 0u);
-    return 0;
+    avr_raise_irq(port->io.irq + bit, level ? 1u : 0u);
 }

@@ -24,4 +24,10 @@ avr_irq_t *pil_pin_irq(avr_t *avr, pil_pin_t pin);
  * INTn and the other listeners see the edge now). 0 on success, -1 if the port does not exist. */
 int pil_pin_drive(avr_t *avr, pil_pin_t pin, int level);
 
+/* The same with the port looked up once (per-edge use): pil_pin_port() returns NULL for a port
+ * the chip does not have. */
+struct avr_ioport_t;
+struct avr_ioport_t *pil_pin_port(avr_t *avr, pil_pin_t pin);
+void pil_pin_drive_port(struct avr_ioport_t *port, uint8_t bit, int level);
+
 #endif
