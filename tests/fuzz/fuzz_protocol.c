@@ -7,7 +7,10 @@
  *    same message back (the decoder accepts only what the encoder can produce);
  *  - the decoder's counters add up to the number of completed frames it reported;
  *  - feeding the same bytes through mn_proto_decoder_feed() gives the same outcomes;
- *  - the unstuffed frame parser agrees with the stream decoder on a re-stuffed frame.
+ *  - the unstuffed frame parser agrees with the stream decoder on a re-stuffed frame;
+ *  - the input read as a raw mn_proto_msg_t (any type byte, any field bits, NaN included):
+ *    the encoder either refuses it with a defined status or produces a frame that decodes to
+ *    the same message (for reals: the value rounded to float32).
  * Build: `make fuzz` (clang -fsanitize=fuzzer,address,undefined); replayed by
  * `make fuzz-replay` with the normal compiler under ASan/UBSan through fuzz_replay_main.c.
  */
@@ -101,6 +104,29 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     CHECK(k == completed);
     CHECK(memcmp(d2.counts, d.counts, sizeof d.counts) == 0 && d2.seq_lost == d.seq_lost);
+
+    /* the input as a raw message for the encoder */
+    if (size >= 2) {
+        mn_proto_msg_t raw;
+        memset(&raw, 0, sizeof raw);
+        memcpy(&raw, data, size < sizeof raw ? size : sizeof raw);
+        uint8_t enc[MN_PROTO_MAX_ENCODED];
+        size_t n = 0;
+        const mn_status_t st = mn_proto_encode(&raw, enc, sizeof enc, &n);
+        CHECK(st == MN_OK || st == MN_ERR_RANGE || st == MN_ERR_NONFINITE);
+        if (st == MN_OK) {
+            mn_proto_decoder_t d3;
+            mn_proto_decoder_init(&d3);
+            mn_proto_msg_t back;
+            memset(&back, 0, sizeof back);
+            mn_proto_result_t r = MN_PROTO_NEED_MORE;
+            for (size_t i = 0; i < n; ++i) {
+                r = mn_proto_decoder_push(&d3, enc[i], &back);
+            }
+            CHECK(r == MN_PROTO_MSG && back.type == raw.type && back.seq == raw.seq);
+            check_round_trip(&back); /* decoded -> encode -> decode is exact */
+        }
+    }
 
     /* the input as one unstuffed frame */
     mn_proto_msg_t pm;
