@@ -13,6 +13,11 @@
  * tracking error exceeds the best one's by this fraction of the slip squared. */
 #define MN_SLIP_TRACKING_MARGIN MN_R(0.25)
 
+/* Torque-magnitude cue: one wheel must be pushed this many times harder than the other. */
+#ifndef MN_SLIP_TORQUE_RATIO
+#define MN_SLIP_TORQUE_RATIO MN_R(1.5)
+#endif
+
 bool mn__all_finite(const mn_real_t *v, int n)
 {
     for (int i = 0; i < n; i++) {
@@ -73,6 +78,7 @@ mn_status_t mn_slip_config_default(mn_slip_config_t *cfg)
     cfg->wheel_free_speed_radps = MN_SLIP_FREE_SPEED_DEFAULT;
     cfg->torque_deadband = MN_R(0.02);
     cfg->hold_updates = 5;
+    cfg->load_accel_mps2 = 0; /* off: see docs/derivations/slip.md (measured no better than chance) */
     return MN_OK;
 }
 
@@ -80,11 +86,12 @@ static mn_status_t check_config(const mn_slip_config_t *cfg)
 {
     if (!mn_is_finite(cfg->residual_threshold_radps) || !mn_is_finite(cfg->pair_threshold_radps) ||
         !mn_is_finite(cfg->gyro_tolerance_radps) ||
-        !mn_is_finite(cfg->wheel_free_speed_radps) || !mn_is_finite(cfg->torque_deadband)) {
+        !mn_is_finite(cfg->wheel_free_speed_radps) || !mn_is_finite(cfg->torque_deadband) ||
+        !mn_is_finite(cfg->load_accel_mps2)) {
         return MN_ERR_NONFINITE;
     }
     if (!(cfg->residual_threshold_radps > 0) || !(cfg->pair_threshold_radps > 0) || !(cfg->gyro_tolerance_radps > 0) ||
-        !(cfg->wheel_free_speed_radps >= 0) || !(cfg->torque_deadband >= 0)) {
+        !(cfg->wheel_free_speed_radps >= 0) || !(cfg->torque_deadband >= 0) || !(cfg->load_accel_mps2 >= 0)) {
         return MN_ERR_RANGE;
     }
     return MN_OK;
@@ -111,6 +118,9 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
             s->pair[p][1] = splits[k][2 * p + 1];
             s->pair_lambda[p] = (a[0] * b[0] + a[1] * b[1]) / aa;
             s->pair_inv_lambda[p] = MN_R(1.0) / s->pair_lambda[p];
+            s->pair_c[p] = b[2] - s->pair_lambda[p] * a[2];
+            s->pair_e[p] = MN_R(0.5) * (a[2] + b[2] * s->pair_inv_lambda[p]);
+            s->pair_unit[p] = mn_fabs(s->pair_lambda[p] - MN_R(1.0)) < MN_R(1e-6);
         }
         if (!ok) {
             continue;
@@ -130,6 +140,19 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
     }
     s->pair_last[0] = s->pair_last[1] = -1;
     s->pair_hold[0] = s->pair_hold[1] = 0;
+    /* Load transfer on a rigid chassis: the normal-load change of wheel c under acceleration
+     * (a_x, a_y) is ~ -m h (a_x x_c / sum x^2 + a_y y_c / sum y^2) (a plane through the contacts). */
+    mn_real_t sxx = 0, syy = 0;
+    for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+        sxx += kin->wheel[c].x_m * kin->wheel[c].x_m;
+        syy += kin->wheel[c].y_m * kin->wheel[c].y_m;
+    }
+    for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+        s->load_x[c] = sxx > 0 ? kin->wheel[c].x_m / sxx : 0;
+        s->load_y[c] = syy > 0 ? kin->wheel[c].y_m / syy : 0;
+    }
+    s->prev_vx_mps = s->prev_vy_mps = 0;
+    s->have_prev = false;
 }
 
 mn_status_t mn_slip_id_init(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_config_t *cfg)
@@ -169,6 +192,7 @@ mn_status_t mn_slip_id_reset(mn_slip_id_t *sid)
     sid->hold_left = 0;
     sid->pair_last[0] = sid->pair_last[1] = -1;
     sid->pair_hold[0] = sid->pair_hold[1] = 0;
+    sid->have_prev = false;
     return MN_OK;
 }
 
@@ -193,7 +217,20 @@ static mn_status_t check_obs(const mn_slip_obs_t *obs)
             }
         }
     }
+    if (!mn_is_finite(obs->dt_s)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (obs->dt_s < 0) {
+        return MN_ERR_RANGE;
+    }
     return MN_OK;
+}
+
+/* Drive torque of wheel i in units of the stall torque at full duty. DC motor: current ~
+ * (V duty - ke w) / R, i.e. proportional to duty - w / w_free. */
+static mn_real_t torque_of(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int i)
+{
+    return obs->motor_cmd[i] - obs->wheel_radps[i] * sid->inv_free_speed;
 }
 
 /* Sign of the drive torque of wheel i: +1, -1, or 0 when unknown / inside the deadband. */
@@ -202,8 +239,7 @@ static int torque_sign(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int i)
     if (!obs->motor_cmd_valid) {
         return 0;
     }
-    /* DC motor: current ~ (V duty - ke w) / R, i.e. proportional to duty - w / w_free. */
-    mn_real_t t = obs->motor_cmd[i] - obs->wheel_radps[i] * sid->inv_free_speed;
+    mn_real_t t = torque_of(sid, obs, i);
     if (t > sid->cfg.torque_deadband) {
         return 1;
     }
@@ -221,7 +257,7 @@ static int agreement(mn_real_t s, int sg)
 
 /* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
 static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a, mn_real_t sa, int b, mn_real_t sb,
-                       int last, uint8_t hold, uint8_t *evidence, int *strong)
+                       int last, uint8_t hold, const mn_real_t *accel, uint8_t *evidence, int *strong)
 {
     *strong = 0;
     if (obs->motor_cmd_valid) {
@@ -231,6 +267,31 @@ static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a,
             *strong = 1;
             return ga > gb ? a : b;
         }
+        if (ga > 0) {
+            /* both slip in the sense of their torque (the pair is driven in opposite senses): the
+             * wheel pushed harder is the one whose demand exceeded its friction limit */
+            mn_real_t ta = mn_fabs(torque_of(sid, obs, a)), tb = mn_fabs(torque_of(sid, obs, b));
+            if (ta > MN_SLIP_TORQUE_RATIO * tb || tb > MN_SLIP_TORQUE_RATIO * ta) {
+                *evidence = MN_SLIP_EV_TORQUE_MAG;
+                *strong = 1;
+                return ta >= tb ? a : b;
+            }
+            /* torques alike: neither tracking nor load transfer is reliable here (plant runs),
+             * keep the recent decision or name none (the pair's average = least squares) */
+            if (hold > 0 && (last == a || last == b)) {
+                *evidence = MN_SLIP_EV_HISTORY;
+                return last;
+            }
+            *evidence = MN_SLIP_EV_NO_INFO;
+            return -1;
+        }
+    }
+    if (accel != NULL) {
+        /* the wheel the acceleration unloads slips first */
+        mn_real_t ua = accel[0] * sid->load_x[a] + accel[1] * sid->load_y[a];
+        mn_real_t ub = accel[0] * sid->load_x[b] + accel[1] * sid->load_y[b];
+        *evidence = MN_SLIP_EV_LOAD;
+        return ua >= ub ? a : b;
     }
     const int have_history = hold > 0 && (last == a || last == b);
     if (obs->setpoint_valid) {
@@ -263,30 +324,53 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     const mn_real_t *w = obs->wheel_radps;
     const mn_real_t g = obs->gyro_rate_radps;
     mn_real_t beta[2], best_slip = 0;
+    /* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
+     * direction matters, so dv is used unscaled and the centripetal term times dt. */
+    mn_real_t accel[2] = {0, 0};
+    int have_accel = 0;
+    if (sid->have_prev && obs->dt_s > 0 && sid->cfg.load_accel_mps2 > 0) {
+        /* LS translation of this update (independent of the naming) minus the previous estimate */
+        mn_chassis_speeds_t ls;
+        mn__translation(kin->fwd, w, &ls);
+        accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * obs->dt_s;
+        accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * obs->dt_s;
+        mn_real_t lim = sid->cfg.load_accel_mps2 * obs->dt_s;
+        have_accel = accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
+    }
     for (int p = 0; p < 2; p++) {
         const int i = sid->pair[p][0], j = sid->pair[p][1];
-        /* translation part of each wheel's speed, rotation taken from the gyro */
-        mn_real_t bi = w[i] - kin->inv[i][2] * g;
-        mn_real_t bj = w[j] - kin->inv[j][2] * g;
-        mn_real_t d = bj - sid->pair_lambda[p] * bi; /* rad/s of wheel j */
+        /* translation part of each wheel's speed b = w - inv[.][2] g (rotation from the gyro);
+         * the pair's wheels must agree: d = b_j - lambda b_i, in rad/s of wheel j */
+        const bool unit = sid->pair_unit[p];
+        mn_real_t d = (unit ? w[j] - w[i] : w[j] - sid->pair_lambda[p] * w[i]);
+        if (sid->pair_c[p] != 0) {
+            d -= sid->pair_c[p] * g;
+        }
         v->pair_discrepancy_radps[p] = d;
         int named = -1, strong = 0;
         uint8_t ev = MN_SLIP_EV_NONE;
         mn_real_t slip = 0;
         if (mn_fabs(d) > sid->cfg.pair_threshold_radps) {
             v->candidate_mask = (uint8_t)(v->candidate_mask | (1u << i) | (1u << j));
-            mn_real_t si = -d * sid->pair_inv_lambda[p]; /* if i slips: measured b_i = true + si */
+            mn_real_t si = unit ? -d : -d * sid->pair_inv_lambda[p]; /* if i slips: b_i = true + si */
             mn_real_t sj = d;
-            named = decide_pair(sid, obs, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p], &ev, &strong);
+            named = decide_pair(sid, obs, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p],
+                                have_accel ? accel : NULL, &ev, &strong);
+            if (named == i) {
+                slip = si;
+            } else if (named == j) {
+                slip = sj;
+            }
         }
+        /* the pair's translation row . v from its gripping wheel(s) */
         if (named == i) {
-            beta[p] = bj * sid->pair_inv_lambda[p];
-            slip = -d * sid->pair_inv_lambda[p];
+            mn_real_t bj = w[j] - kin->inv[j][2] * g;
+            beta[p] = unit ? bj : bj * sid->pair_inv_lambda[p];
         } else if (named == j) {
-            beta[p] = bi;
-            slip = d;
+            beta[p] = w[i] - kin->inv[i][2] * g;
         } else {
-            beta[p] = MN_R(0.5) * (bi + bj * sid->pair_inv_lambda[p]);
+            mn_real_t m = MN_R(0.5) * (unit ? w[i] + w[j] : w[i] + w[j] * sid->pair_inv_lambda[p]);
+            beta[p] = sid->pair_e[p] != 0 ? m - sid->pair_e[p] * g : m;
         }
         if (named >= 0) {
             v->slip_mask = (uint8_t)(v->slip_mask | (1u << named));
@@ -312,6 +396,170 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     v->chassis.vx_mps = sid->pair_solve[0][0] * beta[0] + sid->pair_solve[0][1] * beta[1];
     v->chassis.vy_mps = sid->pair_solve[1][0] * beta[0] + sid->pair_solve[1][1] * beta[1];
     v->chassis.omega_radps = g;
+    sid->prev_vx_mps = v->chassis.vx_mps;
+    sid->prev_vy_mps = v->chassis.vy_mps;
+    sid->have_prev = true;
+}
+
+void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs, mn_slip_verdict_t *vp)
+{
+    const mn_real_t *w = obs->wheel_radps;
+    vp->candidate_mask = 0;
+    vp->slip_mask = 0;
+    vp->slip_wheel = -1;
+    vp->evidence = MN_SLIP_EV_NONE;
+    vp->slip_radps = 0;
+    vp->pair_discrepancy_radps[0] = vp->pair_discrepancy_radps[1] = 0;
+
+    if (sid->pairwise && obs->gyro_valid) {
+        update_pairwise(sid, kin, obs, vp);
+        return;
+    }
+
+    int named = -1, strong = 0;
+    if (mn_fabs(vp->residual_radps) > sid->cfg.residual_threshold_radps) {
+        /* Candidates: wheels the residual can see whose triplet matches the gyro best. */
+        mn_real_t best = 0;
+        int have_best = 0;
+        for (int k = 0; k < MN_WHEEL_COUNT; k++) {
+            if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k))) {
+                mn_real_t m = mn_fabs(vp->gyro_mismatch_radps[k]);
+                if (!have_best || m < best) {
+                    best = m;
+                    have_best = 1;
+                }
+            }
+        }
+        int ncand = 0;
+        for (int k = 0; k < MN_WHEEL_COUNT && have_best; k++) {
+            if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k)) &&
+                (!obs->gyro_valid || mn_fabs(vp->gyro_mismatch_radps[k]) <= best + sid->cfg.gyro_tolerance_radps)) {
+                vp->candidate_mask = (uint8_t)(vp->candidate_mask | (1u << k));
+                named = k;
+                ncand++;
+            }
+        }
+        if (ncand == 1 && obs->gyro_valid) {
+            vp->evidence = MN_SLIP_EV_GYRO;
+            strong = 1;
+        } else if (ncand > 1) {
+            named = -1;
+            /* Cue 1: torque direction. Under hypothesis c the slip of wheel c is residual / n_c;
+             * it must have the sign of wheel c's torque. Agreement +1, unknown 0, contradiction -1;
+             * a unique best agreement names the wheel. */
+            int best_agree = -2, n_best = 0, torque_pick = -1;
+            mn_real_t best_mag = 0, second_mag = 0;
+            for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+                if (vp->candidate_mask & (1u << c)) {
+                    mn_real_t s = vp->residual_radps * sid->inv_null[c];
+                    int sg = torque_sign(sid, obs, c);
+                    int agree = (s > 0) ? sg : (s < 0 ? -sg : 0);
+                    mn_real_t mag = obs->motor_cmd_valid ? mn_fabs(torque_of(sid, obs, c)) : 0;
+                    if (agree > best_agree) {
+                        best_agree = agree;
+                        n_best = 1;
+                        torque_pick = c;
+                        best_mag = mag;
+                        second_mag = 0;
+                    } else if (agree == best_agree) {
+                        n_best++;
+                        if (mag > best_mag) {
+                            second_mag = best_mag;
+                            best_mag = mag;
+                            torque_pick = c;
+                        } else if (mag > second_mag) {
+                            second_mag = mag;
+                        }
+                    }
+                }
+            }
+            const int torque_alike = obs->motor_cmd_valid && n_best > 1 && best_agree > 0 &&
+                                     !(best_mag > MN_SLIP_TORQUE_RATIO * second_mag);
+            if (obs->motor_cmd_valid && (n_best == 1 || (best_agree > 0 && !torque_alike))) {
+                /* unique best agreement, else (several agree) the wheel pushed clearly hardest */
+                vp->evidence = n_best == 1 ? MN_SLIP_EV_TORQUE : MN_SLIP_EV_TORQUE_MAG;
+                named = torque_pick;
+                strong = 1;
+            } else if (torque_alike) {
+                /* as in the pairwise rule: keep the recent decision or name none */
+                if (sid->hold_left > 0 && sid->last_wheel >= 0 && (vp->candidate_mask & (1u << sid->last_wheel))) {
+                    named = sid->last_wheel;
+                    vp->evidence = MN_SLIP_EV_HISTORY;
+                } else {
+                    vp->evidence = MN_SLIP_EV_NO_INFO;
+                }
+            } else if (obs->setpoint_valid) {
+                /* Cue 2: the RPM loop drives a wheel that lost grip to its setpoint while the
+                 * gripping wheels lag under load: the slipping wheel is the candidate closest to
+                 * its setpoint (smallest e_c^2, e = measured - setpoint). */
+                mn_real_t cost_best = 0, cost_second = 0, s2 = 0;
+                int pick = -1, have_second = 0;
+                for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+                    if (vp->candidate_mask & (1u << c)) {
+                        mn_real_t s = vp->residual_radps * sid->inv_null[c];
+                        mn_real_t e = w[c] - obs->setpoint_radps[c];
+                        mn_real_t cost = e * e;
+                        if (pick < 0 || cost < cost_best) {
+                            if (pick >= 0) {
+                                cost_second = cost_best;
+                                have_second = 1;
+                            }
+                            cost_best = cost;
+                            pick = c;
+                            s2 = s * s;
+                        } else if (!have_second || cost < cost_second) {
+                            cost_second = cost;
+                            have_second = 1;
+                        }
+                    }
+                }
+                int clear = have_second && (cost_second - cost_best) > MN_SLIP_TRACKING_MARGIN * s2;
+                if (!clear && sid->hold_left > 0 && sid->last_wheel >= 0 &&
+                    (vp->candidate_mask & (1u << sid->last_wheel))) {
+                    named = sid->last_wheel;
+                    vp->evidence = MN_SLIP_EV_HISTORY;
+                } else {
+                    named = pick;
+                    vp->evidence = MN_SLIP_EV_TRACKING;
+                    strong = clear;
+                }
+            } else if (sid->hold_left > 0 && sid->last_wheel >= 0 && (vp->candidate_mask & (1u << sid->last_wheel))) {
+                named = sid->last_wheel;
+                vp->evidence = MN_SLIP_EV_HISTORY;
+            } else {
+                vp->evidence = MN_SLIP_EV_NO_INFO;
+            }
+        } else {
+            named = -1;
+            vp->evidence = MN_SLIP_EV_NO_INFO;
+        }
+    }
+
+    if (named >= 0) {
+        vp->slip_wheel = (int8_t)named;
+        vp->slip_mask = (uint8_t)(1u << named);
+        vp->slip_radps = vp->residual_radps * sid->inv_null[named];
+        mn__translation(kin->triplet[named], w, &vp->chassis);
+        vp->chassis.omega_radps = vp->triplet_omega_radps[named];
+    } else {
+        mn__translation(kin->fwd, w, &vp->chassis);
+        mn_real_t om = 0;
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            om += kin->fwd[2][i] * w[i];
+        }
+        vp->chassis.omega_radps = om;
+    }
+
+    /* History: a wheel named on strong evidence is kept for hold_updates ambiguous updates. */
+    if (strong) {
+        sid->last_wheel = (int8_t)named;
+        sid->hold_left = sid->cfg.hold_updates;
+    } else if (sid->hold_left > 0) {
+        sid->hold_left--;
+        if (sid->hold_left == 0) {
+            sid->last_wheel = -1;
+        }
+    }
 }
 
 mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
@@ -331,143 +579,7 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
     mn_slip_verdict_t v;
     mn__consistency(kin, w, obs->gyro_rate_radps, obs->gyro_valid, &v.residual_radps, v.triplet_omega_radps,
                     v.gyro_mismatch_radps);
-    v.candidate_mask = 0;
-    v.slip_mask = 0;
-    v.slip_wheel = -1;
-    v.evidence = MN_SLIP_EV_NONE;
-    v.slip_radps = 0;
-    v.pair_discrepancy_radps[0] = v.pair_discrepancy_radps[1] = 0;
-
-    if (sid->pairwise && obs->gyro_valid) {
-        mn_slip_id_t s = *sid; /* history committed with the verdict */
-        update_pairwise(&s, kin, obs, &v);
-        *sid = s;
-        *out = v;
-        return MN_OK;
-    }
-
-    int named = -1, strong = 0;
-    if (mn_fabs(v.residual_radps) > sid->cfg.residual_threshold_radps) {
-        /* Candidates: wheels the residual can see whose triplet matches the gyro best. */
-        mn_real_t best = 0;
-        int have_best = 0;
-        for (int k = 0; k < MN_WHEEL_COUNT; k++) {
-            if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k))) {
-                mn_real_t m = mn_fabs(v.gyro_mismatch_radps[k]);
-                if (!have_best || m < best) {
-                    best = m;
-                    have_best = 1;
-                }
-            }
-        }
-        int ncand = 0;
-        for (int k = 0; k < MN_WHEEL_COUNT && have_best; k++) {
-            if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k)) &&
-                (!obs->gyro_valid || mn_fabs(v.gyro_mismatch_radps[k]) <= best + sid->cfg.gyro_tolerance_radps)) {
-                v.candidate_mask = (uint8_t)(v.candidate_mask | (1u << k));
-                named = k;
-                ncand++;
-            }
-        }
-        if (ncand == 1 && obs->gyro_valid) {
-            v.evidence = MN_SLIP_EV_GYRO;
-            strong = 1;
-        } else if (ncand > 1) {
-            named = -1;
-            /* Cue 1: torque direction. Under hypothesis c the slip of wheel c is residual / n_c;
-             * it must have the sign of wheel c's torque. Agreement +1, unknown 0, contradiction -1;
-             * a unique best agreement names the wheel. */
-            int best_agree = -2, n_best = 0, torque_pick = -1;
-            for (int c = 0; c < MN_WHEEL_COUNT; c++) {
-                if (v.candidate_mask & (1u << c)) {
-                    mn_real_t s = v.residual_radps * sid->inv_null[c];
-                    int sg = torque_sign(sid, obs, c);
-                    int agree = (s > 0) ? sg : (s < 0 ? -sg : 0);
-                    if (agree > best_agree) {
-                        best_agree = agree;
-                        n_best = 1;
-                        torque_pick = c;
-                    } else if (agree == best_agree) {
-                        n_best++;
-                    }
-                }
-            }
-            if (obs->motor_cmd_valid && n_best == 1) {
-                named = torque_pick;
-                v.evidence = MN_SLIP_EV_TORQUE;
-                strong = 1;
-            } else if (obs->setpoint_valid) {
-                /* Cue 2: the RPM loop drives a wheel that lost grip to its setpoint while the
-                 * gripping wheels lag under load: the slipping wheel is the candidate closest to
-                 * its setpoint (smallest e_c^2, e = measured - setpoint). */
-                mn_real_t cost_best = 0, cost_second = 0, s2 = 0;
-                int pick = -1, have_second = 0;
-                for (int c = 0; c < MN_WHEEL_COUNT; c++) {
-                    if (v.candidate_mask & (1u << c)) {
-                        mn_real_t s = v.residual_radps * sid->inv_null[c];
-                        mn_real_t e = w[c] - obs->setpoint_radps[c];
-                        mn_real_t cost = e * e;
-                        if (pick < 0 || cost < cost_best) {
-                            if (pick >= 0) {
-                                cost_second = cost_best;
-                                have_second = 1;
-                            }
-                            cost_best = cost;
-                            pick = c;
-                            s2 = s * s;
-                        } else if (!have_second || cost < cost_second) {
-                            cost_second = cost;
-                            have_second = 1;
-                        }
-                    }
-                }
-                int clear = have_second && (cost_second - cost_best) > MN_SLIP_TRACKING_MARGIN * s2;
-                if (!clear && sid->hold_left > 0 && sid->last_wheel >= 0 &&
-                    (v.candidate_mask & (1u << sid->last_wheel))) {
-                    named = sid->last_wheel;
-                    v.evidence = MN_SLIP_EV_HISTORY;
-                } else {
-                    named = pick;
-                    v.evidence = MN_SLIP_EV_TRACKING;
-                    strong = clear;
-                }
-            } else if (sid->hold_left > 0 && sid->last_wheel >= 0 && (v.candidate_mask & (1u << sid->last_wheel))) {
-                named = sid->last_wheel;
-                v.evidence = MN_SLIP_EV_HISTORY;
-            } else {
-                v.evidence = MN_SLIP_EV_NO_INFO;
-            }
-        } else {
-            named = -1;
-            v.evidence = MN_SLIP_EV_NO_INFO;
-        }
-    }
-
-    if (named >= 0) {
-        v.slip_wheel = (int8_t)named;
-        v.slip_mask = (uint8_t)(1u << named);
-        v.slip_radps = v.residual_radps * sid->inv_null[named];
-        mn__translation(kin->triplet[named], w, &v.chassis);
-        v.chassis.omega_radps = v.triplet_omega_radps[named];
-    } else {
-        mn__translation(kin->fwd, w, &v.chassis);
-        mn_real_t om = 0;
-        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            om += kin->fwd[2][i] * w[i];
-        }
-        v.chassis.omega_radps = om;
-    }
-
-    /* History: a wheel named on strong evidence is kept for hold_updates ambiguous updates. */
-    if (strong) {
-        sid->last_wheel = (int8_t)named;
-        sid->hold_left = sid->cfg.hold_updates;
-    } else if (sid->hold_left > 0) {
-        sid->hold_left--;
-        if (sid->hold_left == 0) {
-            sid->last_wheel = -1;
-        }
-    }
+    mn__slip_id_decide(sid, kin, obs, &v);
     *out = v;
     return MN_OK;
 }

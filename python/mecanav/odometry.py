@@ -41,8 +41,10 @@ EVIDENCE = {
     lib.MN_SLIP_EV_TRACKING: "tracking",
     lib.MN_SLIP_EV_HISTORY: "history",
     lib.MN_SLIP_EV_NO_INFO: "no-info",
+    lib.MN_SLIP_EV_LOAD: "load",
+    lib.MN_SLIP_EV_TORQUE_MAG: "torque-magnitude",
 }
-SLIP_KEYS = ("residual_threshold_radps", "pair_threshold_radps", "gyro_tolerance_radps", "wheel_free_speed_radps", "torque_deadband",
+SLIP_KEYS = ("residual_threshold_radps", "pair_threshold_radps", "load_accel_mps2", "gyro_tolerance_radps", "wheel_free_speed_radps", "torque_deadband",
              "hold_updates")
 
 
@@ -255,6 +257,7 @@ class SlipVerdict:
     slip_wheel: int
     evidence: str
     slip_radps: float
+    pair_discrepancy_radps: tuple
     chassis: tuple
 
 
@@ -301,6 +304,7 @@ class SlipIdentifier:
             slip_wheel=int(v.slip_wheel),
             evidence=EVIDENCE.get(int(v.evidence), str(int(v.evidence))),
             slip_radps=v.slip_radps,
+            pair_discrepancy_radps=tuple(v.pair_discrepancy_radps),
             chassis=(v.chassis.vx_mps, v.chassis.vy_mps, v.chassis.omega_radps),
         )
 

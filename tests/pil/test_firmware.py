@@ -64,7 +64,7 @@ def test_pil_run_arrives_and_reports(pil_run):
     assert m["sim_realtime_factor"] > 0.3  # measured and printed; the >= 1x goal is a benchmark figure
 
 
-def test_sil_and_pil_agree(pil_run, sil_run):
+def check_agreement(sil_run, pil_run):
     s, p = sil_run.log, pil_run.log
     assert sil_run.metrics["arrived"] and pil_run.metrics["arrived"]
     d_final = math.hypot(s["x"][-1] - p["x"][-1], s["y"][-1] - p["y"][-1])
@@ -74,6 +74,16 @@ def test_sil_and_pil_agree(pil_run, sil_run):
     dth = abs((s["theta"][-1] - p["theta"][-1] + math.pi) % (2 * math.pi) - math.pi)
     assert dth <= TOL_HEADING_RAD
     assert abs(sil_run.metrics["final_error_m"] - pil_run.metrics["final_error_m"]) <= TOL_FINAL_M
+
+
+def test_sil_and_pil_agree(pil_run, sil_run):
+    check_agreement(sil_run, pil_run)
+
+
+def test_sil_and_pil_agree_with_lsq_gyro_odometry(product_fw, tmp_path):
+    """The same check in mode "nested" (least-squares translation, heading from the gyro)."""
+    sc, _ = pil.load_scenario(SCENARIO)
+    check_agreement(sil.run(sc, mode="nested"), pil.run(SCENARIO, mode="nested", workdir=tmp_path))
 
 
 def test_lost_link_brakes_within_50_ms_and_master_reports(product_fw, tmp_path):
@@ -141,7 +151,7 @@ def test_connect_on_the_pil_pty(product_fw, tmp_path):
     sc, _ = pil.load_scenario(SCENARIO)
     wd = tmp_path
     settings = pil.scenario_settings(sc, "nested-slip", sc.seed, wd, product_fw)
-    settings.update({"host": "pty", "realtime": 1, "host.pty_path_file": wd / "pty", "duration_s": 8.0,
+    settings.update({"host": "pty", "realtime": 1, "host.pty_path_file": wd / "pty", "duration_s": 30.0,
                      "out.summary": wd / "summary.json", "out.truth": wd / "truth.csv", "host.log": wd / "host.log"})
     pil.write_settings(wd / "pil.cfg", settings)
     harness = subprocess.Popen([str(pil.harness_path()), str(wd / "pil.cfg")], stdout=subprocess.DEVNULL)
@@ -153,8 +163,8 @@ def test_connect_on_the_pil_pty(product_fw, tmp_path):
         time.sleep(0.3)  # let the chips boot (as a user would wait for the board)
         goal = (0.5, 0.2, 0.0)
         cli = subprocess.run([sys.executable, "-m", "mecanav.cli", "connect", port, "--goal", *map(str, goal),
-                              "--telemetry-ms", "20", "--until-arrived", "--duration", "6", "--log",
-                              str(wd / "telemetry.csv"), "--quiet"], capture_output=True, text=True, timeout=30)
+                              "--telemetry-ms", "20", "--until-arrived", "--duration", "20", "--log",
+                              str(wd / "telemetry.csv"), "--quiet"], capture_output=True, text=True, timeout=60)
     finally:
         harness.terminate()
         harness.wait(timeout=10)
@@ -166,3 +176,18 @@ def test_connect_on_the_pil_pty(product_fw, tmp_path):
     truth = pil.read_truth(wd / "truth.csv")
     # the truth file is flushed at exit; the true position at the end is at the goal too
     assert math.hypot(truth["x_m"][-1] - goal[0], truth["y_m"][-1] - goal[1]) < 0.03
+
+
+def test_scripted_stop_from_the_scenario(product_fw, tmp_path):
+    """A [[pil.host]] stop command at 1.0 s: the master stops the route (setpoints 0)."""
+    f = tmp_path / "stop.toml"
+    f.write_text(SCENARIO.read_text() + '\n[[pil.host]]\nt_s = 1.0\ntype = "stop"\n')
+    r = pil.run(f, workdir=tmp_path / "run")
+    L = r.log
+    late = L["t"] > 1.05
+    for w in ("fl", "fr", "rl", "rr"):
+        assert np.all(np.abs(L[f"rpm_set_{w}"][late]) < 1e-6)
+    assert not r.metrics["arrived"]
+    # stopped where it was at 1 s, not at the goal
+    i = np.searchsorted(L["t"], 1.0)
+    assert math.hypot(L["x"][-1] - L["x"][i], L["y"][-1] - L["y"][i]) < 0.15

@@ -16,8 +16,10 @@
  *                          whose rotation is closest to the gyro's (its closest-triplet rule also
  *                          covers several slipping wheels); ties go to the lower paper equation
  *                          number (9)..(12). Heading from the gyro.
- *   MN_ODOM_SLIP_ID        mecanav's identifier (slip_id.h) names the wheel, translation from the
- *                          triplet without it; heading from the gyro.
+ *   MN_ODOM_SLIP_ID        mecanav's identifier (slip_id.h) names the slipping wheel of each
+ *                          diagonal pair; translation from the other wheels and the gyro's
+ *                          rotation (one slip: the triplet without the named wheel); heading from
+ *                          the gyro.
  * Without a valid gyro reading every mode falls back to MN_ODOM_WHEELS for that update (the
  * report says so).
  *
@@ -89,12 +91,23 @@ typedef struct mn_odom_report {
     mn_real_t gyro_mismatch_radps[MN_WHEEL_COUNT]; /* triplet_omega - gyro (0 without gyro) */
     uint8_t slip_mask;                             /* bit k: wheel k judged slipping */
     int8_t slip_wheel;                             /* wheel named slipping 0..3, or -1 */
-    int8_t triplet_used;                           /* wheel excluded from the translation, -1 = all four */
+    int8_t triplet_used;                           /* wheel excluded from the translation, -1 = all four
+                                                      (slip-id with two named wheels: the one with the
+                                                      larger slip; slip_mask has both) */
     uint8_t evidence;                              /* mn_slip_evidence_t (MN_ODOM_SLIP_ID mode) */
     uint8_t mode_used;                             /* mode actually applied (fallback without gyro) */
     bool gyro_used;                                /* heading came from the gyro */
     mn_chassis_speeds_t chassis;                   /* robot-frame speeds integrated this update */
 } mn_odom_report_t;
+
+/* One row of a kinematic matrix prepared for count deltas: when its non-zero entries have one
+ * magnitude (every row of the mecanum X layout), row . w = mag * sum(sign_i * delta_i) * scale
+ * in integer adds plus one conversion (AVR: no soft-float multiply per wheel). */
+typedef struct mn_odom_row {
+    int8_t sign[MN_WHEEL_COUNT];
+    mn_real_t mag;
+    bool uniform;
+} mn_odom_row_t;
 
 /* Odometry state. Holds a pointer to the kinematics: it must outlive the odometry. */
 typedef struct mn_odometry {
@@ -104,6 +117,12 @@ typedef struct mn_odometry {
     mn_slip_id_t slip;
     int32_t last_counts[MN_WHEEL_COUNT];
     mn_pose2d_t pose;
+    mn_real_t heading_cs[2];                  /* cos, sin of pose.theta_rad, carried (no trig per update) */
+    mn_odom_row_t row_residual;               /* kin->null_vec */
+    mn_odom_row_t row_fwd[3];                 /* kin->fwd */
+    mn_odom_row_t row_tri[MN_WHEEL_COUNT][3]; /* kin->triplet */
+    uint8_t tri_omega_alias[MN_WHEEL_COUNT];  /* triplet k's rotation row equals triplet alias[k]'s */
+    uint8_t renorm_count;
     bool initialised;
 } mn_odometry_t;
 

@@ -55,7 +55,8 @@ uint16_t hal_tick_period(void);
 
 /* --- markers (measurement) ------------------------------------------------------------------- */
 
-/* Drive marker pin `marker` (hal/pins.h: slave 0 = PC0 around the RPM loop; master 0 = PA0
+/* Drive marker pin `marker` (hal/pins.h: slave 0 = PC0 around the RPM loop, 1 = PC6 around the
+ * link service; master 0 = PA0
  * around the position loop, 1 = PA1 around the odometry update, 2 = PA2 around the position
  * controller). The simavr harness times the code from these edges. Unknown markers: no-op. */
 void hal_mark(uint8_t marker, bool on);
@@ -98,6 +99,13 @@ uint8_t hal_motor_faults(void);
  * (HAL_SLV_ENC_COUNTS_PER_REV per motor turn). The caller extends them to 32 bits by taking
  * int16 differences at least once per 32767 counts (every tick is plenty). */
 void hal_encoder_read(int16_t counts[HAL_MOTOR_COUNT]);
+
+/* Tell the decoder how fast encoder `motor` turns (signed counts per ms, e.g. from the speed
+ * window). At x2 the HAL switches that encoder to rising-edge interrupts (counting 2 per edge,
+ * same units) above ~24 counts/ms and back below ~16, halving the interrupt load at speed while
+ * keeping x2's immunity to dither at low speed. The interrupt handler makes the switch right
+ * after a rising edge, where both modes' counts agree. No-op when built for x1. */
+void hal_encoder_speed_hint(uint8_t motor, int16_t counts_per_ms);
 
 /* --- gyro SPI [master] ----------------------------------------------------------------------- */
 
