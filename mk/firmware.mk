@@ -16,8 +16,8 @@ firmware: $(BUILD)/.debian-ok
 size-firmware: firmware
 	tools/size-firmware.sh $(FW_OUT)
 
-$(FWSIM): tests/firmware/fwsim.c $(FW_HOST_SRC) $(wildcard firmware/common/*.h firmware/master/*.h hal/include/hal/*.h) | firmware
-	gcc -std=gnu11 -O2 -Wall -Wextra -Werror -Wno-unused-parameter -I hal/include -I firmware/common -I firmware/master \
+$(FWSIM): tests/firmware/fwsim.c $(FW_HOST_SRC) $(wildcard firmware/common/*.h firmware/master/*.h firmware/slave/*.h hal/include/hal/*.h) | firmware
+	gcc -std=gnu11 -O2 -Wall -Wextra -Werror -Wno-unused-parameter -I hal/include -I firmware/common -I firmware/master -I firmware/slave \
 	  -I core/include -I core/src $(shell pkg-config --cflags simavr) tests/firmware/fwsim.c $(FW_HOST_SRC) \
 	  -o $@ $(shell pkg-config --libs simavr) -lelf -lm
 

@@ -23,6 +23,8 @@ typedef struct fw_diag {
     uint16_t slave_timeouts[2]; /* times a slave was declared lost */
     uint16_t host_cmds;         /* host commands accepted */
     uint16_t host_rejects;      /* host frames rejected */
+    uint16_t idle_spins_full;   /* spins of hal_tick_wait() in a whole idle tick (boot calibration) */
+    uint16_t load_permille;     /* CPU load over the last second, 0.1 %: 1 - spins / idle_spins_full */
 } fw_diag_t;
 
 #endif /* FW_MASTER_DIAG_H */

@@ -357,10 +357,20 @@ int main(void)
     hal_uart_init(HAL_MST_SLAVE0_UART, HAL_MST_SLAVE_BAUD);
     hal_uart_init(HAL_MST_SLAVE1_UART, HAL_MST_SLAVE_BAUD);
     hal_tick_start();
+    (void)hal_tick_wait(); /* calibration: one whole tick with nothing else running */
+    fw_diag.idle_spins_full = hal_tick_wait();
     hal_wdt_start();
     hal_irq_enable();
+    uint32_t spins_sum = 0;
+    uint8_t spins_n = 0;
     for (;;) {
-        hal_tick_wait();
+        spins_sum += hal_tick_wait();
+        if (++spins_n == HAL_MST_TICK_HZ && fw_diag.idle_spins_full) {
+            uint32_t idle = spins_sum * 1000u / ((uint32_t)HAL_MST_TICK_HZ * fw_diag.idle_spins_full);
+            fw_diag.load_permille = (uint16_t)(idle >= 1000u ? 0u : 1000u - idle);
+            spins_sum = 0;
+            spins_n = 0;
+        }
         g.t_ms += 1000u / HAL_MST_TICK_HZ;
 #ifdef FW_BENCH
         bench_tick();

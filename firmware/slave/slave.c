@@ -19,6 +19,9 @@
 #include "hal/hal.h"
 #include "mecanav/pid.h"
 #include "slave_config.h"
+#include "slave_diag.h"
+
+fw_slave_diag_t fw_slave_diag; /* read by name by the harnesses (slave_diag.h) */
 
 typedef struct slave {
     mn_pidq_t pid[HAL_MOTOR_COUNT];
@@ -101,6 +104,7 @@ static void send_status(void)
     st->command[0] = to_duty(g.pwm[0]);
     st->command[1] = to_duty(g.pwm[1]);
     uint16_t rx_err = (uint16_t)(hal_uart_rx_errors(0) + g.link.rejected);
+    fw_slave_diag.rejects = rx_err;
     if (rx_err != g.rx_errors_seen) {
         g.rx_errors_seen = rx_err;
         g.faults |= MN_FAULT_BAD_FRAME;
@@ -122,6 +126,7 @@ static void link_service(void)
             continue;
         }
         const mn_msg_slave_setpoint_t *sp = &g.msg.u.setpoint;
+        fw_slave_diag.setpoints++;
         g.since_setpoint_ms = 0;
         g.watchdog = false;
         g.ack_seq = g.msg.seq;
@@ -168,10 +173,20 @@ int main(void)
     hal_led(true);
     hal_uart_init(HAL_SLV_UART, HAL_SLV_UART_BAUD);
     hal_tick_start();
+    (void)hal_tick_wait(); /* calibration: one whole tick with nothing else running */
+    fw_slave_diag.idle_spins_full = hal_tick_wait();
     hal_wdt_start();
     hal_irq_enable();
+    uint32_t spins_sum = 0;
+    uint16_t spins_n = 0;
     for (;;) {
-        hal_tick_wait();
+        spins_sum += hal_tick_wait();
+        if (++spins_n == HAL_SLV_TICK_HZ && fw_slave_diag.idle_spins_full) {
+            uint32_t idle = spins_sum / fw_slave_diag.idle_spins_full; /* permille: 1000 ticks */
+            fw_slave_diag.load_permille = (uint16_t)(idle >= 1000u ? 0u : 1000u - idle);
+            spins_sum = 0;
+            spins_n = 0;
+        }
         hal_mark(0, true);
         rpm_loop();
         hal_mark(0, false);
@@ -183,10 +198,12 @@ int main(void)
         } else if (!g.watchdog) {
             stop_all(true); /* lost the master */
             g.watchdog = true;
+            fw_slave_diag.watchdog_trips++;
             hal_led(true);
         }
         if (hal_tick_overrun()) {
             g.faults |= MN_FAULT_LOOP_OVERRUN;
+            fw_slave_diag.overruns++;
         }
         hal_wdt_kick();
     }

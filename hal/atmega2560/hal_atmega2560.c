@@ -50,11 +50,16 @@ void hal_tick_start(void)
     TIFR1 = (uint8_t)(1u << OCF1A);
 }
 
-void __attribute__((noinline)) hal_tick_wait(void)
+uint16_t __attribute__((noinline)) hal_tick_wait(void)
 {
+    uint16_t spins = 0;
     while (!(TIFR1 & (1u << OCF1A))) {
+        if (spins != UINT16_MAX) {
+            spins++;
+        }
     }
     TIFR1 = (uint8_t)(1u << OCF1A);
+    return spins;
 }
 
 bool hal_tick_overrun(void) { return (TIFR1 & (1u << OCF1A)) != 0; }

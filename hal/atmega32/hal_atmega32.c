@@ -77,11 +77,16 @@ void hal_tick_start(void)
     TIFR = (uint8_t)(1u << OCF2);
 }
 
-void __attribute__((noinline)) hal_tick_wait(void)
+uint16_t __attribute__((noinline)) hal_tick_wait(void)
 {
+    uint16_t spins = 0;
     while (!(TIFR & (1u << OCF2))) {
+        if (spins != UINT16_MAX) {
+            spins++;
+        }
     }
     TIFR = (uint8_t)(1u << OCF2);
+    return spins;
 }
 
 bool hal_tick_overrun(void) { return (TIFR & (1u << OCF2)) != 0; }

@@ -37,6 +37,7 @@
 
 #include "adxrs450.h"
 #include "diag.h"
+#include "slave_diag.h"
 #include "fwlink.h"
 #include "mecanav/odometry.h"
 #include "mecanav/posctl.h"
@@ -600,6 +601,18 @@ static void slave_send(slave_sim_t *s, double w0, double w1, int enable)
     }
 }
 
+/* One uint16_t counter of a slave's fw_slave_diag, read from its RAM by symbol. */
+static unsigned slave_diag(const slave_sim_t *s, const char *elf, size_t offset)
+{
+    uint32_t a, sz;
+    if (!sym_lookup(elf, "fw_slave_diag", &a, &sz) || sz != sizeof(fw_slave_diag_t)) {
+        fprintf(stderr, "fwsim: no fw_slave_diag of %zu bytes in %s\n", sizeof(fw_slave_diag_t), elf);
+        exit(2);
+    }
+    const uint8_t *p = s->b.avr->data + (a & 0xFFFFu) + offset;
+    return (unsigned)(p[0] | (p[1] << 8));
+}
+
 /* Run one board until its cycle counter reaches `until`. A board that stopped (crashed, or
  * `cli; sleep`) ends the program: every later result would be meaningless. */
 static void run_until(board_t *b, uint64_t until)
@@ -1121,8 +1134,9 @@ static void test_master_faults(const char *dir)
           "each error frame rejected for its status, not parity (%u)", DIAG(m, gyro_rejects) - rej0);
     check(fabs((x1 - x0) - 0.15) < 0.03, "odometry goes on from the wheels: %.3f m in 0.3 s at 0.5 m/s", x1 - x0);
     m->gyro.st_error = false;
-    master_run_ms(m, 100);
-    check(!(m->tm.flags & MN_TELEM_GYRO_FAULT), "gyro fault clears when valid frames return");
+    master_run_ms(m, 150); /* the flag is latched until a telemetry frame (50 ms, 7 ms on the wire) */
+    check(!(m->tm.flags & MN_TELEM_GYRO_FAULT), "gyro fault clears when valid frames return (flags 0x%02x, bad run %u)",
+          m->tm.flags, DIAG(m, gyro_bad_run));
 
     /* slave 1 goes silent */
     m->fake[1].to_master.cut = true;
@@ -1198,12 +1212,18 @@ static void test_master_slaves(const char *dir)
     double x_max = 0;
     unsigned tm_running = 0;
     double sp_err_max = 0;
+    double harness_load = -1;
     while (t_ms < 3500) {
         t_ms += 1;
         uint64_t until = (uint64_t)(t_ms * F_HZ / 1000.0);
         /* lockstep at 1 ms granularity with byte-level timers inside each board */
         for (int k = 0; k < 3; k++) {
             run_until(boards[k], until);
+        }
+        if (t_ms == 2000) {
+            acc_start(&m->b);
+        } else if (t_ms == 3000) {
+            harness_load = load_pct(&m->b);
         }
         if (!goal_sent && t_ms >= 100) {
             mn_proto_msg_t c;
@@ -1246,6 +1266,10 @@ static void test_master_slaves(const char *dir)
     check(m->tm.posctl_mode == 2, "position controller reports arrived (mode %u)", m->tm.posctl_mode);
     check(sp_err_max < 3.0, "slaves track the master's wheel setpoints (max |error| %.2f rad/s while cruising)",
           sp_err_max);
+    double self_load = DIAG(m, load_permille) / 10.0;
+    check(fabs(self_load - harness_load) < 2.0 && DIAG(m, overruns) == 0,
+          "master's own CPU-load figure %.1f %% agrees with the harness's count of idle cycles %.1f %%, 0 overruns",
+          self_load, harness_load);
     for (int k = 0; k < 2; k++) {
         avr_terminate(s[k]->b.avr);
         free(s[k]);
@@ -1328,6 +1352,8 @@ static int do_cycles(const char *dir, const char *out)
     double isr_mean = enc_n ? (double)(s->b.isr_sum[1] + s->b.isr_sum[2]) / (double)enc_n : 0;
     uint64_t isr_max = s->b.isr_max[1] > s->b.isr_max[2] ? s->b.isr_max[1] : s->b.isr_max[2];
     double slave_load = load_pct(&s->b);
+    slave_run_ms(s, 1000, w_wheel, w_wheel, 1, 10); /* a full second for the firmware's own figure */
+    double slave_self = slave_diag(s, selfp, offsetof(fw_slave_diag_t, load_permille)) / 10.0;
     double isr_rate = (double)enc_n / 0.3;
     uint64_t rpm_max = s->b.mark[0].max;
     avr_terminate(s->b.avr);
@@ -1367,6 +1393,7 @@ static int do_cycles(const char *dir, const char *out)
         master_run_ms(m, 50);
     }
     double master_load = load_pct(&m->b);
+    double master_self = DIAG(m, load_permille) / 10.0;
     const char *names[4] = {"MN_ODOM_WHEELS", "MN_ODOM_LSQ_GYRO", "MN_ODOM_PAPER_TRIPLET", "MN_ODOM_SLIP_ID"};
     double pl_mean[4], pl_max[4], odo_mean[4];
     for (int k = 0; k < 4; k++) {
@@ -1445,6 +1472,8 @@ static int do_cycles(const char *dir, const char *out)
     fprintf(f, "  \"encoder_max_edges_per_s_per_channel\": %.0f,\n", limit);
     fprintf(f, "  \"master_cpu_load_pct\": %.2f,\n  \"slave_cpu_load_pct\": %.2f,\n", master_load, slave_load);
     fprintf(f, "  \"master_overruns\": %u,\n", overruns);
+    fprintf(f, "  \"master_cpu_load_pct_self_reported\": %.1f,\n  \"slave_cpu_load_pct_self_reported\": %.1f,\n",
+            master_self, slave_self);
     fprintf(f, "  \"slave_x1_cpu_load_pct\": %.2f,\n  \"slave_x1_encoder_isr_per_s\": %.0f,\n", x1_load, x1_isr_rate);
     fprintf(f, "  \"goals\": {\"position_loop_slip_id_max_cycles\": 10000, \"rpm_loop_max_cycles\": 2000, \"cpu_load_max_pct\": 50}\n}\n");
     fclose(f);
@@ -1460,7 +1489,8 @@ static int do_cycles(const char *dir, const char *out)
     printf("  encoder ISR                    mean %6.1f  max %6llu cycles, %.0f ISR/s\n", isr_mean,
            (unsigned long long)isr_max, isr_rate);
     printf("  encoder limit                  %.0f edges/s per channel, both motors (2 m/s needs %.0f)\n", limit, edge_rate);
-    printf("  CPU load master %.1f %%, slave %.1f %%  (goal <= 50 %%)\n", master_load, slave_load);
+    printf("  CPU load master %.1f %%, slave %.1f %%  (goal <= 50 %%); the firmware's own figures: %.1f %%, %.1f %%\n",
+           master_load, slave_load, master_self, slave_self);
     printf("  slave with x1 decoding: CPU load %.1f %%, %.0f ISR/s, speed error at 2 m/s %.3f rad/s\n", x1_load,
            x1_isr_rate, x1_speed_err);
     printf("wrote %s\n", out);

@@ -39,10 +39,12 @@ void hal_wdt_kick(void);
 /* Start the periodic tick: HAL_SLV_TICK_HZ on the slave, HAL_MST_TICK_HZ on the master. */
 void hal_tick_start(void);
 
-/* Busy-wait until the next tick, then consume it. Nothing else runs in here except interrupt
- * handlers: the simulation harness counts the cycles spent inside this function as idle time
- * (CPU load = 1 - idle), so keep every piece of work outside it. */
-void hal_tick_wait(void);
+/* Busy-wait until the next tick, then consume it; returns the number of spins of the wait loop
+ * (saturated at 65535). Nothing else runs in here except interrupt handlers: the simulation
+ * harness counts the cycles spent inside this function as idle time (CPU load = 1 - idle), and
+ * the firmware compares the spins with those of a whole idle tick measured at boot for its own
+ * load figure (interrupt handlers during the wait stretch it without adding spins). */
+uint16_t hal_tick_wait(void);
 
 /* True when the next tick has already come while the current one's work is still running:
  * a loop overrun. Does not consume the tick. */
