@@ -73,3 +73,24 @@ def test_host_link_frames_on_a_loopback_port():
     with pytest.raises(InputError):
         link.set_waypoints([])
     assert int(P.lib.MN_ODOM_SLIP_ID) == 3
+
+
+def test_live_plot_and_terminal_line(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from mecanav.connect import LivePlot, format_line, telemetry_row
+
+    t = {"t_ms": 1500, "pose": (0.5, 0.25, 0.1), "chassis": (0.2, 0.0, 0.0), "wheel_set_radps": (1, 2, 3, 4),
+         "wheel_meas_radps": (1, 2, 3, 4), "gyro_radps": 0.01, "slip_mask": 0b0100, "posctl_mode": 1,
+         "target_index": 1, "flags": 1 | 4, "host_t_s": 12.0}
+    line = format_line(t)
+    assert "x= +0.500" in line and "arrived" in line and "gyro-fault" in line and "slip=0100" in line
+    row = telemetry_row(t)
+    assert row[2:5] == [0.5, 0.25, 0.1] and row[-1] == 5
+    plot = LivePlot()
+    monkeypatch.setattr(plot, "last", -1e9)
+    for k in range(3):
+        plot(dict(t, pose=(0.1 * k, 0.0, 0.0)))
+    assert plot.xs == [0.0, 0.1, 0.2]
+    assert list(plot.line.get_xdata()) == [0.0]  # drawn at most every 0.2 s: the first point only
