@@ -349,21 +349,23 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     if (s != MN_OK) {
         return s;
     }
-    s = mn_kin_desaturate(&raw, cfg->wheel_max_radps, &o.wheels);
-    if (s != MN_OK) {
-        return s;
-    }
-    mn_real_t peak_in = 0, peak_out = 0;
-    for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+    mn_real_t peak_in = 0;
+    uint8_t peak_i = 0;
+    for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
         const mn_real_t a = mn_fabs(raw.w_radps[i]);
         if (a > peak_in) {
             peak_in = a;
-            peak_out = mn_fabs(o.wheels.w_radps[i]);
+            peak_i = i;
         }
     }
     if (peak_in > cfg->wheel_max_radps) {
-        /* The wheels were scaled by peak_out / peak_in: scale the stored command alike. */
-        const mn_real_t k = peak_out / peak_in;
+        /* Too fast for a wheel: mn_kin_desaturate scales all four by one factor (called only
+         * then: it costs ~900 cycles on the AVR); scale the stored command alike. */
+        s = mn_kin_desaturate(&raw, cfg->wheel_max_radps, &o.wheels);
+        if (s != MN_OK) {
+            return s;
+        }
+        const mn_real_t k = mn_fabs(o.wheels.w_radps[peak_i]) / peak_in;
         vfx *= k;
         vfy *= k;
         w *= k;
@@ -371,6 +373,8 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
         o.chassis.vy_mps *= k;
         o.chassis.omega_radps = w;
         o.desaturated = true;
+    } else {
+        o.wheels = raw;
     }
     for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
         o.wheel_rpm[i] = o.wheels.w_radps[i] * RADPS_TO_RPM;
