@@ -63,6 +63,12 @@ static void derive_cfg(mn_posctl_t *pc)
     pc->vmax2 = c->vmax_mps * c->vmax_mps;
     pc->two_amax = 2 * c->amax_mps2;
     pc->two_alpha = 2 * c->alpha_max_radps2;
+    const mn_real_t va = c->amax_mps2 / c->k_pos_per_s; /* speed where the profile's pieces meet */
+    pc->lin_d_m = va / c->k_pos_per_s;
+    pc->sq_off_m2ps2 = va * va;
+    const mn_real_t wa = c->alpha_max_radps2 / c->k_heading_per_s;
+    pc->lin_e_rad = wa / c->k_heading_per_s;
+    pc->sq_off_rad2ps2 = wa * wa;
     pc->dt_cached_s = 0;
 }
 
@@ -193,21 +199,21 @@ mn_status_t mn_posctl_stop(mn_posctl_t *pc)
     return MN_OK;
 }
 
-/* sign(d) min(vmax, sqrt(2 a |d|), k |d|); the square root only on the braking ramp. */
-static mn_real_t profile_speed(mn_real_t d, mn_real_t vmax, mn_real_t vmax2, mn_real_t two_a, mn_real_t k)
+/* sign(d) min(vmax, P(|d|)) with P = k |d| up to lin = a / k^2, sqrt(2 a |d| - (a / k)^2) beyond
+ * (mecanav/posctl.h); the square root only on the braking ramp below vmax. */
+static mn_real_t profile_speed(mn_real_t d, mn_real_t vmax, mn_real_t vmax2, mn_real_t two_a, mn_real_t k,
+                               mn_real_t lin, mn_real_t sq_off)
 {
     const mn_real_t ad = mn_fabs(d);
-    const mn_real_t two_a_d = two_a * ad;
-    mn_real_t v = k * ad;
-    mn_real_t v2;
-    if (v > vmax) {
-        v = vmax;
-        v2 = vmax2;
+    mn_real_t v;
+    if (ad <= lin) {
+        v = k * ad;
+        if (v > vmax) {
+            v = vmax;
+        }
     } else {
-        v2 = v * v;
-    }
-    if (two_a_d < v2) {
-        v = mn_sqrt(two_a_d);
+        const mn_real_t v2 = two_a * ad - sq_off;
+        v = v2 >= vmax2 ? vmax : mn_sqrt(v2);
     }
     return d < 0 ? -v : v;
 }
@@ -291,7 +297,8 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
         pc->dw_max = cfg->alpha_max_radps2 * dt_s;
         pc->dt_cached_s = dt_s;
     }
-    const mn_real_t vt = profile_speed(se.d, cfg->vmax_mps, pc->vmax2, pc->two_amax, cfg->k_pos_per_s);
+    const mn_real_t vt =
+        profile_speed(se.d, cfg->vmax_mps, pc->vmax2, pc->two_amax, cfg->k_pos_per_s, pc->lin_d_m, pc->sq_off_m2ps2);
     const mn_real_t vn = -cfg->k_cross_per_s * se.c;
     mn_real_t tvx = vt * ux - vn * uy;
     mn_real_t tvy = vt * uy + vn * ux;
@@ -329,7 +336,7 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     mn_real_t vfx = pc->vfx_mps + dvx, vfy = pc->vfy_mps + dvy;
 
     const mn_real_t tw = profile_speed(se.e, cfg->omega_max_radps, cfg->omega_max_radps * cfg->omega_max_radps,
-                                       pc->two_alpha, cfg->k_heading_per_s);
+                                       pc->two_alpha, cfg->k_heading_per_s, pc->lin_e_rad, pc->sq_off_rad2ps2);
     mn_real_t dw = tw - pc->omega_radps;
     const mn_real_t dw_max = pc->dw_max;
     if (dw > dw_max) {

@@ -15,12 +15,19 @@
  * (field x for a zero-length segment) and n = t rotated +90 degrees:
  *   along s = (p - A).t, cross c = (p - A).n, d = (|AB| - s) + path length from B to the next
  *   stop point (negative once past a stop point: the robot comes back).
- *   along-track target speed  v_t = sign(d) min(vmax, sqrt(2 amax |d|), k_pos |d|)
+ *   along-track target speed  v_t = sign(d) min(vmax, P(|d|; amax, k_pos))
+ *   with the braking profile  P(x; a, k) = k x                           for x <= a / k^2,
+ *                                          sqrt(2 a x - (a / k)^2)       beyond
  *                             (trapezoidal profile: cruise at vmax, brake at amax to stop at the
- *                             stop point, linear position feedback in the last centimetres)
+ *                             stop point, linear position feedback in the last a / k^2 metres;
+ *                             P is continuous with slope k where the pieces meet, and following it
+ *                             never needs a deceleration above a (dP/dt = -P' P <= a on both
+ *                             pieces): a robot on the profile, late or not, keeps the command
+ *                             inside its rate limit, so the position feedback stays active while
+ *                             braking and a late robot is slowed rather than overshooting)
  *   cross-track target speed  v_n = -k_cross c
  *   heading error e = wrap(theta_B - theta), target rate
- *                             w_t = sign(e) min(omega_max, sqrt(2 alpha_max |e|), k_heading |e|)
+ *                             w_t = sign(e) min(omega_max, P(|e|; alpha_max, k_heading))
  *   The field-frame velocity target (v_t t + v_n n) is limited to |v| <= vmax, then the change
  *   from the previous command is limited to |dv| <= amax dt (a vector limit: it also covers
  *   corners and cross-track corrections), the cross-track part of the change first and the
@@ -87,6 +94,10 @@ typedef struct mn_posctl {
     mn_real_t vmax2;
     mn_real_t two_amax;
     mn_real_t two_alpha;
+    mn_real_t lin_d_m;                          /* amax / k_pos^2: end of the linear zone */
+    mn_real_t sq_off_m2ps2;                     /* (amax / k_pos)^2 */
+    mn_real_t lin_e_rad;                        /* the same for the heading */
+    mn_real_t sq_off_rad2ps2;
     mn_real_t dt_cached_s;                      /* per-dt limits below valid for this dt (0 = none) */
     mn_real_t dv_max;                           /* amax dt */
     mn_real_t dv_max2;

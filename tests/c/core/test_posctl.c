@@ -157,7 +157,7 @@ static void test_config_and_bad_input(void **state)
     assert_memory_equal(&o, &o_before, sizeof o);
 }
 
-/* Straight 3 m run, vmax 1, amax 0.5: trapezoid of 2 s up, 1 s cruise, 2 s down = 5 s. */
+/* Straight 3 m run, vmax 1, amax 0.5, k_pos 3: trapezoid up, cruise, braking profile down. */
 static void test_straight_trapezoid(void **state)
 {
     (void)state;
@@ -174,18 +174,25 @@ static void test_straight_trapezoid(void **state)
     assert_true(r.max_speed <= 1.0 + 1e-9);
     assert_true(r.max_speed >= 0.999); /* it did cruise at vmax */
     assert_true(r.max_accel <= 0.5 + 1e-6);
-    /* Ideal trapezoid to within the 1 cm tolerance: 2 s up (1 m), 1 s cruise (1 m), then braking
-     * at amax from d = 1 m to d = 0.01 m, d(t) = (sqrt(d0) - sqrt(a/2) t)^2, takes
-     * (1 - 0.1) / 0.5 = 1.8 s: 4.8 s. The discrete loop may lead by a few steps; arriving much
-     * sooner would break a limit, much later means the profile is not followed. */
-    assert_true(r.t_arrive >= 4.8 - 5 * dt);
-    assert_true(r.t_arrive <= 4.8 + 0.3);
+    /* Ideal profile to within the 1 cm tolerance, by hand (posctl.h: P(x) = k x up to
+     * x1 = a / k^2 = 0.0556 m, sqrt(2 a x - (a / k)^2) beyond, a = 0.5, k = 3):
+     * 2 s up (1 m); cruise until P(d) = vmax, d = (1 + (a / k)^2) / (2 a) = 1.0278 m, i.e. for
+     * 3 - 1 - 1.0278 = 0.9722 m (0.9722 s); the square-root piece decelerates at exactly a, from
+     * 1 m/s to P(x1) = a / k = 0.1667 m/s in 1.6667 s; the linear piece x(t) = x1 e^(-k t) reaches
+     * 0.01 m after ln(5.556) / 3 = 0.5716 s. Total 5.2105 s. The discrete loop may lead by a few
+     * steps; arriving much sooner would break a limit, much later means the profile is not
+     * followed. */
+    const double t_hand = 2.0 + 0.97222 + 1.66667 + log((0.5 / 9.0) / 0.01) / 3.0;
+    assert_true(r.t_arrive >= t_hand - 5 * dt);
+    assert_true(r.t_arrive <= t_hand + 0.3);
     /* Holding after arrival: still at the goal and nearly at rest. */
     assert_true(r.last.arrived);
     assert_true(fabs(r.last.chassis.vx_mps) < 0.05);
 }
 
-/* Short move: no cruise, triangle profile with peak sqrt(a L) = sqrt(0.5 * 0.5) = 0.5 m/s. */
+/* Short move: no cruise. Accelerating at a from rest covers v^2 / (2 a); the braking profile
+ * P(d)^2 = 2 a d - (a / k)^2 with d = L - v^2 / (2 a) meets it at v^2 = a L - (a / k)^2 / 2:
+ * sqrt(0.25 - 0.0139) = 0.4859 m/s (a = 0.5, L = 0.5, k = 3). */
 static void test_triangle_profile_peak(void **state)
 {
     (void)state;
@@ -196,8 +203,9 @@ static void test_triangle_profile_peak(void **state)
     assert_int_equal(mn_posctl_set_goal(&pc, &p, &goal), MN_OK);
     run_stats_t r = run(&pc, &p, 0.005, 10, 0.2);
     assert_true(r.t_arrive > 0);
-    assert_true(r.max_speed <= 0.5 + 0.01);
-    assert_true(r.max_speed >= 0.5 - 0.02);
+    const double v_peak = sqrt(0.5 * 0.5 - (0.5 / 3.0) * (0.5 / 3.0) / 2.0);
+    assert_true(r.max_speed <= v_peak + 0.01);
+    assert_true(r.max_speed >= v_peak - 0.01);
     assert_true(r.max_accel <= 0.5 + 1e-6);
     assert_true(hypot(p.x_m - 1, p.y_m - 2.5) <= c.pos_tol_m);
 }
@@ -333,6 +341,66 @@ static void test_wheels_and_desaturation(void **state)
     assert_true(fabs(pc.vfx_mps - 20.0 * RW) < 1e-9);
 }
 
+/* A robot that follows its command a little late: its field-frame velocity is a first-order lag
+ * (time constant tau) of the command, integrated exactly over 1 ms substeps, and the controller
+ * sees the pose one loop tick old (odometry from the previous tick's counts). Straight 3 m at
+ * 1.5 m/s, a = 2 m/s^2, k = 4 /s, as in the SIL. Independent bound: near the goal the loop is the
+ * linear law v = k d through the lag, which for k tau_total < 1/4 is overdamped (real roots of
+ * tau s^2 + s + k = 0) and cannot cross the goal; on the square-root piece the profile never asks
+ * for more deceleration than a, so the rate limit does not cut the feedback. The robot must not
+ * pass the goal by more than 1 mm (a braking profile that uses all of a overshoots by about
+ * v tau_total, here ~2 cm). */
+static double lagged_run(double tau_s, double *t_arrive)
+{
+    mn_posctl_t pc;
+    mn_posctl_config_t c = base_cfg();
+    c.vmax_mps = 1.5;
+    c.amax_mps2 = 2.0;
+    c.k_pos_per_s = 4.0;
+    c.pos_tol_m = 0.02;
+    assert_int_equal(mn_posctl_init(&pc, &c, &kin), MN_OK);
+    mn_pose2d_t p = {0, 0, 0}, seen = p, goal = {3, 0, 0};
+    assert_int_equal(mn_posctl_set_goal(&pc, &p, &goal), MN_OK);
+    const double dt = 0.01, h = 0.001, e = exp(-h / tau_s);
+    double vx = 0, vy = 0, max_x = 0;
+    *t_arrive = -1;
+    for (int k = 0; k < 600; ++k) {
+        mn_posctl_output_t o;
+        assert_int_equal(mn_posctl_step(&pc, &seen, dt, &o), MN_OK);
+        if (o.arrived && *t_arrive < 0) {
+            *t_arrive = k * dt;
+        }
+        seen = p; /* the next step sees the pose of this tick */
+        const double th = p.theta_rad;
+        const double ux = cos(th) * o.chassis.vx_mps - sin(th) * o.chassis.vy_mps;
+        const double uy = sin(th) * o.chassis.vx_mps + cos(th) * o.chassis.vy_mps;
+        for (int j = 0; j < 10; ++j) {
+            /* exact over h for a constant input: v -> u + (v - u) e, x += u h + (v - u) tau (1 - e) */
+            p.x_m += ux * h + (vx - ux) * tau_s * (1 - e);
+            p.y_m += uy * h + (vy - uy) * tau_s * (1 - e);
+            vx = ux + (vx - ux) * e;
+            vy = uy + (vy - uy) * e;
+            max_x = fmax(max_x, p.x_m);
+        }
+        p.theta_rad += o.chassis.omega_radps * dt;
+    }
+    assert_true(fabs(p.x_m - 3) <= c.pos_tol_m && fabs(p.y_m) <= c.pos_tol_m);
+    return max_x - 3;
+}
+
+static void test_no_overshoot_with_lag(void **state)
+{
+    (void)state;
+    const double taus[] = {0.002, 0.005, 0.01, 0.02};
+    for (size_t i = 0; i < sizeof taus / sizeof taus[0]; ++i) {
+        double t_arrive;
+        /* k (tau + one tick of pose age + half a tick of hold) <= 4 * 0.035 = 0.14 < 1/4 */
+        const double over = lagged_run(taus[i], &t_arrive);
+        assert_true(over <= 0.001);
+        assert_true(t_arrive > 0);
+    }
+}
+
 static void test_stop_gives_zero(void **state)
 {
     (void)state;
@@ -371,6 +439,7 @@ int main(void)
         cmocka_unit_test(test_cross_track_correction),
         cmocka_unit_test(test_wheels_and_desaturation),
         cmocka_unit_test(test_stop_gives_zero),
+        cmocka_unit_test(test_no_overshoot_with_lag),
     };
     return cmocka_run_group_tests(tests, setup_kin, NULL);
 }
