@@ -56,3 +56,16 @@ pil-test: native $(PIL_BIN) $(PIL_UNIT) $(PIL_TEST_FW) $(if $(wildcard mk/firmwa
 	$(PY) -m pytest -q tests/pil
 
 TEST_TARGETS += pil-test
+
+# The harness under AddressSanitizer + UBSan, running every PIL test (not in `make test`: it takes
+# twice as long). Leak checking is off: libsimavr's ELF loader keeps its buffers for the process.
+PIL_ASAN_BIN := $(PIL_DIR)/mecanav-pil-asan
+$(PIL_ASAN_BIN): $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_SRC) hal/include/hal/pins.h | $(BUILD)/.debian-ok
+	@mkdir -p $(PIL_DIR)
+	$(CC) -std=c11 -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer \
+	  -Ipil/src -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include -Ihal/include \
+	  $(patsubst -I%,-isystem %,$(shell pkg-config --cflags simavr 2>/dev/null)) -o $@ $(PIL_SRC) $(PIL_LIB_SRC) $(PIL_LDLIBS)
+
+.PHONY: pil-sanitize
+pil-sanitize: native $(PIL_ASAN_BIN) $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
+	ASAN_OPTIONS=detect_leaks=0 MECANAV_PIL_BIN=$(CURDIR)/$(PIL_ASAN_BIN) $(PY) -m pytest -q tests/pil
