@@ -381,12 +381,13 @@ static void json_marker(FILE *f, const char *name, const pil_marker_t *m, avr_cy
 {
     fprintf(f, "    \"%s\": {\"iterations\": %llu, \"load_pct\": %.3f, \"min_cycles\": %llu, \"max_cycles\": %llu, "
                "\"mean_cycles\": %.1f, \"max_gap_cycles\": %llu, \"overruns\": %llu, \"missed_ticks\": %llu, "
-               "\"period_cycles\": %llu}%s\n",
+               "\"period_cycles\": %llu, \"first_start_s\": %.9f}%s\n",
             name, (unsigned long long)m->iterations, pil_marker_load_pct(m, now), (unsigned long long)m->min_cycles,
             (unsigned long long)m->max_cycles,
             m->iterations ? (double)m->busy_cycles / (double)m->iterations : 0.0,
             (unsigned long long)m->max_gap_cycles, (unsigned long long)m->overruns,
-            (unsigned long long)m->missed_ticks, (unsigned long long)m->period_cycles, last ? "" : ",");
+            (unsigned long long)m->missed_ticks, (unsigned long long)m->period_cycles,
+            m->iterations ? (double)m->first_rise / (double)HAL_F_CPU_HZ : -1.0, last ? "" : ",");
 }
 
 static void json_num(FILE *f, const char *k, double v, const char *sep)

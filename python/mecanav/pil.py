@@ -17,6 +17,7 @@ Two layers:
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import time
@@ -319,16 +320,43 @@ def fault_settings(faults: dict[str, Any] | None) -> dict[str, Any]:
     return out
 
 
-def decode_host(host_rx: list[tuple[float, bytes]]):
-    """Messages the master sent on its host UART: list of (arrival t_s, Message), and the decoder
-    (its counters say how many frames were rejected and why)."""
+def decode_host(host_rx: list[tuple[float, bytes]], tick_phase_s: float | None = None,
+                tick_period_s: float = 0.01):
+    """Messages the master sent on its host UART: list of (t_s, Message), and the decoder (its
+    counters say how many frames were rejected and why).
+
+    t_s is the harness time of the master tick that produced the message when ``tick_phase_s``
+    (the start of any position-loop iteration, from the PA0 marker) is given: the master sends a
+    frame in the tick it computed it, so the tick is the last one that started before the frame's
+    first byte left. Otherwise t_s is the time its first byte was seen (200 us resolution)."""
     P = _proto()
     dec = P.Decoder()
     out = []
+    frame = bytearray()
+    t_first = None
     for t, chunk in host_rx:
-        for m in dec.feed(chunk):
-            out.append((t, m))
+        for byte in chunk:
+            if t_first is None:
+                t_first = t
+            frame.append(byte)
+            if byte == 0:
+                for m in dec.feed(bytes(frame)):
+                    ts = t_first
+                    if tick_phase_s is not None:
+                        # the chunk time is when the poll saw the byte: up to 200 us after it left
+                        k = math.floor((t_first - 2e-4 - tick_phase_s) / tick_period_s + 1e-9)
+                        ts = tick_phase_s + k * tick_period_s
+                    out.append((ts, m))
+                frame.clear()
+                t_first = None
     return out, dec
+
+
+def tick_phase(h: HarnessRun) -> float | None:
+    """Start of the master's first position-loop iteration (PA0 marker), harness time."""
+    lp = h.summary.get("loops", {}).get("master_position_loop", {})
+    v = lp.get("first_start_s")
+    return float(v) if v is not None and v >= 0 else None
 
 
 def _interp(t: np.ndarray, tt: np.ndarray, yy: np.ndarray) -> np.ndarray:
@@ -340,7 +368,7 @@ def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
     from .result import EXTRA_COLUMNS, LOG_COLUMNS, WHEELS
 
     tel = [(t, m) for t, m in msgs if m.type == "telemetry"]
-    ts = np.array([m.fields["t_ms"] / 1000.0 for _, m in tel], dtype=float)
+    ts = np.array([t for t, _ in tel], dtype=float)
     keep = ts >= t0 - 1e-9
     tel = [x for x, k in zip(tel, keep) if k]
     ts = ts[keep]
@@ -385,21 +413,22 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     loop marker pins (CPU load, longest iteration, overruns) and the link/fault counters."""
     P = _proto()
     lib = P.lib
-    tel = [m for _, m in msgs if m.type == "telemetry"]
+    tel = [(t, m) for t, m in msgs if m.type == "telemetry"]
     # report counts from the route start on (during boot the slaves' first status frames are not
     # there yet and the master rightly flags them)
-    flags = np.array([m.fields["flags"] for m in tel if m.fields["t_ms"] / 1000.0 >= t0], dtype=np.int64)
+    flags = np.array([m.fields["flags"] for t, m in tel if t >= t0 - 1e-9], dtype=np.int64)
 
     def first(bit: int) -> float | None:
-        for m in tel:
-            if m.fields["flags"] & bit and m.fields["t_ms"] / 1000.0 >= t0:
-                return m.fields["t_ms"] / 1000.0 - t0
+        for t, m in tel:
+            if m.fields["flags"] & bit and t >= t0 - 1e-9:
+                return t - t0
         return None
 
     loops = h.summary.get("loops", {})
     f_cpu = float(F_CPU_HZ)
     rep = {
         "telemetry_frames": len(tel),
+        "telemetry_time": "harness time of the master tick that computed the frame (PA0 marker)",
         "harness_cpu_s": h.summary.get("cpu_time_s"),
         "sim_per_cpu_s": h.summary.get("sim_per_cpu_s"),
         "telemetry_rejected": {k: int(dec.counts.get(k, 0)) for k in ("cobs", "crc", "length", "value", "type", "version", "short", "overflow")}
@@ -516,7 +545,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
             h = run_harness(settings, wd, host_script=host_script_for(sc, m, extra=cmds), timeout_s=timeout_s)
             t_route = ROUTE_T_S
         wall = time.perf_counter() - t0
-        msgs, dec = decode_host(h.host_rx)
+        msgs, dec = decode_host(h.host_rx, tick_phase(h))
         log = _log_from(h, msgs, t_route)
         log.pop("_flags")
         rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
