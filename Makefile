@@ -60,6 +60,8 @@ bench: $(BENCH_TARGETS)
 # --- cross builds -----------------------------------------------------------------------------
 size: setup
 	tools/size.sh $(BUILD)/size
+# The boards' linked ELF files against each chip's limits (target in mk/firmware.mk).
+size: size-firmware
 
 # --- main job ---------------------------------------------------------------------------------
 demo: native

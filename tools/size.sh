@@ -26,10 +26,14 @@ build_target() { # name cc ar size-tool flash-limit ram-limit extra-flags...
   read -r text data bss < <("$sz" -t "$dir/libmecanav_core.a" | awk 'END {print $1, $2, $3}')
   local flash=$((text + data)) ram=$((data + bss))
   awk -v n="$name" -v f="$flash" -v fl="$flash_limit" -v r="$ram" -v rl="$ram_limit" 'BEGIN {
-    printf "%-12s flash %7d B of %7d (%5.1f %%)   RAM %6d B of %6d (%5.1f %%)\n", n, f, fl, 100 * f / fl, r, rl, 100 * r / rl }'
+    printf "%-12s all modules: flash %7d B of %7d (%5.1f %%)   static RAM %5d B of %6d (%5.1f %%)\n", n, f, fl, 100 * f / fl, r, rl, 100 * r / rl }'
+  # Per module (object file), flash = text + data; a board links only the modules it calls.
+  "$sz" "${objs[@]}" | awk 'NR > 1 { n = $6; sub(/.*\//, "", n); sub(/\.o$/, "", n); line = line sprintf(" %s %d", n, $1 + $2) }
+    END { print "             per module (flash B):" line }'
 }
 
-echo "core size per target (all core modules, -Os):"
+echo "core size per target (-Os, -Werror; the core keeps no static state, so its static RAM is 0 and"
+echo "its RAM use is stack only; the boards' linked totals are printed above by 'make size-firmware'):"
 build_target atmega2560 avr-gcc avr-ar avr-size $((256 * 1024)) $((8 * 1024)) -mmcu=atmega2560 -DF_CPU=16000000UL
 build_target atmega32 avr-gcc avr-ar avr-size $((32 * 1024)) $((2 * 1024)) -mmcu=atmega32 -DF_CPU=16000000UL
 build_target cortex-m4 arm-none-eabi-gcc arm-none-eabi-ar arm-none-eabi-size $((1024 * 1024)) $((192 * 1024)) \
