@@ -359,6 +359,7 @@ int main(void)
     hal_tick_start();
     (void)hal_tick_wait(); /* calibration: one whole tick with nothing else running */
     fw_diag.idle_spins_full = hal_tick_wait();
+    g.t_ms = 2u * (1000u / HAL_MST_TICK_HZ); /* t_ms counts from hal_tick_start(), calibration included */
     hal_wdt_start();
     hal_irq_enable();
     uint32_t spins_sum = 0;
