@@ -159,7 +159,10 @@ static void apply_faults(pil_sim_t *s, double t)
         pil_uart_link_t *l = &s->link[c->silence_slave];
         if (c->silence_dir == 0 || c->silence_dir == 2) l->dir[0].silenced = 1; /* master -> slave */
         if (c->silence_dir == 0 || c->silence_dir == 1) l->dir[1].silenced = 1; /* slave -> master */
-        s->watch[c->silence_slave].fault_t_s = t;
+        /* watch both slaves: the silenced one should brake by its own watchdog, the other one
+         * should be stopped by the master once it notices the lost slave */
+        s->watch[0].fault_t_s = t;
+        s->watch[1].fault_t_s = t;
     }
     if (!s->faults_applied[1] && c->corrupt_link >= 0 && c->corrupt_t_s >= 0 && t >= c->corrupt_t_s) {
         s->faults_applied[1] = 1;

@@ -95,7 +95,10 @@ def test_lost_link_brakes_within_50_ms_and_master_reports(product_fw, tmp_path):
     # the master notices the silent slave and reports it in its telemetry
     assert rep["first_slave_timeout_t_s"] is not None
     assert 1.0 < rep["first_slave_timeout_t_s"] <= 1.0 + 0.050 + 0.010 + 0.010
-    # ... and stops the route: the other slave's wheels stop being driven too
+    # ... and stops the route: the other slave's motors stop being driven (PWM 0 or brake) within
+    # 50 ms as well
+    other = rep["failsafe"][1]
+    assert other["stop_t_s"] is not None and other["stop_t_s"] - other["fault_t_s"] <= 0.050
     L = r.log
     late = L["t"] > rep["first_slave_timeout_t_s"] + 0.1
     for w in ("rl", "rr"):

@@ -126,7 +126,8 @@ def test_silenced_slave_brakes_by_its_watchdog(test_fw, tmp_path):
     # test slave: brakes after 30 ms without a command, counted on its 1 kHz tick; the last command
     # arrived up to one 10 ms master period before the cut; the plant samples every 0.5 ms
     assert 0.030 - 0.010 - 0.0015 <= fs["brake_delay_s"] <= 0.030 + 0.0015
-    assert r.summary["failsafe"][1]["fault_t_s"] is None
+    # the test master does not react to a lost slave: the other slave keeps driving
+    assert r.summary["failsafe"][1]["stop_t_s"] is None and r.summary["failsafe"][1]["brake_t_s"] is None
     tr = r.truth
     assert np.all(tr["brake_rl"][tr["t_s"] > 0.3] == 0)  # the other slave keeps driving
 
