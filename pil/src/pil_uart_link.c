@@ -79,6 +79,13 @@ static void monitor_sent(pil_proto_monitor_t *m, uint8_t b)
     mn_proto_msg_t msg;
     if (mn_proto_decoder_push(&m->sent_dec, b, &msg) == MN_PROTO_MSG) {
         m->sent[m->sent_count % PIL_MON_HISTORY] = msg;
+        if (msg.type == MN_MSG_SLAVE_STATUS) {
+            for (int bit = 0; bit < 8; bit++) {
+                if (msg.u.status.faults & (1u << bit)) {
+                    m->status_fault_bits[bit]++;
+                }
+            }
+        }
         m->sent_count++;
         m->frames_sent++;
     }

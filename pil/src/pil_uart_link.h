@@ -40,6 +40,7 @@ typedef struct pil_proto_monitor {
     mn_proto_msg_t sent[PIL_MON_HISTORY];
     uint32_t sent_count;
     uint64_t frames_sent, frames_received, frames_rejected, frames_altered;
+    uint64_t status_fault_bits[8];  /* slave status frames sent with each MN_FAULT_* bit set */
 } pil_proto_monitor_t;
 
 typedef struct pil_uart_dir {
