@@ -5,7 +5,8 @@
  * clk/1 minus the cost of reading the timer, stored in mn_bench_result[] in the order mk prints.
  *
  * Input: a 2 m/s run of the reference robot at 100 Hz (wheel ~26 rad/s, ~54 counts per update),
- * a gentle turn, setpoints and duties; the FL wheel slips 6 rad/s in every other update.
+ * a gentle turn, setpoints and duties; the FL wheel slips 6 rad/s in every other update (the
+ * identifier then names it on torque evidence), the other updates are clean.
  */
 #include <avr/io.h>
 #include <avr/sleep.h>
@@ -30,8 +31,9 @@ static mn_odometry_t odo;
 static mn_odom_input_t in;
 static mn_odom_report_t rep;
 
-/* Counts per update of a 2 m/s run with a slight turn: w = (v -+ L omega)/r, omega 0.2 rad/s. */
-static const int16_t step_counts[4] = {1264, 1296, 1264, 1296}; /* consistent: d0 + d1 = d2 + d3 */
+/* Counts per update of a 2 m/s run with a slight turn: consistent (d0 + d1 = d2 + d3), rotation
+ * r (-d0 + d1 - d2 + d3) rad_per_count / (4 (lx + ly) dt) = 0.0531 rad/s, which the gyro reads. */
+static const int16_t step_counts[4] = {1264, 1296, 1264, 1296};
 
 static void next_input(uint8_t k)
 {
@@ -43,7 +45,7 @@ static void next_input(uint8_t k)
     if (k & 1) {
         in.counts[0] += 290; /* about 6 rad/s of slip on FL over 10 ms */
     }
-    in.gyro_rate_radps = 0.2f;
+    in.gyro_rate_radps = 0.0531f;
 }
 
 int main(void)
