@@ -159,7 +159,10 @@ static void apply_faults(pil_sim_t *s, double t)
         pil_uart_link_t *l = &s->link[c->silence_slave];
         if (c->silence_dir == 0 || c->silence_dir == 2) l->dir[0].silenced = 1; /* master -> slave */
         if (c->silence_dir == 0 || c->silence_dir == 1) l->dir[1].silenced = 1; /* slave -> master */
-        s->watch[c->silence_slave].fault_t_s = t;
+        /* watch both slaves: the silenced one should brake by its own watchdog, the other one
+         * should be stopped by the master once it notices the lost slave */
+        s->watch[0].fault_t_s = t;
+        s->watch[1].fault_t_s = t;
     }
     if (!s->faults_applied[1] && c->corrupt_link >= 0 && c->corrupt_t_s >= 0 && t >= c->corrupt_t_s) {
         s->faults_applied[1] = 1;
@@ -381,12 +384,13 @@ static void json_marker(FILE *f, const char *name, const pil_marker_t *m, avr_cy
 {
     fprintf(f, "    \"%s\": {\"iterations\": %llu, \"load_pct\": %.3f, \"min_cycles\": %llu, \"max_cycles\": %llu, "
                "\"mean_cycles\": %.1f, \"max_gap_cycles\": %llu, \"overruns\": %llu, \"missed_ticks\": %llu, "
-               "\"period_cycles\": %llu}%s\n",
+               "\"period_cycles\": %llu, \"first_start_s\": %.9f}%s\n",
             name, (unsigned long long)m->iterations, pil_marker_load_pct(m, now), (unsigned long long)m->min_cycles,
             (unsigned long long)m->max_cycles,
             m->iterations ? (double)m->busy_cycles / (double)m->iterations : 0.0,
             (unsigned long long)m->max_gap_cycles, (unsigned long long)m->overruns,
-            (unsigned long long)m->missed_ticks, (unsigned long long)m->period_cycles, last ? "" : ",");
+            (unsigned long long)m->missed_ticks, (unsigned long long)m->period_cycles,
+            m->iterations ? (double)m->first_rise / (double)HAL_F_CPU_HZ : -1.0, last ? "" : ",");
 }
 
 static void json_num(FILE *f, const char *k, double v, const char *sep)
@@ -434,6 +438,11 @@ static void write_summary(pil_sim_t *s, double wall_s)
                     (unsigned long long)u->mon.frames_rejected, (unsigned long long)u->mon.frames_altered,
                     d == 0 ? ", " : "");
         }
+        const uint64_t *fb = s->link[l].dir[1].mon.status_fault_bits;
+        fprintf(f, ", \"status_faults\": {\"watchdog\": %llu, \"thermal\": %llu, \"overcurrent\": %llu, "
+                   "\"loop_overrun\": %llu, \"bad_frame\": %llu, \"encoder\": %llu, \"bit6\": %llu, \"bit7\": %llu}",
+                (unsigned long long)fb[0], (unsigned long long)fb[1], (unsigned long long)fb[2], (unsigned long long)fb[3],
+                (unsigned long long)fb[4], (unsigned long long)fb[5], (unsigned long long)fb[6], (unsigned long long)fb[7]);
         fprintf(f, "}%s\n", l == 0 ? "," : "");
     }
     fprintf(f, "  },\n  \"host\": {\"bytes_to_master\": %llu, \"bytes_from_master\": %llu, \"bytes_lost\": %llu, "
