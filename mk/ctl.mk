@@ -23,7 +23,8 @@ ctl-cycles: $(CTL_DIR)/avr_cycles $(CTL_DIR)/ctl_atmega32.elf $(CTL_DIR)/ctl_atm
 	    atmega32.pid_float_2motors atmega32.pidq_2motors atmega32.pidq_full_2motors \
 	    atmega32.encode_status atmega32.decode_setpoint atmega32.setpoint_frame_bytes; \
 	  $(CTL_DIR)/avr_cycles $(CTL_DIR)/ctl_atmega2560.elf atmega2560 $$(res $(CTL_DIR)/ctl_atmega2560.elf) \
-	    atmega2560.posctl_step atmega2560.encode_telemetry atmega2560.decode_telemetry atmega2560.telemetry_frame_bytes; \
+	    atmega2560.posctl_step atmega2560.encode_telemetry atmega2560.decode_telemetry atmega2560.telemetry_frame_bytes \
+	    atmega2560.posctl_step_cs; \
 	} > $(CTL_DIR)/ctl-cycles.txt; \
 	cp $(CTL_DIR)/ctl-cycles.txt $(BUILD)/ctl-cycles.txt; cat $(BUILD)/ctl-cycles.txt; \
 	awk '$$1 == "atmega32.pid_float_2motors" {f = $$2} $$1 == "atmega32.pidq_2motors" {q = $$2} \

@@ -10,6 +10,7 @@
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/sleep.h>
+#include <math.h>
 #include <string.h>
 
 #include "mecanav/pid.h"
@@ -119,6 +120,13 @@ int main(void)
     uint8_t k = 0;
     MEASURE(0, (k++, p.x_m = 0.1f * k, p.y_m = 0.05f * k, p.theta_rad = 0.3f + 0.01f * k),
             mn_posctl_step(&pc, &p, 0.01f, &o));
+    /* slot 4: the same steps with the heading's cos/sin given (as the odometry carries them) */
+    mn_posctl_set_path(&pc, &(mn_pose2d_t){0, 0, 0.3f}, wps, 3);
+    k = 0;
+    static float cth, sth;
+    MEASURE(4, (k++, p.x_m = 0.1f * k, p.y_m = 0.05f * k, p.theta_rad = 0.3f + 0.01f * k,
+                cth = cosf(p.theta_rad), sth = sinf(p.theta_rad)),
+            mn_posctl_step_cs(&pc, &p, cth, sth, 0.01f, &o));
     /* slot 1: encode MASTER_TELEMETRY; slot 2: decode it byte by byte */
     static mn_proto_msg_t m;
     static uint8_t buf[MN_PROTO_MAX_ENCODED];

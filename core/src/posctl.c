@@ -63,6 +63,7 @@ static void derive_cfg(mn_posctl_t *pc)
     pc->vmax2 = c->vmax_mps * c->vmax_mps;
     pc->two_amax = 2 * c->amax_mps2;
     pc->two_alpha = 2 * c->alpha_max_radps2;
+    pc->omega_max2 = c->omega_max_radps * c->omega_max_radps;
     const mn_real_t va = c->amax_mps2 / c->k_pos_per_s; /* speed where the profile's pieces meet */
     pc->lin_d_m = va / c->k_pos_per_s;
     pc->sq_off_m2ps2 = va * va;
@@ -233,7 +234,9 @@ static void segment_errors(const mn_posctl_t *pc, uint8_t i, const mn_pose2d_t *
     se->e = wrap_fast(pc->wp[i].theta_rad - p->theta_rad);
 }
 
-mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t dt_s, mn_posctl_output_t *out)
+/* The step; cs = {cos, sin} of pose->theta_rad from the caller, or NULL to compute them here. */
+static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_t *cs, mn_real_t dt_s,
+                        mn_posctl_output_t *out)
 {
     if (pc == NULL || pose == NULL || out == NULL) {
         return MN_ERR_NULL;
@@ -243,6 +246,15 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     }
     if (!(dt_s > 0)) {
         return MN_ERR_RANGE;
+    }
+    if (cs != NULL) {
+        if (!mn_is_finite(cs[0]) || !mn_is_finite(cs[1])) {
+            return MN_ERR_NONFINITE;
+        }
+        const mn_real_t n2 = cs[0] * cs[0] + cs[1] * cs[1];
+        if (!(n2 >= MN_R(0.98) && n2 <= MN_R(1.02))) {
+            return MN_ERR_RANGE; /* not a (cos, sin) pair */
+        }
     }
     mn_posctl_output_t o;
     o.along_m = o.cross_m = o.dist_to_stop_m = o.heading_err_rad = 0;
@@ -335,7 +347,7 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     }
     mn_real_t vfx = pc->vfx_mps + dvx, vfy = pc->vfy_mps + dvy;
 
-    const mn_real_t tw = profile_speed(se.e, cfg->omega_max_radps, cfg->omega_max_radps * cfg->omega_max_radps,
+    const mn_real_t tw = profile_speed(se.e, cfg->omega_max_radps, pc->omega_max2,
                                        pc->two_alpha, cfg->k_heading_per_s, pc->lin_e_rad, pc->sq_off_rad2ps2);
     mn_real_t dw = tw - pc->omega_radps;
     const mn_real_t dw_max = pc->dw_max;
@@ -347,7 +359,8 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     mn_real_t w = pc->omega_radps + dw;
 
     /* Field -> robot frame, wheels, desaturation. */
-    const mn_real_t ct = mn_cos(pose->theta_rad), st = mn_sin(pose->theta_rad);
+    const mn_real_t ct = cs != NULL ? cs[0] : mn_cos(pose->theta_rad);
+    const mn_real_t st = cs != NULL ? cs[1] : mn_sin(pose->theta_rad);
     o.chassis.vx_mps = ct * vfx + st * vfy;
     o.chassis.vy_mps = -st * vfx + ct * vfy;
     o.chassis.omega_radps = w;
@@ -404,4 +417,16 @@ mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t d
     o.arrived = (mode == MN_POSCTL_ARRIVED);
     *out = o;
     return MN_OK;
+}
+
+mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t dt_s, mn_posctl_output_t *out)
+{
+    return step(pc, pose, NULL, dt_s, out);
+}
+
+mn_status_t mn_posctl_step_cs(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t cos_theta, mn_real_t sin_theta,
+                              mn_real_t dt_s, mn_posctl_output_t *out)
+{
+    const mn_real_t cs[2] = {cos_theta, sin_theta};
+    return step(pc, pose, cs, dt_s, out);
 }

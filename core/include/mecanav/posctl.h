@@ -94,6 +94,7 @@ typedef struct mn_posctl {
     mn_real_t vmax2;
     mn_real_t two_amax;
     mn_real_t two_alpha;
+    mn_real_t omega_max2;                       /* omega_max^2 */
     mn_real_t lin_d_m;                          /* amax / k_pos^2: end of the linear zone */
     mn_real_t sq_off_m2ps2;                     /* (amax / k_pos)^2 */
     mn_real_t lin_e_rad;                        /* the same for the heading */
@@ -144,5 +145,12 @@ mn_status_t mn_posctl_stop(mn_posctl_t *pc);
 /* One control step from the current pose estimate. MN_ERR_NULL, MN_ERR_NONFINITE,
  * MN_ERR_RANGE (dt <= 0); on error the state and *out are unchanged. */
 mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t dt_s, mn_posctl_output_t *out);
+
+/* The same step with the heading's cosine and sine given by the caller (the odometry carries
+ * them: mn_odometry_t.heading_cs), which saves the controller's own sin + cos (~3,600 cycles on
+ * the ATmega2560). They must be those of pose->theta_rad; a pair whose cos^2 + sin^2 is outside
+ * 0.98..1.02 is MN_ERR_RANGE, non-finite MN_ERR_NONFINITE (state and *out unchanged). */
+mn_status_t mn_posctl_step_cs(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t cos_theta, mn_real_t sin_theta,
+                              mn_real_t dt_s, mn_posctl_output_t *out);
 
 #endif /* MECANAV_POSCTL_H */

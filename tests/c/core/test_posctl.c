@@ -401,6 +401,48 @@ static void test_no_overshoot_with_lag(void **state)
     }
 }
 
+/* mn_posctl_step_cs with cos/sin from libm gives what mn_posctl_step gives (same law, the
+ * controller's own trig replaced); a pair that is not (cos, sin) or not finite is rejected with
+ * the state and the output unchanged. */
+static void test_step_with_given_cos_sin(void **state)
+{
+    (void)state;
+    mn_posctl_t a, b;
+    mn_posctl_config_t c = base_cfg();
+    assert_int_equal(mn_posctl_init(&a, &c, &kin), MN_OK);
+    mn_pose2d_t p = {0.2, -0.1, 0.4}, q = p;
+    const mn_pose2d_t wps[2] = {{2, 1, 1.2}, {2, 2, -0.5}};
+    assert_int_equal(mn_posctl_set_path(&a, &p, wps, 2), MN_OK);
+    b = a;
+    for (int k = 0; k < 400; ++k) {
+        mn_posctl_output_t oa, ob;
+        assert_int_equal(mn_posctl_step(&a, &p, 0.01, &oa), MN_OK);
+        assert_int_equal(mn_posctl_step_cs(&b, &q, cos(q.theta_rad), sin(q.theta_rad), 0.01, &ob), MN_OK);
+        assert_true(fabs(oa.chassis.vx_mps - ob.chassis.vx_mps) < 1e-12);
+        assert_true(fabs(oa.chassis.vy_mps - ob.chassis.vy_mps) < 1e-12);
+        assert_true(fabs(oa.chassis.omega_radps - ob.chassis.omega_radps) < 1e-12);
+        for (int w = 0; w < 4; ++w) {
+            assert_true(fabs(oa.wheels.w_radps[w] - ob.wheels.w_radps[w]) < 1e-10);
+        }
+        assert_int_equal(oa.target_index, ob.target_index);
+        assert_int_equal(oa.mode, ob.mode);
+        integrate(&p, &oa.chassis, 0.01);
+        integrate(&q, &ob.chassis, 0.01);
+    }
+    mn_posctl_output_t o, o_before;
+    assert_int_equal(mn_posctl_step_cs(&b, &q, cos(q.theta_rad), sin(q.theta_rad), 0.01, &o), MN_OK);
+    o_before = o;
+    const mn_posctl_t before = b;
+    assert_int_equal(mn_posctl_step_cs(&b, &q, 0.5, 0.5, 0.01, &o), MN_ERR_RANGE); /* norm 0.5 */
+    assert_int_equal(mn_posctl_step_cs(&b, &q, 1.0, 0.3, 0.01, &o), MN_ERR_RANGE); /* norm 1.09 */
+    assert_int_equal(mn_posctl_step_cs(&b, &q, NAN, 0.0, 0.01, &o), MN_ERR_NONFINITE);
+    assert_int_equal(mn_posctl_step_cs(&b, &q, 1.0, INFINITY, 0.01, &o), MN_ERR_NONFINITE);
+    assert_int_equal(mn_posctl_step_cs(NULL, &q, 1.0, 0.0, 0.01, &o), MN_ERR_NULL);
+    assert_int_equal(mn_posctl_step_cs(&b, &q, 1.0, 0.0, 0.0, &o), MN_ERR_RANGE);
+    assert_memory_equal(&b, &before, sizeof b);
+    assert_memory_equal(&o, &o_before, sizeof o);
+}
+
 static void test_stop_gives_zero(void **state)
 {
     (void)state;
@@ -440,6 +482,7 @@ int main(void)
         cmocka_unit_test(test_wheels_and_desaturation),
         cmocka_unit_test(test_stop_gives_zero),
         cmocka_unit_test(test_no_overshoot_with_lag),
+        cmocka_unit_test(test_step_with_given_cos_sin),
     };
     return cmocka_run_group_tests(tests, setup_kin, NULL);
 }
