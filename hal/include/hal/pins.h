@@ -38,7 +38,8 @@
 #define HAL_SLV_M1_BRAKE_BIT 4
 /* Quadrature encoders (512 lines per channel, on the motor shaft). Channel A on INT0/INT1, any
  * logical change (ISCn = 01): x2 decoding, 1024 counts per motor turn. Channel B a plain input on
- * the same port, read in the ISR: count += (A xor B) ? +1 : -1, so A leading B = forward = +. */
+ * the same port, read in the ISR: count += (A xor B) ? +1 : -1, so A leading B = forward = +.
+ * At speed the HAL counts rising edges only, 2 each (same units; hal.h hal_encoder_speed_hint). */
 #ifndef HAL_SLV_ENC_DECODING
 #define HAL_SLV_ENC_DECODING 2 /* 2: x2 (default, both edges of A); 1: x1 (rising edges of A) */
 #endif
