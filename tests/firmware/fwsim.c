@@ -1354,6 +1354,7 @@ static int do_cycles(const char *dir, const char *out)
     double slave_load = load_pct(&s->b);
     slave_run_ms(s, 1000, w_wheel, w_wheel, 1, 10); /* a full second for the firmware's own figure */
     double slave_self = slave_diag(s, selfp, offsetof(fw_slave_diag_t, load_permille)) / 10.0;
+    unsigned slave_overruns = slave_diag(s, selfp, offsetof(fw_slave_diag_t, overruns));
     double isr_rate = (double)enc_n / 0.3;
     uint64_t rpm_max = s->b.mark[0].max;
     avr_terminate(s->b.avr);
@@ -1471,7 +1472,7 @@ static int do_cycles(const char *dir, const char *out)
             isr_mean, (unsigned long long)isr_max, isr_rate);
     fprintf(f, "  \"encoder_max_edges_per_s_per_channel\": %.0f,\n", limit);
     fprintf(f, "  \"master_cpu_load_pct\": %.2f,\n  \"slave_cpu_load_pct\": %.2f,\n", master_load, slave_load);
-    fprintf(f, "  \"master_overruns\": %u,\n", overruns);
+    fprintf(f, "  \"master_overruns\": %u,\n  \"slave_overruns\": %u,\n", overruns, slave_overruns);
     fprintf(f, "  \"master_cpu_load_pct_self_reported\": %.1f,\n  \"slave_cpu_load_pct_self_reported\": %.1f,\n",
             master_self, slave_self);
     fprintf(f, "  \"slave_x1_cpu_load_pct\": %.2f,\n  \"slave_x1_encoder_isr_per_s\": %.0f,\n", x1_load, x1_isr_rate);
@@ -1491,6 +1492,7 @@ static int do_cycles(const char *dir, const char *out)
     printf("  encoder limit                  %.0f edges/s per channel, both motors (2 m/s needs %.0f)\n", limit, edge_rate);
     printf("  CPU load master %.1f %%, slave %.1f %%  (goal <= 50 %%); the firmware's own figures: %.1f %%, %.1f %%\n",
            master_load, slave_load, master_self, slave_self);
+    printf("  overruns: master %u, slave %u (in the measured runs)\n", overruns, slave_overruns);
     printf("  slave with x1 decoding: CPU load %.1f %%, %.0f ISR/s, speed error at 2 m/s %.3f rad/s\n", x1_load,
            x1_isr_rate, x1_speed_err);
     printf("wrote %s\n", out);
