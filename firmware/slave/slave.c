@@ -6,8 +6,9 @@
  *      SLV_SPEED_WINDOW-tick window -> core integer PID (mn_pidq_step, pid.h: the float
  *      mn_pid_step costs ~3000 cycles a motor here) per motor -> PWM counts and DIR.
  *   2. link: feed received bytes to the core protocol decoder; each valid SLAVE_SETPOINT frame
- *      updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered at once with a
- *      SLAVE_STATUS frame (counts, speeds, commands, faults, ack_seq).
+ *      updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered with a
+ *      SLAVE_STATUS frame (counts, speeds, commands, faults, ack_seq) in the next tick: decoding
+ *      and encoding in the same tick would not fit the 1 ms period at 2 m/s (measured).
  *   3. link watchdog: no valid setpoint for SLV_LINK_TIMEOUT_MS -> brake both motors, reset the
  *      PIDs, LED on, MN_FAULT_WATCHDOG set; the next setpoint with ENABLE resumes.
  * Without ENABLE the motors coast (PWM 0); with BRAKE they are braked (BRAKE wins).
@@ -38,6 +39,7 @@ typedef struct slave {
     uint16_t since_setpoint_ms;
     uint8_t faults; /* MN_FAULT_*, latched until reported */
     uint8_t ack_seq;
+    bool status_due;   /* a setpoint was applied: answer it in the next tick */
     uint16_t rx_errors_seen;
     fw_link_t link;
     mn_proto_msg_t msg; /* one message buffer (the union is ~200 B: not on the 2 KB stack) */
@@ -120,6 +122,10 @@ static void send_status(void)
 
 static void link_service(void)
 {
+    if (g.status_due) {
+        g.status_due = false;
+        send_status();
+    }
     int16_t c;
     while ((c = hal_uart_getc(0)) >= 0) {
         if (fw_link_push(&g.link, (uint8_t)c, &g.msg) != MN_PROTO_MSG || g.msg.type != MN_MSG_SLAVE_SETPOINT) {
@@ -148,7 +154,7 @@ static void link_service(void)
         } else {
             stop_all(false);
         }
-        send_status();
+        g.status_due = true;
     }
 }
 

@@ -123,12 +123,17 @@ typedef struct board {
     uint32_t idle_lo, idle_hi;     /* hal_tick_wait byte address range */
     uint64_t acc_total, acc_idle;  /* cycles since accounting was (re)started */
     bool accounting;
-    /* interrupt handlers: from the vector to the return, per vector (4-byte vectors) */
+    /* interrupt handlers: from the vector to the return, per vector (4-byte vectors); handlers
+     * may nest (the slave's tick handler re-enables interrupts): a stack, exclusive times */
     uint32_t vec_bytes;            /* size of the vector table */
-    int isr_active;                /* vector number, or -1 */
-    uint16_t isr_sp;
-    uint64_t isr_start;
-    uint64_t isr_cycles_all;       /* all handler cycles since load */
+    int isr_depth;
+    int isr_vec_stack[8];
+    uint16_t isr_sp_stack[8];
+    uint64_t isr_start_stack[8];
+    uint64_t isr_child_stack[8];   /* cycles of handlers nested inside */
+    int isr_active;                /* innermost vector number, or -1 */
+    int profile_vec;               /* the profile includes this handler's own cycles (-1 = none) */
+    uint64_t isr_cycles_all;       /* exclusive handler cycles since load, added at each return */
     uint64_t isr_n[MAX_VEC], isr_sum[MAX_VEC], isr_max[MAX_VEC];
     /* marker pulses */
     mark_stat_t mark[MAX_MARK];
@@ -157,6 +162,7 @@ static void board_load(board_t *b, const char *elf, const char *mcu, const char 
     memset(b, 0, sizeof *b);
     b->name = name;
     b->isr_active = -1;
+    b->profile_vec = -1;
     b->vec_bytes = strcmp(mcu, "atmega32") == 0 ? 21 * 4 : 57 * 4;
     fflush(stdout); /* simavr prints "Loaded ..." on stdout: keep the test output clean */
     int saved = dup(1);
@@ -254,11 +260,18 @@ static void board_step(board_t *b)
     uint64_t c0 = avr->cycle;
     avr_run(avr);
     uint64_t dc = avr->cycle - c0;
-    if (b->prof && b->marks_high && b->isr_active < 0) {
+    if (b->accounting) {
+        b->acc_total += dc;
+        if (pc >= b->idle_lo && pc < b->idle_hi) {
+            b->acc_idle += dc;
+        }
+    }
+    if (b->prof && b->marks_high && (b->isr_active < 0 || b->isr_active == b->profile_vec)) {
         int k = sym_find(b->prof, pc);
         if (k >= 0) {
             for (int m = 0; m < MAX_MARK; m++) {
-                if (b->marks_high & (1u << m)) {
+                /* marker 0 may live in the profiled handler; the others are main-loop code */
+                if ((b->marks_high & (1u << m)) && (m == 0 || b->isr_active < 0)) {
                     b->prof->cycles[m][k] += dc;
                     if (pc == b->prof->sym[k].lo) {
                         b->prof->calls[m][k]++;
@@ -267,24 +280,18 @@ static void board_step(board_t *b)
             }
         }
     }
-    if (b->accounting) {
-        b->acc_total += dc;
-        if (pc >= b->idle_lo && pc < b->idle_hi) {
-            b->acc_idle += dc;
-        }
-    }
-    if (b->isr_active < 0) {
-        if (avr->pc < b->vec_bytes && avr->pc >= 4 && !(pc < b->vec_bytes)) {
-            b->isr_active = (int)(avr->pc / 4);
-            b->isr_sp = board_sp(b);
-            b->isr_start = avr->cycle;
-        }
-    } else if (board_sp(b) == (uint16_t)(b->isr_sp + b->avr->address_size) && avr->pc >= b->vec_bytes) {
+    if (b->isr_depth > 0 && board_sp(b) == (uint16_t)(b->isr_sp_stack[b->isr_depth - 1] + b->avr->address_size) &&
+        avr->pc >= b->vec_bytes) {
         /* returned: SP back above the pushed return address. simavr charges no cycles for the
          * interrupt response; the 4 cycles of the hardware's response are added here. */
-        uint64_t d = avr->cycle - b->isr_start + 4u;
-        int k = b->isr_active;
+        int i = --b->isr_depth;
+        uint64_t total = avr->cycle - b->isr_start_stack[i] + 4u;
+        uint64_t d = total - b->isr_child_stack[i];
+        int k = b->isr_vec_stack[i];
         b->isr_cycles_all += d;
+        if (i > 0) {
+            b->isr_child_stack[i - 1] += total;
+        }
         if (b->accounting && k < MAX_VEC) {
             b->isr_n[k]++;
             b->isr_sum[k] += d;
@@ -292,7 +299,15 @@ static void board_step(board_t *b)
                 b->isr_max[k] = d;
             }
         }
-        b->isr_active = -1;
+        b->isr_active = b->isr_depth ? b->isr_vec_stack[b->isr_depth - 1] : -1;
+    }
+    if (avr->pc < b->vec_bytes && avr->pc >= 4 && !(pc < b->vec_bytes) && b->isr_depth < 8) {
+        int i = b->isr_depth++;
+        b->isr_vec_stack[i] = (int)(avr->pc / 4);
+        b->isr_sp_stack[i] = board_sp(b);
+        b->isr_start_stack[i] = avr->cycle;
+        b->isr_child_stack[i] = 0;
+        b->isr_active = b->isr_vec_stack[i];
     }
 }
 
@@ -330,10 +345,9 @@ static void mark_cb(struct avr_irq_t *irq, uint32_t value, void *param)
     mark_ref_t *r = param;
     board_t *b = r->b;
     mark_stat_t *m = &b->mark[r->k];
+    /* handlers that returned during the pulse; the one the marker itself runs in (the slave's
+     * tick handler) returns after the pulse, so it is not subtracted */
     uint64_t isr = b->isr_cycles_all;
-    if (b->isr_active >= 0) {
-        isr += b->avr->cycle - b->isr_start; /* (markers are never driven from handlers) */
-    }
     if (value) {
         b->marks_high |= (uint8_t)(1u << r->k);
         if (b->prof) {
@@ -556,6 +570,10 @@ static void status_byte(void *ctx, uint8_t byte)
     if (fw_link_push(&s->link, byte, &msg) == MN_PROTO_MSG && msg.type == MN_MSG_SLAVE_STATUS) {
         s->last_status = msg.u.status;
         s->statuses++;
+        if (g_verbose) {
+            printf("    [status %u at %.3f ms, ack_seq %u]\n", s->statuses, s->b.avr->cycle * 1000.0 / F_HZ,
+                   msg.u.status.ack_seq);
+        }
     }
 }
 
@@ -575,6 +593,7 @@ static void slave_init(slave_sim_t *s, const char *elf, const char *name)
     encoder_pins(s, 0);
     encoder_pins(s, 1);
     watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_RPM_BIT, 0);
+    s->b.profile_vec = 4; /* TIMER2_COMP_vect: the RPM loop runs in it */
     watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_LINK_BIT, 1);
     avr_cycle_timer_register(s->b.avr, s->step_cycles, plant_tick, s);
     wire_init(&s->to_slave, s->b.avr, '0', HAL_SLV_UART_BAUD);
@@ -684,6 +703,8 @@ static void test_slave_rpm(const char *dir)
     check(fabs(w1 - sp1) < 0.02 * fabs(sp1), "motor 1 settles at %.3f rad/s for setpoint %.1f (within 2 %%)", w1, sp1);
     /* with the friction offset, feedforward alone would give free*(sp/free - 0.04) = sp - 2.1 */
     check(s->statuses > 90, "slave answered %u status frames to ~100 setpoint frames", s->statuses);
+    check(slave_diag(s, elf, offsetof(fw_slave_diag_t, overruns)) == 0 && s->b.mark[0].gap_max < 1.1e-3 * F_HZ,
+          "no RPM-loop overrun, longest period %.3f ms (< 1.1)", s->b.mark[0].gap_max * 1000.0 / F_HZ);
     long true0 = s->m[0].a_edges, true1 = s->m[1].a_edges;
     slave_run_ms(s, 0.5, sp0, sp1, 1, 0);
     slave_send(s, sp0, sp1, 1);
