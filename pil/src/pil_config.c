@@ -12,6 +12,7 @@ void pil_config_default(pil_config_t *c)
     c->duration_s = 5.0;
     c->plant_dt_s = 0.0005;
     c->quantum_cycles = 160;
+    c->batch_cycles = 32;
     c->seed = 1;
     c->battery_v = 24.0;
     c->truth_period_s = 0.01;
@@ -67,6 +68,11 @@ int pil_config_set(pil_config_t *c, const char *key, const char *v)
     if (!strcmp(key, "quantum_cycles")) {
         if (set_int(&i, v) != 0 || i < 1 || i > 16000) return -1;
         c->quantum_cycles = (uint32_t)i;
+        return 0;
+    }
+    if (!strcmp(key, "batch_cycles")) {
+        if (set_int(&i, v) != 0 || i < 1 || i > 16000) return -1;
+        c->batch_cycles = (uint32_t)i;
         return 0;
     }
     if (!strcmp(key, "seed")) {

@@ -17,6 +17,8 @@ typedef struct pil_config {
     double duration_s;
     double plant_dt_s;
     uint32_t quantum_cycles;
+    uint32_t batch_cycles;              /* simavr run_cycle_limit: longest run of instructions
+                                           between two returns of avr_run() */
     uint64_t seed;
     char plant_params[PIL_PATH_MAX];    /* raw mnp_params_t written by the Python binding */
     char plant_floor[PIL_PATH_MAX];     /* raw mnp_floor_t */

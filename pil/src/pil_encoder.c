@@ -12,8 +12,12 @@ static avr_cycle_count_t enc_timer(avr_t *avr, avr_cycle_count_t when, void *par
 {
     pil_encoder_t *enc = param;
     (void)when;
-    (void)avr;
     while (enc->head != enc->tail && enc->q[enc->head].cycle <= avr->cycle) {
+        avr_cycle_count_t delay = avr->cycle - enc->q[enc->head].cycle;
+        if (delay > enc->max_delay_cycles) {
+            enc->max_delay_cycles = delay;
+        }
+        enc->sum_delay_cycles += delay;
         uint8_t a = enc->q[enc->head].a;
         uint8_t b = enc->q[enc->head].b;
         enc->head = (enc->head + 1u) % PIL_ENC_QUEUE;
@@ -64,9 +68,9 @@ void pil_encoder_push(pil_encoder_t *enc, avr_cycle_count_t cycle, uint8_t a, ui
         enc->edges_dropped++;
         return;
     }
-    if (cycle <= enc->avr->cycle) {
-        cycle = enc->avr->cycle + 1;
-        enc->edges_late++;
+    avr_cycle_count_t now = enc->avr->cycle;
+    if (cycle <= now) {
+        enc->edges_late++; /* applied at the next timer run; its delay counts from `cycle` */
     }
     int was_empty = (enc->head == enc->tail);
     enc->q[enc->tail].cycle = cycle;
@@ -74,7 +78,7 @@ void pil_encoder_push(pil_encoder_t *enc, avr_cycle_count_t cycle, uint8_t a, ui
     enc->q[enc->tail].b = b;
     enc->tail = next;
     if (was_empty) {
-        avr_cycle_timer_register(enc->avr, cycle - enc->avr->cycle, enc_timer, enc);
+        avr_cycle_timer_register(enc->avr, cycle > now ? cycle - now : 1, enc_timer, enc);
     }
 }
 

@@ -38,13 +38,17 @@ typedef struct pil_encoder {
     uint8_t a, b;                   /* levels currently on the pins */
     int frozen;                     /* fault: pins keep their levels, edges are discarded */
     uint64_t edges_out, edges_dropped, edges_late;
+    avr_cycle_count_t max_delay_cycles;   /* largest (applied cycle - edge cycle) */
+    uint64_t sum_delay_cycles;
 } pil_encoder_t;
 
 /* Attach to pins A and B of the chip and put the initial levels (a, b) on them; 0 on success. */
 int pil_encoder_init(avr_t *avr, pil_encoder_t *enc, pil_pin_t pin_a, pil_pin_t pin_b, uint8_t a, uint8_t b);
 
 /* Queue one edge: at absolute chip cycle `cycle` the pins become (a, b). Edges must be pushed in
- * time order. An edge whose cycle is already past is applied at the next cycle (counted late). */
+ * time order. An edge whose cycle is already past is applied at the next timer run (counted
+ * late); max_delay_cycles / sum_delay_cycles measure applied cycle - edge cycle for every edge
+ * (a timer runs between instructions, so a few cycles at most). */
 void pil_encoder_push(pil_encoder_t *enc, avr_cycle_count_t cycle, uint8_t a, uint8_t b);
 
 /* Fault: freeze (1) or release (0) the pins. */

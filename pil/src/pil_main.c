@@ -283,7 +283,7 @@ static int setup(pil_sim_t *s)
     s->chip[CHIP_SLAVE1] = load_chip(c->slave_elf[1], "atmega32");
     for (int i = 0; i < CHIP_COUNT; i++) {
         if (s->chip[i] == NULL) return -1;
-        s->chip[i]->run_cycle_limit = c->quantum_cycles; /* bound a sleeping chip's jump */
+        s->chip[i]->run_cycle_limit = c->batch_cycles;
         s->running[i] = 1;
     }
     /* plant */
@@ -411,8 +411,8 @@ static void write_summary(pil_sim_t *s, double wall_s)
     double cpu_s = (double)clock() / (double)CLOCKS_PER_SEC;
     fprintf(f, "{\n  \"sim_time_s\": %.6f,\n  \"wall_time_s\": %.6f,\n  \"sim_realtime_factor\": %.4f,\n", t, wall_s, rtf);
     fprintf(f, "  \"cpu_time_s\": %.6f,\n  \"sim_per_cpu_s\": %.4f,\n", cpu_s, cpu_s > 0 ? t / cpu_s : 0.0);
-    fprintf(f, "  \"seed\": %llu,\n  \"plant_dt_s\": %.6g,\n  \"quantum_cycles\": %u,\n",
-            (unsigned long long)s->cfg.seed, s->cfg.plant_dt_s, s->cfg.quantum_cycles);
+    fprintf(f, "  \"seed\": %llu,\n  \"plant_dt_s\": %.6g,\n  \"quantum_cycles\": %u,\n  \"batch_cycles\": %u,\n",
+            (unsigned long long)s->cfg.seed, s->cfg.plant_dt_s, s->cfg.quantum_cycles, s->cfg.batch_cycles);
     fprintf(f, "  \"chips\": {\n");
     for (int i = 0; i < CHIP_COUNT; i++) {
         fprintf(f, "    \"%s\": {\"mcu\": \"%s\", \"cycles\": %llu, \"state\": \"%s\"}%s\n", chip_names[i],
@@ -456,8 +456,11 @@ static void write_summary(pil_sim_t *s, double wall_s)
             (unsigned long long)s->gyro.short_frames, (unsigned long long)s->gyro.bad_parity_sent, s->gyro.dropped);
     fprintf(f, "  \"encoders\": [");
     for (int w = 0; w < 4; w++) {
-        fprintf(f, "{\"edges_out\": %llu, \"late\": %llu, \"dropped\": %llu, \"frozen\": %d, \"plant_count\": %lld}%s",
+        fprintf(f, "{\"edges_out\": %llu, \"late\": %llu, \"max_delay_cycles\": %llu, \"mean_delay_cycles\": %.3f, "
+                   "\"dropped\": %llu, \"frozen\": %d, \"plant_count\": %lld}%s",
                 (unsigned long long)s->enc[w].edges_out, (unsigned long long)s->enc[w].edges_late,
+                (unsigned long long)s->enc[w].max_delay_cycles,
+                s->enc[w].edges_out ? (double)s->enc[w].sum_delay_cycles / (double)s->enc[w].edges_out : 0.0,
                 (unsigned long long)s->enc[w].edges_dropped, s->enc[w].frozen, (long long)p->enc[w].count,
                 w < 3 ? ", " : "");
     }
@@ -491,6 +494,13 @@ static int run(pil_sim_t *s)
         for (int i = 0; i < CHIP_COUNT; i++) {
             avr_t *a = s->chip[i];
             while (s->running[i] && a->cycle < target) {
+                /* simavr 1.6's avr_run() executes instructions until run_cycle_count (the cycles
+                 * to the chip's next timer, at most run_cycle_limit) is used up: clamp it to the
+                 * quantum's end so that every chip stops at the same cycle (+ one instruction) */
+                avr_cycle_count_t left = target - a->cycle;
+                if (a->run_cycle_count > left) {
+                    a->run_cycle_count = left;
+                }
                 int st = avr_run(a);
                 if (st == cpu_Done || st == cpu_Crashed) {
                     s->running[i] = 0;

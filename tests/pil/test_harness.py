@@ -30,8 +30,8 @@ def test_chips_run_in_lockstep(drive_run):
     chips = drive_run.summary["chips"]
     cycles = [chips[c]["cycles"] for c in ("master", "slave0", "slave1")]
     assert min(cycles) >= 2.0 * pil.F_CPU_HZ
-    # each chip ends within one quantum (+ one instruction) of the others
-    assert max(cycles) - min(cycles) <= drive_run.summary["quantum_cycles"] + 8
+    # each chip ends within one batch (+ one instruction) of the others
+    assert max(cycles) - min(cycles) <= 32 + 8
     assert all(chips[c]["state"] in ("running", "sleeping") for c in chips)
 
 
@@ -61,9 +61,14 @@ def test_encoder_counts_on_the_slaves_match_the_plant(drive_run):
         slave_x2 = tel[f"c_{w}"][-1]
         assert plant_x4 > 10000
         assert abs(slave_x2 - plant_x4 / 2) <= 1, (w, slave_x2, plant_x4)
-    # no edge was lost or applied late by more than the lockstep allows
+    # no edge was lost, and each reached its pin within a few cycles of the plant's edge time: cycle
+    # timers run between instructions (longest AVR instruction: 5 cycles) and a chip may be one
+    # instruction ahead of the master when the plant step runs
     for e in drive_run.summary["encoders"]:
         assert e["dropped"] == 0
+        assert e["edges_out"] > 10000
+        assert e["max_delay_cycles"] <= 8
+        assert e["mean_delay_cycles"] < 2
     assert drive_run.summary["plant"]["edges_dropped"] == 0
 
 
