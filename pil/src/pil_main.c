@@ -159,7 +159,10 @@ static void apply_faults(pil_sim_t *s, double t)
         pil_uart_link_t *l = &s->link[c->silence_slave];
         if (c->silence_dir == 0 || c->silence_dir == 2) l->dir[0].silenced = 1; /* master -> slave */
         if (c->silence_dir == 0 || c->silence_dir == 1) l->dir[1].silenced = 1; /* slave -> master */
-        s->watch[c->silence_slave].fault_t_s = t;
+        /* watch both slaves: the silenced one should brake by its own watchdog, the other one
+         * should be stopped by the master once it notices the lost slave */
+        s->watch[0].fault_t_s = t;
+        s->watch[1].fault_t_s = t;
     }
     if (!s->faults_applied[1] && c->corrupt_link >= 0 && c->corrupt_t_s >= 0 && t >= c->corrupt_t_s) {
         s->faults_applied[1] = 1;
@@ -280,7 +283,7 @@ static int setup(pil_sim_t *s)
     s->chip[CHIP_SLAVE1] = load_chip(c->slave_elf[1], "atmega32");
     for (int i = 0; i < CHIP_COUNT; i++) {
         if (s->chip[i] == NULL) return -1;
-        s->chip[i]->run_cycle_limit = c->quantum_cycles; /* bound a sleeping chip's jump */
+        s->chip[i]->run_cycle_limit = c->batch_cycles;
         s->running[i] = 1;
     }
     /* plant */
@@ -381,12 +384,13 @@ static void json_marker(FILE *f, const char *name, const pil_marker_t *m, avr_cy
 {
     fprintf(f, "    \"%s\": {\"iterations\": %llu, \"load_pct\": %.3f, \"min_cycles\": %llu, \"max_cycles\": %llu, "
                "\"mean_cycles\": %.1f, \"max_gap_cycles\": %llu, \"overruns\": %llu, \"missed_ticks\": %llu, "
-               "\"period_cycles\": %llu}%s\n",
+               "\"period_cycles\": %llu, \"first_start_s\": %.9f}%s\n",
             name, (unsigned long long)m->iterations, pil_marker_load_pct(m, now), (unsigned long long)m->min_cycles,
             (unsigned long long)m->max_cycles,
             m->iterations ? (double)m->busy_cycles / (double)m->iterations : 0.0,
             (unsigned long long)m->max_gap_cycles, (unsigned long long)m->overruns,
-            (unsigned long long)m->missed_ticks, (unsigned long long)m->period_cycles, last ? "" : ",");
+            (unsigned long long)m->missed_ticks, (unsigned long long)m->period_cycles,
+            m->iterations ? (double)m->first_rise / (double)HAL_F_CPU_HZ : -1.0, last ? "" : ",");
 }
 
 static void json_num(FILE *f, const char *k, double v, const char *sep)
@@ -407,8 +411,8 @@ static void write_summary(pil_sim_t *s, double wall_s)
     double cpu_s = (double)clock() / (double)CLOCKS_PER_SEC;
     fprintf(f, "{\n  \"sim_time_s\": %.6f,\n  \"wall_time_s\": %.6f,\n  \"sim_realtime_factor\": %.4f,\n", t, wall_s, rtf);
     fprintf(f, "  \"cpu_time_s\": %.6f,\n  \"sim_per_cpu_s\": %.4f,\n", cpu_s, cpu_s > 0 ? t / cpu_s : 0.0);
-    fprintf(f, "  \"seed\": %llu,\n  \"plant_dt_s\": %.6g,\n  \"quantum_cycles\": %u,\n",
-            (unsigned long long)s->cfg.seed, s->cfg.plant_dt_s, s->cfg.quantum_cycles);
+    fprintf(f, "  \"seed\": %llu,\n  \"plant_dt_s\": %.6g,\n  \"quantum_cycles\": %u,\n  \"batch_cycles\": %u,\n",
+            (unsigned long long)s->cfg.seed, s->cfg.plant_dt_s, s->cfg.quantum_cycles, s->cfg.batch_cycles);
     fprintf(f, "  \"chips\": {\n");
     for (int i = 0; i < CHIP_COUNT; i++) {
         fprintf(f, "    \"%s\": {\"mcu\": \"%s\", \"cycles\": %llu, \"state\": \"%s\"}%s\n", chip_names[i],
@@ -434,6 +438,11 @@ static void write_summary(pil_sim_t *s, double wall_s)
                     (unsigned long long)u->mon.frames_rejected, (unsigned long long)u->mon.frames_altered,
                     d == 0 ? ", " : "");
         }
+        const uint64_t *fb = s->link[l].dir[1].mon.status_fault_bits;
+        fprintf(f, ", \"status_faults\": {\"watchdog\": %llu, \"thermal\": %llu, \"overcurrent\": %llu, "
+                   "\"loop_overrun\": %llu, \"bad_frame\": %llu, \"encoder\": %llu, \"bit6\": %llu, \"bit7\": %llu}",
+                (unsigned long long)fb[0], (unsigned long long)fb[1], (unsigned long long)fb[2], (unsigned long long)fb[3],
+                (unsigned long long)fb[4], (unsigned long long)fb[5], (unsigned long long)fb[6], (unsigned long long)fb[7]);
         fprintf(f, "}%s\n", l == 0 ? "," : "");
     }
     fprintf(f, "  },\n  \"host\": {\"bytes_to_master\": %llu, \"bytes_from_master\": %llu, \"bytes_lost\": %llu, "
@@ -447,8 +456,11 @@ static void write_summary(pil_sim_t *s, double wall_s)
             (unsigned long long)s->gyro.short_frames, (unsigned long long)s->gyro.bad_parity_sent, s->gyro.dropped);
     fprintf(f, "  \"encoders\": [");
     for (int w = 0; w < 4; w++) {
-        fprintf(f, "{\"edges_out\": %llu, \"late\": %llu, \"dropped\": %llu, \"frozen\": %d, \"plant_count\": %lld}%s",
+        fprintf(f, "{\"edges_out\": %llu, \"late\": %llu, \"max_delay_cycles\": %llu, \"mean_delay_cycles\": %.3f, "
+                   "\"dropped\": %llu, \"frozen\": %d, \"plant_count\": %lld}%s",
                 (unsigned long long)s->enc[w].edges_out, (unsigned long long)s->enc[w].edges_late,
+                (unsigned long long)s->enc[w].max_delay_cycles,
+                s->enc[w].edges_out ? (double)s->enc[w].sum_delay_cycles / (double)s->enc[w].edges_out : 0.0,
                 (unsigned long long)s->enc[w].edges_dropped, s->enc[w].frozen, (long long)p->enc[w].count,
                 w < 3 ? ", " : "");
     }
@@ -482,6 +494,13 @@ static int run(pil_sim_t *s)
         for (int i = 0; i < CHIP_COUNT; i++) {
             avr_t *a = s->chip[i];
             while (s->running[i] && a->cycle < target) {
+                /* simavr 1.6's avr_run() executes instructions until run_cycle_count (the cycles
+                 * to the chip's next timer, at most run_cycle_limit) is used up: clamp it to the
+                 * quantum's end so that every chip stops at the same cycle (+ one instruction) */
+                avr_cycle_count_t left = target - a->cycle;
+                if (a->run_cycle_count > left) {
+                    a->run_cycle_count = left;
+                }
                 int st = avr_run(a);
                 if (st == cpu_Done || st == cpu_Crashed) {
                     s->running[i] = 0;
