@@ -177,6 +177,25 @@ mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WH
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         k.null_vec[i] = sign * nv[i] * inv_norm;
     }
+    k.inv_shared = 0;
+    for (int c = 0; c < 3; c++) {
+        const mn_real_t m = mn_fabs(k.inv[0][c]);
+        uint8_t neg = 0;
+        int same = 1;
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            if (mn_fabs(k.inv[i][c]) != m) {
+                same = 0;
+            }
+            if (k.inv[i][c] < 0) {
+                neg = (uint8_t)(neg | (1u << i));
+            }
+        }
+        k.inv_abs[c] = m;
+        k.inv_neg[c] = neg;
+        if (same) {
+            k.inv_shared = (uint8_t)(k.inv_shared | (1u << c));
+        }
+    }
     *kin = k;
     return MN_OK;
 }
@@ -226,9 +245,25 @@ mn_status_t mn_kin_inverse(const mn_kinematics_t *kin, const mn_chassis_speeds_t
         return MN_ERR_NONFINITE;
     }
     mn_wheel_speeds_t out;
-    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        out.w_radps[i] = kin->inv[i][0] * chassis->vx_mps + kin->inv[i][1] * chassis->vy_mps +
-                         kin->inv[i][2] * chassis->omega_radps;
+    if (kin->inv_shared == 7u) {
+        /* every column is +-inv_abs[c]: (+-m) v = +-(m v) exactly, so this is the general sum
+         * below, in the same order, with 3 multiplications instead of 12 */
+        const mn_real_t p0 = kin->inv_abs[0] * chassis->vx_mps;
+        const mn_real_t p1 = kin->inv_abs[1] * chassis->vy_mps;
+        const mn_real_t p2 = kin->inv_abs[2] * chassis->omega_radps;
+        const uint8_t n0 = kin->inv_neg[0], n1 = kin->inv_neg[1], n2 = kin->inv_neg[2];
+        for (uint8_t i = 0; i < MN_WHEEL_COUNT; i++) {
+            const uint8_t b = (uint8_t)(1u << i);
+            const mn_real_t a0 = (n0 & b) ? -p0 : p0;
+            const mn_real_t a1 = (n1 & b) ? -p1 : p1;
+            const mn_real_t a2 = (n2 & b) ? -p2 : p2;
+            out.w_radps[i] = a0 + a1 + a2;
+        }
+    } else {
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            out.w_radps[i] = kin->inv[i][0] * chassis->vx_mps + kin->inv[i][1] * chassis->vy_mps +
+                             kin->inv[i][2] * chassis->omega_radps;
+        }
     }
     *wheels = out;
     return MN_OK;

@@ -256,11 +256,10 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
             return MN_ERR_RANGE; /* not a (cos, sin) pair */
         }
     }
-    mn_posctl_output_t o;
-    o.along_m = o.cross_m = o.dist_to_stop_m = o.heading_err_rad = 0;
-    o.desaturated = false;
-
     if (pc->mode == MN_POSCTL_IDLE) {
+        mn_posctl_output_t o;
+        o.along_m = o.cross_m = o.dist_to_stop_m = o.heading_err_rad = 0;
+        o.desaturated = false;
         o.chassis.vx_mps = o.chassis.vy_mps = o.chassis.omega_radps = 0;
         for (int w = 0; w < MN_WHEEL_COUNT; ++w) {
             o.wheels.w_radps[w] = 0;
@@ -314,18 +313,21 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
     const mn_real_t vn = -cfg->k_cross_per_s * se.c;
     mn_real_t tvx = vt * ux - vn * uy;
     mn_real_t tvy = vt * uy + vn * ux;
-    const mn_real_t v2 = tvx * tvx + tvy * tvy;
-    if (v2 > pc->vmax2) {
-        const mn_real_t k = cfg->vmax_mps / mn_sqrt(v2);
-        tvx *= k;
-        tvy *= k;
+    /* |v| <= |vx| + |vy|: the squares only when the cheap bound does not settle it */
+    if (mn_fabs(tvx) + mn_fabs(tvy) > cfg->vmax_mps) {
+        const mn_real_t v2 = tvx * tvx + tvy * tvy;
+        if (v2 > pc->vmax2) {
+            const mn_real_t k = cfg->vmax_mps / mn_sqrt(v2);
+            tvx *= k;
+            tvy *= k;
+        }
     }
     /* Acceleration limit on the change of the command, |dv| <= amax dt (a vector limit), with
      * priority to the cross-track component: the along-track change gets what is left. */
     mn_real_t dvx = tvx - pc->vfx_mps, dvy = tvy - pc->vfy_mps;
     const mn_real_t dv_max = pc->dv_max;
     const mn_real_t dv_max2 = pc->dv_max2;
-    if (dvx * dvx + dvy * dvy > dv_max2) {
+    if (mn_fabs(dvx) + mn_fabs(dvy) > dv_max && dvx * dvx + dvy * dvy > dv_max2) {
         mn_real_t dn = dvy * ux - dvx * uy; /* components along n and t */
         mn_real_t dtl = dvx * ux + dvy * uy;
         if (dn > dv_max) {
@@ -361,61 +363,68 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
     /* Field -> robot frame, wheels, desaturation. */
     const mn_real_t ct = cs != NULL ? cs[0] : mn_cos(pose->theta_rad);
     const mn_real_t st = cs != NULL ? cs[1] : mn_sin(pose->theta_rad);
-    o.chassis.vx_mps = ct * vfx + st * vfy;
-    o.chassis.vy_mps = -st * vfx + ct * vfy;
-    o.chassis.omega_radps = w;
-    mn_wheel_speeds_t raw;
-    mn_status_t s = mn_kin_inverse(pc->kin, &o.chassis, &raw);
+    mn_chassis_speeds_t ch;
+    ch.vx_mps = ct * vfx + st * vfy;
+    ch.vy_mps = -st * vfx + ct * vfy;
+    ch.omega_radps = w;
+    mn_wheel_speeds_t wh;
+    mn_status_t s = mn_kin_inverse(pc->kin, &ch, &wh);
     if (s != MN_OK) {
         return s;
     }
     mn_real_t peak_in = 0;
     uint8_t peak_i = 0;
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
-        const mn_real_t a = mn_fabs(raw.w_radps[i]);
+        const mn_real_t a = mn_fabs(wh.w_radps[i]);
         if (a > peak_in) {
             peak_in = a;
             peak_i = i;
         }
     }
+    bool desat = false;
     if (peak_in > cfg->wheel_max_radps) {
         /* Too fast for a wheel: mn_kin_desaturate scales all four by one factor (called only
          * then: it costs ~900 cycles on the AVR); scale the stored command alike. */
-        s = mn_kin_desaturate(&raw, cfg->wheel_max_radps, &o.wheels);
+        s = mn_kin_desaturate(&wh, cfg->wheel_max_radps, &wh);
         if (s != MN_OK) {
             return s;
         }
-        const mn_real_t k = mn_fabs(o.wheels.w_radps[peak_i]) / peak_in;
+        const mn_real_t k = mn_fabs(wh.w_radps[peak_i]) / peak_in;
         vfx *= k;
         vfy *= k;
         w *= k;
-        o.chassis.vx_mps *= k;
-        o.chassis.vy_mps *= k;
-        o.chassis.omega_radps = w;
-        o.desaturated = true;
-    } else {
-        o.wheels = raw;
+        ch.vx_mps *= k;
+        ch.vy_mps *= k;
+        ch.omega_radps = w;
+        desat = true;
     }
+    mn_real_t rpm[MN_WHEEL_COUNT];
     for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-        o.wheel_rpm[i] = o.wheels.w_radps[i] * RADPS_TO_RPM;
-        if (!mn_is_finite(o.wheel_rpm[i])) {
+        rpm[i] = wh.w_radps[i] * RADPS_TO_RPM;
+        if (!mn_is_finite(rpm[i])) {
             return MN_ERR_RANGE;
         }
     }
+    /* Success from here on: store the state and write *out field by field (no local copy). */
     pc->vfx_mps = vfx;
     pc->vfy_mps = vfy;
     pc->omega_radps = w;
     pc->index = idx;
     pc->mode = mode;
 
-    o.along_m = se.s;
-    o.cross_m = se.c;
-    o.dist_to_stop_m = se.d;
-    o.heading_err_rad = se.e;
-    o.target_index = idx;
-    o.mode = mode;
-    o.arrived = (mode == MN_POSCTL_ARRIVED);
-    *out = o;
+    out->chassis = ch;
+    out->wheels = wh;
+    for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+        out->wheel_rpm[i] = rpm[i];
+    }
+    out->along_m = se.s;
+    out->cross_m = se.c;
+    out->dist_to_stop_m = se.d;
+    out->heading_err_rad = se.e;
+    out->target_index = idx;
+    out->mode = mode;
+    out->arrived = (mode == MN_POSCTL_ARRIVED);
+    out->desaturated = desat;
     return MN_OK;
 }
 

@@ -58,6 +58,12 @@ typedef struct mn_kinematics {
     mn_real_t null_vec[MN_WHEEL_COUNT];
     /* Bit k set when triplet k (all wheels but k) can observe the chassis motion. */
     uint8_t triplet_mask;
+    /* Bit c set when column c of inv is +-inv_abs[c] in every row (the mecanum X pattern has all
+     * three): mn_kin_inverse then multiplies once per column instead of once per wheel, with the
+     * same result bit for bit. Bit i of inv_neg[c]: inv[i][c] = -inv_abs[c]. */
+    uint8_t inv_shared;
+    uint8_t inv_neg[3];
+    mn_real_t inv_abs[3];
 } mn_kinematics_t;
 
 /* Build the matrices of a layout. MN_ERR_NONFINITE for NaN/inf, MN_ERR_RANGE for radius <= 0 or

@@ -180,6 +180,44 @@ static void test_desaturate_keeps_ratios(void **state)
     assert_memory_equal(&keep, &out, sizeof out);
 }
 
+/* The shared-column path of mn_kin_inverse (mecanum X pattern: every column of inv is +-m) gives
+ * the general sum inv . v bit for bit; a layout with unequal wheels takes the general path and
+ * still matches inv . v. */
+static void test_inverse_shared_columns(void **state)
+{
+    (void)state;
+    mn_kinematics_t k;
+    assert_int_equal(mn_kin_init_mecanum(&k, 0.22, 0.25, 0.0762), MN_OK);
+    assert_int_equal(k.inv_shared, 7);
+    mn_wheel_geom_t g[4];
+    for (int i = 0; i < 4; i++) {
+        g[i] = k.wheel[i];
+    }
+    g[2].radius_m = 0.08; /* one bigger wheel: its row differs */
+    g[3].x_m = -0.2;
+    mn_kinematics_t u;
+    assert_int_equal(mn_kin_init(&u, g), MN_OK);
+    assert_true(u.inv_shared != 7);
+    uint32_t seed = 12345u;
+    for (int n = 0; n < 200; n++) {
+        double v[3];
+        for (int c = 0; c < 3; c++) {
+            seed = seed * 1664525u + 1013904223u;
+            v[c] = ((double)(seed >> 8) / (double)(1u << 24) - 0.5) * 6.0;
+        }
+        const mn_chassis_speeds_t cs = {v[0], v[1], v[2]};
+        const mn_kinematics_t *ks[2] = {&k, &u};
+        for (int j = 0; j < 2; j++) {
+            mn_wheel_speeds_t w;
+            assert_int_equal(mn_kin_inverse(ks[j], &cs, &w), MN_OK);
+            for (int i = 0; i < 4; i++) {
+                const double want = ks[j]->inv[i][0] * v[0] + ks[j]->inv[i][1] * v[1] + ks[j]->inv[i][2] * v[2];
+                assert_true(w.w_radps[i] == want);
+            }
+        }
+    }
+}
+
 static void test_bad_input(void **state)
 {
     (void)state;
@@ -247,6 +285,7 @@ int main(void)
         cmocka_unit_test(test_triplet_closed_forms),
         cmocka_unit_test(test_desaturate_keeps_ratios),
         cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_inverse_shared_columns),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
