@@ -5,7 +5,7 @@
  *   mecanav-pil CONFIG [key=value ...]
  *
  * Time: the three chips run in lockstep, each advanced to the same cycle in quanta of
- * quantum_cycles (default 160 = 10 us; a sleeping chip's jump is bounded by the same quantum).
+ * quantum_cycles (default 160 = 10 us), overshooting it by at most batch_cycles (32; see run()).
  * The plant is stepped from a cycle timer on the master every plant_dt_s: at cycle c it samples
  * the four LMD18200 inputs, advances over [c, c + dt] with them held (zero-order hold, as the
  * motor's electrical filter sees a PWM period of 50 us), queues the encoder edges of that interval
@@ -496,7 +496,9 @@ static int run(pil_sim_t *s)
             while (s->running[i] && a->cycle < target) {
                 /* simavr 1.6's avr_run() executes instructions until run_cycle_count (the cycles
                  * to the chip's next timer, at most run_cycle_limit) is used up: clamp it to the
-                 * quantum's end so that every chip stops at the same cycle (+ one instruction) */
+                 * quantum's end. A peripheral access that registers a timer resets the count to
+                 * run_cycle_limit (= batch_cycles) mid-batch, so a chip can still pass the end by
+                 * up to that much. */
                 avr_cycle_count_t left = target - a->cycle;
                 if (a->run_cycle_count > left) {
                     a->run_cycle_count = left;
