@@ -127,6 +127,20 @@ int pil_config_set(pil_config_t *c, const char *key, const char *v)
         return 0;
     }
     if (!strcmp(key, "verbose")) return set_int(&c->verbose, v);
+    if (!strncmp(key, "dump.", 5)) {
+        int chip = !strcmp(key + 5, "master") ? 0 : !strcmp(key + 5, "slave0") ? 1 : !strcmp(key + 5, "slave1") ? 2 : -1;
+        unsigned long addr, len;
+        char extra;
+        if (chip < 0) return -2;
+        if (c->dump_count[chip] >= 4 || sscanf(v, "%li:%li%c", (long *)&addr, (long *)&len, &extra) != 2 ||
+            len == 0 || len > 4096 || addr > 0xFFFF) {
+            return -1;
+        }
+        c->dump[chip][c->dump_count[chip]].addr = (uint32_t)addr;
+        c->dump[chip][c->dump_count[chip]].len = (uint32_t)len;
+        c->dump_count[chip]++;
+        return 0;
+    }
     return -2;
 }
 

@@ -44,6 +44,10 @@ typedef struct pil_config {
     double gyro_drop_t_s;
     uint32_t gyro_bad_parity_every;
     int verbose;
+    /* RAM ranges read at the end of the run into the summary (e.g. the firmware's diagnostic
+     * structs, located by symbol by the caller): data-space address and length per chip */
+    struct { uint32_t addr, len; } dump[3][4];
+    uint32_t dump_count[3];
 } pil_config_t;
 
 void pil_config_default(pil_config_t *c);

@@ -477,7 +477,20 @@ static void write_summary(pil_sim_t *s, double wall_s)
         json_num(f, "brake_delay_s", (w->fault_t_s >= 0 && w->brake_t_s >= 0) ? w->brake_t_s - w->fault_t_s : -1, "");
         fprintf(f, "}%s", sl == 0 ? ", " : "");
     }
-    fprintf(f, "],\n  \"final\": {\"x_m\": %.6f, \"y_m\": %.6f, \"theta_rad\": %.6f}\n}\n", p->pose.x_m, p->pose.y_m,
+    fprintf(f, "],\n  \"memory\": {");
+    for (int i = 0; i < CHIP_COUNT; i++) {
+        fprintf(f, "%s\"%s\": [", i ? ", " : "", chip_names[i]);
+        for (uint32_t k = 0; k < s->cfg.dump_count[i]; k++) {
+            uint32_t a = s->cfg.dump[i][k].addr, n = s->cfg.dump[i][k].len;
+            fprintf(f, "%s{\"addr\": %u, \"hex\": \"", k ? ", " : "", a);
+            for (uint32_t j = 0; j < n; j++) {
+                fprintf(f, "%02x", (a + j) <= s->chip[i]->ramend ? s->chip[i]->data[a + j] : 0u);
+            }
+            fprintf(f, "\"}");
+        }
+        fprintf(f, "]");
+    }
+    fprintf(f, "},\n  \"final\": {\"x_m\": %.6f, \"y_m\": %.6f, \"theta_rad\": %.6f}\n}\n", p->pose.x_m, p->pose.y_m,
             p->pose.theta_rad);
     fclose(f);
 }

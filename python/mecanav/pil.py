@@ -462,6 +462,75 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
     return rep
 
 
+# The firmware's diagnostic structs (firmware/master/diag.h, firmware/slave/slave_diag.h): one
+# global of uint16_t fields each, readable by symbol. The harness dumps their RAM at the end.
+DIAG_SYMBOLS = {"master": ("fw_diag", "firmware/master/diag.h"), "slave": ("fw_slave_diag", "firmware/slave/slave_diag.h")}
+
+
+def _symbol(elf: Path, name: str) -> tuple[int, int] | None:
+    """(data-space address, size) of a RAM symbol of an AVR ELF, through avr-nm; None if absent."""
+    try:
+        out = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[3] == name and parts[2] in "BbDd":
+            return int(parts[0], 16) & 0xFFFF, int(parts[1], 16)  # RAM symbols live at 0x800000 + addr
+    return None
+
+
+def _diag_fields(header: Path) -> list[tuple[str, int]]:
+    """(field, count) of the uint16_t-only diag struct in a firmware header."""
+    import re
+
+    try:
+        text = header.read_text()
+    except OSError:
+        return []
+    m = re.search(r"typedef struct \w+ \{(.*?)\}", text, re.S)
+    if not m:
+        return []
+    fields = []
+    for fm in re.finditer(r"uint16_t\s+(\w+)\s*(?:\[(\d+)\])?\s*;", m.group(1)):
+        fields.append((fm.group(1), int(fm.group(2) or 1)))
+    return fields
+
+
+def diag_dump_settings(fw: dict[str, Path]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Harness dump.* settings for the firmware's diag structs, and what is needed to decode them."""
+    settings: dict[str, Any] = {}
+    layout: dict[str, Any] = {}
+    for chip, key in (("master", "master"), ("slave0", "slave"), ("slave1", "slave")):
+        sym, header = DIAG_SYMBOLS[key]
+        loc = _symbol(Path(fw[key]), sym)
+        fields = _diag_fields(REPO_ROOT / header)
+        if loc is None or not fields or sum(n for _, n in fields) * 2 != loc[1]:
+            continue  # absent, or the header does not describe the symbol's size: do not guess
+        settings[f"dump.{chip}"] = f"0x{loc[0]:x}:{loc[1]}"
+        layout[chip] = fields
+    return settings, layout
+
+
+def decode_diag(summary: dict[str, Any], layout: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for chip, fields in layout.items():
+        dumps = summary.get("memory", {}).get(chip, [])
+        if not dumps:
+            continue
+        raw = bytes.fromhex(dumps[0]["hex"])
+        vals = [int.from_bytes(raw[2 * i:2 * i + 2], "little") for i in range(len(raw) // 2)]
+        d: dict[str, Any] = {}
+        k = 0
+        for name, n in fields:
+            d[name] = vals[k] if n == 1 else vals[k:k + n]
+            k += n
+        if "load_permille" in d:
+            d["load_pct"] = d["load_permille"] / 10.0
+        out[chip] = d
+    return out
+
+
 def load_scenario(source) -> tuple[Any, dict[str, Any]]:
     """A scenario plus its ``[pil]`` table (PIL-only options, e.g. ``[pil.faults]``). The SIL's
     loader knows nothing of ``[pil]``, so it is taken out before validation: the same file then
@@ -536,6 +605,8 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     try:
         settings = scenario_settings(sc, m, sc.seed, wd, fw)
         settings.update(fault_keys)
+        dump_keys, diag_layout = diag_dump_settings(fw)
+        settings.update(dump_keys)
         t0 = time.perf_counter()
         if pty:
             settings.update({"host": "pty", "realtime": 1, "host.pty_path_file": wd / "pty_path"})
@@ -556,6 +627,8 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         res.info["pil"]["speeds_used"] = fw_speeds
         res.info["pil"]["speeds_differ_from_scenario"] = speeds != fw_speeds
         res.info["pil"]["route_t_s"] = t_route
+        # the firmware's own counters (fw_diag / fw_slave_diag, read from RAM at the end)
+        res.info["pil"]["firmware_diag"] = decode_diag(h.summary, diag_layout)
         res.info["pil"]["harness_summary"] = h.summary
         return res
     finally:

@@ -62,6 +62,14 @@ def test_pil_run_arrives_and_reports(pil_run):
     for s in ("slave0", "slave1"):
         assert 0 < rep[f"{s}_cpu_load_pct"] < 100
     assert m["sim_realtime_factor"] > 0.3  # measured and printed; the >= 1x goal is a benchmark figure
+    # the firmware's own counters, read from RAM by symbol: every tick ran, none overran, and its
+    # longest iteration (Timer1 counts of 4 us) matches the PA0 marker's measurement
+    diag = rep["firmware_diag"]
+    assert diag["master"]["loops"] > 400 and diag["master"]["overruns"] == 0
+    assert abs(diag["master"]["loop_ticks_max"] * 4.0 - rep["master_loop_max_us"]) <= 8.0
+    for s in ("slave0", "slave1"):
+        assert diag[s]["setpoints"] > 400 and diag[s]["overruns"] == 0
+        assert 0 < diag[s]["load_pct"] < 100
 
 
 def check_agreement(sil_run, pil_run):

@@ -66,6 +66,12 @@ def run(args) -> int:
                 "master_loop_overruns", "loop_overrun_reports", "gyro_fault_reports", "slave_timeout_reports"):
         v = rep.get(key)
         print(f"  {key:24s} {v:.4g}" if isinstance(v, float) else f"  {key:24s} {v}")
+    diag = rep.get("firmware_diag", {})
+    for chip in ("master", "slave0", "slave1"):
+        d = diag.get(chip)
+        if d:
+            print(f"  {chip + ' firmware load':24s} {d.get('load_pct', float('nan')):.4g} %  (self-measured; "
+                  f"overruns {d.get('overruns')})")
     print(f"  {'sim_realtime_factor':24s} {m.get('sim_realtime_factor', float('nan')):.3g}"
           f"  (simulated s per wall-clock s; per CPU-second of the harness: {rep.get('sim_per_cpu_s') or float('nan'):.3g})")
     if rep.get("speeds_differ_from_scenario"):
