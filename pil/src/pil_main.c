@@ -5,7 +5,7 @@
  *   mecanav-pil CONFIG [key=value ...]
  *
  * Time: the three chips run in lockstep, each advanced to the same cycle in quanta of
- * quantum_cycles (default 160 = 10 us; a sleeping chip's jump is bounded by the same quantum).
+ * quantum_cycles (default 160 = 10 us), overshooting it by at most batch_cycles (32; see run()).
  * The plant is stepped from a cycle timer on the master every plant_dt_s: at cycle c it samples
  * the four LMD18200 inputs, advances over [c, c + dt] with them held (zero-order hold, as the
  * motor's electrical filter sees a PWM period of 50 us), queues the encoder edges of that interval
@@ -477,7 +477,20 @@ static void write_summary(pil_sim_t *s, double wall_s)
         json_num(f, "brake_delay_s", (w->fault_t_s >= 0 && w->brake_t_s >= 0) ? w->brake_t_s - w->fault_t_s : -1, "");
         fprintf(f, "}%s", sl == 0 ? ", " : "");
     }
-    fprintf(f, "],\n  \"final\": {\"x_m\": %.6f, \"y_m\": %.6f, \"theta_rad\": %.6f}\n}\n", p->pose.x_m, p->pose.y_m,
+    fprintf(f, "],\n  \"memory\": {");
+    for (int i = 0; i < CHIP_COUNT; i++) {
+        fprintf(f, "%s\"%s\": [", i ? ", " : "", chip_names[i]);
+        for (uint32_t k = 0; k < s->cfg.dump_count[i]; k++) {
+            uint32_t a = s->cfg.dump[i][k].addr, n = s->cfg.dump[i][k].len;
+            fprintf(f, "%s{\"addr\": %u, \"hex\": \"", k ? ", " : "", a);
+            for (uint32_t j = 0; j < n; j++) {
+                fprintf(f, "%02x", (a + j) <= s->chip[i]->ramend ? s->chip[i]->data[a + j] : 0u);
+            }
+            fprintf(f, "\"}");
+        }
+        fprintf(f, "]");
+    }
+    fprintf(f, "},\n  \"final\": {\"x_m\": %.6f, \"y_m\": %.6f, \"theta_rad\": %.6f}\n}\n", p->pose.x_m, p->pose.y_m,
             p->pose.theta_rad);
     fclose(f);
 }
@@ -496,7 +509,9 @@ static int run(pil_sim_t *s)
             while (s->running[i] && a->cycle < target) {
                 /* simavr 1.6's avr_run() executes instructions until run_cycle_count (the cycles
                  * to the chip's next timer, at most run_cycle_limit) is used up: clamp it to the
-                 * quantum's end so that every chip stops at the same cycle (+ one instruction) */
+                 * quantum's end. A peripheral access that registers a timer resets the count to
+                 * run_cycle_limit (= batch_cycles) mid-batch, so a chip can still pass the end by
+                 * up to that much. */
                 avr_cycle_count_t left = target - a->cycle;
                 if (a->run_cycle_count > left) {
                     a->run_cycle_count = left;
