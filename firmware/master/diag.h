@@ -25,6 +25,9 @@ typedef struct fw_diag {
     uint16_t host_rejects;      /* host frames rejected */
     uint16_t idle_spins_full;   /* spins of hal_tick_wait() in a whole idle tick (boot calibration) */
     uint16_t load_permille;     /* CPU load over the last second, 0.1 %: 1 - spins / idle_spins_full */
+    uint16_t gyro_cal_restarts; /* start-up gyro calibration restarted (robot moved, gyro or slave fault) */
+    uint16_t gyro_cal_samples;  /* samples averaged by the calibration that completed (0: not done) */
+    uint16_t gyro_bias;         /* bias measured at start-up: int16 two's complement, 1e-5 rad/s */
 } fw_diag_t;
 
 #endif /* FW_MASTER_DIAG_H */

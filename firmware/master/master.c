@@ -45,7 +45,14 @@ typedef struct master {
     /* gyro */
     uint8_t gyro_frames;
     bool gyro_valid;
-    mn_real_t gyro_radps;
+    mn_real_t gyro_radps;     /* last accepted reading minus the start-up bias */
+    mn_real_t gyro_raw_radps; /* last accepted reading */
+    /* start-up gyro bias calibration (master_config.h) */
+    bool gyro_cal_done;
+    uint16_t gyro_cal_n;
+    mn_real_t gyro_cal_sum;
+    int32_t gyro_cal_counts[MN_WHEEL_COUNT]; /* counts when the average (re)started */
+    mn_real_t gyro_bias_radps;
     /* host */
     fw_link_t host;
     mn_pose2d_t path[MN_POSCTL_MAX_WAYPOINTS];
@@ -74,7 +81,8 @@ static void gyro_step(void)
             mn_real_t rate = 0;
             adx_result_t r = adx_parse(rx, &rate, &bits);
             if (r == ADX_OK) {
-                g.gyro_radps = rate;
+                g.gyro_raw_radps = rate;
+                g.gyro_radps = rate - g.gyro_bias_radps;
                 g.gyro_valid = true;
                 fw_diag.gyro_bad_run = 0;
                 fw_diag.gyro_ok++;
@@ -94,6 +102,47 @@ static void gyro_step(void)
         g.gyro_valid = false; /* no answer this tick (SPI still busy): do not reuse the old rate */
     }
     (void)hal_spi_start32(adx_command(g.gyro_frames < ADX_STARTUP_FRAMES / 2u));
+}
+
+static void gyro_cal_restart(const int32_t counts[MN_WHEEL_COUNT])
+{
+    if (g.gyro_cal_n > 0 && fw_diag.gyro_cal_restarts < UINT16_MAX) {
+        fw_diag.gyro_cal_restarts++;
+    }
+    g.gyro_cal_n = 0;
+    g.gyro_cal_sum = 0;
+    for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
+        g.gyro_cal_counts[w] = counts[w];
+    }
+}
+
+/* Start-up gyro bias: average the readings while the robot stands still (counts unchanged since
+ * the average started), every frame accepted and both slaves answering; anything else restarts
+ * it. Runs once, from the tick the odometry is initialised until MST_GYRO_CAL_TICKS samples. */
+static void gyro_cal_step(const int32_t counts[MN_WHEEL_COUNT], bool slaves_ok)
+{
+    if (g.gyro_cal_done || !g.odom_ready) {
+        return;
+    }
+    bool still = true;
+    for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
+        still = still && counts[w] == g.gyro_cal_counts[w];
+    }
+    if (!still || !slaves_ok || !g.gyro_valid) {
+        gyro_cal_restart(counts);
+        return;
+    }
+    g.gyro_cal_sum += g.gyro_raw_radps;
+    g.gyro_cal_n++;
+    if (g.gyro_cal_n >= MST_GYRO_CAL_TICKS) {
+        g.gyro_bias_radps = g.gyro_cal_sum / (mn_real_t)g.gyro_cal_n;
+        g.gyro_radps = g.gyro_raw_radps - g.gyro_bias_radps;
+        g.gyro_cal_done = true;
+        fw_diag.gyro_cal_samples = g.gyro_cal_n;
+        mn_real_t b = g.gyro_bias_radps / MST_GYRO_BIAS_DIAG_LSB_RADPS;
+        b = b > 32767.0f ? 32767.0f : (b < -32768.0f ? -32768.0f : b);
+        fw_diag.gyro_bias = (uint16_t)(int16_t)(b < 0 ? b - 0.5f : b + 0.5f);
+    }
 }
 
 static void position_loop(void)
@@ -125,6 +174,7 @@ static void position_loop(void)
     in.counts[MN_WHEEL_FR] = g.st[0].counts[1];
     in.counts[MN_WHEEL_RL] = g.st[1].counts[0];
     in.counts[MN_WHEEL_RR] = g.st[1].counts[1];
+    gyro_cal_step(in.counts, slaves_ok);
     in.gyro_rate_radps = g.gyro_radps;
     in.gyro_valid = g.gyro_valid;
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
@@ -147,6 +197,8 @@ static void position_loop(void)
             oc.encoder.decoding = MST_ENC_DECODING;
             oc.encoder.gear_ratio = MST_GEAR_RATIO;
             g.odom_ready = mn_odom_init(&g.odom, &g.kin, &oc, in.counts, &zero) == MN_OK;
+            gyro_cal_restart(in.counts);
+            g.gyro_cal_done = MST_GYRO_CAL_TICKS == 0u;
         }
     } else {
         hal_mark(1, true);
@@ -197,8 +249,8 @@ static mn_status_t start_path(void)
         return MN_ERR_STATE; /* no odometry yet: the slaves have not answered */
     }
     (void)mn_odom_get_pose(&g.odom, &pose);
-    if (g.path_count == 0) {
-        return MN_ERR_STATE;
+    if (g.path_count == 0 || !g.gyro_cal_done) {
+        return MN_ERR_STATE; /* no path, or the start-up gyro calibration still running */
     }
     mn_status_t st = mn_posctl_set_path(&g.pc, &pose, g.path, g.path_count);
     if (st == MN_OK) {
@@ -313,6 +365,7 @@ static void send_telemetry(void)
     t->posctl_mode = g.pc.mode;
     t->target_index = g.pc.index;
     t->flags = (uint8_t)(g.flags | (g.pc.mode == MN_POSCTL_ARRIVED ? MN_TELEM_ARRIVED : 0) |
+                         (g.gyro_cal_done ? 0 : MN_TELEM_GYRO_CAL) |
                          (fw_diag.gyro_bad_run >= MST_GYRO_DEAD_COUNT ? MN_TELEM_GYRO_FAULT : 0));
     g.flags = 0;
     send_host();

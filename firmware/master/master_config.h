@@ -18,6 +18,21 @@
 #define MST_SLAVE_TIMEOUT_TICKS 3u /* 3 ticks (2 status frames missing) without a slave status: stop */
 #define MST_GYRO_DEAD_COUNT 10u
 
+/* Start-up gyro bias calibration: the ADXRS450 is averaged for MST_GYRO_CAL_S at rest (all four
+ * encoder counts unchanged, every gyro frame accepted, both slaves answering) before a START is
+ * accepted; the mean is subtracted from every later reading. Anything else restarts the average.
+ * 1 s = the SIL's default `gyro_calibration_s` (python/mecanav/scenario.py). The cycle-measurement
+ * build (FW_BENCH) starts at once. Override with -DMST_GYRO_CAL_S=... */
+#ifndef MST_GYRO_CAL_S
+#ifndef FW_BENCH
+#define MST_GYRO_CAL_S 1.0f /* (first definition: python/mecanav/pil.py reads this one) */
+#else
+#define MST_GYRO_CAL_S 0.0f
+#endif
+#endif
+#define MST_GYRO_CAL_TICKS ((uint16_t)(MST_GYRO_CAL_S * (float)HAL_MST_TICK_HZ + 0.5f))
+#define MST_GYRO_BIAS_DIAG_LSB_RADPS 1e-5f /* fw_diag.gyro_bias: int16 in units of 1e-5 rad/s */
+
 /* Position controller: 2 m/s is the paper's fastest run. */
 #define MST_VMAX_MPS 2.0f
 #define MST_AMAX_MPS2 2.0f

@@ -120,6 +120,29 @@ class HostLink:
             raise InputError("--mode", mode, "one of " + ", ".join(ODOM_MODES))
         return self.send("start", {"odom_mode": ODOM_MODES[mode]})
 
+    def start_when_ready(self, mode: str = "nested-slip", timeout_s: float = 5.0,
+                         retry_s: float = 0.2) -> dict[str, Any] | None:
+        """START, repeated every ``retry_s`` while the master refuses it with MN_ERR_STATE (just
+        booted: the slaves have not answered yet, or its start-up gyro calibration is running,
+        telemetry flag MN_TELEM_GYRO_CAL), for at most ``timeout_s``. Returns the last START's
+        acknowledgement (None: none came). Telemetry received meanwhile is kept for
+        :meth:`telemetry`."""
+        from ._native import lib
+
+        t_end = time.monotonic() + timeout_s
+        while True:
+            seq = self.start(mode)
+            ack = None
+            t_ack = time.monotonic() + retry_s
+            while ack is None and time.monotonic() < t_ack:
+                for m in self.poll():
+                    if m.type == "ack" and int(m.fields["acked_seq"]) == seq:
+                        ack = dict(m.fields)
+                    elif m.type == "telemetry":
+                        self._pending.append(m)
+            if ack is None or int(ack["status"]) != int(lib.MN_ERR_STATE) or time.monotonic() >= t_end:
+                return ack
+
     def stop(self) -> int:
         return self.send("stop", {})
 
@@ -148,6 +171,10 @@ class HostLink:
         """Telemetry messages as dicts (protocol field names plus ``host_t_s``) until timeout_s
         of wall-clock time without ... ending (None: forever)."""
         t_end = None if timeout_s is None else time.monotonic() + timeout_s
+        while self._pending:  # kept by start_when_ready()
+            d = dict(self._pending.pop(0).fields)
+            d["host_t_s"] = time.monotonic()
+            yield d
         while t_end is None or time.monotonic() < t_end:
             for m in self.poll():
                 if m.type == "telemetry":
@@ -172,7 +199,7 @@ def format_line(t: dict[str, Any]) -> str:
     x, y, th = t["pose"]
     flags = t["flags"]
     names = [n for bit, n in ((1, "arrived"), (2, "overrun"), (4, "gyro-fault"), (8, "slave-fault"),
-                              (16, "slave-timeout")) if flags & bit]
+                              (16, "slave-timeout"), (32, "gyro-calibrating")) if flags & bit]
     return (f"t={t['t_ms'] / 1000:8.2f}s  x={x:+7.3f} y={y:+7.3f} th={th:+6.3f}  gyro={t['gyro_radps']:+6.3f}"
             f"  slip={t['slip_mask']:04b} wp={t['target_index']}  {' '.join(names)}")
 
@@ -227,7 +254,7 @@ def session(link: HostLink, *, goal=None, waypoints=None, start: bool = False, s
         if waypoints:
             link.set_waypoints(waypoints)
         if start or goal is not None or waypoints:
-            link.start(mode)
+            link.start_when_ready(mode)
         if stop:
             link.stop()
         moving_seen = False

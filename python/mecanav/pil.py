@@ -141,10 +141,25 @@ def _modes() -> dict[str, int]:
 
 
 ODOM_MODES = _modes()  # mn_odom_mode_t per controller mode, as sil.c maps them
-ROUTE_T_S = 0.5
+def firmware_gyro_cal_s(config_h: Path | None = None) -> float:
+    """The master's start-up gyro calibration time MST_GYRO_CAL_S (firmware/master/master_config.h;
+    its first definition, the product build's); 0.0 when the file or the macro is missing."""
+    import re
+
+    path = config_h or REPO_ROOT / "firmware" / "master" / "master_config.h"
+    try:
+        mt = re.search(r"#define\s+MST_GYRO_CAL_S\s+([0-9.eE+-]+)f?", path.read_text())
+    except OSError:
+        return 0.0
+    return float(mt.group(1)) if mt else 0.0
+
+
+ROUTE_T_S = 0.5 + firmware_gyro_cal_s()
 """Harness time at which the host sends the route and starts: the chips boot, the slaves' first
-status frames arrive and the master initialises its odometry well before (a few ticks). The
-run's log time t = 0 is this instant, as the SIL's t = 0 is its start."""
+status frames arrive and the master initialises its odometry within a few ticks, then averages
+the gyro at rest for MST_GYRO_CAL_S (the master refuses START until then); 0.5 s of margin on top.
+The run's log time t = 0 is this instant, as the SIL's t = 0 is its start (after its own
+`gyro_calibration_s` at rest)."""
 TELEMETRY_PERIOD_MS = 10
 TRUTH_PERIOD_S = 0.005
 
@@ -384,7 +399,7 @@ def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
     for w in WHEELS:
         log[f"enc_{w}"] = np.round(_interp(ts, tt, tr[f"count_{w}"])).astype(np.int64)
     log["gyro_rate"] = np.array([m.fields["gyro_radps"] for _, m in tel], dtype=float)
-    log["gyro_raw"] = log["gyro_rate"]  # the firmware removes no start-up bias: reading = rate used
+    log["gyro_raw"] = log["gyro_rate"]  # + the start-up bias, added by run() from fw_diag.gyro_bias
     to_rpm = 60.0 / (2.0 * np.pi)
     wset = np.array([m.fields["wheel_set_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
     wmeas = np.array([m.fields["wheel_meas_radps"] for _, m in tel], dtype=float).reshape(-1, 4)
@@ -435,6 +450,7 @@ def firmware_report(h: HarnessRun, msgs, dec, t0: float) -> dict[str, Any]:
         if isinstance(getattr(dec, "counts", None), dict) else {},
         "loop_overrun_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_LOOP_OVERRUN))),
         "gyro_fault_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_GYRO_FAULT))),
+        "gyro_calibrating_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_GYRO_CAL))),
         "slave_fault_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_SLAVE_FAULT))),
         "slave_timeout_reports": int(np.count_nonzero(flags & int(lib.MN_TELEM_SLAVE_TIMEOUT))),
         "first_slave_timeout_t_s": first(int(lib.MN_TELEM_SLAVE_TIMEOUT)),
@@ -618,6 +634,12 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         wall = time.perf_counter() - t0
         msgs, dec = decode_host(h.host_rx, tick_phase(h))
         log = _log_from(h, msgs, t_route)
+        diag = decode_diag(h.summary, diag_layout)
+        bias = diag.get("master", {}).get("gyro_bias")
+        if bias is not None:  # int16 in 1e-5 rad/s (diag.h); frames sent before the calibration ended are raw
+            b = (bias - 65536 if bias >= 32768 else bias) * 1e-5
+            cal = (log["_flags"] & int(_proto().lib.MN_TELEM_GYRO_CAL)) == 0
+            log["gyro_raw"] = log["gyro_rate"] + np.where(cal, b, 0.0)
         log.pop("_flags")
         rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
         res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=m, seed=sc.seed, wall_time_s=wall)
@@ -628,7 +650,16 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         res.info["pil"]["speeds_differ_from_scenario"] = speeds != fw_speeds
         res.info["pil"]["route_t_s"] = t_route
         # the firmware's own counters (fw_diag / fw_slave_diag, read from RAM at the end)
-        res.info["pil"]["firmware_diag"] = decode_diag(h.summary, diag_layout)
+        res.info["pil"]["firmware_diag"] = diag
+        res.info["pil"]["gyro_calibration_s"] = firmware_gyro_cal_s()
+        tt = h.truth.get("t_s", np.array([]))
+        rest = (tt >= 0.05) & (tt < 0.05 + firmware_gyro_cal_s())  # the master's calibration window
+        if np.any(rest):  # the plant's own readings there (reference for the firmware's bias)
+            res.info["pil"]["truth_gyro_at_rest"] = {
+                "mean_radps": float(np.mean(h.truth["gyro_radps"][rest])), "samples": int(np.count_nonzero(rest)),
+                "max_abs_omega_radps": float(np.max(np.abs(h.truth["omega_radps"][rest])))}
+        res.info["pil"]["gyro_calibration_differs_from_scenario"] = (
+            float(sc.data["sensors"]["gyro_calibration_s"]) != firmware_gyro_cal_s())
         res.info["pil"]["harness_summary"] = h.summary
         return res
     finally:

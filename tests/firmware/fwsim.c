@@ -1114,7 +1114,7 @@ static void test_master_faults(const char *dir)
     master_sim_t *m = calloc(1, sizeof *m);
     master_init_sim(m, elf, 0.0);
     master_fake_slaves(m, 0.0);
-    master_run_ms(m, 100);
+    master_run_ms(m, 1100); /* boot + the 1 s start-up gyro calibration (test_master_gyro_cal) */
     host_cmd(m, MN_MSG_HOST_SET_WAYPOINTS, 0);
     host_cmd(m, MN_MSG_HOST_START, 7); /* no such odometry mode */
     master_run_ms(m, 30);
@@ -1204,6 +1204,67 @@ static void test_master_faults(const char *dir)
     free(m);
 }
 
+/* Start-up gyro bias calibration: a constant 0.6 deg/s at rest is averaged for 1 s
+ * (MST_GYRO_CAL_S) and subtracted; START is refused until then; a wheel that turns or a gyro
+ * frame that is rejected restarts the average. */
+static void test_master_gyro_cal(const char *dir)
+{
+    char elf[1024];
+    snprintf(elf, sizeof elf, "%s/master.elf", dir);
+    printf("master: start-up gyro bias calibration (0.6 deg/s at rest)\n");
+    master_sim_t *m = calloc(1, sizeof *m);
+    master_init_sim(m, elf, 0.6); /* 48 LSB of 1/80 deg/s: exact on the wire */
+    master_fake_slaves(m, 0.0);
+    const double bias = 0.6 * M_PI / 180.0;
+    master_run_ms(m, 100);
+    mn_proto_msg_t c;
+    memset(&c, 0, sizeof c);
+    c.type = MN_MSG_HOST_SET_GOAL;
+    c.u.set_goal.goal = (mn_pose2d_t){0.5, 0.0, 0.0};
+    host_send(m, &c);
+    host_cmd(m, MN_MSG_HOST_START, MN_ODOM_SLIP_ID);
+    master_run_ms(m, 60);
+    check(m->acks == 2 && m->ack.acked_type == MN_MSG_HOST_START && m->ack.status == MN_ERR_STATE,
+          "START during the calibration refused (ack status %u = MN_ERR_STATE)", m->ack.status);
+    check((m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps - bias) < 1e-6,
+          "telemetry flags the calibration (0x%02x); the rate is not corrected yet (%.6f rad/s)", m->tm.flags,
+          m->tm.gyro_radps);
+    /* t = 300 ms: one wheel turns for 50 ms (counts change) -> restart */
+    master_run_ms(m, 140);
+    m->fake[0].speed_radps[0] = 1.0;
+    master_run_ms(m, 50);
+    m->fake[0].speed_radps[0] = 0.0;
+    unsigned r_move = DIAG(m, gyro_cal_restarts);
+    /* t = 600 ms: one gyro frame with bad parity -> restart */
+    master_run_ms(m, 250);
+    m->gyro.corrupt_next = 1;
+    master_run_ms(m, 30);
+    unsigned r_total = DIAG(m, gyro_cal_restarts);
+    check(r_move == 1 && r_total == 2, "calibration restarted once by the moving wheel, once by the bad frame (%u, %u)",
+          r_move, r_total);
+    /* the last restart was at ~0.6 s: not done at 1.5 s, done by 1.7 s */
+    master_run_ms(m, 1500 - 630);
+    check(DIAG(m, gyro_cal_samples) == 0 && (m->tm.flags & MN_TELEM_GYRO_CAL),
+          "1.5 s: not done yet (a restart begins a whole new second)");
+    master_run_ms(m, 200);
+    double b_diag = (int16_t)DIAG(m, gyro_bias) * 1e-5;
+    check(DIAG(m, gyro_cal_samples) == 100 && fabs(b_diag - bias) <= 0.6e-5,
+          "1.7 s: done, %u samples, bias %.5f rad/s (0.6 deg/s = %.5f)", DIAG(m, gyro_cal_samples), b_diag, bias);
+    check(!(m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps) < 1e-6,
+          "calibration flag clear, corrected rate at rest %.2e rad/s", m->tm.gyro_radps);
+    unsigned acks = m->acks;
+    host_cmd(m, MN_MSG_HOST_START, MN_ODOM_SLIP_ID);
+    master_run_ms(m, 60);
+    check(m->acks == acks + 1 && m->ack.status == MN_OK && m->tm.posctl_mode == MN_POSCTL_RUNNING,
+          "START accepted after the calibration (ack %u)", m->ack.status);
+    m->gyro.rate_dps = 10.6;
+    master_run_ms(m, 60);
+    check(fabs(m->tm.gyro_radps - 10.0 * M_PI / 180.0) < 0.5 / 80.0 * M_PI / 180.0,
+          "the bias is subtracted from later readings: 10.6 deg/s read as %.4f deg/s", m->tm.gyro_radps * 180.0 / M_PI);
+    avr_terminate(m->b.avr);
+    free(m);
+}
+
 /* Master + two real slaves with motors, UARTs bridged; host sends a goal. */
 static void test_master_slaves(const char *dir)
 {
@@ -1234,19 +1295,19 @@ static void test_master_slaves(const char *dir)
     unsigned tm_running = 0;
     double sp_err_max = 0;
     double harness_load = -1;
-    while (t_ms < 3500) {
+    while (t_ms < 4500) {
         t_ms += 1;
         uint64_t until = (uint64_t)(t_ms * F_HZ / 1000.0);
         /* lockstep at 1 ms granularity with byte-level timers inside each board */
         for (int k = 0; k < 3; k++) {
             run_until(boards[k], until);
         }
-        if (t_ms == 2000) {
+        if (t_ms == 3000) {
             acc_start(&m->b);
-        } else if (t_ms == 3000) {
+        } else if (t_ms == 4000) {
             harness_load = load_pct(&m->b);
         }
-        if (!goal_sent && t_ms >= 100) {
+        if (!goal_sent && t_ms >= 1100) { /* after the 1 s start-up gyro calibration */
             mn_proto_msg_t c;
             memset(&c, 0, sizeof c);
             c.type = MN_MSG_HOST_SET_GOAL;
@@ -1263,7 +1324,7 @@ static void test_master_slaves(const char *dir)
         if (m->tm.pose.x_m > x_max) {
             x_max = m->tm.pose.x_m;
         }
-        if (t_ms > 600 && t_ms < 1200 && m->tm.posctl_mode == 1) {
+        if (t_ms > 1600 && t_ms < 2200 && m->tm.posctl_mode == 1) {
             for (int w = 0; w < 4; w++) {
                 double e = fabs(m->tm.wheel_meas_radps[w] - m->tm.wheel_set_radps[w]);
                 if (e > sp_err_max) {
@@ -1272,7 +1333,7 @@ static void test_master_slaves(const char *dir)
             }
         }
     }
-    check(m->telemetry >= 65, "%u telemetry frames in 3.5 s (20 Hz)", m->telemetry);
+    check(m->telemetry >= 85, "%u telemetry frames in 4.5 s (20 Hz)", m->telemetry);
     check(m->acks == 2 && m->ack.status == MN_OK, "host commands SET_GOAL and START acknowledged (%u acks, last status %u)",
           m->acks, m->ack.status);
     check(DIAG(m, slave_timeouts[0]) == 0 && DIAG(m, slave_timeouts[1]) == 0 && DIAG(m, slave_rejects[0]) == 0 &&
@@ -1535,6 +1596,9 @@ int main(int argc, char **argv)
         }
         if (!*only || !strcmp(only, "gyro")) {
             test_master_gyro(argv[2]);
+        }
+        if (!*only || !strcmp(only, "gyrocal")) {
+            test_master_gyro_cal(argv[2]);
         }
         if (!*only || !strcmp(only, "faults")) {
             test_master_faults(argv[2]);

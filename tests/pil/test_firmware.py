@@ -19,14 +19,15 @@ from mecanav.result import path_distance
 SCENARIO = Path(__file__).parent / "scenarios" / "pil_short.toml"
 
 # docs/pil.md, "SIL vs PIL agreement": both controllers latch arrival anywhere inside the 1 cm
-# disk around the goal in their own estimate (2 x 10 mm apart at worst), plus the odometry
-# difference from independent gyro-noise realisations (3 sigma of the angle random walk over the
-# run times the 1 m route: 2.3 mm), encoder x2 vs x4 quantisation (0.03 mm) and float vs double
-# (< 0.01 mm): 22.4 mm, rounded up to 25 mm. The same bound holds for the geometric distance of
-# the PIL path to the SIL path (the corner is a stop point latched the same way).
-TOL_FINAL_M = 0.025
-TOL_PATH_M = 0.025
-TOL_HEADING_RAD = 2 * 0.02 + 0.003  # both latch within 0.02 rad, plus the gyro random walk
+# disk around the goal in their own estimate (2 x 10 mm apart at worst); both calibrate the gyro
+# bias for 1 s at rest from independent noise (2.5e-4 rad/s per side, sqrt(2) apart, over the
+# 4.5 s run and the 1 m route: 1.6 mm 1 sigma, 4.9 mm 3 sigma); the angle random walk during the
+# run (3 sigma: 2.3 mm), encoder x2 vs x4 quantisation (0.03 mm) and float vs double (< 0.01 mm):
+# 27.2 mm, rounded up to 28 mm. The same bound holds for the geometric distance of the PIL path to
+# the SIL path (the corner is a stop point latched the same way).
+TOL_FINAL_M = 0.028
+TOL_PATH_M = 0.028
+TOL_HEADING_RAD = 2 * 0.02 + 0.003 + 0.005  # latch, random walk, calibration (3 sigma each)
 
 
 @pytest.fixture(scope="session")
@@ -70,6 +71,45 @@ def test_pil_run_arrives_and_reports(pil_run):
     for s in ("slave0", "slave1"):
         assert diag[s]["setpoints"] > 400 and diag[s]["overruns"] == 0
         assert 0 < diag[s]["load_pct"] < 100
+
+
+def test_clean_run_has_no_fault_bits(pil_run):
+    """A clean run: no fault bit in any slave status frame (the link monitor decodes every frame on
+    both wires) and no fault flag in any telemetry frame. Before 06:27 UTC the slaves decoded a
+    setpoint and encoded their status in the same 1 ms tick, which overran the tick and set
+    MN_FAULT_LOOP_OVERRUN in ~10 % of the status frames (-> MN_TELEM_SLAVE_FAULT in ~20 % of the
+    telemetry frames)."""
+    rep = pil_run.info["pil"]
+    for s in ("slave0", "slave1"):
+        faults = rep["links"][s]["status_faults"]
+        assert rep["links"][s]["to_master"]["frames_received"] > 400
+        assert all(v == 0 for v in faults.values()), (s, faults)
+    assert rep["slave_fault_reports"] == 0 and rep["gyro_fault_reports"] == 0
+    assert rep["first_slave_timeout_t_s"] is None and rep["loop_overrun_reports"] == 0
+    # the start-up gyro calibration ended before the route start: no frame of the run flags it
+    assert rep["gyro_calibrating_reports"] == 0
+
+
+def test_startup_gyro_calibration(pil_run):
+    """The master averaged the gyro at rest for MST_GYRO_CAL_S (1 s = 100 ticks) without a restart
+    (the robot stands braked, no fault) and measured the plant's start-up bias. Reference: the
+    plant's own reading (truth.csv gyro_radps, every 5 ms) averaged over the same second at rest.
+    The two means differ by the noise of their samples: 0.015 deg/s/sqrt(Hz) through the 77.5 Hz
+    two-pole filter is ~0.15 deg/s = 2.6e-3 rad/s per sample, nearly independent at 10 ms, so
+    2.6e-4 rad/s for the firmware's 100; tolerance 1e-3 rad/s (~4 sigma), while this seed's bias
+    is -3.6e-3 rad/s, so a missing or sign-flipped correction fails."""
+    rep = pil_run.info["pil"]
+    d = rep["firmware_diag"]["master"]
+    assert d["gyro_cal_samples"] == 100 and d["gyro_cal_restarts"] == 0
+    b = (d["gyro_bias"] - 65536 if d["gyro_bias"] >= 32768 else d["gyro_bias"]) * 1e-5
+    rest = rep["truth_gyro_at_rest"]
+    assert rest["max_abs_omega_radps"] == 0.0 and rest["samples"] >= 190
+    ref = rest["mean_radps"]
+    assert abs(ref) > 2e-3
+    assert abs(b - ref) < 1e-3, (b, ref)
+    # the log's raw column is the corrected rate plus that bias
+    L = pil_run.log
+    assert np.allclose(L["gyro_raw"] - L["gyro_rate"], b)
 
 
 def check_agreement(sil_run, pil_run):

@@ -71,7 +71,8 @@ enum {
     MN_TELEM_LOOP_OVERRUN = 1u << 1,
     MN_TELEM_GYRO_FAULT = 1u << 2,
     MN_TELEM_SLAVE_FAULT = 1u << 3,
-    MN_TELEM_SLAVE_TIMEOUT = 1u << 4
+    MN_TELEM_SLAVE_TIMEOUT = 1u << 4,
+    MN_TELEM_GYRO_CAL = 1u << 5      /* start-up gyro bias calibration not done: START refused */
 };
 
 typedef struct mn_msg_slave_setpoint {
