@@ -5,6 +5,8 @@
 #define MECANAV_ODOM_COMMON_H
 
 #include "mecanav/kinematics.h"
+#include "mecanav/slip_id.h"
+#include "mn_math.h"
 
 /* Kinematic consistency of measured wheel speeds w: residual n . w, the rotation rate of each
  * triplet (0 for a triplet not in kin->triplet_mask) and its mismatch with the gyro (0 when the
@@ -16,12 +18,72 @@ void mn__consistency(const mn_kinematics_t *kin, const mn_real_t w[MN_WHEEL_COUN
 /* Rows 0 and 1 (vx, vy) of a 3x4 matrix applied to w. */
 void mn__translation(const mn_real_t m[3][MN_WHEEL_COUNT], const mn_real_t w[MN_WHEEL_COUNT], mn_chassis_speeds_t *out);
 
-/* The identifier after its input checks and the consistency figures: v arrives with
- * residual_radps, triplet_omega_radps and gyro_mismatch_radps filled; the rest is decided here. */
-#include "mecanav/slip_id.h"
-void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs, mn_slip_verdict_t *v);
+/* What the identifier's decision reads, by reference (no copy of the caller's arrays): the
+ * observation after its checks and the consistency figures of this update. */
+typedef struct mn__slip_in {
+    const mn_real_t *w;        /* measured wheel speeds */
+    const mn_real_t *sp;       /* RPM setpoints, NULL when not valid */
+    const mn_real_t *cmd;      /* motor commands, NULL when not valid */
+    mn_real_t g;               /* gyro rate (read only when gyro_valid) */
+    bool gyro_valid;
+    mn_real_t dt_s;
+    mn_real_t residual;        /* n . w */
+    const mn_real_t *omega;    /* triplet rotation rates */
+    const mn_real_t *mismatch; /* triplet rotation - gyro */
+} mn__slip_in_t;
+
+/* The identifier after its input checks: fills the decision fields of v (candidate_mask,
+ * slip_mask, slip_wheel, evidence, slip_radps, pair_discrepancy_radps, chassis); v's consistency
+ * fields are not touched. With allow_ls, when the verdict's translation equals the least-squares
+ * translation fwd[0..1] . w (pairwise layout whose pair means give the least-squares solution, no
+ * wheel named, load cue off), v->chassis.vx_mps/vy_mps are left for the caller (which has them
+ * cheaper from the counts) and true is returned; chassis.omega_radps is always set. */
+bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
+                        mn_slip_verdict_t *v);
 
 /* All of the values finite? */
 bool mn__all_finite(const mn_real_t *v, int n);
+
+/* Comparisons of mn_real_t on their IEEE-754 bits (AVR: integer compares instead of soft-float
+ * calls, ~10 instead of ~60 cycles). For non-NaN x, y: mn__key(x) < mn__key(y) <=> x < y
+ * (sign-magnitude to two's complement; -0 and +0 both map to 0). mn__abs_key(x) orders |x| and
+ * puts inf and NaN above every finite value. */
+#if MN_REAL_IS_FLOAT
+typedef int32_t mn__key_t;
+#define MN__ABS_MASK INT32_C(0x7FFFFFFF)
+#else
+typedef int64_t mn__key_t;
+#define MN__ABS_MASK INT64_C(0x7FFFFFFFFFFFFFFF)
+#endif
+
+static inline mn__key_t mn__bits(mn_real_t x)
+{
+    mn__key_t b;
+    memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+static inline mn__key_t mn__abs_key(mn_real_t x)
+{
+    return mn__bits(x) & MN__ABS_MASK;
+}
+
+static inline mn__key_t mn__key(mn_real_t x)
+{
+    mn__key_t b = mn__bits(x);
+    return b >= 0 ? b : -(b & MN__ABS_MASK);
+}
+
+/* |x| > t for finite t >= 0 (true for NaN and inf x). */
+static inline bool mn__abs_gt(mn_real_t x, mn_real_t t)
+{
+    return mn__abs_key(x) > mn__bits(t);
+}
+
+/* x < y, x > y for non-NaN x, y. */
+static inline bool mn__lt(mn_real_t x, mn_real_t y)
+{
+    return mn__key(x) < mn__key(y);
+}
 
 #endif /* MECANAV_ODOM_COMMON_H */

@@ -108,6 +108,8 @@ mn_status_t mn_odom_init(mn_odometry_t *odom, const mn_kinematics_t *kin, const 
     o.heading_cs[1] = mn_sin(o.pose.theta_rad);
     o.renorm_count = 0;
     o.theta_comp = 0;
+    o.k_dt_s = 0;
+    o.k_radps_per_count = 0;
     o.initialised = true;
     *odom = o;
     return MN_OK;
@@ -165,55 +167,52 @@ mn_status_t mn_odom_get_pose(const mn_odometry_t *odom, mn_pose2d_t *pose)
     return MN_OK;
 }
 
-/* Heading wrap for a small step (no fmod in the usual case). */
+/* Heading wrap for a small step (no fmod in the usual case; compares on the bits). */
 static mn_real_t wrap_step(mn_real_t a)
 {
-    if (a >= MN_PI) {
+    if (!mn__lt(a, MN_PI)) {
         a -= 2 * MN_PI;
-    } else if (a < -MN_PI) {
+    } else if (mn__lt(a, -MN_PI)) {
         a += 2 * MN_PI;
     }
-    if (a >= MN_PI || a < -MN_PI) {
+    if (!mn__lt(a, MN_PI) || mn__lt(a, -MN_PI)) {
         a = mn_wrap_angle(a);
     }
     return a;
 }
 
 /* Exact arc, no checks. Robot-frame displacement dx, dy over a heading change dth, from the pose
- * p whose heading has cosine/sine cs[0], cs[1]; cs is rotated by dth (no trig for small steps). */
+ * p whose heading has cosine/sine cs[0], cs[1]; cs is rotated by dth (no trig for small steps).
+ * With a = sin(d)/d, b = (1 - cos d)/d and, as complex numbers, h = c + i s and
+ * u = h (a + i b): the field-frame displacement is u (dx + i dy), and since
+ * e^{i d} = 1 + i d (a + i b) the new heading is h e^{i d} = h + i d u
+ * (docs/derivations/odometry.md): 14 multiplies with the series, no sin d, cos d needed. */
 static void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t *theta_comp, mn_real_t dx, mn_real_t dy,
                       mn_real_t dth)
 {
-    mn_real_t a, b, cd, sd; /* a = sin(d)/d, b = (1 - cos(d))/d, cd = cos d, sd = sin d */
-    if (mn_fabs(dth) < MN_ODOM_SERIES_MAX_RAD) {
+    mn_real_t a, b;
+    if (mn__abs_key(dth) < mn__bits(MN_ODOM_SERIES_MAX_RAD)) {
         mn_real_t t = dth * dth;
 #if MN_REAL_IS_FLOAT
-        mn_real_t h; /* (1 - cos d)/d^2 */
-        if (t < MN_R(0.0025)) { /* |d| < 0.05 rad: the next terms are below float precision */
+        if (mn__bits(t) < mn__bits(MN_R(0.0025))) { /* |d| < 0.05 rad: the next terms are below float precision */
             a = MN_R(1.0) - t * (MN_R(1.0) / 6);
-            h = MN_R(0.5) - t * (MN_R(1.0) / 24);
+            b = dth * (MN_R(0.5) - t * (MN_R(1.0) / 24));
         } else {
             a = MN_R(1.0) - t * (MN_R(1.0) / 6 - t * (MN_R(1.0) / 120));
-            h = MN_R(0.5) - t * (MN_R(1.0) / 24 - t * (MN_R(1.0) / 720));
+            b = dth * (MN_R(0.5) - t * (MN_R(1.0) / 24 - t * (MN_R(1.0) / 720)));
         }
 #else
         a = 1.0 - t * (1.0 / 6 - t * (1.0 / 120 - t * (1.0 / 5040 - t * (1.0 / 362880))));
-        mn_real_t h = 0.5 - t * (1.0 / 24 - t * (1.0 / 720 - t * (1.0 / 40320 - t * (1.0 / 3628800))));
+        b = dth * (0.5 - t * (1.0 / 24 - t * (1.0 / 720 - t * (1.0 / 40320 - t * (1.0 / 3628800)))));
 #endif
-        b = dth * h;
-        cd = MN_R(1.0) - t * h;
-        sd = dth * a;
     } else {
-        cd = mn_cos(dth);
-        sd = mn_sin(dth);
-        a = sd / dth;
-        b = (MN_R(1.0) - cd) / dth;
+        a = mn_sin(dth) / dth;
+        b = (MN_R(1.0) - mn_cos(dth)) / dth;
     }
-    mn_real_t lx = a * dx - b * dy;
-    mn_real_t ly = b * dx + a * dy;
-    mn_real_t c = cs[0], s = cs[1];
-    p->x_m += c * lx - s * ly;
-    p->y_m += s * lx + c * ly;
+    const mn_real_t c = cs[0], s = cs[1];
+    const mn_real_t ux = c * a - s * b, uy = s * a + c * b;
+    p->x_m += ux * dx - uy * dy;
+    p->y_m += uy * dx + ux * dy;
     if (theta_comp != NULL) {
         /* compensated (Kahan) sum: in float, 10 min of 100 Hz steps would otherwise drift ~1e-3 rad */
         mn_real_t yk = dth - *theta_comp;
@@ -223,8 +222,8 @@ static void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t *theta_comp, mn
     } else {
         p->theta_rad = wrap_step(p->theta_rad + dth);
     }
-    cs[0] = c * cd - s * sd;
-    cs[1] = s * cd + c * sd;
+    cs[0] = c - dth * uy;
+    cs[1] = s + dth * ux;
 }
 
 /* Keep |(cos, sin)| = 1 against rounding: one Newton step of 1/sqrt (no division, no sqrt). */
@@ -284,6 +283,7 @@ static void make_row(mn_odom_row_t *rw, const mn_real_t *m)
         }
     }
     rw->mag = mag;
+    rw->scale = 0;
 }
 
 static bool same_row(const mn_odom_row_t *a, const mn_odom_row_t *b)
@@ -319,9 +319,25 @@ static void make_rows(mn_odometry_t *o, const mn_kinematics_t *kin)
     }
 }
 
-/* row . w for count deltas d (|d| < 2^28 when small) or wheel speeds w; scale = rad/s per count. */
+/* The rows' scale for the conversion k (rad/s of wheel per count) of a new dt. */
+static void set_scale(mn_odometry_t *o, mn_real_t k)
+{
+    o->k_radps_per_count = k;
+    o->row_residual.scale = o->row_residual.mag * k;
+    for (int r = 0; r < 3; r++) {
+        o->row_fwd[r].scale = o->row_fwd[r].mag * k;
+    }
+    for (int t = 0; t < MN_WHEEL_COUNT; t++) {
+        for (int r = 0; r < 3; r++) {
+            o->row_tri[t][r].scale = o->row_tri[t][r].mag * k;
+        }
+    }
+}
+
+/* row . w for count deltas d (|d| < 2^28 when small) or wheel speeds w: a uniform row is an
+ * integer sum of +-d times its scale (one conversion, one multiply). */
 static mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m, const int32_t d[MN_WHEEL_COUNT], bool small,
-                          const mn_real_t w[MN_WHEEL_COUNT], mn_real_t scale)
+                          const mn_real_t w[MN_WHEEL_COUNT])
 {
     if (rw->uniform && small) {
         int32_t acc = 0;
@@ -332,23 +348,24 @@ static mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m, const int
                 acc -= d[i];
             }
         }
-        return (mn_real_t)acc * (rw->mag * scale);
+        return (mn_real_t)acc * rw->scale;
     }
     mn_real_t acc = 0;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        if (m[i] != 0) {
+        if (mn__abs_key(m[i]) != 0) {
             acc += m[i] * w[i];
         }
     }
     return acc;
 }
 
+/* Input checks on the floats' bits (integer compares): finite, 0 < dt <= max, |duty| <= 1. */
 static mn_status_t check_input(const mn_odom_input_t *in, mn_real_t dt_s)
 {
     if (!mn_is_finite(dt_s)) {
         return MN_ERR_NONFINITE;
     }
-    if (!(dt_s > 0) || !(dt_s <= MN_ODOM_MAX_DT_S)) {
+    if (!(mn__bits(dt_s) > 0) || mn__bits(dt_s) > mn__bits(MN_ODOM_MAX_DT_S)) {
         return MN_ERR_RANGE;
     }
     if (in->gyro_valid && !mn_is_finite(in->gyro_rate_radps)) {
@@ -362,7 +379,7 @@ static mn_status_t check_input(const mn_odom_input_t *in, mn_real_t dt_s)
             return MN_ERR_NONFINITE;
         }
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            if (!(mn_fabs(in->motor_cmd[i]) <= MN_R(1.0))) {
+            if (mn__abs_gt(in->motor_cmd[i], MN_R(1.0))) {
                 return MN_ERR_RANGE;
             }
         }
@@ -384,123 +401,123 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
         return st;
     }
     const mn_kinematics_t *kin = odom->kin;
-    mn_odom_report_t r;
-    mn_real_t inv_dt = MN_R(1.0) / dt_s;
-    if (!mn_is_finite(inv_dt)) {
-        return MN_ERR_RANGE; /* dt so small that 1/dt overflows */
+    if (mn__bits(dt_s) != mn__bits(odom->k_dt_s)) {
+        /* a new dt: one division, the rows' scales (the firmware's dt is constant) */
+        mn_real_t inv_dt = MN_R(1.0) / dt_s;
+        if (!mn_is_finite(inv_dt)) {
+            return MN_ERR_RANGE; /* dt so small that 1/dt overflows */
+        }
+        set_scale(odom, odom->rad_per_count * inv_dt);
+        odom->k_dt_s = dt_s;
     }
-    mn_real_t k = odom->rad_per_count * inv_dt;
+    /* From here on the update cannot fail (dt_s is bounded, so finite inputs give a finite pose):
+     * the report is written in place, the identifier's history updated in place. */
+    mn_odom_report_t local;
+    mn_odom_report_t *r = report != NULL ? report : &local;
+    const mn_real_t k = odom->k_radps_per_count;
     int32_t d[MN_WHEEL_COUNT];
     bool small = true;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         d[i] = count_delta(in->counts[i], odom->last_counts[i]);
         small = small && d[i] < (1L << 28) && d[i] > -(1L << 28);
-        r.wheel_radps[i] = (mn_real_t)d[i] * k;
+        r->wheel_radps[i] = (mn_real_t)d[i] * k;
     }
     const bool gyro = in->gyro_valid;
     uint8_t mode = odom->cfg.mode;
     if (!gyro) {
         mode = MN_ODOM_WHEELS;
     }
-    r.slip_mask = 0;
-    r.slip_wheel = -1;
-    r.triplet_used = -1;
-    r.evidence = MN_SLIP_EV_NONE;
-    r.mode_used = mode;
-    r.gyro_used = false;
+    r->slip_mask = 0;
+    r->slip_wheel = -1;
+    r->triplet_used = -1;
+    r->evidence = MN_SLIP_EV_NONE;
+    r->mode_used = mode;
+    r->gyro_used = false;
 
     /* Consistency figures (every mode reports them): residual and the triplets' rotations. */
-    r.residual_radps = eval_row(&odom->row_residual, kin->null_vec, d, small, r.wheel_radps, k);
+    r->residual_radps = eval_row(&odom->row_residual, kin->null_vec, d, small, r->wheel_radps);
     for (int t = 0; t < MN_WHEEL_COUNT; t++) {
         const int a = odom->tri_omega_alias[t];
         mn_real_t om = 0;
         if (a != t) {
-            r.triplet_omega_radps[t] = r.triplet_omega_radps[a];
-            r.gyro_mismatch_radps[t] = r.gyro_mismatch_radps[a];
+            r->triplet_omega_radps[t] = r->triplet_omega_radps[a];
+            r->gyro_mismatch_radps[t] = r->gyro_mismatch_radps[a];
             continue;
         }
         if (kin->triplet_mask & (1u << t)) {
-            om = eval_row(&odom->row_tri[t][2], kin->triplet[t][2], d, small, r.wheel_radps, k);
+            om = eval_row(&odom->row_tri[t][2], kin->triplet[t][2], d, small, r->wheel_radps);
         }
-        r.triplet_omega_radps[t] = om;
-        r.gyro_mismatch_radps[t] = gyro ? om - in->gyro_rate_radps : 0;
+        r->triplet_omega_radps[t] = om;
+        r->gyro_mismatch_radps[t] = gyro ? om - in->gyro_rate_radps : 0;
     }
 
+    bool ls_translation = true;
     if (mode == MN_ODOM_SLIP_ID) {
-        mn_slip_obs_t obs;
+        const mn__slip_in_t si = {r->wheel_radps,
+                                  in->setpoint_valid ? in->setpoint_radps : NULL,
+                                  in->motor_cmd_valid ? in->motor_cmd : NULL,
+                                  in->gyro_rate_radps,
+                                  true,
+                                  dt_s,
+                                  r->residual_radps,
+                                  r->triplet_omega_radps,
+                                  r->gyro_mismatch_radps};
         mn_slip_verdict_t v;
-        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            obs.wheel_radps[i] = r.wheel_radps[i];
-            obs.setpoint_radps[i] = in->setpoint_valid ? in->setpoint_radps[i] : 0;
-            obs.motor_cmd[i] = in->motor_cmd_valid ? in->motor_cmd[i] : 0;
+        ls_translation = mn__slip_id_decide(&odom->slip, kin, &si, true, &v);
+        r->slip_mask = v.slip_mask;
+        r->slip_wheel = v.slip_wheel;
+        r->triplet_used = v.slip_wheel;
+        r->evidence = v.evidence;
+        if (!ls_translation) {
+            r->chassis.vx_mps = v.chassis.vx_mps;
+            r->chassis.vy_mps = v.chassis.vy_mps;
         }
-        obs.gyro_rate_radps = in->gyro_rate_radps;
-        obs.gyro_valid = true;
-        obs.setpoint_valid = in->setpoint_valid;
-        obs.motor_cmd_valid = in->motor_cmd_valid;
-        obs.dt_s = dt_s;
-        v.residual_radps = r.residual_radps;
-        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            v.triplet_omega_radps[i] = r.triplet_omega_radps[i];
-            v.gyro_mismatch_radps[i] = r.gyro_mismatch_radps[i];
-        }
-        /* inputs were checked above; from here on the update cannot fail (dt_s is bounded, so
-         * finite inputs give a finite pose), so the identifier's history is updated in place */
-        mn__slip_id_decide(&odom->slip, kin, &obs, &v);
-        r.slip_mask = v.slip_mask;
-        r.slip_wheel = v.slip_wheel;
-        r.triplet_used = v.slip_wheel;
-        r.evidence = v.evidence;
-        r.chassis = v.chassis;
-    } else {
-        const bool slip_seen = mn_fabs(r.residual_radps) > odom->cfg.slip.residual_threshold_radps;
-        if (mode == MN_ODOM_PAPER_TRIPLET) {
-            /* Paper III.A: the triplet whose R w is closest to R w_gyro; scan in the paper's order
-             * (9)..(12), i.e. excluding V1..V4; a later triplet wins only if strictly closer. */
-            int best = -1;
-            mn_real_t best_m = 0;
-            for (int n = 0; n < MN_WHEEL_COUNT; n++) {
-                int ex = mn_paper_wheel_map[n].wheel;
-                if (!(kin->triplet_mask & (1u << ex))) {
-                    continue;
-                }
-                mn_real_t m = mn_fabs(r.gyro_mismatch_radps[ex]);
-                if (best < 0 || m < best_m - MN_ODOM_TIE_RADPS) {
-                    best = ex;
-                    best_m = m;
-                }
+    } else if (mode == MN_ODOM_PAPER_TRIPLET) {
+        /* Paper III.A: the triplet whose R w is closest to R w_gyro; scan in the paper's order
+         * (9)..(12), i.e. excluding V1..V4; a later triplet wins only if strictly closer. */
+        int best = -1;
+        mn_real_t best_m = 0;
+        for (int n = 0; n < MN_WHEEL_COUNT; n++) {
+            int ex = mn_paper_wheel_map[n].wheel;
+            if (!(kin->triplet_mask & (1u << ex))) {
+                continue;
             }
-            if (best >= 0) {
-                r.chassis.vx_mps = eval_row(&odom->row_tri[best][0], kin->triplet[best][0], d, small, r.wheel_radps, k);
-                r.chassis.vy_mps = eval_row(&odom->row_tri[best][1], kin->triplet[best][1], d, small, r.wheel_radps, k);
-                r.triplet_used = (int8_t)best;
-                if (slip_seen) {
-                    r.slip_wheel = (int8_t)best;
-                    r.slip_mask = (uint8_t)(1u << best);
-                }
-            } else {
-                r.chassis.vx_mps = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r.wheel_radps, k);
-                r.chassis.vy_mps = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r.wheel_radps, k);
+            mn_real_t m = mn_fabs(r->gyro_mismatch_radps[ex]);
+            if (best < 0 || mn__lt(m, best_m - MN_ODOM_TIE_RADPS)) {
+                best = ex;
+                best_m = m;
             }
-        } else {
-            r.chassis.vx_mps = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r.wheel_radps, k);
-            r.chassis.vy_mps = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r.wheel_radps, k);
         }
-        if (mode == MN_ODOM_WHEELS) {
-            r.chassis.omega_radps = eval_row(&odom->row_fwd[2], kin->fwd[2], d, small, r.wheel_radps, k);
+        if (best >= 0) {
+            r->chassis.vx_mps = eval_row(&odom->row_tri[best][0], kin->triplet[best][0], d, small, r->wheel_radps);
+            r->chassis.vy_mps = eval_row(&odom->row_tri[best][1], kin->triplet[best][1], d, small, r->wheel_radps);
+            r->triplet_used = (int8_t)best;
+            ls_translation = false;
+            if (mn__abs_gt(r->residual_radps, odom->cfg.slip.residual_threshold_radps)) {
+                r->slip_wheel = (int8_t)best;
+                r->slip_mask = (uint8_t)(1u << best);
+            }
         }
     }
-    if (mode != MN_ODOM_WHEELS) {
-        r.chassis.omega_radps = in->gyro_rate_radps;
-        r.gyro_used = true;
+    if (ls_translation) {
+        r->chassis.vx_mps = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r->wheel_radps);
+        r->chassis.vy_mps = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r->wheel_radps);
+    }
+    if (mode == MN_ODOM_WHEELS) {
+        r->chassis.omega_radps = eval_row(&odom->row_fwd[2], kin->fwd[2], d, small, r->wheel_radps);
+    } else {
+        r->chassis.omega_radps = in->gyro_rate_radps;
+        r->gyro_used = true;
     }
 
     mn_pose2d_t p = odom->pose;
     mn_real_t cs[2] = {odom->heading_cs[0], odom->heading_cs[1]};
     mn_real_t comp = odom->theta_comp;
-    integrate(&p, cs, &comp, r.chassis.vx_mps * dt_s, r.chassis.vy_mps * dt_s, r.chassis.omega_radps * dt_s);
+    integrate(&p, cs, &comp, r->chassis.vx_mps * dt_s, r->chassis.vy_mps * dt_s, r->chassis.omega_radps * dt_s);
     if (!mn_is_finite(p.x_m) || !mn_is_finite(p.y_m)) {
-        return MN_ERR_NONFINITE; /* not reachable with checked inputs; kept as a guard */
+        /* not reachable with checked inputs short of |x| near the float range; the pose is kept
+         * (the report and the identifier's history hold this update's figures) */
+        return MN_ERR_NONFINITE;
     }
     if (++odom->renorm_count >= 16) {
         odom->renorm_count = 0;
@@ -513,9 +530,6 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
     odom->theta_comp = comp;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         odom->last_counts[i] = in->counts[i];
-    }
-    if (report != NULL) {
-        *report = r;
     }
     return MN_OK;
 }

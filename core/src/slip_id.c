@@ -138,6 +138,38 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
         s->pair_solve[1][1] = r0[0] * k_det;
         s->pairwise = true;
     }
+    /* pair_ls: with no wheel named, the pairs' means give the least-squares translation exactly
+     * when e_0 = e_1 = 0 and pair_solve . (pair means) = fwd[0..1] (the mecanum X layout); the
+     * odometry then takes the translation from the counts. Not with the load cue (it needs the
+     * verdict's translation of every update). */
+    s->pair_ls = false;
+    if (s->pairwise && !(s->cfg.load_accel_mps2 > 0)) {
+        bool eq = true;
+        mn_real_t scale = 0;
+        for (int r = 0; r < 2; r++) {
+            for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+                scale = mn_fabs(kin->fwd[r][c]) > scale ? mn_fabs(kin->fwd[r][c]) : scale;
+            }
+        }
+        for (int p = 0; p < 2; p++) {
+            const mn_real_t *a = kin->inv[s->pair[p][0]], *b = kin->inv[s->pair[p][1]];
+            eq = eq && mn_fabs(s->pair_e[p]) <= MN_R(1e-6) * (mn_fabs(a[2]) + mn_fabs(b[2]));
+        }
+        for (int r = 0; r < 2 && eq; r++) {
+            for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+                mn_real_t m = 0;
+                for (int p = 0; p < 2; p++) {
+                    if (c == s->pair[p][0]) {
+                        m += s->pair_solve[r][p] * MN_R(0.5);
+                    } else if (c == s->pair[p][1]) {
+                        m += s->pair_solve[r][p] * MN_R(0.5) * s->pair_inv_lambda[p];
+                    }
+                }
+                eq = eq && mn_fabs(m - kin->fwd[r][c]) <= MN_R(1e-5) * scale;
+            }
+        }
+        s->pair_ls = eq;
+    }
     s->pair_last[0] = s->pair_last[1] = -1;
     s->pair_hold[0] = s->pair_hold[1] = 0;
     /* Load transfer on a rigid chassis: the normal-load change of wheel c under acceleration
@@ -228,40 +260,40 @@ static mn_status_t check_obs(const mn_slip_obs_t *obs)
 
 /* Drive torque of wheel i in units of the stall torque at full duty. DC motor: current ~
  * (V duty - ke w) / R, i.e. proportional to duty - w / w_free. */
-static mn_real_t torque_of(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int i)
+static mn_real_t torque_of(const mn_slip_id_t *sid, const mn__slip_in_t *in, int i)
 {
-    return obs->motor_cmd[i] - obs->wheel_radps[i] * sid->inv_free_speed;
+    return mn__abs_key(sid->inv_free_speed) != 0 ? in->cmd[i] - in->w[i] * sid->inv_free_speed : in->cmd[i];
 }
 
 /* Sign of the drive torque of wheel i: +1, -1, or 0 when unknown / inside the deadband. */
-static int torque_sign(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int i)
+static int torque_sign(const mn_slip_id_t *sid, const mn__slip_in_t *in, int i)
 {
-    if (!obs->motor_cmd_valid) {
+    if (in->cmd == NULL) {
         return 0;
     }
-    mn_real_t t = torque_of(sid, obs, i);
-    if (t > sid->cfg.torque_deadband) {
-        return 1;
+    mn_real_t t = torque_of(sid, in, i);
+    if (!mn__abs_gt(t, sid->cfg.torque_deadband)) {
+        return 0;
     }
-    if (t < -sid->cfg.torque_deadband) {
-        return -1;
-    }
-    return 0;
+    return mn__bits(t) >= 0 ? 1 : -1;
 }
 
 /* +1 when slip s has the sign of torque sign sg, -1 when the opposite, 0 when unknown. */
 static int agreement(mn_real_t s, int sg)
 {
-    return (s > 0) ? sg : (s < 0 ? -sg : 0);
+    if (mn__abs_key(s) == 0) {
+        return 0;
+    }
+    return mn__bits(s) >= 0 ? sg : -sg;
 }
 
 /* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
-static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a, mn_real_t sa, int b, mn_real_t sb,
+static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, mn_real_t sa, int b, mn_real_t sb,
                        int last, uint8_t hold, const mn_real_t *accel, uint8_t *evidence, int *strong)
 {
     *strong = 0;
-    if (obs->motor_cmd_valid) {
-        int ga = agreement(sa, torque_sign(sid, obs, a)), gb = agreement(sb, torque_sign(sid, obs, b));
+    if (in->cmd != NULL) {
+        int ga = agreement(sa, torque_sign(sid, in, a)), gb = agreement(sb, torque_sign(sid, in, b));
         if (ga != gb) {
             *evidence = MN_SLIP_EV_TORQUE;
             *strong = 1;
@@ -270,7 +302,7 @@ static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a,
         if (ga > 0) {
             /* both slip in the sense of their torque (the pair is driven in opposite senses): the
              * wheel pushed harder is the one whose demand exceeded its friction limit */
-            mn_real_t ta = mn_fabs(torque_of(sid, obs, a)), tb = mn_fabs(torque_of(sid, obs, b));
+            mn_real_t ta = mn_fabs(torque_of(sid, in, a)), tb = mn_fabs(torque_of(sid, in, b));
             if (ta > MN_SLIP_TORQUE_RATIO * tb || tb > MN_SLIP_TORQUE_RATIO * ta) {
                 *evidence = MN_SLIP_EV_TORQUE_MAG;
                 *strong = 1;
@@ -294,9 +326,9 @@ static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a,
         return ua >= ub ? a : b;
     }
     const int have_history = hold > 0 && (last == a || last == b);
-    if (obs->setpoint_valid) {
-        mn_real_t ea = obs->wheel_radps[a] - obs->setpoint_radps[a];
-        mn_real_t eb = obs->wheel_radps[b] - obs->setpoint_radps[b];
+    if (in->sp != NULL) {
+        mn_real_t ea = in->w[a] - in->sp[a];
+        mn_real_t eb = in->w[b] - in->sp[b];
         mn_real_t ca = ea * ea, cb = eb * eb;
         int pick = ca <= cb ? a : b;
         mn_real_t s2 = pick == a ? sa * sa : sb * sb;
@@ -318,23 +350,24 @@ static int decide_pair(const mn_slip_id_t *sid, const mn_slip_obs_t *obs, int a,
 }
 
 /* Pairwise identification with the gyro's rotation (see slip_id.h). Fills v, updates history. */
-static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
+static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
                             mn_slip_verdict_t *v)
 {
-    const mn_real_t *w = obs->wheel_radps;
-    const mn_real_t g = obs->gyro_rate_radps;
+    const mn_real_t *w = in->w;
+    const mn_real_t g = in->g;
     mn_real_t beta[2], best_slip = 0;
+    int8_t named_p[2];
     /* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
      * direction matters, so dv is used unscaled and the centripetal term times dt. */
     mn_real_t accel[2] = {0, 0};
     int have_accel = 0;
-    if (sid->have_prev && obs->dt_s > 0 && sid->cfg.load_accel_mps2 > 0) {
+    if (sid->have_prev && in->dt_s > 0 && sid->cfg.load_accel_mps2 > 0) {
         /* LS translation of this update (independent of the naming) minus the previous estimate */
         mn_chassis_speeds_t ls;
         mn__translation(kin->fwd, w, &ls);
-        accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * obs->dt_s;
-        accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * obs->dt_s;
-        mn_real_t lim = sid->cfg.load_accel_mps2 * obs->dt_s;
+        accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * in->dt_s;
+        accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * in->dt_s;
+        mn_real_t lim = sid->cfg.load_accel_mps2 * in->dt_s;
         have_accel = accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
     }
     for (int p = 0; p < 2; p++) {
@@ -343,18 +376,18 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
          * the pair's wheels must agree: d = b_j - lambda b_i, in rad/s of wheel j */
         const bool unit = sid->pair_unit[p];
         mn_real_t d = (unit ? w[j] - w[i] : w[j] - sid->pair_lambda[p] * w[i]);
-        if (sid->pair_c[p] != 0) {
+        if (mn__abs_key(sid->pair_c[p]) != 0) {
             d -= sid->pair_c[p] * g;
         }
         v->pair_discrepancy_radps[p] = d;
         int named = -1, strong = 0;
         uint8_t ev = MN_SLIP_EV_NONE;
         mn_real_t slip = 0;
-        if (mn_fabs(d) > sid->cfg.pair_threshold_radps) {
+        if (mn__abs_gt(d, sid->cfg.pair_threshold_radps)) {
             v->candidate_mask = (uint8_t)(v->candidate_mask | (1u << i) | (1u << j));
             mn_real_t si = unit ? -d : -d * sid->pair_inv_lambda[p]; /* if i slips: b_i = true + si */
             mn_real_t sj = d;
-            named = decide_pair(sid, obs, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p],
+            named = decide_pair(sid, in, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p],
                                 have_accel ? accel : NULL, &ev, &strong);
             if (named == i) {
                 slip = si;
@@ -362,19 +395,10 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
                 slip = sj;
             }
         }
-        /* the pair's translation row . v from its gripping wheel(s) */
-        if (named == i) {
-            mn_real_t bj = w[j] - kin->inv[j][2] * g;
-            beta[p] = unit ? bj : bj * sid->pair_inv_lambda[p];
-        } else if (named == j) {
-            beta[p] = w[i] - kin->inv[i][2] * g;
-        } else {
-            mn_real_t m = MN_R(0.5) * (unit ? w[i] + w[j] : w[i] + w[j] * sid->pair_inv_lambda[p]);
-            beta[p] = sid->pair_e[p] != 0 ? m - sid->pair_e[p] * g : m;
-        }
+        named_p[p] = (int8_t)named;
         if (named >= 0) {
             v->slip_mask = (uint8_t)(v->slip_mask | (1u << named));
-            if (v->slip_wheel < 0 || mn_fabs(slip) > mn_fabs(best_slip)) {
+            if (v->slip_wheel < 0 || mn__abs_key(slip) > mn__abs_key(best_slip)) {
                 v->slip_wheel = (int8_t)named;
                 v->slip_radps = slip;
                 v->evidence = ev;
@@ -393,17 +417,36 @@ static void update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
             }
         }
     }
+    v->chassis.omega_radps = g;
+    if (allow_ls && sid->pair_ls && named_p[0] < 0 && named_p[1] < 0) {
+        return true; /* both pairs' means: the least-squares translation (see pair_ls) */
+    }
+    for (int p = 0; p < 2; p++) {
+        /* the pair's translation row . v from its gripping wheel(s) */
+        const int i = sid->pair[p][0], j = sid->pair[p][1], named = named_p[p];
+        const bool unit = sid->pair_unit[p];
+        if (named == i) {
+            mn_real_t bj = w[j] - kin->inv[j][2] * g;
+            beta[p] = unit ? bj : bj * sid->pair_inv_lambda[p];
+        } else if (named == j) {
+            beta[p] = w[i] - kin->inv[i][2] * g;
+        } else {
+            mn_real_t m = MN_R(0.5) * (unit ? w[i] + w[j] : w[i] + w[j] * sid->pair_inv_lambda[p]);
+            beta[p] = mn__abs_key(sid->pair_e[p]) != 0 ? m - sid->pair_e[p] * g : m;
+        }
+    }
     v->chassis.vx_mps = sid->pair_solve[0][0] * beta[0] + sid->pair_solve[0][1] * beta[1];
     v->chassis.vy_mps = sid->pair_solve[1][0] * beta[0] + sid->pair_solve[1][1] * beta[1];
-    v->chassis.omega_radps = g;
     sid->prev_vx_mps = v->chassis.vx_mps;
     sid->prev_vy_mps = v->chassis.vy_mps;
     sid->have_prev = true;
+    return false;
 }
 
-void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs, mn_slip_verdict_t *vp)
+bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
+                        mn_slip_verdict_t *vp)
 {
-    const mn_real_t *w = obs->wheel_radps;
+    const mn_real_t *w = in->w;
     vp->candidate_mask = 0;
     vp->slip_mask = 0;
     vp->slip_wheel = -1;
@@ -411,19 +454,19 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
     vp->slip_radps = 0;
     vp->pair_discrepancy_radps[0] = vp->pair_discrepancy_radps[1] = 0;
 
-    if (sid->pairwise && obs->gyro_valid) {
-        update_pairwise(sid, kin, obs, vp);
-        return;
+    if (sid->pairwise && in->gyro_valid) {
+        return update_pairwise(sid, kin, in, allow_ls, vp);
     }
 
     int named = -1, strong = 0;
-    if (mn_fabs(vp->residual_radps) > sid->cfg.residual_threshold_radps) {
+    bool ls = false;
+    if (mn__abs_gt(in->residual, sid->cfg.residual_threshold_radps)) {
         /* Candidates: wheels the residual can see whose triplet matches the gyro best. */
         mn_real_t best = 0;
         int have_best = 0;
         for (int k = 0; k < MN_WHEEL_COUNT; k++) {
             if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k))) {
-                mn_real_t m = mn_fabs(vp->gyro_mismatch_radps[k]);
+                mn_real_t m = mn_fabs(in->mismatch[k]);
                 if (!have_best || m < best) {
                     best = m;
                     have_best = 1;
@@ -433,13 +476,13 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
         int ncand = 0;
         for (int k = 0; k < MN_WHEEL_COUNT && have_best; k++) {
             if (sid->inv_null[k] != 0 && (kin->triplet_mask & (1u << k)) &&
-                (!obs->gyro_valid || mn_fabs(vp->gyro_mismatch_radps[k]) <= best + sid->cfg.gyro_tolerance_radps)) {
+                (!in->gyro_valid || mn_fabs(in->mismatch[k]) <= best + sid->cfg.gyro_tolerance_radps)) {
                 vp->candidate_mask = (uint8_t)(vp->candidate_mask | (1u << k));
                 named = k;
                 ncand++;
             }
         }
-        if (ncand == 1 && obs->gyro_valid) {
+        if (ncand == 1 && in->gyro_valid) {
             vp->evidence = MN_SLIP_EV_GYRO;
             strong = 1;
         } else if (ncand > 1) {
@@ -451,10 +494,10 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
             mn_real_t best_mag = 0, second_mag = 0;
             for (int c = 0; c < MN_WHEEL_COUNT; c++) {
                 if (vp->candidate_mask & (1u << c)) {
-                    mn_real_t s = vp->residual_radps * sid->inv_null[c];
-                    int sg = torque_sign(sid, obs, c);
+                    mn_real_t s = in->residual * sid->inv_null[c];
+                    int sg = torque_sign(sid, in, c);
                     int agree = (s > 0) ? sg : (s < 0 ? -sg : 0);
-                    mn_real_t mag = obs->motor_cmd_valid ? mn_fabs(torque_of(sid, obs, c)) : 0;
+                    mn_real_t mag = (in->cmd != NULL) ? mn_fabs(torque_of(sid, in, c)) : 0;
                     if (agree > best_agree) {
                         best_agree = agree;
                         n_best = 1;
@@ -473,9 +516,9 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
                     }
                 }
             }
-            const int torque_alike = obs->motor_cmd_valid && n_best > 1 && best_agree > 0 &&
+            const int torque_alike = (in->cmd != NULL) && n_best > 1 && best_agree > 0 &&
                                      !(best_mag > MN_SLIP_TORQUE_RATIO * second_mag);
-            if (obs->motor_cmd_valid && (n_best == 1 || (best_agree > 0 && !torque_alike))) {
+            if ((in->cmd != NULL) && (n_best == 1 || (best_agree > 0 && !torque_alike))) {
                 /* unique best agreement, else (several agree) the wheel pushed clearly hardest */
                 vp->evidence = n_best == 1 ? MN_SLIP_EV_TORQUE : MN_SLIP_EV_TORQUE_MAG;
                 named = torque_pick;
@@ -488,7 +531,7 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
                 } else {
                     vp->evidence = MN_SLIP_EV_NO_INFO;
                 }
-            } else if (obs->setpoint_valid) {
+            } else if ((in->sp != NULL)) {
                 /* Cue 2: the RPM loop drives a wheel that lost grip to its setpoint while the
                  * gripping wheels lag under load: the slipping wheel is the candidate closest to
                  * its setpoint (smallest e_c^2, e = measured - setpoint). */
@@ -496,8 +539,8 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
                 int pick = -1, have_second = 0;
                 for (int c = 0; c < MN_WHEEL_COUNT; c++) {
                     if (vp->candidate_mask & (1u << c)) {
-                        mn_real_t s = vp->residual_radps * sid->inv_null[c];
-                        mn_real_t e = w[c] - obs->setpoint_radps[c];
+                        mn_real_t s = in->residual * sid->inv_null[c];
+                        mn_real_t e = w[c] - in->sp[c];
                         mn_real_t cost = e * e;
                         if (pick < 0 || cost < cost_best) {
                             if (pick >= 0) {
@@ -538,11 +581,15 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
     if (named >= 0) {
         vp->slip_wheel = (int8_t)named;
         vp->slip_mask = (uint8_t)(1u << named);
-        vp->slip_radps = vp->residual_radps * sid->inv_null[named];
+        vp->slip_radps = in->residual * sid->inv_null[named];
         mn__translation(kin->triplet[named], w, &vp->chassis);
-        vp->chassis.omega_radps = vp->triplet_omega_radps[named];
+        vp->chassis.omega_radps = in->omega[named];
     } else {
-        mn__translation(kin->fwd, w, &vp->chassis);
+        if (allow_ls) {
+            ls = true;
+        } else {
+            mn__translation(kin->fwd, w, &vp->chassis);
+        }
         mn_real_t om = 0;
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
             om += kin->fwd[2][i] * w[i];
@@ -560,6 +607,7 @@ void mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
             sid->last_wheel = -1;
         }
     }
+    return ls;
 }
 
 mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,
@@ -575,11 +623,19 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
     if (st != MN_OK) {
         return st;
     }
-    const mn_real_t *w = obs->wheel_radps;
     mn_slip_verdict_t v;
-    mn__consistency(kin, w, obs->gyro_rate_radps, obs->gyro_valid, &v.residual_radps, v.triplet_omega_radps,
-                    v.gyro_mismatch_radps);
-    mn__slip_id_decide(sid, kin, obs, &v);
+    mn__consistency(kin, obs->wheel_radps, obs->gyro_rate_radps, obs->gyro_valid, &v.residual_radps,
+                    v.triplet_omega_radps, v.gyro_mismatch_radps);
+    const mn__slip_in_t in = {obs->wheel_radps,
+                              obs->setpoint_valid ? obs->setpoint_radps : NULL,
+                              obs->motor_cmd_valid ? obs->motor_cmd : NULL,
+                              obs->gyro_rate_radps,
+                              obs->gyro_valid,
+                              obs->dt_s,
+                              v.residual_radps,
+                              v.triplet_omega_radps,
+                              v.gyro_mismatch_radps};
+    (void)mn__slip_id_decide(sid, kin, &in, false, &v);
     *out = v;
     return MN_OK;
 }

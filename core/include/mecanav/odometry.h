@@ -106,6 +106,7 @@ typedef struct mn_odom_report {
 typedef struct mn_odom_row {
     int8_t sign[MN_WHEEL_COUNT];
     mn_real_t mag;
+    mn_real_t scale;  /* mag * wheel rad/s per count at the cached dt (see mn_odometry_t) */
     bool uniform;
 } mn_odom_row_t;
 
@@ -123,6 +124,8 @@ typedef struct mn_odometry {
     mn_odom_row_t row_tri[MN_WHEEL_COUNT][3]; /* kin->triplet */
     uint8_t tri_omega_alias[MN_WHEEL_COUNT];  /* triplet k's rotation row equals triplet alias[k]'s */
     mn_real_t theta_comp;                     /* compensation of the heading's running sum */
+    mn_real_t k_dt_s;                         /* dt of the cached conversion (0: none yet) */
+    mn_real_t k_radps_per_count;              /* rad_per_count / k_dt_s; the rows' scale uses it */
     uint8_t renorm_count;
     bool initialised;
 } mn_odometry_t;

@@ -109,6 +109,8 @@ typedef struct mn_slip_id {
     mn_real_t pair_c[2];                /* discrepancy d = (w_j - lambda w_i) - c g */
     mn_real_t pair_e[2];                /* pair's mean translation = (w_i + w_j/lambda)/2 - e g */
     bool pair_unit[2];                  /* lambda == 1: no multiply */
+    bool pair_ls;                       /* no wheel named: the verdict's translation is the
+                                           least-squares one (set at init, see slip_id.c) */
     int8_t pair_last[2];                /* history per pair */
     uint8_t pair_hold[2];
     /* Load transfer: wheel c unloads by ~ a_x load_x[c] + a_y load_y[c] (x_c / sum x^2, ...). */
