@@ -148,6 +148,7 @@ _SCHEMA: dict[str, Any] = {
     "duration_s": _Num(60.0, 0.0, 3600.0, lo_open=True),
     "settle_s": _Num(0.5, 0.0, 60.0),
     "robot": None,  # special: str or table
+    "pil": None,  # PIL-only options ([pil.faults], [[pil.host]]): checked by mecanav.pil, ignored by the SIL
     "floor": {
         "mu": _Num(0.7, 0.0, 2.0, lo_open=True),
         "patch": None,  # special: array of tables
@@ -293,6 +294,9 @@ def _validate_robot(spec: Any, base_dir: Path | None) -> dict[str, dict[str, flo
 def validate(data: dict[str, Any], *, base_dir: Path | None = None, name: str | None = None) -> dict[str, Any]:
     """Check a scenario dict and return it with every default filled in (a new dict)."""
     out = _check_table("", data, _SCHEMA)
+    pil_table = out.pop("pil", None)
+    if pil_table is not None and not isinstance(pil_table, dict):
+        raise InputError("pil", pil_table, "a table of PIL-only options (pil.faults, pil.host)")
     out["robot"] = _check_robot(out.get("robot"))
     if not out["name"]:
         out["name"] = name or "scenario"
