@@ -55,6 +55,14 @@ static mn_real_t wrap_fast(mn_real_t a)
     return a;
 }
 
+/* Where min(vmax, P) reaches vmax: on the linear piece (vmax / k) when vmax <= a / k, else on the
+ * square-root piece, (vmax^2 + (a / k)^2) / (2 a). */
+static mn_real_t cruise_from(mn_real_t vmax, mn_real_t a, mn_real_t k)
+{
+    const mn_real_t va = a / k;
+    return vmax <= va ? vmax / k : (vmax * vmax + va * va) / (2 * a);
+}
+
 static void derive_cfg(mn_posctl_t *pc)
 {
     const mn_posctl_config_t *c = &pc->cfg;
@@ -70,6 +78,8 @@ static void derive_cfg(mn_posctl_t *pc)
     const mn_real_t wa = c->alpha_max_radps2 / c->k_heading_per_s;
     pc->lin_e_rad = wa / c->k_heading_per_s;
     pc->sq_off_rad2ps2 = wa * wa;
+    pc->cruise_d_m = cruise_from(c->vmax_mps, c->amax_mps2, c->k_pos_per_s);
+    pc->cruise_e_rad = cruise_from(c->omega_max_radps, c->alpha_max_radps2, c->k_heading_per_s);
     pc->dt_cached_s = 0;
 }
 
@@ -203,11 +213,13 @@ mn_status_t mn_posctl_stop(mn_posctl_t *pc)
 /* sign(d) min(vmax, P(|d|)) with P = k |d| up to lin = a / k^2, sqrt(2 a |d| - (a / k)^2) beyond
  * (mecanav/posctl.h); the square root only on the braking ramp below vmax. */
 static mn_real_t profile_speed(mn_real_t d, mn_real_t vmax, mn_real_t vmax2, mn_real_t two_a, mn_real_t k,
-                               mn_real_t lin, mn_real_t sq_off)
+                               mn_real_t lin, mn_real_t sq_off, mn_real_t cruise)
 {
     const mn_real_t ad = mn_fabs(d);
     mn_real_t v;
-    if (ad <= lin) {
+    if (ad >= cruise) {
+        v = vmax; /* P(ad) >= vmax: one comparison while cruising */
+    } else if (ad <= lin) {
         v = k * ad;
         if (v > vmax) {
             v = vmax;
@@ -284,7 +296,9 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
         }
         if ((pc->stop_mask >> idx) & 1u) {
             /* at a stop point d = |AB| - s, so |B - p|^2 = d^2 + c^2 */
-            const int reached = se.d * se.d + se.c * se.c <= pc->pos_tol2 && mn_fabs(se.e) <= cfg->heading_tol_rad;
+            /* |d| <= tol first: the squares only near the stop point */
+            const int reached = mn_fabs(se.d) <= cfg->pos_tol_m && se.d * se.d + se.c * se.c <= pc->pos_tol2 &&
+                                mn_fabs(se.e) <= cfg->heading_tol_rad;
             if (!reached) {
                 break;
             }
@@ -309,7 +323,8 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
         pc->dt_cached_s = dt_s;
     }
     const mn_real_t vt =
-        profile_speed(se.d, cfg->vmax_mps, pc->vmax2, pc->two_amax, cfg->k_pos_per_s, pc->lin_d_m, pc->sq_off_m2ps2);
+        profile_speed(se.d, cfg->vmax_mps, pc->vmax2, pc->two_amax, cfg->k_pos_per_s, pc->lin_d_m, pc->sq_off_m2ps2,
+                     pc->cruise_d_m);
     const mn_real_t vn = -cfg->k_cross_per_s * se.c;
     mn_real_t tvx = vt * ux - vn * uy;
     mn_real_t tvy = vt * uy + vn * ux;
@@ -350,7 +365,8 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
     mn_real_t vfx = pc->vfx_mps + dvx, vfy = pc->vfy_mps + dvy;
 
     const mn_real_t tw = profile_speed(se.e, cfg->omega_max_radps, pc->omega_max2,
-                                       pc->two_alpha, cfg->k_heading_per_s, pc->lin_e_rad, pc->sq_off_rad2ps2);
+                                       pc->two_alpha, cfg->k_heading_per_s, pc->lin_e_rad, pc->sq_off_rad2ps2,
+                                       pc->cruise_e_rad);
     mn_real_t dw = tw - pc->omega_radps;
     const mn_real_t dw_max = pc->dw_max;
     if (dw > dw_max) {

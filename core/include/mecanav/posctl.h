@@ -99,6 +99,8 @@ typedef struct mn_posctl {
     mn_real_t sq_off_m2ps2;                     /* (amax / k_pos)^2 */
     mn_real_t lin_e_rad;                        /* the same for the heading */
     mn_real_t sq_off_rad2ps2;
+    mn_real_t cruise_d_m;                       /* |d| from which the profile gives vmax */
+    mn_real_t cruise_e_rad;                     /* |e| from which it gives omega_max */
     mn_real_t dt_cached_s;                      /* per-dt limits below valid for this dt (0 = none) */
     mn_real_t dv_max;                           /* amax dt */
     mn_real_t dv_max2;

@@ -443,6 +443,37 @@ static void test_step_with_given_cos_sin(void **state)
     assert_memory_equal(&o, &o_before, sizeof o);
 }
 
+/* The along-track target against the law written out here: min(vmax, k d) up to d = a / k^2,
+ * min(vmax, sqrt(2 a d - (a / k)^2)) beyond. A step of dt = 1000 s makes the rate limit
+ * a dt larger than any change, so the first command is the target itself. Two configurations:
+ * vmax above a / k (cruise reached on the square-root piece) and below it (on the linear piece). */
+static void test_profile_matches_law(void **state)
+{
+    (void)state;
+    const double cfgs[2][3] = {{1.5, 2.0, 4.0}, {0.3, 2.0, 4.0}}; /* vmax, a, k: a / k = 0.5 */
+    const double ds[] = {0.001, 0.02, 0.05, 0.1, 0.124, 0.125, 0.126, 0.2, 0.3, 0.5, 0.6, 0.625, 0.7, 2.0, 7.0};
+    for (int j = 0; j < 2; ++j) {
+        for (size_t i = 0; i < sizeof ds / sizeof ds[0]; ++i) {
+            mn_posctl_t pc;
+            mn_posctl_config_t c = base_cfg();
+            c.vmax_mps = cfgs[j][0];
+            c.amax_mps2 = cfgs[j][1];
+            c.k_pos_per_s = cfgs[j][2];
+            c.pos_tol_m = 1e-4;
+            assert_int_equal(mn_posctl_init(&pc, &c, &kin), MN_OK);
+            mn_pose2d_t p = {0, 0, 0}, goal = {ds[i], 0, 0};
+            assert_int_equal(mn_posctl_set_goal(&pc, &p, &goal), MN_OK);
+            mn_posctl_output_t o;
+            assert_int_equal(mn_posctl_step(&pc, &p, 1000.0, &o), MN_OK);
+            const double a = c.amax_mps2, k = c.k_pos_per_s, d = ds[i];
+            const double law = d <= a / (k * k) ? k * d : sqrt(2 * a * d - (a / k) * (a / k));
+            const double want = fmin(c.vmax_mps, law);
+            assert_true(fabs(o.chassis.vx_mps - want) < 1e-9);
+            assert_true(fabs(o.chassis.vy_mps) < 1e-12);
+        }
+    }
+}
+
 static void test_stop_gives_zero(void **state)
 {
     (void)state;
@@ -483,6 +514,7 @@ int main(void)
         cmocka_unit_test(test_stop_gives_zero),
         cmocka_unit_test(test_no_overshoot_with_lag),
         cmocka_unit_test(test_step_with_given_cos_sin),
+        cmocka_unit_test(test_profile_matches_law),
     };
     return cmocka_run_group_tests(tests, setup_kin, NULL);
 }
