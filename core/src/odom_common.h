@@ -32,14 +32,31 @@ typedef struct mn__slip_in {
     const mn_real_t *mismatch; /* triplet rotation - gyro */
 } mn__slip_in_t;
 
-/* The identifier after its input checks: fills the decision fields of v (candidate_mask,
- * slip_mask, slip_wheel, evidence, slip_radps, pair_discrepancy_radps, chassis); v's consistency
- * fields are not touched. With allow_ls, when the verdict's translation equals the least-squares
+/* The decision part of mn_slip_verdict_t (same meanings). */
+typedef struct mn__slip_out {
+    uint8_t candidate_mask;
+    uint8_t slip_mask;
+    int8_t slip_wheel;
+    uint8_t evidence;
+    mn_real_t slip_radps;
+    mn_real_t pair_discrepancy_radps[2];
+    mn_chassis_speeds_t chassis;
+} mn__slip_out_t;
+
+/* Keep a function out of line (its frame stays out of the caller's: on the AVR a frame over 63
+ * bytes makes every stack access cost extra instructions). */
+#if defined(__GNUC__)
+#define MN__NOINLINE __attribute__((noinline))
+#else
+#define MN__NOINLINE
+#endif
+
+/* The identifier after its input checks: fills v. With allow_ls, when the verdict's translation equals the least-squares
  * translation fwd[0..1] . w (pairwise layout whose pair means give the least-squares solution, no
  * wheel named, load cue off), v->chassis.vx_mps/vy_mps are left for the caller (which has them
  * cheaper from the counts) and true is returned; chassis.omega_radps is always set. */
 bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
-                        mn_slip_verdict_t *v);
+                        mn__slip_out_t *v);
 
 /* All of the values finite? */
 bool mn__all_finite(const mn_real_t *v, int n);

@@ -387,6 +387,36 @@ static mn_status_t check_input(const mn_odom_input_t *in, mn_real_t dt_s)
     return MN_OK;
 }
 
+/* MN_ODOM_SLIP_ID: the identifier's verdict into r; true when the translation is the
+ * least-squares one (left to the caller). Out of line: its locals stay off the caller's frame. */
+MN__NOINLINE static bool slip_step(mn_odometry_t *odom, const mn_kinematics_t *kin, const mn_odom_input_t *in,
+                                   mn_real_t dt_s, mn_odom_report_t *r)
+{
+    const mn__slip_in_t si = {r->wheel_radps,
+                              in->setpoint_valid ? in->setpoint_radps : NULL,
+                              in->motor_cmd_valid ? in->motor_cmd : NULL,
+                              in->gyro_rate_radps,
+                              true,
+                              dt_s,
+                              r->residual_radps,
+                              r->triplet_omega_radps,
+                              r->gyro_mismatch_radps};
+    mn__slip_out_t v;
+    const bool ls = mn__slip_id_decide(&odom->slip, kin, &si, true, &v);
+    r->slip_mask = v.slip_mask;
+    r->slip_wheel = v.slip_wheel;
+    r->triplet_used = v.slip_wheel;
+    r->evidence = v.evidence;
+    if (!ls) {
+        r->chassis.vx_mps = v.chassis.vx_mps;
+        r->chassis.vy_mps = v.chassis.vy_mps;
+    }
+    return ls;
+}
+
+static mn_status_t update_checked(mn_odometry_t *odom, const mn_odom_input_t *in, mn_real_t dt_s,
+                                  mn_odom_report_t *r);
+
 mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_real_t dt_s,
                            mn_odom_report_t *report)
 {
@@ -400,7 +430,6 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
     if (st != MN_OK) {
         return st;
     }
-    const mn_kinematics_t *kin = odom->kin;
     if (mn__bits(dt_s) != mn__bits(odom->k_dt_s)) {
         /* a new dt: one division, the rows' scales (the firmware's dt is constant) */
         mn_real_t inv_dt = MN_R(1.0) / dt_s;
@@ -410,10 +439,19 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
         set_scale(odom, odom->rad_per_count * inv_dt);
         odom->k_dt_s = dt_s;
     }
-    /* From here on the update cannot fail (dt_s is bounded, so finite inputs give a finite pose):
-     * the report is written in place, the identifier's history updated in place. */
-    mn_odom_report_t local;
-    mn_odom_report_t *r = report != NULL ? report : &local;
+    if (report == NULL) {
+        mn_odom_report_t local;
+        return update_checked(odom, in, dt_s, &local);
+    }
+    return update_checked(odom, in, dt_s, report);
+}
+
+/* The update after its checks. From here on it cannot fail (dt_s is bounded, so finite inputs give
+ * a finite pose): the report is written in place, the identifier's history updated in place. */
+MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odom_input_t *in, mn_real_t dt_s,
+                                               mn_odom_report_t *r)
+{
+    const mn_kinematics_t *kin = odom->kin;
     const mn_real_t k = odom->k_radps_per_count;
     int32_t d[MN_WHEEL_COUNT];
     bool small = true;
@@ -453,25 +491,7 @@ mn_status_t mn_odom_update(mn_odometry_t *odom, const mn_odom_input_t *in, mn_re
 
     bool ls_translation = true;
     if (mode == MN_ODOM_SLIP_ID) {
-        const mn__slip_in_t si = {r->wheel_radps,
-                                  in->setpoint_valid ? in->setpoint_radps : NULL,
-                                  in->motor_cmd_valid ? in->motor_cmd : NULL,
-                                  in->gyro_rate_radps,
-                                  true,
-                                  dt_s,
-                                  r->residual_radps,
-                                  r->triplet_omega_radps,
-                                  r->gyro_mismatch_radps};
-        mn_slip_verdict_t v;
-        ls_translation = mn__slip_id_decide(&odom->slip, kin, &si, true, &v);
-        r->slip_mask = v.slip_mask;
-        r->slip_wheel = v.slip_wheel;
-        r->triplet_used = v.slip_wheel;
-        r->evidence = v.evidence;
-        if (!ls_translation) {
-            r->chassis.vx_mps = v.chassis.vx_mps;
-            r->chassis.vy_mps = v.chassis.vy_mps;
-        }
+        ls_translation = slip_step(odom, kin, in, dt_s, r);
     } else if (mode == MN_ODOM_PAPER_TRIPLET) {
         /* Paper III.A: the triplet whose R w is closest to R w_gyro; scan in the paper's order
          * (9)..(12), i.e. excluding V1..V4; a later triplet wins only if strictly closer. */

@@ -288,7 +288,7 @@ static int agreement(mn_real_t s, int sg)
 }
 
 /* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
-static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, mn_real_t sa, int b, mn_real_t sb,
+MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, mn_real_t sa, int b, mn_real_t sb,
                        int last, uint8_t hold, const mn_real_t *accel, uint8_t *evidence, int *strong)
 {
     *strong = 0;
@@ -349,26 +349,34 @@ static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, 
     return -1;
 }
 
+/* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
+ * direction matters, so dv is used unscaled and the centripetal term times dt. True when it
+ * exceeds the load cue's threshold. */
+MN__NOINLINE static int load_accel(const mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
+                                   mn_real_t accel[2])
+{
+    /* LS translation of this update (independent of the naming) minus the previous estimate */
+    const mn_real_t g = in->g;
+    mn_chassis_speeds_t ls;
+    mn__translation(kin->fwd, in->w, &ls);
+    accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * in->dt_s;
+    accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * in->dt_s;
+    mn_real_t lim = sid->cfg.load_accel_mps2 * in->dt_s;
+    return accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
+}
+
 /* Pairwise identification with the gyro's rotation (see slip_id.h). Fills v, updates history. */
 static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
-                            mn_slip_verdict_t *v)
+                            mn__slip_out_t *v)
 {
     const mn_real_t *w = in->w;
     const mn_real_t g = in->g;
     mn_real_t beta[2], best_slip = 0;
     int8_t named_p[2];
-    /* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
-     * direction matters, so dv is used unscaled and the centripetal term times dt. */
     mn_real_t accel[2] = {0, 0};
     int have_accel = 0;
-    if (sid->have_prev && in->dt_s > 0 && sid->cfg.load_accel_mps2 > 0) {
-        /* LS translation of this update (independent of the naming) minus the previous estimate */
-        mn_chassis_speeds_t ls;
-        mn__translation(kin->fwd, w, &ls);
-        accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * in->dt_s;
-        accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * in->dt_s;
-        mn_real_t lim = sid->cfg.load_accel_mps2 * in->dt_s;
-        have_accel = accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
+    if (sid->have_prev && mn__bits(in->dt_s) > 0 && mn__bits(sid->cfg.load_accel_mps2) > 0) {
+        have_accel = load_accel(sid, kin, in, accel);
     }
     for (int p = 0; p < 2; p++) {
         const int i = sid->pair[p][0], j = sid->pair[p][1];
@@ -444,7 +452,7 @@ static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
 }
 
 bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
-                        mn_slip_verdict_t *vp)
+                        mn__slip_out_t *vp)
 {
     const mn_real_t *w = in->w;
     vp->candidate_mask = 0;
@@ -635,7 +643,16 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
                               v.residual_radps,
                               v.triplet_omega_radps,
                               v.gyro_mismatch_radps};
-    (void)mn__slip_id_decide(sid, kin, &in, false, &v);
+    mn__slip_out_t o;
+    (void)mn__slip_id_decide(sid, kin, &in, false, &o);
+    v.candidate_mask = o.candidate_mask;
+    v.slip_mask = o.slip_mask;
+    v.slip_wheel = o.slip_wheel;
+    v.evidence = o.evidence;
+    v.slip_radps = o.slip_radps;
+    v.pair_discrepancy_radps[0] = o.pair_discrepancy_radps[0];
+    v.pair_discrepancy_radps[1] = o.pair_discrepancy_radps[1];
+    v.chassis = o.chassis;
     *out = v;
     return MN_OK;
 }
