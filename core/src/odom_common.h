@@ -91,10 +91,10 @@ static inline mn__key_t mn__key(mn_real_t x)
     return b >= 0 ? b : -(b & MN__ABS_MASK);
 }
 
-/* |x| > t for finite t >= 0 (true for NaN and inf x). */
+/* |x| > t for finite t >= 0, -0 included (true for NaN and inf x). */
 static inline bool mn__abs_gt(mn_real_t x, mn_real_t t)
 {
-    return mn__abs_key(x) > mn__bits(t);
+    return mn__abs_key(x) > mn__abs_key(t);
 }
 
 /* x < y, x > y for non-NaN x, y. */

@@ -138,6 +138,32 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
         s->pair_solve[1][1] = r0[0] * k_det;
         s->pairwise = true;
     }
+    /* pair_tri: the triplet that excludes a wheel m of the other pair holds both wheels i, j of
+     * this pair, so its exact solution v_k has inv[i] . v_k = w_i and inv[j] . v_k = w_j; the
+     * translation parts cancel in w_j - lambda w_i = (inv[j][2] - lambda inv[i][2]) omega_k =
+     * c omega_k, hence d = (w_j - lambda w_i) - c g = c (omega_k - g) = c mismatch_k: one multiply
+     * (docs/derivations/slip.md). Used when triplet k is observable and its rotation row is
+     * c^-1 (e_j - lambda e_i) to rounding (the pairs exactly parallel). */
+    s->pair_tri[0] = s->pair_tri[1] = -1;
+    for (int p = 0; s->pairwise && p < 2; p++) {
+        const int i = s->pair[p][0], j = s->pair[p][1];
+        for (int q = 0; q < 2; q++) {
+            const int m = s->pair[1 - p][q];
+            if (!(kin->triplet_mask & (1u << m)) || !(mn_fabs(s->pair_c[p]) > 0)) {
+                continue;
+            }
+            const mn_real_t *row = kin->triplet[m][2];
+            bool eq = true;
+            for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+                mn_real_t want = c == j ? MN_R(1.0) : (c == i ? -s->pair_lambda[p] : 0);
+                eq = eq && mn_fabs(s->pair_c[p] * row[c] - want) <= MN_R(1e-5) * (MN_R(1.0) + mn_fabs(s->pair_lambda[p]));
+            }
+            if (eq) {
+                s->pair_tri[p] = (int8_t)m;
+                break;
+            }
+        }
+    }
     /* pair_ls: with no wheel named, the pairs' means give the least-squares translation exactly
      * when e_0 = e_1 = 0 and pair_solve . (pair means) = fwd[0..1] (the mecanum X layout); the
      * odometry then takes the translation from the counts. Not with the load cue (it needs the
@@ -383,9 +409,14 @@ static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
         /* translation part of each wheel's speed b = w - inv[.][2] g (rotation from the gyro);
          * the pair's wheels must agree: d = b_j - lambda b_i, in rad/s of wheel j */
         const bool unit = sid->pair_unit[p];
-        mn_real_t d = (unit ? w[j] - w[i] : w[j] - sid->pair_lambda[p] * w[i]);
-        if (mn__abs_key(sid->pair_c[p]) != 0) {
-            d -= sid->pair_c[p] * g;
+        mn_real_t d;
+        if (sid->pair_tri[p] >= 0) {
+            d = sid->pair_c[p] * in->mismatch[sid->pair_tri[p]]; /* = the line below, one multiply */
+        } else {
+            d = (unit ? w[j] - w[i] : w[j] - sid->pair_lambda[p] * w[i]);
+            if (mn__abs_key(sid->pair_c[p]) != 0) {
+                d -= sid->pair_c[p] * g;
+            }
         }
         v->pair_discrepancy_radps[p] = d;
         int named = -1, strong = 0;

@@ -109,6 +109,8 @@ typedef struct mn_slip_id {
     mn_real_t pair_c[2];                /* discrepancy d = (w_j - lambda w_i) - c g */
     mn_real_t pair_e[2];                /* pair's mean translation = (w_i + w_j/lambda)/2 - e g */
     bool pair_unit[2];                  /* lambda == 1: no multiply */
+    int8_t pair_tri[2];                 /* triplet k whose gyro mismatch gives the pair's
+                                           discrepancy d = c mismatch_k, or -1 */
     bool pair_ls;                       /* no wheel named: the verdict's translation is the
                                            least-squares one (set at init, see slip_id.c) */
     int8_t pair_last[2];                /* history per pair */
