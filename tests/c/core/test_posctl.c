@@ -350,7 +350,7 @@ static void test_wheels_and_desaturation(void **state)
  * for more deceleration than a, so the rate limit does not cut the feedback. The robot must not
  * pass the goal by more than 1 mm (a braking profile that uses all of a overshoots by about
  * v tau_total, here ~2 cm). */
-static double lagged_run(double tau_s, double *t_arrive)
+static double lagged_run(double tau_s, double *t_arrive, double *heading_over)
 {
     mn_posctl_t pc;
     mn_posctl_config_t c = base_cfg();
@@ -359,10 +359,10 @@ static double lagged_run(double tau_s, double *t_arrive)
     c.k_pos_per_s = 4.0;
     c.pos_tol_m = 0.02;
     assert_int_equal(mn_posctl_init(&pc, &c, &kin), MN_OK);
-    mn_pose2d_t p = {0, 0, 0}, seen = p, goal = {3, 0, 0};
+    mn_pose2d_t p = {0, 0, 0}, seen = p, goal = {3, 0, 1.0}; /* and turn by 1 rad */
     assert_int_equal(mn_posctl_set_goal(&pc, &p, &goal), MN_OK);
     const double dt = 0.01, h = 0.001, e = exp(-h / tau_s);
-    double vx = 0, vy = 0, max_x = 0;
+    double vx = 0, vy = 0, wz = 0, max_x = 0, max_th = 0;
     *t_arrive = -1;
     for (int k = 0; k < 600; ++k) {
         mn_posctl_output_t o;
@@ -371,20 +371,26 @@ static double lagged_run(double tau_s, double *t_arrive)
             *t_arrive = k * dt;
         }
         seen = p; /* the next step sees the pose of this tick */
+        /* field-frame command at this heading (the robot turns slowly against the 1 ms substep) */
         const double th = p.theta_rad;
         const double ux = cos(th) * o.chassis.vx_mps - sin(th) * o.chassis.vy_mps;
         const double uy = sin(th) * o.chassis.vx_mps + cos(th) * o.chassis.vy_mps;
+        const double uw = o.chassis.omega_radps;
         for (int j = 0; j < 10; ++j) {
             /* exact over h for a constant input: v -> u + (v - u) e, x += u h + (v - u) tau (1 - e) */
             p.x_m += ux * h + (vx - ux) * tau_s * (1 - e);
             p.y_m += uy * h + (vy - uy) * tau_s * (1 - e);
+            p.theta_rad += uw * h + (wz - uw) * tau_s * (1 - e);
             vx = ux + (vx - ux) * e;
             vy = uy + (vy - uy) * e;
+            wz = uw + (wz - uw) * e;
             max_x = fmax(max_x, p.x_m);
+            max_th = fmax(max_th, p.theta_rad);
         }
-        p.theta_rad += o.chassis.omega_radps * dt;
     }
     assert_true(fabs(p.x_m - 3) <= c.pos_tol_m && fabs(p.y_m) <= c.pos_tol_m);
+    assert_true(fabs(p.theta_rad - 1.0) <= c.heading_tol_rad);
+    *heading_over = max_th - 1.0;
     return max_x - 3;
 }
 
@@ -393,10 +399,12 @@ static void test_no_overshoot_with_lag(void **state)
     (void)state;
     const double taus[] = {0.002, 0.005, 0.01, 0.02};
     for (size_t i = 0; i < sizeof taus / sizeof taus[0]; ++i) {
-        double t_arrive;
-        /* k (tau + one tick of pose age + half a tick of hold) <= 4 * 0.035 = 0.14 < 1/4 */
-        const double over = lagged_run(taus[i], &t_arrive);
+        double t_arrive, th_over;
+        /* k (tau + one tick of pose age + half a tick of hold) <= 4 * 0.035 = 0.14 < 1/4, for the
+         * position and (k_heading 4 /s, alpha 4 rad/s^2, omega 2 rad/s) for the heading */
+        const double over = lagged_run(taus[i], &t_arrive, &th_over);
         assert_true(over <= 0.001);
+        assert_true(th_over <= 0.001);
         assert_true(t_arrive > 0);
     }
 }
