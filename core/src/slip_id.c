@@ -392,7 +392,7 @@ MN__NOINLINE static int load_accel(const mn_slip_id_t *sid, const mn_kinematics_
 }
 
 /* Pairwise identification with the gyro's rotation (see slip_id.h). Fills v, updates history. */
-static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
+MN__NOINLINE static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
                             mn__slip_out_t *v)
 {
     const mn_real_t *w = in->w;
@@ -482,10 +482,12 @@ static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
     return false;
 }
 
+MN__NOINLINE static bool single_slip(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
+                                     bool allow_ls, mn__slip_out_t *vp);
+
 bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
                         mn__slip_out_t *vp)
 {
-    const mn_real_t *w = in->w;
     vp->candidate_mask = 0;
     vp->slip_mask = 0;
     vp->slip_wheel = -1;
@@ -493,10 +495,35 @@ bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
     vp->slip_radps = 0;
     vp->pair_discrepancy_radps[0] = vp->pair_discrepancy_radps[1] = 0;
 
-    if (sid->pairwise && in->gyro_valid) {
-        return update_pairwise(sid, kin, in, allow_ls, vp);
+    if (!(sid->pairwise && in->gyro_valid)) {
+        return single_slip(sid, kin, in, allow_ls, vp);
     }
+    if (allow_ls && sid->pair_ls && sid->pair_tri[0] >= 0 && sid->pair_tri[1] >= 0) {
+        /* the common case, short: neither pair's discrepancy over the threshold means no wheel
+         * named, the history only ages, the translation is the least-squares one (what
+         * update_pairwise concludes in this case) */
+        const mn_real_t d0 = sid->pair_c[0] * in->mismatch[sid->pair_tri[0]];
+        const mn_real_t d1 = sid->pair_c[1] * in->mismatch[sid->pair_tri[1]];
+        if (!mn__abs_gt(d0, sid->cfg.pair_threshold_radps) && !mn__abs_gt(d1, sid->cfg.pair_threshold_radps)) {
+            vp->pair_discrepancy_radps[0] = d0;
+            vp->pair_discrepancy_radps[1] = d1;
+            vp->chassis.omega_radps = in->g;
+            for (int p = 0; p < 2; p++) {
+                if (sid->pair_hold[p] > 0 && --sid->pair_hold[p] == 0) {
+                    sid->pair_last[p] = -1;
+                }
+            }
+            return true;
+        }
+    }
+    return update_pairwise(sid, kin, in, allow_ls, vp);
+}
 
+/* Layouts without two parallel pairs, or no gyro: the single-slip rule on the residual. */
+MN__NOINLINE static bool single_slip(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
+                                     bool allow_ls, mn__slip_out_t *vp)
+{
+    const mn_real_t *w = in->w;
     int named = -1, strong = 0;
     bool ls = false;
     if (mn__abs_gt(in->residual, sid->cfg.residual_threshold_radps)) {
