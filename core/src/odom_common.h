@@ -47,8 +47,10 @@ typedef struct mn__slip_out {
  * bytes makes every stack access cost extra instructions). */
 #if defined(__GNUC__)
 #define MN__NOINLINE __attribute__((noinline))
+#define MN__INLINE inline __attribute__((always_inline))
 #else
 #define MN__NOINLINE
+#define MN__INLINE inline
 #endif
 
 /* The identifier after its input checks: fills v. With allow_ls, when the verdict's translation equals the least-squares

@@ -334,10 +334,23 @@ static void set_scale(mn_odometry_t *o, mn_real_t k)
     }
 }
 
+/* m . w in reals (rows that are not uniform, or huge deltas). */
+MN__NOINLINE static mn_real_t eval_row_real(const mn_real_t *m, const mn_real_t w[MN_WHEEL_COUNT])
+{
+    mn_real_t acc = 0;
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        if (mn__abs_key(m[i]) != 0) {
+            acc += m[i] * w[i];
+        }
+    }
+    return acc;
+}
+
 /* row . w for count deltas d (|d| < 2^28 when small) or wheel speeds w: a uniform row is an
- * integer sum of +-d times its scale (one conversion, one multiply). */
-static mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m, const int32_t d[MN_WHEEL_COUNT], bool small,
-                          const mn_real_t w[MN_WHEEL_COUNT])
+ * integer sum of +-d times its scale (one conversion, one multiply). Inlined (AVR: the call and
+ * its register saves cost as much as the sum). */
+static MN__INLINE mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m, const int32_t d[MN_WHEEL_COUNT],
+                                     bool small, const mn_real_t w[MN_WHEEL_COUNT])
 {
     if (rw->uniform && small) {
         int32_t acc = 0;
@@ -350,13 +363,7 @@ static mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m, const int
         }
         return (mn_real_t)acc * rw->scale;
     }
-    mn_real_t acc = 0;
-    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        if (mn__abs_key(m[i]) != 0) {
-            acc += m[i] * w[i];
-        }
-    }
-    return acc;
+    return eval_row_real(m, w);
 }
 
 /* Input checks on the floats' bits (integer compares): finite, 0 < dt <= max, |duty| <= 1. */
