@@ -127,6 +127,27 @@ int main(void)
     MEASURE(4, (k++, p.x_m = 0.1f * k, p.y_m = 0.05f * k, p.theta_rad = 0.3f + 0.01f * k,
                 cth = cosf(p.theta_rad), sth = sinf(p.theta_rad)),
             mn_posctl_step_cs(&pc, &p, cth, sth, 0.01f, &o));
+    /* slot 5: mean over a whole closed-loop run (3 m at 1.5 m/s, a 2 m/s^2, k 4 /s, a slight
+     * offset and turn; the robot follows the command exactly), cos/sin given: accelerate,
+     * cruise, brake and hold in their real proportions (300 steps of 10 ms) */
+    {
+        const mn_posctl_config_t rcfg = {1.5f, 2.0f, 2.0f, 4.0f, 4.0f, 4.0f, 4.0f, 0.02f, 0.05f, 0.35f, 50.0f};
+        mn_posctl_init(&pc, &rcfg, &kin);
+        mn_pose2d_t rp = {0, 0, 0.1f};
+        const mn_pose2d_t goal = {3, 0.2f, 0};
+        mn_posctl_set_path(&pc, &rp, &goal, 1);
+        uint32_t tot = 0;
+        for (uint16_t i = 0; i < 300; ++i) {
+            const float c = cosf(rp.theta_rad), sn = sinf(rp.theta_rad);
+            uint16_t t0 = TCNT1;
+            mn_posctl_step_cs(&pc, &rp, c, sn, 0.01f, &o);
+            tot += (uint16_t)(TCNT1 - t0) - ovh;
+            rp.x_m += 0.01f * (c * o.chassis.vx_mps - sn * o.chassis.vy_mps);
+            rp.y_m += 0.01f * (sn * o.chassis.vx_mps + c * o.chassis.vy_mps);
+            rp.theta_rad += 0.01f * o.chassis.omega_radps;
+        }
+        mn_bench_result[5] = (uint16_t)(tot / 300);
+    }
     /* slot 1: encode MASTER_TELEMETRY; slot 2: decode it byte by byte */
     static mn_proto_msg_t m;
     static uint8_t buf[MN_PROTO_MAX_ENCODED];
