@@ -138,6 +138,32 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
         s->pair_solve[1][1] = r0[0] * k_det;
         s->pairwise = true;
     }
+    /* pair_tri: the triplet that excludes a wheel m of the other pair holds both wheels i, j of
+     * this pair, so its exact solution v_k has inv[i] . v_k = w_i and inv[j] . v_k = w_j; the
+     * translation parts cancel in w_j - lambda w_i = (inv[j][2] - lambda inv[i][2]) omega_k =
+     * c omega_k, hence d = (w_j - lambda w_i) - c g = c (omega_k - g) = c mismatch_k: one multiply
+     * (docs/derivations/slip.md). Used when triplet k is observable and its rotation row is
+     * c^-1 (e_j - lambda e_i) to rounding (the pairs exactly parallel). */
+    s->pair_tri[0] = s->pair_tri[1] = -1;
+    for (int p = 0; s->pairwise && p < 2; p++) {
+        const int i = s->pair[p][0], j = s->pair[p][1];
+        for (int q = 0; q < 2; q++) {
+            const int m = s->pair[1 - p][q];
+            if (!(kin->triplet_mask & (1u << m)) || !(mn_fabs(s->pair_c[p]) > 0)) {
+                continue;
+            }
+            const mn_real_t *row = kin->triplet[m][2];
+            bool eq = true;
+            for (int c = 0; c < MN_WHEEL_COUNT; c++) {
+                mn_real_t want = c == j ? MN_R(1.0) : (c == i ? -s->pair_lambda[p] : 0);
+                eq = eq && mn_fabs(s->pair_c[p] * row[c] - want) <= MN_R(1e-5) * (MN_R(1.0) + mn_fabs(s->pair_lambda[p]));
+            }
+            if (eq) {
+                s->pair_tri[p] = (int8_t)m;
+                break;
+            }
+        }
+    }
     /* pair_ls: with no wheel named, the pairs' means give the least-squares translation exactly
      * when e_0 = e_1 = 0 and pair_solve . (pair means) = fwd[0..1] (the mecanum X layout); the
      * odometry then takes the translation from the counts. Not with the load cue (it needs the
@@ -288,7 +314,7 @@ static int agreement(mn_real_t s, int sg)
 }
 
 /* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
-static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, mn_real_t sa, int b, mn_real_t sb,
+MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, mn_real_t sa, int b, mn_real_t sb,
                        int last, uint8_t hold, const mn_real_t *accel, uint8_t *evidence, int *strong)
 {
     *strong = 0;
@@ -349,35 +375,48 @@ static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, 
     return -1;
 }
 
+/* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
+ * direction matters, so dv is used unscaled and the centripetal term times dt. True when it
+ * exceeds the load cue's threshold. */
+MN__NOINLINE static int load_accel(const mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
+                                   mn_real_t accel[2])
+{
+    /* LS translation of this update (independent of the naming) minus the previous estimate */
+    const mn_real_t g = in->g;
+    mn_chassis_speeds_t ls;
+    mn__translation(kin->fwd, in->w, &ls);
+    accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * in->dt_s;
+    accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * in->dt_s;
+    mn_real_t lim = sid->cfg.load_accel_mps2 * in->dt_s;
+    return accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
+}
+
 /* Pairwise identification with the gyro's rotation (see slip_id.h). Fills v, updates history. */
 static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
-                            mn_slip_verdict_t *v)
+                            mn__slip_out_t *v)
 {
     const mn_real_t *w = in->w;
     const mn_real_t g = in->g;
     mn_real_t beta[2], best_slip = 0;
     int8_t named_p[2];
-    /* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
-     * direction matters, so dv is used unscaled and the centripetal term times dt. */
     mn_real_t accel[2] = {0, 0};
     int have_accel = 0;
-    if (sid->have_prev && in->dt_s > 0 && sid->cfg.load_accel_mps2 > 0) {
-        /* LS translation of this update (independent of the naming) minus the previous estimate */
-        mn_chassis_speeds_t ls;
-        mn__translation(kin->fwd, w, &ls);
-        accel[0] = (ls.vx_mps - sid->prev_vx_mps) - g * ls.vy_mps * in->dt_s;
-        accel[1] = (ls.vy_mps - sid->prev_vy_mps) + g * ls.vx_mps * in->dt_s;
-        mn_real_t lim = sid->cfg.load_accel_mps2 * in->dt_s;
-        have_accel = accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
+    if (sid->have_prev && mn__bits(in->dt_s) > 0 && mn__bits(sid->cfg.load_accel_mps2) > 0) {
+        have_accel = load_accel(sid, kin, in, accel);
     }
     for (int p = 0; p < 2; p++) {
         const int i = sid->pair[p][0], j = sid->pair[p][1];
         /* translation part of each wheel's speed b = w - inv[.][2] g (rotation from the gyro);
          * the pair's wheels must agree: d = b_j - lambda b_i, in rad/s of wheel j */
         const bool unit = sid->pair_unit[p];
-        mn_real_t d = (unit ? w[j] - w[i] : w[j] - sid->pair_lambda[p] * w[i]);
-        if (mn__abs_key(sid->pair_c[p]) != 0) {
-            d -= sid->pair_c[p] * g;
+        mn_real_t d;
+        if (sid->pair_tri[p] >= 0) {
+            d = sid->pair_c[p] * in->mismatch[sid->pair_tri[p]]; /* = the line below, one multiply */
+        } else {
+            d = (unit ? w[j] - w[i] : w[j] - sid->pair_lambda[p] * w[i]);
+            if (mn__abs_key(sid->pair_c[p]) != 0) {
+                d -= sid->pair_c[p] * g;
+            }
         }
         v->pair_discrepancy_radps[p] = d;
         int named = -1, strong = 0;
@@ -444,7 +483,7 @@ static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const
 }
 
 bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
-                        mn_slip_verdict_t *vp)
+                        mn__slip_out_t *vp)
 {
     const mn_real_t *w = in->w;
     vp->candidate_mask = 0;
@@ -635,7 +674,16 @@ mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, con
                               v.residual_radps,
                               v.triplet_omega_radps,
                               v.gyro_mismatch_radps};
-    (void)mn__slip_id_decide(sid, kin, &in, false, &v);
+    mn__slip_out_t o;
+    (void)mn__slip_id_decide(sid, kin, &in, false, &o);
+    v.candidate_mask = o.candidate_mask;
+    v.slip_mask = o.slip_mask;
+    v.slip_wheel = o.slip_wheel;
+    v.evidence = o.evidence;
+    v.slip_radps = o.slip_radps;
+    v.pair_discrepancy_radps[0] = o.pair_discrepancy_radps[0];
+    v.pair_discrepancy_radps[1] = o.pair_discrepancy_radps[1];
+    v.chassis = o.chassis;
     *out = v;
     return MN_OK;
 }
