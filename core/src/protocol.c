@@ -40,6 +40,7 @@ int mn_proto_payload_len(uint8_t type, uint8_t count)
     case MN_MSG_HOST_SET_TELEMETRY: return 2;
     case MN_MSG_MASTER_ACK: return 3;
     case MN_MSG_MASTER_TELEMETRY: return 4 + 12 + 12 + 16 + 16 + 4 + 4;
+    case MN_MSG_MASTER_REFERENCE: return 4 + 12;
     default: return -1;
     }
 }
@@ -182,6 +183,7 @@ static mn_status_t check_msg(const mn_proto_msg_t *m)
         if (s == MN_OK) s = check_real(t->gyro_radps);
         return s;
     }
+    case MN_MSG_MASTER_REFERENCE: return check_pose(&m->u.reference.ref);
     default: return MN_ERR_RANGE;
     }
 }
@@ -274,6 +276,10 @@ mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap,
         cw_u8(&w, t->flags);
         break;
     }
+    case MN_MSG_MASTER_REFERENCE:
+        cw_u32(&w, msg->u.reference.t_ms);
+        cw_pose(&w, &msg->u.reference.ref);
+        break;
     default:
         return MN_ERR_RANGE; /* unreachable: check_msg rejected it */
     }
@@ -338,6 +344,7 @@ static size_t used_size(uint8_t type)
     case MN_MSG_HOST_SET_TELEMETRY: return h + sizeof z->u.telemetry_cfg;
     case MN_MSG_MASTER_ACK: return h + sizeof z->u.ack;
     case MN_MSG_MASTER_TELEMETRY: return h + sizeof z->u.telemetry;
+    case MN_MSG_MASTER_REFERENCE: return h + sizeof z->u.reference;
     default: return h;
     }
 }
@@ -429,6 +436,10 @@ static mn_proto_result_t parse_checked(const uint8_t *frame, size_t n, mn_proto_
         t->flags = rd_u8(&r);
         break;
     }
+    case MN_MSG_MASTER_REFERENCE:
+        m.u.reference.t_ms = rd_u32(&r);
+        rd_pose(&r, &m.u.reference.ref);
+        break;
     default:
         return MN_PROTO_ERR_TYPE; /* unreachable: payload_len rejected it */
     }

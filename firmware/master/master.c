@@ -12,7 +12,8 @@
  *   6. overrun check: the next tick already due -> overrun counted and reported.
  * Then, outside the measured loop: decode the slaves' status frames and host commands (each
  * acknowledged with MASTER_ACK), and send MASTER_TELEMETRY every telemetry period (default
- * 50 ms, HOST_SET_TELEMETRY changes it). Counters for tools: fw_diag (diag.h).
+ * 50 ms, HOST_SET_TELEMETRY changes it), followed by MASTER_REFERENCE (the controller's reference)
+ * while a path runs. Counters for tools: fw_diag (diag.h).
  * Host commands (docs/protocol.md): SET_GOAL / SET_WAYPOINTS store the path (and replace it at
  * once while running), START (odometry mode) starts it from the current pose, STOP stops.
  */
@@ -26,6 +27,7 @@
 #include "mecanav/kinematics.h"
 #include "mecanav/odometry.h"
 #include "mecanav/posctl.h"
+#include "mecanav/posctl_ref.h"
 
 typedef struct master {
     mn_kinematics_t kin;
@@ -369,6 +371,15 @@ static void send_telemetry(void)
                          (fw_diag.gyro_bad_run >= MST_GYRO_DEAD_COUNT ? MN_TELEM_GYRO_FAULT : 0));
     g.flags = 0;
     send_host();
+    if (g.running) { /* the controller's reference of this tick, same t_ms (docs/protocol.md) */
+        mn_pose2d_t ref;
+        if (mn_posctl_reference(&g.pc, &g.out, &ref) == MN_OK) {
+            g.msg.type = MN_MSG_MASTER_REFERENCE;
+            g.msg.u.reference.t_ms = g.t_ms;
+            g.msg.u.reference.ref = ref;
+            send_host();
+        }
+    }
 }
 
 static void master_init(void)

@@ -394,8 +394,12 @@ def _log_from(h: HarnessRun, msgs, t0: float) -> dict[str, np.ndarray]:
         log[k] = _interp(ts, tt, tr[f"{k}_m" if k != "theta" else "theta_rad"])
     pose = np.array([m.fields["pose"] for _, m in tel], dtype=float).reshape(-1, 3)
     log["x_est"], log["y_est"], log["theta_est"] = pose[:, 0], pose[:, 1], pose[:, 2]
-    for k in ("x_ref", "y_ref", "theta_ref"):
-        log[k] = np.full(len(ts), np.nan)  # the firmware does not report its reference
+    # the controller's reference: MASTER_REFERENCE, sent right after its telemetry frame with the
+    # same t_ms while a path runs (NaN where none came: no path, or the frame was lost)
+    refs = {int(m.fields["t_ms"]): m.fields["ref"] for _, m in msgs if m.type == "reference"}
+    ref = np.array([refs.get(int(m.fields["t_ms"]), (np.nan, np.nan, np.nan)) for _, m in tel],
+                   dtype=float).reshape(-1, 3)
+    log["x_ref"], log["y_ref"], log["theta_ref"] = ref[:, 0], ref[:, 1], ref[:, 2]
     for w in WHEELS:
         log[f"enc_{w}"] = np.round(_interp(ts, tt, tr[f"count_{w}"])).astype(np.int64)
     log["gyro_rate"] = np.array([m.fields["gyro_radps"] for _, m in tel], dtype=float)
@@ -581,7 +585,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
 
     The log has the SIL's columns (one row per telemetry message, 100 Hz): the true state from the
     plant, the estimate, wheel setpoints/measurements and slip flags from the firmware's telemetry
-    (the firmware does not report its reference: x_ref, y_ref, theta_ref are NaN). ``info["pil"]``
+    (x_ref, y_ref, theta_ref from the firmware's MASTER_REFERENCE messages). ``info["pil"]``
     holds the firmware's reports, the loop measurements, the failsafe timings and the link
     counters; ``metrics["sim_realtime_factor"]`` is the harness's.
     Faults: ``faults`` dict or the scenario's ``[pil.faults]`` table (see :func:`fault_settings`).

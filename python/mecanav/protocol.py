@@ -45,6 +45,7 @@ SCHEMA: dict[str, tuple[int, str, dict[str, str]]] = {
         "t_ms": "u32", "pose": "pose", "chassis": "chassis", "wheel_set_radps": "real4",
         "wheel_meas_radps": "real4", "gyro_radps": "real", "slip_mask": "u8", "posctl_mode": "u8",
         "target_index": "u8", "flags": "u8"}),
+    "reference": (lib.MN_MSG_MASTER_REFERENCE, "reference", {"t_ms": "u32", "ref": "pose"}),
 }
 TYPE_NAMES = {code: name for name, (code, _, _) in SCHEMA.items()}
 RESULT_NAMES = {

@@ -10,6 +10,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "mecanav/posctl_ref.h"
 #include "mecanav/sil.h"
 #include "sil_wire.h"
 
@@ -486,14 +487,12 @@ static void master_send(mns_sim_t *sim, uint8_t cmd_mode, const double value[MN_
 static void master_reference(mns_sim_t *sim)
 {
     mns_master_t *m = &sim->master;
-    const mn_posctl_t *pc = &m->posctl;
-    uint8_t i = m->out.target_index < pc->count ? m->out.target_index : (uint8_t)(pc->count - 1);
-    double ax = i == 0 ? pc->start.x_m : pc->wp[i - 1].x_m;
-    double ay = i == 0 ? pc->start.y_m : pc->wp[i - 1].y_m;
-    double s = clamp(m->out.along_m, 0.0, pc->seg_len_m[i]);
-    m->ref[0] = ax + s * pc->seg_ux[i];
-    m->ref[1] = ay + s * pc->seg_uy[i];
-    m->ref[2] = pc->wp[i].theta_rad;
+    mn_pose2d_t ref; /* the core's definition, as the firmware's MASTER_REFERENCE (posctl_ref.h) */
+    if (mn_posctl_reference(&m->posctl, &m->out, &ref) == MN_OK) {
+        m->ref[0] = ref.x_m;
+        m->ref[1] = ref.y_m;
+        m->ref[2] = ref.theta_rad;
+    }
 }
 
 static void master_tick(mns_sim_t *sim, double dt_s)

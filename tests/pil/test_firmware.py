@@ -90,6 +90,25 @@ def test_clean_run_has_no_fault_bits(pil_run):
     assert rep["gyro_calibrating_reports"] == 0
 
 
+def test_reference_columns_from_the_firmware(pil_run):
+    """log.csv's x_ref/y_ref/theta_ref come from the firmware's MASTER_REFERENCE messages. The
+    route is (0, 0) -> (0.6, 0) -> (0.6, 0.4), heading 0 throughout, so every reference point must
+    lie on that polyline (to float32 rounding) with theta_ref = 0, and it is the point of the
+    current segment at the estimate's along-track position, so it stays within the tracking error
+    of the estimate (the controller keeps the estimate on the route within a few cm)."""
+    L = pil_run.log
+    ok = np.isfinite(L["x_ref"])
+    assert ok.mean() > 0.95  # every telemetry row of the run after the start has its reference
+    x, y, th = L["x_ref"][ok], L["y_ref"][ok], L["theta_ref"][ok]
+    on_seg0 = (np.abs(y) < 1e-6) & (x >= -1e-6) & (x <= 0.6 + 1e-6)
+    on_seg1 = (np.abs(x - 0.6) < 1e-6) & (y >= -1e-6) & (y <= 0.4 + 1e-6)
+    assert np.all(on_seg0 | on_seg1)
+    assert np.all(np.abs(th) < 1e-6)
+    d = np.hypot(x - L["x_est"][ok], y - L["y_est"][ok])
+    assert d.max() < 0.05, d.max()
+    assert x.max() > 0.59 and y.max() > 0.39  # it went along the whole route
+
+
 def test_startup_gyro_calibration(pil_run):
     """The master averaged the gyro at rest for MST_GYRO_CAL_S (1 s = 100 ticks) without a restart
     (the robot stands braked, no fault) and measured the plant's start-up bias. Reference: the

@@ -35,7 +35,9 @@ enum {
 };
 
 /* Message types of protocol version 1. 0x0_: master <-> slave, 0x1_: host -> master,
- * 0x2_: master -> host. */
+ * 0x2_: master -> host. New types may be added to version 1 (a decoder that predates one rejects
+ * its frames as MN_PROTO_ERR_TYPE and is otherwise unaffected); changing an existing type's
+ * payload needs a new version. */
 typedef enum mn_proto_type {
     MN_MSG_SLAVE_SETPOINT = 0x01,    /* master -> slave, 9 B */
     MN_MSG_SLAVE_STATUS = 0x02,      /* slave -> master, 26 B */
@@ -45,7 +47,8 @@ typedef enum mn_proto_type {
     MN_MSG_HOST_STOP = 0x13,         /* 0 B */
     MN_MSG_HOST_SET_TELEMETRY = 0x14, /* 2 B */
     MN_MSG_MASTER_ACK = 0x20,        /* 3 B */
-    MN_MSG_MASTER_TELEMETRY = 0x21   /* 68 B */
+    MN_MSG_MASTER_TELEMETRY = 0x21,  /* 68 B */
+    MN_MSG_MASTER_REFERENCE = 0x22   /* 16 B; added to version 1 (docs/protocol.md) */
 } mn_proto_type_t;
 
 /* Slave setpoint flags. */
@@ -124,6 +127,14 @@ typedef struct mn_msg_telemetry {
     uint8_t flags;                   /* MN_TELEM_* */
 } mn_msg_telemetry_t;
 
+/* The position controller's reference, sent right after each telemetry frame while a path is
+ * active (same t_ms): the point of the current segment at the estimate's along-track position,
+ * with the heading of the segment's end waypoint. */
+typedef struct mn_msg_reference {
+    uint32_t t_ms;                   /* t_ms of the telemetry frame it belongs to */
+    mn_pose2d_t ref;
+} mn_msg_reference_t;
+
 /* One message: type, sequence number and the payload for that type. */
 typedef struct mn_proto_msg {
     uint8_t type;            /* mn_proto_type_t */
@@ -137,6 +148,7 @@ typedef struct mn_proto_msg {
         mn_msg_set_telemetry_t telemetry_cfg;
         mn_msg_ack_t ack;
         mn_msg_telemetry_t telemetry;
+        mn_msg_reference_t reference;
     } u;
 } mn_proto_msg_t;
 
