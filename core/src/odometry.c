@@ -2,10 +2,12 @@
  * odometry.c - dead reckoning from encoder counts and a gyro (see mecanav/odometry.h and
  * docs/derivations/odometry.md).
  *
- * Cost per update (AVR soft float): one division (1/dt), no trig (the heading's cosine and sine are
- * carried in the state and rotated by the step, whose sin d, cos d and arc factors sin(d)/d,
- * (1-cos d)/d come from their Taylor series for small steps; renormalised every 16 updates), the
- * residual and the triplet rotations (zeros skipped), one 2x4 translation product.
+ * Cost per update (AVR soft float; docs/derivations/odometry.md section 4): no division with an
+ * unchanged dt (1/dt and the rows' scales are cached), no trig (the heading's cosine and sine are
+ * carried and stepped as h + i d u; the arc factors sin(d)/d, (1-cos d)/d come from their Taylor
+ * series for small steps; renormalised every 16 updates), the residual and the triplet rotations
+ * as integer sums of the count deltas (one conversion and one multiply each), float compares on the
+ * bits, the report written in place after the checks.
  */
 #include "mecanav/odometry.h"
 
