@@ -368,6 +368,11 @@ static MN__INLINE mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m
     return eval_row_real(m, w);
 }
 
+static MN__INLINE bool all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
+{
+    return mn_is_finite(v[0]) && mn_is_finite(v[1]) && mn_is_finite(v[2]) && mn_is_finite(v[3]);
+}
+
 /* Input checks on the floats' bits (integer compares): finite, 0 < dt <= max, |duty| <= 1. */
 static mn_status_t check_input(const mn_odom_input_t *in, mn_real_t dt_s)
 {
@@ -380,11 +385,11 @@ static mn_status_t check_input(const mn_odom_input_t *in, mn_real_t dt_s)
     if (in->gyro_valid && !mn_is_finite(in->gyro_rate_radps)) {
         return MN_ERR_NONFINITE;
     }
-    if (in->setpoint_valid && !mn__all_finite(in->setpoint_radps, MN_WHEEL_COUNT)) {
+    if (in->setpoint_valid && !all_finite4(in->setpoint_radps)) {
         return MN_ERR_NONFINITE;
     }
     if (in->motor_cmd_valid) {
-        if (!mn__all_finite(in->motor_cmd, MN_WHEEL_COUNT)) {
+        if (!all_finite4(in->motor_cmd)) {
             return MN_ERR_NONFINITE;
         }
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
@@ -505,16 +510,16 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
         /* Paper III.A: the triplet whose R w is closest to R w_gyro; scan in the paper's order
          * (9)..(12), i.e. excluding V1..V4; a later triplet wins only if strictly closer. */
         int best = -1;
-        mn_real_t best_m = 0;
+        mn_real_t beat = 0; /* a later triplet must come below this: best |mismatch| - tie */
         for (int n = 0; n < MN_WHEEL_COUNT; n++) {
             int ex = mn_paper_wheel_map[n].wheel;
             if (!(kin->triplet_mask & (1u << ex))) {
                 continue;
             }
             mn_real_t m = mn_fabs(r->gyro_mismatch_radps[ex]);
-            if (best < 0 || mn__lt(m, best_m - MN_ODOM_TIE_RADPS)) {
+            if (best < 0 || mn__lt(m, beat)) {
                 best = ex;
-                best_m = m;
+                beat = m - MN_ODOM_TIE_RADPS;
             }
         }
         if (best >= 0) {
