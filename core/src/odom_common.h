@@ -53,12 +53,19 @@ typedef struct mn__slip_out {
 #define MN__INLINE inline
 #endif
 
-/* The identifier after its input checks: fills v. With allow_ls, when the verdict's translation equals the least-squares
- * translation fwd[0..1] . w (pairwise layout whose pair means give the least-squares solution, no
- * wheel named, load cue off), v->chassis.vx_mps/vy_mps are left for the caller (which has them
- * cheaper from the counts) and true is returned; chassis.omega_radps is always set. */
-bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
-                        mn__slip_out_t *v);
+/* What mn__slip_id_decide left in v->chassis.vx_mps/vy_mps. */
+enum {
+    MN__CHASSIS_FULL = 0,   /* the verdict's translation */
+    MN__CHASSIS_LS = 1,     /* nothing: the translation is the least-squares one fwd[0..1] . w */
+    MN__CHASSIS_LS_PLUS = 2 /* a correction: translation = least squares + v->chassis */
+};
+
+/* The identifier after its input checks: fills v. With allow_ls, on a pairwise layout whose pair
+ * means give the least-squares translation (pair_ls), the translation is returned relative to the
+ * least-squares one, which the caller has cheaper from the counts (MN__CHASSIS_LS or _LS_PLUS);
+ * otherwise, or without allow_ls, MN__CHASSIS_FULL. chassis.omega_radps is always set. */
+int mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
+                       mn__slip_out_t *v);
 
 /* All of the values finite? */
 bool mn__all_finite(const mn_real_t *v, int n);

@@ -189,7 +189,7 @@ static mn_real_t wrap_step(mn_real_t a)
  * u = h (a + i b): the field-frame displacement is u (dx + i dy), and since
  * e^{i d} = 1 + i d (a + i b) the new heading is h e^{i d} = h + i d u
  * (docs/derivations/odometry.md): 14 multiplies with the series, no sin d, cos d needed. */
-static void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t *theta_comp, mn_real_t dx, mn_real_t dy,
+static MN__INLINE void integrate(mn_pose2d_t *p, mn_real_t cs[2], mn_real_t *theta_comp, mn_real_t dx, mn_real_t dy,
                       mn_real_t dth)
 {
     mn_real_t a, b;
@@ -403,7 +403,7 @@ static mn_status_t check_input(const mn_odom_input_t *in, mn_real_t dt_s)
 
 /* MN_ODOM_SLIP_ID: the identifier's verdict into r; true when the translation is the
  * least-squares one (left to the caller). Out of line: its locals stay off the caller's frame. */
-MN__NOINLINE static bool slip_step(mn_odometry_t *odom, const mn_kinematics_t *kin, const mn_odom_input_t *in,
+MN__NOINLINE static int slip_step(mn_odometry_t *odom, const mn_kinematics_t *kin, const mn_odom_input_t *in,
                                    mn_real_t dt_s, mn_odom_report_t *r)
 {
     const mn__slip_in_t si = {r->wheel_radps,
@@ -416,16 +416,16 @@ MN__NOINLINE static bool slip_step(mn_odometry_t *odom, const mn_kinematics_t *k
                               r->triplet_omega_radps,
                               r->gyro_mismatch_radps};
     mn__slip_out_t v;
-    const bool ls = mn__slip_id_decide(&odom->slip, kin, &si, true, &v);
+    const int how = mn__slip_id_decide(&odom->slip, kin, &si, true, &v);
     r->slip_mask = v.slip_mask;
     r->slip_wheel = v.slip_wheel;
     r->triplet_used = v.slip_wheel;
     r->evidence = v.evidence;
-    if (!ls) {
+    if (how != MN__CHASSIS_LS) {
         r->chassis.vx_mps = v.chassis.vx_mps;
         r->chassis.vy_mps = v.chassis.vy_mps;
     }
-    return ls;
+    return how;
 }
 
 static mn_status_t update_checked(mn_odometry_t *odom, const mn_odom_input_t *in, mn_real_t dt_s,
@@ -503,9 +503,9 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
         r->gyro_mismatch_radps[t] = gyro ? om - in->gyro_rate_radps : 0;
     }
 
-    bool ls_translation = true;
+    int how = MN__CHASSIS_LS;
     if (mode == MN_ODOM_SLIP_ID) {
-        ls_translation = slip_step(odom, kin, in, dt_s, r);
+        how = slip_step(odom, kin, in, dt_s, r);
     } else if (mode == MN_ODOM_PAPER_TRIPLET) {
         /* Paper III.A: the triplet whose R w is closest to R w_gyro; scan in the paper's order
          * (9)..(12), i.e. excluding V1..V4; a later triplet wins only if strictly closer. */
@@ -526,16 +526,22 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
             r->chassis.vx_mps = eval_row(&odom->row_tri[best][0], kin->triplet[best][0], d, small, r->wheel_radps);
             r->chassis.vy_mps = eval_row(&odom->row_tri[best][1], kin->triplet[best][1], d, small, r->wheel_radps);
             r->triplet_used = (int8_t)best;
-            ls_translation = false;
+            how = MN__CHASSIS_FULL;
             if (mn__abs_gt(r->residual_radps, odom->cfg.slip.residual_threshold_radps)) {
                 r->slip_wheel = (int8_t)best;
                 r->slip_mask = (uint8_t)(1u << best);
             }
         }
     }
-    if (ls_translation) {
-        r->chassis.vx_mps = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r->wheel_radps);
-        r->chassis.vy_mps = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r->wheel_radps);
+    if (how != MN__CHASSIS_FULL) {
+        mn_real_t vx = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r->wheel_radps);
+        mn_real_t vy = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r->wheel_radps);
+        if (how == MN__CHASSIS_LS_PLUS) {
+            vx += r->chassis.vx_mps;
+            vy += r->chassis.vy_mps;
+        }
+        r->chassis.vx_mps = vx;
+        r->chassis.vy_mps = vy;
     }
     if (mode == MN_ODOM_WHEELS) {
         r->chassis.omega_radps = eval_row(&odom->row_fwd[2], kin->fwd[2], d, small, r->wheel_radps);

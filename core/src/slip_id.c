@@ -195,6 +195,15 @@ static void find_pairs(mn_slip_id_t *s, const mn_kinematics_t *kin)
             }
         }
         s->pair_ls = eq;
+        /* naming a wheel of pair p replaces the pair's mean beta_p by its gripping wheel's
+         * translation: beta_p changes by +d_p / (2 lambda) (wheel i named) or -d_p / (2 lambda)
+         * (wheel j named; the rotation terms cancel for any e_p, docs/derivations/slip.md), so
+         * the translation changes by pair_solve[.][p] d_p / (2 lambda) */
+        for (int p = 0; p < 2; p++) {
+            for (int r = 0; r < 2; r++) {
+                s->pair_q[p][r] = s->pair_solve[r][p] * MN_R(0.5) * s->pair_inv_lambda[p];
+            }
+        }
     }
     s->pair_last[0] = s->pair_last[1] = -1;
     s->pair_hold[0] = s->pair_hold[1] = 0;
@@ -314,15 +323,19 @@ static int agreement(mn_real_t s, int sg)
 }
 
 /* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
-MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int a, mn_real_t sa, int b, mn_real_t sb,
-                       int last, uint8_t hold, const mn_real_t *accel, uint8_t *evidence, int *strong)
+/* decide_pair's flag in *evidence: a clear decision (refreshes the pair's history). */
+#define MN__STRONG 0x80u
+
+MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int p, mn_real_t sa, mn_real_t sb,
+                                    const mn_real_t *accel, uint8_t *evidence)
 {
-    *strong = 0;
+    /* few arguments: all in registers on the AVR; the clear-decision flag is bit 7 of *evidence */
+    const int a = sid->pair[p][0], b = sid->pair[p][1], last = sid->pair_last[p];
+    const uint8_t hold = sid->pair_hold[p];
     if (in->cmd != NULL) {
         int ga = agreement(sa, torque_sign(sid, in, a)), gb = agreement(sb, torque_sign(sid, in, b));
         if (ga != gb) {
-            *evidence = MN_SLIP_EV_TORQUE;
-            *strong = 1;
+            *evidence = MN_SLIP_EV_TORQUE | MN__STRONG;
             return ga > gb ? a : b;
         }
         if (ga > 0) {
@@ -330,8 +343,7 @@ MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t
              * wheel pushed harder is the one whose demand exceeded its friction limit */
             mn_real_t ta = mn_fabs(torque_of(sid, in, a)), tb = mn_fabs(torque_of(sid, in, b));
             if (ta > MN_SLIP_TORQUE_RATIO * tb || tb > MN_SLIP_TORQUE_RATIO * ta) {
-                *evidence = MN_SLIP_EV_TORQUE_MAG;
-                *strong = 1;
+                *evidence = MN_SLIP_EV_TORQUE_MAG | MN__STRONG;
                 return ta >= tb ? a : b;
             }
             /* torques alike: neither tracking nor load transfer is reliable here (plant runs),
@@ -363,8 +375,7 @@ MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t
             *evidence = MN_SLIP_EV_HISTORY;
             return last;
         }
-        *evidence = MN_SLIP_EV_TRACKING;
-        *strong = clear;
+        *evidence = (uint8_t)(MN_SLIP_EV_TRACKING | (clear ? MN__STRONG : 0));
         return pick;
     }
     if (have_history) {
@@ -392,7 +403,7 @@ MN__NOINLINE static int load_accel(const mn_slip_id_t *sid, const mn_kinematics_
 }
 
 /* Pairwise identification with the gyro's rotation (see slip_id.h). Fills v, updates history. */
-MN__NOINLINE static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
+MN__NOINLINE static int update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
                             mn__slip_out_t *v)
 {
     const mn_real_t *w = in->w;
@@ -426,8 +437,9 @@ MN__NOINLINE static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_
             v->candidate_mask = (uint8_t)(v->candidate_mask | (1u << i) | (1u << j));
             mn_real_t si = unit ? -d : -d * sid->pair_inv_lambda[p]; /* if i slips: b_i = true + si */
             mn_real_t sj = d;
-            named = decide_pair(sid, in, i, si, j, sj, sid->pair_last[p], sid->pair_hold[p],
-                                have_accel ? accel : NULL, &ev, &strong);
+            named = decide_pair(sid, in, p, si, sj, have_accel ? accel : NULL, &ev);
+            strong = (ev & MN__STRONG) != 0;
+            ev = (uint8_t)(ev & ~MN__STRONG);
             if (named == i) {
                 slip = si;
             } else if (named == j) {
@@ -457,8 +469,29 @@ MN__NOINLINE static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_
         }
     }
     v->chassis.omega_radps = g;
-    if (allow_ls && sid->pair_ls && named_p[0] < 0 && named_p[1] < 0) {
-        return true; /* both pairs' means: the least-squares translation (see pair_ls) */
+    if (allow_ls && sid->pair_ls) {
+        /* both pairs' means give the least-squares translation (see pair_ls); a named wheel
+         * changes it by pair_q d */
+        if (named_p[0] < 0 && named_p[1] < 0) {
+            return MN__CHASSIS_LS;
+        }
+        mn_real_t cx = 0, cy = 0;
+        bool any = false;
+        for (int p = 0; p < 2; p++) {
+            if (named_p[p] >= 0) {
+                mn_real_t d = v->pair_discrepancy_radps[p];
+                if (named_p[p] == sid->pair[p][1]) {
+                    d = -d;
+                }
+                mn_real_t qx = sid->pair_q[p][0] * d, qy = sid->pair_q[p][1] * d;
+                cx = any ? cx + qx : qx;
+                cy = any ? cy + qy : qy;
+                any = true;
+            }
+        }
+        v->chassis.vx_mps = cx;
+        v->chassis.vy_mps = cy;
+        return MN__CHASSIS_LS_PLUS;
     }
     for (int p = 0; p < 2; p++) {
         /* the pair's translation row . v from its gripping wheel(s) */
@@ -479,14 +512,14 @@ MN__NOINLINE static bool update_pairwise(mn_slip_id_t *sid, const mn_kinematics_
     sid->prev_vx_mps = v->chassis.vx_mps;
     sid->prev_vy_mps = v->chassis.vy_mps;
     sid->have_prev = true;
-    return false;
+    return MN__CHASSIS_FULL;
 }
 
-MN__NOINLINE static bool single_slip(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
-                                     bool allow_ls, mn__slip_out_t *vp);
+MN__NOINLINE static int single_slip(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
+                                    bool allow_ls, mn__slip_out_t *vp);
 
-bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
-                        mn__slip_out_t *vp)
+int mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
+                       mn__slip_out_t *vp)
 {
     vp->candidate_mask = 0;
     vp->slip_mask = 0;
@@ -513,15 +546,15 @@ bool mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_
                     sid->pair_last[p] = -1;
                 }
             }
-            return true;
+            return MN__CHASSIS_LS;
         }
     }
     return update_pairwise(sid, kin, in, allow_ls, vp);
 }
 
 /* Layouts without two parallel pairs, or no gyro: the single-slip rule on the residual. */
-MN__NOINLINE static bool single_slip(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
-                                     bool allow_ls, mn__slip_out_t *vp)
+MN__NOINLINE static int single_slip(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
+                                    bool allow_ls, mn__slip_out_t *vp)
 {
     const mn_real_t *w = in->w;
     int named = -1, strong = 0;
@@ -673,7 +706,7 @@ MN__NOINLINE static bool single_slip(mn_slip_id_t *sid, const mn_kinematics_t *k
             sid->last_wheel = -1;
         }
     }
-    return ls;
+    return ls ? MN__CHASSIS_LS : MN__CHASSIS_FULL;
 }
 
 mn_status_t mn_slip_id_update(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn_slip_obs_t *obs,

@@ -113,6 +113,8 @@ typedef struct mn_slip_id {
                                            discrepancy d = c mismatch_k, or -1 */
     bool pair_ls;                       /* no wheel named: the verdict's translation is the
                                            least-squares one (set at init, see slip_id.c) */
+    mn_real_t pair_q[2][2];             /* pair_ls: naming wheel i (j) of pair p adds (subtracts)
+                                           pair_q[p] d_p to the least-squares (vx, vy) */
     int8_t pair_last[2];                /* history per pair */
     uint8_t pair_hold[2];
     /* Load transfer: wheel c unloads by ~ a_x load_x[c] + a_y load_y[c] (x_c / sum x^2, ...). */
