@@ -402,13 +402,42 @@ MN__NOINLINE static int load_accel(const mn_slip_id_t *sid, const mn_kinematics_
     return accel[0] * accel[0] + accel[1] * accel[1] > lim * lim;
 }
 
+/* The verdict's translation from the pairs' gripping wheels (both when none is named) and the
+ * gyro's rotation. Out of line: keeps update_pairwise's frame small. */
+MN__NOINLINE static void pair_translation(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in,
+                                          const int8_t named_p[2], mn__slip_out_t *v)
+{
+    const mn_real_t *w = in->w;
+    const mn_real_t g = in->g;
+    mn_real_t beta[2];
+    for (int p = 0; p < 2; p++) {
+        /* the pair's translation row . v from its gripping wheel(s) */
+        const int i = sid->pair[p][0], j = sid->pair[p][1], named = named_p[p];
+        const bool unit = sid->pair_unit[p];
+        if (named == i) {
+            mn_real_t bj = w[j] - kin->inv[j][2] * g;
+            beta[p] = unit ? bj : bj * sid->pair_inv_lambda[p];
+        } else if (named == j) {
+            beta[p] = w[i] - kin->inv[i][2] * g;
+        } else {
+            mn_real_t m = MN_R(0.5) * (unit ? w[i] + w[j] : w[i] + w[j] * sid->pair_inv_lambda[p]);
+            beta[p] = mn__abs_key(sid->pair_e[p]) != 0 ? m - sid->pair_e[p] * g : m;
+        }
+    }
+    v->chassis.vx_mps = sid->pair_solve[0][0] * beta[0] + sid->pair_solve[0][1] * beta[1];
+    v->chassis.vy_mps = sid->pair_solve[1][0] * beta[0] + sid->pair_solve[1][1] * beta[1];
+    sid->prev_vx_mps = v->chassis.vx_mps;
+    sid->prev_vy_mps = v->chassis.vy_mps;
+    sid->have_prev = true;
+}
+
 /* Pairwise identification with the gyro's rotation (see slip_id.h). Fills v, updates history. */
 MN__NOINLINE static int update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
                             mn__slip_out_t *v)
 {
     const mn_real_t *w = in->w;
     const mn_real_t g = in->g;
-    mn_real_t beta[2], best_slip = 0;
+    mn_real_t best_slip = 0;
     int8_t named_p[2];
     mn_real_t accel[2] = {0, 0};
     int have_accel = 0;
@@ -493,25 +522,7 @@ MN__NOINLINE static int update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t
         v->chassis.vy_mps = cy;
         return MN__CHASSIS_LS_PLUS;
     }
-    for (int p = 0; p < 2; p++) {
-        /* the pair's translation row . v from its gripping wheel(s) */
-        const int i = sid->pair[p][0], j = sid->pair[p][1], named = named_p[p];
-        const bool unit = sid->pair_unit[p];
-        if (named == i) {
-            mn_real_t bj = w[j] - kin->inv[j][2] * g;
-            beta[p] = unit ? bj : bj * sid->pair_inv_lambda[p];
-        } else if (named == j) {
-            beta[p] = w[i] - kin->inv[i][2] * g;
-        } else {
-            mn_real_t m = MN_R(0.5) * (unit ? w[i] + w[j] : w[i] + w[j] * sid->pair_inv_lambda[p]);
-            beta[p] = mn__abs_key(sid->pair_e[p]) != 0 ? m - sid->pair_e[p] * g : m;
-        }
-    }
-    v->chassis.vx_mps = sid->pair_solve[0][0] * beta[0] + sid->pair_solve[0][1] * beta[1];
-    v->chassis.vy_mps = sid->pair_solve[1][0] * beta[0] + sid->pair_solve[1][1] * beta[1];
-    sid->prev_vx_mps = v->chassis.vx_mps;
-    sid->prev_vy_mps = v->chassis.vy_mps;
-    sid->have_prev = true;
+    pair_translation(sid, kin, in, named_p, v);
     return MN__CHASSIS_FULL;
 }
 
