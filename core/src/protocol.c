@@ -38,6 +38,7 @@ int mn_proto_payload_len(uint8_t type, uint8_t count)
     case MN_MSG_HOST_START: return 1;
     case MN_MSG_HOST_STOP: return 0;
     case MN_MSG_HOST_SET_TELEMETRY: return 2;
+    case MN_MSG_HOST_SET_LIMITS: return 16;
     case MN_MSG_MASTER_ACK: return 3;
     case MN_MSG_MASTER_TELEMETRY: return 4 + 12 + 12 + 16 + 16 + 4 + 4;
     case MN_MSG_MASTER_REFERENCE: return 4 + 12;
@@ -173,6 +174,11 @@ static mn_status_t check_msg(const mn_proto_msg_t *m)
     case MN_MSG_HOST_STOP:
     case MN_MSG_HOST_SET_TELEMETRY:
     case MN_MSG_MASTER_ACK: return MN_OK;
+    case MN_MSG_HOST_SET_LIMITS: {
+        const mn_msg_set_limits_t *l = &m->u.limits;
+        const mn_real_t v[4] = {l->vmax_mps, l->amax_mps2, l->omega_max_radps, l->alpha_max_radps2};
+        return check_reals(v, 4); /* positivity is the receiver's check (mn_posctl_set_config) */
+    }
     case MN_MSG_MASTER_TELEMETRY: {
         const mn_msg_telemetry_t *t = &m->u.telemetry;
         mn_status_t s = check_pose(&t->pose);
@@ -250,6 +256,12 @@ mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap,
         break;
     case MN_MSG_HOST_SET_TELEMETRY:
         cw_u16(&w, msg->u.telemetry_cfg.period_ms);
+        break;
+    case MN_MSG_HOST_SET_LIMITS:
+        cw_f32(&w, msg->u.limits.vmax_mps);
+        cw_f32(&w, msg->u.limits.amax_mps2);
+        cw_f32(&w, msg->u.limits.omega_max_radps);
+        cw_f32(&w, msg->u.limits.alpha_max_radps2);
         break;
     case MN_MSG_MASTER_ACK:
         cw_u8(&w, msg->u.ack.acked_seq);
@@ -342,6 +354,7 @@ static size_t used_size(uint8_t type)
     case MN_MSG_HOST_SET_WAYPOINTS: return h + sizeof z->u.waypoints;
     case MN_MSG_HOST_START: return h + sizeof z->u.start;
     case MN_MSG_HOST_SET_TELEMETRY: return h + sizeof z->u.telemetry_cfg;
+    case MN_MSG_HOST_SET_LIMITS: return h + sizeof z->u.limits;
     case MN_MSG_MASTER_ACK: return h + sizeof z->u.ack;
     case MN_MSG_MASTER_TELEMETRY: return h + sizeof z->u.telemetry;
     case MN_MSG_MASTER_REFERENCE: return h + sizeof z->u.reference;
@@ -410,6 +423,12 @@ static mn_proto_result_t parse_checked(const uint8_t *frame, size_t n, mn_proto_
         break;
     case MN_MSG_HOST_SET_TELEMETRY:
         m.u.telemetry_cfg.period_ms = rd_u16(&r);
+        break;
+    case MN_MSG_HOST_SET_LIMITS:
+        m.u.limits.vmax_mps = rd_f32(&r);
+        m.u.limits.amax_mps2 = rd_f32(&r);
+        m.u.limits.omega_max_radps = rd_f32(&r);
+        m.u.limits.alpha_max_radps2 = rd_f32(&r);
         break;
     case MN_MSG_MASTER_ACK:
         m.u.ack.acked_seq = rd_u8(&r);

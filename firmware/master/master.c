@@ -291,6 +291,16 @@ static mn_status_t host_command(const mn_proto_msg_t *m)
         (void)mn_posctl_stop(&g.pc);
         g.running = false;
         return MN_OK;
+    case MN_MSG_HOST_SET_LIMITS: {
+        /* the controller's speed limits (default: master_config.h); validated by the core,
+         * which keeps the current path and command (a change while running takes effect at once) */
+        mn_posctl_config_t c = g.pc.cfg;
+        c.vmax_mps = m->u.limits.vmax_mps;
+        c.amax_mps2 = m->u.limits.amax_mps2;
+        c.omega_max_radps = m->u.limits.omega_max_radps;
+        c.alpha_max_radps2 = m->u.limits.alpha_max_radps2;
+        return mn_posctl_set_config(&g.pc, &c);
+    }
     case MN_MSG_HOST_SET_TELEMETRY:
         g.telemetry_period_ticks = (uint16_t)((m->u.telemetry_cfg.period_ms + 9u) / 10u);
         return MN_OK;

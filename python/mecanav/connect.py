@@ -146,6 +146,15 @@ class HostLink:
     def stop(self) -> int:
         return self.send("stop", {})
 
+    def set_limits(self, vmax_mps: float, amax_mps2: float, omega_max_radps: float, alpha_max_radps2: float) -> int:
+        """The position controller's limits (HOST_SET_LIMITS; the master checks them, > 0)."""
+        vals = {"vmax_mps": vmax_mps, "amax_mps2": amax_mps2, "omega_max_radps": omega_max_radps,
+                "alpha_max_radps2": alpha_max_radps2}
+        for k, v in vals.items():
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError("--limits", v, f"{k} > 0")
+        return self.send("set_limits", {k: float(v) for k, v in vals.items()})
+
     def set_telemetry(self, period_ms: int) -> int:
         if not 0 <= int(period_ms) <= 65535:
             raise InputError("--telemetry-ms", period_ms, "0..65535 ms (0 = off)")
@@ -236,7 +245,7 @@ class LivePlot:
 def session(link: HostLink, *, goal=None, waypoints=None, start: bool = False, stop: bool = False,
             mode: str = "nested-slip", telemetry_ms: int = 50, duration_s: float | None = None,
             until_arrived: bool = False, on_telemetry: Callable[[dict[str, Any]], Any] | None = None,
-            log_path=None) -> dict[str, Any]:
+            log_path=None, limits=None) -> dict[str, Any]:
     """Run one host session; returns a summary (telemetry count, arrived, last pose, acks, rejected)."""
     writer = None
     log_file = None
@@ -249,6 +258,8 @@ def session(link: HostLink, *, goal=None, waypoints=None, start: bool = False, s
     last = None
     try:
         link.set_telemetry(telemetry_ms)
+        if limits is not None:
+            link.set_limits(*limits)
         if goal is not None:
             link.set_goal(goal)
         if waypoints:

@@ -163,8 +163,8 @@ The run's log time t = 0 is this instant, as the SIL's t = 0 is its start (after
 TELEMETRY_PERIOD_MS = 10
 TRUTH_PERIOD_S = 0.005
 
-# What the firmware knows at compile time (firmware/master/master_config.h): a scenario asking for
-# other limits runs with these and the run's info says so.
+# What the firmware knows at compile time (firmware/master/master_config.h): its limits until a
+# HOST_SET_LIMITS changes them (the scripted session sends the scenario's).
 _FW_SPEED_MACROS = {"v_max_mps": "MST_VMAX_MPS", "a_max_mps2": "MST_AMAX_MPS2",
                     "omega_max_radps": "MST_OMEGA_MAX_RADPS", "alpha_max_radps2": "MST_ALPHA_MAX_RADPS2"}
 
@@ -233,19 +233,28 @@ def host_commands(entries: Any) -> list[tuple[float, str, dict[str, Any]]]:
     return out
 
 
+def scenario_limits(sc) -> dict[str, float]:
+    """HOST_SET_LIMITS fields from a scenario's ``[speeds]`` table."""
+    sp = sc.data["speeds"]
+    return {"vmax_mps": float(sp["v_max_mps"]), "amax_mps2": float(sp["a_max_mps2"]),
+            "omega_max_radps": float(sp["omega_max_radps"]), "alpha_max_radps2": float(sp["alpha_max_radps2"])}
+
+
 def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S,
                     extra: list[tuple[float, str, dict[str, Any]]] | None = None) -> list[tuple[float, bytes]]:
-    """The scripted host session of a scenario: telemetry on, the route, start (with the odometry
-    mode), as ``mecanav connect`` would send them; then the scenario's ``[[pil.host]]`` commands."""
+    """The scripted host session of a scenario: telemetry on, the scenario's ``[speeds]`` limits
+    (HOST_SET_LIMITS), the route, start (with the odometry mode), as ``mecanav connect`` would send
+    them; then the scenario's ``[[pil.host]]`` commands."""
     P = _proto()
     wps = [tuple(map(float, w)) for w in sc.waypoints]
     msgs = [
         (t_route_s - 0.2, P.encode(P.Message("set_telemetry", 0, {"period_ms": TELEMETRY_PERIOD_MS}))),
-        (t_route_s - 0.01, P.encode(P.Message("set_waypoints", 1, {"wp": wps}))),
-        (t_route_s, P.encode(P.Message("start", 2, {"odom_mode": ODOM_MODES[mode]}))),
+        (t_route_s - 0.1, P.encode(P.Message("set_limits", 1, scenario_limits(sc)))),
+        (t_route_s - 0.01, P.encode(P.Message("set_waypoints", 2, {"wp": wps}))),
+        (t_route_s, P.encode(P.Message("start", 3, {"odom_mode": ODOM_MODES[mode]}))),
     ]
     for k, (t, typ, fields) in enumerate(extra or []):
-        msgs.append((t_route_s + t, P.encode(P.Message(typ, (3 + k) & 0xFF, fields))))
+        msgs.append((t_route_s + t, P.encode(P.Message(typ, (4 + k) & 0xFF, fields))))
     # a leading 0x00 resynchronises the master's decoder (protocol.h: empty frames are ignored)
     return [(t, b"\x00" + b) for t, b in msgs]
 
@@ -648,10 +657,17 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
         res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=m, seed=sc.seed, wall_time_s=wall)
         fw_speeds = firmware_speeds()
-        speeds = {k: float(sc.data["speeds"][k]) for k in fw_speeds}
+        speeds = {k: float(sc.data["speeds"][k]) for k in _FW_SPEED_MACROS}
         res.info["pil"] = firmware_report(h, msgs, dec, t_route)
-        res.info["pil"]["speeds_used"] = fw_speeds
-        res.info["pil"]["speeds_differ_from_scenario"] = speeds != fw_speeds
+        # the scenario's limits were sent with HOST_SET_LIMITS: used if the master acknowledged
+        # them with MN_OK, else it kept its compiled ones (master_config.h)
+        lim_acks = [m.fields for _, m in msgs if m.type == "ack"
+                    and int(m.fields["acked_type"]) == int(_proto().lib.MN_MSG_HOST_SET_LIMITS)]
+        accepted = (not pty) and bool(lim_acks) and int(lim_acks[-1]["status"]) == int(_proto().lib.MN_OK)
+        res.info["pil"]["speed_limits_ack"] = int(lim_acks[-1]["status"]) if lim_acks else None
+        res.info["pil"]["speeds_compiled"] = fw_speeds
+        res.info["pil"]["speeds_used"] = speeds if accepted else fw_speeds
+        res.info["pil"]["speeds_differ_from_scenario"] = not accepted and speeds != fw_speeds
         res.info["pil"]["route_t_s"] = t_route
         # the firmware's own counters (fw_diag / fw_slave_diag, read from RAM at the end)
         res.info["pil"]["firmware_diag"] = diag

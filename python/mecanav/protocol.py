@@ -40,6 +40,8 @@ SCHEMA: dict[str, tuple[int, str, dict[str, str]]] = {
     "start": (lib.MN_MSG_HOST_START, "start", {"odom_mode": "u8"}),
     "stop": (lib.MN_MSG_HOST_STOP, "", {}),
     "set_telemetry": (lib.MN_MSG_HOST_SET_TELEMETRY, "telemetry_cfg", {"period_ms": "u16"}),
+    "set_limits": (lib.MN_MSG_HOST_SET_LIMITS, "limits", {"vmax_mps": "real", "amax_mps2": "real",
+                                                          "omega_max_radps": "real", "alpha_max_radps2": "real"}),
     "ack": (lib.MN_MSG_MASTER_ACK, "ack", {"acked_seq": "u8", "acked_type": "u8", "status": "u8"}),
     "telemetry": (lib.MN_MSG_MASTER_TELEMETRY, "telemetry", {
         "t_ms": "u32", "pose": "pose", "chassis": "chassis", "wheel_set_radps": "real4",

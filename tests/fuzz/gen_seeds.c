@@ -29,7 +29,8 @@ int main(int argc, char **argv)
         {MN_MSG_HOST_SET_GOAL, "goal"},     {MN_MSG_HOST_SET_WAYPOINTS, "waypoints"},
         {MN_MSG_HOST_START, "start"},       {MN_MSG_HOST_STOP, "stop"},
         {MN_MSG_HOST_SET_TELEMETRY, "telemetry-cfg"}, {MN_MSG_MASTER_ACK, "ack"},
-        {MN_MSG_MASTER_TELEMETRY, "telemetry"}, {MN_MSG_MASTER_REFERENCE, "reference"}};
+        {MN_MSG_MASTER_TELEMETRY, "telemetry"}, {MN_MSG_MASTER_REFERENCE, "reference"},
+        {MN_MSG_HOST_SET_LIMITS, "set_limits"}};
     uint8_t stream[4096];
     size_t slen = 0;
     for (size_t k = 0; k < sizeof types / sizeof types[0]; ++k) {

@@ -109,6 +109,26 @@ def test_reference_columns_from_the_firmware(pil_run):
     assert x.max() > 0.59 and y.max() > 0.39  # it went along the whole route
 
 
+def test_scenario_speed_limits_reach_the_firmware(product_fw, tmp_path):
+    """[speeds] v_max_mps = 0.5 goes to the master as HOST_SET_LIMITS (acknowledged MN_OK) and
+    replaces its compiled 2 m/s: on the 0.6 m first leg (accelerating at 2 m/s^2 takes 0.25 s and
+    6 cm, braking the same) the robot cruises at 0.5 m/s from 0.5 to 1.0 s, where the compiled
+    limit would have had it near 0.9 m/s."""
+    f = tmp_path / "slow.toml"
+    text = SCENARIO.read_text()
+    assert "v_max_mps = 2.0" in text
+    f.write_text(text.replace("v_max_mps = 2.0", "v_max_mps = 0.5"))
+    r = pil.run(f, workdir=tmp_path / "run")
+    rep = r.info["pil"]
+    assert rep["speed_limits_ack"] == 0 and rep["speeds_used"]["v_max_mps"] == 0.5
+    assert not rep["speeds_differ_from_scenario"]
+    L = r.log
+    v = np.hypot(L["vx"], L["vy"])
+    cruise = (L["t"] > 0.5) & (L["t"] < 1.0)
+    assert abs(np.median(v[cruise]) - 0.5) < 0.03, np.median(v[cruise])
+    assert r.metrics["arrived"]
+
+
 def test_startup_gyro_calibration(pil_run):
     """The master averaged the gyro at rest for MST_GYRO_CAL_S (1 s = 100 ticks) without a restart
     (the robot stands braked, no fault) and measured the plant's start-up bias. Reference: the

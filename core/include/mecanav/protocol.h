@@ -46,6 +46,7 @@ typedef enum mn_proto_type {
     MN_MSG_HOST_START = 0x12,        /* 1 B */
     MN_MSG_HOST_STOP = 0x13,         /* 0 B */
     MN_MSG_HOST_SET_TELEMETRY = 0x14, /* 2 B */
+    MN_MSG_HOST_SET_LIMITS = 0x15,   /* 16 B; added to version 1 (docs/protocol.md) */
     MN_MSG_MASTER_ACK = 0x20,        /* 3 B */
     MN_MSG_MASTER_TELEMETRY = 0x21,  /* 68 B */
     MN_MSG_MASTER_REFERENCE = 0x22   /* 16 B; added to version 1 (docs/protocol.md) */
@@ -108,6 +109,13 @@ typedef struct mn_msg_set_telemetry {
     uint16_t period_ms;      /* 0 = telemetry off */
 } mn_msg_set_telemetry_t;
 
+typedef struct mn_msg_set_limits {  /* the position controller's limits (mn_posctl_config_t), > 0 */
+    mn_real_t vmax_mps;
+    mn_real_t amax_mps2;
+    mn_real_t omega_max_radps;
+    mn_real_t alpha_max_radps2;
+} mn_msg_set_limits_t;
+
 typedef struct mn_msg_ack {
     uint8_t acked_seq;
     uint8_t acked_type;
@@ -146,6 +154,7 @@ typedef struct mn_proto_msg {
         mn_msg_set_waypoints_t waypoints;
         mn_msg_start_t start;
         mn_msg_set_telemetry_t telemetry_cfg;
+        mn_msg_set_limits_t limits;
         mn_msg_ack_t ack;
         mn_msg_telemetry_t telemetry;
         mn_msg_reference_t reference;

@@ -25,6 +25,8 @@ def add_arguments(p) -> None:
     p.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "THETA"), help="go to this pose (m, m, rad)")
     p.add_argument("--waypoint", nargs=3, type=float, action="append", metavar=("X", "Y", "THETA"),
                    help="add a waypoint (repeat for a path)")
+    p.add_argument("--limits", nargs=4, type=float, metavar=("V", "A", "W", "ALPHA"),
+                   help="position-controller limits: m/s, m/s^2, rad/s, rad/s^2 (default: the firmware's)")
     p.add_argument("--start", action="store_true", help="start the stored path (implied by --goal/--waypoint)")
     p.add_argument("--stop", action="store_true", help="stop the robot")
     p.add_argument("--mode", choices=tuple(ODOM_MODES), default="nested-slip", help="odometry mode sent with start")
@@ -66,7 +68,8 @@ def run(args) -> int:
             link.poll()  # drop whatever the boot loader printed
         summary = session(link, goal=args.goal, waypoints=args.waypoint, start=args.start, stop=args.stop,
                           mode=args.mode, telemetry_ms=args.telemetry_ms, duration_s=args.duration,
-                          until_arrived=args.until_arrived, on_telemetry=show, log_path=args.log)
+                          until_arrived=args.until_arrived, on_telemetry=show, log_path=args.log,
+                          limits=args.limits)
     print(f"telemetry frames: {summary['telemetry']}  arrived: {summary['arrived']}  "
           f"acks: {len(summary['acks'])}  rejected frames: {summary['rejected'] or 0}")
     if args.until_arrived and not summary["arrived"]:

@@ -75,6 +75,6 @@ def run(args) -> int:
     print(f"  {'sim_realtime_factor':24s} {m.get('sim_realtime_factor', float('nan')):.3g}"
           f"  (simulated s per wall-clock s; per CPU-second of the harness: {rep.get('sim_per_cpu_s') or float('nan'):.3g})")
     if rep.get("speeds_differ_from_scenario"):
-        print("  note: the firmware's compiled speed limits were used, not the scenario's "
+        print("  note: the master refused the scenario's speed limits; its compiled ones were used "
               f"({rep['speeds_used']})")
     return 0

@@ -167,6 +167,12 @@ static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
         t->flags = MN_TELEM_ARRIVED | MN_TELEM_GYRO_FAULT;
         break;
     }
+    case MN_MSG_HOST_SET_LIMITS:
+        m.u.limits.vmax_mps = 0.5;
+        m.u.limits.amax_mps2 = 1.25;
+        m.u.limits.omega_max_radps = 3.0;
+        m.u.limits.alpha_max_radps2 = 6.5;
+        break;
     case MN_MSG_MASTER_REFERENCE:
         m.u.reference.t_ms = 123456u;
         m.u.reference.ref.x_m = 0.375;
@@ -181,7 +187,7 @@ static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
 static const uint8_t all_types[] = {MN_MSG_SLAVE_SETPOINT, MN_MSG_SLAVE_STATUS, MN_MSG_HOST_SET_GOAL,
                                     MN_MSG_HOST_SET_WAYPOINTS, MN_MSG_HOST_START, MN_MSG_HOST_STOP,
                                     MN_MSG_HOST_SET_TELEMETRY, MN_MSG_MASTER_ACK, MN_MSG_MASTER_TELEMETRY,
-                                    MN_MSG_MASTER_REFERENCE};
+                                    MN_MSG_MASTER_REFERENCE, MN_MSG_HOST_SET_LIMITS};
 
 static void feed_all(mn_proto_decoder_t *d, const uint8_t *b, size_t n, mn_proto_msg_t *got, int *count,
                      int max)
@@ -198,7 +204,7 @@ static void feed_all(mn_proto_decoder_t *d, const uint8_t *b, size_t n, mn_proto
 static void test_round_trip_every_type(void **state)
 {
     (void)state;
-    const int payload[] = {9, 26, 12, 1 + 12 * 16, 1, 0, 2, 3, 68, 16};
+    const int payload[] = {9, 26, 12, 1 + 12 * 16, 1, 0, 2, 3, 68, 16, 16};
     for (size_t k = 0; k < sizeof all_types; ++k) {
         mn_proto_msg_t m = sample(all_types[k], (uint8_t)(k + 250));
         assert_int_equal(mn_proto_payload_len(all_types[k], 16), payload[k]);
