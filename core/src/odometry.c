@@ -273,9 +273,15 @@ static void make_row(mn_odom_row_t *rw, const mn_real_t *m)
 {
     mn_real_t mag = 0;
     rw->uniform = true;
+    rw->pos_mask = rw->neg_mask = 0;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         mn_real_t a = mn_fabs(m[i]);
         rw->sign[i] = m[i] > 0 ? 1 : (m[i] < 0 ? -1 : 0);
+        if (m[i] > 0) {
+            rw->pos_mask = (uint8_t)(rw->pos_mask | (1u << i));
+        } else if (m[i] < 0) {
+            rw->neg_mask = (uint8_t)(rw->neg_mask | (1u << i));
+        }
         if (a != 0) {
             if (mag == 0) {
                 mag = a;
@@ -355,13 +361,32 @@ static MN__INLINE mn_real_t eval_row(const mn_odom_row_t *rw, const mn_real_t *m
                                      bool small, const mn_real_t w[MN_WHEEL_COUNT])
 {
     if (rw->uniform && small) {
+        /* unrolled on the sign masks: bit tests, no loop counter (AVR) */
+        const uint8_t pm = rw->pos_mask, nm = rw->neg_mask;
         int32_t acc = 0;
-        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            if (rw->sign[i] > 0) {
-                acc += d[i];
-            } else if (rw->sign[i] < 0) {
-                acc -= d[i];
-            }
+        if (pm & 1u) {
+            acc += d[0];
+        }
+        if (nm & 1u) {
+            acc -= d[0];
+        }
+        if (pm & 2u) {
+            acc += d[1];
+        }
+        if (nm & 2u) {
+            acc -= d[1];
+        }
+        if (pm & 4u) {
+            acc += d[2];
+        }
+        if (nm & 4u) {
+            acc -= d[2];
+        }
+        if (pm & 8u) {
+            acc += d[3];
+        }
+        if (nm & 8u) {
+            acc -= d[3];
         }
         return (mn_real_t)acc * rw->scale;
     }
@@ -568,8 +593,6 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
     odom->heading_cs[0] = cs[0];
     odom->heading_cs[1] = cs[1];
     odom->theta_comp = comp;
-    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        odom->last_counts[i] = in->counts[i];
-    }
+    memcpy(odom->last_counts, in->counts, sizeof odom->last_counts);
     return MN_OK;
 }

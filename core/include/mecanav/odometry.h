@@ -105,6 +105,7 @@ typedef struct mn_odom_report {
  * in integer adds plus one conversion (AVR: no soft-float multiply per wheel). */
 typedef struct mn_odom_row {
     int8_t sign[MN_WHEEL_COUNT];
+    uint8_t pos_mask, neg_mask; /* bit i: sign[i] > 0, sign[i] < 0 */
     mn_real_t mag;
     mn_real_t scale;  /* mag * wheel rad/s per count at the cached dt (see mn_odometry_t) */
     bool uniform;
