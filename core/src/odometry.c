@@ -593,6 +593,9 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
     odom->heading_cs[0] = cs[0];
     odom->heading_cs[1] = cs[1];
     odom->theta_comp = comp;
-    memcpy(odom->last_counts, in->counts, sizeof odom->last_counts);
+    odom->last_counts[0] = in->counts[0]; /* unrolled: cheaper than a loop or memcpy on the AVR */
+    odom->last_counts[1] = in->counts[1];
+    odom->last_counts[2] = in->counts[2];
+    odom->last_counts[3] = in->counts[3];
     return MN_OK;
 }
