@@ -1257,8 +1257,22 @@ static void test_master_gyro_cal(const char *dir)
     master_run_ms(m, 60);
     check(m->acks == acks + 1 && m->ack.status == MN_OK && m->tm.posctl_mode == MN_POSCTL_RUNNING,
           "START accepted after the calibration (ack %u)", m->ack.status);
+    /* HOST_SET_LIMITS: a zero speed limit refused by the core's check, a valid set accepted */
+    mn_proto_msg_t lim;
+    memset(&lim, 0, sizeof lim);
+    lim.type = MN_MSG_HOST_SET_LIMITS;
+    lim.u.limits = (mn_msg_set_limits_t){0.0f, 1.0f, 2.0f, 4.0f};
+    host_send(m, &lim);
+    master_run_ms(m, 30);
+    check(m->acks == acks + 2 && m->ack.acked_type == MN_MSG_HOST_SET_LIMITS && m->ack.status == MN_ERR_RANGE,
+          "SET_LIMITS with v_max 0 refused (ack %u = MN_ERR_RANGE)", m->ack.status);
+    lim.u.limits.vmax_mps = 0.3f;
+    host_send(m, &lim);
+    master_run_ms(m, 30);
+    check(m->acks == acks + 3 && m->ack.status == MN_OK && m->tm.posctl_mode == MN_POSCTL_RUNNING,
+          "SET_LIMITS (0.3 m/s) accepted while running (ack %u)", m->ack.status);
     m->gyro.rate_dps = 10.6;
-    master_run_ms(m, 60);
+    master_run_ms(m, 120); /* the answer comes a frame later; telemetry every 50 ms */
     check(fabs(m->tm.gyro_radps - 10.0 * M_PI / 180.0) < 0.5 / 80.0 * M_PI / 180.0,
           "the bias is subtracted from later readings: 10.6 deg/s read as %.4f deg/s", m->tm.gyro_radps * 180.0 / M_PI);
     avr_terminate(m->b.avr);
