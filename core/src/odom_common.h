@@ -67,6 +67,12 @@ enum {
 int mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__slip_in_t *in, bool allow_ls,
                        mn__slip_out_t *v);
 
+/* The common case of the pairwise rule, short (odometry, gyro valid): when the layout has
+ * pair_ls and pair_tri and neither pair's discrepancy c mismatch_k is over the threshold, no wheel
+ * is named, the history ages (as mn__slip_id_decide would do) and true is returned: the verdict is
+ * "no slip" with the least-squares translation. Otherwise false and nothing changed. */
+bool mn__slip_id_quiet(mn_slip_id_t *sid, const mn_real_t mismatch[MN_WHEEL_COUNT]);
+
 /* All of the values finite? */
 bool mn__all_finite(const mn_real_t *v, int n);
 

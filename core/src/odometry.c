@@ -530,7 +530,9 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
 
     int how = MN__CHASSIS_LS;
     if (mode == MN_ODOM_SLIP_ID) {
-        how = slip_step(odom, kin, in, dt_s, r);
+        if (!mn__slip_id_quiet(&odom->slip, r->gyro_mismatch_radps)) {
+            how = slip_step(odom, kin, in, dt_s, r);
+        }
     } else if (mode == MN_ODOM_PAPER_TRIPLET) {
         /* Paper III.A: the triplet whose R w is closest to R w_gyro; scan in the paper's order
          * (9)..(12), i.e. excluding V1..V4; a later triplet wins only if strictly closer. */

@@ -542,25 +542,25 @@ int mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__
     if (!(sid->pairwise && in->gyro_valid)) {
         return single_slip(sid, kin, in, allow_ls, vp);
     }
-    if (allow_ls && sid->pair_ls && sid->pair_tri[0] >= 0 && sid->pair_tri[1] >= 0) {
-        /* the common case, short: neither pair's discrepancy over the threshold means no wheel
-         * named, the history only ages, the translation is the least-squares one (what
-         * update_pairwise concludes in this case) */
-        const mn_real_t d0 = sid->pair_c[0] * in->mismatch[sid->pair_tri[0]];
-        const mn_real_t d1 = sid->pair_c[1] * in->mismatch[sid->pair_tri[1]];
-        if (!mn__abs_gt(d0, sid->cfg.pair_threshold_radps) && !mn__abs_gt(d1, sid->cfg.pair_threshold_radps)) {
-            vp->pair_discrepancy_radps[0] = d0;
-            vp->pair_discrepancy_radps[1] = d1;
-            vp->chassis.omega_radps = in->g;
-            for (int p = 0; p < 2; p++) {
-                if (sid->pair_hold[p] > 0 && --sid->pair_hold[p] == 0) {
-                    sid->pair_last[p] = -1;
-                }
-            }
-            return MN__CHASSIS_LS;
+    return update_pairwise(sid, kin, in, allow_ls, vp);
+}
+
+bool mn__slip_id_quiet(mn_slip_id_t *sid, const mn_real_t mismatch[MN_WHEEL_COUNT])
+{
+    if (!(sid->pairwise && sid->pair_ls && sid->pair_tri[0] >= 0 && sid->pair_tri[1] >= 0)) {
+        return false;
+    }
+    const mn_real_t d0 = sid->pair_c[0] * mismatch[sid->pair_tri[0]];
+    const mn_real_t d1 = sid->pair_c[1] * mismatch[sid->pair_tri[1]];
+    if (mn__abs_gt(d0, sid->cfg.pair_threshold_radps) || mn__abs_gt(d1, sid->cfg.pair_threshold_radps)) {
+        return false;
+    }
+    for (int p = 0; p < 2; p++) {
+        if (sid->pair_hold[p] > 0 && --sid->pair_hold[p] == 0) {
+            sid->pair_last[p] = -1;
         }
     }
-    return update_pairwise(sid, kin, in, allow_ls, vp);
+    return true;
 }
 
 /* Layouts without two parallel pairs, or no gyro: the single-slip rule on the residual. */
