@@ -106,6 +106,19 @@ static void gyro_step(void)
     (void)hal_spi_start32(adx_command(g.gyro_frames < ADX_STARTUP_FRAMES / 2u));
 }
 
+/* (Re)start the odometry at pose (0, 0, 0) from these counts, in the current mode. */
+static bool odom_start(const int32_t counts[MN_WHEEL_COUNT])
+{
+    mn_odom_config_t oc;
+    mn_pose2d_t zero = {0, 0, 0};
+    (void)mn_odom_config_default(&oc);
+    oc.mode = g.odom_mode;
+    oc.encoder.counts_per_turn = MST_ENC_LINES;
+    oc.encoder.decoding = MST_ENC_DECODING;
+    oc.encoder.gear_ratio = MST_GEAR_RATIO;
+    return mn_odom_init(&g.odom, &g.kin, &oc, counts, &zero) == MN_OK;
+}
+
 static void gyro_cal_restart(const int32_t counts[MN_WHEEL_COUNT])
 {
     if (g.gyro_cal_n > 0 && fw_diag.gyro_cal_restarts < UINT16_MAX) {
@@ -141,6 +154,9 @@ static void gyro_cal_step(const int32_t counts[MN_WHEEL_COUNT], bool slaves_ok)
         g.gyro_radps = g.gyro_raw_radps - g.gyro_bias_radps;
         g.gyro_cal_done = true;
         fw_diag.gyro_cal_samples = g.gyro_cal_n;
+        /* the odometry integrated the uncorrected rate while calibrating; the robot has not moved
+         * (counts unchanged), so it restarts at the origin with the bias removed from now on */
+        g.odom_ready = odom_start(counts);
         mn_real_t b = g.gyro_bias_radps / MST_GYRO_BIAS_DIAG_LSB_RADPS;
         b = b > 32767.0f ? 32767.0f : (b < -32768.0f ? -32768.0f : b);
         fw_diag.gyro_bias = (uint16_t)(int16_t)(b < 0 ? b - 0.5f : b + 0.5f);
@@ -191,14 +207,7 @@ static void position_loop(void)
 
     if (!g.odom_ready) {
         if (g.st_age[0] == 0 && g.st_age[1] == 0) {
-            mn_odom_config_t oc;
-            mn_pose2d_t zero = {0, 0, 0};
-            (void)mn_odom_config_default(&oc);
-            oc.mode = g.odom_mode;
-            oc.encoder.counts_per_turn = MST_ENC_LINES;
-            oc.encoder.decoding = MST_ENC_DECODING;
-            oc.encoder.gear_ratio = MST_GEAR_RATIO;
-            g.odom_ready = mn_odom_init(&g.odom, &g.kin, &oc, in.counts, &zero) == MN_OK;
+            g.odom_ready = odom_start(in.counts);
             gyro_cal_restart(in.counts);
             g.gyro_cal_done = MST_GYRO_CAL_TICKS == 0u;
         }

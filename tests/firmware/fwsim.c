@@ -1252,6 +1252,9 @@ static void test_master_gyro_cal(const char *dir)
           "1.7 s: done, %u samples, bias %.5f rad/s (0.6 deg/s = %.5f)", DIAG(m, gyro_cal_samples), b_diag, bias);
     check(!(m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps) < 1e-6,
           "calibration flag clear, corrected rate at rest %.2e rad/s", m->tm.gyro_radps);
+    /* 1.1 s of the uncorrected 0.6 deg/s would have turned the estimate by 0.012 rad */
+    check(fabs(m->tm.pose.theta_rad) < 1e-4 && fabs(m->tm.pose.x_m) < 1e-6,
+          "odometry restarted at the origin when the calibration ended (heading %.2e rad)", m->tm.pose.theta_rad);
     unsigned acks = m->acks;
     host_cmd(m, MN_MSG_HOST_START, MN_ODOM_SLIP_ID);
     master_run_ms(m, 60);

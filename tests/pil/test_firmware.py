@@ -148,6 +148,10 @@ def test_startup_gyro_calibration(pil_run):
     assert abs(b - ref) < 1e-3, (b, ref)
     # the log's raw column is the corrected rate plus that bias
     L = pil_run.log
+    # the odometry restarted when the calibration ended: at the route start (0.5 s later) its
+    # heading holds only the corrected rate's error (< 1e-3 rad; without the restart, 1 s of this
+    # seed's bias: 3.6e-3 rad)
+    assert abs(L["theta_est"][0]) < 1e-3, L["theta_est"][0]
     assert np.allclose(L["gyro_raw"] - L["gyro_rate"], b)
 
 
