@@ -7,7 +7,8 @@
  *   2. wheel counts from the slaves' latest status frames (FL, FR from slave 0; RL, RR from 1).
  *   3. odometry (core mn_odom_update, mode selectable by the host) with the RPM setpoints and
  *      motor commands as slip evidence.
- *   4. position controller (core mn_posctl_step) -> four wheel setpoints in rad/s.
+ *   4. position controller (core mn_posctl_step_cs, heading cos/sin from the odometry) -> four
+ *      wheel setpoints in rad/s.
  *   5. one setpoint frame to each slave (enable = 0 when stopped or a slave is lost).
  *   6. overrun check: the next tick already due -> overrun counted and reported.
  * Then, outside the measured loop: decode the slaves' status frames and host commands (each
@@ -222,12 +223,17 @@ static void position_loop(void)
         g.running = false;
     }
     mn_pose2d_t pose = {0, 0, 0};
+    mn_real_t cos_theta = 1, sin_theta = 0;
     if (g.odom_ready) {
         (void)mn_odom_get_pose(&g.odom, &pose);
+        /* the odometry carries cos/sin of its heading: the controller needs no trig of its own */
+        cos_theta = g.odom.heading_cs[0];
+        sin_theta = g.odom.heading_cs[1];
     }
     bool enable = false;
     hal_mark(2, true);
-    bool stepped = g.running && mn_posctl_step(&g.pc, &pose, MST_DT_S, &g.out) == MN_OK;
+    bool stepped = g.running &&
+                   mn_posctl_step_cs(&g.pc, &pose, cos_theta, sin_theta, MST_DT_S, &g.out) == MN_OK;
     hal_mark(2, false);
     if (stepped) {
         enable = true;
