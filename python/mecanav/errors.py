@@ -20,6 +20,19 @@ class InputError(MecanavError, ValueError):
         super().__init__(msg)
 
 
+def finite(name: str, value, allowed: str = "a finite number") -> float:
+    """``value`` as a finite float, else :class:`InputError` naming ``name`` and ``allowed``."""
+    import math
+
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(name, value, allowed) from None
+    if not math.isfinite(v):
+        raise InputError(name, value, allowed)
+    return v
+
+
 def check_status(status: int, function: str, argument_ranges: dict[str, str] | None = None) -> None:
     """Raise :class:`InputError` for a non-zero core status code returned by ``function``."""
     if status == 0:

@@ -25,21 +25,12 @@ import numpy as np
 
 from . import _native
 from .errors import InputError, check_status
+from .errors import finite as _finite
 
 ffi = _native.ffi
 lib = _native.lib
 
 WHEEL_NAMES = ("FL", "FR", "RL", "RR")
-
-
-def _finite(name: str, value: float, allowed: str = "a finite number") -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(name, value, allowed) from None
-    if not math.isfinite(v):
-        raise InputError(name, value, allowed)
-    return v
 
 
 def _positive(name: str, value: float) -> float:

@@ -13,11 +13,11 @@ Example
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields, replace
 
 from . import _native
 from .errors import InputError, check_status
+from .errors import finite as _finite
 
 ffi = _native.ffi
 lib = _native.lib
@@ -46,12 +46,7 @@ class PidConfig:
         """Raise :class:`InputError` naming the first bad field."""
         for f in fields(self):
             v = getattr(self, f.name)
-            try:
-                x = float(v)
-            except (TypeError, ValueError):
-                raise InputError(f.name, v, "a finite number") from None
-            if not math.isfinite(x):
-                raise InputError(f.name, v, "a finite number")
+            x = _finite(f.name, v)
             if f.name in _NONNEG and x < 0:
                 raise InputError(f.name, v, "a finite number >= 0")
         if not self.out_min < self.out_max:
@@ -63,16 +58,6 @@ class PidConfig:
         for k, v in asdict(self).items():
             setattr(c, k, float(v))
         return c
-
-
-def _finite(name: str, value) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(name, value, "a finite number") from None
-    if not math.isfinite(x):
-        raise InputError(name, value, "a finite number")
-    return x
 
 
 class Pid:

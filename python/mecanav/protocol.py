@@ -16,11 +16,10 @@ Example
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from . import _native
-from .errors import InputError, check_status
+from .errors import InputError, check_status, finite
 
 ffi = _native.ffi
 lib = _native.lib
@@ -66,11 +65,8 @@ class Message:
 
 
 def _real(name: str, v) -> float:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise InputError(name, v, "a finite number within float32 range") from None
-    if not math.isfinite(x) or abs(x) > FLT_MAX:
+    x = finite(name, v, "a finite number within float32 range")
+    if abs(x) > FLT_MAX:
         raise InputError(name, v, "a finite number within float32 range")
     return x
 
