@@ -58,14 +58,22 @@ mn_status_t mns_wire_encode_status(const mns_msg_status_t *m, uint8_t *buf, uint
     return encode(&msg, buf, cap, len);
 }
 
-/* Push the frame's bytes; the last one (the delimiter) completes it. */
-static mn_proto_result_t feed(mn_proto_decoder_t *dec, const uint8_t *buf, uint16_t len, mn_proto_msg_t *msg)
+/* Push the frame's bytes (the last one, the delimiter, completes it) and accept only a message
+ * of the expected type: MN_ERR_CRC for a CRC mismatch, MN_ERR_FRAME for anything else. */
+static mn_status_t decode_frame(mn_proto_decoder_t *dec, const uint8_t *buf, uint16_t len, uint8_t type,
+                                mn_proto_msg_t *msg)
 {
     mn_proto_result_t r = MN_PROTO_NEED_MORE;
     for (uint16_t i = 0; i < len; i++) {
         r = mn_proto_decoder_push(dec, buf[i], msg);
     }
-    return r;
+    if (r == MN_PROTO_ERR_CRC) {
+        return MN_ERR_CRC;
+    }
+    if (r != MN_PROTO_MSG || msg->type != type) {
+        return MN_ERR_FRAME;
+    }
+    return MN_OK;
 }
 
 mn_status_t mns_wire_decode_setpoint(mn_proto_decoder_t *dec, const uint8_t *buf, uint16_t len, mns_msg_setpoint_t *m)
@@ -74,12 +82,9 @@ mn_status_t mns_wire_decode_setpoint(mn_proto_decoder_t *dec, const uint8_t *buf
         return MN_ERR_NULL;
     }
     mn_proto_msg_t msg;
-    mn_proto_result_t r = feed(dec, buf, len, &msg);
-    if (r == MN_PROTO_ERR_CRC) {
-        return MN_ERR_CRC;
-    }
-    if (r != MN_PROTO_MSG || msg.type != MN_MSG_SLAVE_SETPOINT) {
-        return MN_ERR_FRAME;
+    mn_status_t st = decode_frame(dec, buf, len, MN_MSG_SLAVE_SETPOINT, &msg);
+    if (st != MN_OK) {
+        return st;
     }
     m->seq = msg.seq;
     m->value[0] = msg.u.setpoint.w_radps[0];
@@ -97,12 +102,9 @@ mn_status_t mns_wire_decode_status(mn_proto_decoder_t *dec, const uint8_t *buf, 
         return MN_ERR_NULL;
     }
     mn_proto_msg_t msg;
-    mn_proto_result_t r = feed(dec, buf, len, &msg);
-    if (r == MN_PROTO_ERR_CRC) {
-        return MN_ERR_CRC;
-    }
-    if (r != MN_PROTO_MSG || msg.type != MN_MSG_SLAVE_STATUS) {
-        return MN_ERR_FRAME;
+    mn_status_t st = decode_frame(dec, buf, len, MN_MSG_SLAVE_STATUS, &msg);
+    if (st != MN_OK) {
+        return st;
     }
     m->seq = msg.seq;
     m->ack_seq = msg.u.status.ack_seq;
