@@ -204,6 +204,13 @@ int mn_proto_payload_len(uint8_t type, uint8_t count);
  * suffices). Nothing is written on error. */
 mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap, size_t *out_len);
 
+/* The master's per-tick frame, without the generic dispatch: exactly what mn_proto_encode gives
+ * for a MN_MSG_SLAVE_SETPOINT message with this payload and seq (it is the same code), at about
+ * half the AVR cycles. Same errors; cap >= MN_PROTO_SETPOINT_ENCODED suffices. */
+enum { MN_PROTO_SETPOINT_ENCODED = 4 + 9 + 2 + 2 };
+mn_status_t mn_proto_encode_setpoint(const mn_msg_slave_setpoint_t *sp, uint8_t seq, uint8_t *out, size_t cap,
+                                     size_t *out_len);
+
 /* Parse an unstuffed frame (version..CRC) into msg. Returns MN_PROTO_MSG or a rejection;
  * msg is written only on MN_PROTO_MSG, and then only its type, seq and the union member of
  * that type (the other union bytes keep their previous content). */

@@ -103,6 +103,57 @@ static void test_hand_built_frame(void **state)
     for (size_t i = 0; i + 1 < n; ++i) {
         assert_int_not_equal(out[i], 0);
     }
+    /* the master's direct encoder gives the same bytes */
+    uint8_t out2[MN_PROTO_SETPOINT_ENCODED];
+    size_t n2 = 0;
+    assert_int_equal(mn_proto_encode_setpoint(&m.u.setpoint, 9, out2, sizeof out2, &n2), MN_OK);
+    assert_int_equal(n2, elen);
+    assert_memory_equal(out2, expect, n2);
+}
+
+/* mn_proto_encode_setpoint == mn_proto_encode for setpoints with zero bytes in every position
+ * (COBS blocks of every length), and the same errors with nothing written. */
+static void test_encode_setpoint_direct(void **state)
+{
+    (void)state;
+    uint32_t x = 99u;
+    for (int k = 0; k < 5000; ++k) {
+        mn_proto_msg_t m;
+        memset(&m, 0, sizeof m);
+        m.type = MN_MSG_SLAVE_SETPOINT;
+        m.seq = (uint8_t)k;
+        for (int i = 0; i < 2; ++i) {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            uint32_t b = x & ((k & 1) ? 0x00FF00FFu : 0xFFFF0000u); /* zero bytes on purpose */
+            b &= 0xBFFFFFFFu;                                        /* finite */
+            float f;
+            memcpy(&f, &b, sizeof f);
+            m.u.setpoint.w_radps[i] = (mn_real_t)f;
+        }
+        m.u.setpoint.flags = (uint8_t)(x >> 24) & 3u;
+        uint8_t a[MN_PROTO_MAX_ENCODED], b2[MN_PROTO_SETPOINT_ENCODED];
+        size_t na = 0, nb = 0;
+        assert_int_equal(mn_proto_encode(&m, a, sizeof a, &na), MN_OK);
+        assert_int_equal(mn_proto_encode_setpoint(&m.u.setpoint, m.seq, b2, sizeof b2, &nb), MN_OK);
+        assert_int_equal(na, nb);
+        assert_memory_equal(a, b2, na);
+    }
+    mn_msg_slave_setpoint_t sp = {{1.0, NAN}, 0};
+    uint8_t out[MN_PROTO_SETPOINT_ENCODED];
+    memset(out, 0xAA, sizeof out);
+    size_t n = 7;
+    assert_int_equal(mn_proto_encode_setpoint(&sp, 0, out, sizeof out, &n), MN_ERR_NONFINITE);
+    sp.w_radps[1] = 1e300;
+    assert_int_equal(mn_proto_encode_setpoint(&sp, 0, out, sizeof out, &n), MN_ERR_RANGE);
+    sp.w_radps[1] = 2.0;
+    assert_int_equal(mn_proto_encode_setpoint(&sp, 0, out, sizeof out - 1, &n), MN_ERR_OVERFLOW);
+    assert_int_equal(mn_proto_encode_setpoint(NULL, 0, out, sizeof out, &n), MN_ERR_NULL);
+    assert_int_equal(n, 7);
+    for (size_t i = 0; i < sizeof out; ++i) {
+        assert_int_equal(out[i], 0xAA);
+    }
 }
 
 static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
@@ -487,6 +538,7 @@ int main(void)
         cmocka_unit_test(test_crc_check_value),
         cmocka_unit_test(test_ref_cobs_published_examples),
         cmocka_unit_test(test_hand_built_frame),
+        cmocka_unit_test(test_encode_setpoint_direct),
         cmocka_unit_test(test_round_trip_every_type),
         cmocka_unit_test(test_stream_with_noise),
         cmocka_unit_test(test_rejections),
