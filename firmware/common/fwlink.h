@@ -25,6 +25,10 @@ void fw_link_init(fw_link_t *link);
  * cap. Returns the bytes written including the delimiter, 0 on an encoding error (nothing sent). */
 uint8_t fw_link_encode(fw_link_t *link, mn_proto_msg_t *msg, uint8_t *out, uint8_t cap);
 
+/* The master's per-tick setpoint frame (mn_proto_encode_setpoint: the same bytes as
+ * fw_link_encode of a MN_MSG_SLAVE_SETPOINT message, about half the cycles). Same return. */
+uint8_t fw_link_encode_setpoint(fw_link_t *link, const mn_msg_slave_setpoint_t *sp, uint8_t *out, uint8_t cap);
+
 /* Feed one received byte. MN_PROTO_MSG: *msg holds a valid message. A rejection (any result
  * >= MN_PROTO_ERR_COBS) also increments link->rejected. */
 mn_proto_result_t fw_link_push(fw_link_t *link, uint8_t byte, mn_proto_msg_t *msg);

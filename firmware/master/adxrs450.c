@@ -24,7 +24,7 @@ uint32_t adx_command(bool chk)
     return w;
 }
 
-adx_result_t adx_parse(uint32_t frame, mn_real_t *rate_radps, uint8_t *status_bits)
+adx_result_t adx_parse(uint32_t frame, int16_t *rate_lsb, uint8_t *status_bits)
 {
     *status_bits = (uint8_t)(frame & 0xFEu);
     uint16_t hi = (uint16_t)(frame >> 16);
@@ -37,8 +37,13 @@ adx_result_t adx_parse(uint32_t frame, mn_real_t *rate_radps, uint8_t *status_bi
     if (frame & ADX_FAULT_MASK) {
         return ADX_ERR_FAULT;
     }
-    int16_t lsb = (int16_t)(uint16_t)(frame >> 10);
-    /* deg/s -> rad/s: pi / 180 / 80 per LSB */
-    *rate_radps = (mn_real_t)lsb * (mn_real_t)(3.14159265358979323846 / 180.0 / ADX_LSB_PER_DPS);
+    *rate_lsb = (int16_t)(uint16_t)(frame >> 10);
     return ADX_OK;
+}
+
+int32_t adx_lsb_to_q16radps(int16_t lsb)
+{
+    /* 14.29794 = 14 + 19526 / 65536 (pi / 180 / 80 * 65536 = 14.297938...) */
+    const int32_t frac = (int32_t)lsb * 19526;
+    return (int32_t)lsb * 14 + (frac >= 0 ? (frac + 32768) >> 16 : -((-frac + 32768) >> 16));
 }

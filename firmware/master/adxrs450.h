@@ -38,8 +38,12 @@ uint32_t adx_command(bool chk);
 /* True when the 32 bits of w have odd parity. */
 bool adx_odd_parity32(uint32_t w);
 
-/* Check one response; on ADX_OK write the rate in rad/s (counter-clockwise positive). The
- * fault/status bits (7..1) are written to *status_bits in every case. */
-adx_result_t adx_parse(uint32_t frame, mn_real_t *rate_radps, uint8_t *status_bits);
+/* Check one response; on ADX_OK write the rate in sensor LSB (1/80 deg/s, counter-clockwise
+ * positive). The fault/status bits (7..1) are written to *status_bits in every case. */
+adx_result_t adx_parse(uint32_t frame, int16_t *rate_lsb, uint8_t *status_bits);
+
+/* A rate in sensor LSB as 2^-16 rad/s (the fixed-point odometry's unit): lsb * 14.29794
+ * (= 2^16 pi / 180 / 80) with two 16 x 16 bit multiplies, relative error < 2e-7. */
+int32_t adx_lsb_to_q16radps(int16_t lsb);
 
 #endif /* FW_ADXRS450_H */

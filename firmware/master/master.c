@@ -25,6 +25,7 @@
 #include "fwlink.h"
 #include "hal/hal.h"
 #include "master_config.h"
+#include "mecanav/fixed.h"
 #include "mecanav/kinematics.h"
 #include "mecanav/odometry.h"
 #include "mecanav/posctl.h"
@@ -48,14 +49,14 @@ typedef struct master {
     /* gyro */
     uint8_t gyro_frames;
     bool gyro_valid;
-    mn_real_t gyro_radps;     /* last accepted reading minus the start-up bias */
-    mn_real_t gyro_raw_radps; /* last accepted reading */
+    int32_t gyro_q16radps;     /* last accepted reading minus the start-up bias, 2^-16 rad/s */
+    int32_t gyro_raw_q16radps; /* last accepted reading */
     /* start-up gyro bias calibration (master_config.h) */
     bool gyro_cal_done;
     uint16_t gyro_cal_n;
-    mn_real_t gyro_cal_sum;
+    int32_t gyro_cal_sum_q16; /* sum of raw readings (fits: n <= 4,500, static assert below) */
     int32_t gyro_cal_counts[MN_WHEEL_COUNT]; /* counts when the average (re)started */
-    mn_real_t gyro_bias_radps;
+    int32_t gyro_bias_q16radps;
     /* host */
     fw_link_t host;
     mn_pose2d_t path[MN_POSCTL_MAX_WAYPOINTS];
@@ -81,11 +82,11 @@ static void gyro_step(void)
             g.gyro_valid = false;
         } else {
             uint8_t bits;
-            mn_real_t rate = 0;
-            adx_result_t r = adx_parse(rx, &rate, &bits);
+            int16_t lsb = 0;
+            adx_result_t r = adx_parse(rx, &lsb, &bits);
             if (r == ADX_OK) {
-                g.gyro_raw_radps = rate;
-                g.gyro_radps = rate - g.gyro_bias_radps;
+                g.gyro_raw_q16radps = adx_lsb_to_q16radps(lsb);
+                g.gyro_q16radps = g.gyro_raw_q16radps - g.gyro_bias_q16radps;
                 g.gyro_valid = true;
                 fw_diag.gyro_bad_run = 0;
                 fw_diag.gyro_ok++;
@@ -126,7 +127,7 @@ static void gyro_cal_restart(const int32_t counts[MN_WHEEL_COUNT])
         fw_diag.gyro_cal_restarts++;
     }
     g.gyro_cal_n = 0;
-    g.gyro_cal_sum = 0;
+    g.gyro_cal_sum_q16 = 0;
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
         g.gyro_cal_counts[w] = counts[w];
     }
@@ -148,17 +149,18 @@ static void gyro_cal_step(const int32_t counts[MN_WHEEL_COUNT], bool slaves_ok)
         gyro_cal_restart(counts);
         return;
     }
-    g.gyro_cal_sum += g.gyro_raw_radps;
+    g.gyro_cal_sum_q16 += g.gyro_raw_q16radps;
     g.gyro_cal_n++;
     if (g.gyro_cal_n >= MST_GYRO_CAL_TICKS) {
-        g.gyro_bias_radps = g.gyro_cal_sum / (mn_real_t)g.gyro_cal_n;
-        g.gyro_radps = g.gyro_raw_radps - g.gyro_bias_radps;
+        const int32_t n = (int32_t)g.gyro_cal_n, sum = g.gyro_cal_sum_q16;
+        g.gyro_bias_q16radps = (sum >= 0 ? sum + n / 2 : sum - n / 2) / n; /* rounded mean */
+        g.gyro_q16radps = g.gyro_raw_q16radps - g.gyro_bias_q16radps;
         g.gyro_cal_done = true;
         fw_diag.gyro_cal_samples = g.gyro_cal_n;
         /* the odometry integrated the uncorrected rate while calibrating; the robot has not moved
          * (counts unchanged), so it restarts at the origin with the bias removed from now on */
         g.odom_ready = odom_start(counts);
-        mn_real_t b = g.gyro_bias_radps / MST_GYRO_BIAS_DIAG_LSB_RADPS;
+        mn_real_t b = mn_q_to_real(g.gyro_bias_q16radps, 16) / MST_GYRO_BIAS_DIAG_LSB_RADPS;
         b = b > 32767.0f ? 32767.0f : (b < -32768.0f ? -32768.0f : b);
         fw_diag.gyro_bias = (uint16_t)(int16_t)(b < 0 ? b - 0.5f : b + 0.5f);
     }
@@ -194,7 +196,7 @@ static void position_loop(void)
     in.counts[MN_WHEEL_RL] = g.st[1].counts[0];
     in.counts[MN_WHEEL_RR] = g.st[1].counts[1];
     gyro_cal_step(in.counts, slaves_ok);
-    in.gyro_rate_radps = g.gyro_radps;
+    in.gyro_rate_radps = mn_q_to_real(g.gyro_q16radps, 16);
     in.gyro_valid = g.gyro_valid;
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
         in.setpoint_radps[w] = g.wheel_sp[w];
@@ -246,15 +248,14 @@ static void position_loop(void)
         }
     }
 
-    g.msg.type = MN_MSG_SLAVE_SETPOINT;
     for (uint8_t s = 0; s < 2; s++) {
-        mn_msg_slave_setpoint_t *sp = &g.msg.u.setpoint;
-        sp->w_radps[0] = g.wheel_sp[2 * s];
-        sp->w_radps[1] = g.wheel_sp[2 * s + 1];
+        mn_msg_slave_setpoint_t sp;
+        sp.w_radps[0] = g.wheel_sp[2 * s];
+        sp.w_radps[1] = g.wheel_sp[2 * s + 1];
         /* stopped: brake (holds the robot); running: RPM loops on */
-        sp->flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
-        uint8_t frame[24]; /* setpoint: 17 B on the wire */
-        uint8_t n = fw_link_encode(&g.slink[s], &g.msg, frame, sizeof frame);
+        sp.flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
+        uint8_t frame[MN_PROTO_SETPOINT_ENCODED];
+        uint8_t n = fw_link_encode_setpoint(&g.slink[s], &sp, frame, sizeof frame);
         (void)hal_uart_write(s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART, frame, n);
     }
 }
@@ -387,7 +388,7 @@ static void send_telemetry(void)
     t->wheel_meas_radps[MN_WHEEL_FR] = g.st[0].speed_radps[1];
     t->wheel_meas_radps[MN_WHEEL_RL] = g.st[1].speed_radps[0];
     t->wheel_meas_radps[MN_WHEEL_RR] = g.st[1].speed_radps[1];
-    t->gyro_radps = g.gyro_radps;
+    t->gyro_radps = mn_q_to_real(g.gyro_q16radps, 16);
     t->slip_mask = g.rep.slip_mask;
     t->posctl_mode = g.pc.mode;
     t->target_index = g.pc.index;

@@ -1226,7 +1226,8 @@ static void test_master_gyro_cal(const char *dir)
     master_run_ms(m, 60);
     check(m->acks == 2 && m->ack.acked_type == MN_MSG_HOST_START && m->ack.status == MN_ERR_STATE,
           "START during the calibration refused (ack status %u = MN_ERR_STATE)", m->ack.status);
-    check((m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps - bias) < 1e-6,
+    /* the master keeps rates in 2^-16 rad/s (mecanav/fixed.h): within one LSB of the truth */
+    check((m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps - bias) < 1.0 / 65536.0,
           "telemetry flags the calibration (0x%02x); the rate is not corrected yet (%.6f rad/s)", m->tm.flags,
           m->tm.gyro_radps);
     /* t = 300 ms: one wheel turns for 50 ms (counts change) -> restart */
@@ -1250,7 +1251,7 @@ static void test_master_gyro_cal(const char *dir)
     double b_diag = (int16_t)DIAG(m, gyro_bias) * 1e-5;
     check(DIAG(m, gyro_cal_samples) == 100 && fabs(b_diag - bias) <= 0.6e-5,
           "1.7 s: done, %u samples, bias %.5f rad/s (0.6 deg/s = %.5f)", DIAG(m, gyro_cal_samples), b_diag, bias);
-    check(!(m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps) < 1e-6,
+    check(!(m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps) < 1.0 / 65536.0,
           "calibration flag clear, corrected rate at rest %.2e rad/s", m->tm.gyro_radps);
     /* 1.1 s of the uncorrected 0.6 deg/s would have turned the estimate by 0.012 rad */
     check(fabs(m->tm.pose.theta_rad) < 1e-4 && fabs(m->tm.pose.x_m) < 1e-6,
