@@ -5,6 +5,8 @@
  * USART0 host, USART1 slave 0, USART2 slave 1: interrupt-driven rings.
  * SPI: ADXRS450, one 32-bit frame per call, byte-by-byte in the SPI interrupt.
  */
+#include <string.h>
+
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/wdt.h>
@@ -176,12 +178,19 @@ bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len)
     if ((uint16_t)used + len > TX_SIZE - 1u) {
         return false;
     }
-    uint8_t head = r->tx_head;
-    for (uint8_t i = 0; i < len; i++) {
-        r->tx[head] = data[i];
-        head = (uint8_t)((head + 1u) & (TX_SIZE - 1u));
+    /* at most two block copies (the ring's end, then its start): ~5 cycles a byte with memcpy
+     * against ~20 for the byte loop. The ISR reads only between tail and head, and head moves
+     * after the copies (memcpy is a call: its stores are done before the volatile store). */
+    const uint8_t head = r->tx_head;
+    uint8_t first = (uint8_t)(TX_SIZE - head);
+    if (first > len) {
+        first = len;
     }
-    r->tx_head = head;
+    memcpy((uint8_t *)&r->tx[head], data, first);
+    if (len > first) {
+        memcpy((uint8_t *)&r->tx[0], data + first, (uint8_t)(len - first));
+    }
+    r->tx_head = (uint8_t)((head + len) & (TX_SIZE - 1u));
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { R_B(port) |= (uint8_t)(1u << UDRIE0); }
     return true;
 }
