@@ -5,10 +5,10 @@
  *   1. gyro: the ADXRS450 answer to the previous tick's command (adxrs450.c checks parity,
  *      status and fault bits; a rejected frame makes this update wheels-only), next command sent.
  *   2. wheel counts from the slaves' latest status frames (FL, FR from slave 0; RL, RR from 1).
- *   3. odometry (core mn_odom_update, mode selectable by the host) with the RPM setpoints and
- *      motor commands as slip evidence.
- *   4. position controller (core mn_posctl_step_cs, heading cos/sin from the odometry) -> four
- *      wheel setpoints in rad/s.
+ *   3. odometry (core mn_odomq_update, the fixed-point twin of mn_odom_update; mode selectable
+ *      by the host) with the RPM setpoints and motor commands as slip evidence.
+ *   4. position controller (core mn_posctlq_step, the fixed-point twin of mn_posctl_step; the
+ *      odometry's pose carries its heading's cos/sin) -> four wheel setpoints in rad/s.
  *   5. one setpoint frame to each slave (enable = 0 when stopped or a slave is lost).
  *   6. overrun check: the next tick already due -> overrun counted and reported.
  * Then, outside the measured loop: decode the slaves' status frames and host commands (each
@@ -27,16 +27,15 @@
 #include "master_config.h"
 #include "mecanav/fixed.h"
 #include "mecanav/kinematics.h"
-#include "mecanav/odometry.h"
-#include "mecanav/posctl.h"
-#include "mecanav/posctl_ref.h"
+#include "mecanav/odometry_q.h"
+#include "mecanav/posctl_q.h"
 
 typedef struct master {
     mn_kinematics_t kin;
-    mn_odometry_t odom;
-    mn_posctl_t pc;
-    mn_odom_report_t rep;
-    mn_posctl_output_t out;
+    mn_odomq_t odom;      /* fixed-point twins of the core's odometry and controller */
+    mn_posctlq_t pc;      /* (mecanav/fixed.h: the float ones cost 30k cycles a tick here) */
+    mn_odomq_report_t rep;
+    mn_posctlq_output_t out;
     bool odom_ready;
     uint8_t odom_mode;
     /* slaves */
@@ -118,7 +117,7 @@ static bool odom_start(const int32_t counts[MN_WHEEL_COUNT])
     oc.encoder.counts_per_turn = MST_ENC_LINES;
     oc.encoder.decoding = MST_ENC_DECODING;
     oc.encoder.gear_ratio = MST_GEAR_RATIO;
-    return mn_odom_init(&g.odom, &g.kin, &oc, counts, &zero) == MN_OK;
+    return mn_odomq_init(&g.odom, &g.kin, &oc, counts, &zero, MST_DT_S) == MN_OK;
 }
 
 static void gyro_cal_restart(const int32_t counts[MN_WHEEL_COUNT])
@@ -190,13 +189,13 @@ static void position_loop(void)
         }
     }
 
-    mn_odom_input_t in;
+    mn_odomq_input_t in;
     in.counts[MN_WHEEL_FL] = g.st[0].counts[0];
     in.counts[MN_WHEEL_FR] = g.st[0].counts[1];
     in.counts[MN_WHEEL_RL] = g.st[1].counts[0];
     in.counts[MN_WHEEL_RR] = g.st[1].counts[1];
     gyro_cal_step(in.counts, slaves_ok);
-    in.gyro_rate_radps = mn_q_to_real(g.gyro_q16radps, 16);
+    in.gyro_q16radps = g.gyro_q16radps;
     in.gyro_valid = g.gyro_valid;
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
         in.setpoint_radps[w] = g.wheel_sp[w];
@@ -216,26 +215,18 @@ static void position_loop(void)
         }
     } else {
         hal_mark(1, true);
-        (void)mn_odom_update(&g.odom, &in, MST_DT_S, &g.rep);
+        (void)mn_odomq_update(&g.odom, &in, &g.rep);
         hal_mark(1, false);
     }
 
     if (!slaves_ok && g.running) {
-        (void)mn_posctl_stop(&g.pc);
+        (void)mn_posctlq_stop(&g.pc);
         g.running = false;
-    }
-    mn_pose2d_t pose = {0, 0, 0};
-    mn_real_t cos_theta = 1, sin_theta = 0;
-    if (g.odom_ready) {
-        (void)mn_odom_get_pose(&g.odom, &pose);
-        /* the odometry carries cos/sin of its heading: the controller needs no trig of its own */
-        cos_theta = g.odom.heading_cs[0];
-        sin_theta = g.odom.heading_cs[1];
     }
     bool enable = false;
     hal_mark(2, true);
-    bool stepped = g.running &&
-                   mn_posctl_step_cs(&g.pc, &pose, cos_theta, sin_theta, MST_DT_S, &g.out) == MN_OK;
+    /* running implies odom_ready (start_path); the pose carries its heading's cos/sin */
+    bool stepped = g.running && mn_posctlq_step(&g.pc, &g.odom.pose, &g.out) == MN_OK;
     hal_mark(2, false);
     if (stepped) {
         enable = true;
@@ -266,11 +257,11 @@ static mn_status_t start_path(void)
     if (!g.odom_ready) {
         return MN_ERR_STATE; /* no odometry yet: the slaves have not answered */
     }
-    (void)mn_odom_get_pose(&g.odom, &pose);
+    (void)mn_odomq_get_pose(&g.odom, &pose);
     if (g.path_count == 0 || !g.gyro_cal_done) {
         return MN_ERR_STATE; /* no path, or the start-up gyro calibration still running */
     }
-    mn_status_t st = mn_posctl_set_path(&g.pc, &pose, g.path, g.path_count);
+    mn_status_t st = mn_posctlq_set_path(&g.pc, &pose, g.path, g.path_count);
     if (st == MN_OK) {
         g.running = true;
     }
@@ -300,22 +291,22 @@ static mn_status_t host_command(const mn_proto_msg_t *m)
         }
         g.odom_mode = m->u.start.odom_mode;
         if (g.odom_ready) {
-            (void)mn_odom_set_mode(&g.odom, (mn_odom_mode_t)g.odom_mode);
+            (void)mn_odomq_set_mode(&g.odom, (mn_odom_mode_t)g.odom_mode);
         }
         return start_path();
     case MN_MSG_HOST_STOP:
-        (void)mn_posctl_stop(&g.pc);
+        (void)mn_posctlq_stop(&g.pc);
         g.running = false;
         return MN_OK;
     case MN_MSG_HOST_SET_LIMITS: {
         /* the controller's speed limits (default: master_config.h); validated by the core,
          * which keeps the current path and command (a change while running takes effect at once) */
-        mn_posctl_config_t c = g.pc.cfg;
+        mn_posctl_config_t c = g.pc.pc.cfg;
         c.vmax_mps = m->u.limits.vmax_mps;
         c.amax_mps2 = m->u.limits.amax_mps2;
         c.omega_max_radps = m->u.limits.omega_max_radps;
         c.alpha_max_radps2 = m->u.limits.alpha_max_radps2;
-        return mn_posctl_set_config(&g.pc, &c);
+        return mn_posctlq_set_config(&g.pc, &c);
     }
     case MN_MSG_HOST_SET_TELEMETRY:
         g.telemetry_period_ticks = (uint16_t)((m->u.telemetry_cfg.period_ms + 9u) / 10u);
@@ -378,9 +369,11 @@ static void send_telemetry(void)
     t->t_ms = g.t_ms;
     t->pose.x_m = t->pose.y_m = t->pose.theta_rad = 0;
     if (g.odom_ready) {
-        (void)mn_odom_get_pose(&g.odom, &t->pose);
+        (void)mn_odomq_get_pose(&g.odom, &t->pose);
     }
-    t->chassis = g.running ? g.out.chassis : (mn_chassis_speeds_t){0, 0, 0};
+    mn_posctl_output_t fo; /* the controller's figures in float, for the host */
+    const bool have_out = g.running && mn_posctlq_output_to_float(&g.pc, &g.out, &fo) == MN_OK;
+    t->chassis = have_out ? fo.chassis : (mn_chassis_speeds_t){0, 0, 0};
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
         t->wheel_set_radps[w] = g.wheel_sp[w];
     }
@@ -390,16 +383,16 @@ static void send_telemetry(void)
     t->wheel_meas_radps[MN_WHEEL_RR] = g.st[1].speed_radps[1];
     t->gyro_radps = mn_q_to_real(g.gyro_q16radps, 16);
     t->slip_mask = g.rep.slip_mask;
-    t->posctl_mode = g.pc.mode;
-    t->target_index = g.pc.index;
-    t->flags = (uint8_t)(g.flags | (g.pc.mode == MN_POSCTL_ARRIVED ? MN_TELEM_ARRIVED : 0) |
+    t->posctl_mode = g.pc.pc.mode;
+    t->target_index = g.pc.pc.index;
+    t->flags = (uint8_t)(g.flags | (g.pc.pc.mode == MN_POSCTL_ARRIVED ? MN_TELEM_ARRIVED : 0) |
                          (g.gyro_cal_done ? 0 : MN_TELEM_GYRO_CAL) |
                          (fw_diag.gyro_bad_run >= MST_GYRO_DEAD_COUNT ? MN_TELEM_GYRO_FAULT : 0));
     g.flags = 0;
     send_host();
     if (g.running) { /* the controller's reference of this tick, same t_ms (docs/protocol.md) */
         mn_pose2d_t ref;
-        if (mn_posctl_reference(&g.pc, &g.out, &ref) == MN_OK) {
+        if (mn_posctlq_reference(&g.pc, &g.out, &ref) == MN_OK) {
             g.msg.type = MN_MSG_MASTER_REFERENCE;
             g.msg.u.reference.t_ms = g.t_ms;
             g.msg.u.reference.ref = ref;
@@ -424,7 +417,7 @@ static void master_init(void)
         .corner_max_rad = 0.35f,
         .wheel_max_radps = MST_WHEEL_MAX_RADPS,
     };
-    (void)mn_posctl_init(&g.pc, &pcfg, &g.kin);
+    (void)mn_posctlq_init(&g.pc, &pcfg, &g.kin, MST_DT_S);
     g.odom_mode = MN_ODOM_SLIP_ID;
     g.st_age[0] = g.st_age[1] = 255u;
     g.slave_lost[0] = g.slave_lost[1] = true; /* not seen yet: not counted as a timeout */
