@@ -46,6 +46,8 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     rpm_hz = 1000                     # 10 .. 20000 [1000], a multiple of position_hz
     plant_hz = 10000                  # 1000 .. 200000 [10000], a multiple of rpm_hz
     uart_baud = 115200                # 1200 .. 2000000 [115200]
+    arithmetic = "float"              # the master's maths: "float" (the core's float modules) or
+                                      # "fixed" (their fixed-point twins, as the ATmega2560 runs them)
 
     [gains]                           # optional overrides of the tuned defaults (docs/sil.md)
     rpm_kp = 0.06                     # slaves' wheel-speed PID: duty per rad/s of error
@@ -86,6 +88,7 @@ from typing import Any
 from .errors import InputError
 
 MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip")
+ARITHMETICS = ("float", "fixed")
 MAX_WAYPOINTS = 16
 MAX_PATCHES = 16
 SEED_MAX = 2**32 - 1
@@ -176,6 +179,7 @@ _SCHEMA: dict[str, Any] = {
         "rpm_hz": _Num(1000, 10, 20000, integer=True),
         "plant_hz": _Num(10000, 1000, 200000, integer=True),
         "uart_baud": _Num(115200, 1200, 2000000, integer=True),
+        "arithmetic": _Str("float", ARITHMETICS),
     },
     "gains": {  # every key optional: the C defaults (mns_config_default, docs/sil.md) otherwise
         "rpm_kp": _Num(None, 0.0, 10.0),

@@ -70,6 +70,7 @@ def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int 
     cfg.mode = getattr(lib, MODE_ENUM[mode or sc.mode])
     c = d["controller"]
     cfg.position_hz, cfg.rpm_hz, cfg.plant_hz, cfg.uart_baud = c["position_hz"], c["rpm_hz"], c["plant_hz"], c["uart_baud"]
+    cfg.fixed_point = c["arithmetic"] == "fixed"
     cfg.duration_s = d["duration_s"]
     cfg.settle_s = d["settle_s"]
     cfg.seed = sc.seed if seed is None else seed

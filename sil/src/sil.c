@@ -111,6 +111,7 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     cfg->gyro_bias_scale = 1.0;
     cfg->spread_scale = 1.0;
     cfg->gyro_cal_s = 1.0;
+    cfg->fixed_point = false;
     mn_status_t st = mnp_params_default(&cfg->plant);
     if (st != MN_OK) {
         return st;
@@ -317,6 +318,12 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     if (st != MN_OK) {
         return st;
     }
+    if (c->fixed_point) {
+        st = mn_odomq_init(&m->odomq, &m->kin, &oc, zero, &est0, (mn_real_t)(1.0 / (double)c->position_hz));
+        if (st != MN_OK) {
+            return st; /* e.g. a layout the twin cannot do exactly (odometry_q.h) */
+        }
+    }
     const bool single = c->mode == MNS_MODE_SINGLE;
     if (single && c->gains.single_auto) {
         single_gains_for_rate(&sim->cfg.gains, c->position_hz);
@@ -339,6 +346,12 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     if (st != MN_OK) {
         return st;
     }
+    if (c->fixed_point) {
+        st = mn_posctlq_init(&m->posctlq, &pc, &m->kin, (mn_real_t)(1.0 / (double)c->position_hz));
+        if (st != MN_OK) {
+            return st;
+        }
+    }
     mn_pose2d_t wps[MNS_MAX_WAYPOINTS];
     for (uint32_t i = 0; i < c->n_waypoints; i++) {
         wps[i].x_m = (mn_real_t)c->waypoints[i][0];
@@ -348,6 +361,12 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     st = mn_posctl_set_path(&m->posctl, &est0, wps, (uint8_t)c->n_waypoints);
     if (st != MN_OK) {
         return st;
+    }
+    if (c->fixed_point) {
+        st = mn_posctlq_set_path(&m->posctlq, &est0, wps, (uint8_t)c->n_waypoints);
+        if (st != MN_OK) {
+            return st;
+        }
     }
     for (int w = 0; w < MN_WHEEL_COUNT; w++) {
         st = mn_pid_init(&m->pid[w], &c->gains.rpm_single);
@@ -488,7 +507,9 @@ static void master_reference(mns_sim_t *sim)
 {
     mns_master_t *m = &sim->master;
     mn_pose2d_t ref; /* the core's definition, as the firmware's MASTER_REFERENCE (posctl_ref.h) */
-    if (mn_posctl_reference(&m->posctl, &m->out, &ref) == MN_OK) {
+    const mn_status_t st = sim->cfg.fixed_point ? mn_posctlq_reference(&m->posctlq, &m->outq, &ref)
+                                                : mn_posctl_reference(&m->posctl, &m->out, &ref);
+    if (st == MN_OK) {
         m->ref[0] = ref.x_m;
         m->ref[1] = ref.y_m;
         m->ref[2] = ref.theta_rad;
@@ -522,7 +543,26 @@ static void master_tick(mns_sim_t *sim, double dt_s)
     m->gyro_radps = sim->plant.gyro_rate_radps - m->gyro_bias_radps;
     m->odom_dt_s += dt_s;
     bool updated = false;
-    if (m->fresh_mask == (1u << MNS_SLAVE_COUNT) - 1u) {
+    if (c->fixed_point) {
+        /* the firmware's loop: every tick, the latest counts, the gyro in 2^-16 rad/s */
+        mn_odomq_input_t in;
+        memset(&in, 0, sizeof in);
+        for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+            in.counts[w] = m->counts[w];
+            in.setpoint_radps[w] = (mn_real_t)m->setpoint_radps[w];
+            in.motor_cmd[w] = (mn_real_t)clamp(m->slave_duty[w], -1.0, 1.0);
+        }
+        in.gyro_q16radps = (int32_t)lround(clamp(m->gyro_radps, -30000.0, 30000.0) * 65536.0);
+        in.gyro_valid = true;
+        in.setpoint_valid = c->mode != MNS_MODE_OPEN;
+        in.motor_cmd_valid = true;
+        if (mn_odomq_update(&m->odomq, &in, &m->reportq) == MN_OK &&
+            mn_odomq_report_to_float(&m->odomq, &m->reportq, &m->report) == MN_OK) {
+            updated = true;
+        }
+        m->odom_dt_s = 0;
+        m->fresh_mask = 0;
+    } else if (m->fresh_mask == (1u << MNS_SLAVE_COUNT) - 1u) {
         mn_odom_input_t in;
         memset(&in, 0, sizeof in);
         for (int w = 0; w < MN_WHEEL_COUNT; w++) {
@@ -541,7 +581,7 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         m->fresh_mask = 0;
     }
     mn_pose2d_t pose;
-    (void)mn_odom_get_pose(&m->odom, &pose);
+    (void)(c->fixed_point ? mn_odomq_get_pose(&m->odomq, &pose) : mn_odom_get_pose(&m->odom, &pose));
 
     if (c->mode == MNS_MODE_OPEN) {
         double t = sim->t_s;
@@ -593,7 +633,14 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         }
         m->out.arrived = false;
     } else {
-        if (mn_posctl_step(&m->posctl, &pose, (mn_real_t)dt_s, &m->out) == MN_OK) {
+        if (c->fixed_point) {
+            if (mn_posctlq_step(&m->posctlq, &m->odomq.pose, &m->outq) == MN_OK &&
+                mn_posctlq_output_to_float(&m->posctlq, &m->outq, &m->out) == MN_OK) {
+                wheels = m->out.wheels;
+            } else {
+                memset(&wheels, 0, sizeof wheels);
+            }
+        } else if (mn_posctl_step(&m->posctl, &pose, (mn_real_t)dt_s, &m->out) == MN_OK) {
             wheels = m->out.wheels;
         } else {
             memset(&wheels, 0, sizeof wheels);
@@ -635,7 +682,7 @@ static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
     const mns_master_t *m = &sim->master;
     const mns_config_t *c = &sim->cfg;
     mn_pose2d_t est;
-    (void)mn_odom_get_pose(&m->odom, &est);
+    (void)(c->fixed_point ? mn_odomq_get_pose(&m->odomq, &est) : mn_odom_get_pose(&m->odom, &est));
     memset(r, 0, sizeof *r);
     r->t_s = sim->t_s;
     r->x_m = p->pose.x_m;

@@ -27,6 +27,8 @@
 #include "mecanav/pose.h"
 #include "mecanav/odometry.h"
 #include "mecanav/posctl.h"
+#include "mecanav/odometry_q.h"
+#include "mecanav/posctl_q.h"
 #include "mecanav/plant.h"
 #include "mecanav/protocol.h"
 
@@ -116,6 +118,9 @@ typedef struct mns_config {
     mnp_params_t plant;   /* robot (nominal values; the plant draws the unit's spread from seed) */
     mnp_floor_t floor;    /* friction map */
     mns_gains_t gains;
+    bool fixed_point;     /* master on the firmware's fixed-point twins mn_odomq / mn_posctlq
+                             (odometry every position tick with the latest counts, as the
+                             firmware does); false: the float modules [false] */
 } mns_config_t;
 
 /* One record per position-loop tick (log.csv row). Wheel order FL, FR, RL, RR. */
@@ -164,8 +169,12 @@ typedef struct mns_master {
     mn_odometry_t odom;
     mn_posctl_t posctl;
     mn_pid_t pid[MN_WHEEL_COUNT];          /* single mode only */
-    mn_odom_report_t report;
+    mn_odom_report_t report;               /* float figures in both arithmetics */
     mn_posctl_output_t out;
+    mn_odomq_t odomq;                      /* cfg.fixed_point: the firmware's twins */
+    mn_posctlq_t posctlq;
+    mn_odomq_report_t reportq;
+    mn_posctlq_output_t outq;
     int32_t counts[MN_WHEEL_COUNT];        /* latest counts received from the slaves */
     int32_t prev_counts[MN_WHEEL_COUNT];   /* counts of the previous odometry update */
     double slave_meas_radps[MN_WHEEL_COUNT];
