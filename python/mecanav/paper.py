@@ -131,6 +131,9 @@ class PaperConfig:
     fig10_untuned_hz: int = 10
     #: start-up gyro bias averaging at rest (s), as the firmware does before it accepts a route
     gyro_calibration_s: float = 1.0
+    #: the master's maths in every arm: "float" (the core's float modules) or "fixed" (the
+    #: fixed-point twins the ATmega2560 firmware runs, mecanav/fixed.h)
+    arithmetic: str = "float"
     settle_margin_s: float = 3.0
 
     def single_rate(self) -> int:
@@ -181,7 +184,8 @@ def _scenario(cfg: PaperConfig, name: str, length_m: float, speed_mps: float, ac
         "route": {"goal": [length_m, 0.0, 0.0], "tolerance_m": cfg.tolerance_m},
         "speeds": {"v_max_mps": speed_mps, "a_max_mps2": accel_mps2},
         "controller": {"mode": mode, "position_hz": position_hz or cfg.position_hz,
-                       "rpm_hz": cfg.rpm_hz, "plant_hz": cfg.plant_hz, "uart_baud": cfg.uart_baud},
+                       "rpm_hz": cfg.rpm_hz, "plant_hz": cfg.plant_hz, "uart_baud": cfg.uart_baud,
+                       "arithmetic": cfg.arithmetic},
         "sensors": {"gyro_noise_scale": cfg.gyro_noise_scale, "gyro_bias_scale": cfg.gyro_bias_scale,
                     "spread_scale": cfg.spread_scale, "gyro_calibration_s": cfg.gyro_calibration_s},
     }
@@ -257,6 +261,8 @@ def _common_settings(cfg: PaperConfig) -> list:
          f"slaves, plant {cfg.plant_hz} Hz", "the SIL's defaults: the master's loop with room for the "
          "slip negation, the slaves' loop fast enough that the wheel speed settles within one "
          "position tick (the paper's Fig. 3), the plant 10x the fastest controller"),
+        ("master arithmetic", cfg.arithmetic, "float: the core's float modules; fixed: their "
+         "fixed-point twins, the maths the ATmega2560 firmware runs (mecanav/fixed.h)"),
         ("UART", f"{cfg.uart_baud} baud, 11 bit times per byte, one-tick latency",
          "a standard AVR rate at 16 MHz; the paper gives none"),
         ("gains", "the SIL's tuned defaults (docs/sil.md), the same for every experiment; each "
