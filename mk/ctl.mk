@@ -4,7 +4,8 @@
 #                     PID ratio, write $(BUILD)/ctl-cycles.txt. Part of `make bench`.
 .PHONY: ctl-cycles
 CTL_DIR   := $(BUILD)/ctl-cycles
-CTL_SRC   := core/src/pid.c core/src/posctl.c core/src/protocol.c core/src/kinematics.c core/src/mn_types.c
+CTL_SRC   := core/src/pid.c core/src/posctl.c core/src/posctl_q.c core/src/posctl_ref.c core/src/fixed.c \
+             core/src/protocol.c core/src/kinematics.c core/src/mn_types.c
 CTL_AVRCF := -std=c11 -Os -Wall -Wextra -Werror -ffunction-sections -fdata-sections -Wl,--gc-sections \
              -DF_CPU=16000000UL -Icore/include -Icore/src
 
@@ -12,7 +13,7 @@ $(CTL_DIR)/avr_cycles: tools/avr_cycles.c $(BUILD)/.debian-ok
 	@mkdir -p $(CTL_DIR)
 	gcc -std=gnu11 -O2 -Wall -Wextra -Werror $(shell pkg-config --cflags simavr) $< -o $@ $(shell pkg-config --libs simavr) -lelf
 
-$(CTL_DIR)/ctl_%.elf: bench/avr/ctl_cycles.c $(CTL_SRC) $(wildcard core/include/mecanav/*.h) $(BUILD)/.debian-ok
+$(CTL_DIR)/ctl_%.elf: bench/avr/ctl_cycles.c $(CTL_SRC) $(wildcard core/include/mecanav/*.h) $(wildcard core/src/*.h) $(BUILD)/.debian-ok
 	@mkdir -p $(CTL_DIR)
 	avr-gcc -mmcu=$* $(CTL_AVRCF) bench/avr/ctl_cycles.c $(CTL_SRC) -lm -o $@
 
@@ -24,7 +25,8 @@ ctl-cycles: $(CTL_DIR)/avr_cycles $(CTL_DIR)/ctl_atmega32.elf $(CTL_DIR)/ctl_atm
 	    atmega32.encode_status atmega32.decode_setpoint atmega32.setpoint_frame_bytes; \
 	  $(CTL_DIR)/avr_cycles $(CTL_DIR)/ctl_atmega2560.elf atmega2560 $$(res $(CTL_DIR)/ctl_atmega2560.elf) \
 	    atmega2560.posctl_step atmega2560.encode_telemetry atmega2560.decode_telemetry atmega2560.telemetry_frame_bytes \
-	    atmega2560.posctl_step_cs atmega2560.posctl_step_cs_closed_loop; \
+	    atmega2560.posctl_step_cs atmega2560.posctl_step_cs_closed_loop \
+	    atmega2560.posctlq_cruise atmega2560.posctlq_braking atmega2560.posctlq_accel; \
 	} > $(CTL_DIR)/ctl-cycles.txt; \
 	cp $(CTL_DIR)/ctl-cycles.txt $(BUILD)/ctl-cycles.txt; cat $(BUILD)/ctl-cycles.txt; \
 	awk '$$1 == "atmega32.pid_float_2motors" {f = $$2} $$1 == "atmega32.pidq_2motors" {q = $$2} \

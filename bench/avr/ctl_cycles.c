@@ -15,10 +15,11 @@
 
 #include "mecanav/pid.h"
 #include "mecanav/posctl.h"
+#include "mecanav/posctl_q.h"
 #include "mecanav/protocol.h"
 
 enum { REPS = 20 };
-volatile uint16_t mn_bench_result[8];
+volatile uint16_t mn_bench_result[10];
 volatile int16_t v_sp[2] = {1170, -470}, v_meas[2] = {1100, -440};
 volatile float v_spf[2] = {30.0f, -12.0f}, v_measf[2] = {28.5f, -11.0f};
 
@@ -147,6 +148,41 @@ int main(void)
             rp.theta_rad += 0.01f * o.chassis.omega_radps;
         }
         mn_bench_result[5] = (uint16_t)(tot / 300);
+    }
+    /* slots 6..8: the fixed-point twin (posctl_q.h) on the same closed-loop run (same config,
+     * start and goal; the robot follows the command exactly, pose in the odometry's formats):
+     * 20 steps each of the acceleration-limited start (steps 0..19: vector limit with its
+     * square root), cruise at vmax (steps 120..139) and the braking ramp below vmax (steps
+     * 205..224: the profile's square root); the plant's float arithmetic is not measured. */
+    {
+        static mn_posctlq_t q;
+        static mn_posctlq_output_t qo;
+        static mn_posctl_output_t fo;
+        const mn_posctl_config_t rcfg = {1.5f, 2.0f, 2.0f, 4.0f, 4.0f, 4.0f, 4.0f, 0.02f, 0.05f, 0.35f, 50.0f};
+        mn_posctlq_init(&q, &rcfg, &kin, 0.01f);
+        mn_pose2d_t rp = {0, 0, 0.1f};
+        const mn_pose2d_t goal = {3, 0.2f, 0};
+        mn_posctlq_set_path(&q, &rp, &goal, 1);
+        static mn_qpose_t qp;
+        uint32_t tot[3] = {0, 0, 0};
+        for (uint16_t i = 0; i < 225; ++i) {
+            mn_qpose_from_pose(&rp, &qp);
+            uint16_t t0 = TCNT1;
+            mn_posctlq_step(&q, &qp, &qo);
+            uint16_t dt = (uint16_t)(TCNT1 - t0) - ovh;
+            const uint8_t slot = i < 20 ? 0 : (i >= 120 && i < 140) ? 1 : (i >= 205) ? 2 : 3;
+            if (slot < 3) {
+                tot[slot] += dt;
+            }
+            mn_posctlq_output_to_float(&q, &qo, &fo);
+            const float c = cosf(rp.theta_rad), sn = sinf(rp.theta_rad);
+            rp.x_m += 0.01f * (c * fo.chassis.vx_mps - sn * fo.chassis.vy_mps);
+            rp.y_m += 0.01f * (sn * fo.chassis.vx_mps + c * fo.chassis.vy_mps);
+            rp.theta_rad += 0.01f * fo.chassis.omega_radps;
+        }
+        mn_bench_result[6] = (uint16_t)(tot[1] / 20); /* cruise */
+        mn_bench_result[7] = (uint16_t)(tot[2] / 20); /* braking */
+        mn_bench_result[8] = (uint16_t)(tot[0] / 20); /* acceleration-limited start */
     }
     /* slot 1: encode MASTER_TELEMETRY; slot 2: decode it byte by byte */
     static mn_proto_msg_t m;

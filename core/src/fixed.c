@@ -62,7 +62,9 @@ mn_real_t mn_q_to_real(int32_t v, uint8_t frac_bits)
 #if MN_REAL_IS_FLOAT
     uint32_t b;
     memcpy(&b, &f, sizeof b);
-    b -= (uint32_t)frac_bits << 23; /* |v| >= 1: exponent >= 127 > frac_bits, no underflow */
+    /* |v| >= 1: exponent >= 127 > frac_bits, no underflow. (<< 7 on 16 bits, then a word move:
+     * avr-gcc -Os loops a 32-bit << 23 bit by bit, ~160 cycles) */
+    b -= (uint32_t)(uint16_t)((uint16_t)frac_bits << 7) << 16;
 #else
     uint64_t b;
     memcpy(&b, &f, sizeof b);

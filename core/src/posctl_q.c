@@ -1,0 +1,654 @@
+/* posctl_q.c - fixed-point twin of the position controller (mecanav/posctl_q.h; the law is that of
+ * mecanav/posctl.h, resolutions and ranges in docs/derivations/posctl_q.md). */
+#include "mecanav/posctl_q.h"
+
+#include "mecanav/posctl_ref.h"
+#include "mn_math.h"
+
+#define Q16 MN_R(65536.0)
+#define COORD_MAX_Q16 ((int32_t)MN_POSCTLQ_COORD_MAX_M * 65536)
+#define RADPS_TO_RPM (MN_R(30.0) / MN_PI)
+#define CS_NORM_MIN_Q28 INT32_C(263066746) /* 0.98 * 2^28 */
+#define CS_NORM_MAX_Q28 INT32_C(273804165) /* 1.02 * 2^28 */
+
+/* ---- integer helpers (the step) ----------------------------------------------------------- */
+
+#if defined(__BYTE_ORDER__) && (__BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__)
+#error "posctl_q.c splits int32 words as little-endian (AVR, ARM, x86)"
+#endif
+
+/* The two 16-bit halves of a word: through a union the compiler keeps them 16-bit, so that the
+ * products below are 16 x 16 -> 32 (__mulhisi3, ~20 AVR cycles) and not 32 x 32 (__mulsi3). */
+/* forced inlining of the products: a call would save and restore 8 registers around them
+ * (~130 cycles a product instead of ~60) */
+#define PQ_INLINE inline __attribute__((always_inline))
+
+typedef union {
+    int32_t w;
+    struct {
+        uint16_t lo;
+        int16_t hi;
+    } h;
+} split32_t;
+
+/* round(a b 2^-16) for any int32 a and int16 b (a = hi 2^16 + lo): two 16 x 16 products, the
+ * low one's >> 16 a byte move. */
+static PQ_INLINE int32_t mul_s16(int32_t a, int16_t b)
+{
+    split32_t s;
+    s.w = a;
+    const int32_t ph = (int32_t)s.h.hi * b;
+    const int32_t pl = (int32_t)s.h.lo * b; /* unsigned 16 x signed 16 */
+    return ph + ((pl + INT32_C(32768)) >> 16);
+}
+
+/* a b 2^-14 rounded, b Q14 (|b| <= 2^14), for |a| < 2^29 */
+static PQ_INLINE int32_t mul_q14(int32_t a, int16_t b)
+{
+    return mul_s16(a * 4, b);
+}
+
+/* a b 2^-15 rounded, b Q15, for |a| < 2^30 */
+static PQ_INLINE int32_t mul_q15(int32_t a, int16_t b)
+{
+    return mul_s16(a * 2, b);
+}
+
+static int16_t sat16(int32_t v)
+{
+    return v > INT16_MAX ? INT16_MAX : (v < INT16_MIN ? INT16_MIN : (int16_t)v);
+}
+
+static int16_t sat14(int32_t v)
+{
+    return v > 16383 ? 16383 : (v < -16383 ? -16383 : (int16_t)v);
+}
+
+/* round(v 2^-16): the high word (a byte move on the AVR, where a 32-bit >> 14 is a 14-round loop) */
+static PQ_INLINE int16_t hi16(int32_t v)
+{
+    split32_t s;
+    s.w = v + INT32_C(32768);
+    return s.h.hi;
+}
+
+/* a b 2^-10 rounded, b Q10, for |a| < 2^25 */
+static PQ_INLINE int32_t mul_q10(int32_t a, int16_t b)
+{
+    return mul_s16(a * 64, b);
+}
+
+/* round(sqrt(n)), bitwise: 16 rounds of compare, subtract, shift */
+static uint32_t isqrt_round(uint32_t n)
+{
+    uint32_t root = 0, bit = UINT32_C(1) << 30;
+    do {
+        const uint32_t trial = root + bit;
+        root >>= 1;
+        if (n >= trial) {
+            n -= trial;
+            root += bit;
+        }
+        bit >>= 2;
+    } while (bit != 0);
+    return n > root ? root + 1 : root; /* n is now N - root^2; N > root^2 + root: nearer root + 1 */
+}
+
+static uint32_t uabs32(int32_t v)
+{
+    return v < 0 ? (uint32_t)0 - (uint32_t)v : (uint32_t)v;
+}
+
+/* sign(x) min(vmax, P(|x|)) (mecanav/posctl.h) in 2^-16 units; the square root only on the
+ * braking ramp below vmax. */
+static int32_t profile_q16(const mn_posctlq_profile_t *p, int32_t x)
+{
+    const uint32_t ax = uabs32(x);
+    int32_t v;
+    if (ax >= (uint32_t)p->cruise_q16) {
+        v = p->vmax_q16;
+    } else if (ax <= (uint32_t)p->lin_q16) {
+        /* k |x| < vmax < 8 m/s here (x < cruise), so |x| < 256 (k >= 1/32) */
+        v = mul_q10((int32_t)ax, p->k_q10);
+        if (v > p->vmax_q16) {
+            v = p->vmax_q16;
+        }
+    } else {
+        /* 2 a |x| (2^-12 x 2^-12 = 2^-24) < vmax^2 + (a / k)^2 < 240 (m/s)^2: below 2^32 */
+        const uint32_t prod = p->two_a_q12 * ((ax + 8u) >> 4);
+        const uint32_t v2 = prod > p->sq_off_q24 ? prod - p->sq_off_q24 : 0;
+        v = v2 >= p->vmax2_q24 ? p->vmax_q16 : (int32_t)(isqrt_round(v2) * 16u); /* 2^-12 -> 2^-16 */
+    }
+    return x < 0 ? -v : v;
+}
+
+/* |e| (binary angle, <= 2^31) in 2^-16 rad: |e| 2 pi 2^-16 = (|e| 2^-12) (pi 2^13) 2^-16 */
+#define PI_Q13 INT16_C(25736) /* pi 2^13 = 25735.93 */
+static int32_t bam_to_q16rad(uint32_t ae)
+{
+    return mul_s16((int32_t)((ae + 2048u) >> 12), PI_Q13);
+}
+
+/* ---- conversions at init, set_config, set_path (float) ------------------------------------ */
+
+static int32_t round_i32(mn_real_t v)
+{
+    return (int32_t)(v < 0 ? v - MN_R(0.5) : v + MN_R(0.5));
+}
+
+/* round(v) for v >= 0, saturated at INT32_MAX */
+static int32_t round_sat_i32(mn_real_t v)
+{
+    return v + MN_R(0.5) >= MN_R(2147483647.0) ? INT32_MAX : (int32_t)(v + MN_R(0.5));
+}
+
+static uint32_t round_sat_u32(mn_real_t v)
+{
+    return v + MN_R(0.5) >= MN_R(4294967295.0) ? UINT32_MAX : (uint32_t)(v + MN_R(0.5));
+}
+
+static mn_status_t profile_from(mn_real_t vmax, mn_real_t a, mn_real_t k, mn_real_t vmax_lim, mn_posctlq_profile_t *p)
+{
+    if (!(vmax <= vmax_lim) || !(a < MN_R(524288.0)) || !(k >= MN_R(0.03125)) || !(k * 1024 + MN_R(0.5) < MN_R(32768.0))) {
+        return MN_ERR_RANGE;
+    }
+    const mn_real_t va = a / k; /* where the pieces meet (posctl.c: cruise_from) */
+    if (vmax > va && !(vmax * vmax + va * va < 240)) {
+        return MN_ERR_RANGE;
+    }
+    const mn_real_t cruise = vmax <= va ? vmax / k : (vmax * vmax + va * va) / (2 * a);
+    p->vmax_q16 = round_i32(vmax * Q16);
+    p->cruise_q16 = round_sat_i32(cruise * Q16);
+    p->lin_q16 = round_sat_i32(va / k * Q16);
+    p->two_a_q12 = round_sat_u32(2 * a * MN_R(4096.0));
+    p->sq_off_q24 = round_sat_u32(va * va * MN_R(16777216.0));
+    p->vmax2_q24 = (uint32_t)round_i32(vmax * vmax * MN_R(16777216.0));
+    p->k_q10 = (int16_t)round_i32(k * 1024);
+    return MN_OK;
+}
+
+/* What the step needs from cfg and dt, without touching q. */
+typedef struct {
+    mn_posctlq_profile_t along, heading;
+    int16_t k_cross_q10;
+    int32_t cross_max_q16m, pos_tol_q16m, dv_max_q16mps, dw_max_q16radps, wheel_max_q23radps;
+    uint32_t pos_tol2_q32, heading_tol_bam, vmax2_lim_q24, dv_max2_q32;
+} cfg_q_t;
+
+/* gain: |kin->inv[.][c]| (rad/s per m/s, per rad/s) */
+static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const mn_real_t gain[3], cfg_q_t *cq)
+{
+    mn_status_t st = mn_posctl_check_config(cfg);
+    if (st != MN_OK) {
+        return st;
+    }
+    st = profile_from(cfg->vmax_mps, cfg->amax_mps2, cfg->k_pos_per_s, 4, &cq->along);
+    if (st == MN_OK) {
+        st = profile_from(cfg->omega_max_radps, cfg->alpha_max_radps2, cfg->k_heading_per_s, 8, &cq->heading);
+    }
+    if (st != MN_OK) {
+        return st;
+    }
+    const mn_real_t dv = cfg->amax_mps2 * dt_s * Q16, dw = cfg->alpha_max_radps2 * dt_s * Q16;
+    const mn_real_t kc = cfg->k_cross_per_s;
+    if (!(dv >= 1 && dv + MN_R(0.5) < MN_R(16384.0)) || !(dw >= 1 && dw < MN_R(4194304.0)) ||
+        !(kc >= MN_R(0.03125) && kc * 1024 + MN_R(0.5) < MN_R(32768.0)) ||
+        !(cfg->pos_tol_m * Q16 + MN_R(0.5) < MN_R(32768.0)) || !(cfg->heading_tol_rad < MN_PI) ||
+        !(cfg->wheel_max_radps < 200)) {
+        return MN_ERR_RANGE;
+    }
+    /* wheel speeds (2^-23 rad/s) of commands up to twice the limits stay below 2^31 */
+    if (!(2 * cfg->vmax_mps * (gain[0] + gain[1]) + 2 * cfg->omega_max_radps * gain[2] < 250)) {
+        return MN_ERR_RANGE;
+    }
+    cq->k_cross_q10 = (int16_t)round_i32(kc * 1024);
+    const mn_real_t cmax = MN_R(4096.0) / kc; /* k_cross |c| <= 4096 m/s and |c| < 2^25 (mul_q10) */
+    cq->cross_max_q16m = round_i32((cmax < MN_R(500.0) ? cmax : MN_R(500.0)) * Q16);
+    cq->pos_tol_q16m = round_i32(cfg->pos_tol_m * Q16);
+    cq->pos_tol2_q32 = (uint32_t)cq->pos_tol_q16m * (uint32_t)cq->pos_tol_q16m;
+    cq->heading_tol_bam = mn_q_bam_from_rad(cfg->heading_tol_rad);
+    const uint32_t vmax_q12 = (uint32_t)cq->along.vmax_q16 >> 4;
+    cq->vmax2_lim_q24 = cq->along.vmax2_q24 + 2 * vmax_q12 + 1; /* (vmax + 2^-12)^2 */
+    cq->dv_max_q16mps = round_i32(dv);
+    cq->dv_max2_q32 = (uint32_t)cq->dv_max_q16mps * (uint32_t)cq->dv_max_q16mps;
+    cq->dw_max_q16radps = round_i32(dw);
+    cq->wheel_max_q23radps = round_i32(cfg->wheel_max_radps * MN_R(8388608.0));
+    return MN_OK;
+}
+
+static void cfg_store(mn_posctlq_t *q, const cfg_q_t *cq)
+{
+    q->along = cq->along;
+    q->heading = cq->heading;
+    q->k_cross_q10 = cq->k_cross_q10;
+    q->cross_max_q16m = cq->cross_max_q16m;
+    q->pos_tol_q16m = cq->pos_tol_q16m;
+    q->pos_tol2_q32 = cq->pos_tol2_q32;
+    q->heading_tol_bam = cq->heading_tol_bam;
+    q->vmax2_lim_q24 = cq->vmax2_lim_q24;
+    q->dv_max_q16mps = cq->dv_max_q16mps;
+    q->dv_max2_q32 = cq->dv_max2_q32;
+    q->dw_max_q16radps = cq->dw_max_q16radps;
+    q->wheel_max_q23radps = cq->wheel_max_q23radps;
+}
+
+/* The embedded float path (set by mn_posctl_set_path / re-derived by mn_posctl_set_config) in
+ * integers. Unit vectors are rounded to Q14 and then shortened by one LSB on the larger
+ * component until |u|^2 <= 1, so that vmax along u never exceeds vmax by rounding. */
+static void path_to_q(mn_posctlq_t *q)
+{
+    const mn_posctl_t *pc = &q->pc;
+    q->start_x_q16m = round_i32(pc->start.x_m * Q16);
+    q->start_y_q16m = round_i32(pc->start.y_m * Q16);
+    for (uint8_t i = 0; i < MN_POSCTL_MAX_WAYPOINTS; ++i) {
+        q->wp_x_q16m[i] = round_i32(pc->wp[i].x_m * Q16);
+        q->wp_y_q16m[i] = round_i32(pc->wp[i].y_m * Q16);
+        q->wp_theta_bam[i] = mn_q_bam_from_rad(pc->wp[i].theta_rad);
+        int32_t ux = round_i32(pc->seg_ux[i] * MN_R(16384.0));
+        int32_t uy = round_i32(pc->seg_uy[i] * MN_R(16384.0));
+        while (ux * ux + uy * uy > (INT32_C(1) << 28)) {
+            if ((ux < 0 ? -ux : ux) >= (uy < 0 ? -uy : uy)) {
+                ux += ux < 0 ? 1 : -1;
+            } else {
+                uy += uy < 0 ? 1 : -1;
+            }
+        }
+        q->seg_ux_q14[i] = (int16_t)ux;
+        q->seg_uy_q14[i] = (int16_t)uy;
+        q->seg_len_q16m[i] = round_i32(pc->seg_len_m[i] * Q16);
+        q->to_stop_q16m[i] = round_i32(pc->to_stop_m[i] * Q16);
+    }
+}
+
+/* ---- public API --------------------------------------------------------------------------- */
+
+mn_status_t mn_posctlq_init(mn_posctlq_t *q, const mn_posctl_config_t *cfg, const mn_kinematics_t *kin,
+                            mn_real_t dt_s)
+{
+    if (q == NULL || kin == NULL || cfg == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!mn_is_finite(dt_s)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (!(dt_s > 0)) {
+        return MN_ERR_RANGE;
+    }
+    mn_status_t st = mn_posctl_check_config(cfg);
+    if (st != MN_OK) {
+        return st;
+    }
+    /* mecanum-type layout: one magnitude per column of inv; vx, vy gains < 16 (Q11), omega < 8 (Q12) */
+    if (kin->inv_shared != 7u) {
+        return MN_ERR_RANGE;
+    }
+    mn_real_t g[3];
+    int16_t gain[3];
+    for (int c = 0; c < 3; ++c) {
+        g[c] = kin->inv_abs[c];
+        const mn_real_t gq = g[c] * (c < 2 ? MN_R(2048.0) : MN_R(4096.0));
+        if (!mn_is_finite(gq) || !(gq >= 0 && gq + MN_R(0.5) < MN_R(32768.0))) {
+            return MN_ERR_RANGE;
+        }
+        gain[c] = (int16_t)round_i32(gq);
+    }
+    cfg_q_t cq;
+    st = cfg_to_q(cfg, dt_s, g, &cq);
+    if (st != MN_OK) {
+        return st;
+    }
+    st = mn_posctl_init(&q->pc, cfg, kin);
+    if (st != MN_OK) {
+        return st;
+    }
+    q->dt_s = dt_s;
+    cfg_store(q, &cq);
+    for (int c = 0; c < 3; ++c) {
+        q->inv_gain[c] = gain[c];
+        q->inv_abs[c] = g[c];
+        q->inv_neg[c] = kin->inv_neg[c];
+    }
+    path_to_q(q);
+    q->vfx_q16mps = q->vfy_q16mps = q->omega_q16radps = 0;
+    return MN_OK;
+}
+
+mn_status_t mn_posctlq_set_config(mn_posctlq_t *q, const mn_posctl_config_t *cfg)
+{
+    if (q == NULL || cfg == NULL) {
+        return MN_ERR_NULL;
+    }
+    cfg_q_t cq;
+    mn_status_t st = cfg_to_q(cfg, q->dt_s, q->inv_abs, &cq);
+    if (st != MN_OK) {
+        return st;
+    }
+    st = mn_posctl_set_config(&q->pc, cfg);
+    if (st != MN_OK) {
+        return st;
+    }
+    cfg_store(q, &cq);
+    path_to_q(q); /* stop points and to_stop follow corner_max_rad */
+    return MN_OK;
+}
+
+static int coord_ok(const mn_pose2d_t *p)
+{
+    const mn_real_t lim = (mn_real_t)MN_POSCTLQ_COORD_MAX_M;
+    return mn_fabs(p->x_m) < lim && mn_fabs(p->y_m) < lim;
+}
+
+static int pose_finite(const mn_pose2d_t *p)
+{
+    return mn_is_finite(p->x_m) && mn_is_finite(p->y_m) && mn_is_finite(p->theta_rad);
+}
+
+mn_status_t mn_posctlq_set_path(mn_posctlq_t *q, const mn_pose2d_t *current, const mn_pose2d_t *waypoints,
+                                uint8_t count)
+{
+    if (q == NULL || current == NULL || waypoints == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (count == 0 || count > MN_POSCTL_MAX_WAYPOINTS) {
+        return MN_ERR_RANGE;
+    }
+    if (!pose_finite(current)) {
+        return MN_ERR_NONFINITE;
+    }
+    for (uint8_t i = 0; i < count; ++i) {
+        if (!pose_finite(&waypoints[i])) {
+            return MN_ERR_NONFINITE;
+        }
+    }
+    if (!coord_ok(current)) {
+        return MN_ERR_RANGE;
+    }
+    mn_real_t total = 0;
+    for (uint8_t i = 0; i < count; ++i) {
+        if (!coord_ok(&waypoints[i])) {
+            return MN_ERR_RANGE;
+        }
+        const mn_pose2d_t *a = i == 0 ? current : &waypoints[i - 1];
+        const mn_real_t dx = waypoints[i].x_m - a->x_m, dy = waypoints[i].y_m - a->y_m;
+        total += mn_sqrt(dx * dx + dy * dy);
+    }
+    if (!(total <= (mn_real_t)MN_POSCTLQ_PATH_MAX_M)) {
+        return MN_ERR_RANGE;
+    }
+    const mn_status_t st = mn_posctl_set_path(&q->pc, current, waypoints, count);
+    if (st != MN_OK) {
+        return st;
+    }
+    path_to_q(q);
+    return MN_OK;
+}
+
+mn_status_t mn_posctlq_stop(mn_posctlq_t *q)
+{
+    if (q == NULL) {
+        return MN_ERR_NULL;
+    }
+    mn_posctl_stop(&q->pc);
+    q->vfx_q16mps = q->vfy_q16mps = q->omega_q16radps = 0;
+    return MN_OK;
+}
+
+typedef struct {
+    int32_t s, c, d, pt; /* along, cross, to the stop point, (p - B).t */
+    int32_t e;           /* heading error, signed binary angle */
+} seg_err_q_t;
+
+/* Errors against segment i; taken from B, so that they are exact at the waypoint whatever the
+ * rounding of the unit vector: (p - B).t = s - |AB|, d = -(p - B).t + to_stop. */
+static void segment_errors(const mn_posctlq_t *q, uint8_t i, const mn_qpose_t *p, seg_err_q_t *se)
+{
+    const int16_t ux = q->seg_ux_q14[i], uy = q->seg_uy_q14[i];
+    const int32_t rx = p->x_q16m - q->wp_x_q16m[i], ry = p->y_q16m - q->wp_y_q16m[i];
+    se->pt = mul_q14(rx, ux) + mul_q14(ry, uy);
+    se->c = mul_q14(ry, ux) - mul_q14(rx, uy);
+    se->s = q->seg_len_q16m[i] + se->pt;
+    se->d = q->to_stop_q16m[i] - se->pt;
+    const uint32_t de = q->wp_theta_bam[i] - p->theta_bam; /* wraps: [-pi, pi) as signed */
+    se->e = de <= (uint32_t)INT32_MAX ? (int32_t)de : -(int32_t)(~de) - 1;
+}
+
+mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_output_t *out)
+{
+    if (q == NULL || pose == NULL || out == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (pose->x_q16m >= COORD_MAX_Q16 || pose->x_q16m <= -COORD_MAX_Q16 || pose->y_q16m >= COORD_MAX_Q16 ||
+        pose->y_q16m <= -COORD_MAX_Q16) {
+        return MN_ERR_RANGE;
+    }
+    const int16_t ct = pose->cos_q14, st = pose->sin_q14;
+    const int32_t n2 = (int32_t)ct * ct + (int32_t)st * st;
+    if (n2 < CS_NORM_MIN_Q28 || n2 > CS_NORM_MAX_Q28) {
+        return MN_ERR_RANGE; /* not a (cos, sin) pair */
+    }
+    if (q->pc.mode == MN_POSCTL_IDLE) {
+        for (int w = 0; w < MN_WHEEL_COUNT; ++w) {
+            out->wheels.w_radps[w] = 0;
+        }
+        out->vx_q16mps = out->vy_q16mps = out->omega_q16radps = 0;
+        out->along_q16m = out->cross_q16m = out->dist_to_stop_q16m = out->heading_err_bam = 0;
+        out->target_index = q->pc.index;
+        out->mode = MN_POSCTL_IDLE;
+        out->arrived = false;
+        out->desaturated = false;
+        return MN_OK;
+    }
+
+    /* Waypoint advance on locals (nothing is stored unless the whole step succeeds). */
+    uint8_t idx = q->pc.index;
+    uint8_t mode = q->pc.mode;
+    seg_err_q_t se;
+    for (;;) {
+        segment_errors(q, idx, pose, &se);
+        if (mode != MN_POSCTL_RUNNING) {
+            break;
+        }
+        if ((q->pc.stop_mask >> idx) & 1u) {
+            const int32_t tol = q->pos_tol_q16m;
+            /* |d|, |c| <= tol < 2^15 before the squares */
+            const int reached = se.d <= tol && se.d >= -tol && se.c <= tol && se.c >= -tol &&
+                                (uint32_t)((int32_t)(int16_t)se.d * (int16_t)se.d) + (uint32_t)((int32_t)(int16_t)se.c * (int16_t)se.c) <=
+                                    q->pos_tol2_q32 &&
+                                uabs32(se.e) <= q->heading_tol_bam;
+            if (!reached) {
+                break;
+            }
+            if (idx + 1 == q->pc.count) {
+                mode = MN_POSCTL_ARRIVED; /* latched; keep holding this pose */
+                break;
+            }
+            idx++;
+        } else if (se.pt >= 0) {
+            idx++; /* pass-through waypoint (never the last one: that is a stop point) */
+        } else {
+            break;
+        }
+    }
+    if (uabs32(se.c) > (uint32_t)q->cross_max_q16m) {
+        return MN_ERR_RANGE;
+    }
+
+    /* Targets in the field frame, |v| <= vmax. */
+    const int16_t ux = q->seg_ux_q14[idx], uy = q->seg_uy_q14[idx];
+    const int32_t vt = profile_q16(&q->along, se.d);
+    const int32_t vn = -mul_q10(se.c, q->k_cross_q10);
+    int32_t tvx = mul_q14(vt, ux) - mul_q14(vn, uy);
+    int32_t tvy = mul_q14(vt, uy) + mul_q14(vn, ux);
+    const uint32_t atx = uabs32(tvx), aty = uabs32(tvy);
+    if (atx + aty > (uint32_t)q->along.vmax_q16) {
+        /* squares in 2^-24 (m/s)^2 of the components in 2^-12 m/s, halved until below 2^15 */
+        uint32_t bx = (atx + 8u) >> 4, by = (aty + 8u) >> 4;
+        uint8_t sh = 0;
+        while (bx > 32767u || by > 32767u) {
+            bx >>= 1;
+            by >>= 1;
+            sh++;
+        }
+        const uint32_t v2 = (uint32_t)(uint16_t)bx * (uint16_t)bx + (uint32_t)(uint16_t)by * (uint16_t)by;
+        if (sh != 0 || v2 > q->vmax2_lim_q24) {
+            /* f = vmax / |v| in Q14 (vmax 2^-12 < 2^15: the numerator < 2^29) */
+            const uint32_t vmax_q12 = (uint32_t)q->along.vmax_q16 >> 4;
+            uint32_t f = (vmax_q12 << 14) / (isqrt_round(v2) << sh);
+            if (f > 16384u) {
+                f = 16384u;
+            }
+            tvx = mul_q14(tvx, (int16_t)f);
+            tvy = mul_q14(tvy, (int16_t)f);
+        }
+    }
+
+    /* |dv| <= amax dt (vector), the cross-track part of the change first. */
+    int32_t dvx = tvx - q->vfx_q16mps, dvy = tvy - q->vfy_q16mps;
+    const int32_t dv_max = q->dv_max_q16mps;
+    const uint32_t adx = uabs32(dvx), ady = uabs32(dvy);
+    if (adx + ady > (uint32_t)dv_max &&
+        (adx > (uint32_t)dv_max || ady > (uint32_t)dv_max || (uint32_t)(uint16_t)adx * (uint16_t)adx + (uint32_t)(uint16_t)ady * (uint16_t)ady > q->dv_max2_q32)) {
+        int32_t dn = mul_q14(dvy, ux) - mul_q14(dvx, uy);
+        int32_t dtl = mul_q14(dvx, ux) + mul_q14(dvy, uy);
+        if (dn > dv_max) {
+            dn = dv_max;
+            dtl = 0;
+        } else if (dn < -dv_max) {
+            dn = -dv_max;
+            dtl = 0;
+        } else {
+            const int32_t budget = (int32_t)isqrt_round(q->dv_max2_q32 - (uint32_t)((int32_t)(int16_t)dn * (int16_t)dn));
+            if (dtl > budget) {
+                dtl = budget;
+            } else if (dtl < -budget) {
+                dtl = -budget;
+            }
+        }
+        /* |dtl|, |dn| <= dv_max < 2^15: 16 x 16 products */
+        const int16_t dt16 = (int16_t)dtl, dn16 = (int16_t)dn;
+        dvx = hi16(((int32_t)dt16 * ux - (int32_t)dn16 * uy) * 4); /* |.| <= dv_max 2^14 < 2^28 */
+        dvy = hi16(((int32_t)dt16 * uy + (int32_t)dn16 * ux) * 4);
+    }
+    int32_t vfx = q->vfx_q16mps + dvx, vfy = q->vfy_q16mps + dvy;
+
+    /* Heading: profile on e in 2^-16 rad, |dw| <= alpha_max dt. */
+    const uint32_t ae = uabs32(se.e);
+    const int32_t e_q16 = bam_to_q16rad(ae);
+    const int32_t tw = profile_q16(&q->heading, se.e < 0 ? -e_q16 : e_q16);
+    int32_t dw = tw - q->omega_q16radps;
+    if (dw > q->dw_max_q16radps) {
+        dw = q->dw_max_q16radps;
+    } else if (dw < -q->dw_max_q16radps) {
+        dw = -q->dw_max_q16radps;
+    }
+    int32_t w = q->omega_q16radps + dw;
+
+    /* Field -> robot frame in 2^-12 m/s (|v| < 8 m/s: 16 x 16 products), wheels in 2^-23 rad/s
+     * (one product per column: mecanum rows are +-gain), desaturation. */
+    const int16_t fx12 = sat14((vfx + 8) >> 4), fy12 = sat14((vfy + 8) >> 4);
+    const int16_t w11 = sat16((w + 16) >> 5);
+    /* |f| <= 2^14 - 1 (4 m/s): each rotated sum < 2^28.5, times 4 < 2^31; >> 16 is a word move */
+    const int16_t vx12 = hi16((int32_t)fx12 * ct * 4 + (int32_t)fy12 * st * 4);
+    const int16_t vy12 = hi16((int32_t)fy12 * ct * 4 - (int32_t)fx12 * st * 4);
+    const int32_t col[3] = {(int32_t)vx12 * q->inv_gain[0], (int32_t)vy12 * q->inv_gain[1],
+                            (int32_t)w11 * q->inv_gain[2]};
+    int32_t wh[MN_WHEEL_COUNT];
+    uint32_t peak = 0;
+    uint8_t peak_i = 0;
+    for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
+        int32_t sum = 0;
+        for (uint8_t c = 0; c < 3; ++c) {
+            sum += ((q->inv_neg[c] >> i) & 1u) ? -col[c] : col[c];
+        }
+        wh[i] = sum;
+        const uint32_t a = uabs32(sum);
+        if (a > peak) {
+            peak = a;
+            peak_i = i;
+        }
+    }
+    bool desat = false;
+    const int32_t wmax = q->wheel_max_q23radps;
+    int32_t vx = (int32_t)vx12 * 16, vy = (int32_t)vy12 * 16;
+    if (peak > (uint32_t)wmax) {
+        /* f = wmax / peak in Q15, rounded down: both halved until peak < 2^15 (ratio kept to
+         * 2^-14), the denominator + 1 so that no wheel ends above wmax */
+        uint32_t num = (uint32_t)wmax, den = peak;
+        while (den > 32767u) {
+            num >>= 1;
+            den >>= 1;
+        }
+        const int16_t f = (int16_t)((num << 15) / (den + 1u));
+        for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
+            const int32_t v = mul_q15(wh[i], f);
+            wh[i] = v > wmax ? wmax : (v < -wmax ? -wmax : v);
+        }
+        wh[peak_i] = wh[peak_i] < 0 ? -wmax : wmax;
+        vfx = mul_q15(vfx, f);
+        vfy = mul_q15(vfy, f);
+        w = mul_q15(w, f);
+        vx = mul_q15(vx, f);
+        vy = mul_q15(vy, f);
+        desat = true;
+    }
+
+    /* Success from here on. */
+    q->vfx_q16mps = vfx;
+    q->vfy_q16mps = vfy;
+    q->omega_q16radps = w;
+    q->pc.index = idx;
+    q->pc.mode = mode;
+
+    for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
+        out->wheels.w_radps[i] = mn_q_to_real(wh[i], 23);
+    }
+    out->vx_q16mps = vx;
+    out->vy_q16mps = vy;
+    out->omega_q16radps = w;
+    out->along_q16m = se.s;
+    out->cross_q16m = se.c;
+    out->dist_to_stop_q16m = se.d;
+    out->heading_err_bam = se.e;
+    out->target_index = idx;
+    out->mode = mode;
+    out->arrived = (mode == MN_POSCTL_ARRIVED);
+    out->desaturated = desat;
+    return MN_OK;
+}
+
+mn_status_t mn_posctlq_output_to_float(const mn_posctlq_t *q, const mn_posctlq_output_t *out,
+                                       mn_posctl_output_t *f)
+{
+    if (q == NULL || out == NULL || f == NULL) {
+        return MN_ERR_NULL;
+    }
+    f->chassis.vx_mps = mn_q_to_real(out->vx_q16mps, 16);
+    f->chassis.vy_mps = mn_q_to_real(out->vy_q16mps, 16);
+    f->chassis.omega_radps = mn_q_to_real(out->omega_q16radps, 16);
+    f->wheels = out->wheels;
+    for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+        f->wheel_rpm[i] = out->wheels.w_radps[i] * RADPS_TO_RPM;
+    }
+    f->along_m = mn_q_to_real(out->along_q16m, 16);
+    f->cross_m = mn_q_to_real(out->cross_q16m, 16);
+    f->dist_to_stop_m = mn_q_to_real(out->dist_to_stop_q16m, 16);
+    f->heading_err_rad = mn_q_rad_from_bam((uint32_t)out->heading_err_bam);
+    f->target_index = out->target_index;
+    f->mode = out->mode;
+    f->arrived = out->arrived;
+    f->desaturated = out->desaturated;
+    return MN_OK;
+}
+
+mn_status_t mn_posctlq_reference(const mn_posctlq_t *q, const mn_posctlq_output_t *out, mn_pose2d_t *ref)
+{
+    if (q == NULL || out == NULL || ref == NULL) {
+        return MN_ERR_NULL;
+    }
+    mn_posctl_output_t f;
+    const mn_status_t st = mn_posctlq_output_to_float(q, out, &f);
+    if (st != MN_OK) {
+        return st;
+    }
+    return mn_posctl_reference(&q->pc, &f, ref);
+}
