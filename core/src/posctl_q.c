@@ -99,34 +99,36 @@ static uint32_t uabs32(int32_t v)
     return v < 0 ? (uint32_t)0 - (uint32_t)v : (uint32_t)v;
 }
 
-/* sign(x) min(vmax, P(|x|)) (mecanav/posctl.h) in 2^-16 units; the square root only on the
- * braking ramp below vmax. */
-static int32_t profile_q16(const mn_posctlq_profile_t *p, int32_t x)
+/* sign(x) min(vmax, P(|x|)) (mecanav/posctl.h), x in 2^-16, speed in 2^-12 (|v| < 8: 16 bits);
+ * the square root only on the braking ramp below vmax. */
+static int16_t profile_q12(const mn_posctlq_profile_t *p, int32_t x)
 {
     const uint32_t ax = uabs32(x);
-    int32_t v;
+    int16_t v;
     if (ax >= (uint32_t)p->cruise_q16) {
-        v = p->vmax_q16;
+        v = p->vmax_q12;
     } else if (ax <= (uint32_t)p->lin_q16) {
-        /* k |x| < vmax < 8 m/s here (x < cruise), so |x| < 256 (k >= 1/32) */
-        v = mul_q10((int32_t)ax, p->k_q10);
-        if (v > p->vmax_q16) {
-            v = p->vmax_q16;
-        }
+        /* k |x| < vmax < 8 here (x < cruise), so |x| < 256 (k >= 1/32): x 2^-16 k 2^-10 4 2^-16 */
+        const int32_t kx = mul_s16((int32_t)ax * 4, p->k_q10);
+        v = kx > p->vmax_q12 ? p->vmax_q12 : (int16_t)kx;
     } else {
-        /* 2 a |x| (2^-12 x 2^-12 = 2^-24) < vmax^2 + (a / k)^2 < 240 (m/s)^2: below 2^32 */
+        /* 2 a |x| (2^-12 x 2^-12 = 2^-24) < vmax^2 + (a / k)^2 < 240: below 2^32 */
         const uint32_t prod = p->two_a_q12 * ((ax + 8u) >> 4);
         const uint32_t v2 = prod > p->sq_off_q24 ? prod - p->sq_off_q24 : 0;
-        v = v2 >= p->vmax2_q24 ? p->vmax_q16 : (int32_t)(isqrt_round(v2) * 16u); /* 2^-12 -> 2^-16 */
+        v = v2 >= p->vmax2_q24 ? p->vmax_q12 : (int16_t)isqrt_round(v2);
     }
-    return x < 0 ? -v : v;
+    return x < 0 ? (int16_t)-v : v;
 }
 
-/* |e| (binary angle, <= 2^31) in 2^-16 rad: |e| 2 pi 2^-16 = (|e| 2^-12) (pi 2^13) 2^-16 */
+/* |e| (binary angle, <= 2^31) in 2^-16 rad: |e| 2 pi 2^-16 = (|e| 2^-12) (pi 2^13) 2^-16; the
+ * >> 12 as a word move, << 4 and a nibble (a 32-bit >> 12 would be a 12-round loop) */
 #define PI_Q13 INT16_C(25736) /* pi 2^13 = 25735.93 */
 static int32_t bam_to_q16rad(uint32_t ae)
 {
-    return mul_s16((int32_t)((ae + 2048u) >> 12), PI_Q13);
+    split32_t s;
+    s.w = (int32_t)ae;
+    const uint32_t e20 = ((uint32_t)(uint16_t)s.h.hi << 4) | (uint8_t)((uint8_t)(s.h.lo >> 8) >> 4);
+    return mul_s16((int32_t)e20, PI_Q13);
 }
 
 /* ---- conversions at init, set_config, set_path (float) ------------------------------------ */
@@ -149,7 +151,7 @@ static uint32_t round_sat_u32(mn_real_t v)
 
 static mn_status_t profile_from(mn_real_t vmax, mn_real_t a, mn_real_t k, mn_real_t vmax_lim, mn_posctlq_profile_t *p)
 {
-    if (!(vmax <= vmax_lim) || !(a < MN_R(524288.0)) || !(k >= MN_R(0.03125)) || !(k * 1024 + MN_R(0.5) < MN_R(32768.0))) {
+    if (!(vmax <= vmax_lim && vmax * MN_R(4096.0) + MN_R(0.5) < MN_R(32768.0)) || !(a < MN_R(524288.0)) || !(k >= MN_R(0.03125)) || !(k * 1024 + MN_R(0.5) < MN_R(32768.0))) {
         return MN_ERR_RANGE;
     }
     const mn_real_t va = a / k; /* where the pieces meet (posctl.c: cruise_from) */
@@ -157,7 +159,7 @@ static mn_status_t profile_from(mn_real_t vmax, mn_real_t a, mn_real_t k, mn_rea
         return MN_ERR_RANGE;
     }
     const mn_real_t cruise = vmax <= va ? vmax / k : (vmax * vmax + va * va) / (2 * a);
-    p->vmax_q16 = round_i32(vmax * Q16);
+    p->vmax_q12 = (int16_t)round_i32(vmax * MN_R(4096.0));
     p->cruise_q16 = round_sat_i32(cruise * Q16);
     p->lin_q16 = round_sat_i32(va / k * Q16);
     p->two_a_q12 = round_sat_u32(2 * a * MN_R(4096.0));
@@ -207,7 +209,7 @@ static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const
     cq->pos_tol_q16m = round_i32(cfg->pos_tol_m * Q16);
     cq->pos_tol2_q32 = (uint32_t)cq->pos_tol_q16m * (uint32_t)cq->pos_tol_q16m;
     cq->heading_tol_bam = mn_q_bam_from_rad(cfg->heading_tol_rad);
-    const uint32_t vmax_q12 = (uint32_t)cq->along.vmax_q16 >> 4;
+    const uint32_t vmax_q12 = (uint32_t)cq->along.vmax_q12;
     cq->vmax2_lim_q24 = cq->along.vmax2_q24 + 2 * vmax_q12 + 1; /* (vmax + 2^-12)^2 */
     cq->dv_max_q16mps = round_i32(dv);
     cq->dv_max2_q32 = (uint32_t)cq->dv_max_q16mps * (uint32_t)cq->dv_max_q16mps;
@@ -306,7 +308,10 @@ mn_status_t mn_posctlq_init(mn_posctlq_t *q, const mn_posctl_config_t *cfg, cons
     for (int c = 0; c < 3; ++c) {
         q->inv_gain[c] = gain[c];
         q->inv_abs[c] = g[c];
-        q->inv_neg[c] = kin->inv_neg[c];
+    }
+    for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+        q->wheel_neg[i] = (uint8_t)(((kin->inv_neg[0] >> i) & 1u) | (((kin->inv_neg[1] >> i) & 1u) << 1) |
+                                    (((kin->inv_neg[2] >> i) & 1u) << 2));
     }
     path_to_q(q);
     q->vfx_q16mps = q->vfy_q16mps = q->omega_q16radps = 0;
@@ -473,41 +478,45 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
         return MN_ERR_RANGE;
     }
 
-    /* Targets in the field frame, |v| <= vmax. */
+    /* Targets in the field frame in 2^-12 m/s (16 bits: |v| < 8 m/s), |v| <= vmax. */
     const int16_t ux = q->seg_ux_q14[idx], uy = q->seg_uy_q14[idx];
-    const int32_t vt = profile_q16(&q->along, se.d);
-    const int32_t vn = -mul_q10(se.c, q->k_cross_q10);
-    int32_t tvx = mul_q14(vt, ux) - mul_q14(vn, uy);
-    int32_t tvy = mul_q14(vt, uy) + mul_q14(vn, ux);
-    const uint32_t atx = uabs32(tvx), aty = uabs32(tvy);
-    if (atx + aty > (uint32_t)q->along.vmax_q16) {
-        /* squares in 2^-24 (m/s)^2 of the components in 2^-12 m/s, halved until below 2^15 */
-        uint32_t bx = (atx + 8u) >> 4, by = (aty + 8u) >> 4;
-        uint8_t sh = 0;
-        while (bx > 32767u || by > 32767u) {
-            bx >>= 1;
-            by >>= 1;
-            sh++;
+    int16_t vt = profile_q12(&q->along, se.d);
+    int32_t vn32 = -mul_s16(se.c * 4, q->k_cross_q10); /* |c| <= 500 m: c 4 < 2^29 */
+    const int16_t vmax = q->along.vmax_q12;
+    bool force = false;
+    if (vn32 > 16383 || vn32 < -16383) {
+        /* far off the path: |v| > vmax for sure; scale (vt, vn) alike until vn fits (the
+         * limit below keeps only the direction) */
+        int32_t vt32 = vt;
+        while (vn32 > 16383 || vn32 < -16383) {
+            vn32 /= 2;
+            vt32 /= 2;
         }
-        const uint32_t v2 = (uint32_t)(uint16_t)bx * (uint16_t)bx + (uint32_t)(uint16_t)by * (uint16_t)by;
-        if (sh != 0 || v2 > q->vmax2_lim_q24) {
-            /* f = vmax / |v| in Q14 (vmax 2^-12 < 2^15: the numerator < 2^29) */
-            const uint32_t vmax_q12 = (uint32_t)q->along.vmax_q16 >> 4;
-            uint32_t f = (vmax_q12 << 14) / (isqrt_round(v2) << sh);
-            if (f > 16384u) {
-                f = 16384u;
-            }
-            tvx = mul_q14(tvx, (int16_t)f);
-            tvy = mul_q14(tvy, (int16_t)f);
+        vt = (int16_t)vt32;
+        force = true;
+    }
+    const int16_t vn = (int16_t)vn32;
+    /* rotated by u (|u| <= 1): |.| <= |(vt, vn)| 2^14 < 2^28.5, times 4 < 2^31 */
+    int16_t tvx = hi16(((int32_t)vt * ux - (int32_t)vn * uy) * 4);
+    int16_t tvy = hi16(((int32_t)vt * uy + (int32_t)vn * ux) * 4);
+    const uint16_t atx = (uint16_t)(tvx < 0 ? -tvx : tvx), aty = (uint16_t)(tvy < 0 ? -tvy : tvy);
+    if (force || (uint16_t)(atx + aty) > (uint16_t)vmax) {
+        const uint32_t v2 = (uint32_t)atx * atx + (uint32_t)aty * aty; /* < 2^30 */
+        if (force || v2 > q->vmax2_lim_q24) {
+            /* f = vmax / |v| in Q14 (<= 2^15 when forced: |v| >= 2 m/s there) */
+            const uint32_t f = ((uint32_t)vmax << 14) / isqrt_round(v2);
+            tvx = (int16_t)(((int32_t)tvx * (int32_t)f) >> 14);
+            tvy = (int16_t)(((int32_t)tvy * (int32_t)f) >> 14);
         }
     }
 
-    /* |dv| <= amax dt (vector), the cross-track part of the change first. */
-    int32_t dvx = tvx - q->vfx_q16mps, dvy = tvy - q->vfy_q16mps;
+    /* |dv| <= amax dt (vector), the cross-track part of the change first; command in 2^-16. */
+    int32_t dvx = (int32_t)tvx * 16 - q->vfx_q16mps, dvy = (int32_t)tvy * 16 - q->vfy_q16mps;
     const int32_t dv_max = q->dv_max_q16mps;
     const uint32_t adx = uabs32(dvx), ady = uabs32(dvy);
     if (adx + ady > (uint32_t)dv_max &&
-        (adx > (uint32_t)dv_max || ady > (uint32_t)dv_max || (uint32_t)(uint16_t)adx * (uint16_t)adx + (uint32_t)(uint16_t)ady * (uint16_t)ady > q->dv_max2_q32)) {
+        (adx > (uint32_t)dv_max || ady > (uint32_t)dv_max ||
+         (uint32_t)(uint16_t)adx * (uint16_t)adx + (uint32_t)(uint16_t)ady * (uint16_t)ady > q->dv_max2_q32)) {
         int32_t dn = mul_q14(dvy, ux) - mul_q14(dvx, uy);
         int32_t dtl = mul_q14(dvx, ux) + mul_q14(dvy, uy);
         if (dn > dv_max) {
@@ -524,7 +533,7 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
                 dtl = -budget;
             }
         }
-        /* |dtl|, |dn| <= dv_max < 2^15: 16 x 16 products */
+        /* |dtl|, |dn| <= dv_max < 2^14: 16 x 16 products */
         const int16_t dt16 = (int16_t)dtl, dn16 = (int16_t)dn;
         dvx = hi16(((int32_t)dt16 * ux - (int32_t)dn16 * uy) * 4); /* |.| <= dv_max 2^14 < 2^28 */
         dvy = hi16(((int32_t)dt16 * uy + (int32_t)dn16 * ux) * 4);
@@ -534,7 +543,7 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
     /* Heading: profile on e in 2^-16 rad, |dw| <= alpha_max dt. */
     const uint32_t ae = uabs32(se.e);
     const int32_t e_q16 = bam_to_q16rad(ae);
-    const int32_t tw = profile_q16(&q->heading, se.e < 0 ? -e_q16 : e_q16);
+    const int32_t tw = (int32_t)profile_q12(&q->heading, se.e < 0 ? -e_q16 : e_q16) * 16;
     int32_t dw = tw - q->omega_q16radps;
     if (dw > q->dw_max_q16radps) {
         dw = q->dw_max_q16radps;
@@ -556,10 +565,10 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
     uint32_t peak = 0;
     uint8_t peak_i = 0;
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
-        int32_t sum = 0;
-        for (uint8_t c = 0; c < 3; ++c) {
-            sum += ((q->inv_neg[c] >> i) & 1u) ? -col[c] : col[c];
-        }
+        const uint8_t m = q->wheel_neg[i];
+        int32_t sum = (m & 1u) ? -col[0] : col[0];
+        sum += (m & 2u) ? -col[1] : col[1];
+        sum += (m & 4u) ? -col[2] : col[2];
         wh[i] = sum;
         const uint32_t a = uabs32(sum);
         if (a > peak) {

@@ -18,7 +18,7 @@
  * carry floats; converted by mn_q_to_real: no soft-float multiply).
  *
  * Ranges (MN_ERR_RANGE beyond them, state untouched), on top of mn_posctl_check_config():
- *   init / set_config: vmax_mps <= 4, omega_max_radps <= 8; 1/32 <= k_pos, k_cross, k_heading < 32 /s;
+ *   init / set_config: vmax_mps <= 4, omega_max_radps < 8; 1/32 <= k_pos, k_cross, k_heading < 32 /s;
  *     vmax^2 + (amax / k_pos)^2 < 240 (m/s)^2 when the square-root piece is reachable
  *     (vmax > amax / k_pos), the same for omega_max, alpha_max, k_heading;
  *     2^-16 m/s <= amax dt < 0.25 m/s, 2^-16 rad/s <= alpha_max dt < 64 rad/s;
@@ -46,9 +46,9 @@
 #define MN_POSCTLQ_PATH_MAX_M 4096  /* total length of a path, m */
 
 /* One speed profile min(vmax, P(|x|; a, k)) in integers (along-track: x in 2^-16 m, speed in
- * 2^-16 m/s; heading: x in 2^-16 rad, rate in 2^-16 rad/s). */
+ * 2^-12 m/s; heading: x in 2^-16 rad, rate in 2^-12 rad/s). */
 typedef struct mn_posctlq_profile {
-    int32_t vmax_q16;    /* cap */
+    int16_t vmax_q12;    /* cap, 2^-12 */
     int32_t cruise_q16;  /* |x| from which the profile gives vmax */
     int32_t lin_q16;     /* a / k^2: end of the linear piece */
     uint32_t two_a_q12;  /* 2 a, 2^-12 */
@@ -75,7 +75,7 @@ typedef struct mn_posctlq {
     int32_t wheel_max_q23radps;     /* wheel speeds in the step: 2^-23 rad/s */
     int16_t inv_gain[3];            /* |kin->inv[.][c]|: vx, vy 2^-11, omega 2^-12 */
     mn_real_t inv_abs[3];           /* the same in float (range checks of set_config) */
-    uint8_t inv_neg[3];             /* bit i: row i has -inv_gain[c] (kin->inv_neg) */
+    uint8_t wheel_neg[MN_WHEEL_COUNT]; /* bit c: wheel i has -inv_gain[c] (from kin->inv_neg) */
     int32_t start_x_q16m;           /* A of segment 0 */
     int32_t start_y_q16m;
     int32_t wp_x_q16m[MN_POSCTL_MAX_WAYPOINTS];      /* B of segment i */

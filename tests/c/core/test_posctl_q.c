@@ -503,7 +503,7 @@ static void test_set_config_keeps_path(void **state)
     assert_int_equal(q.pc.stop_mask, 7);
     assert_int_equal(q.to_stop_q16m[0], 0);
     assert_int_equal(q.pc.count, 3);
-    assert_int_equal(q.along.vmax_q16, (int32_t)(0.8 * 65536 + 0.5));
+    assert_int_equal(q.along.vmax_q12, (int16_t)(0.8 * 4096 + 0.5));
 }
 
 int main(void)
