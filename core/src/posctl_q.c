@@ -398,6 +398,11 @@ mn_status_t mn_posctlq_stop(mn_posctlq_t *q)
     return MN_OK;
 }
 
+/* The step is split into small functions that are not inlined: on the AVR one large function
+ * with ~20 live 32-bit values spills them to a frame beyond the 64 bytes that ldd/std reach
+ * directly, which costs more than the arithmetic (measured: 780 cycles for the wheel sums). */
+#define PQ_NOINLINE __attribute__((noinline))
+
 typedef struct {
     int32_t s, c, d, pt; /* along, cross, to the stop point, (p - B).t */
     int32_t e;           /* heading error, signed binary angle */
@@ -405,83 +410,37 @@ typedef struct {
 
 /* Errors against segment i; taken from B, so that they are exact at the waypoint whatever the
  * rounding of the unit vector: (p - B).t = s - |AB|, d = -(p - B).t + to_stop. */
-static void segment_errors(const mn_posctlq_t *q, uint8_t i, const mn_qpose_t *p, seg_err_q_t *se)
+static PQ_NOINLINE void segment_errors(const mn_posctlq_t *q, uint8_t i, const mn_qpose_t *p, seg_err_q_t *se)
 {
     const int16_t ux = q->seg_ux_q14[i], uy = q->seg_uy_q14[i];
     const int32_t rx = p->x_q16m - q->wp_x_q16m[i], ry = p->y_q16m - q->wp_y_q16m[i];
-    se->pt = mul_q14(rx, ux) + mul_q14(ry, uy);
+    const int32_t pt = mul_q14(rx, ux) + mul_q14(ry, uy);
+    se->pt = pt;
     se->c = mul_q14(ry, ux) - mul_q14(rx, uy);
-    se->s = q->seg_len_q16m[i] + se->pt;
-    se->d = q->to_stop_q16m[i] - se->pt;
+    se->s = q->seg_len_q16m[i] + pt;
+    se->d = q->to_stop_q16m[i] - pt;
     const uint32_t de = q->wp_theta_bam[i] - p->theta_bam; /* wraps: [-pi, pi) as signed */
     se->e = de <= (uint32_t)INT32_MAX ? (int32_t)de : -(int32_t)(~de) - 1;
 }
 
-mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_output_t *out)
+/* Stop point i reached: within pos_tol (|d|, |c| first, then d^2 + c^2) and heading_tol. */
+static PQ_NOINLINE bool reached(const mn_posctlq_t *q, const seg_err_q_t *se)
 {
-    if (q == NULL || pose == NULL || out == NULL) {
-        return MN_ERR_NULL;
+    const int32_t tol = q->pos_tol_q16m; /* < 2^15: 16 x 16 squares */
+    if (se->d > tol || se->d < -tol || se->c > tol || se->c < -tol) {
+        return false;
     }
-    if (pose->x_q16m >= COORD_MAX_Q16 || pose->x_q16m <= -COORD_MAX_Q16 || pose->y_q16m >= COORD_MAX_Q16 ||
-        pose->y_q16m <= -COORD_MAX_Q16) {
-        return MN_ERR_RANGE;
-    }
-    const int16_t ct = pose->cos_q14, st = pose->sin_q14;
-    const int32_t n2 = (int32_t)ct * ct + (int32_t)st * st;
-    if (n2 < CS_NORM_MIN_Q28 || n2 > CS_NORM_MAX_Q28) {
-        return MN_ERR_RANGE; /* not a (cos, sin) pair */
-    }
-    if (q->pc.mode == MN_POSCTL_IDLE) {
-        for (int w = 0; w < MN_WHEEL_COUNT; ++w) {
-            out->wheels.w_radps[w] = 0;
-        }
-        out->vx_q16mps = out->vy_q16mps = out->omega_q16radps = 0;
-        out->along_q16m = out->cross_q16m = out->dist_to_stop_q16m = out->heading_err_bam = 0;
-        out->target_index = q->pc.index;
-        out->mode = MN_POSCTL_IDLE;
-        out->arrived = false;
-        out->desaturated = false;
-        return MN_OK;
-    }
+    const int16_t d = (int16_t)se->d, c = (int16_t)se->c;
+    return (uint32_t)((int32_t)d * d) + (uint32_t)((int32_t)c * c) <= q->pos_tol2_q32 &&
+           uabs32(se->e) <= q->heading_tol_bam;
+}
 
-    /* Waypoint advance on locals (nothing is stored unless the whole step succeeds). */
-    uint8_t idx = q->pc.index;
-    uint8_t mode = q->pc.mode;
-    seg_err_q_t se;
-    for (;;) {
-        segment_errors(q, idx, pose, &se);
-        if (mode != MN_POSCTL_RUNNING) {
-            break;
-        }
-        if ((q->pc.stop_mask >> idx) & 1u) {
-            const int32_t tol = q->pos_tol_q16m;
-            /* |d|, |c| <= tol < 2^15 before the squares */
-            const int reached = se.d <= tol && se.d >= -tol && se.c <= tol && se.c >= -tol &&
-                                (uint32_t)((int32_t)(int16_t)se.d * (int16_t)se.d) + (uint32_t)((int32_t)(int16_t)se.c * (int16_t)se.c) <=
-                                    q->pos_tol2_q32 &&
-                                uabs32(se.e) <= q->heading_tol_bam;
-            if (!reached) {
-                break;
-            }
-            if (idx + 1 == q->pc.count) {
-                mode = MN_POSCTL_ARRIVED; /* latched; keep holding this pose */
-                break;
-            }
-            idx++;
-        } else if (se.pt >= 0) {
-            idx++; /* pass-through waypoint (never the last one: that is a stop point) */
-        } else {
-            break;
-        }
-    }
-    if (uabs32(se.c) > (uint32_t)q->cross_max_q16m) {
-        return MN_ERR_RANGE;
-    }
-
-    /* Targets in the field frame in 2^-12 m/s (16 bits: |v| < 8 m/s), |v| <= vmax. */
-    const int16_t ux = q->seg_ux_q14[idx], uy = q->seg_uy_q14[idx];
-    int16_t vt = profile_q12(&q->along, se.d);
-    int32_t vn32 = -mul_s16(se.c * 4, q->k_cross_q10); /* |c| <= 500 m: c 4 < 2^29 */
+/* Field-frame velocity target in 2^-12 m/s (16 bits: |v| < 8 m/s), |v| <= vmax. */
+static PQ_NOINLINE void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32_t d, int32_t c,
+                                        int16_t tv[2])
+{
+    int16_t vt = profile_q12(&q->along, d);
+    int32_t vn32 = -mul_s16(c * 4, q->k_cross_q10); /* |c| <= 500 m: c 4 < 2^29 */
     const int16_t vmax = q->along.vmax_q12;
     bool force = false;
     if (vn32 > 16383 || vn32 < -16383) {
@@ -504,14 +463,21 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
         const uint32_t v2 = (uint32_t)atx * atx + (uint32_t)aty * aty; /* < 2^30 */
         if (force || v2 > q->vmax2_lim_q24) {
             /* f = vmax / |v| in Q14 (<= 2^15 when forced: |v| >= 2 m/s there) */
-            const uint32_t f = ((uint32_t)vmax << 14) / isqrt_round(v2);
+            const uint32_t f = ((uint32_t)(uint16_t)vmax << 14) / isqrt_round(v2);
             tvx = (int16_t)(((int32_t)tvx * (int32_t)f) >> 14);
             tvy = (int16_t)(((int32_t)tvy * (int32_t)f) >> 14);
         }
     }
+    tv[0] = tvx;
+    tv[1] = tvy;
+}
 
-    /* |dv| <= amax dt (vector), the cross-track part of the change first; command in 2^-16. */
-    int32_t dvx = (int32_t)tvx * 16 - q->vfx_q16mps, dvy = (int32_t)tvy * 16 - q->vfy_q16mps;
+/* New command vf (2^-16 m/s, in: the last one) towards tv (2^-12): |dv| <= amax dt as a vector,
+ * the cross-track part of the change first. */
+static PQ_NOINLINE void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int16_t tv[2],
+                                    int32_t vf[2])
+{
+    int32_t dvx = (int32_t)tv[0] * 16 - vf[0], dvy = (int32_t)tv[1] * 16 - vf[1];
     const int32_t dv_max = q->dv_max_q16mps;
     const uint32_t adx = uabs32(dvx), ady = uabs32(dvy);
     if (adx + ady > (uint32_t)dv_max &&
@@ -526,59 +492,142 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
             dn = -dv_max;
             dtl = 0;
         } else {
-            const int32_t budget = (int32_t)isqrt_round(q->dv_max2_q32 - (uint32_t)((int32_t)(int16_t)dn * (int16_t)dn));
+            const int16_t dn16 = (int16_t)dn;
+            const int32_t budget = (int32_t)isqrt_round(q->dv_max2_q32 - (uint32_t)((int32_t)dn16 * dn16));
             if (dtl > budget) {
                 dtl = budget;
             } else if (dtl < -budget) {
                 dtl = -budget;
             }
         }
-        /* |dtl|, |dn| <= dv_max < 2^14: 16 x 16 products */
+        /* |dtl|, |dn| <= dv_max < 2^14: 16 x 16 products, |.| <= dv_max 2^14 < 2^28 */
         const int16_t dt16 = (int16_t)dtl, dn16 = (int16_t)dn;
-        dvx = hi16(((int32_t)dt16 * ux - (int32_t)dn16 * uy) * 4); /* |.| <= dv_max 2^14 < 2^28 */
+        dvx = hi16(((int32_t)dt16 * ux - (int32_t)dn16 * uy) * 4);
         dvy = hi16(((int32_t)dt16 * uy + (int32_t)dn16 * ux) * 4);
     }
-    int32_t vfx = q->vfx_q16mps + dvx, vfy = q->vfy_q16mps + dvy;
+    vf[0] += dvx;
+    vf[1] += dvy;
+}
 
-    /* Heading: profile on e in 2^-16 rad, |dw| <= alpha_max dt. */
-    const uint32_t ae = uabs32(se.e);
-    const int32_t e_q16 = bam_to_q16rad(ae);
-    const int32_t tw = (int32_t)profile_q12(&q->heading, se.e < 0 ? -e_q16 : e_q16) * 16;
+/* New rate command (2^-16 rad/s): heading profile on e, |dw| <= alpha_max dt. */
+static PQ_NOINLINE int32_t rate_command(const mn_posctlq_t *q, int32_t e)
+{
+    const int32_t e_q16 = bam_to_q16rad(uabs32(e));
+    const int32_t tw = (int32_t)profile_q12(&q->heading, e < 0 ? -e_q16 : e_q16) * 16;
     int32_t dw = tw - q->omega_q16radps;
     if (dw > q->dw_max_q16radps) {
         dw = q->dw_max_q16radps;
     } else if (dw < -q->dw_max_q16radps) {
         dw = -q->dw_max_q16radps;
     }
-    int32_t w = q->omega_q16radps + dw;
+    return q->omega_q16radps + dw;
+}
 
-    /* Field -> robot frame in 2^-12 m/s (|v| < 8 m/s: 16 x 16 products), wheels in 2^-23 rad/s
-     * (one product per column: mecanum rows are +-gain), desaturation. */
-    const int16_t fx12 = sat14((vfx + 8) >> 4), fy12 = sat14((vfy + 8) >> 4);
-    const int16_t w11 = sat16((w + 16) >> 5);
-    /* |f| <= 2^14 - 1 (4 m/s): each rotated sum < 2^28.5, times 4 < 2^31; >> 16 is a word move */
-    const int16_t vx12 = hi16((int32_t)fx12 * ct * 4 + (int32_t)fy12 * st * 4);
-    const int16_t vy12 = hi16((int32_t)fy12 * ct * 4 - (int32_t)fx12 * st * 4);
-    const int32_t col[3] = {(int32_t)vx12 * q->inv_gain[0], (int32_t)vy12 * q->inv_gain[1],
-                            (int32_t)w11 * q->inv_gain[2]};
-    int32_t wh[MN_WHEEL_COUNT];
-    uint32_t peak = 0;
-    uint8_t peak_i = 0;
+/* Robot-frame command (2^-12 m/s, 2^-11 rad/s) -> wheels in 2^-23 rad/s, one product per column
+ * (mecanum rows are +-gain). Returns the index of the fastest wheel, its |speed| in *peak. */
+static PQ_NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16_t vy12, int16_t w11,
+                                      int32_t wh[MN_WHEEL_COUNT], uint32_t *peak)
+{
+    const int32_t c0 = (int32_t)vx12 * q->inv_gain[0];
+    const int32_t c1 = (int32_t)vy12 * q->inv_gain[1];
+    const int32_t c2 = (int32_t)w11 * q->inv_gain[2];
+    uint32_t pk = 0;
+    uint8_t pi = 0;
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
         const uint8_t m = q->wheel_neg[i];
-        int32_t sum = (m & 1u) ? -col[0] : col[0];
-        sum += (m & 2u) ? -col[1] : col[1];
-        sum += (m & 4u) ? -col[2] : col[2];
+        int32_t sum = (m & 1u) ? -c0 : c0;
+        sum += (m & 2u) ? -c1 : c1;
+        sum += (m & 4u) ? -c2 : c2;
         wh[i] = sum;
         const uint32_t a = uabs32(sum);
-        if (a > peak) {
-            peak = a;
-            peak_i = i;
+        if (a > pk) {
+            pk = a;
+            pi = i;
         }
     }
+    *peak = pk;
+    return pi;
+}
+
+/* The output of the idle controller. */
+static PQ_NOINLINE void idle_output(const mn_posctlq_t *q, mn_posctlq_output_t *out)
+{
+    for (int w = 0; w < MN_WHEEL_COUNT; ++w) {
+        out->wheels.w_radps[w] = 0;
+    }
+    out->vx_q16mps = out->vy_q16mps = out->omega_q16radps = 0;
+    out->along_q16m = out->cross_q16m = out->dist_to_stop_q16m = out->heading_err_bam = 0;
+    out->target_index = q->pc.index;
+    out->mode = MN_POSCTL_IDLE;
+    out->arrived = false;
+    out->desaturated = false;
+}
+
+mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_output_t *out)
+{
+    if (q == NULL || pose == NULL || out == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (pose->x_q16m >= COORD_MAX_Q16 || pose->x_q16m <= -COORD_MAX_Q16 || pose->y_q16m >= COORD_MAX_Q16 ||
+        pose->y_q16m <= -COORD_MAX_Q16) {
+        return MN_ERR_RANGE;
+    }
+    const int16_t ct = pose->cos_q14, st = pose->sin_q14;
+    const int32_t n2 = (int32_t)ct * ct + (int32_t)st * st;
+    if (n2 < CS_NORM_MIN_Q28 || n2 > CS_NORM_MAX_Q28) {
+        return MN_ERR_RANGE; /* not a (cos, sin) pair */
+    }
+    if (q->pc.mode == MN_POSCTL_IDLE) {
+        idle_output(q, out);
+        return MN_OK;
+    }
+
+    /* Waypoint advance on locals (nothing is stored unless the whole step succeeds). */
+    uint8_t idx = q->pc.index;
+    uint8_t mode = q->pc.mode;
+    seg_err_q_t se;
+    for (;;) {
+        segment_errors(q, idx, pose, &se);
+        if (mode != MN_POSCTL_RUNNING) {
+            break;
+        }
+        if ((q->pc.stop_mask >> idx) & 1u) {
+            if (!reached(q, &se)) {
+                break;
+            }
+            if (idx + 1 == q->pc.count) {
+                mode = MN_POSCTL_ARRIVED; /* latched; keep holding this pose */
+                break;
+            }
+            idx++;
+        } else if (se.pt >= 0) {
+            idx++; /* pass-through waypoint (never the last one: that is a stop point) */
+        } else {
+            break;
+        }
+    }
+    if (uabs32(se.c) > (uint32_t)q->cross_max_q16m) {
+        return MN_ERR_RANGE;
+    }
+
+    const int16_t ux = q->seg_ux_q14[idx], uy = q->seg_uy_q14[idx];
+    int16_t tv[2];
+    velocity_target(q, ux, uy, se.d, se.c, tv);
+    int32_t vf[2] = {q->vfx_q16mps, q->vfy_q16mps};
+    accel_limit(q, ux, uy, tv, vf);
+    int32_t w = rate_command(q, se.e);
+
+    /* Field -> robot frame in 2^-12 m/s: |f| <= 2^14 - 1 (4 m/s), each rotated sum < 2^28.5,
+     * times 4 < 2^31; >> 16 is a word move. */
+    const int16_t fx12 = sat14((vf[0] + 8) >> 4), fy12 = sat14((vf[1] + 8) >> 4);
+    const int16_t vx12 = hi16((int32_t)fx12 * ct * 4 + (int32_t)fy12 * st * 4);
+    const int16_t vy12 = hi16((int32_t)fy12 * ct * 4 - (int32_t)fx12 * st * 4);
+    int32_t wh[MN_WHEEL_COUNT];
+    uint32_t peak;
+    const uint8_t peak_i = wheels_q23(q, vx12, vy12, sat16((w + 16) >> 5), wh, &peak);
+    int32_t vx = (int32_t)vx12 * 16, vy = (int32_t)vy12 * 16;
     bool desat = false;
     const int32_t wmax = q->wheel_max_q23radps;
-    int32_t vx = (int32_t)vx12 * 16, vy = (int32_t)vy12 * 16;
     if (peak > (uint32_t)wmax) {
         /* f = wmax / peak in Q15, rounded down: both halved until peak < 2^15 (ratio kept to
          * 2^-14), the denominator + 1 so that no wheel ends above wmax */
@@ -593,8 +642,8 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
             wh[i] = v > wmax ? wmax : (v < -wmax ? -wmax : v);
         }
         wh[peak_i] = wh[peak_i] < 0 ? -wmax : wmax;
-        vfx = mul_q15(vfx, f);
-        vfy = mul_q15(vfy, f);
+        vf[0] = mul_q15(vf[0], f);
+        vf[1] = mul_q15(vf[1], f);
         w = mul_q15(w, f);
         vx = mul_q15(vx, f);
         vy = mul_q15(vy, f);
@@ -602,8 +651,8 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
     }
 
     /* Success from here on. */
-    q->vfx_q16mps = vfx;
-    q->vfy_q16mps = vfy;
+    q->vfx_q16mps = vf[0];
+    q->vfy_q16mps = vf[1];
     q->omega_q16radps = w;
     q->pc.index = idx;
     q->pc.mode = mode;
