@@ -559,8 +559,13 @@ static PQ_NOINLINE void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t u
             dn = -dv_max;
             dtl = 0;
         } else {
+            /* budget = round(sqrt(dv_max^2 - dn^2)); it is dv_max itself while dn^2 < dv_max
+             * (floor root dv_max - 1, remainder 2 dv_max - 1 - dn^2 > dv_max - 1), as on a
+             * straight segment: the root only for a real cross-track change */
             const int16_t dn16 = (int16_t)dn;
-            const int32_t budget = (int32_t)isqrt_round(q->dv_max2_q32 - (uint32_t)mul_ss(dn16, dn16));
+            const uint32_t dn2 = (uint32_t)mul_ss(dn16, dn16);
+            const int32_t budget =
+                dn2 < (uint32_t)dv_max ? dv_max : (int32_t)isqrt_round(q->dv_max2_q32 - dn2);
             if (dtl > budget) {
                 dtl = budget;
             } else if (dtl < -budget) {
