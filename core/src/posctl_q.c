@@ -326,6 +326,7 @@ static void path_to_q(mn_posctlq_t *q)
         q->seg_uy_q14[i] = (int16_t)uy;
         q->seg_len_q16m[i] = round_i32(pc->seg_len_m[i] * Q16);
         q->to_stop_q16m[i] = round_i32(pc->to_stop_m[i] * Q16);
+        q->is_stop[i] = (uint8_t)((pc->stop_mask >> i) & 1u);
     }
 }
 
@@ -377,8 +378,10 @@ mn_status_t mn_posctlq_init(mn_posctlq_t *q, const mn_posctl_config_t *cfg, cons
         q->inv_abs[c] = g[c];
     }
     for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-        q->wheel_neg[i] = (uint8_t)(((kin->inv_neg[0] >> i) & 1u) | (((kin->inv_neg[1] >> i) & 1u) << 1) |
-                                    (((kin->inv_neg[2] >> i) & 1u) << 2));
+        /* wheel i = s0 g0 vx + s1 g1 vy + s2 g2 w = s0 (g0 vx + s0 s1 g1 vy) + s2 g2 w */
+        const unsigned s0 = (kin->inv_neg[0] >> i) & 1u, s1 = (kin->inv_neg[1] >> i) & 1u;
+        const unsigned s2 = (kin->inv_neg[2] >> i) & 1u;
+        q->wheel_sel[i] = (uint8_t)(s0 | ((s0 ^ s1) << 1) | (s2 << 2));
     }
     path_to_q(q);
     q->vfx_q16mps = q->vfy_q16mps = q->omega_q16radps = 0;
@@ -603,13 +606,16 @@ static PQ_NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16
     const int32_t c0 = mul_ss(vx12, q->inv_gain[0]);
     const int32_t c1 = mul_ss(vy12, q->inv_gain[1]);
     const int32_t c2 = mul_ss(w11, q->inv_gain[2]);
+    const int32_t pp = c0 + c1, pm = c0 - c1; /* +-vx +-vy is one of +-pp, +-pm */
     uint32_t pk = 0;
     uint8_t pi = 0;
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
-        const uint8_t m = q->wheel_neg[i];
-        int32_t sum = (m & 1u) ? -c0 : c0;
-        sum += (m & 2u) ? -c1 : c1;
-        sum += (m & 4u) ? -c2 : c2;
+        const uint8_t f = q->wheel_sel[i];
+        int32_t sum = (f & 2u) ? pm : pp;
+        if (f & 1u) {
+            sum = -sum;
+        }
+        sum = (f & 4u) ? sum - c2 : sum + c2;
         wh[i] = sum;
         const uint32_t a = uabs32(sum);
         if (a > pk) {
@@ -663,7 +669,7 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
         if (mode != MN_POSCTL_RUNNING) {
             break;
         }
-        if ((q->pc.stop_mask >> idx) & 1u) {
+        if (q->is_stop[idx]) {
             if (!reached(q, &se)) {
                 break;
             }

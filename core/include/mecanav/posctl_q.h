@@ -75,7 +75,8 @@ typedef struct mn_posctlq {
     int32_t wheel_max_q23radps;     /* wheel speeds in the step: 2^-23 rad/s */
     int16_t inv_gain[3];            /* |kin->inv[.][c]|: vx, vy 2^-11, omega 2^-12 */
     mn_real_t inv_abs[3];           /* the same in float (range checks of set_config) */
-    uint8_t wheel_neg[MN_WHEEL_COUNT]; /* bit c: wheel i has -inv_gain[c] (from kin->inv_neg) */
+    uint8_t wheel_sel[MN_WHEEL_COUNT]; /* wheel i = (bit 0 ? -1 : 1) (bit 1 ? vx - vy : vx + vy) +-(bit 2) w,
+                                          with the columns' gains (from kin->inv_neg) */
     int32_t start_x_q16m;           /* A of segment 0 */
     int32_t start_y_q16m;
     int32_t wp_x_q16m[MN_POSCTL_MAX_WAYPOINTS];      /* B of segment i */
@@ -85,6 +86,7 @@ typedef struct mn_posctlq {
     int16_t seg_uy_q14[MN_POSCTL_MAX_WAYPOINTS];
     int32_t seg_len_q16m[MN_POSCTL_MAX_WAYPOINTS];
     int32_t to_stop_q16m[MN_POSCTL_MAX_WAYPOINTS];   /* path length from wp[i] to the next stop */
+    uint8_t is_stop[MN_POSCTL_MAX_WAYPOINTS];       /* bit i of pc.stop_mask */
     int32_t vfx_q16mps;             /* last velocity command, field frame */
     int32_t vfy_q16mps;
     int32_t omega_q16radps;         /* last rate command */
