@@ -166,6 +166,15 @@ static uint32_t uabs32(int32_t v)
     return v < 0 ? (uint32_t)0 - (uint32_t)v : (uint32_t)v;
 }
 
+/* min(vmax, sqrt(2 a x - (a / k)^2)) for lin < x < cruise (2^-16), in 2^-12 */
+static int16_t profile_root_q12(const mn_posctlq_profile_t *p, uint32_t ax)
+{
+    /* 2 a |x| (2^-12 x 2^-12 = 2^-24) < vmax^2 + (a / k)^2 < 240: below 2^32 */
+    const uint32_t prod = p->two_a_q12 * ((ax + 8u) >> 4);
+    const uint32_t v2 = prod > p->sq_off_q24 ? prod - p->sq_off_q24 : 0;
+    return v2 >= p->vmax2_q24 ? p->vmax_q12 : (int16_t)isqrt_round(v2);
+}
+
 /* sign(x) min(vmax, P(|x|)) (mecanav/posctl.h), x in 2^-16, speed in 2^-12 (|v| < 8: 16 bits);
  * the square root only on the braking ramp below vmax. */
 static int16_t profile_q12(const mn_posctlq_profile_t *p, int32_t x)
@@ -179,10 +188,7 @@ static int16_t profile_q12(const mn_posctlq_profile_t *p, int32_t x)
         const int32_t kx = mul_s16((int32_t)ax * 4, p->k_q10);
         v = kx > p->vmax_q12 ? p->vmax_q12 : (int16_t)kx;
     } else {
-        /* 2 a |x| (2^-12 x 2^-12 = 2^-24) < vmax^2 + (a / k)^2 < 240: below 2^32 */
-        const uint32_t prod = p->two_a_q12 * ((ax + 8u) >> 4);
-        const uint32_t v2 = prod > p->sq_off_q24 ? prod - p->sq_off_q24 : 0;
-        v = v2 >= p->vmax2_q24 ? p->vmax_q12 : (int16_t)isqrt_round(v2);
+        v = profile_root_q12(p, ax);
     }
     return x < 0 ? (int16_t)-v : v;
 }
@@ -242,6 +248,8 @@ typedef struct {
     int16_t k_cross_q10;
     int32_t cross_max_q16m, pos_tol_q16m, dv_max_q16mps, dw_max_q16radps, wheel_max_q23radps;
     uint32_t pos_tol2_q32, heading_tol_bam, vmax2_lim_q24, dv_max2_q32;
+    uint32_t head_cruise_bam, head_lin_bam;
+    int16_t k_heading_bam;
 } cfg_q_t;
 
 /* gain: |kin->inv[.][c]| (rad/s per m/s, per rad/s) */
@@ -271,6 +279,16 @@ static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const
         return MN_ERR_RANGE;
     }
     cq->k_cross_q10 = (int16_t)round_i32(kc * 1024);
+    /* heading profile thresholds in binary angle (beyond pi: never reached), gain k 2 pi 2^6 */
+    {
+        const mn_real_t kh = cfg->k_heading_per_s, a = cfg->alpha_max_radps2, om = cfg->omega_max_radps;
+        const mn_real_t wa = a / kh;
+        const mn_real_t cruise = om <= wa ? om / kh : (om * om + wa * wa) / (2 * a);
+        const mn_real_t per_rad = MN_R(4294967296.0) / (2 * MN_PI);
+        cq->head_cruise_bam = round_sat_u32(cruise * per_rad);
+        cq->head_lin_bam = round_sat_u32(wa / kh * per_rad);
+        cq->k_heading_bam = (int16_t)round_i32(kh * 2 * MN_PI * 64); /* k < 32: < 12868 */
+    }
     const mn_real_t cmax = MN_R(4096.0) / kc; /* k_cross |c| <= 4096 m/s and |c| < 2^25 (mul_q10) */
     cq->cross_max_q16m = round_i32((cmax < MN_R(500.0) ? cmax : MN_R(500.0)) * Q16);
     cq->pos_tol_q16m = round_i32(cfg->pos_tol_m * Q16);
@@ -294,6 +312,9 @@ static void cfg_store(mn_posctlq_t *q, const cfg_q_t *cq)
     q->pos_tol_q16m = cq->pos_tol_q16m;
     q->pos_tol2_q32 = cq->pos_tol2_q32;
     q->heading_tol_bam = cq->heading_tol_bam;
+    q->head_cruise_bam = cq->head_cruise_bam;
+    q->head_lin_bam = cq->head_lin_bam;
+    q->k_heading_bam = cq->k_heading_bam;
     q->vmax2_lim_q24 = cq->vmax2_lim_q24;
     q->dv_max_q16mps = cq->dv_max_q16mps;
     q->dv_max2_q32 = cq->dv_max2_q32;
@@ -584,11 +605,24 @@ static PQ_NOINLINE void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t u
     vf[1] += dvy;
 }
 
-/* New rate command (2^-16 rad/s): heading profile on e, |dw| <= alpha_max dt. */
+/* New rate command (2^-16 rad/s): heading profile on e, |dw| <= alpha_max dt. The cruise and
+ * linear pieces are taken on the binary angle itself (thresholds and gain converted at
+ * set_config): |e| >> 10 (2^22 per turn) times k 2 pi 2^6 2^-16 is k |e| in 2^-12 rad/s; only
+ * the square-root piece converts e to 2^-16 rad. */
 static PQ_NOINLINE int32_t rate_command(const mn_posctlq_t *q, int32_t e)
 {
-    const int32_t e_q16 = bam_to_q16rad(uabs32(e));
-    const int32_t tw = (int32_t)profile_q12(&q->heading, e < 0 ? -e_q16 : e_q16) * 16;
+    const uint32_t ae = uabs32(e);
+    const mn_posctlq_profile_t *p = &q->heading;
+    int16_t v;
+    if (ae >= q->head_cruise_bam) {
+        v = p->vmax_q12;
+    } else if (ae <= q->head_lin_bam) {
+        const int32_t kx = mul_s16((int32_t)(ae >> 10), q->k_heading_bam);
+        v = kx > p->vmax_q12 ? p->vmax_q12 : (int16_t)kx;
+    } else {
+        v = profile_root_q12(p, (uint32_t)bam_to_q16rad(ae));
+    }
+    const int32_t tw = (int32_t)(e < 0 ? (int16_t)-v : v) * 16;
     int32_t dw = tw - q->omega_q16radps;
     if (dw > q->dw_max_q16radps) {
         dw = q->dw_max_q16radps;

@@ -64,6 +64,9 @@ typedef struct mn_posctlq {
     mn_posctlq_profile_t along;     /* along-track profile */
     mn_posctlq_profile_t heading;   /* heading profile */
     int16_t k_cross_q10;
+    uint32_t head_cruise_bam;       /* heading profile's cruise and linear thresholds, binary angle */
+    uint32_t head_lin_bam;
+    int16_t k_heading_bam;          /* k_heading 2 pi 2^6: (|e| >> 10) k 2^-16 = k |e| in 2^-12 rad/s */
     int32_t cross_max_q16m;         /* |c| beyond which the step refuses */
     int32_t pos_tol_q16m;
     uint32_t pos_tol2_q32;          /* pos_tol^2, 2^-32 m^2 */

@@ -329,6 +329,38 @@ static void test_profile_formula(void **state)
     }
 }
 
+/* The heading profile the same way: rate command min(omega_max, P(|e|; alpha_max, k_heading))
+ * for a robot turning on the spot at heading error e, converged. Tolerance: 2^-12 rad/s of the
+ * output, the gain k 2 pi 2^6 rounded (relative 3e-4, 6e-4 rad/s at 2 rad/s), |e| in 2^-22 turn
+ * on the linear piece and 2^-12 rad on the square-root one (slope <= k: 1e-3 rad/s): 2e-3. */
+static void test_heading_profile_formula(void **state)
+{
+    (void)state;
+    const mn_posctl_config_t c = base_cfg();
+    const double a = c.alpha_max_radps2, k = c.k_heading_per_s, wmax = c.omega_max_radps;
+    const double errs[] = {0.02, 0.1, 0.25, 0.3, 0.6, 0.8, 1.5, 3.0, -0.05, -0.4, -2.0};
+    static mn_posctlq_t q;
+    for (size_t j = 0; j < sizeof errs / sizeof errs[0]; ++j) {
+        const double e = errs[j];
+        assert_int_equal(mn_posctlq_init(&q, &c, &kin, DT), MN_OK);
+        const mn_pose2d_t start = {1, 1, 0}, goal = {1, 1, e};
+        assert_int_equal(mn_posctlq_set_path(&q, &start, &goal, 1), MN_OK);
+        mn_qpose_t qp;
+        to_q(&start, &qp);
+        mn_posctlq_output_t o;
+        for (int s = 0; s < 400; ++s) {
+            assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
+        }
+        const double ae = fabs(e);
+        double P = ae <= a / (k * k) ? k * ae : sqrt(2 * a * ae - (a / k) * (a / k));
+        const double w = fmin(wmax, P) * (e < 0 ? -1 : 1);
+        mn_posctl_output_t f;
+        assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
+        assert_true(fabs(f.chassis.omega_radps - w) <= 2e-3);
+        assert_true(fabs(f.heading_err_rad - e) <= 1e-6);
+    }
+}
+
 /* |dv| per step of the stored field-frame command <= amax dt + 2 x 2^-16 (amax dt rounded to
  * 2^-16, the budget's rounded square root), |dw| <= alpha_max dt + 2^-16, |v| <= vmax + 2^-11,
  * on an acceleration-limited start, a corner and a cross-track correction. */
@@ -516,6 +548,7 @@ int main(void)
         cmocka_unit_test(test_diff_desaturation),
         cmocka_unit_test(test_diff_late_robot),
         cmocka_unit_test(test_profile_formula),
+        cmocka_unit_test(test_heading_profile_formula),
         cmocka_unit_test(test_limits),
         cmocka_unit_test(test_stop_zero_output),
         cmocka_unit_test(test_bad_input_untouched),
