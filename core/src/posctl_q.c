@@ -489,9 +489,11 @@ mn_status_t mn_posctlq_stop(mn_posctlq_t *q)
     return MN_OK;
 }
 
-/* The step is split into small functions that are not inlined: on the AVR one large function
- * with ~20 live 32-bit values spills them to a frame beyond the 64 bytes that ldd/std reach
- * directly, which costs more than the arithmetic (measured: 780 cycles for the wheel sums). */
+/* The step is split into small functions. Segment errors and wheels are kept out of line
+ * (PQ_NOINLINE): inlined, the one large function has ~20 live 32-bit values and spills them to a
+ * frame beyond the 64 bytes that ldd/std reach directly (measured: +240 and +120 cycles); the
+ * others are inlined by the compiler (measured: -340 cycles against calling each, whose
+ * prologue and epilogue save and restore up to 18 registers). */
 #define PQ_NOINLINE __attribute__((noinline))
 
 typedef struct {
@@ -515,7 +517,7 @@ static PQ_NOINLINE void segment_errors(const mn_posctlq_t *q, uint8_t i, const m
 }
 
 /* Stop point i reached: within pos_tol (|d|, |c| first, then d^2 + c^2) and heading_tol. */
-static PQ_NOINLINE bool reached(const mn_posctlq_t *q, const seg_err_q_t *se)
+static bool reached(const mn_posctlq_t *q, const seg_err_q_t *se)
 {
     const int32_t tol = q->pos_tol_q16m; /* < 2^15: 16 x 16 squares */
     if (se->d > tol || se->d < -tol || se->c > tol || se->c < -tol) {
@@ -527,7 +529,7 @@ static PQ_NOINLINE bool reached(const mn_posctlq_t *q, const seg_err_q_t *se)
 }
 
 /* Field-frame velocity target in 2^-12 m/s (16 bits: |v| < 8 m/s), |v| <= vmax. */
-static PQ_NOINLINE void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32_t d, int32_t c,
+static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32_t d, int32_t c,
                                         int16_t tv[2])
 {
     int16_t vt = profile_q12(&q->along, d);
@@ -565,7 +567,7 @@ static PQ_NOINLINE void velocity_target(const mn_posctlq_t *q, int16_t ux, int16
 
 /* New command vf (2^-16 m/s, in: the last one) towards tv (2^-12): |dv| <= amax dt as a vector,
  * the cross-track part of the change first. */
-static PQ_NOINLINE void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int16_t tv[2],
+static void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int16_t tv[2],
                                     int32_t vf[2])
 {
     int32_t dvx = (int32_t)tv[0] * 16 - vf[0], dvy = (int32_t)tv[1] * 16 - vf[1];
@@ -609,7 +611,7 @@ static PQ_NOINLINE void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t u
  * linear pieces are taken on the binary angle itself (thresholds and gain converted at
  * set_config): |e| >> 10 (2^22 per turn) times k 2 pi 2^6 2^-16 is k |e| in 2^-12 rad/s; only
  * the square-root piece converts e to 2^-16 rad. */
-static PQ_NOINLINE int32_t rate_command(const mn_posctlq_t *q, int32_t e)
+static int32_t rate_command(const mn_posctlq_t *q, int32_t e)
 {
     const uint32_t ae = uabs32(e);
     const mn_posctlq_profile_t *p = &q->heading;
