@@ -247,7 +247,9 @@ typedef struct {
     mn_posctlq_profile_t along, heading;
     int16_t k_cross_q10;
     int32_t cross_max_q16m, pos_tol_q16m, dv_max_q16mps, dw_max_q16radps, wheel_max_q23radps;
-    uint32_t pos_tol2_q32, heading_tol_bam, vmax2_lim_q24, dv_max2_q32;
+    uint32_t pos_tol2_q32, heading_tol_bam, vmax2_lim_q24, dv_max2_q32, vclamp_v2max_q24;
+    uint16_t vclamp_inv;
+    uint8_t vclamp_shift;
     uint32_t head_cruise_bam, head_lin_bam;
     int16_t k_heading_bam;
 } cfg_q_t;
@@ -296,6 +298,17 @@ static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const
     cq->heading_tol_bam = mn_q_bam_from_rad(cfg->heading_tol_rad);
     const uint32_t vmax_q12 = (uint32_t)cq->along.vmax_q12;
     cq->vmax2_lim_q24 = cq->along.vmax2_q24 + 2 * vmax_q12 + 1; /* (vmax + 2^-12)^2 */
+    {
+        const uint32_t v2 = cq->along.vmax2_q24;
+        uint8_t t = 0;
+        while ((v2 >> t) >= (UINT32_C(1) << 15)) {
+            t++;
+        }
+        const uint32_t vs = v2 >> t;
+        cq->vclamp_shift = vs >= (UINT32_C(1) << 14) ? t : 0xFFu; /* vmax < 0.011 m/s: exact path */
+        cq->vclamp_inv = cq->vclamp_shift != 0xFFu ? (uint16_t)(((UINT32_C(1) << 28) + vs - 1u) / vs) : 0u;
+        cq->vclamp_v2max_q24 = v2 + v2 / 4u;
+    }
     cq->dv_max_q16mps = round_i32(dv);
     cq->dv_max2_q32 = (uint32_t)cq->dv_max_q16mps * (uint32_t)cq->dv_max_q16mps;
     cq->dw_max_q16radps = round_i32(dw);
@@ -316,6 +329,9 @@ static void cfg_store(mn_posctlq_t *q, const cfg_q_t *cq)
     q->head_lin_bam = cq->head_lin_bam;
     q->k_heading_bam = cq->k_heading_bam;
     q->vmax2_lim_q24 = cq->vmax2_lim_q24;
+    q->vclamp_v2max_q24 = cq->vclamp_v2max_q24;
+    q->vclamp_inv = cq->vclamp_inv;
+    q->vclamp_shift = cq->vclamp_shift;
     q->dv_max_q16mps = cq->dv_max_q16mps;
     q->dv_max2_q32 = cq->dv_max2_q32;
     q->dw_max_q16radps = cq->dw_max_q16radps;
@@ -556,7 +572,25 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
         const uint32_t v2 = (uint32_t)mul_ss((int16_t)atx, (int16_t)atx) + (uint32_t)mul_ss((int16_t)aty, (int16_t)aty);
         if (force || v2 > q->vmax2_lim_q24) {
             /* f = vmax / |v| in Q14 (<= 2^15 when forced: |v| >= 2 m/s there) */
-            const uint32_t f = ((uint32_t)(uint16_t)vmax << 14) / isqrt_round(v2);
+            uint32_t f;
+            if (!force && q->vclamp_shift != 0xFFu && v2 <= q->vclamp_v2max_q24) {
+                /* just over vmax (cruise with a cross-track correction): f = 1 / sqrt(y),
+                 * y = v^2 / vmax^2 in [1, 1.25] (Q14, rounded down by at most 2^-14), by two
+                 * Newton steps from f = 1. Every Newton iterate of 1/sqrt after the first lies
+                 * at or below the root, so |v| ends at or below vmax; relative error after two
+                 * steps <= 1.5 (1.5 e^2)^2, e = sqrt(y) - 1 <= 0.118: 7e-4 (no division, no
+                 * square root: ~250 cycles on the AVR against ~1,000) */
+                const uint16_t y = (uint16_t)(((uint32_t)(uint16_t)(v2 >> q->vclamp_shift) * q->vclamp_inv) >> 14);
+                uint16_t g = 16384u;
+                for (uint8_t it = 0; it < 2; ++it) {
+                    const uint16_t gg = (uint16_t)(((uint32_t)g * g) >> 14);
+                    const uint16_t t = (uint16_t)(((uint32_t)gg * y) >> 14);
+                    g = (uint16_t)(((uint32_t)g * (uint16_t)(49152u - t)) >> 15);
+                }
+                f = g;
+            } else {
+                f = ((uint32_t)(uint16_t)vmax << 14) / isqrt_round(v2);
+            }
             tvx = (int16_t)(((int32_t)tvx * (int32_t)f) >> 14);
             tvy = (int16_t)(((int32_t)tvy * (int32_t)f) >> 14);
         }

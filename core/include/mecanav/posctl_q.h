@@ -72,6 +72,9 @@ typedef struct mn_posctlq {
     uint32_t pos_tol2_q32;          /* pos_tol^2, 2^-32 m^2 */
     uint32_t heading_tol_bam;
     uint32_t vmax2_lim_q24;         /* vmax^2 + one 2^-12 m/s quantum of |v|, 2^-24 (m/s)^2 */
+    uint32_t vclamp_v2max_q24;      /* 1.25 vmax^2: up to here |v| is clamped by Newton steps */
+    uint16_t vclamp_inv;            /* ceil(2^28 / (vmax^2 >> vclamp_shift)) */
+    uint8_t vclamp_shift;           /* vmax^2 (2^-24) >> this is in [2^14, 2^15); 0xFF: no Newton */
     int32_t dv_max_q16mps;          /* amax dt */
     uint32_t dv_max2_q32;           /* (amax dt)^2 */
     int32_t dw_max_q16radps;        /* alpha_max dt */
