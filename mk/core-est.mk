@@ -17,10 +17,11 @@ slip-accuracy: native
 BENCH_TARGETS += bench-odometry
 
 # odom-cycles: AVR (ATmega2560, -Os) cycles per odometry update in each mode and per calibration
-# sample, measured in simavr (bench/avr/odom_cycles.c; runner tools/avr_cycles.c).
+# sample, measured in simavr (bench/avr/odom_cycles.c; runner tools/avr_cycles.c); odomq_*: the
+# fixed-point twin (odometry_q.h), slip-id split into quiet and slipping updates.
 .PHONY: odom-cycles
 ODOM_CYC_DIR := $(BUILD)/odom-cycles
-ODOM_CYC_SRC := core/src/odometry.c core/src/slip_id.c core/src/calibration.c core/src/kinematics.c core/src/mn_types.c
+ODOM_CYC_SRC := core/src/odometry.c core/src/odometry_q.c core/src/fixed.c core/src/slip_id.c core/src/calibration.c core/src/kinematics.c core/src/mn_types.c
 ODOM_AVRCF   := -std=c11 -Os -Wall -Wextra -Werror -ffunction-sections -fdata-sections -Wl,--gc-sections \
                 -DF_CPU=16000000UL -Icore/include -Icore/src
 
@@ -36,7 +37,8 @@ odom-cycles: $(ODOM_CYC_DIR)/avr_cycles $(ODOM_CYC_DIR)/odom_atmega2560.elf
 	@set -eo pipefail; e=$(ODOM_CYC_DIR)/odom_atmega2560.elf; \
 	a=$$(avr-nm $$e | awk '$$3 == "mn_bench_result" {print $$1}'); \
 	{ echo "# AVR cycles per call at 16 MHz in simavr (ATmega2560, avr-gcc -Os, mean of 32)"; \
-	  $(ODOM_CYC_DIR)/avr_cycles $$e atmega2560 $$a odom_wheels odom_lsq_gyro odom_paper_triplet odom_slip_id calib_add_wheels | grep -v "^Loaded"; \
+	  $(ODOM_CYC_DIR)/avr_cycles $$e atmega2560 $$a odom_wheels odom_lsq_gyro odom_paper_triplet odom_slip_id calib_add_wheels \
+	    odomq_wheels odomq_lsq_gyro odomq_paper_triplet odomq_slip_id odomq_slip_id_slipping | grep -v "^Loaded"; \
 	} > $(BUILD)/odom-cycles.txt; cat $(BUILD)/odom-cycles.txt
 
 BENCH_TARGETS += odom-cycles

@@ -6,7 +6,8 @@
  *
  * Input: a 2 m/s run of the reference robot at 100 Hz (wheel ~26 rad/s, ~54 counts per update),
  * a gentle turn, setpoints and duties; the FL wheel slips 6 rad/s in every other update (the
- * identifier then names it on torque evidence), the other updates are clean.
+ * identifier then names it on torque evidence), the other updates are clean. The fixed-point twin
+ * runs the same inputs; its slip-id figure is split into the clean (quiet) and the slipping updates.
  */
 #include <avr/io.h>
 #include <avr/sleep.h>
@@ -15,9 +16,12 @@
 
 #include "mecanav/calibration.h"
 #include "mecanav/odometry.h"
+#include "mecanav/odometry_q.h"
 
 enum { REPS = 32 };
-volatile uint16_t mn_bench_result[8];
+/* 0-3 float odometry per mode, 4 calibration sample, 5-9 fixed-point twin (odometry_q.h): modes
+ * 0-2, slip-id quiet updates, slip-id slip updates; 10-12 parts (ODOM_CYCLES_PARTS) */
+volatile uint16_t mn_bench_result[13];
 
 static uint16_t timer_overhead(void)
 {
@@ -30,6 +34,9 @@ static mn_kinematics_t kin;
 static mn_odometry_t odo;
 static mn_odom_input_t in;
 static mn_odom_report_t rep;
+static mn_odomq_t odq;
+static mn_odomq_input_t inq;
+static mn_odomq_report_t repq;
 
 /* Counts per update of a 2 m/s run with a slight turn: consistent (d0 + d1 = d2 + d3), rotation
  * r (-d0 + d1 - d2 + d3) rad_per_count / (4 (lx + ly) dt) = 0.0531 rad/s, which the gyro reads. */
@@ -85,6 +92,37 @@ int main(void)
         tot += (uint16_t)(TCNT1 - t0) - ovh;
     }
     mn_bench_result[4] = (uint16_t)(tot / REPS);
+    /* slots 5-9: the fixed-point twin on the same run (gyro 0.0531 rad/s = 3480 / 2^16) */
+    memset(&inq, 0, sizeof inq);
+    inq.gyro_valid = true;
+    inq.setpoint_valid = true;
+    inq.motor_cmd_valid = true;
+    inq.gyro_q16radps = 3480;
+    for (uint8_t i = 0; i < 4; i++) {
+        inq.counts[i] = in.counts[i];
+    }
+    for (uint8_t m = 0; m < MN_ODOM_MODE_COUNT; m++) {
+        cfg.mode = m;
+        mn_odomq_init(&odq, &kin, &cfg, inq.counts, &p0, 0.01f);
+        uint32_t tq[2] = {0, 0};
+        for (uint8_t k = 0; k < REPS; k++) {
+            next_input(k);
+            for (uint8_t i = 0; i < 4; i++) {
+                inq.counts[i] = in.counts[i];
+                inq.setpoint_radps[i] = in.setpoint_radps[i];
+                inq.motor_cmd[i] = in.motor_cmd[i];
+            }
+            uint16_t t0 = TCNT1;
+            mn_odomq_update(&odq, &inq, &repq);
+            tq[k & 1] += (uint16_t)(TCNT1 - t0) - ovh;
+        }
+        if (m < MN_ODOM_SLIP_ID) {
+            mn_bench_result[5 + m] = (uint16_t)((tq[0] + tq[1]) / REPS);
+        } else {
+            mn_bench_result[8] = (uint16_t)(tq[0] / (REPS / 2)); /* clean updates: the quiet test passes */
+            mn_bench_result[9] = (uint16_t)(tq[1] / (REPS / 2)); /* FL slips: the identifier decides */
+        }
+    }
 #ifdef ODOM_CYCLES_PARTS
     mn_pose2d_t pose = {0, 0, 0};
     mn_chassis_speeds_t tw = {2.0f, 0.1f, 0.2f}, ch;
@@ -94,14 +132,14 @@ int main(void)
         mn_odom_integrate_twist(&pose, &tw, 0.01f);
         tot += (uint16_t)(TCNT1 - t0) - ovh;
     }
-    mn_bench_result[5] = (uint16_t)(tot / REPS);
+    mn_bench_result[10] = (uint16_t)(tot / REPS);
     tot = 0;
     for (uint8_t k = 0; k < REPS; k++) {
         uint16_t t0 = TCNT1;
         mn_kin_forward(&kin, &w, &ch);
         tot += (uint16_t)(TCNT1 - t0) - ovh;
     }
-    mn_bench_result[6] = (uint16_t)(tot / REPS);
+    mn_bench_result[11] = (uint16_t)(tot / REPS);
     tot = 0;
     mn_real_t res;
     for (uint8_t k = 0; k < REPS; k++) {
@@ -109,7 +147,7 @@ int main(void)
         mn_kin_residual(&kin, &w, &res);
         tot += (uint16_t)(TCNT1 - t0) - ovh;
     }
-    mn_bench_result[7] = (uint16_t)(tot / REPS);
+    mn_bench_result[12] = (uint16_t)(tot / REPS);
 #endif
     cli();
     sleep_cpu();

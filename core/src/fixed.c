@@ -12,25 +12,34 @@
 #define SIN_C_Q16 UINT16_C(5206)   /* 0.0794344 */
 #define SIN_D_Q16 UINT16_C(284)    /* 0.0043331 */
 
+/* v >> 15 for v < 2^31, without the bit-by-bit shift loop avr-gcc emits for a 32-bit shift by
+ * 15 (~100 cycles): the high half moved up one bit and the top bit of the low half. Same value. */
+static inline uint16_t shr15(uint32_t v)
+{
+    return (uint16_t)((uint16_t)((uint16_t)(v >> 16) << 1) | (uint16_t)((uint16_t)v >> 15));
+}
+
 static int16_t sin_quarter_q14(uint16_t x_q15)
 {
-    const uint16_t x2 = (uint16_t)(((uint32_t)x_q15 * x_q15 + (1u << 14)) >> 15);
-    uint16_t t = (uint16_t)(SIN_C_Q16 - (uint16_t)(((uint32_t)x2 * SIN_D_Q16 + (1u << 14)) >> 15));
-    t = (uint16_t)(SIN_B_Q16 - (uint16_t)(((uint32_t)x2 * t + (1u << 14)) >> 15));
-    const uint32_t a = SIN_A_Q16 - (((uint32_t)x2 * t + (1u << 14)) >> 15); /* < 2^17 */
+    const uint16_t x2 = shr15((uint32_t)x_q15 * x_q15 + (1u << 14));
+    uint16_t t = (uint16_t)(SIN_C_Q16 - shr15((uint32_t)x2 * SIN_D_Q16 + (1u << 14)));
+    t = (uint16_t)(SIN_B_Q16 - shr15((uint32_t)x2 * t + (1u << 14)));
+    const uint32_t a = SIN_A_Q16 - shr15((uint32_t)x2 * t + (1u << 14)); /* < 2^17 */
     /* x * a < 2^31 (it is sin(pi x / 2) 2^31); a may need 17 bits: split off bit 16 */
     uint32_t p = (uint32_t)x_q15 * (uint16_t)a;
     if (a >> 16) {
         p += (uint32_t)x_q15 << 16;
     }
-    return (int16_t)((p + (UINT32_C(1) << 16)) >> 17);
+    /* (p + 2^16) >> 17: the high half, halved */
+    return (int16_t)((uint16_t)((p + (UINT32_C(1) << 16)) >> 16) >> 1);
 }
 
 void mn_q_sincos(uint32_t theta_bam, int16_t *cos_q14, int16_t *sin_q14)
 {
     /* quadrant from the top two bits, position in the quarter as Q15 (rounded) */
     const uint8_t quad = (uint8_t)(theta_bam >> 30);
-    const uint16_t x = (uint16_t)((((theta_bam & UINT32_C(0x3FFFFFFF)) >> 14) + 1u) >> 1); /* 0..32768 */
+    /* bits 29..14 of the angle (theta << 2, high half), rounded to 15 bits: 0..32768 */
+    const uint16_t x = (uint16_t)(((uint32_t)(uint16_t)((theta_bam << 2) >> 16) + 1u) >> 1);
     const int16_t s = sin_quarter_q14(x);
     const int16_t c = sin_quarter_q14((uint16_t)(32768u - x));
     switch (quad) {

@@ -1,0 +1,650 @@
+/*
+ * odometry_q.c - fixed-point twin of the odometry (see mecanav/odometry_q.h and
+ * docs/derivations/odometry_q.md).
+ *
+ * Per update (common path, integers only):
+ *   d_i     = counts_i - last_i                                  (|d_i| <= max_delta_counts)
+ *   S_row   = sum of +-d_i over the row's non-zero entries        (int16: 4 * 8191 < 2^15)
+ *   value   = S_row * K_row, K = hi + lo / 2^16 fixed at init; the low 16 bits of the product
+ *             are carried (remainder) where the value is integrated, so sums do not drift
+ *   heading = theta_bam += gyro * K_gyro (or S_omega * K_omega), remainder in 2^-16 bam
+ *   arc     = exact arc for a constant twist: field step = R(theta) [a -b; b a] (dx, dy),
+ *             a = sin(d)/d, b = (1 - cos d)/d from their series in Q16, R(theta) from the carried
+ *             Q14 cos/sin; the step is integrated in 2^-30 m with its remainder carried
+ * Slip ticks of MN_ODOM_SLIP_ID (the pair test fails): mn__slip_id_decide on float figures.
+ * Shifts of negative values and signed conversions go through unsigned arithmetic (defined
+ * behaviour, and byte moves instead of shift loops on the AVR).
+ */
+#include "mecanav/odometry_q.h"
+
+#include "mn_math.h"
+#include "odom_common.h"
+
+/* 0.5 rad as a binary angle: the largest heading step per update (arc series, formats). */
+#define MN_ODOMQ_MAX_STEP_BAM INT32_C(341782637)
+/* Largest robot-frame displacement per update, 2^-16 m (0.2 m): keeps the Q30 step in int32. */
+#define MN_ODOMQ_MAX_DISP_Q16 INT32_C(13107)
+/* |x|, |y| limit before an update, 2^-16 m (32766 m): one update moves less than 1 m. */
+#define MN_ODOMQ_MAX_POS_Q16 (INT32_C(32766) * 65536)
+
+/* floor(v / 2^16) for the two's-complement value of u (portable, and byte moves on the AVR). */
+static inline int32_t floor16u(uint32_t u)
+{
+    return (int32_t)((u + UINT32_C(0x80000000)) >> 16) - INT32_C(32768);
+}
+
+/* floor(v / 2^16) for any int32 v. */
+static inline int32_t floor16(int32_t v)
+{
+    return floor16u((uint32_t)v);
+}
+
+/* a * b for 16-bit operands. Out of line on purpose: inlined, avr-gcc loses track of the operands'
+ * 16-bit range and calls the 32 x 32 multiply (~3x the cycles of the 16 x 16 -> 32 one). */
+MN__NOINLINE static int32_t mul16(int16_t a, int16_t b)
+{
+    return (int32_t)a * b;
+}
+
+MN__NOINLINE static int32_t mul16u(int16_t a, uint16_t b)
+{
+    return (int32_t)a * (int32_t)b;
+}
+
+/* floor((v * K * 2^16 + *rem) / 2^16) for |v| < 2^15; *rem := the low 16 bits. */
+static inline int32_t mul_k(int16_t v, mn_odomq_scale_t k, uint16_t *rem)
+{
+    int32_t low = mul16u(v, k.lo) + (int32_t)*rem; /* |.| < 2^31 */
+    *rem = (uint16_t)(uint32_t)low;
+    return mul16(v, k.hi) + floor16(low);
+}
+
+/* The same for a 32-bit v (the gyro, |v| < 2^30): v = vh 2^16 + vl. */
+static inline int32_t mul_k32(int32_t v, mn_odomq_scale_t k, uint16_t *rem)
+{
+    const int16_t vh = (int16_t)floor16(v); /* |vh| < 2^14 */
+    const uint16_t vl = (uint16_t)(uint32_t)v;
+    const uint32_t low = (uint32_t)vl * k.lo + *rem; /* < 2^32 - 2^16 */
+    *rem = (uint16_t)low;
+    return v * (int32_t)k.hi + mul16u(vh, k.lo) + (int32_t)(low >> 16);
+}
+
+/* Signed sum of the deltas over a uniform row given by its sign masks (unrolled, as odometry.c). */
+static int16_t row_sum(uint8_t pm, uint8_t nm, const int16_t d[MN_WHEEL_COUNT])
+{
+    int16_t acc = 0;
+    if (pm & 1u) {
+        acc = (int16_t)(acc + d[0]);
+    }
+    if (nm & 1u) {
+        acc = (int16_t)(acc - d[0]);
+    }
+    if (pm & 2u) {
+        acc = (int16_t)(acc + d[1]);
+    }
+    if (nm & 2u) {
+        acc = (int16_t)(acc - d[1]);
+    }
+    if (pm & 4u) {
+        acc = (int16_t)(acc + d[2]);
+    }
+    if (nm & 4u) {
+        acc = (int16_t)(acc - d[2]);
+    }
+    if (pm & 8u) {
+        acc = (int16_t)(acc + d[3]);
+    }
+    if (nm & 8u) {
+        acc = (int16_t)(acc - d[3]);
+    }
+    return acc;
+}
+
+static int row_entries(const mn_odom_row_t *rw)
+{
+    int n = 0;
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        n += rw->sign[i] != 0;
+    }
+    return n;
+}
+
+/* K (>= 0, finite) as hi + lo / 2^16; false when it does not fit. */
+static bool make_scale(mn_real_t k, mn_odomq_scale_t *s)
+{
+    if (!mn_is_finite(k) || !(k >= 0) || !(k < MN_R(32767.0))) {
+        return false;
+    }
+    const mn_real_t v = k * MN_R(65536.0) + MN_R(0.5);
+    const uint32_t u = (uint32_t)v;
+    s->hi = (int16_t)(u >> 16);
+    s->lo = (uint16_t)u;
+    return true;
+}
+
+/* The largest per-wheel delta D with n * D * K <= lim for a scale K (real value k). */
+static int32_t delta_limit(mn_real_t k, int n, mn_real_t lim)
+{
+    if (n == 0 || !(k > 0)) {
+        return MN_ODOMQ_MAX_DELTA_COUNTS;
+    }
+    const mn_real_t dmax = lim / (k * (mn_real_t)n);
+    if (!(dmax < (mn_real_t)MN_ODOMQ_MAX_DELTA_COUNTS)) {
+        return MN_ODOMQ_MAX_DELTA_COUNTS;
+    }
+    return (int32_t)dmax;
+}
+
+static int32_t limit_i32(mn_real_t v)
+{
+    if (!(v < MN_R(2147483000.0))) {
+        return INT32_MAX;
+    }
+    return v > 0 ? (int32_t)v : 0;
+}
+
+/* Prepare the scales and limits into q (q->f already initialised). */
+static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
+{
+    const mn_odometry_t *f = &q->f;
+    const mn_kinematics_t *kin = f->kin;
+    const mn_real_t rpc = f->rad_per_count;
+    const mn_real_t bam_per_rad = MN_R(4294967296.0) / (2 * MN_PI);
+    const mn_real_t lim_disp = (mn_real_t)MN_ODOMQ_MAX_DISP_Q16, lim_step = (mn_real_t)MN_ODOMQ_MAX_STEP_BAM;
+    int32_t dmax = MN_ODOMQ_MAX_DELTA_COUNTS;
+    int32_t l;
+
+    if (!f->row_residual.uniform || !f->row_fwd[0].uniform || !f->row_fwd[1].uniform || !f->row_fwd[2].uniform) {
+        return MN_ERR_RANGE;
+    }
+    const mn_odom_row_t *rows[4] = {&f->row_residual, &f->row_fwd[0], &f->row_fwd[1], &f->row_fwd[2]};
+    for (int r = 0; r < 4; r++) {
+        q->row_pm[r] = rows[r]->pos_mask;
+        q->row_nm[r] = rows[r]->neg_mask;
+    }
+    const mn_slip_id_t *sid = &f->slip;
+    if (!(sid->pairwise && sid->pair_ls && sid->pair_tri[0] >= 0 && sid->pair_tri[1] >= 0)) {
+        return MN_ERR_RANGE;
+    }
+    for (int r = 0; r < 2; r++) {
+        const mn_real_t k = f->row_fwd[r].mag * rpc * MN_R(65536.0);
+        if (!make_scale(k, &q->k_fwd[r])) {
+            return MN_ERR_RANGE;
+        }
+        l = delta_limit(k, row_entries(&f->row_fwd[r]), lim_disp);
+        dmax = l < dmax ? l : dmax;
+    }
+    {
+        const mn_real_t k = f->row_fwd[2].mag * rpc * bam_per_rad;
+        if (!make_scale(k, &q->k_omega)) {
+            return MN_ERR_RANGE;
+        }
+        l = delta_limit(k, row_entries(&f->row_fwd[2]), lim_step);
+        dmax = l < dmax ? l : dmax;
+    }
+    q->tri_count = 0;
+    for (int t = 0; t < MN_WHEEL_COUNT; t++) {
+        q->k_tri[t][0].hi = q->k_tri[t][1].hi = 0;
+        q->k_tri[t][0].lo = q->k_tri[t][1].lo = 0;
+        q->row_pm[MN_ODOMQ_ROW_TRI + 3 * t] = q->row_nm[MN_ODOMQ_ROW_TRI + 3 * t] = 0;
+        q->row_pm[MN_ODOMQ_ROW_TRI + 3 * t + 1] = q->row_nm[MN_ODOMQ_ROW_TRI + 3 * t + 1] = 0;
+        q->row_pm[MN_ODOMQ_ROW_TRI + 3 * t + 2] = q->row_nm[MN_ODOMQ_ROW_TRI + 3 * t + 2] = 0;
+        q->tri_of[t] = 0xFF;
+        if (!(kin->triplet_mask & (1u << t))) {
+            continue;
+        }
+        for (int r = 0; r < 3; r++) {
+            const mn_odom_row_t *rw = &f->row_tri[t][r];
+            mn_odomq_scale_t sc;
+            if (!rw->uniform) {
+                return MN_ERR_RANGE;
+            }
+            const mn_real_t k = rw->mag * rpc * (r < 2 ? MN_R(65536.0) : bam_per_rad);
+            if (!make_scale(k, &sc)) {
+                return MN_ERR_RANGE;
+            }
+            q->row_pm[MN_ODOMQ_ROW_TRI + 3 * t + r] = rw->pos_mask;
+            q->row_nm[MN_ODOMQ_ROW_TRI + 3 * t + r] = rw->neg_mask;
+            if (r < 2) {
+                q->k_tri[t][r] = sc;
+                l = delta_limit(k, row_entries(rw), lim_disp);
+                dmax = l < dmax ? l : dmax;
+            } else if (f->tri_omega_alias[t] != t && q->tri_of[f->tri_omega_alias[t]] != 0xFF) {
+                q->tri_of[t] = q->tri_of[f->tri_omega_alias[t]]; /* the same rotation row */
+            } else {
+                const uint8_t j = q->tri_count++;
+                q->tri_of[t] = j;
+                q->tri_row_pm[j] = rw->pos_mask;
+                q->tri_row_nm[j] = rw->neg_mask;
+                q->k_tri_row[j] = sc;
+            }
+        }
+    }
+    if (dmax < 64) {
+        return MN_ERR_RANGE;
+    }
+    q->max_delta_counts = (int16_t)dmax;
+    if (!make_scale(dt_s * MN_R(65536.0) / (2 * MN_PI), &q->k_gyro)) {
+        return MN_ERR_RANGE;
+    }
+    l = limit_i32(MN_R(0.5) / dt_s * MN_R(65536.0));
+    q->max_gyro_q16radps = l < (INT32_C(1) << 30) ? l : (INT32_C(1) << 30);
+
+    /* thresholds: |S_r| * |n| rpc / dt > thr  <=>  |S_r| > floor(thr / (|n| rpc / dt)) */
+    q->radps_per_count = rpc / dt_s;
+    q->residual_radps_per_count = f->row_residual.mag * q->radps_per_count;
+    l = limit_i32(f->cfg.slip.residual_threshold_radps / q->residual_radps_per_count);
+    q->residual_limit_counts = (int16_t)(l < 32767 ? l : 32767);
+    /* |c_p mismatch| > thr  <=>  |mismatch_bam| > thr / |c_p| dt bam_per_rad */
+    q->radps_per_bam = MN_R(1.0) / (bam_per_rad * dt_s);
+    for (int p = 0; p < 2; p++) {
+        const mn_real_t c = mn_fabs(sid->pair_c[p]);
+        q->pair_limit_bam[p] = c > 0 ? limit_i32(sid->cfg.pair_threshold_radps / c * dt_s * bam_per_rad) : INT32_MAX;
+    }
+    q->pair_tri[0] = (uint8_t)sid->pair_tri[0];
+    q->pair_tri[1] = (uint8_t)sid->pair_tri[1];
+    q->q16m_per_mps = dt_s * MN_R(65536.0);
+    q->dt_s = dt_s;
+    q->mode = f->cfg.mode;
+    return MN_OK;
+}
+
+static void set_pose(mn_odomq_t *q, const mn_qpose_t *p)
+{
+    q->pose = *p;
+    q->theta_rem = 0;
+    q->x_frac = q->y_frac = 0;
+    q->dx_rem = q->dy_rem = 0;
+}
+
+mn_status_t mn_odomq_init(mn_odomq_t *q, const mn_kinematics_t *kin, const mn_odom_config_t *cfg,
+                          const int32_t counts[MN_WHEEL_COUNT], const mn_pose2d_t *pose, mn_real_t dt_s)
+{
+    if (q == NULL || kin == NULL || cfg == NULL || counts == NULL || pose == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!mn_is_finite(dt_s)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (!(dt_s > 0) || !(dt_s <= MN_R(3.0))) {
+        return MN_ERR_RANGE;
+    }
+    mn_odomq_t o;
+    mn_status_t st = mn_odom_init(&o.f, kin, cfg, counts, pose);
+    if (st != MN_OK) {
+        return st;
+    }
+    mn_qpose_t qp;
+    st = mn_qpose_from_pose(pose, &qp);
+    if (st != MN_OK) {
+        return st;
+    }
+    if (qp.x_q16m > MN_ODOMQ_MAX_POS_Q16 || qp.x_q16m < -MN_ODOMQ_MAX_POS_Q16 || qp.y_q16m > MN_ODOMQ_MAX_POS_Q16 ||
+        qp.y_q16m < -MN_ODOMQ_MAX_POS_Q16) {
+        return MN_ERR_RANGE;
+    }
+    st = make_scales(&o, dt_s);
+    if (st != MN_OK) {
+        return st;
+    }
+    set_pose(&o, &qp);
+    o.initialised = true;
+    *q = o;
+    return MN_OK;
+}
+
+mn_status_t mn_odomq_reset(mn_odomq_t *q, const int32_t counts[MN_WHEEL_COUNT], const mn_pose2d_t *pose)
+{
+    if (q == NULL || counts == NULL || pose == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!q->initialised) {
+        return MN_ERR_STATE;
+    }
+    mn_qpose_t qp;
+    mn_status_t st = mn_qpose_from_pose(pose, &qp);
+    if (st != MN_OK) {
+        return st;
+    }
+    if (qp.x_q16m > MN_ODOMQ_MAX_POS_Q16 || qp.x_q16m < -MN_ODOMQ_MAX_POS_Q16 || qp.y_q16m > MN_ODOMQ_MAX_POS_Q16 ||
+        qp.y_q16m < -MN_ODOMQ_MAX_POS_Q16) {
+        return MN_ERR_RANGE;
+    }
+    st = mn_odom_reset(&q->f, counts, pose);
+    if (st != MN_OK) {
+        return st;
+    }
+    set_pose(q, &qp);
+    return MN_OK;
+}
+
+mn_status_t mn_odomq_set_mode(mn_odomq_t *q, mn_odom_mode_t mode)
+{
+    if (q == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!q->initialised) {
+        return MN_ERR_STATE;
+    }
+    const mn_status_t st = mn_odom_set_mode(&q->f, mode);
+    if (st == MN_OK) {
+        q->mode = (uint8_t)mode;
+    }
+    return st;
+}
+
+mn_status_t mn_odomq_get_pose(const mn_odomq_t *q, mn_pose2d_t *pose)
+{
+    if (q == NULL || pose == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!q->initialised) {
+        return MN_ERR_STATE;
+    }
+    return mn_qpose_to_pose(&q->pose, pose);
+}
+
+mn_status_t mn_odomq_get_qpose(const mn_odomq_t *q, mn_qpose_t *qpose)
+{
+    if (q == NULL || qpose == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!q->initialised) {
+        return MN_ERR_STATE;
+    }
+    *qpose = q->pose;
+    return MN_OK;
+}
+
+mn_status_t mn_odomq_report_to_float(const mn_odomq_t *q, const mn_odomq_report_t *rep, mn_odom_report_t *out)
+{
+    if (q == NULL || rep == NULL || out == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!q->initialised) {
+        return MN_ERR_STATE;
+    }
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        out->wheel_radps[i] = (mn_real_t)rep->delta_counts[i] * q->radps_per_count;
+        out->triplet_omega_radps[i] = (mn_real_t)rep->triplet_dtheta_bam[i] * q->radps_per_bam;
+        out->gyro_mismatch_radps[i] = (mn_real_t)rep->gyro_mismatch_bam[i] * q->radps_per_bam;
+    }
+    out->residual_radps = (mn_real_t)rep->residual_counts * q->residual_radps_per_count;
+    out->slip_mask = rep->slip_mask;
+    out->slip_wheel = rep->slip_wheel;
+    out->triplet_used = rep->triplet_used;
+    out->evidence = rep->evidence;
+    out->mode_used = rep->mode_used;
+    out->gyro_used = rep->gyro_used;
+    out->chassis.vx_mps = (mn_real_t)rep->dx_q16m / q->q16m_per_mps;
+    out->chassis.vy_mps = (mn_real_t)rep->dy_q16m / q->q16m_per_mps;
+    out->chassis.omega_radps = (mn_real_t)rep->dtheta_bam * q->radps_per_bam;
+    return MN_OK;
+}
+
+/* counts - last modulo 2^32 as a signed delta (as odometry.c). */
+static inline int32_t count_delta(int32_t now, int32_t last)
+{
+    uint32_t u = (uint32_t)now - (uint32_t)last;
+    if (u <= (uint32_t)INT32_MAX) {
+        return (int32_t)u;
+    }
+    return -(int32_t)(~u) - 1;
+}
+
+/* Float value of the nearest integer, saturated to int16 (slip-tick corrections). */
+static int16_t round_sat16(mn_real_t v)
+{
+    if (!(v < MN_R(32767.0))) {
+        return 32767;
+    }
+    if (!(v > MN_R(-32767.0))) {
+        return -32767;
+    }
+    return (int16_t)(v >= 0 ? (int32_t)(v + MN_R(0.5)) : -(int32_t)(MN_R(0.5) - v));
+}
+
+/* What a slip tick hands back. */
+typedef struct slip_res {
+    int how;
+    int16_t cx, cy; /* correction (MN__CHASSIS_LS_PLUS) or translation (_FULL), 2^-16 m */
+} slip_res_t;
+
+/* A slip tick of MN_ODOM_SLIP_ID: the float identifier on float figures from the integer sums. Out of
+ * line: its float frame stays off the common path. */
+MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
+                                   int16_t s_res, const int32_t tri[MN_WHEEL_COUNT],
+                                   const int32_t mis[MN_WHEEL_COUNT], mn_odomq_report_t *r, slip_res_t *res)
+{
+    mn_real_t w[MN_WHEEL_COUNT], om[MN_WHEEL_COUNT], mm[MN_WHEEL_COUNT];
+    const uint8_t *alias = q->f.tri_omega_alias;
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        w[i] = (mn_real_t)d[i] * q->radps_per_count;
+        if (alias[i] != i) {
+            om[i] = om[alias[i]];
+            mm[i] = mm[alias[i]];
+        } else {
+            om[i] = (mn_real_t)tri[i] * q->radps_per_bam;
+            mm[i] = (mn_real_t)mis[i] * q->radps_per_bam;
+        }
+    }
+    const mn__slip_in_t si = {w,
+                              in->setpoint_valid ? in->setpoint_radps : NULL,
+                              in->motor_cmd_valid ? in->motor_cmd : NULL,
+                              mn_q_to_real(in->gyro_q16radps, 16),
+                              true,
+                              q->dt_s,
+                              (mn_real_t)s_res * q->residual_radps_per_count,
+                              om,
+                              mm};
+    mn__slip_out_t v;
+    res->how = mn__slip_id_decide(&q->f.slip, q->f.kin, &si, true, &v);
+    r->slip_mask = v.slip_mask;
+    r->slip_wheel = v.slip_wheel;
+    r->triplet_used = v.slip_wheel;
+    r->evidence = v.evidence;
+    res->cx = res->cy = 0;
+    if (res->how != MN__CHASSIS_LS) {
+        res->cx = round_sat16(v.chassis.vx_mps * q->q16m_per_mps);
+        res->cy = round_sat16(v.chassis.vy_mps * q->q16m_per_mps);
+    }
+}
+
+/* x + floor((frac + inc) / 2^14), frac := the remainder (2^-30 m); |inc| < 2^29. */
+static inline int32_t add_q30(int32_t x, uint16_t *frac, int32_t inc)
+{
+    const uint32_t t4 = ((uint32_t)(inc + (int32_t)*frac)) << 2; /* 2^-32 m, modulo 2^32 */
+    *frac = (uint16_t)((uint16_t)t4 >> 2);
+    return x + floor16u(t4);
+}
+
+static inline int32_t abs32(int32_t v)
+{
+    return v < 0 ? -v : v;
+}
+
+/* The update after its checks: cannot fail. Report into r, state committed. */
+MN__NOINLINE static void update_checked(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
+                                        mn_odomq_report_t *r)
+{
+    const bool gyro = in->gyro_valid;
+    const uint8_t mode = gyro ? q->mode : (uint8_t)MN_ODOM_WHEELS;
+    r->slip_mask = 0;
+    r->slip_wheel = -1;
+    r->triplet_used = -1;
+    r->evidence = MN_SLIP_EV_NONE;
+    r->mode_used = mode;
+    r->gyro_used = mode != MN_ODOM_WHEELS;
+
+    const int16_t s_res = row_sum(q->row_pm[MN_ODOMQ_ROW_RESIDUAL], q->row_nm[MN_ODOMQ_ROW_RESIDUAL], d);
+    uint16_t rem_g = q->theta_rem;
+    const int32_t g_bam = gyro ? mul_k32(in->gyro_q16radps, q->k_gyro, &rem_g) : 0;
+    int32_t om[MN_WHEEL_COUNT];
+    for (uint8_t j = 0; j < q->tri_count; j++) {
+        uint16_t z = 0;
+        om[j] = mul_k(row_sum(q->tri_row_pm[j], q->tri_row_nm[j], d), q->k_tri_row[j], &z);
+    }
+    for (uint8_t t = 0; t < MN_WHEEL_COUNT; t++) {
+        const uint8_t j = q->tri_of[t];
+        const int32_t o = j != 0xFF ? om[j] : 0;
+        r->triplet_dtheta_bam[t] = o;
+        r->gyro_mismatch_bam[t] = gyro ? o - g_bam : 0;
+    }
+
+    slip_res_t sr = {MN__CHASSIS_LS, 0, 0};
+    int best = -1;
+    if (mode == MN_ODOM_SLIP_ID) {
+        if (abs32(r->gyro_mismatch_bam[q->pair_tri[0]]) > q->pair_limit_bam[0] ||
+            abs32(r->gyro_mismatch_bam[q->pair_tri[1]]) > q->pair_limit_bam[1]) {
+            slip_tick(q, in, d, s_res, r->triplet_dtheta_bam, r->gyro_mismatch_bam, r, &sr);
+        } else {
+            /* the quiet verdict: no wheel named, the history ages (mn__slip_id_quiet) */
+            mn_slip_id_t *s = &q->f.slip;
+            for (int p = 0; p < 2; p++) {
+                if (s->pair_hold[p] > 0 && --s->pair_hold[p] == 0) {
+                    s->pair_last[p] = -1;
+                }
+            }
+        }
+    } else if (mode == MN_ODOM_PAPER_TRIPLET) {
+        /* the triplet whose rotation is closest to the gyro's, in the paper's order; a later one
+         * wins only if strictly closer (integer figures: exact ties) */
+        int32_t beat = 0;
+        for (int n = 0; n < MN_WHEEL_COUNT; n++) {
+            const int ex = mn_paper_wheel_map[n].wheel;
+            if (q->tri_of[ex] == 0xFF) {
+                continue;
+            }
+            const int32_t m = abs32(r->gyro_mismatch_bam[ex]);
+            if (best < 0 || m < beat) {
+                best = ex;
+                beat = m;
+            }
+        }
+        if (best >= 0) {
+            r->triplet_used = (int8_t)best;
+            if (s_res > q->residual_limit_counts || s_res < -q->residual_limit_counts) {
+                r->slip_wheel = (int8_t)best;
+                r->slip_mask = (uint8_t)(1u << best);
+            }
+        }
+    }
+
+    int32_t dx, dy;
+    if (best >= 0) {
+        const uint8_t rx = (uint8_t)(MN_ODOMQ_ROW_TRI + 3 * best);
+        dx = mul_k(row_sum(q->row_pm[rx], q->row_nm[rx], d), q->k_tri[best][0], &q->dx_rem);
+        dy = mul_k(row_sum(q->row_pm[rx + 1], q->row_nm[rx + 1], d), q->k_tri[best][1], &q->dy_rem);
+    } else if (sr.how == MN__CHASSIS_FULL) {
+        dx = sr.cx;
+        dy = sr.cy;
+    } else {
+        dx = mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_VX], q->row_nm[MN_ODOMQ_ROW_VX], d), q->k_fwd[0], &q->dx_rem) + sr.cx;
+        dy = mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_VY], q->row_nm[MN_ODOMQ_ROW_VY], d), q->k_fwd[1], &q->dy_rem) + sr.cy;
+    }
+    /* a slip tick's translation is saturated to the format (the rows cannot exceed it) */
+    dx = dx > MN_ODOMQ_MAX_DISP_Q16 ? MN_ODOMQ_MAX_DISP_Q16 : (dx < -MN_ODOMQ_MAX_DISP_Q16 ? -MN_ODOMQ_MAX_DISP_Q16 : dx);
+    dy = dy > MN_ODOMQ_MAX_DISP_Q16 ? MN_ODOMQ_MAX_DISP_Q16 : (dy < -MN_ODOMQ_MAX_DISP_Q16 ? -MN_ODOMQ_MAX_DISP_Q16 : dy);
+    int32_t dth;
+    if (mode == MN_ODOM_WHEELS) {
+        dth = mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_OMEGA], q->row_nm[MN_ODOMQ_ROW_OMEGA], d), q->k_omega, &q->theta_rem);
+    } else {
+        dth = g_bam;
+        q->theta_rem = rem_g;
+    }
+
+    /* Exact arc. d = dth in rad as Q15 (= d/2 in Q16) = dth pi / 2^16 */
+    int16_t dd;
+    {
+        /* floor(dth / 2^12) * round(pi 2^12) / 2^16, rounded: |dth| <= 0.5 rad keeps it in int16 */
+        const int32_t t = (int32_t)((((uint32_t)dth + UINT32_C(0x80000000)) >> 12)) - INT32_C(0x80000);
+        dd = (int16_t)floor16(t * INT32_C(12868) + INT32_C(32768)); /* |t| < 2^17 */
+    }
+    int16_t a1, b1; /* 1 - sin(d)/d and (1 - cos d)/d, Q16 */
+    {
+        const int16_t d2 = (int16_t)floor16(mul16(dd, dd) << 1); /* d^2, Q15 */
+        a1 = (int16_t)floor16(mul16(d2, 21845) + INT32_C(32768)); /* d^2 / 6 */
+        b1 = dd;                                                             /* d / 2 */
+        if (dd > 1024 || dd < -1024) {
+            /* |d| > 1/32 rad: the next terms (below 1e-8 and 0.07 LSB otherwise) */
+            const int16_t d3 = (int16_t)floor16(mul16(d2, dd) << 1);
+            const int16_t d4 = (int16_t)floor16(mul16(d2, d2) << 1);
+            const int16_t d5 = (int16_t)floor16(mul16(d4, dd) << 1);
+            a1 = (int16_t)(a1 - (int16_t)floor16(mul16(d4, 1092) + INT32_C(32768)));  /* - d^4/120 */
+            b1 = (int16_t)(b1 - (int16_t)floor16(mul16(d3, 5461) + INT32_C(32768))   /* - d^3/24 */
+                           + (int16_t)floor16(mul16(d5, 182) + INT32_C(32768)));     /* + d^5/720 */
+        }
+    }
+    const int16_t c = q->pose.cos_q14, s = q->pose.sin_q14;
+    const int32_t ux30 = ((int32_t)c << 16) - mul16(c, a1) - mul16(s, b1);
+    const int32_t uy30 = ((int32_t)s << 16) - mul16(s, a1) + mul16(c, b1);
+    const int16_t ux = (int16_t)floor16(ux30 + INT32_C(32768)), uy = (int16_t)floor16(uy30 + INT32_C(32768));
+    const int16_t dx16 = (int16_t)dx, dy16 = (int16_t)dy;
+    q->pose.x_q16m = add_q30(q->pose.x_q16m, &q->x_frac, mul16(ux, dx16) - mul16(uy, dy16));
+    q->pose.y_q16m = add_q30(q->pose.y_q16m, &q->y_frac, mul16(uy, dx16) + mul16(ux, dy16));
+    q->pose.theta_bam += (uint32_t)dth;
+    mn_q_sincos(q->pose.theta_bam, &q->pose.cos_q14, &q->pose.sin_q14);
+    q->f.last_counts[0] = in->counts[0];
+    q->f.last_counts[1] = in->counts[1];
+    q->f.last_counts[2] = in->counts[2];
+    q->f.last_counts[3] = in->counts[3];
+
+    r->delta_counts[0] = d[0];
+    r->delta_counts[1] = d[1];
+    r->delta_counts[2] = d[2];
+    r->delta_counts[3] = d[3];
+    r->residual_counts = s_res;
+    r->dx_q16m = dx16;
+    r->dy_q16m = dy16;
+    r->dtheta_bam = dth;
+}
+
+static MN__INLINE bool all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
+{
+    return mn_is_finite(v[0]) && mn_is_finite(v[1]) && mn_is_finite(v[2]) && mn_is_finite(v[3]);
+}
+
+mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_report_t *rep)
+{
+    if (q == NULL || in == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!q->initialised) {
+        return MN_ERR_STATE;
+    }
+    if (in->setpoint_valid && !all_finite4(in->setpoint_radps)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (in->motor_cmd_valid) {
+        if (!all_finite4(in->motor_cmd)) {
+            return MN_ERR_NONFINITE;
+        }
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            if (mn__abs_gt(in->motor_cmd[i], MN_R(1.0))) {
+                return MN_ERR_RANGE;
+            }
+        }
+    }
+    int16_t d[MN_WHEEL_COUNT];
+    const int32_t lim = q->max_delta_counts;
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        const int32_t di = count_delta(in->counts[i], q->f.last_counts[i]);
+        if (di > lim || di < -lim) {
+            return MN_ERR_RANGE;
+        }
+        d[i] = (int16_t)di;
+    }
+    if (in->gyro_valid && (in->gyro_q16radps > q->max_gyro_q16radps || in->gyro_q16radps < -q->max_gyro_q16radps)) {
+        return MN_ERR_RANGE;
+    }
+    if (abs32(q->pose.x_q16m) > MN_ODOMQ_MAX_POS_Q16 || abs32(q->pose.y_q16m) > MN_ODOMQ_MAX_POS_Q16) {
+        return MN_ERR_RANGE;
+    }
+    if (rep == NULL) {
+        mn_odomq_report_t local;
+        update_checked(q, in, d, &local);
+    } else {
+        update_checked(q, in, d, rep);
+    }
+    return MN_OK;
+}
