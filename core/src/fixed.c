@@ -24,14 +24,17 @@ static int16_t sin_quarter_q14(uint16_t x_q15)
     const uint16_t x2 = shr15((uint32_t)x_q15 * x_q15 + (1u << 14));
     uint16_t t = (uint16_t)(SIN_C_Q16 - shr15((uint32_t)x2 * SIN_D_Q16 + (1u << 14)));
     t = (uint16_t)(SIN_B_Q16 - shr15((uint32_t)x2 * t + (1u << 14)));
-    const uint32_t a = SIN_A_Q16 - shr15((uint32_t)x2 * t + (1u << 14)); /* < 2^17 */
-    /* x * a < 2^31 (it is sin(pi x / 2) 2^31); a may need 17 bits: split off bit 16 */
-    uint32_t p = (uint32_t)x_q15 * (uint16_t)a;
-    if (a >> 16) {
-        p += (uint32_t)x_q15 << 16;
+    /* a = A - y (< 2^17) and the result round(x a / 2^17) = floor((floor(x a / 2) + 2^15) / 2^16),
+     * floor(x a / 2) = x (a >> 1) + (a odd ? x >> 1 : 0); with A = 2 51471 + 1: a >> 1 =
+     * 51471 - (y >> 1), a odd <=> y even. All 16-bit operands: the AVR's 16 x 16 multiply and a
+     * final shift by 16 (a register move) instead of a 32 x 32 multiply and a 17-step shift loop. */
+    const uint16_t y = shr15((uint32_t)x2 * t + (1u << 14));
+    const uint16_t a2 = (uint16_t)((SIN_A_Q16 >> 1) - (y >> 1));
+    uint32_t h = (uint32_t)x_q15 * a2;
+    if (!(y & 1u)) {
+        h += (uint16_t)(x_q15 >> 1);
     }
-    /* (p + 2^16) >> 17: the high half, halved */
-    return (int16_t)((uint16_t)((p + (UINT32_C(1) << 16)) >> 16) >> 1);
+    return (int16_t)((h + (UINT32_C(1) << 15)) >> 16);
 }
 
 void mn_q_sincos(uint32_t theta_bam, int16_t *cos_q14, int16_t *sin_q14)

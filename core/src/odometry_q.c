@@ -39,14 +39,41 @@ static inline int32_t floor16(int32_t v)
     return floor16u((uint32_t)v);
 }
 
-/* a * b for 16-bit operands. Out of line on purpose: inlined, avr-gcc loses track of the operands'
- * 16-bit range and calls the 32 x 32 multiply (~3x the cycles of the 16 x 16 -> 32 one). */
-MN__NOINLINE static int32_t mul16(int16_t a, int16_t b)
+/* floor(v / 2^16) as int16 for |v| < 2^31 with the result in int16: the high half, reinterpreted
+ * (int16_t is two's complement; memcpy is a register move). avr-gcc then sees a 16-bit value
+ * and multiplies it with its 16 x 16 -> 32 routine, not the 32 x 32 one. */
+static inline int16_t hi16(int32_t v)
+{
+    const uint16_t u = (uint16_t)((uint32_t)v >> 16);
+    int16_t r;
+    memcpy(&r, &u, sizeof r);
+    return r;
+}
+
+/* v as int16 for v in int16 range (the low half, reinterpreted; same reason as hi16). */
+static inline int16_t lo16(int32_t v)
+{
+    const uint16_t u = (uint16_t)(uint32_t)v;
+    int16_t r;
+    memcpy(&r, &u, sizeof r);
+    return r;
+}
+
+/* v through memory: avr-gcc, knowing a clamped value's range, drops the 16-bit sign extension
+ * and multiplies with its 32 x 32 routine (~40 cycles more than the 16 x 16 -> 32 one, measured);
+ * a volatile round trip (4 cycles) hides the range. Same value. */
+static inline int16_t opaque16(int16_t v)
+{
+    volatile int16_t t = v;
+    return t;
+}
+
+static inline int32_t mul16(int16_t a, int16_t b)
 {
     return (int32_t)a * b;
 }
 
-MN__NOINLINE static int32_t mul16u(int16_t a, uint16_t b)
+static inline int32_t mul16u(int16_t a, uint16_t b)
 {
     return (int32_t)a * (int32_t)b;
 }
@@ -62,7 +89,7 @@ static inline int32_t mul_k(int16_t v, mn_odomq_scale_t k, uint16_t *rem)
 /* The same for a 32-bit v (the gyro, |v| < 2^30): v = vh 2^16 + vl. */
 static inline int32_t mul_k32(int32_t v, mn_odomq_scale_t k, uint16_t *rem)
 {
-    const int16_t vh = (int16_t)floor16(v); /* |vh| < 2^14 */
+    const int16_t vh = hi16(v); /* |vh| < 2^14 */
     const uint16_t vl = (uint16_t)(uint32_t)v;
     const uint32_t low = (uint32_t)vl * k.lo + *rem; /* < 2^32 - 2^16 */
     *rem = (uint16_t)low;
@@ -249,8 +276,11 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
     return MN_OK;
 }
 
-static void set_pose(mn_odomq_t *q, const mn_qpose_t *p)
+static void set_pose(mn_odomq_t *q, const mn_qpose_t *p, const int32_t counts[MN_WHEEL_COUNT])
 {
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        q->last_counts[i] = counts[i];
+    }
     q->pose = *p;
     q->theta_rem = 0;
     q->x_frac = q->y_frac = 0;
@@ -287,7 +317,7 @@ mn_status_t mn_odomq_init(mn_odomq_t *q, const mn_kinematics_t *kin, const mn_od
     if (st != MN_OK) {
         return st;
     }
-    set_pose(&o, &qp);
+    set_pose(&o, &qp, counts);
     o.initialised = true;
     *q = o;
     return MN_OK;
@@ -314,7 +344,7 @@ mn_status_t mn_odomq_reset(mn_odomq_t *q, const int32_t counts[MN_WHEEL_COUNT], 
     if (st != MN_OK) {
         return st;
     }
-    set_pose(q, &qp);
+    set_pose(q, &qp, counts);
     return MN_OK;
 }
 
@@ -558,36 +588,36 @@ MN__NOINLINE static void update_checked(mn_odomq_t *q, const mn_odomq_input_t *i
     {
         /* floor(dth / 2^12) * round(pi 2^12) / 2^16, rounded: |dth| <= 0.5 rad keeps it in int16 */
         const int32_t t = (int32_t)((((uint32_t)dth + UINT32_C(0x80000000)) >> 12)) - INT32_C(0x80000);
-        dd = (int16_t)floor16(t * INT32_C(12868) + INT32_C(32768)); /* |t| < 2^17 */
+        dd = hi16(t * INT32_C(12868) + INT32_C(32768)); /* |t| < 2^17 */
     }
     int16_t a1, b1; /* 1 - sin(d)/d and (1 - cos d)/d, Q16 */
     {
-        const int16_t d2 = (int16_t)floor16(mul16(dd, dd) << 1); /* d^2, Q15 */
-        a1 = (int16_t)floor16(mul16(d2, 21845) + INT32_C(32768)); /* d^2 / 6 */
+        const int16_t d2 = hi16(mul16(dd, dd) * 2); /* d^2, Q15 */
+        a1 = hi16(mul16(d2, 21845) + INT32_C(32768)); /* d^2 / 6 */
         b1 = dd;                                                             /* d / 2 */
         if (dd > 1024 || dd < -1024) {
             /* |d| > 1/32 rad: the next terms (below 1e-8 and 0.07 LSB otherwise) */
-            const int16_t d3 = (int16_t)floor16(mul16(d2, dd) << 1);
-            const int16_t d4 = (int16_t)floor16(mul16(d2, d2) << 1);
-            const int16_t d5 = (int16_t)floor16(mul16(d4, dd) << 1);
-            a1 = (int16_t)(a1 - (int16_t)floor16(mul16(d4, 1092) + INT32_C(32768)));  /* - d^4/120 */
-            b1 = (int16_t)(b1 - (int16_t)floor16(mul16(d3, 5461) + INT32_C(32768))   /* - d^3/24 */
-                           + (int16_t)floor16(mul16(d5, 182) + INT32_C(32768)));     /* + d^5/720 */
+            const int16_t d3 = hi16(mul16(d2, dd) * 2);
+            const int16_t d4 = hi16(mul16(d2, d2) * 2);
+            const int16_t d5 = hi16(mul16(d4, dd) * 2);
+            a1 = (int16_t)(a1 - hi16(mul16(d4, 1092) + INT32_C(32768)));  /* - d^4/120 */
+            b1 = (int16_t)(b1 - hi16(mul16(d3, 5461) + INT32_C(32768))   /* - d^3/24 */
+                           + hi16(mul16(d5, 182) + INT32_C(32768)));     /* + d^5/720 */
         }
     }
     const int16_t c = q->pose.cos_q14, s = q->pose.sin_q14;
-    const int32_t ux30 = ((int32_t)c << 16) - mul16(c, a1) - mul16(s, b1);
-    const int32_t uy30 = ((int32_t)s << 16) - mul16(s, a1) + mul16(c, b1);
-    const int16_t ux = (int16_t)floor16(ux30 + INT32_C(32768)), uy = (int16_t)floor16(uy30 + INT32_C(32768));
-    const int16_t dx16 = (int16_t)dx, dy16 = (int16_t)dy;
+    const int32_t ux30 = ((int32_t)c * INT32_C(65536)) - mul16(c, a1) - mul16(s, b1);
+    const int32_t uy30 = ((int32_t)s * INT32_C(65536)) - mul16(s, a1) + mul16(c, b1);
+    const int16_t ux = hi16(ux30 + INT32_C(32768)), uy = hi16(uy30 + INT32_C(32768));
+    const int16_t dx16 = opaque16(lo16(dx)), dy16 = opaque16(lo16(dy));
     q->pose.x_q16m = add_q30(q->pose.x_q16m, &q->x_frac, mul16(ux, dx16) - mul16(uy, dy16));
     q->pose.y_q16m = add_q30(q->pose.y_q16m, &q->y_frac, mul16(uy, dx16) + mul16(ux, dy16));
     q->pose.theta_bam += (uint32_t)dth;
     mn_q_sincos(q->pose.theta_bam, &q->pose.cos_q14, &q->pose.sin_q14);
-    q->f.last_counts[0] = in->counts[0];
-    q->f.last_counts[1] = in->counts[1];
-    q->f.last_counts[2] = in->counts[2];
-    q->f.last_counts[3] = in->counts[3];
+    q->last_counts[0] = in->counts[0];
+    q->last_counts[1] = in->counts[1];
+    q->last_counts[2] = in->counts[2];
+    q->last_counts[3] = in->counts[3];
 
     r->delta_counts[0] = d[0];
     r->delta_counts[1] = d[1];
@@ -597,6 +627,13 @@ MN__NOINLINE static void update_checked(mn_odomq_t *q, const mn_odomq_input_t *i
     r->dx_q16m = dx16;
     r->dy_q16m = dy16;
     r->dtheta_bam = dth;
+}
+
+/* rep == NULL: a report on this frame, not on mn_odomq_update's (keeps that one under 64 bytes). */
+MN__NOINLINE static void update_unreported(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT])
+{
+    mn_odomq_report_t local;
+    update_checked(q, in, d, &local);
 }
 
 static MN__INLINE bool all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
@@ -628,11 +665,11 @@ mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_
     int16_t d[MN_WHEEL_COUNT];
     const int32_t lim = q->max_delta_counts;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        const int32_t di = count_delta(in->counts[i], q->f.last_counts[i]);
+        const int32_t di = count_delta(in->counts[i], q->last_counts[i]);
         if (di > lim || di < -lim) {
             return MN_ERR_RANGE;
         }
-        d[i] = (int16_t)di;
+        d[i] = lo16(di);
     }
     if (in->gyro_valid && (in->gyro_q16radps > q->max_gyro_q16radps || in->gyro_q16radps < -q->max_gyro_q16radps)) {
         return MN_ERR_RANGE;
@@ -641,8 +678,7 @@ mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_
         return MN_ERR_RANGE;
     }
     if (rep == NULL) {
-        mn_odomq_report_t local;
-        update_checked(q, in, d, &local);
+        update_unreported(q, in, d);
     } else {
         update_checked(q, in, d, rep);
     }

@@ -100,6 +100,7 @@ enum {
 /* Twin state (the fields the update reads first: short offsets on the AVR). Holds a pointer to
  * the kinematics (through f): it must outlive the odometry. */
 typedef struct mn_odomq {
+    int32_t last_counts[MN_WHEEL_COUNT];      /* counts of the previous update */
     mn_qpose_t pose;
     uint16_t theta_rem;                       /* heading remainder, 2^-16 bam */
     uint16_t x_frac, y_frac;                  /* position remainders, 2^-30 m (0..16383) */
