@@ -86,6 +86,14 @@ static inline int32_t mul_k(int16_t v, mn_odomq_scale_t k, uint16_t *rem)
     return mul16(v, k.hi) + floor16(low);
 }
 
+/* floor((v + *rem8) / 2^8), *rem8 := the low 8 bits (2^-24 m -> 2^-16 m with the remainder kept). */
+static inline int32_t q24_to_q16(int32_t v, uint8_t *rem8)
+{
+    const uint32_t t = (uint32_t)v + *rem8 + UINT32_C(0x80000000);
+    *rem8 = (uint8_t)t;
+    return (int32_t)(t >> 8) - INT32_C(0x800000);
+}
+
 /* The same for a 32-bit v (the gyro, |v| < 2^30): v = vh 2^16 + vl. */
 static inline int32_t mul_k32(int32_t v, mn_odomq_scale_t k, uint16_t *rem)
 {
@@ -177,7 +185,7 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
     const mn_kinematics_t *kin = f->kin;
     const mn_real_t rpc = f->rad_per_count;
     const mn_real_t bam_per_rad = MN_R(4294967296.0) / (2 * MN_PI);
-    const mn_real_t lim_disp = (mn_real_t)MN_ODOMQ_MAX_DISP_Q16, lim_step = (mn_real_t)MN_ODOMQ_MAX_STEP_BAM;
+    const mn_real_t lim_disp = (mn_real_t)MN_ODOMQ_MAX_DISP_Q16 * MN_R(256.0), lim_step = (mn_real_t)MN_ODOMQ_MAX_STEP_BAM;
     int32_t dmax = MN_ODOMQ_MAX_DELTA_COUNTS;
     int32_t l;
 
@@ -194,7 +202,7 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
         return MN_ERR_RANGE;
     }
     for (int r = 0; r < 2; r++) {
-        const mn_real_t k = f->row_fwd[r].mag * rpc * MN_R(65536.0);
+        const mn_real_t k = f->row_fwd[r].mag * rpc * MN_R(16777216.0);
         if (!make_scale(k, &q->k_fwd[r])) {
             return MN_ERR_RANGE;
         }
@@ -226,7 +234,7 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
             if (!rw->uniform) {
                 return MN_ERR_RANGE;
             }
-            const mn_real_t k = rw->mag * rpc * (r < 2 ? MN_R(65536.0) : bam_per_rad);
+            const mn_real_t k = rw->mag * rpc * (r < 2 ? MN_R(16777216.0) : bam_per_rad);
             if (!make_scale(k, &sc)) {
                 return MN_ERR_RANGE;
             }
@@ -285,6 +293,7 @@ static void set_pose(mn_odomq_t *q, const mn_qpose_t *p, const int32_t counts[MN
     q->theta_rem = 0;
     q->x_frac = q->y_frac = 0;
     q->dx_rem = q->dy_rem = 0;
+    q->dx_rem8 = q->dy_rem8 = 0;
 }
 
 mn_status_t mn_odomq_init(mn_odomq_t *q, const mn_kinematics_t *kin, const mn_odom_config_t *cfg,
@@ -563,14 +572,19 @@ MN__NOINLINE static void update_checked(mn_odomq_t *q, const mn_odomq_input_t *i
     int32_t dx, dy;
     if (best >= 0) {
         const uint8_t rx = (uint8_t)(MN_ODOMQ_ROW_TRI + 3 * best);
-        dx = mul_k(row_sum(q->row_pm[rx], q->row_nm[rx], d), q->k_tri[best][0], &q->dx_rem);
-        dy = mul_k(row_sum(q->row_pm[rx + 1], q->row_nm[rx + 1], d), q->k_tri[best][1], &q->dy_rem);
+        dx = q24_to_q16(mul_k(row_sum(q->row_pm[rx], q->row_nm[rx], d), q->k_tri[best][0], &q->dx_rem), &q->dx_rem8);
+        dy = q24_to_q16(mul_k(row_sum(q->row_pm[rx + 1], q->row_nm[rx + 1], d), q->k_tri[best][1], &q->dy_rem),
+                        &q->dy_rem8);
     } else if (sr.how == MN__CHASSIS_FULL) {
         dx = sr.cx;
         dy = sr.cy;
     } else {
-        dx = mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_VX], q->row_nm[MN_ODOMQ_ROW_VX], d), q->k_fwd[0], &q->dx_rem) + sr.cx;
-        dy = mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_VY], q->row_nm[MN_ODOMQ_ROW_VY], d), q->k_fwd[1], &q->dy_rem) + sr.cy;
+        dx = q24_to_q16(mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_VX], q->row_nm[MN_ODOMQ_ROW_VX], d), q->k_fwd[0], &q->dx_rem),
+                        &q->dx_rem8) +
+             sr.cx;
+        dy = q24_to_q16(mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_VY], q->row_nm[MN_ODOMQ_ROW_VY], d), q->k_fwd[1], &q->dy_rem),
+                        &q->dy_rem8) +
+             sr.cy;
     }
     /* a slip tick's translation is saturated to the format (the rows cannot exceed it) */
     dx = dx > MN_ODOMQ_MAX_DISP_Q16 ? MN_ODOMQ_MAX_DISP_Q16 : (dx < -MN_ODOMQ_MAX_DISP_Q16 ? -MN_ODOMQ_MAX_DISP_Q16 : dx);

@@ -104,7 +104,8 @@ typedef struct mn_odomq {
     mn_qpose_t pose;
     uint16_t theta_rem;                       /* heading remainder, 2^-16 bam */
     uint16_t x_frac, y_frac;                  /* position remainders, 2^-30 m (0..16383) */
-    uint16_t dx_rem, dy_rem;                  /* robot-frame displacement remainders, 2^-32 m */
+    uint16_t dx_rem, dy_rem;                  /* robot-frame displacement remainders, 2^-40 m */
+    uint8_t dx_rem8, dy_rem8;                 /* and 2^-24 m */
     uint8_t mode;                             /* mn_odom_mode_t (copy of f.cfg.mode) */
     uint8_t tri_count;                        /* distinct triplet rotation rows */
     uint8_t tri_of[MN_WHEEL_COUNT];           /* triplet k's rotation row: tri_row[tri_of[k]], 0xFF: none */
@@ -116,9 +117,9 @@ typedef struct mn_odomq {
     int16_t max_delta_counts;                 /* |count delta| limit per update */
     int32_t max_gyro_q16radps;                /* |gyro| limit: 0.5 rad per update */
     mn_odomq_scale_t k_gyro;                  /* bam per update per 2^-16 rad/s */
-    mn_odomq_scale_t k_fwd[2];                /* least-squares vx, vy rows: 2^-16 m per count-sum */
+    mn_odomq_scale_t k_fwd[2];                /* least-squares vx, vy rows: 2^-24 m per count-sum */
     mn_odomq_scale_t k_omega;                 /* least-squares omega row: bam per count-sum */
-    mn_odomq_scale_t k_tri[MN_WHEEL_COUNT][2];/* triplet vx, vy rows: 2^-16 m per count-sum */
+    mn_odomq_scale_t k_tri[MN_WHEEL_COUNT][2];/* triplet vx, vy rows: 2^-24 m per count-sum */
     uint8_t row_pm[MN_ODOMQ_ROW_COUNT], row_nm[MN_ODOMQ_ROW_COUNT];
     mn_real_t dt_s;
     mn_real_t radps_per_count;                /* rad_per_count / dt */
