@@ -421,16 +421,6 @@ mn_status_t mn_odomq_report_to_float(const mn_odomq_t *q, const mn_odomq_report_
     return MN_OK;
 }
 
-/* counts - last modulo 2^32 as a signed delta (as odometry.c). */
-static inline int32_t count_delta(int32_t now, int32_t last)
-{
-    uint32_t u = (uint32_t)now - (uint32_t)last;
-    if (u <= (uint32_t)INT32_MAX) {
-        return (int32_t)u;
-    }
-    return -(int32_t)(~u) - 1;
-}
-
 /* Float value of the nearest integer, saturated to int16 (slip-tick corrections). */
 static int16_t round_sat16(mn_real_t v)
 {
@@ -676,14 +666,16 @@ mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_
             }
         }
     }
+    /* deltas modulo 2^32 (wrap-around safe); -lim <= delta <= lim <=> (u + lim) mod 2^32 <= 2 lim */
     int16_t d[MN_WHEEL_COUNT];
-    const int32_t lim = q->max_delta_counts;
-    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        const int32_t di = count_delta(in->counts[i], q->last_counts[i]);
-        if (di > lim || di < -lim) {
+    const uint32_t lim = (uint32_t)q->max_delta_counts;
+    for (uint8_t i = 0; i < MN_WHEEL_COUNT; i++) {
+        const uint32_t u = (uint32_t)in->counts[i] - (uint32_t)q->last_counts[i];
+        if (u + lim > 2 * lim) {
             return MN_ERR_RANGE;
         }
-        d[i] = lo16(di);
+        const uint16_t u16 = (uint16_t)u;
+        memcpy(&d[i], &u16, sizeof d[i]); /* the low half is the delta (two's complement) */
     }
     if (in->gyro_valid && (in->gyro_q16radps > q->max_gyro_q16radps || in->gyro_q16radps < -q->max_gyro_q16radps)) {
         return MN_ERR_RANGE;
