@@ -493,7 +493,7 @@ static inline int32_t abs32(int32_t v)
 }
 
 /* The update after its checks: cannot fail. Report into r, state committed. */
-MN__NOINLINE static void update_checked(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
+MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
                                         mn_odomq_report_t *r)
 {
     const bool gyro = in->gyro_valid;
@@ -634,13 +634,13 @@ MN__NOINLINE static void update_checked(mn_odomq_t *q, const mn_odomq_input_t *i
 }
 
 /* rep == NULL: a report on this frame, not on mn_odomq_update's (keeps that one under 64 bytes). */
-MN__NOINLINE static void update_unreported(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT])
+MN__NOINLINE static void odq_update_unreported(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT])
 {
     mn_odomq_report_t local;
-    update_checked(q, in, d, &local);
+    odq_update_checked(q, in, d, &local);
 }
 
-static MN__INLINE bool all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
+static MN__INLINE bool odq_all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
 {
     return mn_is_finite(v[0]) && mn_is_finite(v[1]) && mn_is_finite(v[2]) && mn_is_finite(v[3]);
 }
@@ -653,11 +653,11 @@ mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_
     if (!q->initialised) {
         return MN_ERR_STATE;
     }
-    if (in->setpoint_valid && !all_finite4(in->setpoint_radps)) {
+    if (in->setpoint_valid && !odq_all_finite4(in->setpoint_radps)) {
         return MN_ERR_NONFINITE;
     }
     if (in->motor_cmd_valid) {
-        if (!all_finite4(in->motor_cmd)) {
+        if (!odq_all_finite4(in->motor_cmd)) {
             return MN_ERR_NONFINITE;
         }
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
@@ -684,9 +684,9 @@ mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_
         return MN_ERR_RANGE;
     }
     if (rep == NULL) {
-        update_unreported(q, in, d);
+        odq_update_unreported(q, in, d);
     } else {
-        update_checked(q, in, d, rep);
+        odq_update_checked(q, in, d, rep);
     }
     return MN_OK;
 }

@@ -19,9 +19,10 @@
  *   - a layout whose rows are not "uniform" (every non-zero entry of one magnitude: true for every
  *     mecanum X layout), or without the identifier's pairwise quiet test (pairwise, pair_ls, both
  *     pair triplets: the mecanum X layout has them);
- *   - scales that do not fit: more than 32767 bam of rotation or 1 2^-16 m... per count-sum
- *     (the twin's integer formats; the reference robot, 30720 counts per wheel turn, is far
- *     inside), or a per-update count limit (below) under 64;
+ *   - scales that do not fit the twin's integer formats: 32768 bam (4.8e-5 rad) of rotation or
+ *     32768 2^-24 m (2 mm) of translation per count-sum or more (the rotation rows need about
+ *     10,600 counts per wheel turn on the reference geometry; it has 30,720), or a per-update
+ *     count limit (below) under 64;
  *   - dt_s not finite or outside (0, 3] s.
  * Per update, MN_ERR_RANGE (state untouched) for:
  *   - |count delta| > max_delta_counts (<= 8191 counts per update, smaller when a displacement or

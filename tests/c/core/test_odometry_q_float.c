@@ -1,0 +1,106 @@
+/* The fixed-point twin built as on the ATmega2560 (mn_real_t = float: the scales and thresholds are
+ * computed in float at init, the slip ticks' identifier runs in float), on the host, against the
+ * float module in the same float build: verdicts, and the pose within the twin's bound (the
+ * U_ERR term of test_odometry_q.c) plus the float module's own rounding (float32 position sums:
+ * 2^-24 relative per update on |x| + |step|, the carried heading's cos/sin renormalised every 16
+ * updates, within 2^-22). The core sources are compiled into this test with MN_REAL_IS_FLOAT=1. */
+#define MN_REAL_IS_FLOAT 1
+#include "../../../core/src/mn_types.c"
+#include "../../../core/src/kinematics.c"
+#include "../../../core/src/slip_id.c"
+#include "../../../core/src/odometry.c"
+#include "../../../core/src/fixed.c"
+#include "../../../core/src/odometry_q.c"
+
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <cmocka.h>
+
+#define DT 0.01f
+#define RPC (2.0 * 3.14159265358979323846 / 30720.0)
+
+static void run(uint8_t mode)
+{
+    static mn_kinematics_t kin;
+    static mn_odometry_t o;
+    static mn_odomq_t q;
+    mn_odom_config_t cfg;
+    assert_int_equal(mn_kin_init_mecanum(&kin, 0.22f, 0.25f, 0.0762f), MN_OK);
+    assert_int_equal(mn_odom_config_default(&cfg), MN_OK);
+    cfg.mode = mode;
+    const int32_t c0[4] = {0, 0, 0, 0};
+    const mn_pose2d_t p0 = {0, 0, 0};
+    assert_int_equal(mn_odom_init(&o, &kin, &cfg, c0, &p0), MN_OK);
+    assert_int_equal(mn_odomq_init(&q, &kin, &cfg, c0, &p0, DT), MN_OK);
+    mn_odom_input_t fin;
+    mn_odomq_input_t qin;
+    memset(&fin, 0, sizeof fin);
+    memset(&qin, 0, sizeof qin);
+    double ang[4] = {0, 0, 0, 0}, bound = 0, worst = 0;
+    int same = 0, named = 0;
+    const int n = 3000;
+    for (int k = 0; k < n; k++) {
+        /* an arc at 1.6 m/s turning at 0.8 rad/s, reversing every 600 updates; the FL or RR wheel
+         * slips 6 rad/s for 10 updates in every 50 */
+        const double sgn = (k / 600) % 2 ? -1.0 : 1.0;
+        const double vx = 1.6 * sgn, vy = 0.3, om = 0.8 * sgn, l = 0.47, r = 0.0762;
+        const double w[4] = {(vx - vy - l * om) / r, (vx + vy + l * om) / r, (vx + vy - l * om) / r,
+                             (vx - vy + l * om) / r};
+        const int slip = (k % 50) < 10 ? ((k / 50) % 2 ? 3 : 0) : -1;
+        for (int i = 0; i < 4; i++) {
+            ang[i] += (w[i] + (i == slip ? 6.0 : 0.0)) * (double)DT;
+            fin.counts[i] = qin.counts[i] = (int32_t)floor(ang[i] / RPC);
+            fin.setpoint_radps[i] = qin.setpoint_radps[i] = (float)w[i];
+            fin.motor_cmd[i] = qin.motor_cmd[i] = (float)(w[i] / 52.9 + (i == slip ? 0.2 : 0.0));
+        }
+        qin.gyro_q16radps = (int32_t)lrint(om * 65536.0);
+        fin.gyro_rate_radps = mn_q_to_real(qin.gyro_q16radps, 16);
+        fin.gyro_valid = qin.gyro_valid = true;
+        fin.setpoint_valid = qin.setpoint_valid = true;
+        fin.motor_cmd_valid = qin.motor_cmd_valid = true;
+        mn_odom_report_t rf;
+        mn_odomq_report_t rq;
+        assert_int_equal(mn_odom_update(&o, &fin, DT, &rf), MN_OK);
+        assert_int_equal(mn_odomq_update(&q, &qin, &rq), MN_OK);
+        same += rq.slip_wheel == rf.slip_wheel && rq.slip_mask == rf.slip_mask && rq.evidence == rf.evidence &&
+                rq.triplet_used == rf.triplet_used;
+        named += rq.slip_mask != 0;
+        mn_pose2d_t pf = {0, 0, 0}, pq = {0, 0, 0};
+        assert_int_equal(mn_odom_get_pose(&o, &pf), MN_OK);
+        assert_int_equal(mn_odomq_get_pose(&q, &pq), MN_OK);
+        const double step = ((double)fabsf(rf.chassis.vx_mps) + (double)fabsf(rf.chassis.vy_mps)) * (double)DT;
+        const double mag = fabs((double)pf.x_m) + fabs((double)pf.y_m) + step;
+        bound += (2.25 / 16384.0) * step + 0.5 / 65536.0 * (rq.slip_mask != 0) + mag * 2.0 * 5.96e-8 +
+                 step * 2.4e-7;
+        const double e = fmax(fabs((double)pq.x_m - (double)pf.x_m), fabs((double)pq.y_m - (double)pf.y_m));
+        worst = fmax(worst, e);
+        if (e > bound + 4.0 / 65536.0) {
+            print_error("update %d: |dpos| %.3g m over %.3g m\n", k, e, bound);
+            fail();
+        }
+    }
+    printf("float build, mode %u: verdicts equal on %.2f %% (%d named), max |dpos| %.3g m (bound %.3g m)\n", mode,
+           100.0 * same / n, named, worst, bound);
+    assert_true(same * 100 >= 99 * n);
+    if (mode >= MN_ODOM_PAPER_TRIPLET) {
+        assert_true(named > n / 10);
+    }
+}
+
+static void test_float_build_modes(void **state)
+{
+    (void)state;
+    for (uint8_t m = 0; m < MN_ODOM_MODE_COUNT; m++) {
+        run(m);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_float_build_modes),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
