@@ -2,6 +2,7 @@
 #include "mecanav/fixed.h"
 
 #include "mn_math.h"
+#include "mn_qmul.h"
 
 /* sin(pi/2 x) for x in [0, 1] (Q15, 0..32768) in Q14: odd polynomial
  * x (A - x^2 (B - x^2 (C - x^2 D))), least-squares fit with max error 5.9e-7 before quantisation
@@ -21,16 +22,16 @@ static inline uint16_t shr15(uint32_t v)
 
 static int16_t sin_quarter_q14(uint16_t x_q15)
 {
-    const uint16_t x2 = shr15((uint32_t)x_q15 * x_q15 + (1u << 14));
-    uint16_t t = (uint16_t)(SIN_C_Q16 - shr15((uint32_t)x2 * SIN_D_Q16 + (1u << 14)));
-    t = (uint16_t)(SIN_B_Q16 - shr15((uint32_t)x2 * t + (1u << 14)));
+    const uint16_t x2 = shr15(mn__mul_uu(x_q15, x_q15) + (1u << 14));
+    uint16_t t = (uint16_t)(SIN_C_Q16 - shr15(mn__mul_uu(x2, SIN_D_Q16) + (1u << 14)));
+    t = (uint16_t)(SIN_B_Q16 - shr15(mn__mul_uu(x2, t) + (1u << 14)));
     /* a = A - y (< 2^17) and the result round(x a / 2^17) = floor((floor(x a / 2) + 2^15) / 2^16),
      * floor(x a / 2) = x (a >> 1) + (a odd ? x >> 1 : 0); with A = 2 51471 + 1: a >> 1 =
      * 51471 - (y >> 1), a odd <=> y even. All 16-bit operands: the AVR's 16 x 16 multiply and a
      * final shift by 16 (a register move) instead of a 32 x 32 multiply and a 17-step shift loop. */
-    const uint16_t y = shr15((uint32_t)x2 * t + (1u << 14));
+    const uint16_t y = shr15(mn__mul_uu(x2, t) + (1u << 14));
     const uint16_t a2 = (uint16_t)((SIN_A_Q16 >> 1) - (y >> 1));
-    uint32_t h = (uint32_t)x_q15 * a2;
+    uint32_t h = mn__mul_uu(x_q15, a2);
     if (!(y & 1u)) {
         h += (uint16_t)(x_q15 >> 1);
     }

@@ -19,6 +19,7 @@
 
 #include "mn_math.h"
 #include "odom_common.h"
+#include "mn_qmul.h"
 
 /* 0.5 rad as a binary angle: the largest heading step per update (arc series, formats). */
 #define MN_ODOMQ_MAX_STEP_BAM INT32_C(341782637)
@@ -28,13 +29,13 @@
 #define MN_ODOMQ_MAX_POS_Q16 (INT32_C(32766) * 65536)
 
 /* floor(v / 2^16) for the two's-complement value of u (portable, and byte moves on the AVR). */
-static inline int32_t floor16u(uint32_t u)
+static MN__INLINE int32_t floor16u(uint32_t u)
 {
     return (int32_t)((u + UINT32_C(0x80000000)) >> 16) - INT32_C(32768);
 }
 
 /* floor(v / 2^16) for any int32 v. */
-static inline int32_t floor16(int32_t v)
+static MN__INLINE int32_t floor16(int32_t v)
 {
     return floor16u((uint32_t)v);
 }
@@ -42,7 +43,7 @@ static inline int32_t floor16(int32_t v)
 /* floor(v / 2^16) as int16 for |v| < 2^31 with the result in int16: the high half, reinterpreted
  * (int16_t is two's complement; memcpy is a register move). avr-gcc then sees a 16-bit value
  * and multiplies it with its 16 x 16 -> 32 routine, not the 32 x 32 one. */
-static inline int16_t hi16(int32_t v)
+static MN__INLINE int16_t hi16(int32_t v)
 {
     const uint16_t u = (uint16_t)((uint32_t)v >> 16);
     int16_t r;
@@ -51,7 +52,7 @@ static inline int16_t hi16(int32_t v)
 }
 
 /* v as int16 for v in int16 range (the low half, reinterpreted; same reason as hi16). */
-static inline int16_t lo16(int32_t v)
+static MN__INLINE int16_t lo16(int32_t v)
 {
     const uint16_t u = (uint16_t)(uint32_t)v;
     int16_t r;
@@ -59,27 +60,19 @@ static inline int16_t lo16(int32_t v)
     return r;
 }
 
-/* v through memory: avr-gcc, knowing a clamped value's range, drops the 16-bit sign extension
- * and multiplies with its 32 x 32 routine (~40 cycles more than the 16 x 16 -> 32 one, measured);
- * a volatile round trip (4 cycles) hides the range. Same value. */
-static inline int16_t opaque16(int16_t v)
+/* 16 x 16 -> 32 products (mn_qmul.h: MUL sequences on the AVR). */
+static MN__INLINE int32_t mul16(int16_t a, int16_t b)
 {
-    volatile int16_t t = v;
-    return t;
+    return mn__mul_ss(a, b);
 }
 
-static inline int32_t mul16(int16_t a, int16_t b)
+static MN__INLINE int32_t mul16u(int16_t a, uint16_t b)
 {
-    return (int32_t)a * b;
-}
-
-static inline int32_t mul16u(int16_t a, uint16_t b)
-{
-    return (int32_t)a * (int32_t)b;
+    return mn__mul_us(b, a);
 }
 
 /* floor((v * K * 2^16 + *rem) / 2^16) for |v| < 2^15; *rem := the low 16 bits. */
-static inline int32_t mul_k(int16_t v, mn_odomq_scale_t k, uint16_t *rem)
+static MN__INLINE int32_t mul_k(int16_t v, mn_odomq_scale_t k, uint16_t *rem)
 {
     int32_t low = mul16u(v, k.lo) + (int32_t)*rem; /* |.| < 2^31 */
     *rem = (uint16_t)(uint32_t)low;
@@ -87,21 +80,27 @@ static inline int32_t mul_k(int16_t v, mn_odomq_scale_t k, uint16_t *rem)
 }
 
 /* floor((v + *rem8) / 2^8), *rem8 := the low 8 bits (2^-24 m -> 2^-16 m with the remainder kept). */
-static inline int32_t q24_to_q16(int32_t v, uint8_t *rem8)
+static MN__INLINE int32_t q24_to_q16(int32_t v, uint8_t *rem8)
 {
     const uint32_t t = (uint32_t)v + *rem8 + UINT32_C(0x80000000);
     *rem8 = (uint8_t)t;
     return (int32_t)(t >> 8) - INT32_C(0x800000);
 }
 
-/* The same for a 32-bit v (the gyro, |v| < 2^30): v = vh 2^16 + vl. */
-static inline int32_t mul_k32(int32_t v, mn_odomq_scale_t k, uint16_t *rem)
+/* The same for a 32-bit v (the gyro, |v| < 2^30, |result| < 2^31): v = vh 2^16 + vl,
+ * v K 2^16 = vh hi 2^32 + (vl hi + vh lo) 2^16 + vl lo; the sum is formed modulo 2^32 (the
+ * partial sums may exceed int32, the result does not) and reinterpreted. */
+static MN__INLINE int32_t mul_k32(int32_t v, mn_odomq_scale_t k, uint16_t *rem)
 {
-    const int16_t vh = hi16(v); /* |vh| < 2^14 */
+    const int16_t vh = hi16(v);
     const uint16_t vl = (uint16_t)(uint32_t)v;
-    const uint32_t low = (uint32_t)vl * k.lo + *rem; /* < 2^32 - 2^16 */
+    const uint32_t low = mn__mul_uu(vl, k.lo) + *rem; /* < 2^32 - 2^16 */
     *rem = (uint16_t)low;
-    return v * (int32_t)k.hi + mul16u(vh, k.lo) + (int32_t)(low >> 16);
+    const uint32_t acc = ((uint32_t)mn__mul_ss(vh, k.hi) << 16) + (uint32_t)mn__mul_us(vl, k.hi) +
+                         (uint32_t)mn__mul_us(k.lo, vh) + (low >> 16);
+    int32_t r;
+    memcpy(&r, &acc, sizeof r);
+    return r;
 }
 
 /* Signed sum of the deltas over a uniform row given by its sign masks (unrolled, as odometry.c). */
@@ -480,7 +479,7 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
 }
 
 /* x + floor((frac + inc) / 2^14), frac := the remainder (2^-30 m); |inc| < 2^29. */
-static inline int32_t add_q30(int32_t x, uint16_t *frac, int32_t inc)
+static MN__INLINE int32_t add_q30(int32_t x, uint16_t *frac, int32_t inc)
 {
     const uint32_t t4 = ((uint32_t)(inc + (int32_t)*frac)) << 2; /* 2^-32 m, modulo 2^32 */
     *frac = (uint16_t)((uint16_t)t4 >> 2);
@@ -613,7 +612,7 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
     const int32_t ux30 = ((int32_t)c * INT32_C(65536)) - mul16(c, a1) - mul16(s, b1);
     const int32_t uy30 = ((int32_t)s * INT32_C(65536)) - mul16(s, a1) + mul16(c, b1);
     const int16_t ux = hi16(ux30 + INT32_C(32768)), uy = hi16(uy30 + INT32_C(32768));
-    const int16_t dx16 = opaque16(lo16(dx)), dy16 = opaque16(lo16(dy));
+    const int16_t dx16 = lo16(dx), dy16 = lo16(dy);
     q->pose.x_q16m = add_q30(q->pose.x_q16m, &q->x_frac, mul16(ux, dx16) - mul16(uy, dy16));
     q->pose.y_q16m = add_q30(q->pose.y_q16m, &q->y_frac, mul16(uy, dx16) + mul16(ux, dy16));
     q->pose.theta_bam += (uint32_t)dth;
