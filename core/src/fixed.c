@@ -41,7 +41,10 @@ static int16_t sin_quarter_q14(uint16_t x_q15)
 void mn_q_sincos(uint32_t theta_bam, int16_t *cos_q14, int16_t *sin_q14)
 {
     /* quadrant from the top two bits, position in the quarter as Q15 (rounded) */
-    const uint8_t quad = (uint8_t)(theta_bam >> 30);
+    /* (compares on the top byte: avr-gcc -Os shifts a 32-bit value right by 30 in a 30-step loop,
+     * ~220 cycles, and folds bit tests back into that shift) */
+    const uint8_t top = (uint8_t)(theta_bam >> 24);
+    const uint8_t quad = top >= 0xC0u ? 3u : (top >= 0x80u ? 2u : (top >= 0x40u ? 1u : 0u));
     /* bits 29..14 of the angle (theta << 2, high half), rounded to 15 bits: 0..32768 */
     const uint16_t x = (uint16_t)(((uint32_t)(uint16_t)((theta_bam << 2) >> 16) + 1u) >> 1);
     const int16_t s = sin_quarter_q14(x);

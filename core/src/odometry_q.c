@@ -104,7 +104,7 @@ static MN__INLINE int32_t mul_k32(int32_t v, mn_odomq_scale_t k, uint16_t *rem)
 }
 
 /* Signed sum of the deltas over a uniform row given by its sign masks (unrolled, as odometry.c). */
-static int16_t row_sum(uint8_t pm, uint8_t nm, const int16_t d[MN_WHEEL_COUNT])
+static MN__INLINE int16_t row_sum(uint8_t pm, uint8_t nm, const int16_t d[MN_WHEEL_COUNT])
 {
     int16_t acc = 0;
     if (pm & 1u) {
@@ -491,6 +491,15 @@ static inline int32_t abs32(int32_t v)
     return v < 0 ? -v : v;
 }
 
+/* Triplet t's rotation (om[j], j = tri_of[t], 0xFF: none) and gyro mismatch into the report. */
+static MN__INLINE void tri_report(mn_odomq_report_t *r, uint8_t t, uint8_t j, const int32_t om[MN_WHEEL_COUNT],
+                                  int32_t g_bam, bool gyro)
+{
+    const int32_t o = j != 0xFF ? om[j] : 0;
+    r->triplet_dtheta_bam[t] = o;
+    r->gyro_mismatch_bam[t] = gyro ? o - g_bam : 0;
+}
+
 /* The update after its checks: cannot fail. Report into r, state committed. */
 MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
                                         mn_odomq_report_t *r)
@@ -512,12 +521,10 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
         uint16_t z = 0;
         om[j] = mul_k(row_sum(q->tri_row_pm[j], q->tri_row_nm[j], d), q->k_tri_row[j], &z);
     }
-    for (uint8_t t = 0; t < MN_WHEEL_COUNT; t++) {
-        const uint8_t j = q->tri_of[t];
-        const int32_t o = j != 0xFF ? om[j] : 0;
-        r->triplet_dtheta_bam[t] = o;
-        r->gyro_mismatch_bam[t] = gyro ? o - g_bam : 0;
-    }
+    tri_report(r, 0, q->tri_of[0], om, g_bam, gyro); /* unrolled: constant offsets into r */
+    tri_report(r, 1, q->tri_of[1], om, g_bam, gyro);
+    tri_report(r, 2, q->tri_of[2], om, g_bam, gyro);
+    tri_report(r, 3, q->tri_of[3], om, g_bam, gyro);
 
     slip_res_t sr = {MN__CHASSIS_LS, 0, 0};
     int best = -1;
@@ -586,12 +593,14 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
         q->theta_rem = rem_g;
     }
 
-    /* Exact arc. d = dth in rad as Q15 (= d/2 in Q16) = dth pi / 2^16 */
+    /* Exact arc. d = dth in rad as Q15 (= d/2 in Q16) = dth pi / 2^16, rounded: dth pi with
+     * pi = 3 + 9279 / 2^16 (relative 2e-6; |dth pi| < 2^31 for |dth| <= 0.5 rad), then its high
+     * half rounded (in int16 for |d| <= 0.5 rad) */
     int16_t dd;
     {
-        /* floor(dth / 2^12) * round(pi 2^12) / 2^16, rounded: |dth| <= 0.5 rad keeps it in int16 */
-        const int32_t t = (int32_t)((((uint32_t)dth + UINT32_C(0x80000000)) >> 12)) - INT32_C(0x80000);
-        dd = hi16(t * INT32_C(12868) + INT32_C(32768)); /* |t| < 2^17 */
+        static const mn_odomq_scale_t k_pi = {3, 9279};
+        uint16_t z = 0;
+        dd = hi16(mul_k32(dth, k_pi, &z) + INT32_C(32768));
     }
     int16_t a1, b1; /* 1 - sin(d)/d and (1 - cos d)/d, Q16 */
     {
