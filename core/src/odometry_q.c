@@ -653,14 +653,9 @@ static MN__INLINE bool odq_all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
     return mn_is_finite(v[0]) && mn_is_finite(v[1]) && mn_is_finite(v[2]) && mn_is_finite(v[3]);
 }
 
-mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_report_t *rep)
+/* The input checks; the count deltas into d. */
+MN__NOINLINE static mn_status_t odq_check(const mn_odomq_t *q, const mn_odomq_input_t *in, int16_t d[MN_WHEEL_COUNT])
 {
-    if (q == NULL || in == NULL) {
-        return MN_ERR_NULL;
-    }
-    if (!q->initialised) {
-        return MN_ERR_STATE;
-    }
     if (in->setpoint_valid && !odq_all_finite4(in->setpoint_radps)) {
         return MN_ERR_NONFINITE;
     }
@@ -668,14 +663,12 @@ mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_
         if (!odq_all_finite4(in->motor_cmd)) {
             return MN_ERR_NONFINITE;
         }
-        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            if (mn__abs_gt(in->motor_cmd[i], MN_R(1.0))) {
-                return MN_ERR_RANGE;
-            }
+        if (mn__abs_gt(in->motor_cmd[0], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[1], MN_R(1.0)) ||
+            mn__abs_gt(in->motor_cmd[2], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[3], MN_R(1.0))) {
+            return MN_ERR_RANGE;
         }
     }
     /* deltas modulo 2^32 (wrap-around safe); -lim <= delta <= lim <=> (u + lim) mod 2^32 <= 2 lim */
-    int16_t d[MN_WHEEL_COUNT];
     const uint32_t lim = (uint32_t)q->max_delta_counts;
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; i++) {
         const uint32_t u = (uint32_t)in->counts[i] - (uint32_t)q->last_counts[i];
@@ -690,6 +683,22 @@ mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_
     }
     if (abs32(q->pose.x_q16m) > MN_ODOMQ_MAX_POS_Q16 || abs32(q->pose.y_q16m) > MN_ODOMQ_MAX_POS_Q16) {
         return MN_ERR_RANGE;
+    }
+    return MN_OK;
+}
+
+mn_status_t mn_odomq_update(mn_odomq_t *q, const mn_odomq_input_t *in, mn_odomq_report_t *rep)
+{
+    if (q == NULL || in == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!q->initialised) {
+        return MN_ERR_STATE;
+    }
+    int16_t d[MN_WHEEL_COUNT];
+    const mn_status_t st = odq_check(q, in, d);
+    if (st != MN_OK) {
+        return st;
     }
     if (rep == NULL) {
         odq_update_unreported(q, in, d);
