@@ -2,6 +2,7 @@
 #include "mecanav/fixed.h"
 
 #include "mn_math.h"
+#include "mn_qmul.h"
 
 /* sin(pi/2 x) for x in [0, 1] (Q15, 0..32768) in Q14: odd polynomial
  * x (A - x^2 (B - x^2 (C - x^2 D))), least-squares fit with max error 5.9e-7 before quantisation
@@ -12,25 +13,40 @@
 #define SIN_C_Q16 UINT16_C(5206)   /* 0.0794344 */
 #define SIN_D_Q16 UINT16_C(284)    /* 0.0043331 */
 
+/* v >> 15 for v < 2^31, without the bit-by-bit shift loop avr-gcc emits for a 32-bit shift by
+ * 15 (~100 cycles): the high half moved up one bit and the top bit of the low half. Same value. */
+static inline uint16_t shr15(uint32_t v)
+{
+    return (uint16_t)((uint16_t)((uint16_t)(v >> 16) << 1) | (uint16_t)((uint16_t)v >> 15));
+}
+
 static int16_t sin_quarter_q14(uint16_t x_q15)
 {
-    const uint16_t x2 = (uint16_t)(((uint32_t)x_q15 * x_q15 + (1u << 14)) >> 15);
-    uint16_t t = (uint16_t)(SIN_C_Q16 - (uint16_t)(((uint32_t)x2 * SIN_D_Q16 + (1u << 14)) >> 15));
-    t = (uint16_t)(SIN_B_Q16 - (uint16_t)(((uint32_t)x2 * t + (1u << 14)) >> 15));
-    const uint32_t a = SIN_A_Q16 - (((uint32_t)x2 * t + (1u << 14)) >> 15); /* < 2^17 */
-    /* x * a < 2^31 (it is sin(pi x / 2) 2^31); a may need 17 bits: split off bit 16 */
-    uint32_t p = (uint32_t)x_q15 * (uint16_t)a;
-    if (a >> 16) {
-        p += (uint32_t)x_q15 << 16;
+    const uint16_t x2 = shr15(mn__mul_uu(x_q15, x_q15) + (1u << 14));
+    uint16_t t = (uint16_t)(SIN_C_Q16 - shr15(mn__mul_uu(x2, SIN_D_Q16) + (1u << 14)));
+    t = (uint16_t)(SIN_B_Q16 - shr15(mn__mul_uu(x2, t) + (1u << 14)));
+    /* a = A - y (< 2^17) and the result round(x a / 2^17) = floor((floor(x a / 2) + 2^15) / 2^16),
+     * floor(x a / 2) = x (a >> 1) + (a odd ? x >> 1 : 0); with A = 2 51471 + 1: a >> 1 =
+     * 51471 - (y >> 1), a odd <=> y even. All 16-bit operands: the AVR's 16 x 16 multiply and a
+     * final shift by 16 (a register move) instead of a 32 x 32 multiply and a 17-step shift loop. */
+    const uint16_t y = shr15(mn__mul_uu(x2, t) + (1u << 14));
+    const uint16_t a2 = (uint16_t)((SIN_A_Q16 >> 1) - (y >> 1));
+    uint32_t h = mn__mul_uu(x_q15, a2);
+    if (!(y & 1u)) {
+        h += (uint16_t)(x_q15 >> 1);
     }
-    return (int16_t)((p + (UINT32_C(1) << 16)) >> 17);
+    return (int16_t)((h + (UINT32_C(1) << 15)) >> 16);
 }
 
 void mn_q_sincos(uint32_t theta_bam, int16_t *cos_q14, int16_t *sin_q14)
 {
     /* quadrant from the top two bits, position in the quarter as Q15 (rounded) */
-    const uint8_t quad = (uint8_t)(theta_bam >> 30);
-    const uint16_t x = (uint16_t)((((theta_bam & UINT32_C(0x3FFFFFFF)) >> 14) + 1u) >> 1); /* 0..32768 */
+    /* (compares on the top byte: avr-gcc -Os shifts a 32-bit value right by 30 in a 30-step loop,
+     * ~220 cycles, and folds bit tests back into that shift) */
+    const uint8_t top = (uint8_t)(theta_bam >> 24);
+    const uint8_t quad = top >= 0xC0u ? 3u : (top >= 0x80u ? 2u : (top >= 0x40u ? 1u : 0u));
+    /* bits 29..14 of the angle (theta << 2, high half), rounded to 15 bits: 0..32768 */
+    const uint16_t x = (uint16_t)(((uint32_t)(uint16_t)((theta_bam << 2) >> 16) + 1u) >> 1);
     const int16_t s = sin_quarter_q14(x);
     const int16_t c = sin_quarter_q14((uint16_t)(32768u - x));
     switch (quad) {
