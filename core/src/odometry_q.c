@@ -278,6 +278,47 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
     q->pair_tri[0] = (uint8_t)sid->pair_tri[0];
     q->pair_tri[1] = (uint8_t)sid->pair_tri[1];
     q->q16m_per_mps = dt_s * MN_R(65536.0);
+    /* the integer pairwise decision (slip_tick_q) */
+    q->slipq = !(sid->cfg.load_accel_mps2 > 0);
+    for (int p = 0; p < 2; p++) {
+        q->pair_sd[p] = (int8_t)(sid->pair_c[p] > 0 ? 1 : (sid->pair_c[p] < 0 ? -1 : 0));
+        q->pair_si[p] = (int8_t)(sid->pair_inv_lambda[p] > 0 ? 1 : -1);
+        q->pair_kd[p] = sid->pair_c[p] * q->radps_per_bam;
+        q->slipq = q->slipq && q->pair_sd[p] != 0;
+    }
+    {
+        /* least-squares corrections per bam of mismatch, in 2^-32 m (2^-16 m times 2^16) */
+        mn_real_t kmax = 0;
+        for (int p = 0; p < 2; p++) {
+            for (int r = 0; r < 2; r++) {
+                const mn_real_t a = mn_fabs(sid->pair_q[p][r] * q->pair_kd[p] * q->q16m_per_mps);
+                kmax = a > kmax ? a : kmax;
+            }
+        }
+        const uint8_t sh = 16; /* 2^-32 m per bam; < 4 with the mismatch clamped to 2^29 */
+        q->slipq = q->slipq && kmax * MN_R(65536.0) < MN_R(4.0);
+        for (int p = 0; p < 2; p++) {
+            for (int r = 0; r < 2; r++) {
+                const mn_real_t kc = sid->pair_q[p][r] * q->pair_kd[p] * q->q16m_per_mps * (mn_real_t)(INT32_C(1) << sh);
+                q->pair_kc_sgn[p][r] = (int8_t)(kc < 0 ? -1 : 1);
+                q->slipq = make_scale(mn_fabs(kc), &q->pair_kc[p][r]) && q->slipq;
+            }
+        }
+    }
+    {
+        const mn_real_t v = q->radps_per_count * sid->inv_free_speed * MN_R(32768.0); /* Q15 per count */
+        uint8_t sh = 0;
+        while (sh < 20 && v * (mn_real_t)(INT32_C(1) << (sh + 1)) < MN_R(32767.0)) {
+            sh++;
+        }
+        const mn_real_t k = v * (mn_real_t)(INT32_C(1) << sh);
+        q->slipq = q->slipq && k < MN_R(32767.0);
+        q->torque_k = (int16_t)(k < MN_R(32767.0) ? k + MN_R(0.5) : 0);
+        q->torque_shift = sh;
+        const mn_real_t db = sid->cfg.torque_deadband * MN_R(32768.0);
+        q->slipq = q->slipq && db < MN_R(32767.0);
+        q->deadband_q15 = (int16_t)(db < MN_R(32767.0) ? db + MN_R(0.5) : 0);
+    }
     q->dt_s = dt_s;
     q->mode = f->cfg.mode;
     return MN_OK;
@@ -478,6 +519,190 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
     }
 }
 
+/* A duty in -1..1 (checked) as Q15, truncated towards zero. Float on the AVR: from the bits (a
+ * soft-float multiply and conversion would cost ~200 cycles). */
+#if MN_REAL_IS_FLOAT && defined(__BYTE_ORDER__) && (__BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__)
+#error "duty_q15 reads the float's bytes as little-endian (AVR, ARM, x86)"
+#endif
+static int16_t duty_q15(mn_real_t u)
+{
+#if MN_REAL_IS_FLOAT
+    uint8_t by[4]; /* little-endian bytes of the float (avr-gcc loops 32-bit shifts by 23 or 31) */
+    memcpy(by, &u, sizeof by);
+    const uint8_t e = (uint8_t)((uint8_t)(by[3] << 1) | (by[2] >> 7)); /* biased exponent */
+    if (e < 112u) {
+        return 0; /* |u| < 2^-15 */
+    }
+    /* the mantissa's top 16 bits with the implicit one: |u| 2^15 = m16 2^(e - 127) */
+    const uint16_t m16 = (uint16_t)(((uint16_t)(by[2] | 0x80u) << 8) | by[1]);
+    const uint8_t sh = (uint8_t)(127u - e); /* e <= 127: |u| <= 1 is checked */
+    const uint16_t a = (uint16_t)(m16 >> sh);
+    const int16_t v = (int16_t)(a > 32767u ? 32767u : a);
+    return (by[3] & 0x80u) ? (int16_t)-v : v;
+#else
+    const mn_real_t v = u * MN_R(32768.0);
+    return (int16_t)(v >= MN_R(32767.0) ? 32767 : (v <= MN_R(-32767.0) ? -32767 : (int32_t)v));
+#endif
+}
+
+/* Sign of wheel i's drive torque (slip_id.c torque_sign) and its magnitude, Q15 of duty. */
+static int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT], int i,
+                      int32_t *mag)
+{
+    const int32_t wq = mn__mul_ss(d[i], q->torque_k) >> q->torque_shift; /* w / w_free, Q15 */
+    const int32_t t = (int32_t)duty_q15(in->motor_cmd[i]) - wq;
+    *mag = t < 0 ? -t : t;
+    if (*mag <= q->deadband_q15) {
+        return 0;
+    }
+    return t > 0 ? 1 : -1;
+}
+
+#define ODQ_STRONG 0x80u /* decide_pair's clear-decision flag (slip_id.c MN__STRONG) */
+
+/* decide_pair of slip_id.c without the load cue (slipq requires it off): the slips under each
+ * hypothesis have signs sga (wheel a = i slips) and sgb (b = j); their magnitudes are read only by
+ * the tracking cue, from the float mismatch (slip_id.c: si = -d / lambda, sj = d). */
+static int decide_pair_q(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT], int p,
+                         int sga, int sgb, int32_t mis, uint8_t *evidence)
+{
+    const mn_slip_id_t *sid = &q->f.slip;
+    const int a = sid->pair[p][0], b = sid->pair[p][1], last = sid->pair_last[p];
+    const uint8_t hold = sid->pair_hold[p];
+    if (in->motor_cmd_valid) {
+        int32_t ta, tb;
+        const int ga = sga * torque_q15(q, in, d, a, &ta), gb = sgb * torque_q15(q, in, d, b, &tb);
+        if (ga != gb) {
+            *evidence = MN_SLIP_EV_TORQUE | ODQ_STRONG;
+            return ga > gb ? a : b;
+        }
+        if (ga > 0) {
+            /* both in their torque's sense: the harder-pushed wheel if clearly harder (ratio 1.5) */
+            if (2 * ta > 3 * tb || 2 * tb > 3 * ta) {
+                *evidence = MN_SLIP_EV_TORQUE_MAG | ODQ_STRONG;
+                return ta >= tb ? a : b;
+            }
+            if (hold > 0 && (last == a || last == b)) {
+                *evidence = MN_SLIP_EV_HISTORY;
+                return last;
+            }
+            *evidence = MN_SLIP_EV_NO_INFO;
+            return -1;
+        }
+    }
+    const int have_history = hold > 0 && (last == a || last == b);
+    if (in->setpoint_valid) {
+        /* tracking: the candidate nearer its setpoint (slip_id.c, in float as there) */
+        const mn_real_t wa = (mn_real_t)d[a] * q->radps_per_count, wb = (mn_real_t)d[b] * q->radps_per_count;
+        const mn_real_t ea = wa - in->setpoint_radps[a], eb = wb - in->setpoint_radps[b];
+        const mn_real_t ca = ea * ea, cb = eb * eb;
+        const int pick = ca <= cb ? a : b;
+        const mn_real_t dd = q->pair_kd[p] * (mn_real_t)mis;
+        const mn_real_t sl = pick == a ? (sid->pair_unit[p] ? dd : dd * sid->pair_inv_lambda[p]) : dd;
+        const int clear = mn_fabs(ca - cb) > MN_R(0.25) * sl * sl; /* slip_id.c MN_SLIP_TRACKING_MARGIN */
+        if (!clear && have_history) {
+            *evidence = MN_SLIP_EV_HISTORY;
+            return last;
+        }
+        *evidence = (uint8_t)(MN_SLIP_EV_TRACKING | (clear ? ODQ_STRONG : 0));
+        return pick;
+    }
+    if (have_history) {
+        *evidence = MN_SLIP_EV_HISTORY;
+        return last;
+    }
+    *evidence = MN_SLIP_EV_NO_INFO;
+    return -1;
+}
+
+/* |slip| of the wheel named in pair p (slip_id.c: si = -d / lambda for wheel i, sj = d), 0 for
+ * none; floats only when both pairs name a wheel. */
+static mn_real_t slip_abs(const mn_odomq_t *q, int p, int named, const int32_t mis[MN_WHEEL_COUNT])
+{
+    if (named < 0) {
+        return 0;
+    }
+    const mn_slip_id_t *sid = &q->f.slip;
+    const mn_real_t dd = mn_fabs(q->pair_kd[p] * (mn_real_t)mis[q->pair_tri[p]]);
+    return named == sid->pair[p][0] && !sid->pair_unit[p] ? dd * mn_fabs(sid->pair_inv_lambda[p]) : dd;
+}
+
+/* A slip tick of MN_ODOM_SLIP_ID with the pairwise decision on the integer figures: the same
+ * verdict, history and least-squares correction as update_pairwise (slip_id.c) with allow_ls. */
+MN__NOINLINE static void slip_tick_q(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
+                                     const int32_t mis[MN_WHEEL_COUNT], mn_odomq_report_t *r, slip_res_t *res)
+{
+    mn_slip_id_t *sid = &q->f.slip;
+    int8_t named_p[2] = {-1, -1};
+    for (int p = 0; p < 2; p++) {
+        const int32_t m = mis[q->pair_tri[p]];
+        int named = -1, strong = 0;
+        uint8_t ev = MN_SLIP_EV_NONE;
+        if ((m < 0 ? -m : m) > q->pair_limit_bam[p]) {
+            const int sgd = m > 0 ? q->pair_sd[p] : -q->pair_sd[p]; /* sign of d; d != 0 here */
+            named = decide_pair_q(q, in, d, p, -sgd * q->pair_si[p], sgd, m, &ev);
+            strong = (ev & ODQ_STRONG) != 0;
+            ev = (uint8_t)(ev & ~ODQ_STRONG);
+        }
+        named_p[p] = (int8_t)named;
+        if (named >= 0) {
+            r->slip_mask = (uint8_t)(r->slip_mask | (1u << named));
+            /* the second named wheel replaces the first if its slip is larger (rad/s of wheel:
+             * |d| for wheel j, |d / lambda| for wheel i); in float, as slip_id.c, only then */
+            if (r->slip_wheel < 0 || slip_abs(q, 1, named_p[1], mis) > slip_abs(q, 0, named_p[0], mis)) {
+                r->slip_wheel = (int8_t)named;
+                r->evidence = ev;
+            }
+        } else if (ev == MN_SLIP_EV_NO_INFO && r->evidence == MN_SLIP_EV_NONE) {
+            r->evidence = ev;
+        }
+        if (strong) {
+            sid->pair_last[p] = (int8_t)named;
+            sid->pair_hold[p] = sid->cfg.hold_updates;
+        } else if (sid->pair_hold[p] > 0) {
+            sid->pair_hold[p]--;
+            if (sid->pair_hold[p] == 0) {
+                sid->pair_last[p] = -1;
+            }
+        }
+    }
+    r->triplet_used = r->slip_wheel;
+    res->cx = res->cy = 0;
+    if (named_p[0] < 0 && named_p[1] < 0) {
+        res->how = MN__CHASSIS_LS;
+        return;
+    }
+    /* naming wheel i (j) of pair p adds (subtracts) pair_q[p] d_p to the least-squares translation:
+     * mismatch x scale in 2^-32 m, rounded to 2^-16 m */
+    int32_t cx = 0, cy = 0;
+    for (int p = 0; p < 2; p++) {
+        if (named_p[p] >= 0) {
+            /* |mismatch| <= 2^29 bam (0.79 rad in one update; beyond, saturated): with the
+             * scales below 4, mismatch x scale + 2^15 stays inside int32 */
+            int32_t m = mis[q->pair_tri[p]];
+            m = m > (INT32_C(1) << 29) ? (INT32_C(1) << 29) : (m < -(INT32_C(1) << 29) ? -(INT32_C(1) << 29) : m);
+            const bool neg = named_p[p] == sid->pair[p][1];
+            uint16_t z = 0;
+            const int16_t ax = hi16(mul_k32(m, q->pair_kc[p][0], &z) + INT32_C(32768)); /* rounded */
+            z = 0;
+            const int16_t ay = hi16(mul_k32(m, q->pair_kc[p][1], &z) + INT32_C(32768));
+            if ((q->pair_kc_sgn[p][0] < 0) != neg) {
+                cx -= ax;
+            } else {
+                cx += ax;
+            }
+            if ((q->pair_kc_sgn[p][1] < 0) != neg) {
+                cy -= ay;
+            } else {
+                cy += ay;
+            }
+        }
+    }
+    res->how = MN__CHASSIS_LS_PLUS;
+    res->cx = (int16_t)(cx > 32767 ? 32767 : (cx < -32767 ? -32767 : cx));
+    res->cy = (int16_t)(cy > 32767 ? 32767 : (cy < -32767 ? -32767 : cy));
+}
+
 /* x + floor((frac + inc) / 2^14), frac := the remainder (2^-30 m); |inc| < 2^29. */
 static MN__INLINE int32_t add_q30(int32_t x, uint16_t *frac, int32_t inc)
 {
@@ -531,7 +756,11 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
     if (mode == MN_ODOM_SLIP_ID) {
         if (abs32(r->gyro_mismatch_bam[q->pair_tri[0]]) > q->pair_limit_bam[0] ||
             abs32(r->gyro_mismatch_bam[q->pair_tri[1]]) > q->pair_limit_bam[1]) {
-            slip_tick(q, in, d, s_res, r->triplet_dtheta_bam, r->gyro_mismatch_bam, r, &sr);
+            if (q->slipq) {
+                slip_tick_q(q, in, d, r->gyro_mismatch_bam, r, &sr);
+            } else {
+                slip_tick(q, in, d, s_res, r->triplet_dtheta_bam, r->gyro_mismatch_bam, r, &sr);
+            }
         } else {
             /* the quiet verdict: no wheel named, the history ages (mn__slip_id_quiet) */
             mn_slip_id_t *s = &q->f.slip;

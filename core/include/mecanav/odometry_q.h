@@ -127,6 +127,17 @@ typedef struct mn_odomq {
     mn_real_t residual_radps_per_count;       /* |n_i| rad_per_count / dt */
     mn_real_t radps_per_bam;                  /* 2 pi / 2^32 / dt */
     mn_real_t q16m_per_mps;                   /* dt 2^16 */
+    /* Slip ticks: the pairwise decision of slip_id.c (update_pairwise, decide_pair) on the integer
+     * figures (odometry_q.c slip_tick_q); the float identifier only where a cue needs it. */
+    bool slipq;                               /* usable (load-transfer cue off, scales fit) */
+    int8_t pair_sd[2];                        /* sign of pair_c[p]: sign(d_p) = pair_sd sign(mismatch) */
+    int8_t pair_si[2];                        /* sign of pair_inv_lambda[p] */
+    int16_t torque_k;                         /* w / w_free in Q15 = (counts torque_k) >> torque_shift */
+    uint8_t torque_shift;
+    int16_t deadband_q15;                     /* torque deadband, Q15 of duty */
+    mn_real_t pair_kd[2];                     /* d_p in rad/s of wheel per bam of mismatch (pair_c / (bam/rad dt)) */
+    mn_odomq_scale_t pair_kc[2][2];           /* |least-squares correction| per bam of mismatch, 2^-32 m (< 4) */
+    int8_t pair_kc_sgn[2][2];                 /* and its sign */
     bool initialised;
     mn_odometry_t f;                          /* float module: config, rows, identifier state */
 } mn_odomq_t;
