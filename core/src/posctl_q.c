@@ -121,6 +121,28 @@ static PQ_INLINE int32_t mul_q15(int32_t a, int16_t b)
     return mul_s16(a * 2, b);
 }
 
+/* floor(v 2^-16) of an unsigned value: the high word (no shift loop) */
+static PQ_INLINE uint16_t hi16u(uint32_t v)
+{
+    union {
+        uint32_t w;
+        struct {
+            uint16_t lo, hi;
+        } h;
+    } u;
+    u.w = v;
+    return u.h.hi;
+}
+
+/* floor(v 2^-14) for a result that fits int16: the high word shifted up two, the low word's
+ * top two bits (16-bit shifts: no 14-round loop of 32-bit shifts) */
+static PQ_INLINE int16_t shr14(int32_t v)
+{
+    split32_t s;
+    s.w = v;
+    return (int16_t)((uint16_t)((uint16_t)s.h.hi << 2) | (uint16_t)(s.h.lo >> 14));
+}
+
 static int16_t sat16(int32_t v)
 {
     return v > INT16_MAX ? INT16_MAX : (v < INT16_MIN ? INT16_MIN : (int16_t)v);
@@ -580,19 +602,22 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
                  * at or below the root, so |v| ends at or below vmax; relative error after two
                  * steps <= 1.5 (1.5 e^2)^2, e = sqrt(y) - 1 <= 0.118: 7e-4 (no division, no
                  * square root: ~250 cycles on the AVR against ~1,000) */
-                const uint16_t y = (uint16_t)(((uint32_t)(uint16_t)(v2 >> q->vclamp_shift) * q->vclamp_inv) >> 14);
+                /* the >> 14 and >> 15 below as high words of products scaled by 4 and 2 (no
+                 * shift loops; every product scaled stays below 2^32, bounds in the comments) */
+                const uint16_t vs = (uint16_t)(v2 >> q->vclamp_shift);                  /* < 40960 */
+                const uint16_t y = hi16u((uint32_t)vs * q->vclamp_inv * 4u);          /* < 2^30 x 4 */
                 uint16_t g = 16384u;
                 for (uint8_t it = 0; it < 2; ++it) {
-                    const uint16_t gg = (uint16_t)(((uint32_t)g * g) >> 14);
-                    const uint16_t t = (uint16_t)(((uint32_t)gg * y) >> 14);
-                    g = (uint16_t)(((uint32_t)g * (uint16_t)(49152u - t)) >> 15);
+                    const uint16_t gg = hi16u((uint32_t)g * g * 4u);                    /* <= 2^28 x 4 */
+                    const uint16_t t = hi16u((uint32_t)gg * y * 4u);                    /* < 2^29 x 4 */
+                    g = hi16u((uint32_t)g * (uint16_t)(49152u - t) * 2u);               /* < 2^30 x 2 */
                 }
                 f = g;
             } else {
                 f = ((uint32_t)(uint16_t)vmax << 14) / isqrt_round(v2);
             }
-            tvx = (int16_t)(((int32_t)tvx * (int32_t)f) >> 14);
-            tvy = (int16_t)(((int32_t)tvy * (int32_t)f) >> 14);
+            tvx = shr14((int32_t)tvx * (int32_t)f);
+            tvy = shr14((int32_t)tvy * (int32_t)f);
         }
     }
     tv[0] = tvx;
