@@ -882,19 +882,44 @@ static MN__INLINE bool odq_all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
     return mn_is_finite(v[0]) && mn_is_finite(v[1]) && mn_is_finite(v[2]) && mn_is_finite(v[3]);
 }
 
+/* The common case of the float checks below, on the top bytes of each float (AVR: ~8 cycles a
+ * value against ~40): every setpoint's exponent byte below 0x7F (finite; a few huge finite values
+ * go to the exact checks) and every duty below 1 in magnitude. False sends the input to the exact
+ * checks, which decide. */
+static MN__INLINE bool odq_inputs_plainly_ok(const mn_odomq_input_t *in)
+{
+#if MN_REAL_IS_FLOAT && defined(__BYTE_ORDER__) && (__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
+    uint8_t acc = 0;
+    for (uint8_t i = 0; i < MN_WHEEL_COUNT; i++) {
+        uint8_t b[4];
+        memcpy(b, &in->setpoint_radps[i], sizeof b);
+        acc |= (uint8_t)((b[3] & 0x7Fu) == 0x7Fu && in->setpoint_valid);
+        memcpy(b, &in->motor_cmd[i], sizeof b);
+        const uint8_t hi = (uint8_t)(b[3] & 0x7Fu);
+        acc |= (uint8_t)((hi > 0x3Fu || (hi == 0x3Fu && (b[2] & 0x80u))) && in->motor_cmd_valid); /* |u| >= 1 */
+    }
+    return acc == 0;
+#else
+    (void)in;
+    return false;
+#endif
+}
+
 /* The input checks; the count deltas into d. */
 MN__NOINLINE static mn_status_t odq_check(const mn_odomq_t *q, const mn_odomq_input_t *in, int16_t d[MN_WHEEL_COUNT])
 {
-    if (in->setpoint_valid && !odq_all_finite4(in->setpoint_radps)) {
-        return MN_ERR_NONFINITE;
-    }
-    if (in->motor_cmd_valid) {
-        if (!odq_all_finite4(in->motor_cmd)) {
+    if (!odq_inputs_plainly_ok(in)) { /* else: setpoints finite, duties inside (-1, 1) */
+        if (in->setpoint_valid && !odq_all_finite4(in->setpoint_radps)) {
             return MN_ERR_NONFINITE;
         }
-        if (mn__abs_gt(in->motor_cmd[0], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[1], MN_R(1.0)) ||
-            mn__abs_gt(in->motor_cmd[2], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[3], MN_R(1.0))) {
-            return MN_ERR_RANGE;
+        if (in->motor_cmd_valid) {
+            if (!odq_all_finite4(in->motor_cmd)) {
+                return MN_ERR_NONFINITE;
+            }
+            if (mn__abs_gt(in->motor_cmd[0], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[1], MN_R(1.0)) ||
+                mn__abs_gt(in->motor_cmd[2], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[3], MN_R(1.0))) {
+                return MN_ERR_RANGE;
+            }
         }
     }
     /* deltas modulo 2^32 (wrap-around safe); -lim <= delta <= lim <=> (u + lim) mod 2^32 <= 2 lim */
