@@ -210,7 +210,11 @@ def test_corrupted_frames_never_become_setpoints(product_fw, tmp_path):
         # every corrupted frame rejected by the CRC; none decoded into something that was not sent
         assert link[d]["frames_altered"] == 0
         assert link[d]["frames_rejected"] >= 1
-    assert link["to_slave"]["frames_received"] + link["to_slave"]["frames_rejected"] <= link["to_slave"]["frames_sent"] + 1
+    # a corrupted byte that becomes 0x00 splits one frame into two rejected pieces: each corrupted
+    # byte adds at most one piece to the count
+    ts = link["to_slave"]
+    assert ts["frames_received"] + ts["frames_rejected"] <= ts["frames_sent"] + ts["corrupted"]
+    assert ts["frames_received"] < ts["frames_sent"]  # the corrupted frames did not arrive
     # the robot stays on its route (the stale setpoints hold or the master stops it)
     assert r.metrics["max_path_error_m"] < 0.05
 
