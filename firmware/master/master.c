@@ -44,7 +44,9 @@ typedef struct master {
     bool st_fresh[2];
     uint8_t st_age[2];
     bool slave_lost[2];
-    mn_real_t wheel_sp[MN_WHEEL_COUNT];
+    /* the odometry's input, kept up to date where its parts arrive (status frames: counts and
+     * commands; the controller: setpoints) instead of being rebuilt every tick */
+    mn_odomq_input_t oin;
     /* gyro */
     uint8_t gyro_frames;
     bool gyro_valid;
@@ -189,33 +191,21 @@ static void position_loop(void)
         }
     }
 
-    mn_odomq_input_t in;
-    in.counts[MN_WHEEL_FL] = g.st[0].counts[0];
-    in.counts[MN_WHEEL_FR] = g.st[0].counts[1];
-    in.counts[MN_WHEEL_RL] = g.st[1].counts[0];
-    in.counts[MN_WHEEL_RR] = g.st[1].counts[1];
-    gyro_cal_step(in.counts, slaves_ok);
-    in.gyro_q16radps = g.gyro_q16radps;
-    in.gyro_valid = g.gyro_valid;
-    for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-        in.setpoint_radps[w] = g.wheel_sp[w];
-    }
-    in.motor_cmd[MN_WHEEL_FL] = g.st[0].command[0];
-    in.motor_cmd[MN_WHEEL_FR] = g.st[0].command[1];
-    in.motor_cmd[MN_WHEEL_RL] = g.st[1].command[0];
-    in.motor_cmd[MN_WHEEL_RR] = g.st[1].command[1];
-    in.setpoint_valid = g.running;
-    in.motor_cmd_valid = true;
+    mn_odomq_input_t *in = &g.oin; /* counts, commands and setpoints already in place */
+    gyro_cal_step(in->counts, slaves_ok);
+    in->gyro_q16radps = g.gyro_q16radps;
+    in->gyro_valid = g.gyro_valid;
+    in->setpoint_valid = g.running;
 
     if (!g.odom_ready) {
         if (g.st_age[0] == 0 && g.st_age[1] == 0) {
-            g.odom_ready = odom_start(in.counts);
-            gyro_cal_restart(in.counts);
+            g.odom_ready = odom_start(in->counts);
+            gyro_cal_restart(in->counts);
             g.gyro_cal_done = MST_GYRO_CAL_TICKS == 0u;
         }
     } else {
         hal_mark(1, true);
-        (void)mn_odomq_update(&g.odom, &in, &g.rep);
+        (void)mn_odomq_update(&g.odom, in, &g.rep);
         hal_mark(1, false);
     }
 
@@ -231,18 +221,18 @@ static void position_loop(void)
     if (stepped) {
         enable = true;
         for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-            g.wheel_sp[w] = g.out.wheels.w_radps[w];
+            in->setpoint_radps[w] = g.out.wheels.w_radps[w];
         }
     } else {
         for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-            g.wheel_sp[w] = 0;
+            in->setpoint_radps[w] = 0;
         }
     }
 
     for (uint8_t s = 0; s < 2; s++) {
         mn_msg_slave_setpoint_t sp;
-        sp.w_radps[0] = g.wheel_sp[2 * s];
-        sp.w_radps[1] = g.wheel_sp[2 * s + 1];
+        sp.w_radps[0] = in->setpoint_radps[2 * s];
+        sp.w_radps[1] = in->setpoint_radps[2 * s + 1];
         /* stopped: brake (holds the robot); running: RPM loops on */
         sp.flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
         uint8_t frame[MN_PROTO_SETPOINT_ENCODED];
@@ -334,6 +324,11 @@ static void service_links(void)
             mn_proto_result_t r = fw_link_push(&g.slink[s], (uint8_t)c, &g.msg);
             if (r == MN_PROTO_MSG && g.msg.type == MN_MSG_SLAVE_STATUS) {
                 g.st[s] = g.msg.u.status;
+                /* slave 0 drives FL, FR; slave 1 RL, RR (wheel indices 2 s, 2 s + 1) */
+                g.oin.counts[2 * s] = g.msg.u.status.counts[0];
+                g.oin.counts[2 * s + 1] = g.msg.u.status.counts[1];
+                g.oin.motor_cmd[2 * s] = g.msg.u.status.command[0];
+                g.oin.motor_cmd[2 * s + 1] = g.msg.u.status.command[1];
                 g.st_fresh[s] = true;
                 fw_diag.slave_status[s]++;
                 if (g.msg.u.status.faults & ~MN_FAULT_WATCHDOG) {
@@ -375,7 +370,7 @@ static void send_telemetry(void)
     const bool have_out = g.running && mn_posctlq_output_to_float(&g.pc, &g.out, &fo) == MN_OK;
     t->chassis = have_out ? fo.chassis : (mn_chassis_speeds_t){0, 0, 0};
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-        t->wheel_set_radps[w] = g.wheel_sp[w];
+        t->wheel_set_radps[w] = g.oin.setpoint_radps[w];
     }
     t->wheel_meas_radps[MN_WHEEL_FL] = g.st[0].speed_radps[0];
     t->wheel_meas_radps[MN_WHEEL_FR] = g.st[0].speed_radps[1];
@@ -419,6 +414,7 @@ static void master_init(void)
     };
     (void)mn_posctlq_init(&g.pc, &pcfg, &g.kin, MST_DT_S);
     g.odom_mode = MN_ODOM_SLIP_ID;
+    g.oin.motor_cmd_valid = true; /* the slaves always report their commands (zero until then) */
     g.st_age[0] = g.st_age[1] = 255u;
     g.slave_lost[0] = g.slave_lost[1] = true; /* not seen yet: not counted as a timeout */
     g.rep.slip_wheel = -1;
