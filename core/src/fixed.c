@@ -4,38 +4,57 @@
 #include "mn_math.h"
 #include "mn_qmul.h"
 
-/* sin(pi/2 x) for x in [0, 1] (Q15, 0..32768) in Q14: odd polynomial
- * x (A - x^2 (B - x^2 (C - x^2 D))), least-squares fit with max error 5.9e-7 before quantisation
- * (docs/derivations/fixed.md); A in Q16 (> 1), B, C, D in Q16. Unsigned throughout: every
- * bracket is positive on [0, 1]. */
-#define SIN_A_Q16 UINT32_C(102943) /* 1.5707910 */
-#define SIN_B_Q16 UINT16_C(42329)  /* 0.6458929 */
-#define SIN_C_Q16 UINT16_C(5206)   /* 0.0794344 */
-#define SIN_D_Q16 UINT16_C(284)    /* 0.0043331 */
+/* sin(pi/2 k / 256) in Q15, k = 0..256, rounded (generated with Python's math.sin; the test
+ * checks every angle's result against libm). In flash on the AVR (514 B, read with lpm). */
+#if defined(__AVR__)
+#include <avr/pgmspace.h>
+#define SIN_TAB(i) pgm_read_word(&sin_q15[(i)])
+static const uint16_t sin_q15[257] PROGMEM = {
+#else
+#define SIN_TAB(i) sin_q15[(i)]
+static const uint16_t sin_q15[257] = {
+#endif
+    0, 201, 402, 603, 804, 1005, 1206, 1407, 1608, 1809, 2009, 2210,
+    2411, 2611, 2811, 3012, 3212, 3412, 3612, 3812, 4011, 4211, 4410, 4609,
+    4808, 5007, 5205, 5404, 5602, 5800, 5998, 6195, 6393, 6590, 6787, 6983,
+    7180, 7376, 7571, 7767, 7962, 8157, 8351, 8546, 8740, 8933, 9127, 9319,
+    9512, 9704, 9896, 10088, 10279, 10469, 10660, 10850, 11039, 11228, 11417, 11605,
+    11793, 11980, 12167, 12354, 12540, 12725, 12910, 13095, 13279, 13463, 13646, 13828,
+    14010, 14192, 14373, 14553, 14733, 14912, 15091, 15269, 15447, 15624, 15800, 15976,
+    16151, 16326, 16500, 16673, 16846, 17018, 17190, 17361, 17531, 17700, 17869, 18037,
+    18205, 18372, 18538, 18703, 18868, 19032, 19195, 19358, 19520, 19681, 19841, 20001,
+    20160, 20318, 20475, 20632, 20788, 20943, 21097, 21251, 21403, 21555, 21706, 21856,
+    22006, 22154, 22302, 22449, 22595, 22740, 22884, 23028, 23170, 23312, 23453, 23593,
+    23732, 23870, 24008, 24144, 24279, 24414, 24548, 24680, 24812, 24943, 25073, 25202,
+    25330, 25457, 25583, 25708, 25833, 25956, 26078, 26199, 26320, 26439, 26557, 26674,
+    26791, 26906, 27020, 27133, 27246, 27357, 27467, 27576, 27684, 27791, 27897, 28002,
+    28106, 28209, 28311, 28411, 28511, 28610, 28707, 28803, 28899, 28993, 29086, 29178,
+    29269, 29359, 29448, 29535, 29622, 29707, 29792, 29875, 29957, 30038, 30118, 30196,
+    30274, 30350, 30425, 30499, 30572, 30644, 30715, 30784, 30853, 30920, 30986, 31050,
+    31114, 31177, 31238, 31298, 31357, 31415, 31471, 31527, 31581, 31634, 31686, 31737,
+    31786, 31834, 31881, 31927, 31972, 32015, 32058, 32099, 32138, 32177, 32214, 32251,
+    32286, 32319, 32352, 32383, 32413, 32442, 32470, 32496, 32522, 32546, 32568, 32590,
+    32610, 32629, 32647, 32664, 32679, 32693, 32706, 32718, 32729, 32738, 32746, 32753,
+    32758, 32762, 32766, 32767, 32768,
+};
 
-/* v >> 15 for v < 2^31, without the bit-by-bit shift loop avr-gcc emits for a 32-bit shift by
- * 15 (~100 cycles): the high half moved up one bit and the top bit of the low half. Same value. */
-static inline uint16_t shr15(uint32_t v)
-{
-    return (uint16_t)((uint16_t)((uint16_t)(v >> 16) << 1) | (uint16_t)((uint16_t)v >> 15));
-}
-
+/* sin(pi/2 x) for x in [0, 1] (Q15, 0..32768) in Q14: linear interpolation in the table above
+ * (docs/derivations/fixed.md: interpolation error <= (pi/512)^2 / 8 = 4.7e-6, table and
+ * rounding below one Q14 LSB together). Every step is 8 or 16 bits wide: the table difference
+ * (<= 202) times the 7-bit fraction is one 8 x 8 multiply, the divisions by 128 and 2 high
+ * bytes and single shifts. */
 static int16_t sin_quarter_q14(uint16_t x_q15)
 {
-    const uint16_t x2 = shr15(mn__mul_uu(x_q15, x_q15) + (1u << 14));
-    uint16_t t = (uint16_t)(SIN_C_Q16 - shr15(mn__mul_uu(x2, SIN_D_Q16) + (1u << 14)));
-    t = (uint16_t)(SIN_B_Q16 - shr15(mn__mul_uu(x2, t) + (1u << 14)));
-    /* a = A - y (< 2^17) and the result round(x a / 2^17) = floor((floor(x a / 2) + 2^15) / 2^16),
-     * floor(x a / 2) = x (a >> 1) + (a odd ? x >> 1 : 0); with A = 2 51471 + 1: a >> 1 =
-     * 51471 - (y >> 1), a odd <=> y even. All 16-bit operands: the AVR's 16 x 16 multiply and a
-     * final shift by 16 (a register move) instead of a 32 x 32 multiply and a 17-step shift loop. */
-    const uint16_t y = shr15(mn__mul_uu(x2, t) + (1u << 14));
-    const uint16_t a2 = (uint16_t)((SIN_A_Q16 >> 1) - (y >> 1));
-    uint32_t h = mn__mul_uu(x_q15, a2);
-    if (!(y & 1u)) {
-        h += (uint16_t)(x_q15 >> 1);
+    if (x_q15 >= 32768u) {
+        return 16384;
     }
-    return (int16_t)((h + (UINT32_C(1) << 15)) >> 16);
+    const uint16_t x2 = (uint16_t)(x_q15 << 1);
+    const uint8_t i = (uint8_t)(x2 >> 8);       /* x / 128: the high byte of 2 x */
+    const uint8_t f = (uint8_t)(x_q15 & 0x7Fu); /* x mod 128 */
+    const uint16_t t0 = SIN_TAB(i), t1 = SIN_TAB((uint16_t)i + 1u);
+    const uint16_t p = (uint16_t)((uint8_t)(t1 - t0) * f) + 64u; /* (t1 - t0) f + 64 < 2^15 */
+    const uint16_t v15 = (uint16_t)(t0 + (uint16_t)((uint16_t)(p << 1) >> 8)); /* t0 + p / 128 */
+    return (int16_t)((v15 + 1u) >> 1);
 }
 
 void mn_q_sincos(uint32_t theta_bam, int16_t *cos_q14, int16_t *sin_q14)
