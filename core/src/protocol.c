@@ -138,30 +138,38 @@ static void cw_f32(byte_writer_t *w, mn_real_t x)
     cw_u32(w, v);
 }
 
-/* CRC over out[1 .. end), appended big-endian, then COBS in place; returns the frame length
- * including the 0x00 delimiter. */
+/* CRC over out[1 .. end), appended big-endian, and COBS in place, in one pass over the bytes;
+ * returns the frame length including the 0x00 delimiter. */
 static size_t frame_finish(uint8_t *out, uint8_t *end)
 {
     uint16_t crc = 0xFFFF;
-    for (const uint8_t *q = out + 1; q != end; ++q) {
-        crc = crc_byte(crc, *q);
-    }
-    end[0] = (uint8_t)(crc >> 8);
-    end[1] = (uint8_t)(crc & 0xFFu);
-    const uint8_t n = (uint8_t)(end + 2 - out); /* stuffed bytes out[0 .. n), n <= 254 */
-    uint8_t code_pos = 0, code = 1;
-    for (uint8_t i = 1; i < n; ++i) {
-        if (out[i] == 0) {
-            out[code_pos] = code;
-            code_pos = i;
+    uint8_t *code_at = out; /* where the current block's code byte goes */
+    uint8_t code = 1;
+    for (uint8_t *q = out + 1; q != end; ++q) {
+        const uint8_t v = *q;
+        crc = crc_byte(crc, v);
+        if (v == 0) {
+            *code_at = code;
+            code_at = q;
             code = 1;
         } else {
             ++code;
         }
     }
-    out[code_pos] = code;
-    out[n] = 0;
-    return (size_t)n + 1;
+    const uint8_t c[2] = {(uint8_t)(crc >> 8), (uint8_t)(crc & 0xFFu)};
+    for (uint8_t k = 0; k < 2; ++k) {
+        end[k] = c[k];
+        if (c[k] == 0) {
+            *code_at = code;
+            code_at = end + k;
+            code = 1;
+        } else {
+            ++code;
+        }
+    }
+    *code_at = code;
+    end[2] = 0;
+    return (size_t)(end + 3 - out);
 }
 
 /* A real that is sent must be finite and fit float32. On the AVR (float) that is one test of the
