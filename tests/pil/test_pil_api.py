@@ -90,6 +90,13 @@ def test_live_plot_and_terminal_line(monkeypatch):
     assert row[2:5] == [0.5, 0.25, 0.1] and row[-1] == 5
     plot = LivePlot()
     monkeypatch.setattr(plot, "last", -1e9)
+    # a clock that moves 0.05 s per call: the test does not depend on how fast the machine draws
+    import types
+
+    import mecanav.connect as connect
+
+    ticks = iter([100.0 + 0.05 * k for k in range(10)])
+    monkeypatch.setattr(connect, "time", types.SimpleNamespace(monotonic=lambda: next(ticks)))
     for k in range(3):
         plot(dict(t, pose=(0.1 * k, 0.0, 0.0)))
     assert plot.xs == [0.0, 0.1, 0.2]
