@@ -2,7 +2,6 @@
 #include "mecanav/fixed.h"
 
 #include "mn_math.h"
-#include "mn_qmul.h"
 
 /* sin(pi/2 k / 256) in Q15, k = 0..256, rounded (generated with Python's math.sin; the test
  * checks every angle's result against libm). In flash on the AVR (514 B, read with lpm). */

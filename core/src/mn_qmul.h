@@ -1,12 +1,12 @@
 /*
- * mn_qmul.h - private: 16 x 16 -> 32 products for the fixed-point modules (odometry_q.c, fixed.c).
+ * mn_qmul.h - private: 16 x 16 -> 32 products for the fixed-point modules (odometry_q.c, posctl_q.c).
  *
  * On the AVR (MUL, MULS, MULSU: the ATmega2560 and ATmega32 have them) written out as in Atmel's
  * AVR201 (four 8 x 8 products, signed partial products sign-extended from the carry MULS/MULSU
  * leave): ~20 cycles where avr-gcc calls __mulhisi3 / __usmulhisi3 / __umulhisi3 (~35-45 with the
- * call), and avr-gcc never falls back to its 32 x 32 routine for them. The signed and mixed forms
- * are the sequences of posctl_q.c's mul_ss / mul_us; checked against the C products on random and
- * extreme operands in simavr (docs/derivations/odometry_q.md). Elsewhere the plain C products.
+ * call), and avr-gcc never falls back to its 32 x 32 routine for them. Checked against the C
+ * products on random and extreme operands in simavr (docs/derivations/odometry_q.md and
+ * posctl_q.md). Elsewhere the plain C products.
  * r0 and r1 are avr-gcc's temporary and zero registers: r1 is cleared again at the end.
  */
 #ifndef MECANAV_MN_QMUL_H

@@ -4,6 +4,7 @@
 
 #include "mecanav/posctl_ref.h"
 #include "mn_math.h"
+#include "mn_qmul.h"
 
 #define Q16 MN_R(65536.0)
 #define COORD_MAX_Q16 ((int32_t)MN_POSCTLQ_COORD_MAX_M * 65536)
@@ -19,8 +20,8 @@
 
 /* The two 16-bit halves of a word: through a union the compiler keeps them 16-bit, so that the
  * products below are 16 x 16 -> 32 (__mulhisi3, ~20 AVR cycles) and not 32 x 32 (__mulsi3). */
-/* forced inlining of the products: a call would save and restore 8 registers around them
- * (~130 cycles a product instead of ~60) */
+/* forced inlining of the small product helpers below: a call would save and restore 8 registers
+ * around them (~130 cycles a product instead of ~60) */
 #define PQ_INLINE inline __attribute__((always_inline))
 
 typedef union {
@@ -31,72 +32,9 @@ typedef union {
     } h;
 } split32_t;
 
-/* 16 x 16 -> 32 products. On the AVR (MUL, MULS, MULSU: the ATmega2560 and ATmega32 have them)
- * written out as in Atmel's AVR201 (four 8 x 8 products, the signed partial products sign-extended
- * from the carry MULS/MULSU leave): ~20 cycles where avr-gcc calls __mulhisi3 / __usmulhisi3
- * (~45 cycles with the call); checked against the C product on 20,000 random and all extreme
- * operands in simavr when written. Elsewhere the plain C product. r0 and r1 are the temporary
- * and zero registers of avr-gcc's ABI: r1 is cleared again at the end. */
-#if defined(__AVR__) && defined(__AVR_HAVE_MUL__)
-static PQ_INLINE int32_t mul_ss(int16_t a, int16_t b)
-{
-    int32_t r;
-    uint8_t z;
-    __asm__("clr %1\n\t"
-            "muls %B2, %B3\n\t"
-            "movw %C0, r0\n\t"
-            "mul %A2, %A3\n\t"
-            "movw %A0, r0\n\t"
-            "mulsu %B2, %A3\n\t"
-            "sbc %D0, %1\n\t"
-            "add %B0, r0\n\t"
-            "adc %C0, r1\n\t"
-            "adc %D0, %1\n\t"
-            "mulsu %B3, %A2\n\t"
-            "sbc %D0, %1\n\t"
-            "add %B0, r0\n\t"
-            "adc %C0, r1\n\t"
-            "adc %D0, %1\n\t"
-            "clr __zero_reg__"
-            : "=&r"(r), "=&r"(z)
-            : "a"(a), "a"(b));
-    return r;
-}
-
-static PQ_INLINE int32_t mul_us(uint16_t a, int16_t b)
-{
-    int32_t r;
-    uint8_t z;
-    __asm__("clr %1\n\t"
-            "mulsu %B3, %B2\n\t"
-            "movw %C0, r0\n\t"
-            "mul %A2, %A3\n\t"
-            "movw %A0, r0\n\t"
-            "mul %B2, %A3\n\t"
-            "add %B0, r0\n\t"
-            "adc %C0, r1\n\t"
-            "adc %D0, %1\n\t"
-            "mulsu %B3, %A2\n\t"
-            "sbc %D0, %1\n\t"
-            "add %B0, r0\n\t"
-            "adc %C0, r1\n\t"
-            "adc %D0, %1\n\t"
-            "clr __zero_reg__"
-            : "=&r"(r), "=&r"(z)
-            : "a"(a), "a"(b));
-    return r;
-}
-#else
-static PQ_INLINE int32_t mul_ss(int16_t a, int16_t b)
-{
-    return (int32_t)a * b;
-}
-
-static PQ_INLINE int32_t mul_us(uint16_t a, int16_t b)
-{
-    return (int32_t)a * b;
-}
-#endif
+/* 16 x 16 -> 32 products: mn__mul_ss (signed) and mn__mul_us (unsigned x signed) of mn_qmul.h
+ * (MUL/MULS/MULSU sequences on the AVR, ~20 cycles against ~45 for avr-gcc's helpers with the
+ * call; the plain C products elsewhere). */
 
 /* round(a b 2^-16) for any int32 a and int16 b (a = hi 2^16 + lo): two 16 x 16 products, the
  * low one's >> 16 a byte move. */
@@ -104,8 +42,8 @@ static PQ_INLINE int32_t mul_s16(int32_t a, int16_t b)
 {
     split32_t s;
     s.w = a;
-    const int32_t ph = mul_ss(s.h.hi, b);
-    const int32_t pl = mul_us(s.h.lo, b);
+    const int32_t ph = mn__mul_ss(s.h.hi, b);
+    const int32_t pl = mn__mul_us(s.h.lo, b);
     return ph + ((pl + INT32_C(32768)) >> 16);
 }
 
@@ -562,7 +500,7 @@ static bool reached(const mn_posctlq_t *q, const seg_err_q_t *se)
         return false;
     }
     const int16_t d = (int16_t)se->d, c = (int16_t)se->c;
-    return (uint32_t)mul_ss(d, d) + (uint32_t)mul_ss(c, c) <= q->pos_tol2_q32 &&
+    return (uint32_t)mn__mul_ss(d, d) + (uint32_t)mn__mul_ss(c, c) <= q->pos_tol2_q32 &&
            uabs32(se->e) <= q->heading_tol_bam;
 }
 
@@ -587,11 +525,11 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
     }
     const int16_t vn = (int16_t)vn32;
     /* rotated by u (|u| <= 1): |.| <= |(vt, vn)| 2^14 < 2^28.5, times 4 < 2^31 */
-    int16_t tvx = hi16((mul_ss(vt, ux) - mul_ss(vn, uy)) * 4);
-    int16_t tvy = hi16((mul_ss(vt, uy) + mul_ss(vn, ux)) * 4);
+    int16_t tvx = hi16((mn__mul_ss(vt, ux) - mn__mul_ss(vn, uy)) * 4);
+    int16_t tvy = hi16((mn__mul_ss(vt, uy) + mn__mul_ss(vn, ux)) * 4);
     const uint16_t atx = (uint16_t)(tvx < 0 ? -tvx : tvx), aty = (uint16_t)(tvy < 0 ? -tvy : tvy);
     if (force || (uint16_t)(atx + aty) > (uint16_t)vmax) {
-        const uint32_t v2 = (uint32_t)mul_ss((int16_t)atx, (int16_t)atx) + (uint32_t)mul_ss((int16_t)aty, (int16_t)aty);
+        const uint32_t v2 = (uint32_t)mn__mul_ss((int16_t)atx, (int16_t)atx) + (uint32_t)mn__mul_ss((int16_t)aty, (int16_t)aty);
         if (force || v2 > q->vmax2_lim_q24) {
             /* f = vmax / |v| in Q14 (<= 2^15 when forced: |v| >= 2 m/s there) */
             uint32_t f;
@@ -634,7 +572,7 @@ static void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int
     const uint32_t adx = uabs32(dvx), ady = uabs32(dvy);
     if (adx + ady > (uint32_t)dv_max &&
         (adx > (uint32_t)dv_max || ady > (uint32_t)dv_max ||
-         (uint32_t)mul_ss((int16_t)adx, (int16_t)adx) + (uint32_t)mul_ss((int16_t)ady, (int16_t)ady) > q->dv_max2_q32)) {
+         (uint32_t)mn__mul_ss((int16_t)adx, (int16_t)adx) + (uint32_t)mn__mul_ss((int16_t)ady, (int16_t)ady) > q->dv_max2_q32)) {
         int32_t dn = mul_q14(dvy, ux) - mul_q14(dvx, uy);
         int32_t dtl = mul_q14(dvx, ux) + mul_q14(dvy, uy);
         if (dn > dv_max) {
@@ -648,7 +586,7 @@ static void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int
              * (floor root dv_max - 1, remainder 2 dv_max - 1 - dn^2 > dv_max - 1), as on a
              * straight segment: the root only for a real cross-track change */
             const int16_t dn16 = (int16_t)dn;
-            const uint32_t dn2 = (uint32_t)mul_ss(dn16, dn16);
+            const uint32_t dn2 = (uint32_t)mn__mul_ss(dn16, dn16);
             const int32_t budget =
                 dn2 < (uint32_t)dv_max ? dv_max : (int32_t)isqrt_round(q->dv_max2_q32 - dn2);
             if (dtl > budget) {
@@ -659,8 +597,8 @@ static void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int
         }
         /* |dtl|, |dn| <= dv_max < 2^14: 16 x 16 products, |.| <= dv_max 2^14 < 2^28 */
         const int16_t dt16 = (int16_t)dtl, dn16 = (int16_t)dn;
-        dvx = hi16((mul_ss(dt16, ux) - mul_ss(dn16, uy)) * 4);
-        dvy = hi16((mul_ss(dt16, uy) + mul_ss(dn16, ux)) * 4);
+        dvx = hi16((mn__mul_ss(dt16, ux) - mn__mul_ss(dn16, uy)) * 4);
+        dvy = hi16((mn__mul_ss(dt16, uy) + mn__mul_ss(dn16, ux)) * 4);
     }
     vf[0] += dvx;
     vf[1] += dvy;
@@ -698,9 +636,9 @@ static int32_t rate_command(const mn_posctlq_t *q, int32_t e)
 static PQ_NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16_t vy12, int16_t w11,
                                       int32_t wh[MN_WHEEL_COUNT], uint32_t *peak)
 {
-    const int32_t c0 = mul_ss(vx12, q->inv_gain[0]);
-    const int32_t c1 = mul_ss(vy12, q->inv_gain[1]);
-    const int32_t c2 = mul_ss(w11, q->inv_gain[2]);
+    const int32_t c0 = mn__mul_ss(vx12, q->inv_gain[0]);
+    const int32_t c1 = mn__mul_ss(vy12, q->inv_gain[1]);
+    const int32_t c2 = mn__mul_ss(w11, q->inv_gain[2]);
     const int32_t pp = c0 + c1, pm = c0 - c1; /* +-vx +-vy is one of +-pp, +-pm */
     uint32_t pk = 0;
     uint8_t pi = 0;
@@ -746,7 +684,7 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
         return MN_ERR_RANGE;
     }
     const int16_t ct = pose->cos_q14, st = pose->sin_q14;
-    const int32_t n2 = mul_ss(ct, ct) + mul_ss(st, st);
+    const int32_t n2 = mn__mul_ss(ct, ct) + mn__mul_ss(st, st);
     if (n2 < CS_NORM_MIN_Q28 || n2 > CS_NORM_MAX_Q28) {
         return MN_ERR_RANGE; /* not a (cos, sin) pair */
     }
@@ -793,8 +731,8 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
     /* Field -> robot frame in 2^-12 m/s: |f| <= 2^14 - 1 (4 m/s), each rotated sum < 2^28.5,
      * times 4 < 2^31; >> 16 is a word move. */
     const int16_t fx12 = sat14((vf[0] + 8) >> 4), fy12 = sat14((vf[1] + 8) >> 4);
-    const int16_t vx12 = hi16((mul_ss(fx12, ct) + mul_ss(fy12, st)) * 4);
-    const int16_t vy12 = hi16((mul_ss(fy12, ct) - mul_ss(fx12, st)) * 4);
+    const int16_t vx12 = hi16((mn__mul_ss(fx12, ct) + mn__mul_ss(fy12, st)) * 4);
+    const int16_t vy12 = hi16((mn__mul_ss(fy12, ct) - mn__mul_ss(fx12, st)) * 4);
     int32_t wh[MN_WHEEL_COUNT];
     uint32_t peak;
     const uint8_t peak_i = wheels_q23(q, vx12, vy12, sat16((w + 16) >> 5), wh, &peak);
