@@ -152,10 +152,9 @@ mn_status_t mn_posctl_set_config(mn_posctl_t *pc, const mn_posctl_config_t *cfg)
     return MN_OK;
 }
 
-mn_status_t mn_posctl_set_path(mn_posctl_t *pc, const mn_pose2d_t *current, const mn_pose2d_t *waypoints,
-                               uint8_t count)
+mn_status_t mn_posctl_check_path(const mn_pose2d_t *current, const mn_pose2d_t *waypoints, uint8_t count)
 {
-    if (pc == NULL || current == NULL || waypoints == NULL) {
+    if (current == NULL || waypoints == NULL) {
         return MN_ERR_NULL;
     }
     if (count == 0 || count > MN_POSCTL_MAX_WAYPOINTS) {
@@ -168,6 +167,19 @@ mn_status_t mn_posctl_set_path(mn_posctl_t *pc, const mn_pose2d_t *current, cons
         if (!pose_finite(&waypoints[i])) {
             return MN_ERR_NONFINITE;
         }
+    }
+    return MN_OK;
+}
+
+mn_status_t mn_posctl_set_path(mn_posctl_t *pc, const mn_pose2d_t *current, const mn_pose2d_t *waypoints,
+                               uint8_t count)
+{
+    if (pc == NULL) {
+        return MN_ERR_NULL;
+    }
+    const mn_status_t chk = mn_posctl_check_path(current, waypoints, count);
+    if (chk != MN_OK) {
+        return chk;
     }
     pc->start = *current;
     pc->start.theta_rad = mn_wrap_angle(current->theta_rad);

@@ -410,27 +410,16 @@ static int coord_ok(const mn_pose2d_t *p)
     return mn_fabs(p->x_m) < lim && mn_fabs(p->y_m) < lim;
 }
 
-static int pose_finite(const mn_pose2d_t *p)
-{
-    return mn_is_finite(p->x_m) && mn_is_finite(p->y_m) && mn_is_finite(p->theta_rad);
-}
-
 mn_status_t mn_posctlq_set_path(mn_posctlq_t *q, const mn_pose2d_t *current, const mn_pose2d_t *waypoints,
                                 uint8_t count)
 {
-    if (q == NULL || current == NULL || waypoints == NULL) {
+    if (q == NULL) {
         return MN_ERR_NULL;
     }
-    if (count == 0 || count > MN_POSCTL_MAX_WAYPOINTS) {
-        return MN_ERR_RANGE;
-    }
-    if (!pose_finite(current)) {
-        return MN_ERR_NONFINITE;
-    }
-    for (uint8_t i = 0; i < count; ++i) {
-        if (!pose_finite(&waypoints[i])) {
-            return MN_ERR_NONFINITE;
-        }
+    /* the float controller's checks first (same errors), then the formats' ranges */
+    const mn_status_t chk = mn_posctl_check_path(current, waypoints, count);
+    if (chk != MN_OK) {
+        return chk;
     }
     if (!coord_ok(current)) {
         return MN_ERR_RANGE;

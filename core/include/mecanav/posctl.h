@@ -132,6 +132,10 @@ mn_status_t mn_posctl_set_config(mn_posctl_t *pc, const mn_posctl_config_t *cfg)
 /* Check a configuration (MN_OK when usable). */
 mn_status_t mn_posctl_check_config(const mn_posctl_config_t *cfg);
 
+/* Check what mn_posctl_set_path checks before it stores anything: MN_ERR_NULL, MN_ERR_RANGE for
+ * count outside 1..MN_POSCTL_MAX_WAYPOINTS, MN_ERR_NONFINITE for a non-finite pose. */
+mn_status_t mn_posctl_check_path(const mn_pose2d_t *current, const mn_pose2d_t *waypoints, uint8_t count);
+
 /* Follow count (1..MN_POSCTL_MAX_WAYPOINTS) waypoints starting from the robot's current pose.
  * Headings are wrapped to [-pi, pi). Mode becomes RUNNING; the last command is kept so that a
  * new path while moving starts from the current speed. */
