@@ -73,6 +73,36 @@ int mn__slip_id_decide(mn_slip_id_t *sid, const mn_kinematics_t *kin, const mn__
  * "no slip" with the least-squares translation. Otherwise false and nothing changed. */
 bool mn__slip_id_quiet(mn_slip_id_t *sid, const mn_real_t mismatch[MN_WHEEL_COUNT]);
 
+/* The pairwise rule's pieces that the float identifier (slip_id.c) and the fixed-point odometry's
+ * slip ticks (odometry_q.c) share. */
+
+/* A pair decision's flag in *evidence: a clear decision (refreshes the pair's history). */
+#define MN__STRONG 0x80u
+
+/* The pair's history after an update: a clear decision names `named` for hold_updates updates;
+ * otherwise the hold runs down and the name is forgotten when it reaches 0. */
+static MN__INLINE void mn__slip_pair_hold(mn_slip_id_t *sid, int p, int named, bool strong)
+{
+    if (strong) {
+        sid->pair_last[p] = (int8_t)named;
+        sid->pair_hold[p] = sid->cfg.hold_updates;
+    } else if (sid->pair_hold[p] > 0 && --sid->pair_hold[p] == 0) {
+        sid->pair_last[p] = -1;
+    }
+}
+
+/* The history cue alone: pair p's recently named wheel while it is held (MN_SLIP_EV_HISTORY),
+ * else none (-1, MN_SLIP_EV_NO_INFO). */
+int mn__slip_pair_history(const mn_slip_id_t *sid, int p, uint8_t *evidence);
+
+/* The last cues of a pair decision, after torque and load: with the candidates' tracking errors
+ * e[0], e[1] (measured - setpoint, rad/s; NULL without setpoints) the candidate nearer its
+ * setpoint, clear when the squared errors differ by more than MN_SLIP_TRACKING_MARGIN times that
+ * candidate's squared slip s2[0] or s2[1]; an unclear one gives way to the history; without
+ * setpoints the history cue alone. */
+int mn__slip_pair_tracking(const mn_slip_id_t *sid, int p, const mn_real_t *e, const mn_real_t s2[2],
+                           uint8_t *evidence);
+
 /* All of the values finite? */
 bool mn__all_finite(const mn_real_t *v, int n);
 

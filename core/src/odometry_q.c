@@ -558,8 +558,6 @@ static int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in, const int
     return t > 0 ? 1 : -1;
 }
 
-#define ODQ_STRONG 0x80u /* decide_pair's clear-decision flag (slip_id.c MN__STRONG) */
-
 /* decide_pair of slip_id.c without the load cue (slipq requires it off): the slips under each
  * hypothesis have signs sga (wheel a = i slips) and sgb (b = j); their magnitudes are read only by
  * the tracking cue, from the float mismatch (slip_id.c: si = -d / lambda, sj = d). */
@@ -567,52 +565,33 @@ static int decide_pair_q(const mn_odomq_t *q, const mn_odomq_input_t *in, const 
                          int sga, int sgb, int32_t mis, uint8_t *evidence)
 {
     const mn_slip_id_t *sid = &q->f.slip;
-    const int a = sid->pair[p][0], b = sid->pair[p][1], last = sid->pair_last[p];
-    const uint8_t hold = sid->pair_hold[p];
+    const int a = sid->pair[p][0], b = sid->pair[p][1];
     if (in->motor_cmd_valid) {
         int32_t ta, tb;
         const int ga = sga * torque_q15(q, in, d, a, &ta), gb = sgb * torque_q15(q, in, d, b, &tb);
         if (ga != gb) {
-            *evidence = MN_SLIP_EV_TORQUE | ODQ_STRONG;
+            *evidence = MN_SLIP_EV_TORQUE | MN__STRONG;
             return ga > gb ? a : b;
         }
         if (ga > 0) {
             /* both in their torque's sense: the harder-pushed wheel if clearly harder (ratio 1.5) */
             if (2 * ta > 3 * tb || 2 * tb > 3 * ta) {
-                *evidence = MN_SLIP_EV_TORQUE_MAG | ODQ_STRONG;
+                *evidence = MN_SLIP_EV_TORQUE_MAG | MN__STRONG;
                 return ta >= tb ? a : b;
             }
-            if (hold > 0 && (last == a || last == b)) {
-                *evidence = MN_SLIP_EV_HISTORY;
-                return last;
-            }
-            *evidence = MN_SLIP_EV_NO_INFO;
-            return -1;
+            return mn__slip_pair_history(sid, p, evidence);
         }
     }
-    const int have_history = hold > 0 && (last == a || last == b);
-    if (in->setpoint_valid) {
-        /* tracking: the candidate nearer its setpoint (slip_id.c, in float as there) */
-        const mn_real_t wa = (mn_real_t)d[a] * q->radps_per_count, wb = (mn_real_t)d[b] * q->radps_per_count;
-        const mn_real_t ea = wa - in->setpoint_radps[a], eb = wb - in->setpoint_radps[b];
-        const mn_real_t ca = ea * ea, cb = eb * eb;
-        const int pick = ca <= cb ? a : b;
-        const mn_real_t dd = q->pair_kd[p] * (mn_real_t)mis;
-        const mn_real_t sl = pick == a ? (sid->pair_unit[p] ? dd : dd * sid->pair_inv_lambda[p]) : dd;
-        const int clear = mn_fabs(ca - cb) > MN_R(0.25) * sl * sl; /* slip_id.c MN_SLIP_TRACKING_MARGIN */
-        if (!clear && have_history) {
-            *evidence = MN_SLIP_EV_HISTORY;
-            return last;
-        }
-        *evidence = (uint8_t)(MN_SLIP_EV_TRACKING | (clear ? ODQ_STRONG : 0));
-        return pick;
+    if (!in->setpoint_valid) {
+        return mn__slip_pair_history(sid, p, evidence);
     }
-    if (have_history) {
-        *evidence = MN_SLIP_EV_HISTORY;
-        return last;
-    }
-    *evidence = MN_SLIP_EV_NO_INFO;
-    return -1;
+    /* tracking (slip_id.c, in float as there): errors of the candidates, their squared slips */
+    const mn_real_t e[2] = {(mn_real_t)d[a] * q->radps_per_count - in->setpoint_radps[a],
+                            (mn_real_t)d[b] * q->radps_per_count - in->setpoint_radps[b]};
+    const mn_real_t dd = q->pair_kd[p] * (mn_real_t)mis;
+    const mn_real_t sa = sid->pair_unit[p] ? dd : dd * sid->pair_inv_lambda[p];
+    const mn_real_t s2[2] = {sa * sa, dd * dd};
+    return mn__slip_pair_tracking(sid, p, e, s2, evidence);
 }
 
 /* |slip| of the wheel named in pair p (slip_id.c: si = -d / lambda for wheel i, sj = d), 0 for
@@ -641,8 +620,8 @@ MN__NOINLINE static void slip_tick_q(mn_odomq_t *q, const mn_odomq_input_t *in, 
         if ((m < 0 ? -m : m) > q->pair_limit_bam[p]) {
             const int sgd = m > 0 ? q->pair_sd[p] : -q->pair_sd[p]; /* sign of d; d != 0 here */
             named = decide_pair_q(q, in, d, p, -sgd * q->pair_si[p], sgd, m, &ev);
-            strong = (ev & ODQ_STRONG) != 0;
-            ev = (uint8_t)(ev & ~ODQ_STRONG);
+            strong = (ev & MN__STRONG) != 0;
+            ev = (uint8_t)(ev & ~MN__STRONG);
         }
         named_p[p] = (int8_t)named;
         if (named >= 0) {
@@ -656,15 +635,7 @@ MN__NOINLINE static void slip_tick_q(mn_odomq_t *q, const mn_odomq_input_t *in, 
         } else if (ev == MN_SLIP_EV_NO_INFO && r->evidence == MN_SLIP_EV_NONE) {
             r->evidence = ev;
         }
-        if (strong) {
-            sid->pair_last[p] = (int8_t)named;
-            sid->pair_hold[p] = sid->cfg.hold_updates;
-        } else if (sid->pair_hold[p] > 0) {
-            sid->pair_hold[p]--;
-            if (sid->pair_hold[p] == 0) {
-                sid->pair_last[p] = -1;
-            }
-        }
+        mn__slip_pair_hold(sid, p, named, strong);
     }
     r->triplet_used = r->slip_wheel;
     res->cx = res->cy = 0;
@@ -763,12 +734,8 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
             }
         } else {
             /* the quiet verdict: no wheel named, the history ages (mn__slip_id_quiet) */
-            mn_slip_id_t *s = &q->f.slip;
-            for (int p = 0; p < 2; p++) {
-                if (s->pair_hold[p] > 0 && --s->pair_hold[p] == 0) {
-                    s->pair_last[p] = -1;
-                }
-            }
+            mn__slip_pair_hold(&q->f.slip, 0, -1, false);
+            mn__slip_pair_hold(&q->f.slip, 1, -1, false);
         }
     } else if (mode == MN_ODOM_PAPER_TRIPLET) {
         /* the triplet whose rotation is closest to the gyro's, in the paper's order; a later one

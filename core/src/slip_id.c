@@ -322,16 +322,43 @@ static int agreement(mn_real_t s, int sg)
     return mn__bits(s) >= 0 ? sg : -sg;
 }
 
+int mn__slip_pair_history(const mn_slip_id_t *sid, int p, uint8_t *evidence)
+{
+    const int last = sid->pair_last[p];
+    if (sid->pair_hold[p] > 0 && (last == sid->pair[p][0] || last == sid->pair[p][1])) {
+        *evidence = MN_SLIP_EV_HISTORY;
+        return last;
+    }
+    *evidence = MN_SLIP_EV_NO_INFO;
+    return -1;
+}
+
+int mn__slip_pair_tracking(const mn_slip_id_t *sid, int p, const mn_real_t *e, const mn_real_t s2[2],
+                           uint8_t *evidence)
+{
+    if (e == NULL) {
+        return mn__slip_pair_history(sid, p, evidence);
+    }
+    const mn_real_t ca = e[0] * e[0], cb = e[1] * e[1];
+    const int k = ca <= cb ? 0 : 1;
+    const int clear = mn_fabs(ca - cb) > MN_SLIP_TRACKING_MARGIN * s2[k];
+    if (!clear) {
+        const int h = mn__slip_pair_history(sid, p, evidence);
+        if (h >= 0) {
+            return h;
+        }
+    }
+    *evidence = (uint8_t)(MN_SLIP_EV_TRACKING | (clear ? MN__STRONG : 0));
+    return sid->pair[p][k];
+}
+
 /* Name the slipping wheel of a pair (a, b), whose slips under each hypothesis are sa, sb. */
-/* decide_pair's flag in *evidence: a clear decision (refreshes the pair's history). */
-#define MN__STRONG 0x80u
 
 MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t *in, int p, mn_real_t sa, mn_real_t sb,
                                     const mn_real_t *accel, uint8_t *evidence)
 {
     /* few arguments: all in registers on the AVR; the clear-decision flag is bit 7 of *evidence */
-    const int a = sid->pair[p][0], b = sid->pair[p][1], last = sid->pair_last[p];
-    const uint8_t hold = sid->pair_hold[p];
+    const int a = sid->pair[p][0], b = sid->pair[p][1];
     if (in->cmd != NULL) {
         int ga = agreement(sa, torque_sign(sid, in, a)), gb = agreement(sb, torque_sign(sid, in, b));
         if (ga != gb) {
@@ -348,12 +375,7 @@ MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t
             }
             /* torques alike: neither tracking nor load transfer is reliable here (plant runs),
              * keep the recent decision or name none (the pair's average = least squares) */
-            if (hold > 0 && (last == a || last == b)) {
-                *evidence = MN_SLIP_EV_HISTORY;
-                return last;
-            }
-            *evidence = MN_SLIP_EV_NO_INFO;
-            return -1;
+            return mn__slip_pair_history(sid, p, evidence);
         }
     }
     if (accel != NULL) {
@@ -363,27 +385,12 @@ MN__NOINLINE static int decide_pair(const mn_slip_id_t *sid, const mn__slip_in_t
         *evidence = MN_SLIP_EV_LOAD;
         return ua >= ub ? a : b;
     }
-    const int have_history = hold > 0 && (last == a || last == b);
-    if (in->sp != NULL) {
-        mn_real_t ea = in->w[a] - in->sp[a];
-        mn_real_t eb = in->w[b] - in->sp[b];
-        mn_real_t ca = ea * ea, cb = eb * eb;
-        int pick = ca <= cb ? a : b;
-        mn_real_t s2 = pick == a ? sa * sa : sb * sb;
-        int clear = mn_fabs(ca - cb) > MN_SLIP_TRACKING_MARGIN * s2;
-        if (!clear && have_history) {
-            *evidence = MN_SLIP_EV_HISTORY;
-            return last;
-        }
-        *evidence = (uint8_t)(MN_SLIP_EV_TRACKING | (clear ? MN__STRONG : 0));
-        return pick;
+    if (in->sp == NULL) {
+        return mn__slip_pair_history(sid, p, evidence);
     }
-    if (have_history) {
-        *evidence = MN_SLIP_EV_HISTORY;
-        return last;
-    }
-    *evidence = MN_SLIP_EV_NO_INFO;
-    return -1;
+    const mn_real_t e[2] = {in->w[a] - in->sp[a], in->w[b] - in->sp[b]};
+    const mn_real_t s2[2] = {sa * sa, sb * sb};
+    return mn__slip_pair_tracking(sid, p, e, s2, evidence);
 }
 
 /* Chassis acceleration (robot frame) from the previous estimate: dv/dt + omega x v. Only its
@@ -487,15 +494,7 @@ MN__NOINLINE static int update_pairwise(mn_slip_id_t *sid, const mn_kinematics_t
         } else if (ev == MN_SLIP_EV_NO_INFO && v->evidence == MN_SLIP_EV_NONE) {
             v->evidence = ev;
         }
-        if (strong) {
-            sid->pair_last[p] = (int8_t)named;
-            sid->pair_hold[p] = sid->cfg.hold_updates;
-        } else if (sid->pair_hold[p] > 0) {
-            sid->pair_hold[p]--;
-            if (sid->pair_hold[p] == 0) {
-                sid->pair_last[p] = -1;
-            }
-        }
+        mn__slip_pair_hold(sid, p, named, strong);
     }
     v->chassis.omega_radps = g;
     if (allow_ls && sid->pair_ls) {
@@ -555,11 +554,8 @@ bool mn__slip_id_quiet(mn_slip_id_t *sid, const mn_real_t mismatch[MN_WHEEL_COUN
     if (mn__abs_gt(d0, sid->cfg.pair_threshold_radps) || mn__abs_gt(d1, sid->cfg.pair_threshold_radps)) {
         return false;
     }
-    for (int p = 0; p < 2; p++) {
-        if (sid->pair_hold[p] > 0 && --sid->pair_hold[p] == 0) {
-            sid->pair_last[p] = -1;
-        }
-    }
+    mn__slip_pair_hold(sid, 0, -1, false);
+    mn__slip_pair_hold(sid, 1, -1, false);
     return true;
 }
 
