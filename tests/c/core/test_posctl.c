@@ -11,34 +11,7 @@
 #include "mecanav/kinematics.h"
 #include "mecanav/posctl.h"
 
-#define LX 0.22
-#define LY 0.25
-#define RW 0.0762
-
-static mn_kinematics_t kin;
-
-static int setup_kin(void **state)
-{
-    (void)state;
-    return mn_kin_init_mecanum(&kin, LX, LY, RW) == MN_OK ? 0 : -1;
-}
-
-static mn_posctl_config_t base_cfg(void)
-{
-    mn_posctl_config_t c;
-    c.vmax_mps = 1.0;
-    c.amax_mps2 = 0.5;
-    c.omega_max_radps = 2.0;
-    c.alpha_max_radps2 = 4.0;
-    c.k_pos_per_s = 3.0;
-    c.k_cross_per_s = 2.0;
-    c.k_heading_per_s = 4.0;
-    c.pos_tol_m = 0.01;
-    c.heading_tol_rad = 0.01;
-    c.corner_max_rad = 0.3;
-    c.wheel_max_radps = 60.0;
-    return c;
-}
+#include "posctl_fixture.h"
 
 /* Exact integration of a constant robot-frame twist over dt (arc), written out here. */
 static void integrate(mn_pose2d_t *p, const mn_chassis_speeds_t *v, double dt)
