@@ -543,26 +543,9 @@ static void master_tick(mns_sim_t *sim, double dt_s)
     m->gyro_radps = sim->plant.gyro_rate_radps - m->gyro_bias_radps;
     m->odom_dt_s += dt_s;
     bool updated = false;
-    if (c->fixed_point) {
-        /* the firmware's loop: every tick, the latest counts, the gyro in 2^-16 rad/s */
-        mn_odomq_input_t in;
-        memset(&in, 0, sizeof in);
-        for (int w = 0; w < MN_WHEEL_COUNT; w++) {
-            in.counts[w] = m->counts[w];
-            in.setpoint_radps[w] = (mn_real_t)m->setpoint_radps[w];
-            in.motor_cmd[w] = (mn_real_t)clamp(m->slave_duty[w], -1.0, 1.0);
-        }
-        in.gyro_q16radps = (int32_t)lround(clamp(m->gyro_radps, -30000.0, 30000.0) * 65536.0);
-        in.gyro_valid = true;
-        in.setpoint_valid = c->mode != MNS_MODE_OPEN;
-        in.motor_cmd_valid = true;
-        if (mn_odomq_update(&m->odomq, &in, &m->reportq) == MN_OK &&
-            mn_odomq_report_to_float(&m->odomq, &m->reportq, &m->report) == MN_OK) {
-            updated = true;
-        }
-        m->odom_dt_s = 0;
-        m->fresh_mask = 0;
-    } else if (m->fresh_mask == (1u << MNS_SLAVE_COUNT) - 1u) {
+    /* float: when both slaves have reported since the last update (dt = the time since);
+     * fixed: the firmware's loop, every tick with the latest counts */
+    if (c->fixed_point || m->fresh_mask == (1u << MNS_SLAVE_COUNT) - 1u) {
         mn_odom_input_t in;
         memset(&in, 0, sizeof in);
         for (int w = 0; w < MN_WHEEL_COUNT; w++) {
@@ -574,8 +557,20 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         in.gyro_valid = true;
         in.setpoint_valid = c->mode != MNS_MODE_OPEN;
         in.motor_cmd_valid = true;
-        if (mn_odom_update(&m->odom, &in, (mn_real_t)m->odom_dt_s, &m->report) == MN_OK) {
-            updated = true;
+        if (c->fixed_point) {
+            /* the same input with the gyro in 2^-16 rad/s */
+            mn_odomq_input_t iq;
+            memcpy(iq.counts, in.counts, sizeof iq.counts);
+            memcpy(iq.setpoint_radps, in.setpoint_radps, sizeof iq.setpoint_radps);
+            memcpy(iq.motor_cmd, in.motor_cmd, sizeof iq.motor_cmd);
+            iq.gyro_q16radps = (int32_t)lround(clamp(m->gyro_radps, -30000.0, 30000.0) * 65536.0);
+            iq.gyro_valid = in.gyro_valid;
+            iq.setpoint_valid = in.setpoint_valid;
+            iq.motor_cmd_valid = in.motor_cmd_valid;
+            updated = mn_odomq_update(&m->odomq, &iq, &m->reportq) == MN_OK &&
+                      mn_odomq_report_to_float(&m->odomq, &m->reportq, &m->report) == MN_OK;
+        } else {
+            updated = mn_odom_update(&m->odom, &in, (mn_real_t)m->odom_dt_s, &m->report) == MN_OK;
         }
         m->odom_dt_s = 0;
         m->fresh_mask = 0;
