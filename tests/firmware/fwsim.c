@@ -105,6 +105,7 @@ typedef struct profile {
     uint64_t cycles[MAX_MARK][MAX_SYMS];
     uint64_t calls[MAX_MARK][MAX_SYMS];
     uint64_t pulses[MAX_MARK];
+    uint64_t *pc_cycles; /* marker 0, per byte address (FWSIM_PC_PROFILE=file dumps it); or NULL */
 } profile_t;
 
 typedef struct mark_stat {
@@ -249,6 +250,9 @@ static profile_t *profile_load(const char *elf)
         pclose(f);
     }
     qsort(p->sym, (size_t)p->nsym, sizeof *p->sym, sym_cmp);
+    if (getenv("FWSIM_PC_PROFILE")) {
+        p->pc_cycles = calloc(1u << 18, sizeof *p->pc_cycles);
+    }
     return p;
 }
 
@@ -267,6 +271,9 @@ static void board_step(board_t *b)
         }
     }
     if (b->prof && b->marks_high && (b->isr_active < 0 || b->isr_active == b->profile_vec)) {
+        if (b->prof->pc_cycles && (b->marks_high & 1u) && pc < (1u << 18)) {
+            b->prof->pc_cycles[pc] += dc;
+        }
         int k = sym_find(b->prof, pc);
         if (k >= 0) {
             for (int m = 0; m < MAX_MARK; m++) {
@@ -1518,6 +1525,20 @@ static int do_cycles(const char *dir, const char *out)
         master_run_ms(m, 50);
     }
     m->b.prof = NULL;
+    if (mprof->pc_cycles) {
+        /* per instruction address, cycles per position loop (for avr-objdump -d): a tool for
+         * finding the hot spots, not part of build/cycles.json */
+        FILE *pf = fopen(getenv("FWSIM_PC_PROFILE"), "w");
+        double np = mprof->pulses[0] ? (double)mprof->pulses[0] : 1;
+        for (uint32_t a = 0; pf && a < (1u << 18); a++) {
+            if (mprof->pc_cycles[a]) {
+                fprintf(pf, "%x %.1f\n", a, (double)mprof->pc_cycles[a] / np);
+            }
+        }
+        if (pf) {
+            fclose(pf);
+        }
+    }
     avr_terminate(m->b.avr);
     free(m);
 
