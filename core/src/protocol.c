@@ -80,6 +80,7 @@ int mn_proto_payload_len(uint8_t type, uint8_t count)
 {
     switch (type) {
     case MN_MSG_SLAVE_SETPOINT: return 2 * 4 + 1;
+    case MN_MSG_SLAVE_SETPOINT_Q: return 2 * 2 + 1;
     case MN_MSG_SLAVE_STATUS: return 2 * 4 + 2 * 4 + 2 * 4 + 1 + 1;
     case MN_MSG_HOST_SET_GOAL: return 12;
     case MN_MSG_HOST_SET_WAYPOINTS: return 1 + 12 * (int)count;
@@ -107,6 +108,7 @@ typedef struct {
 
 _Static_assert(MN_PROTO_MAX_FRAME <= 253, "frames must stay below 254 bytes for in-place COBS");
 _Static_assert(MN_PROTO_SETPOINT_ENCODED == MN_PROTO_HEADER_LEN + 9 + MN_PROTO_CRC_LEN + 2, "setpoint frame size");
+_Static_assert(MN_PROTO_SETPOINT_Q_ENCODED == MN_PROTO_HEADER_LEN + 5 + MN_PROTO_CRC_LEN + 2, "setpoint_q frame size");
 
 static void cw_u8(byte_writer_t *w, uint8_t b)
 {
@@ -138,14 +140,17 @@ static void cw_f32(byte_writer_t *w, mn_real_t x)
     cw_u32(w, v);
 }
 
-/* CRC over out[1 .. end), appended big-endian, and COBS in place, in one pass over the bytes;
- * returns the frame length including the 0x00 delimiter. */
-static size_t frame_finish(uint8_t *out, uint8_t *end)
+/* CRC over out[from .. end) continuing from crc, appended big-endian, and COBS in place, in one
+ * pass over the bytes; returns the frame length including the 0x00 delimiter. The bytes
+ * out[1 .. from) must be non-zero, already in crc, and code = 1 + their number (the first COBS
+ * block's length so far). */
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline size_t frame_finish_from(uint8_t *out, uint8_t *from, uint8_t *end, uint16_t crc, uint8_t code)
 {
-    uint16_t crc = 0xFFFF;
     uint8_t *code_at = out; /* where the current block's code byte goes */
-    uint8_t code = 1;
-    for (uint8_t *q = out + 1; q != end; ++q) {
+    for (uint8_t *q = from; q != end; ++q) {
         const uint8_t v = *q;
         crc = crc_byte(crc, v);
         if (v == 0) {
@@ -170,6 +175,12 @@ static size_t frame_finish(uint8_t *out, uint8_t *end)
     *code_at = code;
     end[2] = 0;
     return (size_t)(end + 3 - out);
+}
+
+/* The whole unstuffed frame at out[1 .. end). */
+static size_t frame_finish(uint8_t *out, uint8_t *end)
+{
+    return frame_finish_from(out, out + 1, end, 0xFFFF, 1);
 }
 
 /* A real that is sent must be finite and fit float32. On the AVR (float) that is one test of the
@@ -215,6 +226,7 @@ static mn_status_t check_msg(const mn_proto_msg_t *m)
 {
     switch (m->type) {
     case MN_MSG_SLAVE_SETPOINT: return check_reals(m->u.setpoint.w_radps, 2);
+    case MN_MSG_SLAVE_SETPOINT_Q: return MN_OK; /* every int16 and flags value is valid */
     case MN_MSG_SLAVE_STATUS: {
         mn_status_t s = check_reals(m->u.status.speed_radps, 2);
         return s != MN_OK ? s : check_reals(m->u.status.command, 2);
@@ -292,6 +304,37 @@ mn_status_t mn_proto_encode_setpoint(const mn_msg_slave_setpoint_t *sp, uint8_t 
     return MN_OK;
 }
 
+static void write_setpoint_q(byte_writer_t *w, const mn_msg_slave_setpoint_q_t *sp)
+{
+    cw_u16(w, (uint16_t)sp->w_q8radps[0]);
+    cw_u16(w, (uint16_t)sp->w_q8radps[1]);
+    cw_u8(w, sp->flags);
+}
+
+/* CRC-16/CCITT-FALSE register after the bytes version 1, type 0x03 from 0xFFFF (a pure function
+ * of those two constants; tests/c/core/test_protocol.c recomputes it bitwise). */
+#define SETPOINT_Q_CRC_AFTER_TYPE 0x1E5Du
+
+mn_status_t mn_proto_encode_setpoint_q(const mn_msg_slave_setpoint_q_t *sp, uint8_t seq, uint8_t *out, size_t cap,
+                                       size_t *out_len)
+{
+    if (sp == NULL || out == NULL || out_len == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (cap < MN_PROTO_SETPOINT_Q_ENCODED) {
+        return MN_ERR_OVERFLOW;
+    }
+    out[1] = MN_PROTO_VERSION;
+    out[2] = MN_MSG_SLAVE_SETPOINT_Q;
+    byte_writer_t w = {out + 3};
+    cw_u8(&w, seq);
+    cw_u8(&w, 5);
+    write_setpoint_q(&w, sp);
+    /* version and type are non-zero: the first COBS block already holds 2 bytes */
+    *out_len = frame_finish_from(out, out + 3, w.p, SETPOINT_Q_CRC_AFTER_TYPE, 3);
+    return MN_OK;
+}
+
 mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap, size_t *out_len)
 {
     if (msg == NULL || out == NULL || out_len == NULL) {
@@ -314,6 +357,9 @@ mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap,
     switch (msg->type) {
     case MN_MSG_SLAVE_SETPOINT:
         write_setpoint(&w, &msg->u.setpoint);
+        break;
+    case MN_MSG_SLAVE_SETPOINT_Q:
+        write_setpoint_q(&w, &msg->u.setpoint_q);
         break;
     case MN_MSG_SLAVE_STATUS:
         for (int i = 0; i < 2; ++i) {
@@ -403,6 +449,12 @@ static uint16_t rd_u16(reader_t *r)
     return v;
 }
 
+static int16_t rd_i16(reader_t *r)
+{
+    const uint16_t v = rd_u16(r);
+    return v >= 0x8000u ? (int16_t)(-(int16_t)(0xFFFFu - v) - 1) : (int16_t)v; /* two's complement */
+}
+
 static uint32_t rd_u32(reader_t *r)
 {
     uint32_t v = (uint32_t)r->p[0] | ((uint32_t)r->p[1] << 8) | ((uint32_t)r->p[2] << 16) |
@@ -437,6 +489,7 @@ static size_t used_size(uint8_t type)
     mn_proto_msg_t *z = NULL;
     switch (type) {
     case MN_MSG_SLAVE_SETPOINT: return h + sizeof z->u.setpoint;
+    case MN_MSG_SLAVE_SETPOINT_Q: return h + sizeof z->u.setpoint_q;
     case MN_MSG_SLAVE_STATUS: return h + sizeof z->u.status;
     case MN_MSG_HOST_SET_GOAL: return h + sizeof z->u.set_goal;
     case MN_MSG_HOST_SET_WAYPOINTS: return h + sizeof z->u.waypoints;
@@ -478,6 +531,11 @@ static mn_proto_result_t parse_checked(const uint8_t *frame, size_t n, mn_proto_
         m.u.setpoint.w_radps[0] = rd_f32(&r);
         m.u.setpoint.w_radps[1] = rd_f32(&r);
         m.u.setpoint.flags = rd_u8(&r);
+        break;
+    case MN_MSG_SLAVE_SETPOINT_Q:
+        m.u.setpoint_q.w_q8radps[0] = rd_i16(&r);
+        m.u.setpoint_q.w_q8radps[1] = rd_i16(&r);
+        m.u.setpoint_q.flags = rd_u8(&r);
         break;
     case MN_MSG_SLAVE_STATUS:
         for (int i = 0; i < 2; ++i) {

@@ -10,7 +10,8 @@
  *  - the unstuffed frame parser agrees with the stream decoder on a re-stuffed frame;
  *  - the input read as a raw mn_proto_msg_t (any type byte, any field bits, NaN included):
  *    the encoder either refuses it with a defined status or produces a frame that decodes to
- *    the same message (for reals: the value rounded to float32).
+ *    the same message (for reals: the value rounded to float32);
+ *  - a fixed-point setpoint's fast encoder gives the generic encoder's bytes.
  * Build: `make fuzz` (clang -fsanitize=fuzzer,address,undefined); replayed by
  * `make fuzz-replay` with the normal compiler under ASan/UBSan through fuzz_replay_main.c.
  */
@@ -36,6 +37,12 @@ static void check_round_trip(const mn_proto_msg_t *m)
     CHECK(n >= 8 && n <= sizeof enc && enc[n - 1] == 0);
     for (size_t i = 0; i + 1 < n; ++i) {
         CHECK(enc[i] != 0);
+    }
+    if (m->type == MN_MSG_SLAVE_SETPOINT_Q) {
+        uint8_t fast[MN_PROTO_SETPOINT_Q_ENCODED];
+        size_t nf = 0;
+        CHECK(mn_proto_encode_setpoint_q(&m->u.setpoint_q, m->seq, fast, sizeof fast, &nf) == MN_OK);
+        CHECK(nf == n && memcmp(fast, enc, n) == 0);
     }
     mn_proto_decoder_t d;
     mn_proto_decoder_init(&d);

@@ -30,7 +30,7 @@ int main(int argc, char **argv)
         {MN_MSG_HOST_START, "start"},       {MN_MSG_HOST_STOP, "stop"},
         {MN_MSG_HOST_SET_TELEMETRY, "telemetry-cfg"}, {MN_MSG_MASTER_ACK, "ack"},
         {MN_MSG_MASTER_TELEMETRY, "telemetry"}, {MN_MSG_MASTER_REFERENCE, "reference"},
-        {MN_MSG_HOST_SET_LIMITS, "set_limits"}};
+        {MN_MSG_HOST_SET_LIMITS, "set_limits"}, {MN_MSG_SLAVE_SETPOINT_Q, "setpoint_q"}};
     uint8_t stream[4096];
     size_t slen = 0;
     for (size_t k = 0; k < sizeof types / sizeof types[0]; ++k) {
@@ -44,6 +44,11 @@ int main(int argc, char **argv)
         if (m.type == MN_MSG_SLAVE_SETPOINT) {
             m.u.setpoint.w_radps[0] = 12.5;
             m.u.setpoint.flags = MN_SETPOINT_ENABLE;
+        }
+        if (m.type == MN_MSG_SLAVE_SETPOINT_Q) {
+            m.u.setpoint_q.w_q8radps[0] = 3200;   /* 12.5 rad/s */
+            m.u.setpoint_q.w_q8radps[1] = -32768; /* -128 rad/s: the int16 edge */
+            m.u.setpoint_q.flags = MN_SETPOINT_ENABLE | MN_SETPOINT_RESET_PID;
         }
         if (m.type == MN_MSG_SLAVE_STATUS) {
             m.u.status.counts[0] = -1000;

@@ -41,6 +41,7 @@ enum {
 typedef enum mn_proto_type {
     MN_MSG_SLAVE_SETPOINT = 0x01,    /* master -> slave, 9 B */
     MN_MSG_SLAVE_STATUS = 0x02,      /* slave -> master, 26 B */
+    MN_MSG_SLAVE_SETPOINT_Q = 0x03,  /* master -> slave, 5 B; added to version 1 (docs/protocol.md) */
     MN_MSG_HOST_SET_GOAL = 0x10,     /* 12 B */
     MN_MSG_HOST_SET_WAYPOINTS = 0x11, /* 1 + 12 n B, n = 1..16 */
     MN_MSG_HOST_START = 0x12,        /* 1 B */
@@ -83,6 +84,14 @@ typedef struct mn_msg_slave_setpoint {
     mn_real_t w_radps[2];  /* wheel speed setpoints of the slave's two motors */
     uint8_t flags;         /* MN_SETPOINT_* */
 } mn_msg_slave_setpoint_t;
+
+/* The same setpoint in fixed point: the master's per-tick frame without floats (no conversion
+ * of its integer wheel speeds to float, 4 bytes less to CRC and stuff). Every int16 value is
+ * valid (+-128 rad/s); the flags mean and are checked exactly as in mn_msg_slave_setpoint_t. */
+typedef struct mn_msg_slave_setpoint_q {
+    int16_t w_q8radps[2];  /* wheel speed setpoints in 2^-8 rad/s */
+    uint8_t flags;         /* MN_SETPOINT_* */
+} mn_msg_slave_setpoint_q_t;
 
 typedef struct mn_msg_slave_status {
     int32_t counts[2];       /* cumulative encoder counts (wrap around) */
@@ -149,6 +158,7 @@ typedef struct mn_proto_msg {
     uint8_t seq;
     union {
         mn_msg_slave_setpoint_t setpoint;
+        mn_msg_slave_setpoint_q_t setpoint_q;
         mn_msg_slave_status_t status;
         mn_msg_set_goal_t set_goal;
         mn_msg_set_waypoints_t waypoints;
@@ -210,6 +220,14 @@ mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap,
 enum { MN_PROTO_SETPOINT_ENCODED = 4 + 9 + 2 + 2 };
 mn_status_t mn_proto_encode_setpoint(const mn_msg_slave_setpoint_t *sp, uint8_t seq, uint8_t *out, size_t cap,
                                      size_t *out_len);
+
+/* The fixed-point per-tick frame: exactly what mn_proto_encode gives for a MN_MSG_SLAVE_SETPOINT_Q
+ * message with this payload and seq, with the CRC of the constant version and type bytes
+ * precomputed and no dispatch. Every payload is valid: MN_ERR_NULL, MN_ERR_OVERFLOW if cap <
+ * MN_PROTO_SETPOINT_Q_ENCODED (the exact encoded size, delimiter included). */
+enum { MN_PROTO_SETPOINT_Q_ENCODED = 4 + 5 + 2 + 2 };
+mn_status_t mn_proto_encode_setpoint_q(const mn_msg_slave_setpoint_q_t *sp, uint8_t seq, uint8_t *out, size_t cap,
+                                       size_t *out_len);
 
 /* Parse an unstuffed frame (version..CRC) into msg. Returns MN_PROTO_MSG or a rejection;
  * msg is written only on MN_PROTO_MSG, and then only its type, seq and the union member of
