@@ -294,6 +294,41 @@ mn_status_t mn_pidq_speed_lsb(const mn_pidq_scale_t *scale, mn_real_t speed_radp
     return MN_OK;
 }
 
+mn_status_t mn_pidq_q8_factor(const mn_pidq_scale_t *scale, uint16_t *k_q16)
+{
+    if (scale == NULL || k_q16 == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!mn_is_finite(scale->speed_lsb_radps)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (!(scale->speed_lsb_radps > 0)) {
+        return MN_ERR_RANGE;
+    }
+    /* 256 / speed_lsb: speed LSB per rad/s times 2^-8 rad/s, in Q16 (2^16 * 2^-8 = 2^8) */
+    const mn_real_t k = MN_R(256.0) / scale->speed_lsb_radps + MN_R(0.5);
+    if (!(k < MN_R(65535.0))) {
+        return MN_ERR_RANGE; /* also an infinite quotient of a denormal speed_lsb */
+    }
+    *k_q16 = (uint16_t)k;
+    return MN_OK;
+}
+
+int16_t mn_pidq_q8_to_lsb(uint16_t k_q16, int16_t w_q8radps)
+{
+    /* |w * k| <= 2^15 * 65534 < 2^31 - 2^15: adding half an LSB (2^15) cannot overflow. The
+     * offset 2^31 makes the value non-negative so the rounding shift is an unsigned one. */
+    const int32_t p = (int32_t)w_q8radps * (int32_t)k_q16;
+    const uint32_t u = (uint32_t)p + 0x80008000UL; /* 2^31 + 2^15, modulo 2^32 */
+    int32_t lsb = (int32_t)(u >> 16) - 32768;
+    if (lsb > 32767) {
+        lsb = 32767;
+    } else if (lsb < -32767) {
+        lsb = -32767;
+    }
+    return (int16_t)lsb;
+}
+
 mn_status_t mn_pidq_init(mn_pidq_t *q, const mn_pid_config_t *cfg, const mn_pidq_scale_t *scale, mn_real_t dt_s)
 {
     if (q == NULL || cfg == NULL || scale == NULL) {

@@ -29,6 +29,16 @@ uint8_t fw_link_encode_setpoint(fw_link_t *link, const mn_msg_slave_setpoint_t *
     return (uint8_t)n;
 }
 
+uint8_t fw_link_encode_setpoint_q(fw_link_t *link, const mn_msg_slave_setpoint_q_t *sp, uint8_t *out, uint8_t cap)
+{
+    size_t n = 0;
+    if (mn_proto_encode_setpoint_q(sp, link->tx_seq, out, cap, &n) != MN_OK) {
+        return 0;
+    }
+    link->tx_seq++;
+    return (uint8_t)n;
+}
+
 mn_proto_result_t fw_link_push(fw_link_t *link, uint8_t byte, mn_proto_msg_t *msg)
 {
     mn_proto_result_t r = mn_proto_decoder_push(&link->dec, byte, msg);

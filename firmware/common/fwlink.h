@@ -29,6 +29,10 @@ uint8_t fw_link_encode(fw_link_t *link, mn_proto_msg_t *msg, uint8_t *out, uint8
  * fw_link_encode of a MN_MSG_SLAVE_SETPOINT message, about half the cycles). Same return. */
 uint8_t fw_link_encode_setpoint(fw_link_t *link, const mn_msg_slave_setpoint_t *sp, uint8_t *out, uint8_t cap);
 
+/* The same for the fixed-point setpoint frame (mn_proto_encode_setpoint_q: the bytes of
+ * fw_link_encode of a MN_MSG_SLAVE_SETPOINT_Q message, without the generic dispatch). Same return. */
+uint8_t fw_link_encode_setpoint_q(fw_link_t *link, const mn_msg_slave_setpoint_q_t *sp, uint8_t *out, uint8_t cap);
+
 /* Feed one received byte. MN_PROTO_MSG: *msg holds a valid message. A rejection (any result
  * >= MN_PROTO_ERR_COBS) also increments link->rejected. */
 mn_proto_result_t fw_link_push(fw_link_t *link, uint8_t byte, mn_proto_msg_t *msg);

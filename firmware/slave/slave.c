@@ -6,7 +6,8 @@
  *      SLV_SPEED_WINDOW-tick window -> core integer PID (mn_pidq_step, pid.h: the float
  *      mn_pid_step costs ~3000 cycles a motor here) per motor -> PWM counts and DIR.
  *   2. link: feed received bytes to the core protocol decoder; each valid SLAVE_SETPOINT frame
- *      updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered with a
+ *      (float rad/s) or SLAVE_SETPOINT_Q frame (int16 2^-8 rad/s, converted in integers by
+ *      mn_pidq_q8_to_lsb) updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered with a
  *      SLAVE_STATUS frame (counts, speeds, commands, faults, ack_seq) in the next tick: decoding
  *      and encoding in the same tick would not fit the 1 ms period at 2 m/s (measured).
  *   3. link watchdog: no valid setpoint for SLV_LINK_TIMEOUT_MS -> brake both motors, reset the
@@ -34,6 +35,7 @@ typedef struct slave {
     int16_t pwm[HAL_MOTOR_COUNT];      /* output units: PWM counts, +-HAL_MOTOR_DUTY_MAX */
     int16_t setpoint[HAL_MOTOR_COUNT]; /* input units */
     mn_pidq_scale_t scale;
+    uint16_t q8_k; /* mn_pidq_q8_factor(scale): 2^-8 rad/s -> input units */
     bool enabled;
     bool watchdog; /* braked by the link watchdog */
     uint16_t since_setpoint_ms;
@@ -128,26 +130,42 @@ static void link_service(void)
     }
     int16_t c;
     while ((c = hal_uart_getc(0)) >= 0) {
-        if (fw_link_push(&g.link, (uint8_t)c, &g.msg) != MN_PROTO_MSG || g.msg.type != MN_MSG_SLAVE_SETPOINT) {
+        if (fw_link_push(&g.link, (uint8_t)c, &g.msg) != MN_PROTO_MSG) {
             continue;
         }
-        const mn_msg_slave_setpoint_t *sp = &g.msg.u.setpoint;
+        uint8_t flags;
+        int16_t lsb[HAL_MOTOR_COUNT];
+        if (g.msg.type == MN_MSG_SLAVE_SETPOINT_Q) {
+            const mn_msg_slave_setpoint_q_t *sp = &g.msg.u.setpoint_q;
+            flags = sp->flags;
+            for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
+                lsb[m] = mn_pidq_q8_to_lsb(g.q8_k, sp->w_q8radps[m]);
+            }
+        } else if (g.msg.type == MN_MSG_SLAVE_SETPOINT) {
+            const mn_msg_slave_setpoint_t *sp = &g.msg.u.setpoint;
+            flags = sp->flags;
+            for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
+                lsb[m] = 0;
+                (void)mn_pidq_speed_lsb(&g.scale, sp->w_radps[m], &lsb[m]);
+            }
+        } else {
+            continue;
+        }
         fw_slave_diag.setpoints++;
         g.since_setpoint_ms = 0;
         g.watchdog = false;
         g.ack_seq = g.msg.seq;
-        if (sp->flags & MN_SETPOINT_RESET_PID) {
+        if (flags & MN_SETPOINT_RESET_PID) {
             for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
                 (void)mn_pidq_reset(&g.pid[m], g.pwm[m]);
             }
         }
-        if (sp->flags & MN_SETPOINT_BRAKE) {
+        if (flags & MN_SETPOINT_BRAKE) {
             stop_all(true);
-        } else if (sp->flags & MN_SETPOINT_ENABLE) {
+        } else if (flags & MN_SETPOINT_ENABLE) {
             for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-                int16_t lsb = 0;
-                (void)mn_pidq_speed_lsb(&g.scale, sp->w_radps[m], &lsb);
-                g.setpoint[m] = lsb > SLV_INPUT_MAX ? SLV_INPUT_MAX : (lsb < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : lsb);
+                const int16_t v = lsb[m];
+                g.setpoint[m] = v > SLV_INPUT_MAX ? SLV_INPUT_MAX : (v < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : v);
             }
             g.enabled = true;
             hal_led(false);
@@ -165,8 +183,9 @@ int main(void)
     slv_pid_config(&cfg);
     g.scale.speed_lsb_radps = SLV_RADPS_PER_UNIT;
     g.scale.output_lsb = (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
+    const mn_status_t q8_st = mn_pidq_q8_factor(&g.scale, &g.q8_k);
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        if (mn_pidq_init(&g.pid[m], &cfg, &g.scale, SLV_DT_S) != MN_OK) {
+        if (q8_st != MN_OK || mn_pidq_init(&g.pid[m], &cfg, &g.scale, SLV_DT_S) != MN_OK) {
             for (;;) {
                 hal_led(true); /* configuration rejected: stay braked, the watchdog resets us */
             }

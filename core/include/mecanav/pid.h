@@ -152,6 +152,21 @@ mn_status_t mn_pidq_init(mn_pidq_t *q, const mn_pid_config_t *cfg, const mn_pidq
 /* Speed in rad/s -> nearest speed LSB count, saturated to int16. MN_ERR_NULL, MN_ERR_NONFINITE. */
 mn_status_t mn_pidq_speed_lsb(const mn_pidq_scale_t *scale, mn_real_t speed_radps, int16_t *lsb);
 
+/* Fixed-point setpoints (protocol MN_MSG_SLAVE_SETPOINT_Q, 2^-8 rad/s) -> speed LSB without float:
+ *   lsb = round(w_q8radps * k_q16 / 2^16),  k_q16 = round(2^8 / speed_lsb_radps)
+ * (k_q16: speed LSB per 2^-8 rad/s in Q16, fixed once per scale). Error bound: k_q16 is off the
+ * exact factor by <= 1/2 (Q16; + 0.004 for the float32 quotient on the AVR), so for
+ * |w_q8radps| <= 2^15 the product is off the exact w / speed_lsb by <= 2^15 * 0.504 / 2^16 < 0.26
+ * LSB; after rounding the result is within 0.76 LSB of the exact value, hence within 1 LSB of
+ * mn_pidq_speed_lsb() (which rounds the exact value; both saturate at +-32767).
+ * MN_ERR_NULL, MN_ERR_NONFINITE, MN_ERR_RANGE if speed_lsb_radps <= 0 or the factor exceeds
+ * 65534 (speed_lsb_radps below 2^8 / 65534.5 ~ 0.0039 rad/s; the product must fit int32). */
+mn_status_t mn_pidq_q8_factor(const mn_pidq_scale_t *scale, uint16_t *k_q16);
+
+/* w_q8radps (2^-8 rad/s) -> nearest speed LSB (ties upwards), saturated to +-32767, with
+ * k_q16 from mn_pidq_q8_factor(). One 16 x 16 -> 32 bit multiply, no division. */
+int16_t mn_pidq_q8_to_lsb(uint16_t k_q16, int16_t w_q8radps);
+
 /* Clear integral and derivative history; the slew limit restarts from output_lsb (clamped). */
 mn_status_t mn_pidq_reset(mn_pidq_t *q, int16_t output_lsb);
 
