@@ -156,6 +156,167 @@ static void test_encode_setpoint_direct(void **state)
     }
 }
 
+/* CRC-16/CCITT-FALSE bit by bit from its definition (poly 0x1021, MSB first), independent of the
+ * core's table. */
+static uint16_t ref_crc16(uint16_t crc, const uint8_t *d, size_t n)
+{
+    for (size_t i = 0; i < n; ++i) {
+        crc ^= (uint16_t)(d[i] << 8);
+        for (int b = 0; b < 8; ++b) {
+            crc = (crc & 0x8000u) ? (uint16_t)((crc << 1) ^ 0x1021u) : (uint16_t)(crc << 1);
+        }
+    }
+    return crc;
+}
+
+/* SLAVE_SETPOINT_Q known answer, from the layout in docs/protocol.md: seq 9, w = 256 (1 rad/s)
+ * and -640 (-2.5 rad/s), flags ENABLE. int16 LE: 00 01, 80 FD. */
+static void test_setpoint_q_known_answer(void **state)
+{
+    (void)state;
+    uint8_t raw[11] = {0x01, 0x03, 0x09, 0x05, 0x00, 0x01, 0x80, 0xFD, 0x01, 0, 0};
+    const uint16_t crc = ref_crc16(0xFFFF, raw, 9);
+    raw[9] = (uint8_t)(crc >> 8);
+    raw[10] = (uint8_t)crc;
+    assert_int_equal(ref_crc16(0xFFFF, (const uint8_t *)"123456789", 9), 0x29B1); /* the reference itself */
+    uint8_t expect[16];
+    size_t elen = ref_cobs(raw, 11, expect);
+    expect[elen++] = 0;
+    assert_int_equal(elen, MN_PROTO_SETPOINT_Q_ENCODED);
+    /* the same frame written out by hand: CRC 0x6BBB of the 9 bytes (computed offline with the
+     * bitwise definition), COBS: the first block ends at the zero after len, the second runs to
+     * the end (no zero in 01 80 FD 01 6B BB) */
+    assert_int_equal(crc, 0x6BBB);
+    const uint8_t literal[13] = {0x05, 0x01, 0x03, 0x09, 0x05, 0x07, 0x01, 0x80, 0xFD, 0x01, 0x6B, 0xBB, 0x00};
+    assert_memory_equal(expect, literal, 13);
+    mn_proto_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.type = MN_MSG_SLAVE_SETPOINT_Q;
+    m.seq = 9;
+    m.u.setpoint_q.w_q8radps[0] = 256;
+    m.u.setpoint_q.w_q8radps[1] = -640;
+    m.u.setpoint_q.flags = MN_SETPOINT_ENABLE;
+    uint8_t out[MN_PROTO_MAX_ENCODED];
+    size_t n = 0;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_OK);
+    assert_int_equal(n, elen);
+    assert_memory_equal(out, expect, n);
+    uint8_t fast[MN_PROTO_SETPOINT_Q_ENCODED];
+    assert_int_equal(mn_proto_encode_setpoint_q(&m.u.setpoint_q, 9, fast, sizeof fast, &n), MN_OK);
+    assert_int_equal(n, elen);
+    assert_memory_equal(fast, expect, n);
+    /* the fast path's precomputed register is the CRC of (version, type) */
+    assert_int_equal(ref_crc16(0xFFFF, raw, 2), 0x1E5D);
+    mn_proto_msg_t back;
+    memset(&back, 0, sizeof back);
+    assert_int_equal(mn_proto_parse(raw, 11, &back), MN_PROTO_MSG);
+    assert_memory_equal(&back, &m, sizeof m);
+}
+
+/* mn_proto_encode_setpoint_q == mn_proto_encode on every seq and payloads with zero bytes in
+ * every position, the int16 extremes included; errors write nothing. */
+static void test_encode_setpoint_q_direct(void **state)
+{
+    (void)state;
+    static const int16_t edge[] = {0, 1, -1, 255, 256, -256, 32767, -32768, 0x00FF, (int16_t)0xFF00};
+    uint32_t x = 12345u;
+    for (int k = 0; k < 20000; ++k) {
+        mn_proto_msg_t m;
+        memset(&m, 0, sizeof m);
+        m.type = MN_MSG_SLAVE_SETPOINT_Q;
+        m.seq = (uint8_t)k;
+        for (int i = 0; i < 2; ++i) {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            uint16_t v = (uint16_t)(x >> 8);
+            switch ((x >> 3) & 3u) {
+            case 0: v &= 0x00FFu; break; /* a zero high byte */
+            case 1: v &= 0xFF00u; break; /* a zero low byte */
+            case 2: v = (uint16_t)edge[(x >> 5) % (sizeof edge / sizeof edge[0])]; break;
+            default: break;
+            }
+            m.u.setpoint_q.w_q8radps[i] = (int16_t)(v >= 0x8000u ? (int32_t)v - 65536 : (int32_t)v);
+        }
+        m.u.setpoint_q.flags = (uint8_t)(x >> 24);
+        uint8_t a[MN_PROTO_MAX_ENCODED], b[MN_PROTO_SETPOINT_Q_ENCODED];
+        size_t na = 0, nb = 0;
+        assert_int_equal(mn_proto_encode(&m, a, sizeof a, &na), MN_OK);
+        assert_int_equal(mn_proto_encode_setpoint_q(&m.u.setpoint_q, m.seq, b, sizeof b, &nb), MN_OK);
+        assert_int_equal(na, MN_PROTO_SETPOINT_Q_ENCODED);
+        assert_int_equal(nb, na);
+        assert_memory_equal(a, b, na);
+        /* and it decodes back to the same message */
+        mn_proto_decoder_t d;
+        mn_proto_decoder_init(&d);
+        mn_proto_msg_t got[1];
+        int cnt = 0;
+        for (size_t i = 0; i < nb; ++i) {
+            mn_proto_msg_t one;
+            memset(&one, 0, sizeof one);
+            if (mn_proto_decoder_push(&d, b[i], &one) == MN_PROTO_MSG) {
+                got[cnt++] = one;
+            }
+        }
+        assert_int_equal(cnt, 1);
+        assert_memory_equal(&got[0], &m, sizeof m);
+    }
+    mn_msg_slave_setpoint_q_t sp = {{100, -100}, MN_SETPOINT_ENABLE};
+    uint8_t out[MN_PROTO_SETPOINT_Q_ENCODED];
+    memset(out, 0xAA, sizeof out);
+    size_t n = 7;
+    assert_int_equal(mn_proto_encode_setpoint_q(&sp, 0, out, sizeof out - 1, &n), MN_ERR_OVERFLOW);
+    assert_int_equal(mn_proto_encode_setpoint_q(NULL, 0, out, sizeof out, &n), MN_ERR_NULL);
+    assert_int_equal(mn_proto_encode_setpoint_q(&sp, 0, NULL, sizeof out, &n), MN_ERR_NULL);
+    assert_int_equal(mn_proto_encode_setpoint_q(&sp, 0, out, sizeof out, NULL), MN_ERR_NULL);
+    assert_int_equal(n, 7);
+    for (size_t i = 0; i < sizeof out; ++i) {
+        assert_int_equal(out[i], 0xAA);
+    }
+}
+
+/* Parse a raw (unstuffed) frame whose CRC is filled in here. */
+static mn_proto_result_t parse_with_crc(uint8_t *raw, size_t n, mn_proto_msg_t *m)
+{
+    const uint16_t crc = ref_crc16(0xFFFF, raw, n - 2);
+    raw[n - 2] = (uint8_t)(crc >> 8);
+    raw[n - 1] = (uint8_t)crc;
+    return mn_proto_parse(raw, n, m);
+}
+
+/* Wrong lengths are rejected; flags follow SLAVE_SETPOINT's rules: both types carry every flags
+ * byte unchanged (the receiver acts on the defined bits), so no value is rejected by one and
+ * accepted by the other. */
+static void test_setpoint_q_length_and_flags(void **state)
+{
+    (void)state;
+    mn_proto_msg_t m;
+    memset(&m, 0x5A, sizeof m);
+    const mn_proto_msg_t before = m;
+    uint8_t f4[10] = {1, 0x03, 0, 4, 1, 2, 3, 4, 0, 0};   /* 4 payload bytes, len 4 */
+    assert_int_equal(parse_with_crc(f4, sizeof f4, &m), MN_PROTO_ERR_LENGTH);
+    uint8_t f6[12] = {1, 0x03, 0, 6, 1, 2, 3, 4, 1, 9, 0, 0}; /* 6 payload bytes, len 6 */
+    assert_int_equal(parse_with_crc(f6, sizeof f6, &m), MN_PROTO_ERR_LENGTH);
+    uint8_t flen[11] = {1, 0x03, 0, 9, 1, 2, 3, 4, 1, 0, 0}; /* len says 9 (the float one's), 5 sent */
+    assert_int_equal(parse_with_crc(flen, sizeof flen, &m), MN_PROTO_ERR_LENGTH);
+    uint8_t f9[15] = {1, 0x03, 0, 9, 0, 0, 0x80, 0x3F, 0, 0, 0, 0, 1, 0, 0}; /* a float payload as type 3 */
+    assert_int_equal(parse_with_crc(f9, sizeof f9, &m), MN_PROTO_ERR_LENGTH);
+    assert_memory_equal(&m, &before, sizeof m); /* nothing written on rejection */
+    for (int fl = 0; fl < 256; ++fl) {
+        uint8_t q[11] = {1, MN_MSG_SLAVE_SETPOINT_Q, 3, 5, 0x00, 0x80, 0xFF, 0x7F, (uint8_t)fl, 0, 0};
+        uint8_t f[15] = {1, MN_MSG_SLAVE_SETPOINT, 3, 9, 0, 0, 0x80, 0x3F, 0, 0, 0x80, 0xBF, (uint8_t)fl, 0, 0};
+        mn_proto_msg_t mq, mf;
+        const mn_proto_result_t rq = parse_with_crc(q, sizeof q, &mq);
+        const mn_proto_result_t rf = parse_with_crc(f, sizeof f, &mf);
+        assert_int_equal(rq, rf);
+        assert_int_equal(rq, MN_PROTO_MSG);
+        assert_int_equal(mq.u.setpoint_q.flags, fl);
+        assert_int_equal(mf.u.setpoint.flags, fl);
+        assert_int_equal(mq.u.setpoint_q.w_q8radps[0], -32768);
+        assert_int_equal(mq.u.setpoint_q.w_q8radps[1], 32767);
+    }
+}
+
 static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
 {
     mn_proto_msg_t m;
@@ -167,6 +328,11 @@ static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
         m.u.setpoint.w_radps[0] = 12.25;
         m.u.setpoint.w_radps[1] = -0.5;
         m.u.setpoint.flags = MN_SETPOINT_ENABLE | MN_SETPOINT_RESET_PID;
+        break;
+    case MN_MSG_SLAVE_SETPOINT_Q:
+        m.u.setpoint_q.w_q8radps[0] = 3136; /* 12.25 rad/s */
+        m.u.setpoint_q.w_q8radps[1] = -128; /* -0.5 rad/s */
+        m.u.setpoint_q.flags = MN_SETPOINT_ENABLE | MN_SETPOINT_RESET_PID;
         break;
     case MN_MSG_SLAVE_STATUS:
         m.u.status.counts[0] = -123456789;
@@ -238,7 +404,7 @@ static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
 static const uint8_t all_types[] = {MN_MSG_SLAVE_SETPOINT, MN_MSG_SLAVE_STATUS, MN_MSG_HOST_SET_GOAL,
                                     MN_MSG_HOST_SET_WAYPOINTS, MN_MSG_HOST_START, MN_MSG_HOST_STOP,
                                     MN_MSG_HOST_SET_TELEMETRY, MN_MSG_MASTER_ACK, MN_MSG_MASTER_TELEMETRY,
-                                    MN_MSG_MASTER_REFERENCE, MN_MSG_HOST_SET_LIMITS};
+                                    MN_MSG_MASTER_REFERENCE, MN_MSG_HOST_SET_LIMITS, MN_MSG_SLAVE_SETPOINT_Q};
 
 static void feed_all(mn_proto_decoder_t *d, const uint8_t *b, size_t n, mn_proto_msg_t *got, int *count,
                      int max)
@@ -255,7 +421,7 @@ static void feed_all(mn_proto_decoder_t *d, const uint8_t *b, size_t n, mn_proto
 static void test_round_trip_every_type(void **state)
 {
     (void)state;
-    const int payload[] = {9, 26, 12, 1 + 12 * 16, 1, 0, 2, 3, 68, 16, 16};
+    const int payload[] = {9, 26, 12, 1 + 12 * 16, 1, 0, 2, 3, 68, 16, 16, 5};
     for (size_t k = 0; k < sizeof all_types; ++k) {
         mn_proto_msg_t m = sample(all_types[k], (uint8_t)(k + 250));
         assert_int_equal(mn_proto_payload_len(all_types[k], 16), payload[k]);
@@ -496,7 +662,8 @@ static void test_encoder_errors(void **state)
 static void test_single_byte_corruption_exhaustive(void **state)
 {
     (void)state;
-    const uint8_t types[] = {MN_MSG_SLAVE_STATUS, MN_MSG_MASTER_TELEMETRY, MN_MSG_SLAVE_SETPOINT};
+    const uint8_t types[] = {MN_MSG_SLAVE_STATUS, MN_MSG_MASTER_TELEMETRY, MN_MSG_SLAVE_SETPOINT,
+                             MN_MSG_SLAVE_SETPOINT_Q};
     for (size_t t = 0; t < sizeof types; ++t) {
         mn_proto_msg_t m = sample(types[t], 77);
         uint8_t out[MN_PROTO_MAX_ENCODED], bad[MN_PROTO_MAX_ENCODED + 1];
@@ -539,6 +706,9 @@ int main(void)
         cmocka_unit_test(test_ref_cobs_published_examples),
         cmocka_unit_test(test_hand_built_frame),
         cmocka_unit_test(test_encode_setpoint_direct),
+        cmocka_unit_test(test_setpoint_q_known_answer),
+        cmocka_unit_test(test_encode_setpoint_q_direct),
+        cmocka_unit_test(test_setpoint_q_length_and_flags),
         cmocka_unit_test(test_round_trip_every_type),
         cmocka_unit_test(test_stream_with_noise),
         cmocka_unit_test(test_rejections),
