@@ -9,6 +9,7 @@
 #include <cmocka.h>
 
 #include "mecanav/pid.h"
+#include "slave_config.h" /* SLV_RADPS_PER_UNIT: the slave's speed unit */
 
 /* cmocka 1.1.5 has no double assertion: |a - b| <= tol, printing both values on failure. */
 #define assert_double_equal(a, b, tol)                                                           \
@@ -362,6 +363,59 @@ static void test_pidq_init_and_errors(void **state)
     assert_int_equal(mn_pidq_speed_lsb(&sc, NAN, &l), MN_ERR_NONFINITE);
 }
 
+/* 2^-8 rad/s -> speed LSB in integers (mn_pidq_q8_to_lsb) over the whole int16 range, for the
+ * slave's unit, this file's SL and the smallest unit the factor allows. Bound (pid.h): the
+ * factor is round(256 / speed_lsb), off by <= 1/2 in Q16 (double on the host), so the result is
+ * within 1/2 (rounding) + 2^15 * (1/2) / 2^16 = 3/4 LSB of the exact w / 256 / speed_lsb, and
+ * therefore within 1 LSB of the float mn_pidq_speed_lsb (the exact value rounded). */
+static void test_pidq_q8_conversion(void **state)
+{
+    (void)state;
+    const double units[] = {SLV_RADPS_PER_UNIT, SL, 256.0 / 65534.0, 0.7};
+    for (size_t u = 0; u < sizeof units / sizeof units[0]; ++u) {
+        const mn_pidq_scale_t sc = {units[u], OL};
+        uint16_t k = 0;
+        assert_int_equal(mn_pidq_q8_factor(&sc, &k), MN_OK);
+        assert_int_equal(k, (uint16_t)lround(256.0 / units[u])); /* independent rounding */
+        double worst_exact = 0;
+        long differ = 0;
+        for (int32_t w = -32768; w <= 32767; ++w) {
+            const int16_t got = mn_pidq_q8_to_lsb(k, (int16_t)w);
+            double exact = (double)w / 256.0 / units[u];
+            exact = exact > 32767 ? 32767 : (exact < -32767 ? -32767 : exact);
+            const double e = fabs((double)got - exact);
+            worst_exact = e > worst_exact ? e : worst_exact;
+            int16_t ref = 0;
+            assert_int_equal(mn_pidq_speed_lsb(&sc, (double)w / 256.0, &ref), MN_OK);
+            assert_true(abs((int)got - (int)ref) <= 1);
+            differ += got != ref;
+        }
+        assert_true(worst_exact <= 0.75 + 1e-9);
+        print_message("unit %.6g rad/s: k_q16 %u, worst |lsb - exact| %.4f, %ld of 65536 differ from float by 1\n",
+                      units[u], k, worst_exact, differ);
+    }
+    /* the slave's factor: 256 / (2 pi / (1024 * 15) / 0.004 / 8) = 20026.6... */
+    const mn_pidq_scale_t slave = {SLV_RADPS_PER_UNIT, OL};
+    uint16_t k = 0;
+    assert_int_equal(mn_pidq_q8_factor(&slave, &k), MN_OK);
+    assert_int_equal(k, (uint16_t)lround(256.0 * 1024 * 15 * 0.004 * 8 / (2 * 3.14159265358979323846)));
+    /* errors leave *k alone */
+    k = 77;
+    mn_pidq_scale_t bad = {0, OL};
+    assert_int_equal(mn_pidq_q8_factor(&bad, &k), MN_ERR_RANGE);
+    bad.speed_lsb_radps = -1;
+    assert_int_equal(mn_pidq_q8_factor(&bad, &k), MN_ERR_RANGE);
+    bad.speed_lsb_radps = 256.0 / 65535.0; /* factor 65535: the product could overflow */
+    assert_int_equal(mn_pidq_q8_factor(&bad, &k), MN_ERR_RANGE);
+    bad.speed_lsb_radps = 1e-310; /* 256 / it is infinite */
+    assert_int_equal(mn_pidq_q8_factor(&bad, &k), MN_ERR_RANGE);
+    bad.speed_lsb_radps = NAN;
+    assert_int_equal(mn_pidq_q8_factor(&bad, &k), MN_ERR_NONFINITE);
+    assert_int_equal(mn_pidq_q8_factor(NULL, &k), MN_ERR_NULL);
+    assert_int_equal(mn_pidq_q8_factor(&slave, NULL), MN_ERR_NULL);
+    assert_int_equal(k, 77);
+}
+
 /* Open loop, random inputs inside the limits: the fixed-point output follows the float one to
  * within rounding (half an LSB) plus the gains' rounding error on the terms. */
 static void test_pidq_matches_float_open_loop(void **state)
@@ -448,6 +502,7 @@ int main(void)
         cmocka_unit_test(test_bad_input_leaves_state),
         cmocka_unit_test(test_closed_loop_first_order_motor),
         cmocka_unit_test(test_pidq_init_and_errors),
+        cmocka_unit_test(test_pidq_q8_conversion),
         cmocka_unit_test(test_pidq_matches_float_open_loop),
         cmocka_unit_test(test_pidq_closed_loop_motor),
     };
