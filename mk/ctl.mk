@@ -26,12 +26,15 @@ ctl-cycles: $(CTL_DIR)/avr_cycles $(CTL_DIR)/ctl_atmega32.elf $(CTL_DIR)/ctl_atm
 	  $(CTL_DIR)/avr_cycles $(CTL_DIR)/ctl_atmega2560.elf atmega2560 $$(res $(CTL_DIR)/ctl_atmega2560.elf) \
 	    atmega2560.posctl_step atmega2560.encode_telemetry atmega2560.decode_telemetry atmega2560.telemetry_frame_bytes \
 	    atmega2560.posctl_step_cs atmega2560.posctl_step_cs_closed_loop \
-	    atmega2560.posctlq_cruise atmega2560.posctlq_braking atmega2560.posctlq_accel; \
+	    atmega2560.posctlq_cruise atmega2560.posctlq_braking atmega2560.posctlq_accel \
+	    atmega2560.encode_setpoint atmega2560.encode_setpoint_from_q8 atmega2560.encode_setpoint_q; \
 	} > $(CTL_DIR)/ctl-cycles.txt; \
 	cp $(CTL_DIR)/ctl-cycles.txt $(BUILD)/ctl-cycles.txt; cat $(BUILD)/ctl-cycles.txt; \
 	awk '$$1 == "atmega32.pid_float_2motors" {f = $$2} $$1 == "atmega32.pidq_2motors" {q = $$2} \
 	  END {printf "fixed/float PID cycle ratio (same gains, two motors): %.3f\n", q / f}' $(BUILD)/ctl-cycles.txt; \
 	awk '$$1 == "atmega2560.posctl_step" {a = $$2} $$1 == "atmega2560.posctl_step_cs" {b = $$2} \
-	  END {printf "posctl step with cos/sin given / without (same poses): %.3f\n", b / a}' $(BUILD)/ctl-cycles.txt
+	  END {printf "posctl step with cos/sin given / without (same poses): %.3f\n", b / a}' $(BUILD)/ctl-cycles.txt; \
+	awk '$$1 == "atmega2560.encode_setpoint_from_q8" {f = $$2} $$1 == "atmega2560.encode_setpoint_q" {q = $$2} \
+	  END {printf "setpoint frame encode from 2^-8 rad/s, fixed-point frame / float frame: %.3f (%d cycles saved)\n", q / f, f - q}' $(BUILD)/ctl-cycles.txt
 
 BENCH_TARGETS += ctl-cycles

@@ -19,9 +19,10 @@
 #include "mecanav/protocol.h"
 
 enum { REPS = 20 };
-volatile uint16_t mn_bench_result[10];
+volatile uint16_t mn_bench_result[12];
 volatile int16_t v_sp[2] = {1170, -470}, v_meas[2] = {1100, -440};
 volatile float v_spf[2] = {30.0f, -12.0f}, v_measf[2] = {28.5f, -11.0f};
+volatile int16_t v_wq8[2] = {7680, -3072}; /* 30 and -12 rad/s in 2^-8 rad/s */
 
 static uint16_t timer_overhead(void)
 {
@@ -198,6 +199,22 @@ int main(void)
     static mn_proto_msg_t got;
     MEASURE(2, (void)0, for (size_t i_ = 0; i_ < n; ++i_) mn_proto_decoder_push(&dec, buf[i_], &got));
     mn_bench_result[3] = (uint16_t)n;
+    /* slots 9..11: the master's per-tick setpoint frame to one slave. 9: the float frame
+     * (mn_proto_encode_setpoint) from float speeds; 10: the same from 2^-8 rad/s integers,
+     * converted to float first (what a fixed-point master pays for the float frame); 11: the
+     * fixed-point frame (mn_proto_encode_setpoint_q) from the integers */
+    static mn_msg_slave_setpoint_t spf;
+    static mn_msg_slave_setpoint_q_t spq;
+    uint8_t seq = 0;
+    spf.flags = MN_SETPOINT_ENABLE;
+    spq.flags = MN_SETPOINT_ENABLE;
+    MEASURE(9, (seq++, spf.w_radps[0] = v_spf[0], spf.w_radps[1] = v_spf[1]),
+            mn_proto_encode_setpoint(&spf, seq, buf, sizeof buf, &n));
+    MEASURE(10, seq++,
+            (spf.w_radps[0] = (float)v_wq8[0] * (1.0f / 256.0f), spf.w_radps[1] = (float)v_wq8[1] * (1.0f / 256.0f),
+             mn_proto_encode_setpoint(&spf, seq, buf, sizeof buf, &n)));
+    MEASURE(11, (seq++, spq.w_q8radps[0] = v_wq8[0], spq.w_q8radps[1] = v_wq8[1]),
+            mn_proto_encode_setpoint_q(&spq, seq, buf, sizeof buf, &n));
 #endif
     cli();
     sleep_cpu(); /* ends the simulation */

@@ -140,17 +140,14 @@ static void cw_f32(byte_writer_t *w, mn_real_t x)
     cw_u32(w, v);
 }
 
-/* CRC over out[from .. end) continuing from crc, appended big-endian, and COBS in place, in one
- * pass over the bytes; returns the frame length including the 0x00 delimiter. The bytes
- * out[1 .. from) must be non-zero, already in crc, and code = 1 + their number (the first COBS
- * block's length so far). */
-#if defined(__GNUC__)
-__attribute__((always_inline))
-#endif
-static inline size_t frame_finish_from(uint8_t *out, uint8_t *from, uint8_t *end, uint16_t crc, uint8_t code)
+/* CRC over out[1 .. end), appended big-endian, and COBS in place, in one pass over the bytes;
+ * returns the frame length including the 0x00 delimiter. */
+static size_t frame_finish(uint8_t *out, uint8_t *end)
 {
+    uint16_t crc = 0xFFFF;
     uint8_t *code_at = out; /* where the current block's code byte goes */
-    for (uint8_t *q = from; q != end; ++q) {
+    uint8_t code = 1;
+    for (uint8_t *q = out + 1; q != end; ++q) {
         const uint8_t v = *q;
         crc = crc_byte(crc, v);
         if (v == 0) {
@@ -175,12 +172,6 @@ static inline size_t frame_finish_from(uint8_t *out, uint8_t *from, uint8_t *end
     *code_at = code;
     end[2] = 0;
     return (size_t)(end + 3 - out);
-}
-
-/* The whole unstuffed frame at out[1 .. end). */
-static size_t frame_finish(uint8_t *out, uint8_t *end)
-{
-    return frame_finish_from(out, out + 1, end, 0xFFFF, 1);
 }
 
 /* A real that is sent must be finite and fit float32. On the AVR (float) that is one test of the
@@ -315,6 +306,31 @@ static void write_setpoint_q(byte_writer_t *w, const mn_msg_slave_setpoint_q_t *
  * of those two constants; tests/c/core/test_protocol.c recomputes it bitwise). */
 #define SETPOINT_Q_CRC_AFTER_TYPE 0x1E5Du
 
+/* One byte v stored at `at` of a frame being stuffed in place: the current block ends at a zero. */
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline void cobs_byte(uint8_t *at, uint8_t v, uint8_t **code_at, uint8_t *code)
+{
+    *at = v;
+    if (v == 0) {
+        **code_at = *code;
+        *code_at = at;
+        *code = 1;
+    } else {
+        ++*code;
+    }
+}
+
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline void crc_cobs_byte(uint8_t *at, uint8_t v, uint16_t *crc, uint8_t **code_at, uint8_t *code)
+{
+    *crc = crc_byte(*crc, v);
+    cobs_byte(at, v, code_at, code);
+}
+
 mn_status_t mn_proto_encode_setpoint_q(const mn_msg_slave_setpoint_q_t *sp, uint8_t seq, uint8_t *out, size_t cap,
                                        size_t *out_len)
 {
@@ -324,14 +340,27 @@ mn_status_t mn_proto_encode_setpoint_q(const mn_msg_slave_setpoint_q_t *sp, uint
     if (cap < MN_PROTO_SETPOINT_Q_ENCODED) {
         return MN_ERR_OVERFLOW;
     }
+    /* The unstuffed frame at out + 1 (version, type, seq, len, w0 lo/hi, w1 lo/hi, flags, CRC hi/lo),
+     * CRC-ed and stuffed byte by byte with the values in registers. Version and type are non-zero
+     * constants: their CRC is precomputed and the first COBS block already holds them. */
+    const uint16_t w0 = (uint16_t)sp->w_q8radps[0], w1 = (uint16_t)sp->w_q8radps[1];
+    uint8_t *code_at = out;
+    uint8_t code = 3;
+    uint16_t crc = SETPOINT_Q_CRC_AFTER_TYPE;
     out[1] = MN_PROTO_VERSION;
     out[2] = MN_MSG_SLAVE_SETPOINT_Q;
-    byte_writer_t w = {out + 3};
-    cw_u8(&w, seq);
-    cw_u8(&w, 5);
-    write_setpoint_q(&w, sp);
-    /* version and type are non-zero: the first COBS block already holds 2 bytes */
-    *out_len = frame_finish_from(out, out + 3, w.p, SETPOINT_Q_CRC_AFTER_TYPE, 3);
+    crc_cobs_byte(out + 3, seq, &crc, &code_at, &code);
+    crc_cobs_byte(out + 4, 5, &crc, &code_at, &code);
+    crc_cobs_byte(out + 5, (uint8_t)w0, &crc, &code_at, &code);
+    crc_cobs_byte(out + 6, (uint8_t)(w0 >> 8), &crc, &code_at, &code);
+    crc_cobs_byte(out + 7, (uint8_t)w1, &crc, &code_at, &code);
+    crc_cobs_byte(out + 8, (uint8_t)(w1 >> 8), &crc, &code_at, &code);
+    crc_cobs_byte(out + 9, sp->flags, &crc, &code_at, &code);
+    cobs_byte(out + 10, (uint8_t)(crc >> 8), &code_at, &code);
+    cobs_byte(out + 11, (uint8_t)crc, &code_at, &code);
+    *code_at = code;
+    out[12] = 0;
+    *out_len = MN_PROTO_SETPOINT_Q_ENCODED;
     return MN_OK;
 }
 
