@@ -28,10 +28,12 @@ FLT_MAX = 3.4028234663852886e38
 MAX_ENCODED = int(lib.MN_PROTO_MAX_ENCODED)
 MAX_WAYPOINTS = int(lib.MN_PROTO_MAX_WAYPOINTS)
 
-# type name -> (type code, union member, {field: kind}); kinds: real, realN, u8, u16, u32, i32N,
+# type name -> (type code, union member, {field: kind}); kinds: real, realN, u8, u16, u32, i16_2, i32_2,
 # pose, chassis, poses (1..16 poses, stored with a count)
 SCHEMA: dict[str, tuple[int, str, dict[str, str]]] = {
     "slave_setpoint": (lib.MN_MSG_SLAVE_SETPOINT, "setpoint", {"w_radps": "real2", "flags": "u8"}),
+    # the fixed-point twin (added to version 1): wheel speeds in 2^-8 rad/s, +-128 rad/s
+    "slave_setpoint_q": (lib.MN_MSG_SLAVE_SETPOINT_Q, "setpoint_q", {"w_q8radps": "i16_2", "flags": "u8"}),
     "slave_status": (lib.MN_MSG_SLAVE_STATUS, "status", {
         "counts": "i32_2", "speed_radps": "real2", "command": "real2", "faults": "u8", "ack_seq": "u8"}),
     "set_goal": (lib.MN_MSG_HOST_SET_GOAL, "set_goal", {"goal": "pose"}),
@@ -54,7 +56,9 @@ RESULT_NAMES = {
     lib.MN_PROTO_ERR_SHORT: "short", lib.MN_PROTO_ERR_CRC: "crc", lib.MN_PROTO_ERR_VERSION: "version",
     lib.MN_PROTO_ERR_TYPE: "type", lib.MN_PROTO_ERR_LENGTH: "length", lib.MN_PROTO_ERR_VALUE: "value",
 }
-_INT_RANGES = {"u8": (0, 0xFF), "u16": (0, 0xFFFF), "u32": (0, 0xFFFFFFFF), "i32": (-(2**31), 2**31 - 1)}
+_INT_RANGES = {"u8": (0, 0xFF), "u16": (0, 0xFFFF), "u32": (0, 0xFFFFFFFF), "i16": (-(2**15), 2**15 - 1),
+               "i32": (-(2**31), 2**31 - 1)}
+_INT_PAIRS = {"i16_2": "i16", "i32_2": "i32"}  # two signed integers of that kind
 
 
 @dataclass
@@ -105,14 +109,14 @@ def _to_c(msg: Message):
         v = msg.fields[name]
         if kind in _INT_RANGES:
             setattr(u, name, _int(name, v, kind))
-        elif kind == "i32_2":
+        elif kind in _INT_PAIRS:
             try:
                 vals = list(v)
             except TypeError:
                 raise InputError(name, v, "2 integers") from None
             if len(vals) != 2:
                 raise InputError(name, v, "2 integers")
-            getattr(u, name)[0:2] = [_int(f"{name}[{i}]", x, "i32") for i, x in enumerate(vals)]
+            getattr(u, name)[0:2] = [_int(f"{name}[{i}]", x, _INT_PAIRS[kind]) for i, x in enumerate(vals)]
         elif kind == "real":
             setattr(u, name, _real(name, v))
         elif kind.startswith("real"):
@@ -146,7 +150,7 @@ def _from_c(m) -> Message:
     for fname, kind in schema.items():
         if kind in _INT_RANGES:
             out[fname] = int(getattr(u, fname))
-        elif kind == "i32_2":
+        elif kind in _INT_PAIRS:
             out[fname] = tuple(int(x) for x in getattr(u, fname))
         elif kind == "real":
             out[fname] = float(getattr(u, fname))

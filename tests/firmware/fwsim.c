@@ -501,6 +501,7 @@ typedef struct slave_sim {
     wire_t to_slave;
     wire_t from_slave;
     fw_link_t link;         /* harness side: decoder of status frames, encoder of setpoints */
+    bool send_q;            /* setpoints as SLAVE_SETPOINT_Q (2^-8 rad/s) instead of float */
     mn_msg_slave_status_t last_status;
     unsigned statuses;
 } slave_sim_t;
@@ -611,9 +612,26 @@ static void slave_init(slave_sim_t *s, const char *elf, const char *name)
     fw_link_init(&s->link);
 }
 
-/* enable: 1 = RPM loops on, 0 = brake */
+/* rad/s -> 2^-8 rad/s, nearest, saturated to int16 */
+static int16_t q8_radps(double w)
+{
+    double q = floor(w * 256.0 + 0.5);
+    return (int16_t)(q > 32767 ? 32767 : (q < -32768 ? -32768 : q));
+}
+
+/* enable: 1 = RPM loops on, 0 = brake. Float or fixed-point frame after s->send_q. */
 static void slave_send(slave_sim_t *s, double w0, double w1, int enable)
 {
+    if (s->send_q) {
+        const mn_msg_slave_setpoint_q_t sp = {{q8_radps(w0), q8_radps(w1)},
+                                              (uint8_t)(enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE)};
+        uint8_t f[MN_PROTO_SETPOINT_Q_ENCODED];
+        uint8_t n = fw_link_encode_setpoint_q(&s->link, &sp, f, sizeof f);
+        for (uint8_t i = 0; i < n; i++) {
+            wire_put(&s->to_slave, f[i]);
+        }
+        return;
+    }
     mn_proto_msg_t msg;
     memset(&msg, 0, sizeof msg);
     msg.type = MN_MSG_SLAVE_SETPOINT;
@@ -743,6 +761,48 @@ static void test_slave_rpm(const char *dir)
     check(!((portb >> HAL_SLV_M0_BRAKE_BIT) & 1), "driving again once setpoints return");
     avr_terminate(s->b.avr);
     free(s);
+}
+
+/* The RPM loop closed on SLAVE_SETPOINT_Q frames (the fixed-point master's frame): the same
+ * settling as on float frames (test_slave_rpm's 2 % tolerance, and the two runs agree within
+ * it), every frame acknowledged, and BRAKE obeyed. */
+static void test_slave_rpm_q(const char *dir)
+{
+    char elf[1024];
+    snprintf(elf, sizeof elf, "%s/slave.elf", dir);
+    printf("slave: RPM loop on SLAVE_SETPOINT_Q frames, against the same run on float frames\n");
+    const double sp0 = 20.0, sp1 = -12.0;
+    double mean[2][2];
+    unsigned statuses[2], acked[2], sent[2];
+    for (int q = 0; q < 2; q++) {
+        slave_sim_t *s = calloc(1, sizeof *s);
+        slave_init(s, elf, q ? "slave-q" : "slave-f");
+        s->send_q = q;
+        slave_run_ms(s, 20, 0, 0, 0, 0);
+        slave_run_ms(s, 800, sp0, sp1, 1, 10);
+        mean_speeds(s, 200, sp0, sp1, mean[q]);
+        slave_run_ms(s, 5, sp0, sp1, 1, 0); /* the last status arrives */
+        statuses[q] = s->statuses;
+        acked[q] = s->last_status.ack_seq;
+        sent[q] = (uint8_t)(s->link.tx_seq - 1u);
+        if (q) {
+            check(fabs(mean[1][0] - sp0) < 0.02 * fabs(sp0) && fabs(mean[1][1] - sp1) < 0.02 * fabs(sp1),
+                  "Q frames: motors settle at %.3f / %.3f rad/s for %.1f / %.1f (within 2 %%)", mean[1][0],
+                  mean[1][1], sp0, sp1);
+            check(fabs(mean[1][0] - mean[0][0]) < 0.02 * fabs(sp0) && fabs(mean[1][1] - mean[0][1]) < 0.02 * fabs(sp1),
+                  "same speeds as on float frames (%.3f / %.3f rad/s, within 2 %%)", mean[0][0], mean[0][1]);
+            check(statuses[1] > 90 && statuses[1] == statuses[0] && acked[1] == sent[1],
+                  "every Q frame answered like a float one (%u / %u status frames, ack_seq %u = last seq %u)",
+                  statuses[1], statuses[0], acked[1], sent[1]);
+            slave_run_ms(s, 30, 0, 0, 0, 10); /* Q frames with BRAKE */
+            uint8_t portb = s->b.avr->data[M32_PORTB];
+            check(((portb >> HAL_SLV_M0_BRAKE_BIT) & 1) && ((portb >> HAL_SLV_M1_BRAKE_BIT) & 1) &&
+                      slave_diag(s, elf, offsetof(fw_slave_diag_t, watchdog_trips)) == 0,
+                  "BRAKE in a Q frame brakes both motors (not the watchdog)");
+        }
+        avr_terminate(s->b.avr);
+        free(s);
+    }
 }
 
 /* The shaft oscillating about an edge of A (a motor held at rest vibrates), then a run up to
@@ -940,7 +1000,18 @@ static void fake_slave_byte(void *ctx, uint8_t byte)
 {
     fake_slave_t *f = ctx;
     mn_proto_msg_t msg;
-    if (fw_link_push(&f->link, byte, &msg) == MN_PROTO_MSG && msg.type == MN_MSG_SLAVE_SETPOINT) {
+    if (fw_link_push(&f->link, byte, &msg) != MN_PROTO_MSG) {
+        return;
+    }
+    if (msg.type == MN_MSG_SLAVE_SETPOINT_Q) {
+        /* the fixed-point frame, kept in the float form the checks read */
+        const mn_msg_slave_setpoint_q_t q = msg.u.setpoint_q;
+        msg.u.setpoint.w_radps[0] = q.w_q8radps[0] / 256.0;
+        msg.u.setpoint.w_radps[1] = q.w_q8radps[1] / 256.0;
+        msg.u.setpoint.flags = q.flags;
+        msg.type = MN_MSG_SLAVE_SETPOINT;
+    }
+    if (msg.type == MN_MSG_SLAVE_SETPOINT) {
         f->setpoints++;
         f->last_sp = msg.u.setpoint;
         uint8_t seq = msg.seq;
@@ -1631,6 +1702,7 @@ int main(int argc, char **argv)
         const char *only = argc > 3 ? argv[3] : "";
         if (!*only || !strcmp(only, "slave")) {
             test_slave_rpm(argv[2]);
+            test_slave_rpm_q(argv[2]);
             test_slave_dither(argv[2]);
         }
         if (!*only || !strcmp(only, "gyro")) {

@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mecanav.errors import InputError
-from mecanav.protocol import SCHEMA, Decoder, Message, crc16, encode
+from mecanav.protocol import SCHEMA, Decoder, Message, crc16, encode, ffi, lib
 
 
 def cobs(raw: bytes) -> bytes:
@@ -41,11 +41,33 @@ def test_frame_matches_diagram():
     assert m.type == "set_goal" and m.seq == 42 and m.fields["goal"] == (2.5, -1.0, 0.25)
 
 
+def test_setpoint_q_frame_matches_diagram():
+    # type 0x03, len 5: w_q8radps[2] int16 LE (2^-8 rad/s), flags u8 (docs/protocol.md)
+    for seq, w, flags in [(9, (256, -640), 1), (0, (-32768, 32767), 0), (255, (0, 0), 7), (3, (0x00FF, -256), 5)]:
+        body = bytes([1, 0x03, seq, 5]) + struct.pack("<2hB", *w, flags)
+        raw = body + crc16(body).to_bytes(2, "big")
+        expect = cobs(raw) + b"\x00"
+        msg = Message("slave_setpoint_q", seq, {"w_q8radps": w, "flags": flags})
+        assert encode(msg) == expect
+        # the master's fast path (mn_proto_encode_setpoint_q) writes the same bytes
+        sp = ffi.new("mn_msg_slave_setpoint_q_t *")
+        sp.w_q8radps[0:2] = list(w)
+        sp.flags = flags
+        buf = ffi.new("uint8_t[]", int(lib.MN_PROTO_SETPOINT_Q_ENCODED))
+        n = ffi.new("size_t *")
+        assert lib.mn_proto_encode_setpoint_q(sp, seq, buf, len(buf), n) == lib.MN_OK
+        assert bytes(ffi.buffer(buf, n[0])) == expect
+        (m,) = Decoder().feed(expect)
+        assert m.type == "slave_setpoint_q" and m.seq == seq
+        assert m.fields == {"w_q8radps": w, "flags": flags}
+
+
 f32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 pose = st.tuples(f32, f32, f32)
 KINDS = {
     "u8": st.integers(0, 255), "u16": st.integers(0, 0xFFFF), "u32": st.integers(0, 0xFFFFFFFF),
     "i32_2": st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1)),
+    "i16_2": st.tuples(st.integers(-(2**15), 2**15 - 1), st.integers(-(2**15), 2**15 - 1)),
     "real": f32, "real2": st.tuples(f32, f32), "real4": st.tuples(f32, f32, f32, f32),
     "pose": pose, "chassis": pose, "poses": st.lists(pose, min_size=1, max_size=16),
 }
@@ -114,6 +136,11 @@ def test_rejections_are_counted():
     (Message("stop", 256, {}), "seq"),
     (Message("slave_setpoint", 0, {"w_radps": (1.0, float("nan")), "flags": 0}), "w_radps[1]"),
     (Message("slave_setpoint", 0, {"w_radps": (1.0, 2.0), "flags": 300}), "flags"),
+    (Message("slave_setpoint_q", 0, {"w_q8radps": (0, 32768), "flags": 1}), "w_q8radps[1]"),
+    (Message("slave_setpoint_q", 0, {"w_q8radps": (-32769, 0), "flags": 1}), "w_q8radps[0]"),
+    (Message("slave_setpoint_q", 0, {"w_q8radps": (1.5, 0), "flags": 1}), "w_q8radps[0]"),
+    (Message("slave_setpoint_q", 0, {"w_q8radps": (1,), "flags": 1}), "w_q8radps"),
+    (Message("slave_setpoint_q", 0, {"w_q8radps": (1, 2), "flags": 256}), "flags"),
     (Message("set_waypoints", 0, {"wp": []}), "wp"),
     (Message("set_waypoints", 0, {"wp": [(0, 0, 0)] * 17}), "wp"),
     (Message("set_goal", 0, {"goal": (1e39, 0, 0)}), "goal[0]"),
@@ -123,3 +150,9 @@ def test_encode_bad_input_names_field(msg, name):
     with pytest.raises(InputError) as e:
         encode(msg)
     assert e.value.name == name
+
+
+def test_setpoint_q_range_error_states_the_range():
+    with pytest.raises(InputError) as e:
+        encode(Message("slave_setpoint_q", 0, {"w_q8radps": (40000, 0), "flags": 1}))
+    assert "w_q8radps[0]" in str(e.value) and "-32768..32767" in str(e.value)
