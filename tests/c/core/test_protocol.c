@@ -111,6 +111,41 @@ static void test_hand_built_frame(void **state)
     assert_memory_equal(out2, expect, n2);
 }
 
+/* A message of this type and seq with every other byte zero. */
+static mn_proto_msg_t blank_msg(uint8_t type, uint8_t seq)
+{
+    mn_proto_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.type = type;
+    m.seq = seq;
+    return m;
+}
+
+static uint32_t xorshift32(uint32_t *x)
+{
+    *x ^= *x << 13;
+    *x ^= *x >> 17;
+    *x ^= *x << 5;
+    return *x;
+}
+
+/* A fast-path frame is byte for byte mn_proto_encode's frame of the same message. */
+static void assert_generic_frame(const mn_proto_msg_t *m, const uint8_t *fast, size_t n_fast)
+{
+    uint8_t a[MN_PROTO_MAX_ENCODED];
+    size_t na = 0;
+    assert_int_equal(mn_proto_encode(m, a, sizeof a, &na), MN_OK);
+    assert_int_equal(na, n_fast);
+    assert_memory_equal(a, fast, na);
+}
+
+static void assert_all_bytes(const uint8_t *b, size_t n, uint8_t v)
+{
+    for (size_t i = 0; i < n; ++i) {
+        assert_int_equal(b[i], v);
+    }
+}
+
 /* mn_proto_encode_setpoint == mn_proto_encode for setpoints with zero bytes in every position
  * (COBS blocks of every length), and the same errors with nothing written. */
 static void test_encode_setpoint_direct(void **state)
@@ -118,27 +153,19 @@ static void test_encode_setpoint_direct(void **state)
     (void)state;
     uint32_t x = 99u;
     for (int k = 0; k < 5000; ++k) {
-        mn_proto_msg_t m;
-        memset(&m, 0, sizeof m);
-        m.type = MN_MSG_SLAVE_SETPOINT;
-        m.seq = (uint8_t)k;
+        mn_proto_msg_t m = blank_msg(MN_MSG_SLAVE_SETPOINT, (uint8_t)k);
         for (int i = 0; i < 2; ++i) {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            uint32_t b = x & ((k & 1) ? 0x00FF00FFu : 0xFFFF0000u); /* zero bytes on purpose */
+            uint32_t b = xorshift32(&x) & ((k & 1) ? 0x00FF00FFu : 0xFFFF0000u); /* zero bytes on purpose */
             b &= 0xBFFFFFFFu;                                        /* finite */
             float f;
             memcpy(&f, &b, sizeof f);
             m.u.setpoint.w_radps[i] = (mn_real_t)f;
         }
         m.u.setpoint.flags = (uint8_t)(x >> 24) & 3u;
-        uint8_t a[MN_PROTO_MAX_ENCODED], b2[MN_PROTO_SETPOINT_ENCODED];
-        size_t na = 0, nb = 0;
-        assert_int_equal(mn_proto_encode(&m, a, sizeof a, &na), MN_OK);
+        uint8_t b2[MN_PROTO_SETPOINT_ENCODED];
+        size_t nb = 0;
         assert_int_equal(mn_proto_encode_setpoint(&m.u.setpoint, m.seq, b2, sizeof b2, &nb), MN_OK);
-        assert_int_equal(na, nb);
-        assert_memory_equal(a, b2, na);
+        assert_generic_frame(&m, b2, nb);
     }
     mn_msg_slave_setpoint_t sp = {{1.0, NAN}, 0};
     uint8_t out[MN_PROTO_SETPOINT_ENCODED];
@@ -151,9 +178,7 @@ static void test_encode_setpoint_direct(void **state)
     assert_int_equal(mn_proto_encode_setpoint(&sp, 0, out, sizeof out - 1, &n), MN_ERR_OVERFLOW);
     assert_int_equal(mn_proto_encode_setpoint(NULL, 0, out, sizeof out, &n), MN_ERR_NULL);
     assert_int_equal(n, 7);
-    for (size_t i = 0; i < sizeof out; ++i) {
-        assert_int_equal(out[i], 0xAA);
-    }
+    assert_all_bytes(out, sizeof out, 0xAA);
 }
 
 /* CRC-16/CCITT-FALSE bit by bit from its definition (poly 0x1021, MSB first), independent of the
@@ -221,15 +246,9 @@ static void test_encode_setpoint_q_direct(void **state)
     static const int16_t edge[] = {0, 1, -1, 255, 256, -256, 32767, -32768, 0x00FF, (int16_t)0xFF00};
     uint32_t x = 12345u;
     for (int k = 0; k < 20000; ++k) {
-        mn_proto_msg_t m;
-        memset(&m, 0, sizeof m);
-        m.type = MN_MSG_SLAVE_SETPOINT_Q;
-        m.seq = (uint8_t)k;
+        mn_proto_msg_t m = blank_msg(MN_MSG_SLAVE_SETPOINT_Q, (uint8_t)k);
         for (int i = 0; i < 2; ++i) {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            uint16_t v = (uint16_t)(x >> 8);
+            uint16_t v = (uint16_t)(xorshift32(&x) >> 8);
             switch ((x >> 3) & 3u) {
             case 0: v &= 0x00FFu; break; /* a zero high byte */
             case 1: v &= 0xFF00u; break; /* a zero low byte */
@@ -239,13 +258,11 @@ static void test_encode_setpoint_q_direct(void **state)
             m.u.setpoint_q.w_q8radps[i] = (int16_t)(v >= 0x8000u ? (int32_t)v - 65536 : (int32_t)v);
         }
         m.u.setpoint_q.flags = (uint8_t)(x >> 24);
-        uint8_t a[MN_PROTO_MAX_ENCODED], b[MN_PROTO_SETPOINT_Q_ENCODED];
-        size_t na = 0, nb = 0;
-        assert_int_equal(mn_proto_encode(&m, a, sizeof a, &na), MN_OK);
+        uint8_t b[MN_PROTO_SETPOINT_Q_ENCODED];
+        size_t nb = 0;
         assert_int_equal(mn_proto_encode_setpoint_q(&m.u.setpoint_q, m.seq, b, sizeof b, &nb), MN_OK);
-        assert_int_equal(na, MN_PROTO_SETPOINT_Q_ENCODED);
-        assert_int_equal(nb, na);
-        assert_memory_equal(a, b, na);
+        assert_int_equal(nb, MN_PROTO_SETPOINT_Q_ENCODED);
+        assert_generic_frame(&m, b, nb);
         /* and it decodes back to the same message */
         mn_proto_decoder_t d;
         mn_proto_decoder_init(&d);
@@ -270,9 +287,7 @@ static void test_encode_setpoint_q_direct(void **state)
     assert_int_equal(mn_proto_encode_setpoint_q(&sp, 0, NULL, sizeof out, &n), MN_ERR_NULL);
     assert_int_equal(mn_proto_encode_setpoint_q(&sp, 0, out, sizeof out, NULL), MN_ERR_NULL);
     assert_int_equal(n, 7);
-    for (size_t i = 0; i < sizeof out; ++i) {
-        assert_int_equal(out[i], 0xAA);
-    }
+    assert_all_bytes(out, sizeof out, 0xAA);
 }
 
 /* Parse a raw (unstuffed) frame whose CRC is filled in here. */
@@ -319,10 +334,7 @@ static void test_setpoint_q_length_and_flags(void **state)
 
 static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
 {
-    mn_proto_msg_t m;
-    memset(&m, 0, sizeof m);
-    m.type = type;
-    m.seq = seq;
+    mn_proto_msg_t m = blank_msg(type, seq);
     switch (type) {
     case MN_MSG_SLAVE_SETPOINT:
         m.u.setpoint.w_radps[0] = 12.25;
