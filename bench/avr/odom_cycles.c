@@ -109,7 +109,7 @@ int main(void)
             next_input(k);
             for (uint8_t i = 0; i < 4; i++) {
                 inq.counts[i] = in.counts[i];
-                inq.setpoint_radps[i] = in.setpoint_radps[i];
+                inq.setpoint_q16radps[i] = (int32_t)(in.setpoint_radps[i] * 65536.0f);
                 inq.motor_cmd[i] = in.motor_cmd[i];
             }
             uint16_t t0 = TCNT1;

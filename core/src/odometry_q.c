@@ -306,15 +306,9 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
         }
     }
     {
-        const mn_real_t v = q->radps_per_count * sid->inv_free_speed * MN_R(32768.0); /* Q15 per count */
-        uint8_t sh = 0;
-        while (sh < 20 && v * (mn_real_t)(INT32_C(1) << (sh + 1)) < MN_R(32767.0)) {
-            sh++;
-        }
-        const mn_real_t k = v * (mn_real_t)(INT32_C(1) << sh);
-        q->slipq = q->slipq && k < MN_R(32767.0);
-        q->torque_k = (int16_t)(k < MN_R(32767.0) ? k + MN_R(0.5) : 0);
-        q->torque_shift = sh;
+        /* Q15 per count (below 32767: |counts| <= 8191 keeps counts x scale inside int32) */
+        const mn_real_t v = q->radps_per_count * sid->inv_free_speed * MN_R(32768.0);
+        q->slipq = make_scale(v, &q->torque_kq) && q->slipq;
         const mn_real_t db = sid->cfg.torque_deadband * MN_R(32768.0);
         q->slipq = q->slipq && db < MN_R(32767.0);
         q->deadband_q15 = (int16_t)(db < MN_R(32767.0) ? db + MN_R(0.5) : 0);
@@ -485,10 +479,11 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
                                    int16_t s_res, const int32_t tri[MN_WHEEL_COUNT],
                                    const int32_t mis[MN_WHEEL_COUNT], mn_odomq_report_t *r, slip_res_t *res)
 {
-    mn_real_t w[MN_WHEEL_COUNT], om[MN_WHEEL_COUNT], mm[MN_WHEEL_COUNT];
+    mn_real_t w[MN_WHEEL_COUNT], om[MN_WHEEL_COUNT], mm[MN_WHEEL_COUNT], sp[MN_WHEEL_COUNT];
     const uint8_t *alias = q->f.tri_omega_alias;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         w[i] = (mn_real_t)d[i] * q->radps_per_count;
+        sp[i] = mn_q_to_real(in->setpoint_q16radps[i], 16);
         if (alias[i] != i) {
             om[i] = om[alias[i]];
             mm[i] = mm[alias[i]];
@@ -498,7 +493,7 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
         }
     }
     const mn__slip_in_t si = {w,
-                              in->setpoint_valid ? in->setpoint_radps : NULL,
+                              in->setpoint_valid ? sp : NULL,
                               in->motor_cmd_valid ? in->motor_cmd : NULL,
                               mn_q_to_real(in->gyro_q16radps, 16),
                               true,
@@ -549,7 +544,8 @@ static int16_t duty_q15(mn_real_t u)
 static int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT], int i,
                       int32_t *mag)
 {
-    const int32_t wq = mn__mul_ss(d[i], q->torque_k) >> q->torque_shift; /* w / w_free, Q15 */
+    uint16_t z = 0;
+    const int32_t wq = mul_k(d[i], q->torque_kq, &z); /* w / w_free, Q15 (floor) */
     const int32_t t = (int32_t)duty_q15(in->motor_cmd[i]) - wq;
     *mag = t < 0 ? -t : t;
     if (*mag <= q->deadband_q15) {
@@ -586,8 +582,8 @@ static int decide_pair_q(const mn_odomq_t *q, const mn_odomq_input_t *in, const 
         return mn__slip_pair_history(sid, p, evidence);
     }
     /* tracking (slip_id.c, in float as there): errors of the candidates, their squared slips */
-    const mn_real_t e[2] = {(mn_real_t)d[a] * q->radps_per_count - in->setpoint_radps[a],
-                            (mn_real_t)d[b] * q->radps_per_count - in->setpoint_radps[b]};
+    const mn_real_t e[2] = {(mn_real_t)d[a] * q->radps_per_count - mn_q_to_real(in->setpoint_q16radps[a], 16),
+                            (mn_real_t)d[b] * q->radps_per_count - mn_q_to_real(in->setpoint_q16radps[b], 16)};
     const mn_real_t dd = q->pair_kd[p] * (mn_real_t)mis;
     const mn_real_t sa = sid->pair_unit[p] ? dd : dd * sid->pair_inv_lambda[p];
     const mn_real_t s2[2] = {sa * sa, dd * dd};
@@ -849,21 +845,18 @@ static MN__INLINE bool odq_all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
     return mn_is_finite(v[0]) && mn_is_finite(v[1]) && mn_is_finite(v[2]) && mn_is_finite(v[3]);
 }
 
-/* The common case of the float checks below, on the top bytes of each float (AVR: ~8 cycles a
- * value against ~40): every setpoint's exponent byte below 0x7F (finite; a few huge finite values
- * go to the exact checks) and every duty below 1 in magnitude. False sends the input to the exact
- * checks, which decide. */
-static MN__INLINE bool odq_inputs_plainly_ok(const mn_odomq_input_t *in)
+/* The common case of the duty checks below, on the top bytes of each float (AVR: ~8 cycles a
+ * value against ~40): every duty below 1 in magnitude. False sends the input to the exact checks,
+ * which decide. */
+static MN__INLINE bool odq_duties_plainly_ok(const mn_odomq_input_t *in)
 {
 #if MN_REAL_IS_FLOAT && defined(__BYTE_ORDER__) && (__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
     uint8_t acc = 0;
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; i++) {
         uint8_t b[4];
-        memcpy(b, &in->setpoint_radps[i], sizeof b);
-        acc |= (uint8_t)((b[3] & 0x7Fu) == 0x7Fu && in->setpoint_valid);
         memcpy(b, &in->motor_cmd[i], sizeof b);
         const uint8_t hi = (uint8_t)(b[3] & 0x7Fu);
-        acc |= (uint8_t)((hi > 0x3Fu || (hi == 0x3Fu && (b[2] & 0x80u))) && in->motor_cmd_valid); /* |u| >= 1 */
+        acc |= (uint8_t)(hi > 0x3Fu || (hi == 0x3Fu && (b[2] & 0x80u))); /* |u| >= 1 */
     }
     return acc == 0;
 #else
@@ -875,18 +868,13 @@ static MN__INLINE bool odq_inputs_plainly_ok(const mn_odomq_input_t *in)
 /* The input checks; the count deltas into d. */
 MN__NOINLINE static mn_status_t odq_check(const mn_odomq_t *q, const mn_odomq_input_t *in, int16_t d[MN_WHEEL_COUNT])
 {
-    if (!odq_inputs_plainly_ok(in)) { /* else: setpoints finite, duties inside (-1, 1) */
-        if (in->setpoint_valid && !odq_all_finite4(in->setpoint_radps)) {
+    if (in->motor_cmd_valid && !odq_duties_plainly_ok(in)) { /* else: duties inside (-1, 1) */
+        if (!odq_all_finite4(in->motor_cmd)) {
             return MN_ERR_NONFINITE;
         }
-        if (in->motor_cmd_valid) {
-            if (!odq_all_finite4(in->motor_cmd)) {
-                return MN_ERR_NONFINITE;
-            }
-            if (mn__abs_gt(in->motor_cmd[0], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[1], MN_R(1.0)) ||
-                mn__abs_gt(in->motor_cmd[2], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[3], MN_R(1.0))) {
-                return MN_ERR_RANGE;
-            }
+        if (mn__abs_gt(in->motor_cmd[0], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[1], MN_R(1.0)) ||
+            mn__abs_gt(in->motor_cmd[2], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[3], MN_R(1.0))) {
+            return MN_ERR_RANGE;
         }
     }
     /* deltas modulo 2^32 (wrap-around safe); -lim <= delta <= lim <=> (u + lim) mod 2^32 <= 2 lim */

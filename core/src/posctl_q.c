@@ -99,6 +99,16 @@ static PQ_INLINE int16_t hi16(int32_t v)
     return s.h.hi;
 }
 
+/* round(v 2^-7) (half up) for v + 64 < 2^31: floor(t / 2^7) of the biased word t = v + 64 + 2^31,
+ * written as (t >> 8) << 1 plus bit 7 of t (byte moves and one shift: a 32-bit >> 7 is a 7-round
+ * loop on the AVR) */
+static PQ_INLINE int32_t q23_to_q16(int32_t v)
+{
+    const uint32_t t = (uint32_t)v + 64u + UINT32_C(0x80000000);
+    const uint32_t f = ((t >> 8) << 1) | (uint32_t)((uint8_t)t >> 7);
+    return (int32_t)f - INT32_C(0x1000000);
+}
+
 /* a b 2^-10 rounded, b Q10, for |a| < 2^25 */
 static PQ_INLINE int32_t mul_q10(int32_t a, int16_t b)
 {
@@ -653,7 +663,7 @@ static PQ_NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16
 static PQ_NOINLINE void idle_output(const mn_posctlq_t *q, mn_posctlq_output_t *out)
 {
     for (int w = 0; w < MN_WHEEL_COUNT; ++w) {
-        out->wheels.w_radps[w] = 0;
+        out->wheel_q16radps[w] = 0;
     }
     out->vx_q16mps = out->vy_q16mps = out->omega_q16radps = 0;
     out->along_q16m = out->cross_q16m = out->dist_to_stop_q16m = out->heading_err_bam = 0;
@@ -758,7 +768,7 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
     q->pc.mode = mode;
 
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
-        out->wheels.w_radps[i] = mn_q_to_real(wh[i], 23);
+        out->wheel_q16radps[i] = q23_to_q16(wh[i]);
     }
     out->vx_q16mps = vx;
     out->vy_q16mps = vy;
@@ -783,9 +793,9 @@ mn_status_t mn_posctlq_output_to_float(const mn_posctlq_t *q, const mn_posctlq_o
     f->chassis.vx_mps = mn_q_to_real(out->vx_q16mps, 16);
     f->chassis.vy_mps = mn_q_to_real(out->vy_q16mps, 16);
     f->chassis.omega_radps = mn_q_to_real(out->omega_q16radps, 16);
-    f->wheels = out->wheels;
     for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-        f->wheel_rpm[i] = out->wheels.w_radps[i] * RADPS_TO_RPM;
+        f->wheels.w_radps[i] = mn_q_to_real(out->wheel_q16radps[i], 16);
+        f->wheel_rpm[i] = f->wheels.w_radps[i] * RADPS_TO_RPM;
     }
     f->along_m = mn_q_to_real(out->along_q16m, 16);
     f->cross_m = mn_q_to_real(out->cross_q16m, 16);

@@ -28,6 +28,7 @@ typedef struct fw_diag {
     uint16_t gyro_cal_restarts; /* start-up gyro calibration restarted (robot moved, gyro or slave fault) */
     uint16_t gyro_cal_samples;  /* samples averaged by the calibration that completed (0: not done) */
     uint16_t gyro_bias;         /* bias measured at start-up: int16 two's complement, 1e-5 rad/s */
+    uint16_t tx_drops;          /* setpoint frames not queued: a slave UART's transmit ring full */
 } fw_diag_t;
 
 #endif /* FW_MASTER_DIAG_H */

@@ -167,6 +167,24 @@ static void gyro_cal_step(const int32_t counts[MN_WHEEL_COUNT], bool slaves_ok)
     }
 }
 
+/* One setpoint frame to slave s, encoded straight into the UART's transmit ring (no copy); a
+ * copy through hal_uart_write only if the ring lacks the contiguous room (it is drained between
+ * ticks). */
+static void send_setpoint(uint8_t s, const mn_msg_slave_setpoint_t *sp)
+{
+    const uint8_t port = s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART;
+    uint8_t *p = hal_uart_tx_claim(port, MN_PROTO_SETPOINT_ENCODED);
+    if (p != NULL) {
+        hal_uart_tx_finish(port, fw_link_encode_setpoint(&g.slink[s], sp, p, MN_PROTO_SETPOINT_ENCODED));
+        return;
+    }
+    uint8_t frame[MN_PROTO_SETPOINT_ENCODED];
+    const uint8_t n = fw_link_encode_setpoint(&g.slink[s], sp, frame, sizeof frame);
+    if (!hal_uart_write(port, frame, n)) {
+        fw_diag.tx_drops++;
+    }
+}
+
 static void position_loop(void)
 {
     gyro_step();
@@ -221,23 +239,21 @@ static void position_loop(void)
     if (stepped) {
         enable = true;
         for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-            in->setpoint_radps[w] = g.out.wheels.w_radps[w];
+            in->setpoint_q16radps[w] = g.out.wheel_q16radps[w];
         }
     } else {
         for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-            in->setpoint_radps[w] = 0;
+            in->setpoint_q16radps[w] = 0;
         }
     }
 
     for (uint8_t s = 0; s < 2; s++) {
         mn_msg_slave_setpoint_t sp;
-        sp.w_radps[0] = in->setpoint_radps[2 * s];
-        sp.w_radps[1] = in->setpoint_radps[2 * s + 1];
+        sp.w_radps[0] = mn_q_to_real(in->setpoint_q16radps[2 * s], 16);
+        sp.w_radps[1] = mn_q_to_real(in->setpoint_q16radps[2 * s + 1], 16);
         /* stopped: brake (holds the robot); running: RPM loops on */
         sp.flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
-        uint8_t frame[MN_PROTO_SETPOINT_ENCODED];
-        uint8_t n = fw_link_encode_setpoint(&g.slink[s], &sp, frame, sizeof frame);
-        (void)hal_uart_write(s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART, frame, n);
+        send_setpoint(s, &sp);
     }
 }
 
@@ -370,7 +386,7 @@ static void send_telemetry(void)
     const bool have_out = g.running && mn_posctlq_output_to_float(&g.pc, &g.out, &fo) == MN_OK;
     t->chassis = have_out ? fo.chassis : (mn_chassis_speeds_t){0, 0, 0};
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
-        t->wheel_set_radps[w] = g.oin.setpoint_radps[w];
+        t->wheel_set_radps[w] = mn_q_to_real(g.oin.setpoint_q16radps[w], 16);
     }
     t->wheel_meas_radps[MN_WHEEL_FL] = g.st[0].speed_radps[0];
     t->wheel_meas_radps[MN_WHEEL_FR] = g.st[0].speed_radps[1];

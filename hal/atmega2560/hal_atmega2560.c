@@ -106,9 +106,13 @@ void hal_led(bool on)
 typedef struct ring {
     volatile uint8_t rx[RX_SIZE], tx[TX_SIZE];
     volatile uint8_t rx_head, rx_tail, tx_head, tx_tail;
+    uint8_t tx_claim; /* bytes of the open zero-copy claim (hal_uart_tx_claim), 0 = none */
     volatile uint16_t rx_errors;
 } ring_t;
 static ring_t uart[3];
+/* &uart[n] from a table: a ring is 263 bytes, and avr-gcc rematerialises n x 263 (three MULs)
+ * after every critical section otherwise */
+static ring_t *const uart_ring[3] = {&uart[0], &uart[1], &uart[2]};
 
 /* Register block of USARTn: UCSRnA, UCSRnB, UCSRnC, (reserved), UBRRnL, UBRRnH, UDRn. */
 static volatile uint8_t *const ucsra[3] = {&UCSR0A, &UCSR1A, &UCSR2A};
@@ -128,6 +132,7 @@ void hal_uart_init(uint8_t port, uint32_t baud)
     uint16_t ubrr = (uint16_t)((F_CPU / 8u + baud / 2u) / baud - 1u); /* U2X = 1 */
     ring_t *r = &uart[port];
     r->rx_head = r->rx_tail = r->tx_head = r->tx_tail = 0;
+    r->tx_claim = 0;
     r->rx_errors = 0;
     R_A(port) = (uint8_t)(1u << U2X0);
     R_C(port) = (uint8_t)((1u << UCSZ01) | (1u << UCSZ00)); /* 8N1 */
@@ -193,6 +198,51 @@ bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len)
     r->tx_head = (uint8_t)((head + len) & (TX_SIZE - 1u));
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { R_B(port) |= (uint8_t)(1u << UDRIE0); }
     return true;
+}
+
+uint8_t *hal_uart_tx_claim(uint8_t port, uint8_t len)
+{
+    if (port > 2 || len == 0) {
+        return NULL;
+    }
+    ring_t *const r = uart_ring[port];
+    uint8_t head, tail;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        /* empty: restart at byte 0 (the ISR compares tail and head only, both reset together) */
+        if (r->tx_head == r->tx_tail) {
+            r->tx_head = r->tx_tail = 0;
+        }
+        head = r->tx_head;
+        tail = r->tx_tail; /* the ISR only moves it on: the room below is a lower bound */
+    }
+    /* free run from head: up to tail - 1, or to the ring's end (leaving one slot when tail = 0:
+     * a full ring must not look empty) */
+    const uint8_t room = tail > head ? (uint8_t)(tail - head - 1u) : (uint8_t)(TX_SIZE - head - (tail == 0 ? 1u : 0u));
+    if (room < len) {
+        r->tx_claim = 0;
+        return NULL;
+    }
+    r->tx_claim = len;
+    return (uint8_t *)&r->tx[head];
+}
+
+void hal_uart_tx_finish(uint8_t port, uint8_t n)
+{
+    if (port > 2) {
+        return;
+    }
+    ring_t *const r = uart_ring[port];
+    if (n > r->tx_claim) {
+        n = r->tx_claim;
+    }
+    r->tx_claim = 0;
+    if (n == 0) {
+        return;
+    }
+    __asm__ __volatile__("" ::: "memory"); /* the caller's stores into the ring before head moves */
+    r->tx_head = (uint8_t)((r->tx_head + n) & (TX_SIZE - 1u));
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { R_B(port) |= (uint8_t)(1u << UDRIE0); }
 }
 
 int16_t hal_uart_getc(uint8_t port)

@@ -558,10 +558,12 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         in.setpoint_valid = c->mode != MNS_MODE_OPEN;
         in.motor_cmd_valid = true;
         if (c->fixed_point) {
-            /* the same input with the gyro in 2^-16 rad/s */
+            /* the same input with the gyro and the setpoints in 2^-16 rad/s */
             mn_odomq_input_t iq;
             memcpy(iq.counts, in.counts, sizeof iq.counts);
-            memcpy(iq.setpoint_radps, in.setpoint_radps, sizeof iq.setpoint_radps);
+            for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+                iq.setpoint_q16radps[w] = (int32_t)lround(clamp(m->setpoint_radps[w], -30000.0, 30000.0) * 65536.0);
+            }
             memcpy(iq.motor_cmd, in.motor_cmd, sizeof iq.motor_cmd);
             iq.gyro_q16radps = (int32_t)lround(clamp(m->gyro_radps, -30000.0, 30000.0) * 65536.0);
             iq.gyro_valid = in.gyro_valid;

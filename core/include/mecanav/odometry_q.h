@@ -59,7 +59,8 @@ typedef struct mn_odomq_input {
     int32_t counts[MN_WHEEL_COUNT];           /* cumulative counts FL, FR, RL, RR (wrap-around safe) */
     int32_t gyro_q16radps;                    /* yaw rate, 2^-16 rad/s, counter-clockwise positive */
     bool gyro_valid;
-    mn_real_t setpoint_radps[MN_WHEEL_COUNT]; /* as mn_odom_input_t (read on slip ticks) */
+    int32_t setpoint_q16radps[MN_WHEEL_COUNT]; /* wheel speed setpoints, 2^-16 rad/s (any int32;
+                                                * read on slip ticks, as mn_odom_input_t's) */
     bool setpoint_valid;
     mn_real_t motor_cmd[MN_WHEEL_COUNT];      /* duty -1..1, as mn_odom_input_t */
     bool motor_cmd_valid;
@@ -132,8 +133,7 @@ typedef struct mn_odomq {
     bool slipq;                               /* usable (load-transfer cue off, scales fit) */
     int8_t pair_sd[2];                        /* sign of pair_c[p]: sign(d_p) = pair_sd sign(mismatch) */
     int8_t pair_si[2];                        /* sign of pair_inv_lambda[p] */
-    int16_t torque_k;                         /* w / w_free in Q15 = (counts torque_k) >> torque_shift */
-    uint8_t torque_shift;
+    mn_odomq_scale_t torque_kq;               /* w / w_free in Q15 per count: floor(counts torque_kq) */
     int16_t deadband_q15;                     /* torque deadband, Q15 of duty */
     mn_real_t pair_kd[2];                     /* d_p in rad/s of wheel per bam of mismatch (pair_c / (bam/rad dt)) */
     mn_odomq_scale_t pair_kc[2][2];           /* |least-squares correction| per bam of mismatch, 2^-32 m (< 4) */

@@ -99,7 +99,8 @@ typedef struct mn_posctlq {
 } mn_posctlq_t;
 
 typedef struct mn_posctlq_output {
-    mn_wheel_speeds_t wheels;       /* rad/s setpoints (float), after desaturation */
+    int32_t wheel_q16radps[MN_WHEEL_COUNT]; /* wheel setpoints, 2^-16 rad/s, after desaturation
+                                             * (rounded from the controller's 2^-23) */
     int32_t vx_q16mps;              /* chassis command, robot frame, as sent */
     int32_t vy_q16mps;
     int32_t omega_q16radps;

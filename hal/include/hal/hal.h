@@ -76,6 +76,17 @@ void hal_uart_init(uint8_t port, uint32_t baud);
  * transmit ring has no room for all of them. */
 bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len);
 
+/* Zero-copy transmit [master]: a pointer to len contiguous free bytes of the port's transmit ring,
+ * or NULL when the ring has no such run (then write a copy with hal_uart_write). Write the bytes
+ * there, then hal_uart_tx_finish: nothing is sent before. A ring found empty restarts at its first
+ * byte, so a port drained since the last frame always has the room. One claim at a time per port,
+ * and no hal_uart_write on that port between claim and finish. */
+uint8_t *hal_uart_tx_claim(uint8_t port, uint8_t len);
+
+/* Queue the first n bytes written at the pointer of the last claim (n is capped to the claimed
+ * length). */
+void hal_uart_tx_finish(uint8_t port, uint8_t n);
+
 /* Next received byte 0..255, or -1 when the receive ring is empty. */
 int16_t hal_uart_getc(uint8_t port);
 

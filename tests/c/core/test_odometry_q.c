@@ -109,7 +109,8 @@ static uint8_t drive_step(drive_t *dr, const mn_kinematics_t *kin, int k, mn_odo
         dr->slip_angle[i] += s * DT;
         dr->counts[i] = (int32_t)floor((dr->angle[i] + dr->slip_angle[i]) / RAD_PER_COUNT);
         fin->counts[i] = qin->counts[i] = dr->counts[i];
-        fin->setpoint_radps[i] = qin->setpoint_radps[i] = w.w_radps[i];
+        qin->setpoint_q16radps[i] = (int32_t)lrint(w.w_radps[i] * 65536.0);
+        fin->setpoint_radps[i] = qin->setpoint_q16radps[i] / 65536.0; /* the same setpoint */
         double cmd = w.w_radps[i] / 52.9 + (s > 0 ? 0.15 : (s < 0 ? -0.15 : 0.0)) + 0.01 * urand();
         cmd = cmd > 1 ? 1 : (cmd < -1 ? -1 : cmd);
         fin->motor_cmd[i] = qin->motor_cmd[i] = cmd;
@@ -560,7 +561,7 @@ static void test_errors_state_untouched(void **state)
     for (int k = 0; k < 3; k++) { /* some history first */
         for (int i = 0; i < 4; i++) {
             in.counts[i] += 1000 + (k == 1 && i == 0 ? 300 : 0);
-            in.setpoint_radps[i] = 20.0;
+            in.setpoint_q16radps[i] = 20 * 65536;
             in.motor_cmd[i] = 0.5;
         }
         assert_int_equal(mn_odomq_update(&q, &in, NULL), MN_OK);
@@ -576,9 +577,6 @@ static void test_errors_state_untouched(void **state)
     assert_int_equal(mn_odomq_update(NULL, &bad, &rep), MN_ERR_NULL);
     assert_int_equal(mn_odomq_update(&q, NULL, &rep), MN_ERR_NULL);
     mn_odomq_input_t b = bad;
-    b.setpoint_radps[2] = NAN;
-    assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_ERR_NONFINITE);
-    b.setpoint_valid = false; /* not read when not valid */
     b.motor_cmd[1] = INFINITY;
     assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_ERR_NONFINITE);
     b = bad;
@@ -599,6 +597,8 @@ static void test_errors_state_untouched(void **state)
     b = bad;
     b.motor_cmd_valid = false;
     b.motor_cmd[0] = NAN;
+    b.setpoint_q16radps[0] = INT32_MIN; /* every int32 setpoint is valid */
+    b.setpoint_q16radps[1] = INT32_MAX;
     assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_OK);
     /* getters and the rest */
     mn_pose2d_t p;

@@ -52,7 +52,8 @@ static void run(uint8_t mode)
         for (int i = 0; i < 4; i++) {
             ang[i] += (w[i] + (i == slip ? 6.0 : 0.0)) * (double)DT;
             fin.counts[i] = qin.counts[i] = (int32_t)floor(ang[i] / RPC);
-            fin.setpoint_radps[i] = qin.setpoint_radps[i] = (float)w[i];
+            qin.setpoint_q16radps[i] = (int32_t)lrint(w[i] * 65536.0);
+            fin.setpoint_radps[i] = mn_q_to_real(qin.setpoint_q16radps[i], 16); /* the same setpoint */
             fin.motor_cmd[i] = qin.motor_cmd[i] = (float)(w[i] / 52.9 + (i == slip ? 0.2 : 0.0));
         }
         qin.gyro_q16radps = (int32_t)lrint(om * 65536.0);

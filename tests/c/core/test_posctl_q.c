@@ -56,7 +56,8 @@ static void to_q(const mn_pose2d_t *p, mn_qpose_t *qp)
  *     200 limited steps: 3.0e-3 m/s;
  *   sum 5.5e-3 m/s per component; wheel = (+-vx +-vy)/r +- (lx+ly) w / r: 2 x 13.12 x 5.5e-3 =
  *     0.144 rad/s, the rate (same terms with k_heading 4, alpha: 5e-3 rad/s x 6.17 = 0.031),
- *     wheel rounding 2^-23: TOL_W = 0.18 rad/s (1.4 % of the 13 rad/s of 1 m/s).
+ *     wheel rounding 2^-23 and the output's 2^-16 (7.6e-6): TOL_W = 0.18 rad/s (1.4 % of the 13 rad/s
+ *     of 1 m/s).
  * Steps where the two controllers are on different segments or modes (a waypoint event one tick
  * apart: the projection within the error of a threshold) are not compared; EVENT_SLACK bounds
  * how many there may be per event.
@@ -155,7 +156,7 @@ static run_t run_lockstep(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_p
             r.skipped++;
         } else {
             for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-                r.max_dw = fmax(r.max_dw, fabs(oq.wheels.w_radps[i] - o.wheels.w_radps[i]));
+                r.max_dw = fmax(r.max_dw, fabs(oq.wheel_q16radps[i] / 65536.0 - o.wheels.w_radps[i]));
             }
             /* the reference pose: the same point of the same segment to the errors of s */
             mn_pose2d_t rf, rq;
@@ -251,7 +252,8 @@ static void test_diff_desaturation(void **state)
         assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
         assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
         for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-            assert_true(fabs(o.wheels.w_radps[i]) <= c.wheel_max_radps + 1e-6);
+            /* + 2^-17: the output is rounded to 2^-16 rad/s */
+            assert_true(fabs(o.wheel_q16radps[i] / 65536.0) <= c.wheel_max_radps + 0x1p-17 + 1e-6);
         }
         desat += o.desaturated;
         integrate(&p, f.chassis.vx_mps, f.chassis.vy_mps, f.chassis.omega_radps, DT);
@@ -388,13 +390,13 @@ static void test_stop_zero_output(void **state)
     for (int k = 0; k < 50; ++k) {
         assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
     }
-    assert_true(fabs(o.wheels.w_radps[0]) > 0.5);
+    assert_true(fabs(o.wheel_q16radps[0] / 65536.0) > 0.5);
     assert_int_equal(mn_posctlq_stop(&q), MN_OK);
     assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
     assert_int_equal(o.mode, MN_POSCTL_IDLE);
     assert_false(o.arrived);
     for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-        assert_true(o.wheels.w_radps[i] == 0);
+        assert_true(o.wheel_q16radps[i] == 0);
     }
     assert_int_equal(o.vx_q16mps | o.vy_q16mps | o.omega_q16radps, 0);
     assert_int_equal(q.vfx_q16mps | q.vfy_q16mps | q.omega_q16radps, 0);
