@@ -81,14 +81,23 @@ static PQ_INLINE int16_t shr14(int32_t v)
     return (int16_t)((uint16_t)((uint16_t)s.h.hi << 2) | (uint16_t)(s.h.lo >> 14));
 }
 
-static int16_t sat16(int32_t v)
+/* floor(v 2^-n) for 0 < n < 16 and a result that fits int16: shr14's two 16-bit shifts (a 32-bit
+ * shift by n is an n-round loop on the AVR) */
+static PQ_INLINE int16_t shr_to16(int32_t v, uint8_t n)
 {
-    return v > INT16_MAX ? INT16_MAX : (v < INT16_MIN ? INT16_MIN : (int16_t)v);
+    split32_t s;
+    s.w = v;
+    return (int16_t)((uint16_t)((uint16_t)s.h.hi << (16u - n)) | (uint16_t)(s.h.lo >> n));
 }
 
-static int16_t sat14(int32_t v)
+/* floor((v + 2^(n-1)) 2^-n) saturated to [-lim, lim] (lim < 2^15 - 1): the sum clamped first so
+ * that the shifted value fits int16 (|v + 2^(n-1)| < 2^31) */
+static PQ_INLINE int16_t round_shr_sat(int32_t v, uint8_t n, int16_t lim)
 {
-    return v > 16383 ? 16383 : (v < -16383 ? -16383 : (int16_t)v);
+    const int32_t lo = -(int32_t)lim * (INT32_C(1) << n), hi = (int32_t)lim * (INT32_C(1) << n);
+    int32_t t = v + (INT32_C(1) << (n - 1u));
+    t = t < lo ? lo : (t > hi ? hi : t);
+    return shr_to16(t, n);
 }
 
 /* round(v 2^-16): the high word (a byte move on the AVR, where a 32-bit >> 14 is a 14-round loop) */
@@ -541,7 +550,18 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
                  * square root: ~250 cycles on the AVR against ~1,000) */
                 /* the >> 14 and >> 15 below as high words of products scaled by 4 and 2 (no
                  * shift loops; every product scaled stays below 2^32, bounds in the comments) */
-                const uint16_t vs = (uint16_t)(v2 >> q->vclamp_shift);                  /* < 40960 */
+                /* v2 >> shift (< 40960): whole bytes first (moves), then under 8 rounds */
+                uint32_t v2s = v2;
+                uint8_t sh = q->vclamp_shift;
+                if (sh >= 16u) {
+                    v2s = hi16u(v2s);
+                    sh = (uint8_t)(sh - 16u);
+                }
+                if (sh >= 8u) {
+                    v2s >>= 8;
+                    sh = (uint8_t)(sh - 8u);
+                }
+                const uint16_t vs = (uint16_t)(v2s >> sh);
                 const uint16_t y = hi16u((uint32_t)vs * q->vclamp_inv * 4u);          /* < 2^30 x 4 */
                 uint16_t g = 16384u;
                 for (uint8_t it = 0; it < 2; ++it) {
@@ -553,8 +573,8 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
             } else {
                 f = ((uint32_t)(uint16_t)vmax << 14) / isqrt_round(v2);
             }
-            tvx = shr14((int32_t)tvx * (int32_t)f);
-            tvy = shr14((int32_t)tvy * (int32_t)f);
+            tvx = shr14(mn__mul_us((uint16_t)f, tvx)); /* f <= 2^15: a 16 x 16 product */
+            tvy = shr14(mn__mul_us((uint16_t)f, tvy));
         }
     }
     tv[0] = tvx;
@@ -615,7 +635,10 @@ static int32_t rate_command(const mn_posctlq_t *q, int32_t e)
     if (ae >= q->head_cruise_bam) {
         v = p->vmax_q12;
     } else if (ae <= q->head_lin_bam) {
-        const int32_t kx = mul_s16((int32_t)(ae >> 10), q->k_heading_bam);
+        /* (ae >> 10) as its two 16-bit halves, from 16-bit shifts (no 10-round loop) */
+        const uint16_t ah = hi16u(ae), al = (uint16_t)ae;
+        const int32_t kx = mn__mul_ss((int16_t)(ah >> 10), q->k_heading_bam) +
+                           ((mn__mul_us((uint16_t)((uint16_t)(ah << 6) | (al >> 10)), q->k_heading_bam) + INT32_C(32768)) >> 16);
         v = kx > p->vmax_q12 ? p->vmax_q12 : (int16_t)kx;
     } else {
         v = profile_root_q12(p, (uint32_t)bam_to_q16rad(ae));
@@ -729,12 +752,12 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
 
     /* Field -> robot frame in 2^-12 m/s: |f| <= 2^14 - 1 (4 m/s), each rotated sum < 2^28.5,
      * times 4 < 2^31; >> 16 is a word move. */
-    const int16_t fx12 = sat14((vf[0] + 8) >> 4), fy12 = sat14((vf[1] + 8) >> 4);
+    const int16_t fx12 = round_shr_sat(vf[0], 4, 16383), fy12 = round_shr_sat(vf[1], 4, 16383);
     const int16_t vx12 = hi16((mn__mul_ss(fx12, ct) + mn__mul_ss(fy12, st)) * 4);
     const int16_t vy12 = hi16((mn__mul_ss(fy12, ct) - mn__mul_ss(fx12, st)) * 4);
     int32_t wh[MN_WHEEL_COUNT];
     uint32_t peak;
-    const uint8_t peak_i = wheels_q23(q, vx12, vy12, sat16((w + 16) >> 5), wh, &peak);
+    const uint8_t peak_i = wheels_q23(q, vx12, vy12, round_shr_sat(w, 5, 32767), wh, &peak);
     int32_t vx = (int32_t)vx12 * 16, vy = (int32_t)vy12 * 16;
     bool desat = false;
     const int32_t wmax = q->wheel_max_q23radps;
