@@ -77,18 +77,7 @@ uint16_t hal_tick_period(void) { return TICK_OCR + 1u; }
 
 /* ---- markers ---- */
 
-void hal_mark(uint8_t marker, bool on)
-{
-    if (marker > 2) {
-        return;
-    }
-    uint8_t bit = (uint8_t)(1u << (HAL_MST_MARK_LOOP_BIT + marker));
-    if (on) {
-        PORTA |= bit;
-    } else {
-        PORTA &= (uint8_t)~bit;
-    }
-}
+/* hal_mark: inline in hal/hal.h */
 
 void hal_led(bool on)
 {

@@ -97,22 +97,7 @@ uint16_t hal_tick_period(void) { return TICK_OCR + 1u; }
 
 /* ---- markers ---- */
 
-void hal_mark(uint8_t marker, bool on)
-{
-    uint8_t bit;
-    if (marker == 0) {
-        bit = (uint8_t)(1u << HAL_SLV_MARK_RPM_BIT);
-    } else if (marker == 1) {
-        bit = (uint8_t)(1u << HAL_SLV_MARK_LINK_BIT);
-    } else {
-        return;
-    }
-    if (on) {
-        PORTC |= bit;
-    } else {
-        PORTC &= (uint8_t)~bit;
-    }
-}
+/* hal_mark: inline in hal/hal.h */
 
 void hal_led(bool on)
 {

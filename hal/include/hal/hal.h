@@ -61,7 +61,37 @@ uint16_t hal_tick_period(void);
  * link service; master 0 = PA0
  * around the position loop, 1 = PA1 around the odometry update, 2 = PA2 around the position
  * controller). The simavr harness times the code from these edges. Unknown markers: no-op. */
+#if defined(__AVR_ATmega2560__) || defined(__AVR_ATmega32__)
+/* Inline on the boards: the markers sit on the measured paths, and a constant marker and state
+ * make this one SBI/CBI (2 cycles) where a call costs ~20. */
+#include <avr/io.h>
+static inline void hal_mark(uint8_t marker, bool on)
+{
+#if defined(__AVR_ATmega2560__)
+    if (marker > 2) {
+        return;
+    }
+    const uint8_t bit = (uint8_t)(1u << (HAL_MST_MARK_LOOP_BIT + marker));
+    if (on) {
+        PORTA |= bit;
+    } else {
+        PORTA &= (uint8_t)~bit;
+    }
+#else
+    if (marker > 1) {
+        return;
+    }
+    const uint8_t bit = (uint8_t)(1u << (marker == 0 ? HAL_SLV_MARK_RPM_BIT : HAL_SLV_MARK_LINK_BIT));
+    if (on) {
+        PORTC |= bit;
+    } else {
+        PORTC &= (uint8_t)~bit;
+    }
+#endif
+}
+#else
 void hal_mark(uint8_t marker, bool on);
+#endif
 
 /* Status LED on or off. */
 void hal_led(bool on);
