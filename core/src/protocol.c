@@ -80,6 +80,7 @@ int mn_proto_payload_len(uint8_t type, uint8_t count)
 {
     switch (type) {
     case MN_MSG_SLAVE_SETPOINT: return 2 * 4 + 1;
+    case MN_MSG_SLAVE_SETPOINT_Q: return 2 * 2 + 1;
     case MN_MSG_SLAVE_STATUS: return 2 * 4 + 2 * 4 + 2 * 4 + 1 + 1;
     case MN_MSG_HOST_SET_GOAL: return 12;
     case MN_MSG_HOST_SET_WAYPOINTS: return 1 + 12 * (int)count;
@@ -107,6 +108,7 @@ typedef struct {
 
 _Static_assert(MN_PROTO_MAX_FRAME <= 253, "frames must stay below 254 bytes for in-place COBS");
 _Static_assert(MN_PROTO_SETPOINT_ENCODED == MN_PROTO_HEADER_LEN + 9 + MN_PROTO_CRC_LEN + 2, "setpoint frame size");
+_Static_assert(MN_PROTO_SETPOINT_Q_ENCODED == MN_PROTO_HEADER_LEN + 5 + MN_PROTO_CRC_LEN + 2, "setpoint_q frame size");
 
 static void cw_u8(byte_writer_t *w, uint8_t b)
 {
@@ -215,6 +217,7 @@ static mn_status_t check_msg(const mn_proto_msg_t *m)
 {
     switch (m->type) {
     case MN_MSG_SLAVE_SETPOINT: return check_reals(m->u.setpoint.w_radps, 2);
+    case MN_MSG_SLAVE_SETPOINT_Q: return MN_OK; /* every int16 and flags value is valid */
     case MN_MSG_SLAVE_STATUS: {
         mn_status_t s = check_reals(m->u.status.speed_radps, 2);
         return s != MN_OK ? s : check_reals(m->u.status.command, 2);
@@ -292,6 +295,75 @@ mn_status_t mn_proto_encode_setpoint(const mn_msg_slave_setpoint_t *sp, uint8_t 
     return MN_OK;
 }
 
+static void write_setpoint_q(byte_writer_t *w, const mn_msg_slave_setpoint_q_t *sp)
+{
+    cw_u16(w, (uint16_t)sp->w_q8radps[0]);
+    cw_u16(w, (uint16_t)sp->w_q8radps[1]);
+    cw_u8(w, sp->flags);
+}
+
+/* CRC-16/CCITT-FALSE register after the bytes version 1, type 0x03 from 0xFFFF (a pure function
+ * of those two constants; tests/c/core/test_protocol.c recomputes it bitwise). */
+#define SETPOINT_Q_CRC_AFTER_TYPE 0x1E5Du
+
+/* One byte v stored at `at` of a frame being stuffed in place: the current block ends at a zero. */
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline void cobs_byte(uint8_t *at, uint8_t v, uint8_t **code_at, uint8_t *code)
+{
+    *at = v;
+    if (v == 0) {
+        **code_at = *code;
+        *code_at = at;
+        *code = 1;
+    } else {
+        ++*code;
+    }
+}
+
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline void crc_cobs_byte(uint8_t *at, uint8_t v, uint16_t *crc, uint8_t **code_at, uint8_t *code)
+{
+    *crc = crc_byte(*crc, v);
+    cobs_byte(at, v, code_at, code);
+}
+
+mn_status_t mn_proto_encode_setpoint_q(const mn_msg_slave_setpoint_q_t *sp, uint8_t seq, uint8_t *out, size_t cap,
+                                       size_t *out_len)
+{
+    if (sp == NULL || out == NULL || out_len == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (cap < MN_PROTO_SETPOINT_Q_ENCODED) {
+        return MN_ERR_OVERFLOW;
+    }
+    /* The unstuffed frame at out + 1 (version, type, seq, len, w0 lo/hi, w1 lo/hi, flags, CRC hi/lo),
+     * CRC-ed and stuffed byte by byte with the values in registers. Version and type are non-zero
+     * constants: their CRC is precomputed and the first COBS block already holds them. */
+    const uint16_t w0 = (uint16_t)sp->w_q8radps[0], w1 = (uint16_t)sp->w_q8radps[1];
+    uint8_t *code_at = out;
+    uint8_t code = 3;
+    uint16_t crc = SETPOINT_Q_CRC_AFTER_TYPE;
+    out[1] = MN_PROTO_VERSION;
+    out[2] = MN_MSG_SLAVE_SETPOINT_Q;
+    crc_cobs_byte(out + 3, seq, &crc, &code_at, &code);
+    crc_cobs_byte(out + 4, 5, &crc, &code_at, &code);
+    crc_cobs_byte(out + 5, (uint8_t)w0, &crc, &code_at, &code);
+    crc_cobs_byte(out + 6, (uint8_t)(w0 >> 8), &crc, &code_at, &code);
+    crc_cobs_byte(out + 7, (uint8_t)w1, &crc, &code_at, &code);
+    crc_cobs_byte(out + 8, (uint8_t)(w1 >> 8), &crc, &code_at, &code);
+    crc_cobs_byte(out + 9, sp->flags, &crc, &code_at, &code);
+    cobs_byte(out + 10, (uint8_t)(crc >> 8), &code_at, &code);
+    cobs_byte(out + 11, (uint8_t)crc, &code_at, &code);
+    *code_at = code;
+    out[12] = 0;
+    *out_len = MN_PROTO_SETPOINT_Q_ENCODED;
+    return MN_OK;
+}
+
 mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap, size_t *out_len)
 {
     if (msg == NULL || out == NULL || out_len == NULL) {
@@ -314,6 +386,9 @@ mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap,
     switch (msg->type) {
     case MN_MSG_SLAVE_SETPOINT:
         write_setpoint(&w, &msg->u.setpoint);
+        break;
+    case MN_MSG_SLAVE_SETPOINT_Q:
+        write_setpoint_q(&w, &msg->u.setpoint_q);
         break;
     case MN_MSG_SLAVE_STATUS:
         for (int i = 0; i < 2; ++i) {
@@ -403,6 +478,12 @@ static uint16_t rd_u16(reader_t *r)
     return v;
 }
 
+static int16_t rd_i16(reader_t *r)
+{
+    const uint16_t v = rd_u16(r);
+    return v >= 0x8000u ? (int16_t)(-(int16_t)(0xFFFFu - v) - 1) : (int16_t)v; /* two's complement */
+}
+
 static uint32_t rd_u32(reader_t *r)
 {
     uint32_t v = (uint32_t)r->p[0] | ((uint32_t)r->p[1] << 8) | ((uint32_t)r->p[2] << 16) |
@@ -437,6 +518,7 @@ static size_t used_size(uint8_t type)
     mn_proto_msg_t *z = NULL;
     switch (type) {
     case MN_MSG_SLAVE_SETPOINT: return h + sizeof z->u.setpoint;
+    case MN_MSG_SLAVE_SETPOINT_Q: return h + sizeof z->u.setpoint_q;
     case MN_MSG_SLAVE_STATUS: return h + sizeof z->u.status;
     case MN_MSG_HOST_SET_GOAL: return h + sizeof z->u.set_goal;
     case MN_MSG_HOST_SET_WAYPOINTS: return h + sizeof z->u.waypoints;
@@ -478,6 +560,11 @@ static mn_proto_result_t parse_checked(const uint8_t *frame, size_t n, mn_proto_
         m.u.setpoint.w_radps[0] = rd_f32(&r);
         m.u.setpoint.w_radps[1] = rd_f32(&r);
         m.u.setpoint.flags = rd_u8(&r);
+        break;
+    case MN_MSG_SLAVE_SETPOINT_Q:
+        m.u.setpoint_q.w_q8radps[0] = rd_i16(&r);
+        m.u.setpoint_q.w_q8radps[1] = rd_i16(&r);
+        m.u.setpoint_q.flags = rd_u8(&r);
         break;
     case MN_MSG_SLAVE_STATUS:
         for (int i = 0; i < 2; ++i) {
