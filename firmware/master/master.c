@@ -8,8 +8,9 @@
  *   3. odometry (core mn_odomq_update, the fixed-point twin of mn_odom_update; mode selectable
  *      by the host) with the RPM setpoints and motor commands as slip evidence.
  *   4. position controller (core mn_posctlq_step, the fixed-point twin of mn_posctl_step; the
- *      odometry's pose carries its heading's cos/sin) -> four wheel setpoints in rad/s.
- *   5. one setpoint frame to each slave (enable = 0 when stopped or a slave is lost).
+ *      odometry's pose carries its heading's cos/sin) -> four wheel setpoints in 2^-16 rad/s.
+ *   5. one SLAVE_SETPOINT_Q frame to each slave (wheel speeds in 2^-8 rad/s; ENABLE when running,
+ *      BRAKE when stopped or a slave is lost), encoded in place in the UART ring.
  *   6. overrun check: the next tick already due -> overrun counted and reported.
  * Then, outside the measured loop: decode the slaves' status frames and host commands (each
  * acknowledged with MASTER_ACK), and send MASTER_TELEMETRY every telemetry period (default
@@ -167,19 +168,35 @@ static void gyro_cal_step(const int32_t counts[MN_WHEEL_COUNT], bool slaves_ok)
     }
 }
 
-/* One setpoint frame to slave s, encoded straight into the UART's transmit ring (no copy); a
- * copy through hal_uart_write only if the ring lacks the contiguous room (it is drained between
- * ticks). */
-static void send_setpoint(uint8_t s, const mn_msg_slave_setpoint_t *sp)
+/* 2^-16 rad/s -> the wire's 2^-8 rad/s, rounded half up, saturated to int16 (+-128 rad/s; the
+ * controller's wheel limit is below): the shift as a byte move of the biased-free value (its low
+ * 16 bits after >> 8 are the two's complement result) */
+static inline int16_t q16_to_q8(int32_t v)
 {
+    const int32_t t = v + 128;
+    if (t >= INT32_C(0x800000)) {
+        return INT16_MAX;
+    }
+    if (t < -INT32_C(0x800000)) {
+        return INT16_MIN;
+    }
+    return (int16_t)(uint16_t)((uint32_t)t >> 8);
+}
+
+/* One setpoint frame to slave s (wheels 2s, 2s + 1), encoded straight into the UART's transmit
+ * ring (no copy); a copy through hal_uart_write only if the ring lacks the contiguous room (it is
+ * drained between ticks). */
+static void send_setpoint(uint8_t s, const int32_t w_q16radps[2], uint8_t flags)
+{
+    const mn_msg_slave_setpoint_q_t sp = {{q16_to_q8(w_q16radps[0]), q16_to_q8(w_q16radps[1])}, flags};
     const uint8_t port = s ? HAL_MST_SLAVE1_UART : HAL_MST_SLAVE0_UART;
-    uint8_t *p = hal_uart_tx_claim(port, MN_PROTO_SETPOINT_ENCODED);
+    uint8_t *p = hal_uart_tx_claim(port, MN_PROTO_SETPOINT_Q_ENCODED);
     if (p != NULL) {
-        hal_uart_tx_finish(port, fw_link_encode_setpoint(&g.slink[s], sp, p, MN_PROTO_SETPOINT_ENCODED));
+        hal_uart_tx_finish(port, fw_link_encode_setpoint_q(&g.slink[s], &sp, p, MN_PROTO_SETPOINT_Q_ENCODED));
         return;
     }
-    uint8_t frame[MN_PROTO_SETPOINT_ENCODED];
-    const uint8_t n = fw_link_encode_setpoint(&g.slink[s], sp, frame, sizeof frame);
+    uint8_t frame[MN_PROTO_SETPOINT_Q_ENCODED];
+    const uint8_t n = fw_link_encode_setpoint_q(&g.slink[s], &sp, frame, sizeof frame);
     if (!hal_uart_write(port, frame, n)) {
         fw_diag.tx_drops++;
     }
@@ -247,14 +264,10 @@ static void position_loop(void)
         }
     }
 
-    for (uint8_t s = 0; s < 2; s++) {
-        mn_msg_slave_setpoint_t sp;
-        sp.w_radps[0] = mn_q_to_real(in->setpoint_q16radps[2 * s], 16);
-        sp.w_radps[1] = mn_q_to_real(in->setpoint_q16radps[2 * s + 1], 16);
-        /* stopped: brake (holds the robot); running: RPM loops on */
-        sp.flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
-        send_setpoint(s, &sp);
-    }
+    /* stopped: brake (holds the robot); running: RPM loops on */
+    const uint8_t flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
+    send_setpoint(0, &in->setpoint_q16radps[0], flags);
+    send_setpoint(1, &in->setpoint_q16radps[2], flags);
 }
 
 static mn_status_t start_path(void)
