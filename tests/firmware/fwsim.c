@@ -1574,13 +1574,14 @@ static int do_cycles(const char *dir, const char *out)
     double master_load = load_pct(&m->b);
     double master_self = DIAG(m, load_permille) / 10.0;
     const char *names[4] = {"MN_ODOM_WHEELS", "MN_ODOM_LSQ_GYRO", "MN_ODOM_PAPER_TRIPLET", "MN_ODOM_SLIP_ID"};
-    double pl_mean[4], pl_max[4], odo_mean[4];
+    double pl_mean[4], pl_max[4], odo_mean[4], odo_max[4];
     for (int k = 0; k < 4; k++) {
         mark_stat_t *ms = &m->b.mark[0];
         pl_mean[k] = ms->tag_n[k] ? (double)ms->tag_sum[k] / (double)ms->tag_n[k] : 0;
         pl_max[k] = (double)ms->tag_max[k];
         mark_stat_t *mo = &m->b.mark[1];
         odo_mean[k] = mo->tag_n[k] ? (double)mo->tag_sum[k] / (double)mo->tag_n[k] : 0;
+        odo_max[k] = (double)mo->tag_max[k];
     }
     double posctl_mean = mark_mean(&m->b, 2);
     unsigned overruns = DIAG(m, overruns);
@@ -1657,6 +1658,11 @@ static int do_cycles(const char *dir, const char *out)
         fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], odo_mean[k]);
     }
     fprintf(f, "},\n  \"posctl_step_cycles\": %.0f,\n", posctl_mean);
+    fprintf(f, "  \"odometry_update_cycles_max\": {");
+    for (int k = 0; k < 4; k++) {
+        fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], odo_max[k]);
+    }
+    fprintf(f, "},\n");
     fprintf(f, "  \"rpm_loop_cycles_with_interrupts\": %.0f,\n", rpm_raw);
     fprintf(f, "  \"pid_step_cycles\": %.0f,\n", pid_mean);
     fprintf(f, "  \"rpm_loop_cycles\": %.0f,\n  \"rpm_loop_cycles_max\": %llu,\n", rpm_mean, (unsigned long long)rpm_max);
