@@ -110,7 +110,7 @@ int main(void)
             for (uint8_t i = 0; i < 4; i++) {
                 inq.counts[i] = in.counts[i];
                 inq.setpoint_q16radps[i] = (int32_t)(in.setpoint_radps[i] * 65536.0f);
-                inq.motor_cmd[i] = in.motor_cmd[i];
+                inq.motor_cmd_q15[i] = mn_q_duty_q15(in.motor_cmd[i]);
             }
             uint16_t t0 = TCNT1;
             mn_odomq_update(&odq, &inq, &repq);

@@ -160,3 +160,36 @@ mn_status_t mn_qpose_to_pose(const mn_qpose_t *q, mn_pose2d_t *p)
     p->theta_rad = mn_q_rad_from_bam(q->theta_bam);
     return MN_OK;
 }
+
+#if MN_REAL_IS_FLOAT && defined(__BYTE_ORDER__) && (__BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__)
+#error "mn_q_duty_q15 reads the float's bytes as little-endian (AVR, ARM, x86)"
+#endif
+int16_t mn_q_duty_q15(mn_real_t duty)
+{
+#if MN_REAL_IS_FLOAT
+    uint8_t by[4]; /* little-endian bytes of the float (avr-gcc loops 32-bit shifts by 23 or 31) */
+    memcpy(by, &duty, sizeof by);
+    const uint8_t e = (uint8_t)((uint8_t)(by[3] << 1) | (by[2] >> 7)); /* biased exponent */
+    if (e < 112u) {
+        return 0; /* |duty| < 2^-15 (zero and subnormals included) */
+    }
+    int16_t v;
+    if (e >= 127u) {
+        if (e == 255u && ((by[2] & 0x7Fu) | by[1] | by[0]) != 0) {
+            return 0; /* NaN */
+        }
+        v = 32767; /* |duty| >= 1, infinities included */
+    } else {
+        /* the mantissa's top 16 bits with the implicit one: |duty| 2^15 = m16 2^(e - 127) */
+        const uint16_t m16 = (uint16_t)(((uint16_t)(by[2] | 0x80u) << 8) | by[1]);
+        v = (int16_t)(m16 >> (uint8_t)(127u - e)); /* < 2^15 for e < 127 */
+    }
+    return (by[3] & 0x80u) ? (int16_t)-v : v;
+#else
+    if (duty != duty) {
+        return 0;
+    }
+    const mn_real_t v = duty * MN_R(32768.0);
+    return (int16_t)(v >= MN_R(32767.0) ? 32767 : (v <= MN_R(-32767.0) ? -32767 : (int32_t)v));
+#endif
+}

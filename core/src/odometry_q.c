@@ -479,11 +479,12 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
                                    int16_t s_res, const int32_t tri[MN_WHEEL_COUNT],
                                    const int32_t mis[MN_WHEEL_COUNT], mn_odomq_report_t *r, slip_res_t *res)
 {
-    mn_real_t w[MN_WHEEL_COUNT], om[MN_WHEEL_COUNT], mm[MN_WHEEL_COUNT], sp[MN_WHEEL_COUNT];
+    mn_real_t w[MN_WHEEL_COUNT], om[MN_WHEEL_COUNT], mm[MN_WHEEL_COUNT], sp[MN_WHEEL_COUNT], cmd[MN_WHEEL_COUNT];
     const uint8_t *alias = q->f.tri_omega_alias;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         w[i] = (mn_real_t)d[i] * q->radps_per_count;
         sp[i] = mn_q_to_real(in->setpoint_q16radps[i], 16);
+        cmd[i] = mn_q_to_real(in->motor_cmd_q15[i], 15);
         if (alias[i] != i) {
             om[i] = om[alias[i]];
             mm[i] = mm[alias[i]];
@@ -494,7 +495,7 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
     }
     const mn__slip_in_t si = {w,
                               in->setpoint_valid ? sp : NULL,
-                              in->motor_cmd_valid ? in->motor_cmd : NULL,
+                              in->motor_cmd_valid ? cmd : NULL,
                               mn_q_to_real(in->gyro_q16radps, 16),
                               true,
                               q->dt_s,
@@ -514,39 +515,13 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
     }
 }
 
-/* A duty in -1..1 (checked) as Q15, truncated towards zero. Float on the AVR: from the bits (a
- * soft-float multiply and conversion would cost ~200 cycles). */
-#if MN_REAL_IS_FLOAT && defined(__BYTE_ORDER__) && (__BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__)
-#error "duty_q15 reads the float's bytes as little-endian (AVR, ARM, x86)"
-#endif
-static int16_t duty_q15(mn_real_t u)
-{
-#if MN_REAL_IS_FLOAT
-    uint8_t by[4]; /* little-endian bytes of the float (avr-gcc loops 32-bit shifts by 23 or 31) */
-    memcpy(by, &u, sizeof by);
-    const uint8_t e = (uint8_t)((uint8_t)(by[3] << 1) | (by[2] >> 7)); /* biased exponent */
-    if (e < 112u) {
-        return 0; /* |u| < 2^-15 */
-    }
-    /* the mantissa's top 16 bits with the implicit one: |u| 2^15 = m16 2^(e - 127) */
-    const uint16_t m16 = (uint16_t)(((uint16_t)(by[2] | 0x80u) << 8) | by[1]);
-    const uint8_t sh = (uint8_t)(127u - e); /* e <= 127: |u| <= 1 is checked */
-    const uint16_t a = (uint16_t)(m16 >> sh);
-    const int16_t v = (int16_t)(a > 32767u ? 32767u : a);
-    return (by[3] & 0x80u) ? (int16_t)-v : v;
-#else
-    const mn_real_t v = u * MN_R(32768.0);
-    return (int16_t)(v >= MN_R(32767.0) ? 32767 : (v <= MN_R(-32767.0) ? -32767 : (int32_t)v));
-#endif
-}
-
 /* Sign of wheel i's drive torque (slip_id.c torque_sign) and its magnitude, Q15 of duty. */
 static int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT], int i,
                       int32_t *mag)
 {
     uint16_t z = 0;
     const int32_t wq = mul_k(d[i], q->torque_kq, &z); /* w / w_free, Q15 (floor) */
-    const int32_t t = (int32_t)duty_q15(in->motor_cmd[i]) - wq;
+    const int32_t t = (int32_t)in->motor_cmd_q15[i] - wq;
     *mag = t < 0 ? -t : t;
     if (*mag <= q->deadband_q15) {
         return 0;
@@ -840,43 +815,9 @@ MN__NOINLINE static void odq_update_unreported(mn_odomq_t *q, const mn_odomq_inp
     odq_update_checked(q, in, d, &local);
 }
 
-static MN__INLINE bool odq_all_finite4(const mn_real_t v[MN_WHEEL_COUNT])
-{
-    return mn_is_finite(v[0]) && mn_is_finite(v[1]) && mn_is_finite(v[2]) && mn_is_finite(v[3]);
-}
-
-/* The common case of the duty checks below, on the top bytes of each float (AVR: ~8 cycles a
- * value against ~40): every duty below 1 in magnitude. False sends the input to the exact checks,
- * which decide. */
-static MN__INLINE bool odq_duties_plainly_ok(const mn_odomq_input_t *in)
-{
-#if MN_REAL_IS_FLOAT && defined(__BYTE_ORDER__) && (__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__)
-    uint8_t acc = 0;
-    for (uint8_t i = 0; i < MN_WHEEL_COUNT; i++) {
-        uint8_t b[4];
-        memcpy(b, &in->motor_cmd[i], sizeof b);
-        const uint8_t hi = (uint8_t)(b[3] & 0x7Fu);
-        acc |= (uint8_t)(hi > 0x3Fu || (hi == 0x3Fu && (b[2] & 0x80u))); /* |u| >= 1 */
-    }
-    return acc == 0;
-#else
-    (void)in;
-    return false;
-#endif
-}
-
 /* The input checks; the count deltas into d. */
 MN__NOINLINE static mn_status_t odq_check(const mn_odomq_t *q, const mn_odomq_input_t *in, int16_t d[MN_WHEEL_COUNT])
 {
-    if (in->motor_cmd_valid && !odq_duties_plainly_ok(in)) { /* else: duties inside (-1, 1) */
-        if (!odq_all_finite4(in->motor_cmd)) {
-            return MN_ERR_NONFINITE;
-        }
-        if (mn__abs_gt(in->motor_cmd[0], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[1], MN_R(1.0)) ||
-            mn__abs_gt(in->motor_cmd[2], MN_R(1.0)) || mn__abs_gt(in->motor_cmd[3], MN_R(1.0))) {
-            return MN_ERR_RANGE;
-        }
-    }
     /* deltas modulo 2^32 (wrap-around safe); -lim <= delta <= lim <=> (u + lim) mod 2^32 <= 2 lim */
     const uint32_t lim = (uint32_t)q->max_delta_counts;
     for (uint8_t i = 0; i < MN_WHEEL_COUNT; i++) {

@@ -356,8 +356,9 @@ static void service_links(void)
                 /* slave 0 drives FL, FR; slave 1 RL, RR (wheel indices 2 s, 2 s + 1) */
                 g.oin.counts[2 * s] = g.msg.u.status.counts[0];
                 g.oin.counts[2 * s + 1] = g.msg.u.status.counts[1];
-                g.oin.motor_cmd[2 * s] = g.msg.u.status.command[0];
-                g.oin.motor_cmd[2 * s + 1] = g.msg.u.status.command[1];
+                /* duties in Q15 as they arrive (the odometry's slip evidence) */
+                g.oin.motor_cmd_q15[2 * s] = mn_q_duty_q15(g.msg.u.status.command[0]);
+                g.oin.motor_cmd_q15[2 * s + 1] = mn_q_duty_q15(g.msg.u.status.command[1]);
                 g.st_fresh[s] = true;
                 fw_diag.slave_status[s]++;
                 if (g.msg.u.status.faults & ~MN_FAULT_WATCHDOG) {

@@ -564,7 +564,9 @@ static void master_tick(mns_sim_t *sim, double dt_s)
             for (int w = 0; w < MN_WHEEL_COUNT; w++) {
                 iq.setpoint_q16radps[w] = (int32_t)lround(clamp(m->setpoint_radps[w], -30000.0, 30000.0) * 65536.0);
             }
-            memcpy(iq.motor_cmd, in.motor_cmd, sizeof iq.motor_cmd);
+            for (int w = 0; w < MN_WHEEL_COUNT; w++) {
+                iq.motor_cmd_q15[w] = mn_q_duty_q15(in.motor_cmd[w]);
+            }
             iq.gyro_q16radps = (int32_t)lround(clamp(m->gyro_radps, -30000.0, 30000.0) * 65536.0);
             iq.gyro_valid = in.gyro_valid;
             iq.setpoint_valid = in.setpoint_valid;

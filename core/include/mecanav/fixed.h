@@ -45,6 +45,11 @@ mn_status_t mn_qpose_to_pose(const mn_qpose_t *q, mn_pose2d_t *p);
  * exponent adjustment on the bits (no soft-float multiply). */
 mn_real_t mn_q_to_real(int32_t v, uint8_t frac_bits);
 
+/* A duty (-1..1) in Q15, truncated towards zero and saturated to +-32767 (|duty| >= 1 gives
+ * +-32767); 0 for NaN. Float on the AVR: from the bits (a soft-float multiply and conversion
+ * would cost ~200 cycles). */
+int16_t mn_q_duty_q15(mn_real_t duty);
+
 /* Binary angle of a heading in rad (any finite value; wrapped). 0 for non-finite input. */
 uint32_t mn_q_bam_from_rad(mn_real_t theta_rad);
 

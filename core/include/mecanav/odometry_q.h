@@ -62,7 +62,8 @@ typedef struct mn_odomq_input {
     int32_t setpoint_q16radps[MN_WHEEL_COUNT]; /* wheel speed setpoints, 2^-16 rad/s (any int32;
                                                 * read on slip ticks, as mn_odom_input_t's) */
     bool setpoint_valid;
-    mn_real_t motor_cmd[MN_WHEEL_COUNT];      /* duty -1..1, as mn_odom_input_t */
+    int16_t motor_cmd_q15[MN_WHEEL_COUNT];    /* motor duties in Q15 (32767 = +1; mn_q_duty_q15 of
+                                               * mn_odom_input_t's -1..1), any int16 */
     bool motor_cmd_valid;
 } mn_odomq_input_t;
 

@@ -1,5 +1,5 @@
 /* Fixed-point formats (mecanav/fixed.h): sincos against libm's sin/cos at every 2^14-th binary
- * angle and at random angles, conversions against their definitions. */
+ * angle and at random angles, conversions (to real, duty to Q15) against their definitions. */
 #include <setjmp.h>
 #include <stdlib.h>
 #include <stdarg.h>
@@ -78,6 +78,33 @@ static void test_to_real(void **state)
     }
 }
 
+/* mn_q_duty_q15 against its definition: trunc(duty 2^15) saturated to +-32767, NaN -> 0. */
+static int16_t duty_ref(double u)
+{
+    if (isnan(u)) {
+        return 0;
+    }
+    const double t = trunc(u * 32768.0);
+    return (int16_t)(t > 32767.0 ? 32767 : (t < -32767.0 ? -32767 : t));
+}
+
+static void test_duty_q15(void **state)
+{
+    (void)state;
+    const double special[] = {0.0, -0.0, 1.0, -1.0, 0.99999, -0.99999, 1.0 / 32768.0, -1.0 / 32768.0,
+                              0.99 / 32768.0, 1e-40, -1e-40, 2.0, -3.5, 1e30, -1e30, INFINITY, -INFINITY,
+                              NAN, 0.5, -0.25, 32767.0 / 32768.0, 32767.5 / 32768.0};
+    for (size_t i = 0; i < sizeof special / sizeof special[0]; i++) {
+        const mn_real_t u = (mn_real_t)special[i];
+        assert_int_equal(mn_q_duty_q15(u), duty_ref((double)u));
+    }
+    srand(7);
+    for (int k = 0; k < 200000; k++) {
+        const mn_real_t u = (mn_real_t)(3.0 * rand() / (double)RAND_MAX - 1.5);
+        assert_int_equal(mn_q_duty_q15(u), duty_ref((double)u));
+    }
+}
+
 static void test_pose_round_trip(void **state)
 {
     (void)state;
@@ -115,6 +142,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_sincos_accuracy),
         cmocka_unit_test(test_to_real),
+        cmocka_unit_test(test_duty_q15),
         cmocka_unit_test(test_pose_round_trip),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

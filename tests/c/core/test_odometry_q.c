@@ -113,7 +113,8 @@ static uint8_t drive_step(drive_t *dr, const mn_kinematics_t *kin, int k, mn_odo
         fin->setpoint_radps[i] = qin->setpoint_q16radps[i] / 65536.0; /* the same setpoint */
         double cmd = w.w_radps[i] / 52.9 + (s > 0 ? 0.15 : (s < 0 ? -0.15 : 0.0)) + 0.01 * urand();
         cmd = cmd > 1 ? 1 : (cmd < -1 ? -1 : cmd);
-        fin->motor_cmd[i] = qin->motor_cmd[i] = cmd;
+        qin->motor_cmd_q15[i] = mn_q_duty_q15((mn_real_t)cmd);
+        fin->motor_cmd[i] = qin->motor_cmd_q15[i] / 32768.0; /* the same duty */
     }
     const double g = dr->v[2] + 0.002 * urand();
     qin->gyro_q16radps = (int32_t)lrint(g * 65536.0);
@@ -562,7 +563,7 @@ static void test_errors_state_untouched(void **state)
         for (int i = 0; i < 4; i++) {
             in.counts[i] += 1000 + (k == 1 && i == 0 ? 300 : 0);
             in.setpoint_q16radps[i] = 20 * 65536;
-            in.motor_cmd[i] = 0.5;
+            in.motor_cmd_q15[i] = 16384;
         }
         assert_int_equal(mn_odomq_update(&q, &in, NULL), MN_OK);
     }
@@ -577,12 +578,6 @@ static void test_errors_state_untouched(void **state)
     assert_int_equal(mn_odomq_update(NULL, &bad, &rep), MN_ERR_NULL);
     assert_int_equal(mn_odomq_update(&q, NULL, &rep), MN_ERR_NULL);
     mn_odomq_input_t b = bad;
-    b.motor_cmd[1] = INFINITY;
-    assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_ERR_NONFINITE);
-    b = bad;
-    b.motor_cmd[3] = 1.0001;
-    assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_ERR_RANGE);
-    b = bad;
     b.counts[1] += q.max_delta_counts; /* delta = 1000 + limit */
     assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_ERR_RANGE);
     b = bad;
@@ -593,11 +588,11 @@ static void test_errors_state_untouched(void **state)
     assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_ERR_RANGE);
     assert_memory_equal(&q, &before, sizeof q);
     assert_memory_equal(&rep, &rep0, sizeof rep);
-    /* the same update, valid, goes through; NaN where not valid is not read */
+    /* the same update, valid, goes through: every int32 setpoint and int16 duty is valid */
     b = bad;
-    b.motor_cmd_valid = false;
-    b.motor_cmd[0] = NAN;
-    b.setpoint_q16radps[0] = INT32_MIN; /* every int32 setpoint is valid */
+    b.motor_cmd_q15[0] = INT16_MIN;
+    b.motor_cmd_q15[1] = INT16_MAX;
+    b.setpoint_q16radps[0] = INT32_MIN;
     b.setpoint_q16radps[1] = INT32_MAX;
     assert_int_equal(mn_odomq_update(&q, &b, &rep), MN_OK);
     /* getters and the rest */

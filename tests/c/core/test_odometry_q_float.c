@@ -16,6 +16,9 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <math.h>
 #include <cmocka.h>
 
 #define DT 0.01f
@@ -54,7 +57,8 @@ static void run(uint8_t mode)
             fin.counts[i] = qin.counts[i] = (int32_t)floor(ang[i] / RPC);
             qin.setpoint_q16radps[i] = (int32_t)lrint(w[i] * 65536.0);
             fin.setpoint_radps[i] = mn_q_to_real(qin.setpoint_q16radps[i], 16); /* the same setpoint */
-            fin.motor_cmd[i] = qin.motor_cmd[i] = (float)(w[i] / 52.9 + (i == slip ? 0.2 : 0.0));
+            qin.motor_cmd_q15[i] = mn_q_duty_q15((float)(w[i] / 52.9 + (i == slip ? 0.2 : 0.0)));
+            fin.motor_cmd[i] = mn_q_to_real(qin.motor_cmd_q15[i], 15); /* the same duty */
         }
         qin.gyro_q16radps = (int32_t)lrint(om * 65536.0);
         fin.gyro_rate_radps = mn_q_to_real(qin.gyro_q16radps, 16);
@@ -98,10 +102,32 @@ static void test_float_build_modes(void **state)
     }
 }
 
+/* mn_q_duty_q15 from the float's bits (the AVR path) against trunc(duty 2^15) saturated to
+ * +-32767, NaN -> 0, on every float32 exponent and random mantissas. */
+static void test_duty_q15_float_bits(void **state)
+{
+    (void)state;
+    srand(11);
+    for (uint32_t e = 0; e < 256; e++) {
+        for (int k = 0; k < 400; k++) {
+            const uint32_t bits = ((uint32_t)(k & 1) << 31) | (e << 23) | (((uint32_t)rand() << 8 ^ (uint32_t)rand()) & 0x7FFFFFu);
+            float u;
+            memcpy(&u, &bits, sizeof u);
+            int16_t want = 0;
+            if (!isnan(u)) {
+                const double t = trunc((double)u * 32768.0);
+                want = (int16_t)(t > 32767.0 ? 32767 : (t < -32767.0 ? -32767 : t));
+            }
+            assert_int_equal(mn_q_duty_q15(u), want);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_float_build_modes),
+        cmocka_unit_test(test_duty_q15_float_bits),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
