@@ -516,8 +516,8 @@ MN__NOINLINE static void slip_tick(mn_odomq_t *q, const mn_odomq_input_t *in, co
 }
 
 /* Sign of wheel i's drive torque (slip_id.c torque_sign) and its magnitude, Q15 of duty. */
-static int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT], int i,
-                      int32_t *mag)
+static MN__INLINE int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT], int i,
+                                 int32_t *mag)
 {
     uint16_t z = 0;
     const int32_t wq = mul_k(d[i], q->torque_kq, &z); /* w / w_free, Q15 (floor) */

@@ -124,10 +124,13 @@ static PQ_INLINE int32_t mul_q10(int32_t a, int16_t b)
     return mul_s16(a * 64, b);
 }
 
-/* round(sqrt(n)), bitwise: 16 rounds of compare, subtract, shift */
+/* round(sqrt(n)), bitwise: a round of compare, subtract, shift per result bit, from the highest
+ * power of four the byte length of n allows (any power of four at or above the highest one <= n
+ * gives the same result: the rounds above it change nothing); 8, 12 or 16 rounds */
 static uint32_t isqrt_round(uint32_t n)
 {
-    uint32_t root = 0, bit = UINT32_C(1) << 30;
+    uint32_t root = 0, bit = n < (UINT32_C(1) << 16) ? UINT32_C(1) << 14
+                           : (n < (UINT32_C(1) << 24) ? UINT32_C(1) << 22 : UINT32_C(1) << 30);
     do {
         const uint32_t trial = root + bit;
         root >>= 1;

@@ -1584,6 +1584,7 @@ static int do_cycles(const char *dir, const char *out)
         odo_max[k] = (double)mo->tag_max[k];
     }
     double posctl_mean = mark_mean(&m->b, 2);
+    const uint64_t posctl_max = m->b.mark[2].max;
     unsigned overruns = DIAG(m, overruns);
     /* profile one second of MN_ODOM_SLIP_ID */
     for (int i = 0; i < 500 && m->b.avr->data[m->b.tag_addr] != MN_ODOM_SLIP_ID; i++) {
@@ -1657,7 +1658,8 @@ static int do_cycles(const char *dir, const char *out)
     for (int k = 0; k < 4; k++) {
         fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], odo_mean[k]);
     }
-    fprintf(f, "},\n  \"posctl_step_cycles\": %.0f,\n", posctl_mean);
+    fprintf(f, "},\n  \"posctl_step_cycles\": %.0f,\n  \"posctl_step_cycles_max\": %llu,\n", posctl_mean,
+            (unsigned long long)posctl_max);
     fprintf(f, "  \"odometry_update_cycles_max\": {");
     for (int k = 0; k < 4; k++) {
         fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], odo_max[k]);
