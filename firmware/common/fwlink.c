@@ -8,37 +8,21 @@ void fw_link_init(fw_link_t *link)
     link->rejected = 0;
 }
 
-/* A frame of n bytes encoded with status st: count it and return its length, or 0 if it failed. */
-static inline uint8_t link_sent(fw_link_t *link, mn_status_t st, size_t n)
-{
-    if (st != MN_OK || n > 255u) {
-        return 0;
-    }
-    link->tx_seq++;
-    return (uint8_t)n;
-}
-
 uint8_t fw_link_encode(fw_link_t *link, mn_proto_msg_t *msg, uint8_t *out, uint8_t cap)
 {
     size_t n = 0;
     msg->seq = link->tx_seq;
     const mn_status_t st = mn_proto_encode(msg, out, cap, &n); /* before n is read */
-    return link_sent(link, st, n);
+    return fw_link_sent(link, st, n);
 }
 
 uint8_t fw_link_encode_setpoint(fw_link_t *link, const mn_msg_slave_setpoint_t *sp, uint8_t *out, uint8_t cap)
 {
     size_t n = 0;
     const mn_status_t st = mn_proto_encode_setpoint(sp, link->tx_seq, out, cap, &n); /* before n is read */
-    return link_sent(link, st, n);
+    return fw_link_sent(link, st, n);
 }
 
-uint8_t fw_link_encode_setpoint_q(fw_link_t *link, const mn_msg_slave_setpoint_q_t *sp, uint8_t *out, uint8_t cap)
-{
-    size_t n = 0;
-    const mn_status_t st = mn_proto_encode_setpoint_q(sp, link->tx_seq, out, cap, &n); /* before n is read */
-    return link_sent(link, st, n);
-}
 
 mn_proto_result_t fw_link_push(fw_link_t *link, uint8_t byte, mn_proto_msg_t *msg)
 {

@@ -18,6 +18,17 @@ typedef struct fw_link {
     uint16_t rejected;    /* frames rejected by the decoder since init */
 } fw_link_t;
 
+/* A frame of n bytes encoded with status st: counted (the next frame takes the next seq) and its
+ * length returned, or 0 if it failed. */
+static inline uint8_t fw_link_sent(fw_link_t *link, mn_status_t st, size_t n)
+{
+    if (st != MN_OK || n > 255u) {
+        return 0;
+    }
+    link->tx_seq++;
+    return (uint8_t)n;
+}
+
 /* Empty decoder, counters zero, first frame sent with seq 0. */
 void fw_link_init(fw_link_t *link);
 
@@ -30,8 +41,15 @@ uint8_t fw_link_encode(fw_link_t *link, mn_proto_msg_t *msg, uint8_t *out, uint8
 uint8_t fw_link_encode_setpoint(fw_link_t *link, const mn_msg_slave_setpoint_t *sp, uint8_t *out, uint8_t cap);
 
 /* The same for the fixed-point setpoint frame (mn_proto_encode_setpoint_q: the bytes of
- * fw_link_encode of a MN_MSG_SLAVE_SETPOINT_Q message, without the generic dispatch). Same return. */
-uint8_t fw_link_encode_setpoint_q(fw_link_t *link, const mn_msg_slave_setpoint_q_t *sp, uint8_t *out, uint8_t cap);
+ * fw_link_encode of a MN_MSG_SLAVE_SETPOINT_Q message, without the generic dispatch). Same return.
+ * Inline: it is the master's per-tick frame (a call layer less). */
+static inline uint8_t fw_link_encode_setpoint_q(fw_link_t *link, const mn_msg_slave_setpoint_q_t *sp, uint8_t *out,
+                                                uint8_t cap)
+{
+    size_t n = 0;
+    const mn_status_t st = mn_proto_encode_setpoint_q(sp, link->tx_seq, out, cap, &n); /* before n is read */
+    return fw_link_sent(link, st, n);
+}
 
 /* Feed one received byte. MN_PROTO_MSG: *msg holds a valid message. A rejection (any result
  * >= MN_PROTO_ERR_COBS) also increments link->rejected. */
