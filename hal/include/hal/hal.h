@@ -61,7 +61,37 @@ uint16_t hal_tick_period(void);
  * link service; master 0 = PA0
  * around the position loop, 1 = PA1 around the odometry update, 2 = PA2 around the position
  * controller). The simavr harness times the code from these edges. Unknown markers: no-op. */
+#if defined(__AVR_ATmega2560__) || defined(__AVR_ATmega32__)
+/* Inline on the boards: the markers sit on the measured paths, and a constant marker and state
+ * make this one SBI/CBI (2 cycles) where a call costs ~20. */
+#include <avr/io.h>
+static inline void hal_mark(uint8_t marker, bool on)
+{
+#if defined(__AVR_ATmega2560__)
+    if (marker > 2) {
+        return;
+    }
+    const uint8_t bit = (uint8_t)(1u << (HAL_MST_MARK_LOOP_BIT + marker));
+    if (on) {
+        PORTA |= bit;
+    } else {
+        PORTA &= (uint8_t)~bit;
+    }
+#else
+    if (marker > 1) {
+        return;
+    }
+    const uint8_t bit = (uint8_t)(1u << (marker == 0 ? HAL_SLV_MARK_RPM_BIT : HAL_SLV_MARK_LINK_BIT));
+    if (on) {
+        PORTC |= bit;
+    } else {
+        PORTC &= (uint8_t)~bit;
+    }
+#endif
+}
+#else
 void hal_mark(uint8_t marker, bool on);
+#endif
 
 /* Status LED on or off. */
 void hal_led(bool on);
@@ -75,6 +105,17 @@ void hal_uart_init(uint8_t port, uint32_t baud);
 /* Queue len bytes for transmission. All or nothing: returns false (and queues nothing) when the
  * transmit ring has no room for all of them. */
 bool hal_uart_write(uint8_t port, const uint8_t *data, uint8_t len);
+
+/* Zero-copy transmit [master]: a pointer to len contiguous free bytes of the port's transmit ring,
+ * or NULL when the ring has no such run (then write a copy with hal_uart_write). Write the bytes
+ * there, then hal_uart_tx_finish: nothing is sent before. A ring found empty restarts at its first
+ * byte, so a port drained since the last frame always has the room. One claim at a time per port,
+ * and no hal_uart_write on that port between claim and finish. */
+uint8_t *hal_uart_tx_claim(uint8_t port, uint8_t len);
+
+/* Queue the first n bytes written at the pointer of the last claim (n is capped to the claimed
+ * length). */
+void hal_uart_tx_finish(uint8_t port, uint8_t n);
 
 /* Next received byte 0..255, or -1 when the receive ring is empty. */
 int16_t hal_uart_getc(uint8_t port);
