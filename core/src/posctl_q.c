@@ -118,12 +118,6 @@ static PQ_INLINE int32_t q23_to_q16(int32_t v)
     return (int32_t)f - INT32_C(0x1000000);
 }
 
-/* a b 2^-10 rounded, b Q10, for |a| < 2^25 */
-static PQ_INLINE int32_t mul_q10(int32_t a, int16_t b)
-{
-    return mul_s16(a * 64, b);
-}
-
 /* round(sqrt(n)), bitwise: a round of compare, subtract, shift per result bit, from the highest
  * power of four the byte length of n allows (any power of four at or above the highest one <= n
  * gives the same result: the rounds above it change nothing); 8, 12 or 16 rounds */
@@ -273,7 +267,7 @@ static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const
         cq->head_lin_bam = round_sat_u32(wa / kh * per_rad);
         cq->k_heading_bam = (int16_t)round_i32(kh * 2 * MN_PI * 64); /* k < 32: < 12868 */
     }
-    const mn_real_t cmax = MN_R(4096.0) / kc; /* k_cross |c| <= 4096 m/s and |c| < 2^25 (mul_q10) */
+    const mn_real_t cmax = MN_R(4096.0) / kc; /* k_cross |c| <= 4096 m/s and |c| < 2^25 (velocity_target: c 4 < 2^29 into mul_s16) */
     cq->cross_max_q16m = round_i32((cmax < MN_R(500.0) ? cmax : MN_R(500.0)) * Q16);
     cq->pos_tol_q16m = round_i32(cfg->pos_tol_m * Q16);
     cq->pos_tol2_q32 = (uint32_t)cq->pos_tol_q16m * (uint32_t)cq->pos_tol_q16m;
