@@ -532,8 +532,8 @@ static MN__INLINE int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in
 /* decide_pair of slip_id.c without the load cue (slipq requires it off): the slips under each
  * hypothesis have signs sga (wheel a = i slips) and sgb (b = j); their magnitudes are read only by
  * the tracking cue, from the float mismatch (slip_id.c: si = -d / lambda, sj = d). */
-static int decide_pair_q(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT], int p,
-                         int sga, int sgb, int32_t mis, uint8_t *evidence)
+static MN__INLINE int decide_pair_q(const mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
+                                    int p, int sga, int sgb, int32_t mis, uint8_t *evidence)
 {
     const mn_slip_id_t *sid = &q->f.slip;
     const int a = sid->pair[p][0], b = sid->pair[p][1];
@@ -577,69 +577,83 @@ static mn_real_t slip_abs(const mn_odomq_t *q, int p, int named, const int32_t m
     return named == sid->pair[p][0] && !sid->pair_unit[p] ? dd * mn_fabs(sid->pair_inv_lambda[p]) : dd;
 }
 
+/* Pair p of a slip tick (slip_tick_q; inlined with a constant p, so every q->pair_*[p] is a
+ * constant offset): its decision when over its threshold, the report's wheel and evidence, its
+ * history. */
+static MN__INLINE void slip_pair_q(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
+                                   const int32_t mis[MN_WHEEL_COUNT], mn_odomq_report_t *r, int8_t named_p[2], int p)
+{
+    const int32_t m = mis[q->pair_tri[p]];
+    int named = -1, strong = 0;
+    uint8_t ev = MN_SLIP_EV_NONE;
+    if ((m < 0 ? -m : m) > q->pair_limit_bam[p]) {
+        const int sgd = m > 0 ? q->pair_sd[p] : -q->pair_sd[p]; /* sign of d; d != 0 here */
+        named = decide_pair_q(q, in, d, p, -sgd * q->pair_si[p], sgd, m, &ev);
+        strong = (ev & MN__STRONG) != 0;
+        ev = (uint8_t)(ev & ~MN__STRONG);
+    }
+    named_p[p] = (int8_t)named;
+    if (named >= 0) {
+        r->slip_mask = (uint8_t)(r->slip_mask | (1u << named));
+        /* the second named wheel replaces the first if its slip is larger (rad/s of wheel:
+         * |d| for wheel j, |d / lambda| for wheel i); in float, as slip_id.c, only then */
+        if (r->slip_wheel < 0 || slip_abs(q, 1, named_p[1], mis) > slip_abs(q, 0, named_p[0], mis)) {
+            r->slip_wheel = (int8_t)named;
+            r->evidence = ev;
+        }
+    } else if (ev == MN_SLIP_EV_NO_INFO && r->evidence == MN_SLIP_EV_NONE) {
+        r->evidence = ev;
+    }
+    mn__slip_pair_hold(&q->f.slip, p, named, strong);
+}
+
+/* Naming wheel i (j) of pair p adds (subtracts) pair_q[p] d_p to the least-squares translation:
+ * mismatch x scale in 2^-32 m, rounded to 2^-16 m (inlined with a constant p). */
+static MN__INLINE void slip_pair_ls_q(const mn_odomq_t *q, const int32_t mis[MN_WHEEL_COUNT], int named, int p,
+                                      int32_t *cx, int32_t *cy)
+{
+    if (named < 0) {
+        return;
+    }
+    /* |mismatch| <= 2^29 bam (0.79 rad in one update; beyond, saturated): with the scales below
+     * 4, mismatch x scale + 2^15 stays inside int32 */
+    int32_t m = mis[q->pair_tri[p]];
+    m = m > (INT32_C(1) << 29) ? (INT32_C(1) << 29) : (m < -(INT32_C(1) << 29) ? -(INT32_C(1) << 29) : m);
+    const bool neg = named == q->f.slip.pair[p][1];
+    uint16_t z = 0;
+    const int16_t ax = hi16(mul_k32(m, q->pair_kc[p][0], &z) + INT32_C(32768)); /* rounded */
+    z = 0;
+    const int16_t ay = hi16(mul_k32(m, q->pair_kc[p][1], &z) + INT32_C(32768));
+    if ((q->pair_kc_sgn[p][0] < 0) != neg) {
+        *cx -= ax;
+    } else {
+        *cx += ax;
+    }
+    if ((q->pair_kc_sgn[p][1] < 0) != neg) {
+        *cy -= ay;
+    } else {
+        *cy += ay;
+    }
+}
+
 /* A slip tick of MN_ODOM_SLIP_ID with the pairwise decision on the integer figures: the same
- * verdict, history and least-squares correction as update_pairwise (slip_id.c) with allow_ls. */
+ * verdict, history and least-squares correction as update_pairwise (slip_id.c) with allow_ls.
+ * The two pairs unrolled (constant offsets into the state). */
 MN__NOINLINE static void slip_tick_q(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
                                      const int32_t mis[MN_WHEEL_COUNT], mn_odomq_report_t *r, slip_res_t *res)
 {
-    mn_slip_id_t *sid = &q->f.slip;
     int8_t named_p[2] = {-1, -1};
-    for (int p = 0; p < 2; p++) {
-        const int32_t m = mis[q->pair_tri[p]];
-        int named = -1, strong = 0;
-        uint8_t ev = MN_SLIP_EV_NONE;
-        if ((m < 0 ? -m : m) > q->pair_limit_bam[p]) {
-            const int sgd = m > 0 ? q->pair_sd[p] : -q->pair_sd[p]; /* sign of d; d != 0 here */
-            named = decide_pair_q(q, in, d, p, -sgd * q->pair_si[p], sgd, m, &ev);
-            strong = (ev & MN__STRONG) != 0;
-            ev = (uint8_t)(ev & ~MN__STRONG);
-        }
-        named_p[p] = (int8_t)named;
-        if (named >= 0) {
-            r->slip_mask = (uint8_t)(r->slip_mask | (1u << named));
-            /* the second named wheel replaces the first if its slip is larger (rad/s of wheel:
-             * |d| for wheel j, |d / lambda| for wheel i); in float, as slip_id.c, only then */
-            if (r->slip_wheel < 0 || slip_abs(q, 1, named_p[1], mis) > slip_abs(q, 0, named_p[0], mis)) {
-                r->slip_wheel = (int8_t)named;
-                r->evidence = ev;
-            }
-        } else if (ev == MN_SLIP_EV_NO_INFO && r->evidence == MN_SLIP_EV_NONE) {
-            r->evidence = ev;
-        }
-        mn__slip_pair_hold(sid, p, named, strong);
-    }
+    slip_pair_q(q, in, d, mis, r, named_p, 0);
+    slip_pair_q(q, in, d, mis, r, named_p, 1);
     r->triplet_used = r->slip_wheel;
     res->cx = res->cy = 0;
     if (named_p[0] < 0 && named_p[1] < 0) {
         res->how = MN__CHASSIS_LS;
         return;
     }
-    /* naming wheel i (j) of pair p adds (subtracts) pair_q[p] d_p to the least-squares translation:
-     * mismatch x scale in 2^-32 m, rounded to 2^-16 m */
     int32_t cx = 0, cy = 0;
-    for (int p = 0; p < 2; p++) {
-        if (named_p[p] >= 0) {
-            /* |mismatch| <= 2^29 bam (0.79 rad in one update; beyond, saturated): with the
-             * scales below 4, mismatch x scale + 2^15 stays inside int32 */
-            int32_t m = mis[q->pair_tri[p]];
-            m = m > (INT32_C(1) << 29) ? (INT32_C(1) << 29) : (m < -(INT32_C(1) << 29) ? -(INT32_C(1) << 29) : m);
-            const bool neg = named_p[p] == sid->pair[p][1];
-            uint16_t z = 0;
-            const int16_t ax = hi16(mul_k32(m, q->pair_kc[p][0], &z) + INT32_C(32768)); /* rounded */
-            z = 0;
-            const int16_t ay = hi16(mul_k32(m, q->pair_kc[p][1], &z) + INT32_C(32768));
-            if ((q->pair_kc_sgn[p][0] < 0) != neg) {
-                cx -= ax;
-            } else {
-                cx += ax;
-            }
-            if ((q->pair_kc_sgn[p][1] < 0) != neg) {
-                cy -= ay;
-            } else {
-                cy += ay;
-            }
-        }
-    }
+    slip_pair_ls_q(q, mis, named_p[0], 0, &cx, &cy);
+    slip_pair_ls_q(q, mis, named_p[1], 1, &cx, &cy);
     res->how = MN__CHASSIS_LS_PLUS;
     res->cx = (int16_t)(cx > 32767 ? 32767 : (cx < -32767 ? -32767 : cx));
     res->cy = (int16_t)(cy > 32767 ? 32767 : (cy < -32767 ? -32767 : cy));
