@@ -1612,6 +1612,28 @@ static int do_cycles(const char *dir, const char *out)
             fclose(pf);
         }
     }
+    /* the next MN_ODOM_SLIP_ID second again, FR (the other diagonal pair) slipping +12 % with FL:
+     * both pairs name a wheel on those ticks (two decisions, two corrections and the comparison
+     * of the two slips). Reported beside the figures above, not instead of them. */
+    for (int i = 0; i < 500 && m->b.avr->data[m->b.tag_addr] == MN_ODOM_SLIP_ID; i++) {
+        master_run_ms(m, 10);
+    }
+    for (int i = 0; i < 500 && m->b.avr->data[m->b.tag_addr] != MN_ODOM_SLIP_ID; i++) {
+        master_run_ms(m, 10);
+    }
+    mark_stat_t *ms3 = &m->b.mark[0];
+    const uint64_t two_n0 = ms3->tag_n[3], two_sum0 = ms3->tag_sum[3];
+    ms3->tag_max[3] = 0;
+    for (int i = 0; i < 18; i++) {
+        const bool slip = (i % 10) < 5;
+        m->fake[0].slip_extra[0] = slip ? 0.15 * w_wheel : 0;
+        m->fake[0].slip_extra[1] = slip ? 0.12 * w_wheel : 0;
+        master_run_ms(m, 50);
+    }
+    m->fake[0].slip_extra[1] = 0;
+    const uint64_t two_n = ms3->tag_n[3] - two_n0;
+    const double two_mean = two_n ? (double)(ms3->tag_sum[3] - two_sum0) / (double)two_n : 0;
+    const double two_max = (double)ms3->tag_max[3];
     avr_terminate(m->b.avr);
     free(m);
 
@@ -1658,7 +1680,9 @@ static int do_cycles(const char *dir, const char *out)
     for (int k = 0; k < 4; k++) {
         fprintf(f, "%s\"%s\": %.0f", k ? ", " : "", names[k], odo_mean[k]);
     }
-    fprintf(f, "},\n  \"posctl_step_cycles\": %.0f,\n  \"posctl_step_cycles_max\": %llu,\n", posctl_mean,
+    fprintf(f, "},\n  \"position_loop_cycles_slip_id_two_pairs\": {\"mean\": %.0f, \"max\": %.0f, \"ticks\": %llu},\n",
+            two_mean, two_max, (unsigned long long)two_n);
+    fprintf(f, "  \"posctl_step_cycles\": %.0f,\n  \"posctl_step_cycles_max\": %llu,\n", posctl_mean,
             (unsigned long long)posctl_max);
     fprintf(f, "  \"odometry_update_cycles_max\": {");
     for (int k = 0; k < 4; k++) {
@@ -1683,6 +1707,8 @@ static int do_cycles(const char *dir, const char *out)
         printf("  position loop %-22s mean %6.0f  max %6.0f cycles (odometry %6.0f)%s\n", names[k], pl_mean[k], pl_max[k], odo_mean[k],
                k == 3 ? (pl_mean[k] <= 10000 ? "  (goal <= 10000: met)" : "  (goal <= 10000: NOT met)") : "");
     }
+    printf("  position loop MN_ODOM_SLIP_ID with FL and FR slipping (both pairs name a wheel): mean %6.0f  max %6.0f cycles\n",
+           two_mean, two_max);
     printf("  position controller step       mean %6.0f cycles\n", posctl_mean);
     printf("  RPM loop, both motors          mean %6.0f  max %6llu cycles  (goal <= 2000: %s); %.0f with encoder ISRs inside\n",
            rpm_mean, (unsigned long long)rpm_max, rpm_mean <= 2000 ? "met" : "NOT met", rpm_raw);
