@@ -306,6 +306,23 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
         }
     }
     {
+        /* |slip| per bam of mismatch of the wheel named in pair p (slip_abs): |kd_p| for wheel j,
+         * |kd_p / lambda_p| for wheel i unless the pair is unit; their ratios pair 0 / pair 1 */
+        mn_real_t per_bam[2][2];
+        for (int p = 0; p < 2; p++) {
+            const mn_real_t kd = mn_fabs(q->pair_kd[p]);
+            per_bam[p][0] = sid->pair_unit[p] ? kd : kd * mn_fabs(sid->pair_inv_lambda[p]);
+            per_bam[p][1] = kd;
+        }
+        q->slip_ratio_q = true;
+        for (int a = 0; a < 2; a++) {
+            for (int b = 0; b < 2; b++) {
+                const mn_real_t r = per_bam[1][b] > 0 ? per_bam[0][a] / per_bam[1][b] : MN_R(-1.0);
+                q->slip_ratio_q = r < MN_R(3.9) && make_scale(r, &q->slip_ratio[a][b]) && q->slip_ratio_q;
+            }
+        }
+    }
+    {
         /* Q15 per count (below 32767: |counts| <= 8191 keeps counts x scale inside int32) */
         const mn_real_t v = q->radps_per_count * sid->inv_free_speed * MN_R(32768.0);
         q->slipq = make_scale(v, &q->torque_kq) && q->slipq;
@@ -577,6 +594,23 @@ static mn_real_t slip_abs(const mn_odomq_t *q, int p, int named, const int32_t m
     return named == sid->pair[p][0] && !sid->pair_unit[p] ? dd * mn_fabs(sid->pair_inv_lambda[p]) : dd;
 }
 
+/* Both pairs named a wheel: is pair 1's slip the larger (slip_abs(1) > slip_abs(0))? In integers,
+ * |m1| > |m0| R (R to 2^-16, the mismatches below 2^29 bam), else in float as slip_id.c. */
+MN__NOINLINE static bool pair1_slips_more(const mn_odomq_t *q, const int8_t named_p[2], const int32_t mis[MN_WHEEL_COUNT])
+{
+    const int32_t m0 = mis[q->pair_tri[0]], m1 = mis[q->pair_tri[1]];
+    const uint32_t u0 = m0 < 0 ? 0u - (uint32_t)m0 : (uint32_t)m0, u1 = m1 < 0 ? 0u - (uint32_t)m1 : (uint32_t)m1;
+    const uint32_t lim = UINT32_C(1) << 29;
+    if (q->slip_ratio_q && u0 < lim && u1 < lim) {
+        const mn_slip_id_t *sid = &q->f.slip;
+        const uint8_t a = named_p[0] == sid->pair[0][0] ? 0u : 1u, b = named_p[1] == sid->pair[1][0] ? 0u : 1u;
+        uint16_t rem = 0;
+        /* an integer exceeds a real iff it exceeds its floor: floor(|m0| R) < 3.9 2^29 */
+        return (int32_t)u1 > mul_k32((int32_t)u0, q->slip_ratio[a][b], &rem);
+    }
+    return slip_abs(q, 1, named_p[1], mis) > slip_abs(q, 0, named_p[0], mis);
+}
+
 /* Pair p of a slip tick (slip_tick_q; inlined with a constant p, so every q->pair_*[p] is a
  * constant offset): its decision when over its threshold, the report's wheel and evidence, its
  * history. */
@@ -597,7 +631,7 @@ static MN__INLINE void slip_pair_q(mn_odomq_t *q, const mn_odomq_input_t *in, co
         r->slip_mask = (uint8_t)(r->slip_mask | (1u << named));
         /* the second named wheel replaces the first if its slip is larger (rad/s of wheel:
          * |d| for wheel j, |d / lambda| for wheel i); in float, as slip_id.c, only then */
-        if (r->slip_wheel < 0 || slip_abs(q, 1, named_p[1], mis) > slip_abs(q, 0, named_p[0], mis)) {
+        if (r->slip_wheel < 0 || pair1_slips_more(q, named_p, mis)) {
             r->slip_wheel = (int8_t)named;
             r->evidence = ev;
         }

@@ -139,6 +139,10 @@ typedef struct mn_odomq {
     mn_real_t pair_kd[2];                     /* d_p in rad/s of wheel per bam of mismatch (pair_c / (bam/rad dt)) */
     mn_odomq_scale_t pair_kc[2][2];           /* |least-squares correction| per bam of mismatch, 2^-32 m (< 4) */
     int8_t pair_kc_sgn[2][2];                 /* and its sign */
+    /* Both pairs name a wheel: pair 1's slip beats pair 0's iff |m1| > |m0| R[a][b], a (b) = 0 when
+     * pair 0 (1) named its wheel i, 1 for wheel j; R the ratio of the two |slip| per bam. */
+    mn_odomq_scale_t slip_ratio[2][2];
+    bool slip_ratio_q;                        /* every ratio below 3.9 (else the float comparison) */
     bool initialised;
     mn_odometry_t f;                          /* float module: config, rows, identifier state */
 } mn_odomq_t;
