@@ -72,17 +72,9 @@ static PQ_INLINE uint16_t hi16u(uint32_t v)
     return u.h.hi;
 }
 
-/* floor(v 2^-14) for a result that fits int16: the high word shifted up two, the low word's
- * top two bits (16-bit shifts: no 14-round loop of 32-bit shifts) */
-static PQ_INLINE int16_t shr14(int32_t v)
-{
-    split32_t s;
-    s.w = v;
-    return (int16_t)((uint16_t)((uint16_t)s.h.hi << 2) | (uint16_t)(s.h.lo >> 14));
-}
-
-/* floor(v 2^-n) for 0 < n < 16 and a result that fits int16: shr14's two 16-bit shifts (a 32-bit
- * shift by n is an n-round loop on the AVR) */
+/* floor(v 2^-n) for 0 < n < 16 and a result that fits int16: the high word shifted up 16 - n, the
+ * low word's top 16 - n bits below it (16-bit shifts: a 32-bit shift by n is an n-round loop on
+ * the AVR) */
 static PQ_INLINE int16_t shr_to16(int32_t v, uint8_t n)
 {
     split32_t s;
@@ -570,8 +562,8 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
             } else {
                 f = ((uint32_t)(uint16_t)vmax << 14) / isqrt_round(v2);
             }
-            tvx = shr14(mn__mul_us((uint16_t)f, tvx)); /* f <= 2^15: a 16 x 16 product */
-            tvy = shr14(mn__mul_us((uint16_t)f, tvy));
+            tvx = shr_to16(mn__mul_us((uint16_t)f, tvx), 14); /* f <= 2^15: a 16 x 16 product */
+            tvy = shr_to16(mn__mul_us((uint16_t)f, tvy), 14);
         }
     }
     tv[0] = tvx;
