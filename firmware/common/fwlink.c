@@ -16,12 +16,6 @@ uint8_t fw_link_encode(fw_link_t *link, mn_proto_msg_t *msg, uint8_t *out, uint8
     return fw_link_sent(link, st, n);
 }
 
-uint8_t fw_link_encode_setpoint(fw_link_t *link, const mn_msg_slave_setpoint_t *sp, uint8_t *out, uint8_t cap)
-{
-    size_t n = 0;
-    const mn_status_t st = mn_proto_encode_setpoint(sp, link->tx_seq, out, cap, &n); /* before n is read */
-    return fw_link_sent(link, st, n);
-}
 
 
 mn_proto_result_t fw_link_push(fw_link_t *link, uint8_t byte, mn_proto_msg_t *msg)

@@ -36,13 +36,9 @@ void fw_link_init(fw_link_t *link);
  * cap. Returns the bytes written including the delimiter, 0 on an encoding error (nothing sent). */
 uint8_t fw_link_encode(fw_link_t *link, mn_proto_msg_t *msg, uint8_t *out, uint8_t cap);
 
-/* The master's per-tick setpoint frame (mn_proto_encode_setpoint: the same bytes as
- * fw_link_encode of a MN_MSG_SLAVE_SETPOINT message, about half the cycles). Same return. */
-uint8_t fw_link_encode_setpoint(fw_link_t *link, const mn_msg_slave_setpoint_t *sp, uint8_t *out, uint8_t cap);
-
-/* The same for the fixed-point setpoint frame (mn_proto_encode_setpoint_q: the bytes of
- * fw_link_encode of a MN_MSG_SLAVE_SETPOINT_Q message, without the generic dispatch). Same return.
- * Inline: it is the master's per-tick frame (a call layer less). */
+/* The master's per-tick setpoint frame (mn_proto_encode_setpoint_q: the bytes of fw_link_encode
+ * of a MN_MSG_SLAVE_SETPOINT_Q message, without the generic dispatch). Same return. Inline: a
+ * call layer less on the position loop. */
 static inline uint8_t fw_link_encode_setpoint_q(fw_link_t *link, const mn_msg_slave_setpoint_q_t *sp, uint8_t *out,
                                                 uint8_t cap)
 {
