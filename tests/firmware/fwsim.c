@@ -1125,6 +1125,15 @@ static void master_run_ms(master_sim_t *m, double ms)
     run_until(&m->b, m->b.avr->cycle + (uint64_t)(ms * F_HZ / 1000.0));
 }
 
+/* Run the bench master in 10 ms steps (at most 5 s) until its odometry mode (fw_bench_mode) is
+ * MN_ODOM_SLIP_ID (in_slip_id) or is not. */
+static void master_run_until_slip_id(master_sim_t *m, bool in_slip_id)
+{
+    for (int i = 0; i < 500 && (m->b.avr->data[m->b.tag_addr] == MN_ODOM_SLIP_ID) != in_slip_id; i++) {
+        master_run_ms(m, 10);
+    }
+}
+
 static void test_master_gyro(const char *dir)
 {
     char elf[1024];
@@ -1587,9 +1596,7 @@ static int do_cycles(const char *dir, const char *out)
     const uint64_t posctl_max = m->b.mark[2].max;
     unsigned overruns = DIAG(m, overruns);
     /* profile one second of MN_ODOM_SLIP_ID */
-    for (int i = 0; i < 500 && m->b.avr->data[m->b.tag_addr] != MN_ODOM_SLIP_ID; i++) {
-        master_run_ms(m, 10);
-    }
+    master_run_until_slip_id(m, true);
     master_run_ms(m, 20);
     profile_t *mprof = profile_load(belf);
     m->b.prof = mprof;
@@ -1615,12 +1622,8 @@ static int do_cycles(const char *dir, const char *out)
     /* the next MN_ODOM_SLIP_ID second again, FR (the other diagonal pair) slipping +12 % with FL:
      * both pairs name a wheel on those ticks (two decisions, two corrections and the comparison
      * of the two slips). Reported beside the figures above, not instead of them. */
-    for (int i = 0; i < 500 && m->b.avr->data[m->b.tag_addr] == MN_ODOM_SLIP_ID; i++) {
-        master_run_ms(m, 10);
-    }
-    for (int i = 0; i < 500 && m->b.avr->data[m->b.tag_addr] != MN_ODOM_SLIP_ID; i++) {
-        master_run_ms(m, 10);
-    }
+    master_run_until_slip_id(m, false);
+    master_run_until_slip_id(m, true);
     mark_stat_t *ms3 = &m->b.mark[0];
     const uint64_t two_n0 = ms3->tag_n[3], two_sum0 = ms3->tag_sum[3];
     ms3->tag_max[3] = 0;
