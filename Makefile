@@ -8,7 +8,7 @@ PYTHON ?= python3
 PY     := $(VENV)/bin/python
 JOBS   ?= $(shell nproc)
 
-.PHONY: help setup venv native host-test sanitize-test py-test test demo size bench clean
+.PHONY: help setup venv native makefile-check host-test sanitize-test py-test test demo size bench clean
 
 help:
 	@echo "make demo   - run the main job (installs what it needs)"
@@ -34,6 +34,11 @@ native: setup
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 
 # --- tests ------------------------------------------------------------------------------------
+# Nothing that set-up installs may run while make reads the makefiles (it runs before set-up on a
+# fresh machine): the guard, with its self-test showing it fails on read-time pkg-config.
+makefile-check:
+	tools/check-makefiles.sh --self-test
+
 host-test: setup
 	cmake -S . -B $(BUILD)/host -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
 	cmake --build $(BUILD)/host -j $(JOBS)
@@ -48,7 +53,7 @@ py-test: native
 	$(PY) -m pytest -q tests/python
 
 # Each area adds its targets in mk/<area>.mk and appends to TEST_TARGETS / BENCH_TARGETS there.
-TEST_TARGETS  := host-test sanitize-test size py-test
+TEST_TARGETS  := makefile-check host-test sanitize-test size py-test
 BENCH_TARGETS :=
 -include $(sort $(wildcard mk/*.mk))
 

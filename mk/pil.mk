@@ -9,10 +9,12 @@ PIL_PLANT_DIR  ?= .
 PIL_SRC        := $(sort $(wildcard pil/src/*.c))
 PIL_HDR        := $(wildcard pil/src/*.h)
 PIL_LIB_SRC    := $(sort $(wildcard core/src/*.c) $(wildcard $(PIL_PLANT_DIR)/plant/src/*.c))
-PIL_CFLAGS     := -std=c11 -O2 -g -Wall -Wextra -Werror -Wshadow \
+# Recursive (=), not :=: pkg-config and libsimavr-dev are installed by set-up, which runs after make
+# has read this file; these flags must be computed when a recipe runs (tools/check-makefiles.sh).
+PIL_CFLAGS      = -std=c11 -O2 -g -Wall -Wextra -Werror -Wshadow \
                   -Ipil/src -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include -Ihal/include \
                   $(patsubst -I%,-isystem %,$(shell pkg-config --cflags simavr 2>/dev/null))
-PIL_LDLIBS     := $(shell pkg-config --libs simavr 2>/dev/null) -lelf -lutil -lm
+PIL_LDLIBS      = $(shell pkg-config --libs simavr 2>/dev/null) -lelf -lutil -lm
 # core/ and plant/ are compiled as their own build compiles them (their CMake build owns -Werror
 # for them); pil/src is -Werror here.
 PIL_LIB_CFLAGS := -std=c11 -O2 -g -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include
