@@ -62,7 +62,8 @@ def test_pil_run_arrives_and_reports(pil_run):
     assert 0 < rep["master_cpu_load_pct"] < 100
     for s in ("slave0", "slave1"):
         assert 0 < rep[f"{s}_cpu_load_pct"] < 100
-    assert m["sim_realtime_factor"] > 0.3  # measured and printed; the >= 1x goal is a benchmark figure
+    # wall-clock speed depends on the machine's load: reported here, its figures live in make bench
+    assert math.isfinite(m["sim_realtime_factor"]) and m["sim_realtime_factor"] > 0
     # the firmware's own counters, read from RAM by symbol: every tick ran, none overran, and its
     # longest iteration (Timer1 counts of 4 us) matches the PA0 marker's measurement
     diag = rep["firmware_diag"]

@@ -79,7 +79,8 @@ def test_log_columns_and_types():
     travel = r.log["enc_fl"][-1] / (4 * 512 * 15) * 2 * math.pi * 0.0762
     assert travel == pytest.approx(r.log["x"][-1], rel=0.02)
     assert set(result.METRIC_KEYS) <= set(r.metrics)
-    assert r.metrics["sim_realtime_factor"] > 1
+    # wall-clock speed depends on the machine's load: reported here, its figures live in make bench
+    assert math.isfinite(r.metrics["sim_realtime_factor"]) and r.metrics["sim_realtime_factor"] > 0
 
 
 def test_same_seed_same_log_other_seed_different():
