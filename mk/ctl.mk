@@ -4,7 +4,7 @@
 #                     PID ratio, write $(BUILD)/ctl-cycles.txt. Part of `make bench`.
 .PHONY: ctl-cycles
 CTL_DIR   := $(BUILD)/ctl-cycles
-CTL_SRC   := core/src/pid.c core/src/posctl.c core/src/posctl_q.c core/src/posctl_ref.c core/src/fixed.c \
+CTL_SRC   := core/src/pid.c core/src/pid_q.c core/src/posctl.c core/src/posctl_q.c core/src/posctl_ref.c core/src/fixed.c \
              core/src/protocol.c core/src/kinematics.c core/src/mn_types.c
 CTL_AVRCF := -std=c11 -Os -Wall -Wextra -Werror -ffunction-sections -fdata-sections -Wl,--gc-sections \
              -DF_CPU=16000000UL -Icore/include -Icore/src

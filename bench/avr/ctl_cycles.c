@@ -1,5 +1,5 @@
 /*
- * AVR cycle benchmark of the control modules (core/src/pid.c, posctl.c, protocol.c), built for
+ * AVR cycle benchmark of the control modules (core/src/pid.c, pid_q.c, posctl.c, protocol.c), built for
  * the ATmega32 (slave: PID, slave frames) and the ATmega2560 (master: position controller, host
  * frames) by `make ctl-cycles` and run in simavr by tools/avr_cycles.c.
  *
@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "mecanav/pid.h"
+#include "mecanav/pid_q.h"
 #include "mecanav/posctl.h"
 #include "mecanav/posctl_q.h"
 #include "mecanav/protocol.h"

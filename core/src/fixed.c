@@ -1,6 +1,7 @@
 /* fixed.c - fixed-point formats of the 8-bit position loop (mecanav/fixed.h). */
 #include "mecanav/fixed.h"
 
+#include "mn_fixed.h"
 #include "mn_math.h"
 
 /* sin(pi/2 k / 256) in Q15, k = 0..256, rounded (generated with Python's math.sin; the test
@@ -125,8 +126,7 @@ uint32_t mn_q_bam_from_rad(mn_real_t theta_rad)
 
 mn_real_t mn_q_rad_from_bam(uint32_t theta_bam)
 {
-    const int32_t s = theta_bam <= (uint32_t)INT32_MAX ? (int32_t)theta_bam : -(int32_t)(~theta_bam) - 1;
-    return (mn_real_t)s * (MN_PI / MN_R(2147483648.0));
+    return (mn_real_t)mn__s32_from_bits(theta_bam) * (MN_PI / MN_R(2147483648.0));
 }
 
 mn_status_t mn_qpose_from_pose(const mn_pose2d_t *p, mn_qpose_t *q)
@@ -142,8 +142,8 @@ mn_status_t mn_qpose_from_pose(const mn_pose2d_t *p, mn_qpose_t *q)
     }
     mn_qpose_t r;
     const mn_real_t xs = p->x_m * MN_R(65536.0), ys = p->y_m * MN_R(65536.0);
-    r.x_q16m = (int32_t)(xs < 0 ? xs - MN_R(0.5) : xs + MN_R(0.5));
-    r.y_q16m = (int32_t)(ys < 0 ? ys - MN_R(0.5) : ys + MN_R(0.5));
+    r.x_q16m = mn__round_i32(xs);
+    r.y_q16m = mn__round_i32(ys);
     r.theta_bam = mn_q_bam_from_rad(p->theta_rad);
     mn_q_sincos(r.theta_bam, &r.cos_q14, &r.sin_q14);
     *q = r;

@@ -1,6 +1,7 @@
 /*
- * mn_math.h - private: math wrappers that pick the float or double libm call for mn_real_t.
- * Not a public header (not bound to Python); include only from core/src.
+ * mn_math.h - private: math wrappers that pick the float or double libm call for mn_real_t, and
+ * the core's two inlining attributes. Not a public header (not bound to Python); include only
+ * from core/src.
  */
 #ifndef MECANAV_MN_MATH_H
 #define MECANAV_MN_MATH_H
@@ -29,6 +30,18 @@ static inline mn_real_t mn_fmod(mn_real_t x, mn_real_t y) { return fmod(x, y); }
 #endif
 
 #define MN_PI MN_R(3.14159265358979323846)
+
+/* MN__INLINE: always inlined (avr-gcc -Os would call a small helper, and on the AVR the call,
+ * with the registers it saves, costs more than the helper). MN__NOINLINE: kept out of line (its
+ * frame stays out of the caller's: on the AVR a frame over 63 bytes makes every stack access
+ * cost extra instructions). */
+#if defined(__GNUC__)
+#define MN__INLINE inline __attribute__((always_inline))
+#define MN__NOINLINE __attribute__((noinline))
+#else
+#define MN__INLINE inline
+#define MN__NOINLINE
+#endif
 
 /* True when x is neither NaN nor infinite: the IEEE-754 exponent field is not all ones. Looking
  * at the bits costs a few integer instructions; on the AVR the arithmetic test (x - x == x - x)

@@ -43,16 +43,6 @@ typedef struct mn__slip_out {
     mn_chassis_speeds_t chassis;
 } mn__slip_out_t;
 
-/* Keep a function out of line (its frame stays out of the caller's: on the AVR a frame over 63
- * bytes makes every stack access cost extra instructions). */
-#if defined(__GNUC__)
-#define MN__NOINLINE __attribute__((noinline))
-#define MN__INLINE inline __attribute__((always_inline))
-#else
-#define MN__NOINLINE
-#define MN__INLINE inline
-#endif
-
 /* What mn__slip_id_decide left in v->chassis.vx_mps/vy_mps. */
 enum {
     MN__CHASSIS_FULL = 0,   /* the verdict's translation */

@@ -12,14 +12,13 @@
  *             a = sin(d)/d, b = (1 - cos d)/d from their series in Q16, R(theta) from the carried
  *             Q14 cos/sin; the step is integrated in 2^-30 m with its remainder carried
  * Slip ticks of MN_ODOM_SLIP_ID (the pair test fails): mn__slip_id_decide on float figures.
- * Shifts of negative values and signed conversions go through unsigned arithmetic (defined
- * behaviour, and byte moves instead of shift loops on the AVR).
+ * The integer primitives (products, halves, rounding shifts) are mn_fixed.h's.
  */
 #include "mecanav/odometry_q.h"
 
+#include "mn_fixed.h"
 #include "mn_math.h"
 #include "odom_common.h"
-#include "mn_qmul.h"
 
 /* 0.5 rad as a binary angle: the largest heading step per update (arc series, formats). */
 #define MN_ODOMQ_MAX_STEP_BAM INT32_C(341782637)
@@ -28,55 +27,12 @@
 /* |x|, |y| limit before an update, 2^-16 m (32766 m): one update moves less than 1 m. */
 #define MN_ODOMQ_MAX_POS_Q16 (INT32_C(32766) * 65536)
 
-/* floor(v / 2^16) for the two's-complement value of u (portable, and byte moves on the AVR). */
-static MN__INLINE int32_t floor16u(uint32_t u)
-{
-    return (int32_t)((u + UINT32_C(0x80000000)) >> 16) - INT32_C(32768);
-}
-
-/* floor(v / 2^16) for any int32 v. */
-static MN__INLINE int32_t floor16(int32_t v)
-{
-    return floor16u((uint32_t)v);
-}
-
-/* floor(v / 2^16) as int16 for |v| < 2^31 with the result in int16: the high half, reinterpreted
- * (int16_t is two's complement; memcpy is a register move). avr-gcc then sees a 16-bit value
- * and multiplies it with its 16 x 16 -> 32 routine, not the 32 x 32 one. */
-static MN__INLINE int16_t hi16(int32_t v)
-{
-    const uint16_t u = (uint16_t)((uint32_t)v >> 16);
-    int16_t r;
-    memcpy(&r, &u, sizeof r);
-    return r;
-}
-
-/* v as int16 for v in int16 range (the low half, reinterpreted; same reason as hi16). */
-static MN__INLINE int16_t lo16(int32_t v)
-{
-    const uint16_t u = (uint16_t)(uint32_t)v;
-    int16_t r;
-    memcpy(&r, &u, sizeof r);
-    return r;
-}
-
-/* 16 x 16 -> 32 products (mn_qmul.h: MUL sequences on the AVR). */
-static MN__INLINE int32_t mul16(int16_t a, int16_t b)
-{
-    return mn__mul_ss(a, b);
-}
-
-static MN__INLINE int32_t mul16u(int16_t a, uint16_t b)
-{
-    return mn__mul_us(b, a);
-}
-
 /* floor((v * K * 2^16 + *rem) / 2^16) for |v| < 2^15; *rem := the low 16 bits. */
 static MN__INLINE int32_t mul_k(int16_t v, mn_odomq_scale_t k, uint16_t *rem)
 {
-    int32_t low = mul16u(v, k.lo) + (int32_t)*rem; /* |.| < 2^31 */
+    int32_t low = mn__mul_us(k.lo, v) + (int32_t)*rem; /* |.| < 2^31 */
     *rem = (uint16_t)(uint32_t)low;
-    return mul16(v, k.hi) + floor16(low);
+    return mn__mul_ss(v, k.hi) + mn__shr16_floor(low);
 }
 
 /* floor((v + *rem8) / 2^8), *rem8 := the low 8 bits (2^-24 m -> 2^-16 m with the remainder kept). */
@@ -92,15 +48,13 @@ static MN__INLINE int32_t q24_to_q16(int32_t v, uint8_t *rem8)
  * partial sums may exceed int32, the result does not) and reinterpreted. */
 static MN__INLINE int32_t mul_k32(int32_t v, mn_odomq_scale_t k, uint16_t *rem)
 {
-    const int16_t vh = hi16(v);
+    const int16_t vh = mn__hi16_floor(v);
     const uint16_t vl = (uint16_t)(uint32_t)v;
     const uint32_t low = mn__mul_uu(vl, k.lo) + *rem; /* < 2^32 - 2^16 */
     *rem = (uint16_t)low;
     const uint32_t acc = ((uint32_t)mn__mul_ss(vh, k.hi) << 16) + (uint32_t)mn__mul_us(vl, k.hi) +
                          (uint32_t)mn__mul_us(k.lo, vh) + (low >> 16);
-    int32_t r;
-    memcpy(&r, &acc, sizeof r);
-    return r;
+    return mn__s32_from_bits(acc);
 }
 
 /* Signed sum of the deltas over a uniform row given by its sign masks (unrolled, as odometry.c). */
@@ -539,7 +493,7 @@ static MN__INLINE int torque_q15(const mn_odomq_t *q, const mn_odomq_input_t *in
     uint16_t z = 0;
     const int32_t wq = mul_k(d[i], q->torque_kq, &z); /* w / w_free, Q15 (floor) */
     const int32_t t = (int32_t)in->motor_cmd_q15[i] - wq;
-    *mag = t < 0 ? -t : t;
+    *mag = (int32_t)mn__uabs32(t);
     if (*mag <= q->deadband_q15) {
         return 0;
     }
@@ -599,7 +553,7 @@ static mn_real_t slip_abs(const mn_odomq_t *q, int p, int named, const int32_t m
 MN__NOINLINE static bool pair1_slips_more(const mn_odomq_t *q, const int8_t named_p[2], const int32_t mis[MN_WHEEL_COUNT])
 {
     const int32_t m0 = mis[q->pair_tri[0]], m1 = mis[q->pair_tri[1]];
-    const uint32_t u0 = m0 < 0 ? 0u - (uint32_t)m0 : (uint32_t)m0, u1 = m1 < 0 ? 0u - (uint32_t)m1 : (uint32_t)m1;
+    const uint32_t u0 = mn__uabs32(m0), u1 = mn__uabs32(m1);
     const uint32_t lim = UINT32_C(1) << 29;
     if (q->slip_ratio_q && u0 < lim && u1 < lim) {
         const mn_slip_id_t *sid = &q->f.slip;
@@ -620,7 +574,7 @@ static MN__INLINE void slip_pair_q(mn_odomq_t *q, const mn_odomq_input_t *in, co
     const int32_t m = mis[q->pair_tri[p]];
     int named = -1, strong = 0;
     uint8_t ev = MN_SLIP_EV_NONE;
-    if ((m < 0 ? -m : m) > q->pair_limit_bam[p]) {
+    if (mn__uabs32(m) > (uint32_t)q->pair_limit_bam[p]) {
         const int sgd = m > 0 ? q->pair_sd[p] : -q->pair_sd[p]; /* sign of d; d != 0 here */
         named = decide_pair_q(q, in, d, p, -sgd * q->pair_si[p], sgd, m, &ev);
         strong = (ev & MN__STRONG) != 0;
@@ -655,9 +609,9 @@ static MN__INLINE void slip_pair_ls_q(const mn_odomq_t *q, const int32_t mis[MN_
     m = m > (INT32_C(1) << 29) ? (INT32_C(1) << 29) : (m < -(INT32_C(1) << 29) ? -(INT32_C(1) << 29) : m);
     const bool neg = named == q->f.slip.pair[p][1];
     uint16_t z = 0;
-    const int16_t ax = hi16(mul_k32(m, q->pair_kc[p][0], &z) + INT32_C(32768)); /* rounded */
+    const int16_t ax = mn__hi16_round(mul_k32(m, q->pair_kc[p][0], &z)); /* rounded */
     z = 0;
-    const int16_t ay = hi16(mul_k32(m, q->pair_kc[p][1], &z) + INT32_C(32768));
+    const int16_t ay = mn__hi16_round(mul_k32(m, q->pair_kc[p][1], &z));
     if ((q->pair_kc_sgn[p][0] < 0) != neg) {
         *cx -= ax;
     } else {
@@ -689,8 +643,8 @@ MN__NOINLINE static void slip_tick_q(mn_odomq_t *q, const mn_odomq_input_t *in, 
     slip_pair_ls_q(q, mis, named_p[0], 0, &cx, &cy);
     slip_pair_ls_q(q, mis, named_p[1], 1, &cx, &cy);
     res->how = MN__CHASSIS_LS_PLUS;
-    res->cx = (int16_t)(cx > 32767 ? 32767 : (cx < -32767 ? -32767 : cx));
-    res->cy = (int16_t)(cy > 32767 ? 32767 : (cy < -32767 ? -32767 : cy));
+    res->cx = mn__sat16(cx);
+    res->cy = mn__sat16(cy);
 }
 
 /* x + floor((frac + inc) / 2^14), frac := the remainder (2^-30 m); |inc| < 2^29. */
@@ -698,12 +652,7 @@ static MN__INLINE int32_t add_q30(int32_t x, uint16_t *frac, int32_t inc)
 {
     const uint32_t t4 = ((uint32_t)(inc + (int32_t)*frac)) << 2; /* 2^-32 m, modulo 2^32 */
     *frac = (uint16_t)((uint16_t)t4 >> 2);
-    return x + floor16u(t4);
-}
-
-static inline int32_t abs32(int32_t v)
-{
-    return v < 0 ? -v : v;
+    return x + mn__shr16_floor_bits(t4);
 }
 
 /* Triplet t's rotation (om[j], j = tri_of[t], 0xFF: none) and gyro mismatch into the report. */
@@ -744,8 +693,8 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
     slip_res_t sr = {MN__CHASSIS_LS, 0, 0};
     int best = -1;
     if (mode == MN_ODOM_SLIP_ID) {
-        if (abs32(r->gyro_mismatch_bam[q->pair_tri[0]]) > q->pair_limit_bam[0] ||
-            abs32(r->gyro_mismatch_bam[q->pair_tri[1]]) > q->pair_limit_bam[1]) {
+        if (mn__uabs32(r->gyro_mismatch_bam[q->pair_tri[0]]) > (uint32_t)q->pair_limit_bam[0] ||
+            mn__uabs32(r->gyro_mismatch_bam[q->pair_tri[1]]) > (uint32_t)q->pair_limit_bam[1]) {
             if (q->slipq) {
                 slip_tick_q(q, in, d, r->gyro_mismatch_bam, r, &sr);
             } else {
@@ -759,13 +708,13 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
     } else if (mode == MN_ODOM_PAPER_TRIPLET) {
         /* the triplet whose rotation is closest to the gyro's, in the paper's order; a later one
          * wins only if strictly closer (integer figures: exact ties) */
-        int32_t beat = 0;
+        uint32_t beat = 0;
         for (int n = 0; n < MN_WHEEL_COUNT; n++) {
             const int ex = mn_paper_wheel_map[n].wheel;
             if (q->tri_of[ex] == 0xFF) {
                 continue;
             }
-            const int32_t m = abs32(r->gyro_mismatch_bam[ex]);
+            const uint32_t m = mn__uabs32(r->gyro_mismatch_bam[ex]);
             if (best < 0 || m < beat) {
                 best = ex;
                 beat = m;
@@ -815,30 +764,30 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
     {
         static const mn_odomq_scale_t k_pi = {3, 9279};
         uint16_t z = 0;
-        dd = hi16(mul_k32(dth, k_pi, &z) + INT32_C(32768));
+        dd = mn__hi16_round(mul_k32(dth, k_pi, &z));
     }
     int16_t a1, b1; /* 1 - sin(d)/d and (1 - cos d)/d, Q16 */
     {
-        const int16_t d2 = hi16(mul16(dd, dd) * 2); /* d^2, Q15 */
-        a1 = hi16(mul16(d2, 21845) + INT32_C(32768)); /* d^2 / 6 */
+        const int16_t d2 = mn__hi16_floor(mn__mul_ss(dd, dd) * 2); /* d^2, Q15 */
+        a1 = mn__hi16_round(mn__mul_ss(d2, 21845)); /* d^2 / 6 */
         b1 = dd;                                                             /* d / 2 */
         if (dd > 1024 || dd < -1024) {
             /* |d| > 1/32 rad: the next terms (below 1e-8 and 0.07 LSB otherwise) */
-            const int16_t d3 = hi16(mul16(d2, dd) * 2);
-            const int16_t d4 = hi16(mul16(d2, d2) * 2);
-            const int16_t d5 = hi16(mul16(d4, dd) * 2);
-            a1 = (int16_t)(a1 - hi16(mul16(d4, 1092) + INT32_C(32768)));  /* - d^4/120 */
-            b1 = (int16_t)(b1 - hi16(mul16(d3, 5461) + INT32_C(32768))   /* - d^3/24 */
-                           + hi16(mul16(d5, 182) + INT32_C(32768)));     /* + d^5/720 */
+            const int16_t d3 = mn__hi16_floor(mn__mul_ss(d2, dd) * 2);
+            const int16_t d4 = mn__hi16_floor(mn__mul_ss(d2, d2) * 2);
+            const int16_t d5 = mn__hi16_floor(mn__mul_ss(d4, dd) * 2);
+            a1 = (int16_t)(a1 - mn__hi16_round(mn__mul_ss(d4, 1092)));  /* - d^4/120 */
+            b1 = (int16_t)(b1 - mn__hi16_round(mn__mul_ss(d3, 5461))   /* - d^3/24 */
+                           + mn__hi16_round(mn__mul_ss(d5, 182)));     /* + d^5/720 */
         }
     }
     const int16_t c = q->pose.cos_q14, s = q->pose.sin_q14;
-    const int32_t ux30 = ((int32_t)c * INT32_C(65536)) - mul16(c, a1) - mul16(s, b1);
-    const int32_t uy30 = ((int32_t)s * INT32_C(65536)) - mul16(s, a1) + mul16(c, b1);
-    const int16_t ux = hi16(ux30 + INT32_C(32768)), uy = hi16(uy30 + INT32_C(32768));
-    const int16_t dx16 = lo16(dx), dy16 = lo16(dy);
-    q->pose.x_q16m = add_q30(q->pose.x_q16m, &q->x_frac, mul16(ux, dx16) - mul16(uy, dy16));
-    q->pose.y_q16m = add_q30(q->pose.y_q16m, &q->y_frac, mul16(uy, dx16) + mul16(ux, dy16));
+    const int32_t ux30 = ((int32_t)c * INT32_C(65536)) - mn__mul_ss(c, a1) - mn__mul_ss(s, b1);
+    const int32_t uy30 = ((int32_t)s * INT32_C(65536)) - mn__mul_ss(s, a1) + mn__mul_ss(c, b1);
+    const int16_t ux = mn__hi16_round(ux30), uy = mn__hi16_round(uy30);
+    const int16_t dx16 = mn__lo16(dx), dy16 = mn__lo16(dy);
+    q->pose.x_q16m = add_q30(q->pose.x_q16m, &q->x_frac, mn__mul_ss(ux, dx16) - mn__mul_ss(uy, dy16));
+    q->pose.y_q16m = add_q30(q->pose.y_q16m, &q->y_frac, mn__mul_ss(uy, dx16) + mn__mul_ss(ux, dy16));
     q->pose.theta_bam += (uint32_t)dth;
     mn_q_sincos(q->pose.theta_bam, &q->pose.cos_q14, &q->pose.sin_q14);
     q->last_counts[0] = in->counts[0];
@@ -874,12 +823,12 @@ MN__NOINLINE static mn_status_t odq_check(const mn_odomq_t *q, const mn_odomq_in
             return MN_ERR_RANGE;
         }
         const uint16_t u16 = (uint16_t)u;
-        memcpy(&d[i], &u16, sizeof d[i]); /* the low half is the delta (two's complement) */
+        d[i] = mn__s16_from_bits(u16); /* the low half is the delta (two's complement) */
     }
     if (in->gyro_valid && (in->gyro_q16radps > q->max_gyro_q16radps || in->gyro_q16radps < -q->max_gyro_q16radps)) {
         return MN_ERR_RANGE;
     }
-    if (abs32(q->pose.x_q16m) > MN_ODOMQ_MAX_POS_Q16 || abs32(q->pose.y_q16m) > MN_ODOMQ_MAX_POS_Q16) {
+    if (mn__uabs32(q->pose.x_q16m) > (uint32_t)MN_ODOMQ_MAX_POS_Q16 || mn__uabs32(q->pose.y_q16m) > (uint32_t)MN_ODOMQ_MAX_POS_Q16) {
         return MN_ERR_RANGE;
     }
     return MN_OK;

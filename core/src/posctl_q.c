@@ -3,8 +3,8 @@
 #include "mecanav/posctl_q.h"
 
 #include "mecanav/posctl_ref.h"
+#include "mn_fixed.h"
 #include "mn_math.h"
-#include "mn_qmul.h"
 
 #define Q16 MN_R(65536.0)
 #define COORD_MAX_Q16 ((int32_t)MN_POSCTLQ_COORD_MAX_M * 65536)
@@ -12,98 +12,12 @@
 #define CS_NORM_MIN_Q28 INT32_C(263066746) /* 0.98 * 2^28 */
 #define CS_NORM_MAX_Q28 INT32_C(273804165) /* 1.02 * 2^28 */
 
-/* ---- integer helpers (the step) ----------------------------------------------------------- */
-
-#if defined(__BYTE_ORDER__) && (__BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__)
-#error "posctl_q.c splits int32 words as little-endian (AVR, ARM, x86)"
-#endif
-
-/* The two 16-bit halves of a word: through a union the compiler keeps them 16-bit, so that the
- * products below are 16 x 16 -> 32 (__mulhisi3, ~20 AVR cycles) and not 32 x 32 (__mulsi3). */
-/* forced inlining of the small product helpers below: a call would save and restore 8 registers
- * around them (~130 cycles a product instead of ~60) */
-#define PQ_INLINE inline __attribute__((always_inline))
-
-typedef union {
-    int32_t w;
-    struct {
-        uint16_t lo;
-        int16_t hi;
-    } h;
-} split32_t;
-
-/* 16 x 16 -> 32 products: mn__mul_ss (signed) and mn__mul_us (unsigned x signed) of mn_qmul.h
- * (MUL/MULS/MULSU sequences on the AVR, ~20 cycles against ~45 for avr-gcc's helpers with the
- * call; the plain C products elsewhere). */
-
-/* round(a b 2^-16) for any int32 a and int16 b (a = hi 2^16 + lo): two 16 x 16 products, the
- * low one's >> 16 a byte move. */
-static PQ_INLINE int32_t mul_s16(int32_t a, int16_t b)
-{
-    split32_t s;
-    s.w = a;
-    const int32_t ph = mn__mul_ss(s.h.hi, b);
-    const int32_t pl = mn__mul_us(s.h.lo, b);
-    return ph + ((pl + INT32_C(32768)) >> 16);
-}
-
-/* a b 2^-14 rounded, b Q14 (|b| <= 2^14), for |a| < 2^29 */
-static PQ_INLINE int32_t mul_q14(int32_t a, int16_t b)
-{
-    return mul_s16(a * 4, b);
-}
-
-/* a b 2^-15 rounded, b Q15, for |a| < 2^30 */
-static PQ_INLINE int32_t mul_q15(int32_t a, int16_t b)
-{
-    return mul_s16(a * 2, b);
-}
-
-/* floor(v 2^-16) of an unsigned value: the high word (no shift loop) */
-static PQ_INLINE uint16_t hi16u(uint32_t v)
-{
-    union {
-        uint32_t w;
-        struct {
-            uint16_t lo, hi;
-        } h;
-    } u;
-    u.w = v;
-    return u.h.hi;
-}
-
-/* floor(v 2^-n) for 0 < n < 16 and a result that fits int16: the high word shifted up 16 - n, the
- * low word's top 16 - n bits below it (16-bit shifts: a 32-bit shift by n is an n-round loop on
- * the AVR) */
-static PQ_INLINE int16_t shr_to16(int32_t v, uint8_t n)
-{
-    split32_t s;
-    s.w = v;
-    return (int16_t)((uint16_t)((uint16_t)s.h.hi << (16u - n)) | (uint16_t)(s.h.lo >> n));
-}
-
-/* floor((v + 2^(n-1)) 2^-n) saturated to [-lim, lim] (lim < 2^15 - 1): the sum clamped first so
- * that the shifted value fits int16 (|v + 2^(n-1)| < 2^31) */
-static PQ_INLINE int16_t round_shr_sat(int32_t v, uint8_t n, int16_t lim)
-{
-    const int32_t lo = -(int32_t)lim * (INT32_C(1) << n), hi = (int32_t)lim * (INT32_C(1) << n);
-    int32_t t = v + (INT32_C(1) << (n - 1u));
-    t = t < lo ? lo : (t > hi ? hi : t);
-    return shr_to16(t, n);
-}
-
-/* round(v 2^-16): the high word (a byte move on the AVR, where a 32-bit >> 14 is a 14-round loop) */
-static PQ_INLINE int16_t hi16(int32_t v)
-{
-    split32_t s;
-    s.w = v + INT32_C(32768);
-    return s.h.hi;
-}
+/* ---- integer helpers (the step; the primitives are mn_fixed.h's) --------------------------- */
 
 /* round(v 2^-7) (half up) for v + 64 < 2^31: floor(t / 2^7) of the biased word t = v + 64 + 2^31,
  * written as (t >> 8) << 1 plus bit 7 of t (byte moves and one shift: a 32-bit >> 7 is a 7-round
  * loop on the AVR) */
-static PQ_INLINE int32_t q23_to_q16(int32_t v)
+static MN__INLINE int32_t q23_to_q16(int32_t v)
 {
     const uint32_t t = (uint32_t)v + 64u + UINT32_C(0x80000000);
     const uint32_t f = ((t >> 8) << 1) | (uint32_t)((uint8_t)t >> 7);
@@ -129,11 +43,6 @@ static uint32_t isqrt_round(uint32_t n)
     return n > root ? root + 1 : root; /* n is now N - root^2; N > root^2 + root: nearer root + 1 */
 }
 
-static uint32_t uabs32(int32_t v)
-{
-    return v < 0 ? (uint32_t)0 - (uint32_t)v : (uint32_t)v;
-}
-
 /* min(vmax, sqrt(2 a x - (a / k)^2)) for lin < x < cruise (2^-16), in 2^-12 */
 static int16_t profile_root_q12(const mn_posctlq_profile_t *p, uint32_t ax)
 {
@@ -147,13 +56,13 @@ static int16_t profile_root_q12(const mn_posctlq_profile_t *p, uint32_t ax)
  * the square root only on the braking ramp below vmax. */
 static int16_t profile_q12(const mn_posctlq_profile_t *p, int32_t x)
 {
-    const uint32_t ax = uabs32(x);
+    const uint32_t ax = mn__uabs32(x);
     int16_t v;
     if (ax >= (uint32_t)p->cruise_q16) {
         v = p->vmax_q12;
     } else if (ax <= (uint32_t)p->lin_q16) {
         /* k |x| < vmax < 8 here (x < cruise), so |x| < 256 (k >= 1/32): x 2^-16 k 2^-10 4 2^-16 */
-        const int32_t kx = mul_s16((int32_t)ax * 4, p->k_q10);
+        const int32_t kx = mn__mul_shr16_round((int32_t)ax * 4, p->k_q10);
         v = kx > p->vmax_q12 ? p->vmax_q12 : (int16_t)kx;
     } else {
         v = profile_root_q12(p, ax);
@@ -166,18 +75,11 @@ static int16_t profile_q12(const mn_posctlq_profile_t *p, int32_t x)
 #define PI_Q13 INT16_C(25736) /* pi 2^13 = 25735.93 */
 static int32_t bam_to_q16rad(uint32_t ae)
 {
-    split32_t s;
-    s.w = (int32_t)ae;
-    const uint32_t e20 = ((uint32_t)(uint16_t)s.h.hi << 4) | (uint8_t)((uint8_t)(s.h.lo >> 8) >> 4);
-    return mul_s16((int32_t)e20, PI_Q13);
+    const uint32_t e20 = ((uint32_t)mn__hi16u_floor(ae) << 4) | (uint8_t)((uint8_t)((uint16_t)ae >> 8) >> 4);
+    return mn__mul_shr16_round((int32_t)e20, PI_Q13);
 }
 
 /* ---- conversions at init, set_config, set_path (float) ------------------------------------ */
-
-static int32_t round_i32(mn_real_t v)
-{
-    return (int32_t)(v < 0 ? v - MN_R(0.5) : v + MN_R(0.5));
-}
 
 /* round(v) for v >= 0, saturated at INT32_MAX */
 static int32_t round_sat_i32(mn_real_t v)
@@ -200,13 +102,13 @@ static mn_status_t profile_from(mn_real_t vmax, mn_real_t a, mn_real_t k, mn_rea
         return MN_ERR_RANGE;
     }
     const mn_real_t cruise = vmax <= va ? vmax / k : (vmax * vmax + va * va) / (2 * a);
-    p->vmax_q12 = (int16_t)round_i32(vmax * MN_R(4096.0));
+    p->vmax_q12 = (int16_t)mn__round_i32(vmax * MN_R(4096.0));
     p->cruise_q16 = round_sat_i32(cruise * Q16);
     p->lin_q16 = round_sat_i32(va / k * Q16);
     p->two_a_q12 = round_sat_u32(2 * a * MN_R(4096.0));
     p->sq_off_q24 = round_sat_u32(va * va * MN_R(16777216.0));
-    p->vmax2_q24 = (uint32_t)round_i32(vmax * vmax * MN_R(16777216.0));
-    p->k_q10 = (int16_t)round_i32(k * 1024);
+    p->vmax2_q24 = (uint32_t)mn__round_i32(vmax * vmax * MN_R(16777216.0));
+    p->k_q10 = (int16_t)mn__round_i32(k * 1024);
     return MN_OK;
 }
 
@@ -248,7 +150,7 @@ static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const
     if (!(2 * cfg->vmax_mps * (gain[0] + gain[1]) + 2 * cfg->omega_max_radps * gain[2] < 250)) {
         return MN_ERR_RANGE;
     }
-    cq->k_cross_q10 = (int16_t)round_i32(kc * 1024);
+    cq->k_cross_q10 = (int16_t)mn__round_i32(kc * 1024);
     /* heading profile thresholds in binary angle (beyond pi: never reached), gain k 2 pi 2^6 */
     {
         const mn_real_t kh = cfg->k_heading_per_s, a = cfg->alpha_max_radps2, om = cfg->omega_max_radps;
@@ -257,11 +159,11 @@ static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const
         const mn_real_t per_rad = MN_R(4294967296.0) / (2 * MN_PI);
         cq->head_cruise_bam = round_sat_u32(cruise * per_rad);
         cq->head_lin_bam = round_sat_u32(wa / kh * per_rad);
-        cq->k_heading_bam = (int16_t)round_i32(kh * 2 * MN_PI * 64); /* k < 32: < 12868 */
+        cq->k_heading_bam = (int16_t)mn__round_i32(kh * 2 * MN_PI * 64); /* k < 32: < 12868 */
     }
     const mn_real_t cmax = MN_R(4096.0) / kc; /* k_cross |c| <= 4096 m/s and |c| < 2^25 (velocity_target: c 4 < 2^29 into mul_s16) */
-    cq->cross_max_q16m = round_i32((cmax < MN_R(500.0) ? cmax : MN_R(500.0)) * Q16);
-    cq->pos_tol_q16m = round_i32(cfg->pos_tol_m * Q16);
+    cq->cross_max_q16m = mn__round_i32((cmax < MN_R(500.0) ? cmax : MN_R(500.0)) * Q16);
+    cq->pos_tol_q16m = mn__round_i32(cfg->pos_tol_m * Q16);
     cq->pos_tol2_q32 = (uint32_t)cq->pos_tol_q16m * (uint32_t)cq->pos_tol_q16m;
     cq->heading_tol_bam = mn_q_bam_from_rad(cfg->heading_tol_rad);
     const uint32_t vmax_q12 = (uint32_t)cq->along.vmax_q12;
@@ -277,10 +179,10 @@ static mn_status_t cfg_to_q(const mn_posctl_config_t *cfg, mn_real_t dt_s, const
         cq->vclamp_inv = cq->vclamp_shift != 0xFFu ? (uint16_t)(((UINT32_C(1) << 28) + vs - 1u) / vs) : 0u;
         cq->vclamp_v2max_q24 = v2 + v2 / 4u;
     }
-    cq->dv_max_q16mps = round_i32(dv);
+    cq->dv_max_q16mps = mn__round_i32(dv);
     cq->dv_max2_q32 = (uint32_t)cq->dv_max_q16mps * (uint32_t)cq->dv_max_q16mps;
-    cq->dw_max_q16radps = round_i32(dw);
-    cq->wheel_max_q23radps = round_i32(cfg->wheel_max_radps * MN_R(8388608.0));
+    cq->dw_max_q16radps = mn__round_i32(dw);
+    cq->wheel_max_q23radps = mn__round_i32(cfg->wheel_max_radps * MN_R(8388608.0));
     return MN_OK;
 }
 
@@ -312,14 +214,14 @@ static void cfg_store(mn_posctlq_t *q, const cfg_q_t *cq)
 static void path_to_q(mn_posctlq_t *q)
 {
     const mn_posctl_t *pc = &q->pc;
-    q->start_x_q16m = round_i32(pc->start.x_m * Q16);
-    q->start_y_q16m = round_i32(pc->start.y_m * Q16);
+    q->start_x_q16m = mn__round_i32(pc->start.x_m * Q16);
+    q->start_y_q16m = mn__round_i32(pc->start.y_m * Q16);
     for (uint8_t i = 0; i < MN_POSCTL_MAX_WAYPOINTS; ++i) {
-        q->wp_x_q16m[i] = round_i32(pc->wp[i].x_m * Q16);
-        q->wp_y_q16m[i] = round_i32(pc->wp[i].y_m * Q16);
+        q->wp_x_q16m[i] = mn__round_i32(pc->wp[i].x_m * Q16);
+        q->wp_y_q16m[i] = mn__round_i32(pc->wp[i].y_m * Q16);
         q->wp_theta_bam[i] = mn_q_bam_from_rad(pc->wp[i].theta_rad);
-        int32_t ux = round_i32(pc->seg_ux[i] * MN_R(16384.0));
-        int32_t uy = round_i32(pc->seg_uy[i] * MN_R(16384.0));
+        int32_t ux = mn__round_i32(pc->seg_ux[i] * MN_R(16384.0));
+        int32_t uy = mn__round_i32(pc->seg_uy[i] * MN_R(16384.0));
         while (ux * ux + uy * uy > (INT32_C(1) << 28)) {
             if ((ux < 0 ? -ux : ux) >= (uy < 0 ? -uy : uy)) {
                 ux += ux < 0 ? 1 : -1;
@@ -329,8 +231,8 @@ static void path_to_q(mn_posctlq_t *q)
         }
         q->seg_ux_q14[i] = (int16_t)ux;
         q->seg_uy_q14[i] = (int16_t)uy;
-        q->seg_len_q16m[i] = round_i32(pc->seg_len_m[i] * Q16);
-        q->to_stop_q16m[i] = round_i32(pc->to_stop_m[i] * Q16);
+        q->seg_len_q16m[i] = mn__round_i32(pc->seg_len_m[i] * Q16);
+        q->to_stop_q16m[i] = mn__round_i32(pc->to_stop_m[i] * Q16);
         q->is_stop[i] = (uint8_t)((pc->stop_mask >> i) & 1u);
     }
 }
@@ -365,7 +267,7 @@ mn_status_t mn_posctlq_init(mn_posctlq_t *q, const mn_posctl_config_t *cfg, cons
         if (!mn_is_finite(gq) || !(gq >= 0 && gq + MN_R(0.5) < MN_R(32768.0))) {
             return MN_ERR_RANGE;
         }
-        gain[c] = (int16_t)round_i32(gq);
+        gain[c] = (int16_t)mn__round_i32(gq);
     }
     cfg_q_t cq;
     st = cfg_to_q(cfg, dt_s, g, &cq);
@@ -463,11 +365,10 @@ mn_status_t mn_posctlq_stop(mn_posctlq_t *q)
 }
 
 /* The step is split into small functions. Segment errors and wheels are kept out of line
- * (PQ_NOINLINE): inlined, the one large function has ~20 live 32-bit values and spills them to a
+ * (MN__NOINLINE): inlined, the one large function has ~20 live 32-bit values and spills them to a
  * frame beyond the 64 bytes that ldd/std reach directly (measured: +240 and +120 cycles); the
  * others are inlined by the compiler (measured: -340 cycles against calling each, whose
  * prologue and epilogue save and restore up to 18 registers). */
-#define PQ_NOINLINE __attribute__((noinline))
 
 typedef struct {
     int32_t s, c, d, pt; /* along, cross, to the stop point, (p - B).t */
@@ -476,17 +377,17 @@ typedef struct {
 
 /* Errors against segment i; taken from B, so that they are exact at the waypoint whatever the
  * rounding of the unit vector: (p - B).t = s - |AB|, d = -(p - B).t + to_stop. */
-static PQ_NOINLINE void segment_errors(const mn_posctlq_t *q, uint8_t i, const mn_qpose_t *p, seg_err_q_t *se)
+static MN__NOINLINE void segment_errors(const mn_posctlq_t *q, uint8_t i, const mn_qpose_t *p, seg_err_q_t *se)
 {
     const int16_t ux = q->seg_ux_q14[i], uy = q->seg_uy_q14[i];
     const int32_t rx = p->x_q16m - q->wp_x_q16m[i], ry = p->y_q16m - q->wp_y_q16m[i];
-    const int32_t pt = mul_q14(rx, ux) + mul_q14(ry, uy);
+    const int32_t pt = mn__mul_q14_round(rx, ux) + mn__mul_q14_round(ry, uy);
     se->pt = pt;
-    se->c = mul_q14(ry, ux) - mul_q14(rx, uy);
+    se->c = mn__mul_q14_round(ry, ux) - mn__mul_q14_round(rx, uy);
     se->s = q->seg_len_q16m[i] + pt;
     se->d = q->to_stop_q16m[i] - pt;
     const uint32_t de = q->wp_theta_bam[i] - p->theta_bam; /* wraps: [-pi, pi) as signed */
-    se->e = de <= (uint32_t)INT32_MAX ? (int32_t)de : -(int32_t)(~de) - 1;
+    se->e = mn__s32_from_bits(de);
 }
 
 /* Stop point i reached: within pos_tol (|d|, |c| first, then d^2 + c^2) and heading_tol. */
@@ -498,7 +399,7 @@ static bool reached(const mn_posctlq_t *q, const seg_err_q_t *se)
     }
     const int16_t d = (int16_t)se->d, c = (int16_t)se->c;
     return (uint32_t)mn__mul_ss(d, d) + (uint32_t)mn__mul_ss(c, c) <= q->pos_tol2_q32 &&
-           uabs32(se->e) <= q->heading_tol_bam;
+           mn__uabs32(se->e) <= q->heading_tol_bam;
 }
 
 /* Field-frame velocity target in 2^-12 m/s (16 bits: |v| < 8 m/s), |v| <= vmax. */
@@ -506,7 +407,7 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
                                         int16_t tv[2])
 {
     int16_t vt = profile_q12(&q->along, d);
-    int32_t vn32 = -mul_s16(c * 4, q->k_cross_q10); /* |c| <= 500 m: c 4 < 2^29 */
+    int32_t vn32 = -mn__mul_shr16_round(c * 4, q->k_cross_q10); /* |c| <= 500 m: c 4 < 2^29 */
     const int16_t vmax = q->along.vmax_q12;
     bool force = false;
     if (vn32 > 16383 || vn32 < -16383) {
@@ -522,8 +423,8 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
     }
     const int16_t vn = (int16_t)vn32;
     /* rotated by u (|u| <= 1): |.| <= |(vt, vn)| 2^14 < 2^28.5, times 4 < 2^31 */
-    int16_t tvx = hi16((mn__mul_ss(vt, ux) - mn__mul_ss(vn, uy)) * 4);
-    int16_t tvy = hi16((mn__mul_ss(vt, uy) + mn__mul_ss(vn, ux)) * 4);
+    int16_t tvx = mn__hi16_round((mn__mul_ss(vt, ux) - mn__mul_ss(vn, uy)) * 4);
+    int16_t tvy = mn__hi16_round((mn__mul_ss(vt, uy) + mn__mul_ss(vn, ux)) * 4);
     const uint16_t atx = (uint16_t)(tvx < 0 ? -tvx : tvx), aty = (uint16_t)(tvy < 0 ? -tvy : tvy);
     if (force || (uint16_t)(atx + aty) > (uint16_t)vmax) {
         const uint32_t v2 = (uint32_t)mn__mul_ss((int16_t)atx, (int16_t)atx) + (uint32_t)mn__mul_ss((int16_t)aty, (int16_t)aty);
@@ -543,7 +444,7 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
                 uint32_t v2s = v2;
                 uint8_t sh = q->vclamp_shift;
                 if (sh >= 16u) {
-                    v2s = hi16u(v2s);
+                    v2s = mn__hi16u_floor(v2s);
                     sh = (uint8_t)(sh - 16u);
                 }
                 if (sh >= 8u) {
@@ -551,19 +452,19 @@ static void velocity_target(const mn_posctlq_t *q, int16_t ux, int16_t uy, int32
                     sh = (uint8_t)(sh - 8u);
                 }
                 const uint16_t vs = (uint16_t)(v2s >> sh);
-                const uint16_t y = hi16u((uint32_t)vs * q->vclamp_inv * 4u);          /* < 2^30 x 4 */
+                const uint16_t y = mn__hi16u_floor((uint32_t)vs * q->vclamp_inv * 4u);          /* < 2^30 x 4 */
                 uint16_t g = 16384u;
                 for (uint8_t it = 0; it < 2; ++it) {
-                    const uint16_t gg = hi16u((uint32_t)g * g * 4u);                    /* <= 2^28 x 4 */
-                    const uint16_t t = hi16u((uint32_t)gg * y * 4u);                    /* < 2^29 x 4 */
-                    g = hi16u((uint32_t)g * (uint16_t)(49152u - t) * 2u);               /* < 2^30 x 2 */
+                    const uint16_t gg = mn__hi16u_floor((uint32_t)g * g * 4u);                    /* <= 2^28 x 4 */
+                    const uint16_t t = mn__hi16u_floor((uint32_t)gg * y * 4u);                    /* < 2^29 x 4 */
+                    g = mn__hi16u_floor((uint32_t)g * (uint16_t)(49152u - t) * 2u);               /* < 2^30 x 2 */
                 }
                 f = g;
             } else {
                 f = ((uint32_t)(uint16_t)vmax << 14) / isqrt_round(v2);
             }
-            tvx = shr_to16(mn__mul_us((uint16_t)f, tvx), 14); /* f <= 2^15: a 16 x 16 product */
-            tvy = shr_to16(mn__mul_us((uint16_t)f, tvy), 14);
+            tvx = mn__shr_to16_floor(mn__mul_us((uint16_t)f, tvx), 14); /* f <= 2^15: a 16 x 16 product */
+            tvy = mn__shr_to16_floor(mn__mul_us((uint16_t)f, tvy), 14);
         }
     }
     tv[0] = tvx;
@@ -577,12 +478,12 @@ static void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int
 {
     int32_t dvx = (int32_t)tv[0] * 16 - vf[0], dvy = (int32_t)tv[1] * 16 - vf[1];
     const int32_t dv_max = q->dv_max_q16mps;
-    const uint32_t adx = uabs32(dvx), ady = uabs32(dvy);
+    const uint32_t adx = mn__uabs32(dvx), ady = mn__uabs32(dvy);
     if (adx + ady > (uint32_t)dv_max &&
         (adx > (uint32_t)dv_max || ady > (uint32_t)dv_max ||
          (uint32_t)mn__mul_ss((int16_t)adx, (int16_t)adx) + (uint32_t)mn__mul_ss((int16_t)ady, (int16_t)ady) > q->dv_max2_q32)) {
-        int32_t dn = mul_q14(dvy, ux) - mul_q14(dvx, uy);
-        int32_t dtl = mul_q14(dvx, ux) + mul_q14(dvy, uy);
+        int32_t dn = mn__mul_q14_round(dvy, ux) - mn__mul_q14_round(dvx, uy);
+        int32_t dtl = mn__mul_q14_round(dvx, ux) + mn__mul_q14_round(dvy, uy);
         if (dn > dv_max) {
             dn = dv_max;
             dtl = 0;
@@ -605,8 +506,8 @@ static void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int
         }
         /* |dtl|, |dn| <= dv_max < 2^14: 16 x 16 products, |.| <= dv_max 2^14 < 2^28 */
         const int16_t dt16 = (int16_t)dtl, dn16 = (int16_t)dn;
-        dvx = hi16((mn__mul_ss(dt16, ux) - mn__mul_ss(dn16, uy)) * 4);
-        dvy = hi16((mn__mul_ss(dt16, uy) + mn__mul_ss(dn16, ux)) * 4);
+        dvx = mn__hi16_round((mn__mul_ss(dt16, ux) - mn__mul_ss(dn16, uy)) * 4);
+        dvy = mn__hi16_round((mn__mul_ss(dt16, uy) + mn__mul_ss(dn16, ux)) * 4);
     }
     vf[0] += dvx;
     vf[1] += dvy;
@@ -618,16 +519,16 @@ static void accel_limit(const mn_posctlq_t *q, int16_t ux, int16_t uy, const int
  * the square-root piece converts e to 2^-16 rad. */
 static int32_t rate_command(const mn_posctlq_t *q, int32_t e)
 {
-    const uint32_t ae = uabs32(e);
+    const uint32_t ae = mn__uabs32(e);
     const mn_posctlq_profile_t *p = &q->heading;
     int16_t v;
     if (ae >= q->head_cruise_bam) {
         v = p->vmax_q12;
     } else if (ae <= q->head_lin_bam) {
         /* (ae >> 10) as its two 16-bit halves, from 16-bit shifts (no 10-round loop) */
-        const uint16_t ah = hi16u(ae), al = (uint16_t)ae;
-        const int32_t kx = mn__mul_ss((int16_t)(ah >> 10), q->k_heading_bam) +
-                           ((mn__mul_us((uint16_t)((uint16_t)(ah << 6) | (al >> 10)), q->k_heading_bam) + INT32_C(32768)) >> 16);
+        const uint16_t ah = mn__hi16u_floor(ae), al = (uint16_t)ae;
+        const int32_t kx = mn__mul_halves_shr16_round((int16_t)(ah >> 10), (uint16_t)((uint16_t)(ah << 6) | (al >> 10)),
+                                                      q->k_heading_bam);
         v = kx > p->vmax_q12 ? p->vmax_q12 : (int16_t)kx;
     } else {
         v = profile_root_q12(p, (uint32_t)bam_to_q16rad(ae));
@@ -644,7 +545,7 @@ static int32_t rate_command(const mn_posctlq_t *q, int32_t e)
 
 /* Robot-frame command (2^-12 m/s, 2^-11 rad/s) -> wheels in 2^-23 rad/s, one product per column
  * (mecanum rows are +-gain). Returns the index of the fastest wheel, its |speed| in *peak. */
-static PQ_NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16_t vy12, int16_t w11,
+static MN__NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16_t vy12, int16_t w11,
                                       int32_t wh[MN_WHEEL_COUNT], uint32_t *peak)
 {
     const int32_t c0 = mn__mul_ss(vx12, q->inv_gain[0]);
@@ -661,7 +562,7 @@ static PQ_NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16
         }
         sum = (f & 4u) ? sum - c2 : sum + c2;
         wh[i] = sum;
-        const uint32_t a = uabs32(sum);
+        const uint32_t a = mn__uabs32(sum);
         if (a > pk) {
             pk = a;
             pi = i;
@@ -672,7 +573,7 @@ static PQ_NOINLINE uint8_t wheels_q23(const mn_posctlq_t *q, int16_t vx12, int16
 }
 
 /* The output of the idle controller. */
-static PQ_NOINLINE void idle_output(const mn_posctlq_t *q, mn_posctlq_output_t *out)
+static MN__NOINLINE void idle_output(const mn_posctlq_t *q, mn_posctlq_output_t *out)
 {
     for (int w = 0; w < MN_WHEEL_COUNT; ++w) {
         out->wheel_q16radps[w] = 0;
@@ -728,7 +629,7 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
             break;
         }
     }
-    if (uabs32(se.c) > (uint32_t)q->cross_max_q16m) {
+    if (mn__uabs32(se.c) > (uint32_t)q->cross_max_q16m) {
         return MN_ERR_RANGE;
     }
 
@@ -741,12 +642,12 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
 
     /* Field -> robot frame in 2^-12 m/s: |f| <= 2^14 - 1 (4 m/s), each rotated sum < 2^28.5,
      * times 4 < 2^31; >> 16 is a word move. */
-    const int16_t fx12 = round_shr_sat(vf[0], 4, 16383), fy12 = round_shr_sat(vf[1], 4, 16383);
-    const int16_t vx12 = hi16((mn__mul_ss(fx12, ct) + mn__mul_ss(fy12, st)) * 4);
-    const int16_t vy12 = hi16((mn__mul_ss(fy12, ct) - mn__mul_ss(fx12, st)) * 4);
+    const int16_t fx12 = mn__shr_to16_round_sat(vf[0], 4, 16383), fy12 = mn__shr_to16_round_sat(vf[1], 4, 16383);
+    const int16_t vx12 = mn__hi16_round((mn__mul_ss(fx12, ct) + mn__mul_ss(fy12, st)) * 4);
+    const int16_t vy12 = mn__hi16_round((mn__mul_ss(fy12, ct) - mn__mul_ss(fx12, st)) * 4);
     int32_t wh[MN_WHEEL_COUNT];
     uint32_t peak;
-    const uint8_t peak_i = wheels_q23(q, vx12, vy12, round_shr_sat(w, 5, 32767), wh, &peak);
+    const uint8_t peak_i = wheels_q23(q, vx12, vy12, mn__shr_to16_round_sat(w, 5, 32767), wh, &peak);
     int32_t vx = (int32_t)vx12 * 16, vy = (int32_t)vy12 * 16;
     bool desat = false;
     const int32_t wmax = q->wheel_max_q23radps;
@@ -760,15 +661,15 @@ mn_status_t mn_posctlq_step(mn_posctlq_t *q, const mn_qpose_t *pose, mn_posctlq_
         }
         const int16_t f = (int16_t)((num << 15) / (den + 1u));
         for (uint8_t i = 0; i < MN_WHEEL_COUNT; ++i) {
-            const int32_t v = mul_q15(wh[i], f);
+            const int32_t v = mn__mul_q15_round(wh[i], f);
             wh[i] = v > wmax ? wmax : (v < -wmax ? -wmax : v);
         }
         wh[peak_i] = wh[peak_i] < 0 ? -wmax : wmax;
-        vf[0] = mul_q15(vf[0], f);
-        vf[1] = mul_q15(vf[1], f);
-        w = mul_q15(w, f);
-        vx = mul_q15(vx, f);
-        vy = mul_q15(vy, f);
+        vf[0] = mn__mul_q15_round(vf[0], f);
+        vf[1] = mn__mul_q15_round(vf[1], f);
+        w = mn__mul_q15_round(w, f);
+        vx = mn__mul_q15_round(vx, f);
+        vy = mn__mul_q15_round(vy, f);
         desat = true;
     }
 

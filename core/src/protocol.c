@@ -57,10 +57,7 @@ static const uint16_t crc_table[256] MN_FLASH = {
     0x6E17, 0x7E36, 0x4E55, 0x5E74, 0x2E93, 0x3EB2, 0x0ED1, 0x1EF0,
 };
 
-#if defined(__GNUC__)
-__attribute__((always_inline))
-#endif
-static inline uint16_t crc_byte(uint16_t crc, uint8_t b)
+static MN__INLINE uint16_t crc_byte(uint16_t crc, uint8_t b)
 {
     return (uint16_t)((uint16_t)(crc << 8) ^ CRC_TAB((uint8_t)((crc >> 8) ^ b)));
 }
@@ -177,13 +174,7 @@ static size_t frame_finish(uint8_t *out, uint8_t *end)
 /* A real that is sent must be finite and fit float32. On the AVR (float) that is one test of the
  * exponent bits per value; the loop is inlined into each caller (AVR: a call per value and the
  * size_t counter cost more than the test itself). */
-#if defined(__GNUC__)
-#define MN__ALWAYS_INLINE inline __attribute__((always_inline))
-#else
-#define MN__ALWAYS_INLINE inline
-#endif
-
-static MN__ALWAYS_INLINE mn_status_t check_real(mn_real_t x)
+static MN__INLINE mn_status_t check_real(mn_real_t x)
 {
     if (!mn_is_finite(x)) {
         return MN_ERR_NONFINITE;
@@ -196,7 +187,7 @@ static MN__ALWAYS_INLINE mn_status_t check_real(mn_real_t x)
     return MN_OK;
 }
 
-static MN__ALWAYS_INLINE mn_status_t check_reals(const mn_real_t *x, uint8_t n)
+static MN__INLINE mn_status_t check_reals(const mn_real_t *x, uint8_t n)
 {
     for (uint8_t i = 0; i < n; ++i) {
         mn_status_t s = check_real(x[i]);
@@ -307,10 +298,7 @@ static void write_setpoint_q(byte_writer_t *w, const mn_msg_slave_setpoint_q_t *
 #define SETPOINT_Q_CRC_AFTER_TYPE 0x1E5Du
 
 /* One byte v stored at `at` of a frame being stuffed in place: the current block ends at a zero. */
-#if defined(__GNUC__)
-__attribute__((always_inline))
-#endif
-static inline void cobs_byte(uint8_t *at, uint8_t v, uint8_t **code_at, uint8_t *code)
+static MN__INLINE void cobs_byte(uint8_t *at, uint8_t v, uint8_t **code_at, uint8_t *code)
 {
     *at = v;
     if (v == 0) {
@@ -322,10 +310,7 @@ static inline void cobs_byte(uint8_t *at, uint8_t v, uint8_t **code_at, uint8_t 
     }
 }
 
-#if defined(__GNUC__)
-__attribute__((always_inline))
-#endif
-static inline void crc_cobs_byte(uint8_t *at, uint8_t v, uint16_t *crc, uint8_t **code_at, uint8_t *code)
+static MN__INLINE void crc_cobs_byte(uint8_t *at, uint8_t v, uint16_t *crc, uint8_t **code_at, uint8_t *code)
 {
     *crc = crc_byte(*crc, v);
     cobs_byte(at, v, code_at, code);

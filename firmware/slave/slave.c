@@ -3,7 +3,7 @@
  *
  * Every 1 ms tick (Timer2):
  *   1. RPM loop (marker PC0 high): encoder snapshot -> 32-bit counts -> wheel speed over a
- *      SLV_SPEED_WINDOW-tick window -> core integer PID (mn_pidq_step, pid.h: the float
+ *      SLV_SPEED_WINDOW-tick window -> core integer PID (mn_pidq_step, pid_q.h: the float
  *      mn_pid_step costs ~3000 cycles a motor here) per motor -> PWM counts and DIR.
  *   2. link: feed received bytes to the core protocol decoder; each valid SLAVE_SETPOINT frame
  *      (float rad/s) or SLAVE_SETPOINT_Q frame (int16 2^-8 rad/s, converted in integers by
@@ -19,7 +19,7 @@
 
 #include "fwlink.h"
 #include "hal/hal.h"
-#include "mecanav/pid.h"
+#include "mecanav/pid_q.h"
 #include "slave_config.h"
 #include "slave_diag.h"
 

@@ -16,7 +16,7 @@
     ((mn_real_t)(6.283185307179586 / ((double)HAL_SLV_ENC_COUNTS_PER_REV * SLV_GEAR_RATIO) / \
                  ((double)SLV_SPEED_WINDOW / HAL_SLV_TICK_HZ)))
 #define SLV_LINK_TIMEOUT_MS 30u /* brake after 30 ms without a setpoint (budget 50 ms) */
-/* Integer RPM loop (core pid.h mn_pidq_*): input unit = 1/8 encoder count per speed window
+/* Integer RPM loop (core pid_q.h mn_pidq_*): input unit = 1/8 encoder count per speed window
  * (0.0128 rad/s of the wheel), output unit = one PWM count (1/800 duty). */
 #define SLV_SPEED_SUBUNITS 8
 #define SLV_RADPS_PER_UNIT (SLV_RADPS_PER_WINDOW_COUNT / (mn_real_t)SLV_SPEED_SUBUNITS)

@@ -1,4 +1,5 @@
-"""Wheel-speed PID: a thin wrapper over ``core/src/pid.c`` (the control law is in ``mecanav/pid.h``).
+"""Wheel-speed PID: a thin wrapper over ``core/src/pid.c`` and ``pid_q.c`` (the control law is in
+``mecanav/pid.h``, its fixed-point twin in ``mecanav/pid_q.h``).
 
 Setpoint and measurement are wheel speeds in rad/s; the output is in the units of
 ``out_min``/``out_max`` (PWM duty -1..1 by default, or volts).
@@ -115,7 +116,7 @@ class PidQ:
     """Fixed-point variant (``mn_pidq_t``), the law the ATmega32 slave runs.
 
     Speeds are integer counts of ``speed_lsb_radps``, the output integer counts of
-    ``output_lsb``; ``dt_s`` is fixed. Quantisation rules are in ``mecanav/pid.h``.
+    ``output_lsb``; ``dt_s`` is fixed. Quantisation rules and the error bound are in ``mecanav/pid_q.h``.
 
     >>> q = PidQ(PidConfig(kp=0.02, ki=0.5, integral_max=0.5), speed_lsb_radps=0.0256,
     ...          output_lsb=1 / 799, dt_s=0.001)

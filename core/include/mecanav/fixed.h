@@ -3,9 +3,9 @@
  *
  * The ATmega2560 has no FPU: a soft-float multiply costs ~110 cycles, a 16 x 16 -> 32 bit integer
  * multiply ~20. The master's position loop (odometry with the slip identifier, position
- * controller, two setpoint frames) must fit in 10,000 cycles (issue 6), which float cannot reach
- * (30,143 cycles measured by `make cycles` with the float modules). The fixed-point twins
- * odometry_q.h and posctl_q.h therefore keep their state in these formats:
+ * controller, two setpoint frames) must fit in 10,000 cycles, which the float modules exceed
+ * about threefold (docs/derivations/fixed.md). The fixed-point twins odometry_q.h and posctl_q.h
+ * therefore keep their state in these formats (their integer primitives: core/src/mn_fixed.h):
  *
  *   position   int32_t, LSB 2^-16 m (15.3 um), range [-32768, 32768) m        names: _q16m
  *   heading    uint32_t binary angle, 2^32 per turn (LSB 1.46e-9 rad),       names: _bam
@@ -13,7 +13,8 @@
  *   cos, sin   int16_t Q14: 1.0 = 16384 (exactly representable), LSB 6.1e-5  names: _q14
  *
  * The float modules (odometry.h, posctl.h) are the reference: the twins reuse their
- * configuration, validation and path bookkeeping, and their tests compare the two.
+ * configuration, validation and path bookkeeping; each twin's header opens with its contract
+ * (same law, what differs, error bound, which test checks it).
  */
 #ifndef MECANAV_FIXED_H
 #define MECANAV_FIXED_H

@@ -1,15 +1,40 @@
 /*
  * mecanav/odometry_q.h - fixed-point twin of mecanav/odometry.h for the 8-bit master (ATmega2560).
  *
- * The same four modes with the same meanings (odometry.h), the same report fields, the pose in the
- * formats of mecanav/fixed.h (x, y in 2^-16 m, heading as a binary angle, cos/sin Q14). Per update
- * the common path is integer only: count deltas, the residual and the triplet rotations as signed
- * sums of the deltas, the gyro mismatches, the paper's closest triplet, the slip identifier's
- * "quiet" test (both pair discrepancies under the threshold), translation, heading and the
- * exact-arc step. When the quiet test fails (a slip tick of MN_ODOM_SLIP_ID) the float
- * identifier's decision (one implementation, slip_id.c) runs on float figures made from the
- * integer sums, and its verdict and translation correction are applied. Derivation, units, error
- * bounds and AVR cycles: docs/derivations/odometry_q.md.
+ * Twin contract
+ *   Same law as   mecanav/odometry.h: the same four modes with the same meanings, the same report
+ *                 fields and verdicts. Per update the common path is integer only: count deltas,
+ *                 the residual and the triplet rotations as signed sums of the deltas, the gyro
+ *                 mismatches, the paper's closest triplet (integer mismatches compared exactly;
+ *                 ties: the lower paper equation), the slip identifier's quiet test, translation,
+ *                 heading and the exact-arc step. On a slip tick of MN_ODOM_SLIP_ID the pairwise
+ *                 decision of slip_id.c runs on the integer figures (odometry_q.c slip_tick_q);
+ *                 where a cue needs it (load transfer, a scale that does not fit) the float
+ *                 identifier (slip_id.c, one implementation) runs on float figures made from the
+ *                 integer sums.
+ *   Differs in    formats: the pose in those of mecanav/fixed.h (x, y in 2^-16 m, heading as a
+ *                 binary angle, cos/sin Q14 carried from update to update), every row a scale
+ *                 hi + lo / 2^16 fixed at init for the one dt;
+ *                 saturation: a slip tick's translation to 0.2 m per update, its correction to
+ *                 +-32767 2^-16 m; what does not fit the formats is refused (MN_ERR_RANGE, below);
+ *                 rounding: every integrated sum (heading, displacement, position) floors with its
+ *                 remainder carried, so nothing drifts; the arc's rotation is rounded to Q14, a
+ *                 slip tick's correction to 2^-16 m without a remainder.
+ *   Error bound   against mn_odom_update on the same inputs (double build), per coordinate
+ *                 |x - x_float| <= U sum(|dx| + |dy|) + 2^-17 m per slip-tick correction
+ *                 + 4 2^-16 m, U = 2.25 2^-14 (dx, dy the float module's steps); heading within
+ *                 (2 + sum(units) / 2^17) bam (units: the gyro's 2^-16 rad/s each update, or the
+ *                 omega row's count sums); gyro mismatches within (2 + (|gyro| + 4 8191) / 2^17)
+ *                 bam; verdicts equal except where a compared figure lies within a quantum
+ *                 (4 bam of mismatch) of its threshold. In the float build (mn_real_t float, the
+ *                 AVR's) the float module's own rounding adds 2^-23 (|x| + |y| + |step|) + 2^-22
+ *                 |step| per update.
+ *                 Derivation: docs/derivations/odometry_q.md.
+ *   Tested by     tests/c/core/test_odometry_q.c: that bound at every update of a drive with slips
+ *                 on single wheels and pairs, gyro dropouts and noise from a seed, in every mode
+ *                 (tests/c/core/diff_harness.h, shared by the twins' differential tests); the
+ *                 closed-form arc, a pure spin, the heading wrap, one hour of gyro integration.
+ *                 tests/c/core/test_odometry_q_float.c: the float build against the float module.
  *
  * dt is fixed at init (the firmware's tick): every scale is an integer computed there. The state
  * embeds a float mn_odometry_t initialised by mn_odom_init (configuration validation, the rows,
@@ -41,8 +66,7 @@
  *   dx_q16m, dy_q16m    robot-frame displacement integrated this update, 2^-16 m
  *   dtheta_bam          heading change integrated this update
  * The flags (slip_mask, slip_wheel, triplet_used, evidence, mode_used, gyro_used) are those of
- * mn_odom_report_t. The paper's closest-triplet rule compares the integer mismatches exactly
- * (ties: the lower paper equation, as odometry.h).
+ * mn_odom_report_t.
  */
 #ifndef MECANAV_ODOMETRY_Q_H
 #define MECANAV_ODOMETRY_Q_H

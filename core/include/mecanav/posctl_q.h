@@ -1,21 +1,40 @@
 /*
  * mecanav/posctl_q.h - fixed-point twin of the position controller (mecanav/posctl.h) for the
- * 8-bit master: the same law (waypoint advance, stop points, pass-through, arrival latch, profile
- * P with its square-root braking piece, cross-track gain, |v| <= vmax, vector acceleration limit
- * with cross-track priority, heading profile and alpha limit, field -> robot rotation, inverse
- * kinematics, desaturation scaling the stored command), with integers only in the step.
+ * 8-bit master, with integers only in the step.
  *
- * The pose comes in the formats of mecanav/fixed.h (mn_qpose_t: 2^-16 m, binary angle, cos/sin
- * Q14 carried by the odometry). The configuration, its validation and the path bookkeeping are
- * those of the float module (an mn_posctl_t is embedded; its index and mode follow the twin's, so
- * mn_posctl_reference() works on it); what the step needs is converted to integers at init,
- * set_config and set_path. Resolutions, ranges and where rounding enters:
- * docs/derivations/posctl_q.md.
- *
- * Internal formats (names carry them): positions and distances _q16m (2^-16 m), speeds _q16mps
- * and rates _q16radps (2^-16 m/s, rad/s), headings _bam (2^32 per turn), unit vectors and cos/sin
- * Q14, gains Q10 (2^-10 /s). Wheel setpoints leave the step as float rad/s (the setpoint frames
- * carry floats; converted by mn_q_to_real: no soft-float multiply).
+ * Twin contract
+ *   Same law as   mecanav/posctl.h: waypoint advance, stop points, pass-through, arrival latch,
+ *                 profile P with its square-root braking piece, cross-track gain, |v| <= vmax,
+ *                 vector acceleration limit with cross-track priority, heading profile and alpha
+ *                 limit, field -> robot rotation, inverse kinematics, desaturation scaling the
+ *                 stored command. The configuration, its validation and the path bookkeeping are
+ *                 the float module's (an mn_posctl_t is embedded; its index and mode follow the
+ *                 twin's, so mn_posctl_reference() works on it); what the step needs is converted
+ *                 to integers at init, set_config and set_path.
+ *   Differs in    formats (names carry them): the pose in those of mecanav/fixed.h (mn_qpose_t:
+ *                 2^-16 m, binary angle, cos/sin Q14 carried by the odometry); positions and
+ *                 distances _q16m (2^-16 m), speeds _q16mps and rates _q16radps (2^-16 m/s, rad/s),
+ *                 profile outputs and the robot-frame command in 2^-12, headings _bam, unit
+ *                 vectors and cos/sin Q14, gains Q10 (2^-10 /s), wheel speeds 2^-23 rad/s inside;
+ *                 the wheel setpoints leave the step as int32 2^-16 rad/s (wheel_q16radps, rounded
+ *                 from 2^-23; mn_posctlq_output_to_float converts with mn_q_to_real);
+ *                 saturation: none in the law's range; outside the ranges below the twin refuses
+ *                 (MN_ERR_RANGE) instead;
+ *                 rounding: unit vectors to Q14 shortened until |u| <= 1, the |v| clamp by Newton
+ *                 steps landing at or below vmax, the desaturation factor rounded down (no wheel
+ *                 above wheel_max), every other product rounded to nearest.
+ *   Error bound   on the same poses, on steps where both are on the same segment and in the same
+ *                 mode: per chassis-command component 5.5e-3 m/s (errors s, c, d 4e-4 m through
+ *                 slopes <= 4 /s, 8.4e-4 m/s of speed quantisation, 1.5e-5 m/s per
+ *                 acceleration-limited step over at most 200 of them), i.e. the wheel setpoints
+ *                 within 0.18 rad/s for the reference robot (lx 0.22, ly 0.25, r 0.0762 m: 1.4 % of
+ *                 the 13 rad/s of 1 m/s); waypoint events at most 2 steps apart; the reference
+ *                 pose within 1 mm and 1e-6 rad. Derivation: docs/derivations/posctl_q.md.
+ *   Tested by     tests/c/core/test_posctl_q.c: the wheels within that bound at every step of a
+ *                 lockstep run on the float controller's plant with pose noise from a seed
+ *                 (tests/c/core/diff_harness.h, shared by the twins' differential tests), closed
+ *                 loops of both (the same waypoint sequence, arrival within 2 steps), the profiles
+ *                 against their formulas, the limits, stop, bad input.
  *
  * Ranges (MN_ERR_RANGE beyond them, state untouched), on top of mn_posctl_check_config():
  *   init / set_config: vmax_mps <= 4, omega_max_radps < 8; 1/32 <= k_pos, k_cross, k_heading < 32 /s;

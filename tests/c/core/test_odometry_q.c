@@ -27,6 +27,7 @@
 #include <cmocka.h>
 
 #include "mecanav/odometry_q.h"
+#include "diff_harness.h"
 #include "est_near.h"
 
 #define LX 0.22
@@ -54,14 +55,8 @@ static double wrap_pi(double a)
     return remainder(a, 2 * EST_PI);
 }
 
-static uint32_t rng_state = 2463534242u;
-static double urand(void) /* [-1, 1) */
-{
-    rng_state ^= rng_state << 13;
-    rng_state ^= rng_state >> 17;
-    rng_state ^= rng_state << 5;
-    return (double)rng_state / 2147483648.0 - 1.0;
-}
+/* The generator of the long-run heading test (diff_harness.h's). */
+static diff_rng_t long_rng;
 
 /* The drive: segments of 250 ticks (straight, strafe, arcs, spins, reversals, diagonal) at up to
  * 2 m/s, approached with an acceleration limit; slips injected on single wheels and on pairs. */
@@ -79,7 +74,8 @@ static const double segments[10][3] = {
 
 /* One tick of the drive: fills both inputs (same counts, gyro, setpoints, commands); returns
  * the slipping-wheel mask injected. */
-static uint8_t drive_step(drive_t *dr, const mn_kinematics_t *kin, int k, mn_odom_input_t *fin, mn_odomq_input_t *qin)
+static uint8_t drive_step(drive_t *dr, const mn_kinematics_t *kin, int k, diff_rng_t *rng, mn_odom_input_t *fin,
+                          mn_odomq_input_t *qin)
 {
     const double *target = segments[(k / 250) % 10];
     for (int j = 0; j < 3; j++) {
@@ -111,12 +107,12 @@ static uint8_t drive_step(drive_t *dr, const mn_kinematics_t *kin, int k, mn_odo
         fin->counts[i] = qin->counts[i] = dr->counts[i];
         qin->setpoint_q16radps[i] = (int32_t)lrint(w.w_radps[i] * 65536.0);
         fin->setpoint_radps[i] = qin->setpoint_q16radps[i] / 65536.0; /* the same setpoint */
-        double cmd = w.w_radps[i] / 52.9 + (s > 0 ? 0.15 : (s < 0 ? -0.15 : 0.0)) + 0.01 * urand();
+        double cmd = w.w_radps[i] / 52.9 + (s > 0 ? 0.15 : (s < 0 ? -0.15 : 0.0)) + 0.01 * diff_uniform(rng);
         cmd = cmd > 1 ? 1 : (cmd < -1 ? -1 : cmd);
         qin->motor_cmd_q15[i] = mn_q_duty_q15((mn_real_t)cmd);
         fin->motor_cmd[i] = qin->motor_cmd_q15[i] / 32768.0; /* the same duty */
     }
-    const double g = dr->v[2] + 0.002 * urand();
+    const double g = dr->v[2] + 0.002 * diff_uniform(rng);
     qin->gyro_q16radps = (int32_t)lrint(g * 65536.0);
     fin->gyro_rate_radps = qin->gyro_q16radps / 65536.0; /* the same reading */
     fin->gyro_valid = qin->gyro_valid = (k % 500) < 480;  /* gyro dropouts: the wheels fallback */
@@ -152,89 +148,94 @@ static int near_threshold(const mn_odometry_t *o, const mn_odom_report_t *rf, co
     return 0;
 }
 
+/* One differential run: the float module and the twin on the same drive. */
+typedef struct {
+    uint8_t mode;
+    mn_kinematics_t kin;
+    mn_odometry_t o;
+    mn_odomq_t q;
+    drive_t dr;
+    double off_x, off_y;      /* the twin starts from p0 quantised */
+    double bound, heading_units;
+    int same, slip_ticks, differ_far, named;
+} odom_diff_t;
+
+/* Step k: the drive's inputs to both, then each figure against the bound of mecanav/odometry_q.h. */
+static void odom_diff_step(void *ctx, diff_rng_t *rng, int k, diff_stat_t *st)
+{
+    odom_diff_t *c = ctx;
+    mn_odom_input_t fin;
+    mn_odomq_input_t qin;
+    memset(&fin, 0, sizeof fin);
+    memset(&qin, 0, sizeof qin);
+    const uint8_t injected = drive_step(&c->dr, &c->kin, k, rng, &fin, &qin);
+    mn_odom_report_t rf, rc;
+    mn_odomq_report_t rq;
+    assert_int_equal(mn_odom_update(&c->o, &fin, DT, &rf), MN_OK);
+    assert_int_equal(mn_odomq_update(&c->q, &qin, &rq), MN_OK);
+    assert_int_equal(mn_odomq_report_to_float(&c->q, &rq, &rc), MN_OK);
+    c->slip_ticks += injected != 0;
+    assert_int_equal(rc.mode_used, rf.mode_used);
+    assert_int_equal(rc.gyro_used, rf.gyro_used);
+    for (int i = 0; i < 4; i++) {
+        diff_check(st, k, "wheel rad/s", rc.wheel_radps[i], rf.wheel_radps[i], 1e-9);
+        /* 1 bam floor each of triplet and gyro, the K quanta (2^-17 bam per unit) */
+        diff_check(st, k, "gyro mismatch rad/s", rc.gyro_mismatch_radps[i], rf.gyro_mismatch_radps[i],
+                   (2.0 + (fabs((double)qin.gyro_q16radps) + 4 * 8191.0) / 131072.0) * c->q.radps_per_bam + 1e-12);
+    }
+    diff_check(st, k, "residual rad/s", rc.residual_radps, rf.residual_radps, 1e-9);
+    if (rq.slip_wheel == rf.slip_wheel && rq.slip_mask == rf.slip_mask && rq.triplet_used == rf.triplet_used &&
+        rq.evidence == rf.evidence) {
+        c->same++;
+    } else {
+        c->differ_far += !near_threshold(&c->o, &rf, &c->q);
+    }
+    /* the pose bound grows with each step's displacement (rad: the float step) */
+    const double step_x = fabs(rf.chassis.vx_mps) * DT, step_y = fabs(rf.chassis.vy_mps) * DT;
+    /* + a slip tick's correction, rounded to 2^-16 m without a remainder */
+    c->bound += U_ERR * (step_x + step_y) + (rq.slip_mask != 0 && c->mode == MN_ODOM_SLIP_ID ? 0.5 / 65536.0 : 0.0);
+    c->named += rq.slip_mask != 0;
+    c->heading_units += rf.mode_used == MN_ODOM_WHEELS ? fabs(rf.chassis.omega_radps) * DT / BAM_RAD / 5666.0
+                                                       : fabs((double)qin.gyro_q16radps);
+    mn_pose2d_t pf, pq;
+    assert_int_equal(mn_odom_get_pose(&c->o, &pf), MN_OK);
+    assert_int_equal(mn_odomq_get_pose(&c->q, &pq), MN_OK);
+    diff_check(st, k, "x m", pq.x_m - c->off_x, pf.x_m, c->bound + POS_LSB_SLACK);
+    diff_check(st, k, "y m", pq.y_m - c->off_y, pf.y_m, c->bound + POS_LSB_SLACK);
+    /* heading: 1 bam floor + K quantisation (2^-17 bam per unit) + the start's bam rounding */
+    diff_check(st, k, "heading rad", wrap_pi(pq.theta_rad - pf.theta_rad), 0.0,
+               (2.0 + c->heading_units / 131072.0) * BAM_RAD + 1e-12);
+}
+
 static void run_differential(uint8_t mode)
 {
     enum { N = 2500 };
-    mn_kinematics_t kin;
+    static odom_diff_t c;
+    memset(&c, 0, sizeof c);
+    c.mode = mode;
     mn_odom_config_t cfg;
-    setup_kin(&kin);
+    setup_kin(&c.kin);
     make_cfg(&cfg, mode);
-    static mn_odometry_t o;
-    static mn_odomq_t q;
     const int32_t c0[4] = {0, 0, 0, 0};
     const mn_pose2d_t p0 = {0.5, -0.25, 0.3};
-    assert_int_equal(mn_odom_init(&o, &kin, &cfg, c0, &p0), MN_OK);
-    assert_int_equal(mn_odomq_init(&q, &kin, &cfg, c0, &p0, DT), MN_OK);
-    drive_t dr;
-    memset(&dr, 0, sizeof dr);
-    rng_state = 2463534242u;
-    double bound = 0, worst_pos = 0, worst_th = 0, heading_units = 0;
-    int same = 0, slip_ticks = 0, differ_far = 0, named = 0;
-    /* the pose the twin starts from is p0 quantised */
+    assert_int_equal(mn_odom_init(&c.o, &c.kin, &cfg, c0, &p0), MN_OK);
+    assert_int_equal(mn_odomq_init(&c.q, &c.kin, &cfg, c0, &p0, DT), MN_OK);
     mn_pose2d_t q0;
-    assert_int_equal(mn_odomq_get_pose(&q, &q0), MN_OK);
-    const double off_x = q0.x_m - p0.x_m, off_y = q0.y_m - p0.y_m;
-    for (int k = 0; k < N; k++) {
-        mn_odom_input_t fin;
-        mn_odomq_input_t qin;
-        memset(&fin, 0, sizeof fin);
-        memset(&qin, 0, sizeof qin);
-        const uint8_t injected = drive_step(&dr, &kin, k, &fin, &qin);
-        mn_odom_report_t rf, rc;
-        mn_odomq_report_t rq;
-        assert_int_equal(mn_odom_update(&o, &fin, DT, &rf), MN_OK);
-        assert_int_equal(mn_odomq_update(&q, &qin, &rq), MN_OK);
-        assert_int_equal(mn_odomq_report_to_float(&q, &rq, &rc), MN_OK);
-        slip_ticks += injected != 0;
-        assert_int_equal(rc.mode_used, rf.mode_used);
-        assert_int_equal(rc.gyro_used, rf.gyro_used);
-        for (int i = 0; i < 4; i++) {
-            assert_near(rc.wheel_radps[i], rf.wheel_radps[i], 1e-9);
-            /* 1 bam floor each of triplet and gyro, the K quanta (2^-17 bam per unit) */
-            assert_near(rc.gyro_mismatch_radps[i], rf.gyro_mismatch_radps[i],
-                        (2.0 + (fabs((double)qin.gyro_q16radps) + 4 * 8191.0) / 131072.0) * q.radps_per_bam + 1e-12);
-        }
-        assert_near(rc.residual_radps, rf.residual_radps, 1e-9);
-        if (rq.slip_wheel == rf.slip_wheel && rq.slip_mask == rf.slip_mask && rq.triplet_used == rf.triplet_used &&
-            rq.evidence == rf.evidence) {
-            same++;
-        } else {
-            differ_far += !near_threshold(&o, &rf, &q);
-        }
-        /* the pose bound grows with each step's displacement (rad: the float step) */
-        const double step_x = fabs(rf.chassis.vx_mps) * DT, step_y = fabs(rf.chassis.vy_mps) * DT;
-        /* + a slip tick's correction, rounded to 2^-16 m without a remainder */
-        bound += U_ERR * (step_x + step_y) + (rq.slip_mask != 0 && mode == MN_ODOM_SLIP_ID ? 0.5 / 65536.0 : 0.0);
-        named += rq.slip_mask != 0;
-        heading_units += rf.mode_used == MN_ODOM_WHEELS ? fabs(rf.chassis.omega_radps) * DT / BAM_RAD / 5666.0
-                                                        : fabs((double)qin.gyro_q16radps);
-        mn_pose2d_t pf, pq;
-        assert_int_equal(mn_odom_get_pose(&o, &pf), MN_OK);
-        assert_int_equal(mn_odomq_get_pose(&q, &pq), MN_OK);
-        const double ex = fabs(pq.x_m - off_x - pf.x_m), ey = fabs(pq.y_m - off_y - pf.y_m);
-        const double eth = fabs(wrap_pi(pq.theta_rad - pf.theta_rad));
-        worst_pos = fmax(worst_pos, fmax(ex, ey));
-        worst_th = fmax(worst_th, eth);
-        if (ex > bound + POS_LSB_SLACK || ey > bound + POS_LSB_SLACK) {
-            print_error("tick %d: position error %.3g, %.3g m over the bound %.3g m\n", k, ex, ey, bound);
-            fail();
-        }
-        /* heading: 1 bam floor + K quantisation (2^-17 bam per unit) + the start's bam rounding */
-        const double th_bound = (2.0 + heading_units / 131072.0) * BAM_RAD + 1e-12;
-        if (eth > th_bound) {
-            print_error("tick %d: heading error %.3g rad over the bound %.3g rad\n", k, eth, th_bound);
-            fail();
-        }
-    }
+    assert_int_equal(mn_odomq_get_pose(&c.q, &q0), MN_OK);
+    c.off_x = q0.x_m - p0.x_m;
+    c.off_y = q0.y_m - p0.y_m;
+    char name[32];
+    snprintf(name, sizeof name, "odomq mode %u", mode);
+    diff_run(name, 2463534242u, N, odom_diff_step, &c);
     printf("mode %u: %d ticks (%d with injected slip, %d with a wheel named), verdicts equal on %d (%.2f %%), "
-           "max |dpos| %.3g m (bound %.3g m), max |dtheta| %.3g rad\n",
-           mode, N, slip_ticks, named, same, 100.0 * same / N, worst_pos, bound, worst_th);
+           "pose bound at the end %.3g m\n",
+           mode, N, c.slip_ticks, c.named, c.same, 100.0 * c.same / N, c.bound);
     if (mode >= MN_ODOM_PAPER_TRIPLET) {
-        assert_true(named > N / 20); /* the slip paths ran */
+        assert_true(c.named > N / 20); /* the slip paths ran */
     }
-    assert_true(same * 100 >= 99 * N);
-    assert_int_equal(differ_far, 0);
-    assert_true(slip_ticks > N / 10);
+    assert_true(c.same * 100 >= 99 * N);
+    assert_int_equal(c.differ_far, 0);
+    assert_true(c.slip_ticks > N / 10);
 }
 
 static void test_differential_wheels(void **state)
@@ -261,7 +262,7 @@ static void test_differential_slip_id(void **state)
     run_differential(MN_ODOM_SLIP_ID);
 }
 
-/* Hand-derived forward kinematics of the X layout (DESIGN section 2's wheel equations). */
+/* Hand-derived forward kinematics of the X layout (the wheel equations of docs/derivations/kinematics.md). */
 static void hand_forward(const double w[4], double *vx, double *vy, double *om)
 {
     *vx = RAD * (w[0] + w[1] + w[2] + w[3]) / 4;
@@ -437,6 +438,7 @@ static void test_long_run_heading(void **state)
     const int32_t c0[4] = {0, 0, 0, 0};
     const mn_pose2d_t p0 = {0, 0, 0};
     assert_int_equal(mn_odomq_init(&q, &kin, &cfg, c0, &p0, DT), MN_OK);
+    long_rng = diff_rng(1);
     const double k_def = DT * 65536.0 / (2 * EST_PI);
     const double k_q = q.k_gyro.hi + q.k_gyro.lo / 65536.0;
     assert_near(k_q, k_def, 1.0 / 131072.0);
@@ -446,7 +448,7 @@ static void test_long_run_heading(void **state)
     __int128 sum_k = 0; /* sum of g * K in 2^-16 bam, exact */
     int64_t sum_g = 0;
     for (int k = 0; k < 360000; k++) {
-        in.gyro_q16radps = (int32_t)lrint((0.7 + 1.3 * sin(k * 1e-3) + 0.05 * urand()) * 65536.0);
+        in.gyro_q16radps = (int32_t)lrint((0.7 + 1.3 * sin(k * 1e-3) + 0.05 * diff_uniform(&long_rng)) * 65536.0);
         assert_int_equal(mn_odomq_update(&q, &in, NULL), MN_OK);
         sum_g += in.gyro_q16radps;
         sum_k += (__int128)in.gyro_q16radps * ((int64_t)q.k_gyro.hi * 65536 + q.k_gyro.lo);

@@ -16,6 +16,7 @@
 #include "mecanav/posctl_q.h"
 #include "mecanav/posctl_ref.h"
 
+#include "diff_harness.h"
 #include "posctl_fixture.h"
 
 #define DT 0.01
@@ -132,43 +133,66 @@ static run_t run_twin(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2
     return r;
 }
 
-/* Both on the float controller's plant: per-tick wheel comparison and reference poses. */
+/* Both on the float controller's plant (lockstep), through the shared differential harness: at
+ * each tick both step on the same pose, the plant's plus a measurement noise from the seed
+ * (NOISE_M, NOISE_RAD: what the odometry hands over differs from the truth), and on ticks where
+ * both are on the same segment and mode each wheel is compared within TOL_W (the bound of
+ * mecanav/posctl_q.h) and the reference poses within 1 mm and 1e-6 rad. */
+#define NOISE_M 0.0005
+#define NOISE_RAD 0.0005
+
+typedef struct {
+    mn_posctl_t pc;
+    mn_posctlq_t q;
+    mn_pose2d_t p;
+    run_t r;
+} lockstep_t;
+
+static void lockstep_step(void *ctx, diff_rng_t *rng, int k, diff_stat_t *st)
+{
+    lockstep_t *l = ctx;
+    mn_pose2d_t m = l->p;
+    m.x_m += NOISE_M * diff_uniform(rng);
+    m.y_m += NOISE_M * diff_uniform(rng);
+    const double th = m.theta_rad + NOISE_RAD * diff_uniform(rng);
+    m.theta_rad = atan2(sin(th), cos(th));
+    mn_posctl_output_t o;
+    assert_int_equal(mn_posctl_step_cs(&l->pc, &m, cos(m.theta_rad), sin(m.theta_rad), DT, &o), MN_OK);
+    mn_qpose_t qp;
+    to_q(&m, &qp);
+    mn_posctlq_output_t oq;
+    assert_int_equal(mn_posctlq_step(&l->q, &qp, &oq), MN_OK);
+    if (oq.target_index != o.target_index || oq.mode != o.mode) {
+        l->r.skipped++;
+    } else {
+        for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+            diff_check(st, k, "wheel rad/s", oq.wheel_q16radps[i] / 65536.0, o.wheels.w_radps[i], TOL_W);
+            l->r.max_dw = fmax(l->r.max_dw, fabs(oq.wheel_q16radps[i] / 65536.0 - o.wheels.w_radps[i]));
+        }
+        /* the reference pose: the same point of the same segment to the errors of s */
+        mn_pose2d_t rf, rq;
+        assert_int_equal(mn_posctl_reference(&l->pc, &o, &rf), MN_OK);
+        assert_int_equal(mn_posctlq_reference(&l->q, &oq, &rq), MN_OK);
+        diff_check(st, k, "reference distance m", hypot(rf.x_m - rq.x_m, rf.y_m - rq.y_m), 0.0, 1e-3);
+        diff_check(st, k, "reference heading rad", rq.theta_rad, rf.theta_rad, 1e-6);
+    }
+    integrate(&l->p, o.chassis.vx_mps, o.chassis.vy_mps, o.chassis.omega_radps, DT);
+}
+
 static run_t run_lockstep(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
                           const mn_pose2d_t *wps, uint8_t n, int ticks)
 {
-    run_t r;
-    memset(&r, 0, sizeof r);
-    r.arrive_tick = -1;
-    mn_posctl_t pc;
-    static mn_posctlq_t q;
-    assert_int_equal(mn_posctl_init(&pc, c, &kin), MN_OK);
-    assert_int_equal(mn_posctl_set_path(&pc, start, wps, n), MN_OK);
-    assert_int_equal(mn_posctlq_init(&q, c, &kin, DT), MN_OK);
-    assert_int_equal(mn_posctlq_set_path(&q, start, wps, n), MN_OK);
-    for (int k = 0; k < ticks; ++k) {
-        mn_posctl_output_t o;
-        assert_int_equal(mn_posctl_step_cs(&pc, &p, cos(p.theta_rad), sin(p.theta_rad), DT, &o), MN_OK);
-        mn_qpose_t qp;
-        to_q(&p, &qp);
-        mn_posctlq_output_t oq;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &oq), MN_OK);
-        if (oq.target_index != o.target_index || oq.mode != o.mode) {
-            r.skipped++;
-        } else {
-            for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-                r.max_dw = fmax(r.max_dw, fabs(oq.wheel_q16radps[i] / 65536.0 - o.wheels.w_radps[i]));
-            }
-            /* the reference pose: the same point of the same segment to the errors of s */
-            mn_pose2d_t rf, rq;
-            assert_int_equal(mn_posctl_reference(&pc, &o, &rf), MN_OK);
-            assert_int_equal(mn_posctlq_reference(&q, &oq, &rq), MN_OK);
-            assert_true(hypot(rf.x_m - rq.x_m, rf.y_m - rq.y_m) <= 1e-3);
-            assert_true(fabs(rf.theta_rad - rq.theta_rad) <= 1e-6);
-        }
-        integrate(&p, o.chassis.vx_mps, o.chassis.vy_mps, o.chassis.omega_radps, DT);
-    }
-    r.final = p;
-    return r;
+    static lockstep_t l;
+    memset(&l, 0, sizeof l);
+    l.r.arrive_tick = -1;
+    l.p = p;
+    assert_int_equal(mn_posctl_init(&l.pc, c, &kin), MN_OK);
+    assert_int_equal(mn_posctl_set_path(&l.pc, start, wps, n), MN_OK);
+    assert_int_equal(mn_posctlq_init(&l.q, c, &kin, DT), MN_OK);
+    assert_int_equal(mn_posctlq_set_path(&l.q, start, wps, n), MN_OK);
+    diff_run("posctlq lockstep", 7, ticks, lockstep_step, &l);
+    l.r.final = l.p;
+    return l.r;
 }
 
 /* The differential criteria for one scenario; robot at p0, path set from start. */
