@@ -50,6 +50,18 @@ static void make_cfg(mn_odom_config_t *cfg, uint8_t mode)
     cfg->mode = mode;
 }
 
+/* A twin on the reference robot (kin, which it keeps a pointer to) in mode, from zero counts at
+ * the pose (x, y, theta). */
+static void twin_at(mn_odomq_t *q, mn_kinematics_t *kin, uint8_t mode, double x, double y, double theta)
+{
+    setup_kin(kin);
+    mn_odom_config_t cfg;
+    make_cfg(&cfg, mode);
+    const int32_t c0[4] = {0, 0, 0, 0};
+    const mn_pose2d_t p0 = {x, y, theta};
+    assert_int_equal(mn_odomq_init(q, kin, &cfg, c0, &p0, DT), MN_OK);
+}
+
 static double wrap_pi(double a)
 {
     return remainder(a, 2 * EST_PI);
@@ -301,12 +313,8 @@ static void test_constant_twist_arc(void **state)
     double vx, vy, om_w;
     hand_forward(w, &vx, &vy, &om_w);
     for (int mode = MN_ODOM_WHEELS; mode <= MN_ODOM_LSQ_GYRO; mode++) {
-        mn_odom_config_t cfg;
-        make_cfg(&cfg, (uint8_t)mode);
         mn_odomq_t q;
-        const int32_t c0[4] = {0, 0, 0, 0};
-        const mn_pose2d_t p0 = {0, 0, 0};
-        assert_int_equal(mn_odomq_init(&q, &kin, &cfg, c0, &p0, DT), MN_OK);
+        twin_at(&q, &kin, (uint8_t)mode, 0, 0, 0);
         mn_odomq_input_t in;
         memset(&in, 0, sizeof in);
         in.gyro_valid = true;
@@ -391,13 +399,8 @@ static void test_heading_wrap(void **state)
 {
     (void)state;
     mn_kinematics_t kin;
-    setup_kin(&kin);
-    mn_odom_config_t cfg;
-    make_cfg(&cfg, MN_ODOM_LSQ_GYRO);
     mn_odomq_t q;
-    const int32_t c0[4] = {0, 0, 0, 0};
-    const mn_pose2d_t p0 = {0, 0, 3.0};
-    assert_int_equal(mn_odomq_init(&q, &kin, &cfg, c0, &p0, DT), MN_OK);
+    twin_at(&q, &kin, MN_ODOM_LSQ_GYRO, 0, 0, 3.0);
     mn_odomq_input_t in;
     memset(&in, 0, sizeof in);
     in.gyro_valid = true;
@@ -430,14 +433,9 @@ static void test_heading_wrap(void **state)
 static void test_long_run_heading(void **state)
 {
     (void)state;
-    mn_kinematics_t kin;
-    setup_kin(&kin);
-    mn_odom_config_t cfg;
-    make_cfg(&cfg, MN_ODOM_SLIP_ID);
+    static mn_kinematics_t kin;
     static mn_odomq_t q;
-    const int32_t c0[4] = {0, 0, 0, 0};
-    const mn_pose2d_t p0 = {0, 0, 0};
-    assert_int_equal(mn_odomq_init(&q, &kin, &cfg, c0, &p0, DT), MN_OK);
+    twin_at(&q, &kin, MN_ODOM_SLIP_ID, 0, 0, 0);
     long_rng = diff_rng(1);
     const double k_def = DT * 65536.0 / (2 * EST_PI);
     const double k_q = q.k_gyro.hi + q.k_gyro.lo / 65536.0;
@@ -471,13 +469,8 @@ static void test_report_units(void **state)
 {
     (void)state;
     mn_kinematics_t kin;
-    setup_kin(&kin);
-    mn_odom_config_t cfg;
-    make_cfg(&cfg, MN_ODOM_LSQ_GYRO);
     mn_odomq_t q;
-    const int32_t c0[4] = {0, 0, 0, 0};
-    const mn_pose2d_t p0 = {0, 0, 0};
-    assert_int_equal(mn_odomq_init(&q, &kin, &cfg, c0, &p0, DT), MN_OK);
+    twin_at(&q, &kin, MN_ODOM_LSQ_GYRO, 0, 0, 0);
     mn_odomq_input_t in;
     memset(&in, 0, sizeof in);
     const int32_t d[4] = {1000, 1100, 1050, 1000};

@@ -23,19 +23,10 @@
 
 static mn_pid_config_t q_cfg(void)
 {
-    mn_pid_config_t c;
-    memset(&c, 0, sizeof c);
-    c.out_min = -1;
-    c.out_max = 1;
-    c.kp = 0.02;
-    c.ki = 0.5;
-    c.kd = 0.0002;
-    c.d_filter_tau_s = 0.003; /* alpha = 0.001 / 0.004 = 1/4 exactly: a power of two */
-    c.kff = 0.019;
-    c.kfriction = 0.03;
-    c.friction_deadband_radps = 0.2;
-    c.integral_max = 0.4;
-    c.slew_per_s = 40;
+    /* alpha = dt / (tau + dt) = 0.001 / 0.004 = 1/4 exactly: a power of two */
+    const mn_pid_config_t c = {.kp = 0.02, .ki = 0.5, .kd = 0.0002, .kff = 0.019, .kfriction = 0.03,
+                               .friction_deadband_radps = 0.2, .d_filter_tau_s = 0.003, .integral_max = 0.4,
+                               .out_min = -1, .out_max = 1, .slew_per_s = 40};
     return c;
 }
 

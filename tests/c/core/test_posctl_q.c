@@ -43,6 +43,15 @@ static void to_q(const mn_pose2d_t *p, mn_qpose_t *qp)
     assert_int_equal(mn_qpose_from_pose(p, qp), MN_OK);
 }
 
+/* One step of the twin at the plant's pose p: its output and the output as the float module's. */
+static void twin_tick(mn_posctlq_t *q, const mn_pose2d_t *p, mn_posctlq_output_t *o, mn_posctl_output_t *f)
+{
+    mn_qpose_t qp;
+    to_q(p, &qp);
+    assert_int_equal(mn_posctlq_step(q, &qp, o), MN_OK);
+    assert_int_equal(mn_posctlq_output_to_float(q, o, f), MN_OK);
+}
+
 /*
  * Tolerance on the wheel commands of the twin against the float controller, both stepping on the
  * same poses (lockstep), derived from the resolutions (docs/derivations/posctl_q.md):
@@ -83,48 +92,33 @@ static void seq_add(run_t *r, uint8_t idx)
     }
 }
 
-/* Float controller in closed loop (cos/sin given, as the master). */
-static run_t run_float(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
-                       const mn_pose2d_t *wps, uint8_t n, int ticks)
+/* One controller in closed loop on its own plant: the float one (cos/sin given, as the master) or
+ * the twin. */
+static run_t run_closed(bool twin, const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
+                        const mn_pose2d_t *wps, uint8_t n, int ticks)
 {
     run_t r;
     memset(&r, 0, sizeof r);
     r.arrive_tick = -1;
-    mn_posctl_t pc;
-    assert_int_equal(mn_posctl_init(&pc, c, &kin), MN_OK);
-    assert_int_equal(mn_posctl_set_path(&pc, start, wps, n), MN_OK);
-    for (int k = 0; k < ticks; ++k) {
-        mn_posctl_output_t o;
-        assert_int_equal(mn_posctl_step_cs(&pc, &p, cos(p.theta_rad), sin(p.theta_rad), DT, &o), MN_OK);
-        seq_add(&r, o.target_index);
-        if (o.arrived && r.arrive_tick < 0) {
-            r.arrive_tick = k;
-        }
-        integrate(&p, o.chassis.vx_mps, o.chassis.vy_mps, o.chassis.omega_radps, DT);
-    }
-    r.final = p;
-    return r;
-}
-
-/* Twin in closed loop on its own plant. */
-static run_t run_twin(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
-                      const mn_pose2d_t *wps, uint8_t n, int ticks)
-{
-    run_t r;
-    memset(&r, 0, sizeof r);
-    r.arrive_tick = -1;
+    static mn_posctl_t pc;
     static mn_posctlq_t q;
-    assert_int_equal(mn_posctlq_init(&q, c, &kin, DT), MN_OK);
-    assert_int_equal(mn_posctlq_set_path(&q, start, wps, n), MN_OK);
+    if (twin) {
+        assert_int_equal(mn_posctlq_init(&q, c, &kin, DT), MN_OK);
+        assert_int_equal(mn_posctlq_set_path(&q, start, wps, n), MN_OK);
+    } else {
+        assert_int_equal(mn_posctl_init(&pc, c, &kin), MN_OK);
+        assert_int_equal(mn_posctl_set_path(&pc, start, wps, n), MN_OK);
+    }
     for (int k = 0; k < ticks; ++k) {
-        mn_qpose_t qp;
-        to_q(&p, &qp);
-        mn_posctlq_output_t o;
         mn_posctl_output_t f;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
-        assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
-        seq_add(&r, o.target_index);
-        if (o.arrived && r.arrive_tick < 0) {
+        if (twin) {
+            mn_posctlq_output_t o;
+            twin_tick(&q, &p, &o, &f);
+        } else {
+            assert_int_equal(mn_posctl_step_cs(&pc, &p, cos(p.theta_rad), sin(p.theta_rad), DT, &f), MN_OK);
+        }
+        seq_add(&r, f.target_index);
+        if (f.arrived && r.arrive_tick < 0) {
             r.arrive_tick = k;
         }
         integrate(&p, f.chassis.vx_mps, f.chassis.vy_mps, f.chassis.omega_radps, DT);
@@ -199,8 +193,8 @@ static run_t run_lockstep(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_p
 static void differential(const mn_posctl_config_t *c, mn_pose2d_t p0, mn_pose2d_t start, const mn_pose2d_t *wps,
                          uint8_t n, int ticks, int events)
 {
-    const run_t f = run_float(c, p0, &start, wps, n, ticks);
-    const run_t t = run_twin(c, p0, &start, wps, n, ticks);
+    const run_t f = run_closed(false, c, p0, &start, wps, n, ticks);
+    const run_t t = run_closed(true, c, p0, &start, wps, n, ticks);
     const run_t l = run_lockstep(c, p0, &start, wps, n, ticks);
     print_message("  float arrives at tick %d, twin %d; lockstep max |dw| %.4f rad/s, %d ticks skipped\n",
                   f.arrive_tick, t.arrive_tick, l.max_dw, l.skipped);
@@ -269,12 +263,9 @@ static void test_diff_desaturation(void **state)
     mn_pose2d_t p = p0;
     int desat = 0;
     for (int k = 0; k < 900; ++k) {
-        mn_qpose_t qp;
-        to_q(&p, &qp);
         mn_posctlq_output_t o;
         mn_posctl_output_t f;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
-        assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
+        twin_tick(&q, &p, &o, &f);
         for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
             /* + 2^-17: the output is rounded to 2^-16 rad/s */
             assert_true(fabs(o.wheel_q16radps[i] / 65536.0) <= c.wheel_max_radps + 0x1p-17 + 1e-6);
@@ -377,12 +368,9 @@ static void test_limits(void **state)
     double pvx = 0, pvy = 0, pw = 0;
     int limited = 0;
     for (int k = 0; k < 1500; ++k) {
-        mn_qpose_t qp;
-        to_q(&p, &qp);
         mn_posctlq_output_t o;
         mn_posctl_output_t f;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
-        assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
+        twin_tick(&q, &p, &o, &f);
         const double vx = q.vfx_q16mps / 65536.0, vy = q.vfy_q16mps / 65536.0, w = q.omega_q16radps / 65536.0;
         const double dv = hypot(vx - pvx, vy - pvy);
         assert_true(dv <= c.amax_mps2 * DT + 2.0 / 65536);
