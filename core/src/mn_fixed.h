@@ -124,7 +124,7 @@ static MN__INLINE uint32_t mn__mul_uu(uint16_t a, uint16_t b)
 #endif
 
 /* The two 16-bit halves of a word. Through a union avr-gcc keeps them as 16-bit register pairs
- * (measured with `make ctl-cycles`: the position controller's step takes 35-65 cycles more when
+ * (measured with `make ctl-cycles`: the position controller's step takes 35-80 cycles more when
  * the halves are taken with shifts by 16). */
 typedef union {
     uint32_t u;
