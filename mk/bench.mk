@@ -1,4 +1,4 @@
-# mk/bench.mk - `make bench`: benchmarks against WPILib and the paper's method (issue 8).
+# mk/bench.mk - `make bench`: benchmarks against WPILib and the paper's method (docs/bench.md).
 # bench-report runs last (after every other area's bench target, through secondary expansion),
 # writes bench/results.json and prints the table. BENCH_SEEDS / BENCH_ARGS override the defaults.
 .PHONY: bench-report bench-quick

@@ -1,4 +1,5 @@
-# mk/core-est.mk - core estimation (odometry, slip identifier, calibration; issue 2).
+# mk/core-est.mk - core estimation (odometry, slip identifier, calibration;
+# docs/derivations/odometry.md, slip.md).
 # bench-odometry: host ns per odometry update per mode, ratio to wheels-only in the same run
 #   (JSON copy in $(BUILD)/bench_odometry.json for the bench report).
 # slip-accuracy: the identifier's accuracy on synthetic single slips, per wheel and method

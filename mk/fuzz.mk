@@ -1,4 +1,4 @@
-# mk/fuzz.mk - fuzzing of the wire-protocol decoder (docs/protocol.md, issue 6).
+# mk/fuzz.mk - fuzzing of the wire-protocol decoder (docs/protocol.md).
 #   make fuzz [FUZZ_SECONDS=600]  libFuzzer run (clang, ASan+UBSan) on a working copy of the
 #                                 corpus in $(BUILD)/fuzz/corpus; new crashes land in
 #                                 $(BUILD)/fuzz/artifacts. Prints libFuzzer's final statistics.

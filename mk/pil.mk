@@ -1,4 +1,4 @@
-# mk/pil.mk - processor-in-the-loop co-simulation (issue 7): the firmware ELFs in libsimavr,
+# mk/pil.mk - processor-in-the-loop co-simulation (docs/pil.md): the firmware ELFs in libsimavr,
 # wired to the plant. `make pil` builds build/pil/mecanav-pil; `make pil-test` runs its tests.
 # PIL_PLANT_DIR may point at another checkout's plant/ sources (development only).
 .PHONY: pil pil-fw pil-test

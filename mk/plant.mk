@@ -1,4 +1,4 @@
-# mk/plant.mk - the physics plant (issue 3). Its C tests run in host-test / sanitize-test
+# mk/plant.mk - the physics plant (docs/plant.md). Its C tests run in host-test / sanitize-test
 # (tests/c/plant), its Python tests in py-test (tests/python/test_plant*.py, test_robot.py).
 .PHONY: bench-plant
 

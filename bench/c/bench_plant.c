@@ -1,5 +1,5 @@
 /*
- * bench_plant.c - plant substeps per second on one core (issue 3 goal: >= 1,000,000, i.e. >= 100x
+ * bench_plant.c - plant substeps per second on one core (goal: >= 1,000,000, i.e. >= 100x
  * real time at a 10 kHz step), with the ratio to a baseline measured in the same run: a bare
  * planar rigid body (the plant's chassis update alone, four constant wheel forces, the same
  * Euler scheme) over the same number of substeps. The scenario is a drive with a slip patch, at the SIL's

@@ -9,7 +9,7 @@
  * garbage: the byte is delivered with the framing-error flag and its bits scrambled.
  *
  * Frame time: simavr 1.6 counts every frame as start + data + parity + stop bits (11 bits for
- * 8N1, DESIGN section 6), and on the ATmega32, whose UBRRH shares its address with UCSRC, the
+ * 8N1, docs/pil.md), and on the ATmega32, whose UBRRH shares its address with UCSRC, the
  * data-bit count it derives is whatever UBRRH last held (5 bits after "UBRRH = 0", so 8 bit
  * times per frame). pil_uart_fix_timing() replaces simavr's cycles_per_byte by the real 8N1 /
  * 8N2 frame (1 + 8 + stop bits; parity is not used by this project) from the bit period in UBRR
@@ -73,7 +73,7 @@ void pil_uart_link_fix_timing(pil_uart_link_t *l);
 /* Cycles per bit the USART is configured for. */
 avr_cycle_count_t pil_uart_cycles_per_bit(avr_t *avr, const avr_uart_t *u);
 
-/* Turn off the simavr conveniences that distort timing (DESIGN section 6): STDIO line printing and
+/* Turn off the simavr conveniences that distort timing (docs/pil.md): STDIO line printing and
  * the poll-sleep (usleep while the firmware polls UCSRA). */
 void pil_uart_quiet(avr_t *avr, char name);
 

@@ -3,7 +3,8 @@
  * where each default comes from. This table is the one place that knows the keys; the Python
  * robot loader (python/mecanav/robot.py) reads it through the binding.
  *
- * Sources: [D4] DESIGN.md section 4; [RE40] maxon RE 40 catalogue, 24 V winding 148867;
+ * Sources: [PAPER] the paper's hardware; [REF] the reference robot chosen for this project
+ * (docs/plant.md "Reference hardware"); [RE40] maxon RE 40 catalogue, 24 V winding 148867;
  * [GP42] maxon GP 42 C planetary gearhead class; [LMD] TI/National LMD18200 datasheet;
  * [ADX] Analog Devices ADXRS450 datasheet; "*" marks an assumption the paper does not give.
  */
@@ -21,7 +22,7 @@ mn_status_t mnp_params_default(mnp_params_t *p)
         return MN_ERR_NULL;
     }
     memset(p, 0, sizeof *p);
-    /* chassis [D4]* */
+    /* chassis [REF]* */
     p->mass_kg = 20.0;
     p->yaw_inertia_kgm2 = 1.3;
     p->lx_m = 0.22;
@@ -44,11 +45,11 @@ mn_status_t mnp_params_default(mnp_params_t *p)
     p->motor_no_load_current_a = 0.137;
     p->motor_no_load_speed_rpm = 7580.0;
     p->motor_viscous_share = 0.5;        /* * split of the no-load loss torque */
-    /* gearhead [D4]* [GP42] */
+    /* gearhead [REF]* [GP42] */
     p->gear_ratio = 15.0;
     p->gear_efficiency = 0.81;
     p->gear_inertia_kgm2 = 0.9e-7;       /* * order of a GP 42 C stage input (~0.9 g cm^2) */
-    /* driver [LMD] [D4] */
+    /* driver [LMD] [PAPER] */
     p->driver_switch_resistance_ohm = 0.3;
     p->driver_current_limit_a = 6.0;     /* peak output rating (the chip trips near 10 A) */
     p->driver_supply_v = 24.0;
@@ -59,9 +60,9 @@ mn_status_t mnp_params_default(mnp_params_t *p)
     p->driver_warning_c = 145.0;                /* thermal flag */
     p->driver_shutdown_c = 170.0;
     p->driver_shutdown_hysteresis_k = 20.0;     /* * */
-    /* encoder [D4] */
+    /* encoder [PAPER] */
     p->encoder_cpr = 512;
-    /* gyro [ADX] [D4] */
+    /* gyro [ADX] */
     p->gyro_noise_density_dps_rthz = 0.015;
     p->gyro_bias_sigma_dps = 0.2;        /* * part-to-part null after start-up */
     p->gyro_bias_drift_dps_rts = 5e-4;   /* * order of the 16 deg/h in-run stability */
@@ -73,7 +74,7 @@ mn_status_t mnp_params_default(mnp_params_t *p)
     p->accel_noise_density_mps2_rthz = 2e-3; /* * ~200 ug/sqrt(Hz) MEMS class */
     p->accel_bias_sigma_mps2 = 0.05;
     p->accel_bandwidth_hz = 100.0;
-    /* spread [D4]* */
+    /* spread [REF]* */
     p->spread_wheel_radius = 0.005;
     p->spread_motor_constants = 0.05;
     p->spread_friction = 0.10;
@@ -91,19 +92,19 @@ mn_status_t mnp_params_default(mnp_params_t *p)
     (uint32_t)(offsetof(mnp_params_t, roller_angle_rad) + (i) * sizeof(double)), MNP_PARAM_REAL}
 
 static const mnp_param_desc_t k_table[] = {
-    REAL("robot.mass_kg", mass_kg, "kg", 0.1, 1000.0, "DESIGN 4*"),
-    REAL("robot.yaw_inertia_kgm2", yaw_inertia_kgm2, "kg m^2", 1e-4, 1000.0, "DESIGN 4*"),
-    REAL("robot.lx_m", lx_m, "m", 0.01, 5.0, "DESIGN 4*"),
-    REAL("robot.ly_m", ly_m, "m", 0.01, 5.0, "DESIGN 4*"),
-    REAL("robot.cg_height_m", cg_height_m, "m", 0.0, 5.0, "DESIGN 4*"),
-    REAL("robot.wheel_radius_m", wheel_radius_m, "m", 0.005, 1.0, "DESIGN 4 (152 mm wheel)"),
+    REAL("robot.mass_kg", mass_kg, "kg", 0.1, 1000.0, "reference robot*"),
+    REAL("robot.yaw_inertia_kgm2", yaw_inertia_kgm2, "kg m^2", 1e-4, 1000.0, "reference robot*"),
+    REAL("robot.lx_m", lx_m, "m", 0.01, 5.0, "reference robot*"),
+    REAL("robot.ly_m", ly_m, "m", 0.01, 5.0, "reference robot*"),
+    REAL("robot.cg_height_m", cg_height_m, "m", 0.0, 5.0, "reference robot*"),
+    REAL("robot.wheel_radius_m", wheel_radius_m, "m", 0.005, 1.0, "reference robot* (152 mm wheel)"),
     REAL("robot.wheel_inertia_kgm2", wheel_inertia_kgm2, "kg m^2", 0.0, 10.0, "* 0.8 kg wheel"),
     ROLLER("robot.roller_angle_fl_rad", 0),
     ROLLER("robot.roller_angle_fr_rad", 1),
     ROLLER("robot.roller_angle_rl_rad", 2),
     ROLLER("robot.roller_angle_rr_rad", 3),
-    REAL("robot.rolling_resistance", rolling_resistance, "1", 0.0, 1.0, "DESIGN 4*"),
-    REAL("robot.floor_mu", floor_mu, "1", 0.0, 3.0, "DESIGN 4*"),
+    REAL("robot.rolling_resistance", rolling_resistance, "1", 0.0, 1.0, "reference robot*"),
+    REAL("robot.floor_mu", floor_mu, "1", 0.0, 3.0, "reference robot*"),
     REAL("motor.resistance_ohm", motor_resistance_ohm, "ohm", 1e-3, 100.0, "RE 40 148867"),
     REAL("motor.inductance_h", motor_inductance_h, "H", 1e-7, 1.0, "RE 40 148867"),
     REAL("motor.kt_nm_per_a", motor_kt_nm_per_a, "N m/A", 1e-4, 10.0, "RE 40 148867"),
@@ -112,12 +113,12 @@ static const mnp_param_desc_t k_table[] = {
     REAL("motor.no_load_current_a", motor_no_load_current_a, "A", 0.0, 100.0, "RE 40 148867"),
     REAL("motor.no_load_speed_rpm", motor_no_load_speed_rpm, "rpm", 1.0, 1e6, "RE 40 148867"),
     REAL("motor.viscous_share", motor_viscous_share, "1", 0.0, 1.0, "*"),
-    REAL("gear.ratio", gear_ratio, "1", 1.0, 1000.0, "DESIGN 4* (GP 42 C class)"),
-    REAL("gear.efficiency", gear_efficiency, "1", 0.1, 1.0, "DESIGN 4* (GP 42 C class)"),
+    REAL("gear.ratio", gear_ratio, "1", 1.0, 1000.0, "reference robot* (GP 42 C class)"),
+    REAL("gear.efficiency", gear_efficiency, "1", 0.1, 1.0, "reference robot* (GP 42 C class)"),
     REAL("gear.inertia_kgm2", gear_inertia_kgm2, "kg m^2", 0.0, 1.0, "* GP 42 C order"),
     REAL("driver.switch_resistance_ohm", driver_switch_resistance_ohm, "ohm", 0.0, 10.0, "LMD18200"),
     REAL("driver.current_limit_a", driver_current_limit_a, "A", 0.01, 100.0, "LMD18200 peak rating"),
-    REAL("driver.supply_v", driver_supply_v, "V", 0.0, 100.0, "DESIGN 4"),
+    REAL("driver.supply_v", driver_supply_v, "V", 0.0, 100.0, "paper (24 V battery)"),
     REAL("driver.sense_a_per_a", driver_sense_a_per_a, "A/A", 0.0, 1.0, "LMD18200"),
     REAL("driver.thermal_resistance_k_per_w", driver_thermal_resistance_k_per_w, "K/W", 0.01, 200.0, "* with heatsink"),
     REAL("driver.thermal_time_constant_s", driver_thermal_time_constant_s, "s", 0.01, 1e5, "*"),
@@ -125,7 +126,7 @@ static const mnp_param_desc_t k_table[] = {
     REAL("driver.warning_c", driver_warning_c, "degC", 0.0, 300.0, "LMD18200 thermal flag"),
     REAL("driver.shutdown_c", driver_shutdown_c, "degC", 0.0, 300.0, "LMD18200 thermal shutdown"),
     REAL("driver.shutdown_hysteresis_k", driver_shutdown_hysteresis_k, "K", 0.0, 100.0, "*"),
-    UINT("encoder.cpr", encoder_cpr, "1/turn", 1.0, 1000000.0, "DESIGN 4"),
+    UINT("encoder.cpr", encoder_cpr, "1/turn", 1.0, 1000000.0, "paper (512-line encoder)"),
     REAL("gyro.noise_density_dps_rthz", gyro_noise_density_dps_rthz, "deg/s/sqrt(Hz)", 0.0, 10.0, "ADXRS450"),
     REAL("gyro.bias_sigma_dps", gyro_bias_sigma_dps, "deg/s", 0.0, 100.0, "*"),
     REAL("gyro.bias_drift_dps_rts", gyro_bias_drift_dps_rts, "deg/s/sqrt(s)", 0.0, 10.0, "*"),
@@ -136,9 +137,9 @@ static const mnp_param_desc_t k_table[] = {
     REAL("accel.noise_density_mps2_rthz", accel_noise_density_mps2_rthz, "m/s^2/sqrt(Hz)", 0.0, 10.0, "*"),
     REAL("accel.bias_sigma_mps2", accel_bias_sigma_mps2, "m/s^2", 0.0, 10.0, "*"),
     REAL("accel.bandwidth_hz", accel_bandwidth_hz, "Hz", 1.0, 10000.0, "*"),
-    REAL("spread.wheel_radius", spread_wheel_radius, "1", 0.0, 0.2, "DESIGN 4*"),
-    REAL("spread.motor_constants", spread_motor_constants, "1", 0.0, 0.5, "DESIGN 4*"),
-    REAL("spread.friction", spread_friction, "1", 0.0, 0.9, "DESIGN 4*"),
+    REAL("spread.wheel_radius", spread_wheel_radius, "1", 0.0, 0.2, "reference robot*"),
+    REAL("spread.motor_constants", spread_motor_constants, "1", 0.0, 0.5, "reference robot*"),
+    REAL("spread.friction", spread_friction, "1", 0.0, 0.9, "reference robot*"),
     REAL("sim.substep_s", substep_s, "s", 1e-7, 2e-4, "docs/plant.md"),
     REAL("sim.slip_eps_mps", slip_eps_mps, "m/s", 1e-4, 1.0, "docs/plant.md"),
     REAL("sim.friction_eps_radps", friction_eps_radps, "rad/s", 1e-3, 100.0, "docs/plant.md"),

@@ -33,7 +33,8 @@ def is_integer_column(name: str) -> bool:
 
 
 def column_order(log: dict) -> list[str]:
-    """Issue 4's columns first, in their order, then any extra columns the SIL logged (sorted)."""
+    """The log's fixed columns first (``result.LOG_COLUMNS``), in their order, then any extra
+    columns the SIL logged (sorted)."""
     missing = [c for c in LOG_COLUMNS if c not in log]
     if missing:
         raise KeyError(f"log lacks columns {missing}")

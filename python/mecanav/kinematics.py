@@ -1,7 +1,7 @@
 """Four-wheel holonomic kinematics: thin numpy-friendly wrappers over the C core.
 
 All maths is in ``core/src/kinematics.c``; this module converts arrays and names bad arguments.
-Conventions (DESIGN section 2): robot frame x forward, y left; wheel order FL, FR, RL, RR; wheel
+Conventions (``docs/derivations/kinematics.md``): robot frame x forward, y left; wheel order FL, FR, RL, RR; wheel
 speeds in rad/s, positive driving the robot along the wheel's drive direction.
 
 Example

@@ -1,7 +1,7 @@
 """Result of one SIL run: the per-tick log as numpy arrays, the metrics, the scenario.
 
-The log has one row per position-loop tick. Column names (``LOG_COLUMNS``) are those of issue 4's
-``log.csv``, in that order, followed by extra columns (``EXTRA_COLUMNS``: motor currents, duties,
+The log has one row per position-loop tick. Column names (``LOG_COLUMNS``) are the fixed columns
+of ``log.csv`` (docs/outputs.md), in that order, followed by extra columns (``EXTRA_COLUMNS``: motor currents, duties,
 the reference's progress along the route). Units: s, m, rad, rad/s, counts, rpm, m/s. ``gyro_rate`` is the rate the master's odometry used:
 the chip's LSB-quantised reading minus the bias measured at start-up (``gyro_raw`` is the reading).
 
@@ -125,7 +125,7 @@ class RunResult:
 
     @property
     def columns(self) -> list[str]:
-        """Column names in log.csv order (issue 4's columns first, then the extras)."""
+        """Column names in log.csv order (the fixed columns first, then the extras)."""
         return [c for c in (*LOG_COLUMNS, *EXTRA_COLUMNS) if c in self.log]
 
     def __len__(self) -> int:

@@ -4,7 +4,7 @@ The keys, units, allowed ranges and sources come from the plant's own parameter 
 (``plant/src/plant_params.c``) through the binding, so this module holds no second list of
 parameters. A robot file has one table per section (``[robot]``, ``[motor]``, ``[gear]``,
 ``[driver]``, ``[encoder]``, ``[gyro]``, ``[accel]``, ``[spread]``, ``[sim]``); any key left out
-keeps the reference value (``robots/reference.toml``, DESIGN section 4).
+keeps the reference value (``robots/reference.toml``; the hardware: ``docs/plant.md``).
 
 Examples
 --------

@@ -226,7 +226,7 @@ def test_frozen_encoder_is_flagged(product_fw, tmp_path):
     after = L["t"] > 1.0
     # degraded odometry is flagged: the slip identifier judges some wheel slipping in most of the
     # frames after the freeze (with the gyro it can name the diagonal pair, not the wheel:
-    # DESIGN section 3, so any wheel's flag counts)
+    # docs/derivations/kinematics.md, so any wheel's flag counts)
     flagged = np.zeros(np.count_nonzero(after), dtype=bool)
     for w in ("fl", "fr", "rl", "rr"):
         flagged |= L[f"slip_flag_{w}"][after] > 0

@@ -94,7 +94,7 @@ def test_posctl_goal_reached_with_limits():
         assert np.hypot(*v) <= cfg.vmax_mps + 1e-9
         assert np.hypot(*(v - prev_v)) <= cfg.amax_mps2 * dt + 1e-9
         prev_v = v
-        # wheel setpoints are the DESIGN section 2 formulas of the chassis command
+        # wheel setpoints: the X-layout wheel equations (docs/derivations/kinematics.md) of the command
         vx, vy, w = out.chassis
         L = 0.22 + 0.25
         expect = np.array([vx - vy - L * w, vx + vy + L * w, vx + vy - L * w, vx - vy + L * w]) / 0.0762

@@ -1,6 +1,6 @@
 """Property tests (hypothesis) of the kinematics through the binding: round trip on random
 layouts, zero residual on consistent speeds, the paper's consistency erratum, and the two
-gyro-consistent triplets of a single slip (DESIGN section 3)."""
+gyro-consistent triplets of a single slip (docs/derivations/kinematics.md, "Errata, proven")."""
 
 from __future__ import annotations
 

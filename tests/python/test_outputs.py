@@ -16,7 +16,7 @@ from mecanav.errors import InputError
 
 from fake_runs import straight_run
 
-ISSUE4_COLUMNS = (
+FIXED_COLUMNS = (  # docs/outputs.md, log.csv
     "t, x, y, theta, x_est, y_est, theta_est, x_ref, y_ref, theta_ref, enc_fl, enc_fr, enc_rl, enc_rr, "
     "gyro_rate, rpm_set_fl, rpm_set_fr, rpm_set_rl, rpm_set_rr, rpm_meas_fl, rpm_meas_fr, rpm_meas_rl, "
     "rpm_meas_rr, slip_true_fl, slip_true_fr, slip_true_rl, slip_true_rr, slip_flag_fl, slip_flag_fr, "
@@ -31,12 +31,12 @@ def _leftovers(parent):
     return [p for p in os.listdir(parent) if ".tmp-" in p]
 
 
-def test_log_csv_has_issue4_columns_and_round_trips_exactly(tmp_path):
+def test_log_csv_has_the_fixed_columns_and_round_trips_exactly(tmp_path):
     r = straight_run(wobble_m=0.01)
-    r.log["duty_fl"] = np.linspace(0, 1, r.log["t"].size)  # an extra column goes after issue 4's
+    r.log["duty_fl"] = np.linspace(0, 1, r.log["t"].size)  # an extra column goes after the fixed ones
     out = outputs.write_run(tmp_path / "run", r, plots=False, mcap=False)
     header = (out / "log.csv").read_text().splitlines()[0].split(",")
-    assert header == ISSUE4_COLUMNS + ["duty_fl"]
+    assert header == FIXED_COLUMNS + ["duty_fl"]
     back = outputs.read_log_csv(out / "log.csv")
     assert len((out / "log.csv").read_text().splitlines()) == r.log["t"].size + 1
     for c in header:

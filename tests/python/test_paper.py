@@ -171,7 +171,7 @@ def test_bad_arguments():
 
 def test_single_loop_budget_arithmetic():
     b = paper.single_loop_budget(115200, 1000)
-    # re-add the cycle table by hand from DESIGN's costs
+    # re-add the cycle table by hand from the AVR costs of docs/toolchain.md
     cyc = 0
     for _, ops, c in b["steps"]:
         assert c == sum(paper.AVR_CYCLES[o] * n for o, n in ops.items())

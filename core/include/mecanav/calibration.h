@@ -2,13 +2,14 @@
  * mecanav/calibration.h - experimental rotation radius R (paper section III.B) as a least-squares
  * fit over a whole run.
  *
- * The paper's R is (lx+ly)/sqrt(2) for the mecanum X layout (DESIGN section 2). In a no-slip spin
- * the wheels give R*w_n (a combination of measured wheel speeds that does not depend on R), the
- * gyro gives w_gyro, and R = R*w_n / w_gyro. With a nominal R0 the wheels' rotation estimate is
- * w_n = (R*w_n) / R0, so the fit is the scale k of the model  w_n = k * w_gyro  and R = k * R0.
- * One sample per update is accumulated incrementally (no heap, numerically stable running form of
- * the regression through the origin); the result reports k, R, the RMS residual of the fit and the
- * sample count. Derivation: docs/derivations/odometry.md (calibration section).
+ * The paper's R is (lx+ly)/sqrt(2) for the mecanum X layout (docs/derivations/kinematics.md).
+ * In a no-slip spin the wheels give R*w_n (a combination of measured wheel speeds that does not
+ * depend on R), the gyro gives w_gyro, and R = R*w_n / w_gyro. With a nominal R0 the wheels'
+ * rotation estimate is w_n = (R*w_n) / R0, so the fit is the scale k of the model
+ * w_n = k * w_gyro  and R = k * R0. One sample per update is accumulated incrementally (no heap,
+ * numerically stable running form of the regression through the origin); the result reports k, R,
+ * the RMS residual of the fit and the sample count. Derivation: docs/derivations/odometry.md
+ * (calibration section).
  */
 #ifndef MECANAV_CALIBRATION_H
 #define MECANAV_CALIBRATION_H

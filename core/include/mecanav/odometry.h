@@ -45,7 +45,8 @@ typedef enum mn_odom_mode {
  * The paper's wheel numbering. Its equations (2)-(5) at theta = 0 read
  *   V1 = (-vx + vy)/sqrt2 + R w   V2 = (-vx - vy)/sqrt2 + R w
  *   V3 = ( vx - vy)/sqrt2 + R w   V4 = ( vx + vy)/sqrt2 + R w
- * and with V = r w_wheel / sqrt2 (DESIGN section 2) they match mecanav's wheel equations as
+ * and with V = r w_wheel / sqrt2 (the hub speed along the roller axis) they match mecanav's wheel
+ * equations as
  *   V1 = -r w_FL/sqrt2, V2 = -r w_RL/sqrt2, V3 = +r w_RR/sqrt2, V4 = +r w_FR/sqrt2
  * (the paper counts the left wheels' positive sense the other way; V1..V4 go counter-clockwise
  * round the robot). THE table, used by every module and test (docs/derivations/kinematics.md):

@@ -1,13 +1,14 @@
 /*
  * mecanav/slip_id.h - names the slipping wheel of a four-wheel holonomic drive.
  *
- * The gyro and the kinematic residual can only tell which DIAGONAL PAIR slipped (DESIGN section 3:
- * the two triplets that contain the other complete diagonal pair give the same rotation, so two
- * triplets always match the gyro). With the gyro's rotation the wheels of a diagonal pair (equal
- * translation rows) must agree with each other; their discrepancy is that pair's slip, so each
- * pair is judged on its own and one slipping wheel per pair (e.g. both front wheels under hard
- * acceleration, or one side on a wet patch) is handled. Inside a pair the identifier uses what the
- * paper's hardware has, in this order (method, derivation and limits: docs/derivations/slip.md):
+ * The gyro and the kinematic residual can only tell which DIAGONAL PAIR slipped (the paper's
+ * erratum, docs/derivations/kinematics.md: the two triplets that contain the other complete
+ * diagonal pair give the same rotation, so two triplets always match the gyro). With the gyro's
+ * rotation the wheels of a diagonal pair (equal translation rows) must agree with each other; their
+ * discrepancy is that pair's slip, so each pair is judged on its own and one slipping wheel per
+ * pair (e.g. both front wheels under hard acceleration, or one side on a wet patch) is handled.
+ * Inside a pair the identifier uses what the paper's hardware has, in this order (method,
+ * derivation and limits: docs/derivations/slip.md):
  *   1. torque direction: a slipping wheel spins away from the ground in the direction of the torque
  *      its motor applies (faster under acceleration, slower under braking). The torque comes from
  *      the motor command and a DC-motor model (duty - speed / free speed). When both candidates
@@ -43,7 +44,7 @@ typedef enum mn_slip_evidence {
     MN_SLIP_EV_TORQUE_MAG = 7 /* both slip in their torque's sense: the wheel pushed harder */
 } mn_slip_evidence_t;
 
-/* Tuning. mn_slip_config_default() gives values for the reference robot (DESIGN section 4). */
+/* Tuning. mn_slip_config_default() gives values for the reference robot (docs/plant.md). */
 typedef struct mn_slip_config {
     mn_real_t residual_threshold_radps; /* |residual| above this means slip; > 0 (default 0.5) */
     mn_real_t pair_threshold_radps;     /* |pair discrepancy| above this means one wheel of the

@@ -45,7 +45,7 @@ enum {
 /* ---- parameters ---------------------------------------------------------------------------- */
 
 /*
- * Every parameter of the plant. mnp_params_default() fills DESIGN section 4's values (the source
+ * Every parameter of the plant. mnp_params_default() fills the reference robot's values (the source
  * of each is in plant_params.c and docs/plant.md); robots/reference.toml lists the same values
  * under the keys of the parameter table (mnp_param_desc()).
  */
@@ -110,7 +110,7 @@ typedef struct mnp_params {
     uint32_t record_edges;           /* 1: fill mnp_encoder_t.edge[] (PIL); 0: counts/levels only */
 } mnp_params_t;
 
-/* Fill *p with the reference robot (DESIGN section 4). MN_ERR_NULL for NULL. */
+/* Fill *p with the reference robot (docs/plant.md "Reference hardware"). MN_ERR_NULL for NULL. */
 mn_status_t mnp_params_default(mnp_params_t *p);
 
 /* MN_OK when every parameter is in its table range (mnp_param_desc) and the driver's thermal

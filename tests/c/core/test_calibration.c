@@ -14,8 +14,8 @@
 #define RAD 0.0762
 
 /* Synthetic spin: the real robot has lx+ly = l_true; the kinematics assume l_nom. The wheels of a
- * pure rotation w turn at (lx+ly) w / r (DESIGN section 2), so with the nominal kinematics the
- * wheels report l_true / l_nom times the true rate. */
+ * pure rotation w turn at (lx+ly) w / r (docs/derivations/kinematics.md), so with the nominal
+ * kinematics the wheels report l_true / l_nom times the true rate. */
 static void test_recover_known_r(void **state)
 {
     (void)state;

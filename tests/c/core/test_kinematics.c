@@ -1,4 +1,4 @@
-/* Kinematics: inverse against DESIGN's closed-form wheel equations, forward o inverse = identity,
+/* Kinematics: inverse against the X layout's wheel equations, forward o inverse = identity,
  * triplets exact on consistent speeds, residual zero on consistent speeds (and equal to the
  * hand-derived (w_fl + w_fr - w_rl - w_rr)/2 otherwise), desaturation keeps ratios, bad input. */
 #include <setjmp.h>
@@ -21,7 +21,7 @@ static const double chassis_cases[][3] = {
 };
 #define NCASES (sizeof chassis_cases / sizeof chassis_cases[0])
 
-/* DESIGN section 2, written out by hand. */
+/* The X-layout wheel equations (docs/derivations/kinematics.md), written out by hand. */
 static void design_wheels(double vx, double vy, double om, double lx, double ly, double r, double w[4])
 {
     w[0] = (vx - vy - (lx + ly) * om) / r;

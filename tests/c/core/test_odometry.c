@@ -1,6 +1,6 @@
 /* Odometry: counts conversion, wrap, exact arc against the closed form, reset, modes, slip
  * handling and bad input. Expected values come from hand derivations written out here (the
- * mecanum wheel equations of DESIGN section 2 and the closed-form circle arc), not from the code. */
+ * mecanum X-layout wheel equations and the closed-form circle arc), not from the code. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -28,7 +28,7 @@ static void setup_odom(mn_odometry_t *o, mn_kinematics_t *kin, uint8_t mode, con
     assert_int_equal(mn_odom_init(o, kin, &cfg, counts, &p0), MN_OK);
 }
 
-/* Hand-derived forward kinematics of the X layout (inverse of DESIGN's wheel equations). */
+/* Hand-derived forward kinematics of the X layout (least squares of its wheel equations). */
 static void hand_forward(const double w[4], double *vx, double *vy, double *om)
 {
     *vx = RAD * (w[0] + w[1] + w[2] + w[3]) / 4;
@@ -298,7 +298,7 @@ static void slip_counts(double vx, double vy, double om, int k, double slip, dou
     }
 }
 
-/* One slipping wheel: exactly two triplets agree with the gyro (DESIGN erratum); the paper's
+/* One slipping wheel: exactly two triplets agree with the gyro (the paper's erratum); the paper's
  * rule picks by its order among them; the identifier names the wheel from the torque direction. */
 static void test_single_slip_modes(void **state)
 {

@@ -303,7 +303,7 @@ static void test_wheels_and_desaturation(void **state)
         assert_true(fabs(o.wheels.w_radps[w]) <= 20.0 + 1e-9);
         assert_true(fabs(o.wheel_rpm[w] - o.wheels.w_radps[w] * 60.0 / (2 * 3.14159265358979323846)) < 1e-9);
     }
-    /* Straight ahead: every wheel at the limit, vx = 20 * r. DESIGN.md section 2 formula. */
+    /* Straight ahead: every wheel at the limit, vx = 20 * r. X-layout wheel equations. */
     assert_true(fabs(o.chassis.vx_mps - 20.0 * RW) < 1e-9);
     const double vx = o.chassis.vx_mps, vy = o.chassis.vy_mps, w = o.chassis.omega_radps;
     assert_true(fabs(o.wheels.w_radps[0] - (vx - vy - (LX + LY) * w) / RW) < 1e-9);

@@ -1,5 +1,5 @@
 /* Slip identifier: candidates from the gyro, torque cue, tracking cue, history, no-info fallback,
- * bad input. Wheel speeds are built from DESIGN's wheel equations by hand. */
+ * bad input. Wheel speeds are built from the X-layout wheel equations by hand. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>

@@ -1,5 +1,5 @@
 /*
- * Plant validation against independent physics (issue 3). Every expected value below is derived
+ * Plant validation against independent physics. Every expected value below is derived
  * by hand in the comment above it (or in docs/plant.md) from the parameters, never taken from a
  * run of the model.
  */
@@ -187,7 +187,7 @@ static void test_deterministic_from_seed(void **state)
 /* ---- physics ------------------------------------------------------------------------------ */
 
 /*
- * No slip: the wheel speeds follow DESIGN section 2's inverse kinematics of the chassis twist
+ * No slip: the wheel speeds follow the X layout's inverse kinematics of the chassis twist
  * (written out here, independent of core/kinematics.c):
  *   w_fl = (vx - vy - (lx+ly) w)/r, w_fr = (vx + vy + (lx+ly) w)/r,
  *   w_rl = (vx + vy - (lx+ly) w)/r, w_rr = (vx - vy + (lx+ly) w)/r.

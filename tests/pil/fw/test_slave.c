@@ -84,7 +84,7 @@ int main(void)
     /* encoders: any logical change on INT0 / INT1 */
     MCUCR = (1 << ISC00) | (1 << ISC10);
     GICR = (1 << INT0) | (1 << INT1);
-    /* USART 250000 8N1: UBRRH = 0 before UBRRL (DESIGN section 6) */
+    /* USART 250000 8N1: UBRRH = 0 before UBRRL (docs/toolchain.md) */
     UBRRH = 0;
     UBRRL = 3;
     UCSRB = (1 << RXEN) | (1 << TXEN);
