@@ -53,7 +53,7 @@ adx_result_t adx_parse(uint32_t frame, int16_t *rate_lsb, uint8_t *status_bits)
 
 int32_t adx_lsb_to_q16radps(int16_t lsb)
 {
-    /* 14.29794 = 14 + 19526 / 65536 (pi / 180 / 80 * 65536 = 14.297938...) */
-    const int32_t frac = (int32_t)lsb * 19526;
+    /* 2^16 pi / 180 / 80 = 14.2977372... = 14 + 19512.507 / 65536, rounded to 14 + 19513 / 65536 */
+    const int32_t frac = (int32_t)lsb * 19513;
     return (int32_t)lsb * 14 + (frac >= 0 ? (frac + 32768) >> 16 : -((-frac + 32768) >> 16));
 }

@@ -42,8 +42,9 @@ bool adx_odd_parity32(uint32_t w);
  * positive). The fault/status bits (7..1) are written to *status_bits in every case. */
 adx_result_t adx_parse(uint32_t frame, int16_t *rate_lsb, uint8_t *status_bits);
 
-/* A rate in sensor LSB as 2^-16 rad/s (the fixed-point odometry's unit): lsb * 14.29794
- * (= 2^16 pi / 180 / 80) with two 16 x 16 bit multiplies, relative error < 2e-7. */
+/* A rate in sensor LSB as 2^-16 rad/s (the fixed-point odometry's unit): lsb * 2^16 pi / 180 / 80
+ * (14.29774) with two 16 x 16 bit multiplies, rounded to nearest: within 0.5 unit + 1e-6 of the
+ * value (the constant's own error is 5.3e-7 relative). */
 int32_t adx_lsb_to_q16radps(int16_t lsb);
 
 #endif /* FW_ADXRS450_H */
