@@ -48,7 +48,7 @@ static inline uint8_t fw_link_encode_setpoint_q(fw_link_t *link, const mn_msg_sl
 }
 
 /* Feed one received byte. MN_PROTO_MSG: *msg holds a valid message. A rejection (any result
- * >= MN_PROTO_ERR_COBS) also increments link->rejected. */
+ * >= MN_PROTO_ERR_COBS) also increments link->rejected (saturating at UINT16_MAX). */
 mn_proto_result_t fw_link_push(fw_link_t *link, uint8_t byte, mn_proto_msg_t *msg);
 
 #endif /* FW_FWLINK_H */

@@ -1,7 +1,8 @@
 /*
  * firmware/master/bench.h - start-up script of the cycle-measurement build (master-bench.elf,
- * built with -DFW_BENCH; `make cycles`). Same firmware, plus: a goal 100 m ahead is set on the
- * first tick, and the odometry mode rotates every FW_BENCH_TICKS_PER_MODE ticks, published in
+ * built with -DFW_BENCH; `make cycles`). Same firmware, plus: a goal 100 m ahead is set on tick
+ * 20 (after the first slave statuses), and from there the odometry mode rotates every
+ * FW_BENCH_TICKS_PER_MODE ticks (a START in the next mode restarts the path), published in
  * fw_bench_mode so that the harness can bin each position-loop iteration by mode.
  * Included once, by master.c only.
  */

@@ -1,10 +1,10 @@
 /*
  * mecanav/fixed.h - fixed-point formats of the 8-bit position loop (odometry_q.h, posctl_q.h).
  *
- * The ATmega2560 has no FPU: a soft-float multiply costs ~110 cycles, a 16 x 16 -> 32 bit integer
- * multiply ~20. The master's position loop (odometry with the slip identifier, position
- * controller, two setpoint frames) must fit in 10,000 cycles, which the float modules exceed
- * about threefold (docs/derivations/fixed.md). The fixed-point twins odometry_q.h and posctl_q.h
+ * The ATmega2560 has no FPU: a soft-float multiply costs several times a 16 x 16 -> 32 bit integer
+ * multiply. The master's position loop (odometry with the slip identifier, position controller,
+ * two setpoint frames) must fit in 10,000 cycles, which the float modules exceed about threefold
+ * (measured figures: docs/derivations/fixed.md). The fixed-point twins odometry_q.h and posctl_q.h
  * therefore keep their state in these formats (their integer primitives: core/src/mn_fixed.h):
  *
  *   position   int32_t, LSB 2^-16 m (15.3 um), range [-32768, 32768) m        names: _q16m

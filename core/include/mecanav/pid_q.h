@@ -1,7 +1,7 @@
 /*
  * mecanav/pid_q.h - fixed-point twin of the wheel-speed PID (mecanav/pid.h) for the ATmega32
- * slave's RPM loop: two motors must fit 2,000 cycles, and the float step costs ~3,000-4,000
- * cycles per motor in avr-libc soft float. The step has no division and no float.
+ * slave's RPM loop: two motors must fit its 2,000-cycle budget, which the float step in avr-libc
+ * soft float does not (measured: docs/control.md). The step has no division and no float.
  *
  * Twin contract
  *   Same law as   mecanav/pid.h: P on the error, integral in output units bounded by integral_max

@@ -153,8 +153,8 @@ mn_status_t mn_posctl_stop(mn_posctl_t *pc);
 mn_status_t mn_posctl_step(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t dt_s, mn_posctl_output_t *out);
 
 /* The same step with the heading's cosine and sine given by the caller (the odometry carries
- * them: mn_odometry_t.heading_cs), which saves the controller's own sin + cos (~3,600 cycles on
- * the ATmega2560). They must be those of pose->theta_rad; a pair whose cos^2 + sin^2 is outside
+ * them: mn_odometry_t.heading_cs), which saves the controller's own sin + cos (on the ATmega2560
+ * the largest single cost of the step: docs/control.md). They must be those of pose->theta_rad; a pair whose cos^2 + sin^2 is outside
  * 0.98..1.02 is MN_ERR_RANGE, non-finite MN_ERR_NONFINITE (state and *out unchanged). */
 mn_status_t mn_posctl_step_cs(mn_posctl_t *pc, const mn_pose2d_t *pose, mn_real_t cos_theta, mn_real_t sin_theta,
                               mn_real_t dt_s, mn_posctl_output_t *out);
