@@ -41,13 +41,12 @@ static int inv3(const mn_real_t a[3][3], mn_real_t eps_det, mn_real_t out[3][3])
     return 1;
 }
 
-mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WHEEL_COUNT])
+/* Rows of the inverse kinematics, wheel rad/s per (vx, vy, omega): a . (vx - w y, vy + w x) /
+ * (r cos gamma). *scale gets the largest lever arm |x| + |y|. */
+static mn_status_t kin_rows(mn_kinematics_t *k, const mn_wheel_geom_t wheels[MN_WHEEL_COUNT],
+                            mn_real_t *scale)
 {
-    if (kin == NULL || wheels == NULL) {
-        return MN_ERR_NULL;
-    }
-    mn_kinematics_t k;
-    mn_real_t scale = 0; /* largest lever arm, to make the singularity test scale-free */
+    *scale = 0;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         const mn_wheel_geom_t *w = &wheels[i];
         if (!mn_is_finite(w->x_m) || !mn_is_finite(w->y_m) || !mn_is_finite(w->drive_angle_rad) ||
@@ -61,56 +60,44 @@ mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WH
         if (!(cos_g > MN_KIN_SINGULAR_EPS)) {
             return MN_ERR_RANGE;
         }
-        k.wheel[i] = *w;
+        k->wheel[i] = *w;
         /* Roller axis a = drive direction rotated by the roller angle. */
         mn_real_t ax = mn_cos(w->drive_angle_rad + w->roller_angle_rad);
         mn_real_t ay = mn_sin(w->drive_angle_rad + w->roller_angle_rad);
         mn_real_t g = MN_R(1.0) / (w->radius_m * cos_g);
         /* a . (vx - w y, vy + w x) / (r cos gamma) */
-        k.inv[i][0] = ax * g;
-        k.inv[i][1] = ay * g;
-        k.inv[i][2] = (ay * w->x_m - ax * w->y_m) * g;
+        k->inv[i][0] = ax * g;
+        k->inv[i][1] = ay * g;
+        k->inv[i][2] = (ay * w->x_m - ax * w->y_m) * g;
         mn_real_t arm = mn_fabs(w->x_m) + mn_fabs(w->y_m);
-        if (arm > scale) {
-            scale = arm;
+        if (arm > *scale) {
+            *scale = arm;
         }
     }
-    if (!(scale > 0)) {
-        return MN_ERR_SINGULAR; /* all wheels at the origin: rotation unobservable */
-    }
-    /* Work on columns scaled to the same units (omega column times the lever arm) so that the
-     * singularity thresholds do not depend on the robot's size. */
-    mn_real_t col_scale[3] = {1, 1, MN_R(1.0) / scale};
-    mn_real_t row_scale[MN_WHEEL_COUNT];
-    mn_real_t a[MN_WHEEL_COUNT][3];
-    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        row_scale[i] = k.wheel[i].radius_m * mn_cos(k.wheel[i].roller_angle_rad); /* undo 1/(r cos g) */
-        for (int c = 0; c < 3; c++) {
-            a[i][c] = k.inv[i][c] * row_scale[i] * col_scale[c];
-        }
-    }
-    /* Least squares: fwd = (A^T A)^-1 A^T. */
-    mn_real_t ata[3][3], ata_inv[3][3];
+    return MN_OK;
+}
+
+/* m^T m of a 4 x 3 matrix. */
+static void gram3(const mn_real_t m[MN_WHEEL_COUNT][3], mn_real_t out[3][3])
+{
     for (int r = 0; r < 3; r++) {
         for (int c = 0; c < 3; c++) {
             mn_real_t s = 0;
             for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-                s += k.inv[i][r] * k.inv[i][c];
+                s += m[i][r] * m[i][c];
             }
-            ata[r][c] = s;
+            out[r][c] = s;
         }
     }
+}
+
+/* Least squares: fwd = (A^T A)^-1 A^T; the singularity test on the normalised rows a. */
+static mn_status_t kin_least_squares(mn_kinematics_t *k, const mn_real_t a[MN_WHEEL_COUNT][3])
+{
+    mn_real_t ata[3][3], ata_inv[3][3], ata_n[3][3], dummy[3][3];
+    gram3(k->inv, ata);
     /* The singularity test is done on the normalised matrix a (entries of order one). */
-    mn_real_t ata_n[3][3], dummy[3][3];
-    for (int r = 0; r < 3; r++) {
-        for (int c = 0; c < 3; c++) {
-            mn_real_t s = 0;
-            for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-                s += a[i][r] * a[i][c];
-            }
-            ata_n[r][c] = s;
-        }
-    }
+    gram3(a, ata_n);
     if (!inv3(ata_n, MN_KIN_SINGULAR_EPS, dummy) || !inv3(ata, 0, ata_inv)) {
         return MN_ERR_SINGULAR;
     }
@@ -118,15 +105,20 @@ mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WH
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
             mn_real_t s = 0;
             for (int c = 0; c < 3; c++) {
-                s += ata_inv[r][c] * k.inv[i][c];
+                s += ata_inv[r][c] * k->inv[i][c];
             }
-            k.fwd[r][i] = s;
+            k->fwd[r][i] = s;
         }
     }
-    /* Triplets: invert the 3x3 matrix of the other three rows. */
-    k.triplet_mask = 0;
+    return MN_OK;
+}
+
+/* Triplets: invert the 3x3 matrix of the other three rows; triplet_mask marks those that can. */
+static void kin_triplets(mn_kinematics_t *k, const mn_real_t a[MN_WHEEL_COUNT][3])
+{
+    k->triplet_mask = 0;
     for (int ex = 0; ex < MN_WHEEL_COUNT; ex++) {
-        mn_real_t m[3][3], mn[3][3], m_inv[3][3];
+        mn_real_t m[3][3], mn[3][3], m_inv[3][3], dummy[3][3];
         int rows[3], n = 0;
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
             if (i != ex) {
@@ -135,31 +127,36 @@ mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WH
         }
         for (int r = 0; r < 3; r++) {
             for (int c = 0; c < 3; c++) {
-                m[r][c] = k.inv[rows[r]][c];
+                m[r][c] = k->inv[rows[r]][c];
                 mn[r][c] = a[rows[r]][c];
             }
         }
         for (int r = 0; r < 3; r++) {
             for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-                k.triplet[ex][r][i] = 0;
+                k->triplet[ex][r][i] = 0;
             }
         }
         if (inv3(mn, MN_KIN_SINGULAR_EPS, dummy) && inv3(m, 0, m_inv)) {
             for (int r = 0; r < 3; r++) {
                 for (int j = 0; j < 3; j++) {
-                    k.triplet[ex][r][rows[j]] = m_inv[r][j];
+                    k->triplet[ex][r][rows[j]] = m_inv[r][j];
                 }
             }
-            k.triplet_mask = (uint8_t)(k.triplet_mask | (1u << ex));
+            k->triplet_mask = (uint8_t)(k->triplet_mask | (1u << ex));
         }
     }
-    /* Left null vector by the generalised cross product: n_j = (-1)^j det(A without row j). Each
-     * component is the determinant of the triplet that excludes wheel j. */
+}
+
+/* Left null vector by the generalised cross product: n_j = (-1)^j det(A without row j). Each
+ * component is the determinant of the triplet that excludes wheel j. Unit length, first
+ * non-zero component positive. */
+static mn_status_t kin_null_vector(mn_kinematics_t *k)
+{
     mn_real_t nv[MN_WHEEL_COUNT];
-    nv[0] = det3_rows(k.inv, 1, 2, 3);
-    nv[1] = -det3_rows(k.inv, 0, 2, 3);
-    nv[2] = det3_rows(k.inv, 0, 1, 3);
-    nv[3] = -det3_rows(k.inv, 0, 1, 2);
+    nv[0] = det3_rows(k->inv, 1, 2, 3);
+    nv[1] = -det3_rows(k->inv, 0, 2, 3);
+    nv[2] = det3_rows(k->inv, 0, 1, 3);
+    nv[3] = -det3_rows(k->inv, 0, 1, 2);
     mn_real_t norm2 = 0;
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         norm2 += nv[i] * nv[i];
@@ -175,27 +172,69 @@ mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WH
         }
     }
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-        k.null_vec[i] = sign * nv[i] * inv_norm;
+        k->null_vec[i] = sign * nv[i] * inv_norm;
     }
-    k.inv_shared = 0;
+    return MN_OK;
+}
+
+/* Columns of inv that are +-one magnitude in every row (inv_shared, inv_neg, inv_abs). */
+static void kin_shared_columns(mn_kinematics_t *k)
+{
+    k->inv_shared = 0;
     for (int c = 0; c < 3; c++) {
-        const mn_real_t m = mn_fabs(k.inv[0][c]);
+        const mn_real_t m = mn_fabs(k->inv[0][c]);
         uint8_t neg = 0;
         int same = 1;
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
-            if (mn_fabs(k.inv[i][c]) != m) {
+            if (mn_fabs(k->inv[i][c]) != m) {
                 same = 0;
             }
-            if (k.inv[i][c] < 0) {
+            if (k->inv[i][c] < 0) {
                 neg = (uint8_t)(neg | (1u << i));
             }
         }
-        k.inv_abs[c] = m;
-        k.inv_neg[c] = neg;
+        k->inv_abs[c] = m;
+        k->inv_neg[c] = neg;
         if (same) {
-            k.inv_shared = (uint8_t)(k.inv_shared | (1u << c));
+            k->inv_shared = (uint8_t)(k->inv_shared | (1u << c));
         }
     }
+}
+
+mn_status_t mn_kin_init(mn_kinematics_t *kin, const mn_wheel_geom_t wheels[MN_WHEEL_COUNT])
+{
+    if (kin == NULL || wheels == NULL) {
+        return MN_ERR_NULL;
+    }
+    mn_kinematics_t k;
+    mn_real_t scale; /* largest lever arm, to make the singularity test scale-free */
+    mn_status_t st = kin_rows(&k, wheels, &scale);
+    if (st != MN_OK) {
+        return st;
+    }
+    if (!(scale > 0)) {
+        return MN_ERR_SINGULAR; /* all wheels at the origin: rotation unobservable */
+    }
+    /* Work on columns scaled to the same units (omega column times the lever arm) so that the
+     * singularity thresholds do not depend on the robot's size. */
+    mn_real_t col_scale[3] = {1, 1, MN_R(1.0) / scale};
+    mn_real_t a[MN_WHEEL_COUNT][3];
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        /* undo 1/(r cos g) */
+        const mn_real_t row_scale = k.wheel[i].radius_m * mn_cos(k.wheel[i].roller_angle_rad);
+        for (int c = 0; c < 3; c++) {
+            a[i][c] = k.inv[i][c] * row_scale * col_scale[c];
+        }
+    }
+    st = kin_least_squares(&k, a);
+    if (st == MN_OK) {
+        kin_triplets(&k, a);
+        st = kin_null_vector(&k);
+    }
+    if (st != MN_OK) {
+        return st;
+    }
+    kin_shared_columns(&k);
     *kin = k;
     return MN_OK;
 }

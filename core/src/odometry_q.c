@@ -131,13 +131,16 @@ static int32_t limit_i32(mn_real_t v)
     return v > 0 ? (int32_t)v : 0;
 }
 
-/* Prepare the scales and limits into q (q->f already initialised). */
-static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
+#define ODQ_BAM_PER_RAD (MN_R(4294967296.0) / (2 * MN_PI))
+
+/* The rows' sign masks and scales: residual, least squares, triplets (q->f initialised). *dmax
+ * gets the largest count delta per update every row's product stays inside its limit for. */
+static mn_status_t scales_rows(mn_odomq_t *q, int32_t *dmax_out)
 {
     const mn_odometry_t *f = &q->f;
     const mn_kinematics_t *kin = f->kin;
     const mn_real_t rpc = f->rad_per_count;
-    const mn_real_t bam_per_rad = MN_R(4294967296.0) / (2 * MN_PI);
+    const mn_real_t bam_per_rad = ODQ_BAM_PER_RAD;
     const mn_real_t lim_disp = (mn_real_t)MN_ODOMQ_MAX_DISP_Q16 * MN_R(256.0), lim_step = (mn_real_t)MN_ODOMQ_MAX_STEP_BAM;
     int32_t dmax = MN_ODOMQ_MAX_DELTA_COUNTS;
     int32_t l;
@@ -208,10 +211,18 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
             }
         }
     }
-    if (dmax < 64) {
-        return MN_ERR_RANGE;
-    }
-    q->max_delta_counts = (int16_t)dmax;
+    *dmax_out = dmax;
+    return MN_OK;
+}
+
+/* Gyro scale and the thresholds in counts and bam at the update interval dt_s. */
+static mn_status_t scales_thresholds(mn_odomq_t *q, mn_real_t dt_s)
+{
+    const mn_odometry_t *f = &q->f;
+    const mn_slip_id_t *sid = &f->slip;
+    const mn_real_t rpc = f->rad_per_count;
+    const mn_real_t bam_per_rad = ODQ_BAM_PER_RAD;
+    int32_t l;
     if (!make_scale(dt_s * MN_R(65536.0) / (2 * MN_PI), &q->k_gyro)) {
         return MN_ERR_RANGE;
     }
@@ -232,6 +243,14 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
     q->pair_tri[0] = (uint8_t)sid->pair_tri[0];
     q->pair_tri[1] = (uint8_t)sid->pair_tri[1];
     q->q16m_per_mps = dt_s * MN_R(65536.0);
+    return MN_OK;
+}
+
+/* The constants of the integer pairwise decision (slip_tick_q); q->slipq false when they do not
+ * fit, and the update then takes the float identifier's decision. */
+static void scales_slip_decision(mn_odomq_t *q)
+{
+    const mn_slip_id_t *sid = &q->f.slip;
     /* the integer pairwise decision (slip_tick_q) */
     q->slipq = !(sid->cfg.load_accel_mps2 > 0);
     for (int p = 0; p < 2; p++) {
@@ -284,8 +303,27 @@ static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
         q->slipq = q->slipq && db < MN_R(32767.0);
         q->deadband_q15 = (int16_t)(db < MN_R(32767.0) ? db + MN_R(0.5) : 0);
     }
+}
+
+/* Prepare the scales and limits into q (q->f already initialised). */
+static mn_status_t make_scales(mn_odomq_t *q, mn_real_t dt_s)
+{
+    int32_t dmax;
+    mn_status_t st = scales_rows(q, &dmax);
+    if (st != MN_OK) {
+        return st;
+    }
+    if (dmax < 64) {
+        return MN_ERR_RANGE;
+    }
+    q->max_delta_counts = (int16_t)dmax;
+    st = scales_thresholds(q, dt_s);
+    if (st != MN_OK) {
+        return st;
+    }
+    scales_slip_decision(q);
     q->dt_s = dt_s;
-    q->mode = f->cfg.mode;
+    q->mode = q->f.cfg.mode;
     return MN_OK;
 }
 
