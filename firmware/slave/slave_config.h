@@ -1,6 +1,6 @@
 /*
  * firmware/slave/slave_config.h - tuning of the slave's RPM loops (reference motor: maxon RE 40
- * 24 V, 15:1 gearhead, 512-line encoder decoded x2; DESIGN section 4).
+ * 24 V, 15:1 gearhead, 512-line encoder decoded x2; robots/reference.toml).
  */
 #ifndef FW_SLAVE_CONFIG_H
 #define FW_SLAVE_CONFIG_H
