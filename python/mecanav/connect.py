@@ -25,19 +25,11 @@ import time
 from typing import Any, Callable, Iterator
 
 from .errors import InputError, MecanavError
+from .modes import host_start_modes
 
 BAUD = 115200  # hal/pins.h HAL_MST_HOST_BAUD
-def _odom_modes() -> dict[str, int]:
-    from ._native import lib
-
-    return {"wheels": int(lib.MN_ODOM_WHEELS), "lsq-gyro": int(lib.MN_ODOM_LSQ_GYRO),
-            "nested": int(lib.MN_ODOM_LSQ_GYRO), "paper-triplet": int(lib.MN_ODOM_PAPER_TRIPLET),
-            "nested-slip-paper": int(lib.MN_ODOM_PAPER_TRIPLET), "slip-id": int(lib.MN_ODOM_SLIP_ID),
-            "nested-slip": int(lib.MN_ODOM_SLIP_ID)}
-
-
 # odometry modes by name (mn_odom_mode_t); the SIL's controller-mode names map as the SIL maps them
-ODOM_MODES = _odom_modes()
+ODOM_MODES = host_start_modes()
 
 TELEMETRY_CSV_COLUMNS = ("host_t_s", "t_ms", "x_m", "y_m", "theta_rad", "vx_mps", "vy_mps", "omega_radps",
                          "w_set_fl", "w_set_fr", "w_set_rl", "w_set_rr", "w_meas_fl", "w_meas_fr", "w_meas_rl",

@@ -23,16 +23,12 @@ import numpy as np
 from . import _native
 from .errors import InputError, check_status
 from .kinematics import Kinematics, _finite
+from .modes import odom_mode_values
 
 ffi = _native.ffi
 lib = _native.lib
 
-MODES = {
-    "wheels": lib.MN_ODOM_WHEELS,
-    "lsq-gyro": lib.MN_ODOM_LSQ_GYRO,
-    "paper-triplet": lib.MN_ODOM_PAPER_TRIPLET,
-    "slip-id": lib.MN_ODOM_SLIP_ID,
-}
+MODES = odom_mode_values(lib)  # the one table of names: mecanav.modes
 MODE_NAMES = {v: k for k, v in MODES.items()}
 EVIDENCE = {
     lib.MN_SLIP_EV_NONE: "none",

@@ -27,9 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from . import paths
 from .errors import MecanavError
+from .modes import controller_odom_values
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = paths.ROOT
 F_CPU_HZ = 16_000_000
 
 
@@ -133,14 +135,7 @@ def run_harness(settings: dict[str, Any], workdir: "str | Path", *, host_script:
 
 # Controller modes the firmware implements (nested loops; the odometry mode is the host's choice,
 # mapped as the SIL maps them so that the two runs compare like with like).
-def _modes() -> dict[str, int]:
-    from ._native import lib
-
-    return {"nested": int(lib.MN_ODOM_LSQ_GYRO), "nested-slip-paper": int(lib.MN_ODOM_PAPER_TRIPLET),
-            "nested-slip": int(lib.MN_ODOM_SLIP_ID)}
-
-
-ODOM_MODES = _modes()  # mn_odom_mode_t per controller mode, as sil.c maps them
+ODOM_MODES = controller_odom_values()  # mn_odom_mode_t per controller mode, as sil.c maps them
 def firmware_gyro_cal_s(config_h: Path | None = None) -> float:
     """The master's start-up gyro calibration time MST_GYRO_CAL_S (firmware/master/master_config.h;
     its first definition, the product build's); 0.0 when the file or the macro is missing."""

@@ -20,6 +20,30 @@ def _figure(w: float = 7.0, h: float = 5.0) -> Figure:
     return fig
 
 
+def _finish(ax, title: str) -> None:
+    """Grid, legend and title: how every single-panel figure ends."""
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(title)
+
+
+def _wheel_panels(draw, ylabel: str, title: str) -> Figure:
+    """One panel per wheel (FL, FR, RL, RR) against time; ``draw(ax, k)`` draws wheel k."""
+    fig = _figure(9.0, 6.0)
+    axes = fig.subplots(2, 2, sharex=True, sharey=True)
+    for k, ax in enumerate(axes.flat):
+        draw(ax, k)
+        ax.set_title(WHEEL_LABELS[k], fontsize="medium")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel(ylabel)
+    axes[0, 0].legend(loc="best", fontsize="small")
+    fig.suptitle(title)
+    return fig
+
+
 def save_png(fig: Figure, fileobj) -> None:
     """Write ``fig`` as PNG to an open binary file."""
     fig.savefig(fileobj, format="png")
@@ -37,9 +61,7 @@ def route(x, y, x_est, y_est, x_ref, y_ref, title: str = "route") -> Figure:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
-    ax.set_title(title)
+    _finish(ax, title)
     return fig
 
 
@@ -51,49 +73,29 @@ def position_error(t, tracking_err_m, odometry_err_m, title: str = "position err
     ax.plot(t, 1000.0 * odometry_err_m, "C1-", label="|true - estimate| (odometry)")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("error (mm)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
-    ax.set_title(title)
+    _finish(ax, title)
     return fig
 
 
 def wheel_speeds(t, rpm_set, rpm_meas, title: str = "wheel speed: setpoint vs measured") -> Figure:
     """One panel per wheel (FL, FR, RL, RR): RPM setpoint and measured RPM against time."""
-    fig = _figure(9.0, 6.0)
-    axes = fig.subplots(2, 2, sharex=True, sharey=True)
-    for k, ax in enumerate(axes.flat):
+    def draw(ax, k):
         ax.plot(t, rpm_set[k], "k--", lw=1.0, label="setpoint")
         ax.plot(t, rpm_meas[k], "C0-", lw=1.0, label="measured")
-        ax.set_title(WHEEL_LABELS[k], fontsize="medium")
-        ax.grid(True, alpha=0.3)
-    for ax in axes[1]:
-        ax.set_xlabel("t (s)")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("wheel rpm")
-    axes[0, 0].legend(loc="best", fontsize="small")
-    fig.suptitle(title)
-    return fig
+
+    return _wheel_panels(draw, "wheel rpm", title)
 
 
 def slip(t, slip_true_mps, slip_flag, title: str = "contact slip per wheel") -> Figure:
     """One panel per wheel: the plant's contact slip speed and the estimator's slip flag."""
-    fig = _figure(9.0, 6.0)
-    axes = fig.subplots(2, 2, sharex=True, sharey=True)
-    for k, ax in enumerate(axes.flat):
+    def draw(ax, k):
         ax.plot(t, slip_true_mps[k], "C3-", lw=1.0, label="true slip speed (m/s)")
         flagged = slip_flag[k] != 0
         if flagged.any():
             ax.fill_between(t, 0, 1, where=flagged, transform=ax.get_xaxis_transform(),
                             color="C1", alpha=0.25, lw=0, label="flagged slipping")
-        ax.set_title(WHEEL_LABELS[k], fontsize="medium")
-        ax.grid(True, alpha=0.3)
-    for ax in axes[1]:
-        ax.set_xlabel("t (s)")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("slip speed (m/s)")
-    axes[0, 0].legend(loc="best", fontsize="small")
-    fig.suptitle(title)
-    return fig
+
+    return _wheel_panels(draw, "slip speed (m/s)", title)
 
 
 # --- the paper's figures ----------------------------------------------------------------------
@@ -119,9 +121,7 @@ def arms_paths(arms, reference=None, title: str = "", lateral_mm: bool = False) 
     ax.set_ylabel("y (mm)" if lateral_mm else "y (m)")
     if not lateral_mm:
         ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
-    ax.set_title(title)
+    _finish(ax, title)
     return fig
 
 
@@ -137,9 +137,7 @@ def error_vs_distance(arms, ylabel: str = "error (mm)", title: str = "") -> Figu
             ax.plot(d, 1000.0 * e, color=f"C{n}", lw=0.9, alpha=0.7, label=label if j == 0 else None)
     ax.set_xlabel("distance travelled (m)")
     ax.set_ylabel(ylabel)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
-    ax.set_title(title)
+    _finish(ax, title)
     return fig
 
 
@@ -160,4 +158,28 @@ def method_bars(labels, means_m, stds_m, title: str = "") -> Figure:
     ax.set_ylabel("odometry error at the end (mm)")
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_title(title)
+    return fig
+
+
+def oscillation(arms, title: str = "") -> Figure:
+    """Lateral deviation, heading and the front-left wheel's measured (solid) and set (dashed)
+    speed against time, one colour per arm. ``arms``: list of ``(label, {t, y, theta,
+    rpm_meas_fl, rpm_set_fl})`` (full-rate arrays of one run)."""
+    import numpy as np
+
+    fig = _figure(9.0, 7.0)
+    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    for n, (label, o) in enumerate(arms):
+        ax1.plot(o["t"], 1000.0 * o["y"], color=f"C{n}", lw=1.0, label=label)
+        ax2.plot(o["t"], np.degrees(o["theta"]), color=f"C{n}", lw=1.0)
+        ax3.plot(o["t"], o["rpm_meas_fl"], color=f"C{n}", lw=1.0)
+        ax3.plot(o["t"], o["rpm_set_fl"], color=f"C{n}", lw=0.8, ls="--")
+    ax1.set_ylabel("y (mm)")
+    ax2.set_ylabel("heading (deg)")
+    ax3.set_ylabel("FL wheel rpm\n(dashed: setpoint)")
+    ax3.set_xlabel("t (s)")
+    for ax in (ax1, ax2, ax3):
+        ax.grid(True, alpha=0.3)
+    ax1.legend(loc="best", fontsize="small")
+    fig.suptitle(title)
     return fig

@@ -1,11 +1,12 @@
 """Result of one SIL run: the per-tick log as numpy arrays, the metrics, the scenario.
 
-The log has one row per position-loop tick. Column names (``LOG_COLUMNS``) are those of issue 4's
-``log.csv``, in that order, followed by extra columns (``EXTRA_COLUMNS``: motor currents, duties,
+The log has one row per position-loop tick. Column names (``LOG_COLUMNS``) are the fixed columns
+of ``log.csv`` (docs/outputs.md), in that order, followed by extra columns (``EXTRA_COLUMNS``: motor currents, duties,
 the reference's progress along the route). Units: s, m, rad, rad/s, counts, rpm, m/s. ``gyro_rate`` is the rate the master's odometry used:
 the chip's LSB-quantised reading minus the bias measured at start-up (``gyro_raw`` is the reading).
 
-Metrics (:func:`compute_metrics`) are computed from the log and the scenario's route only:
+Metrics (:func:`compute_metrics`) are computed from the log and the scenario's route only
+(distances to a polyline: :func:`distance_to_polyline_m`, the package's one implementation):
 
 - ``final_error_m``: distance from the true final position to the last waypoint;
 - ``final_heading_error_rad``: |wrapped true final heading - last waypoint heading|;
@@ -25,6 +26,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from .stats import rms
 
 WHEELS = ("fl", "fr", "rl", "rr")
 
@@ -63,24 +66,37 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def path_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance of each point (n, 2) to the polyline (m, 2): minimum over its segments."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    poly = np.asarray(polyline, dtype=float).reshape(-1, 2)
-    if len(poly) == 1:
-        return np.hypot(pts[:, 0] - poly[0, 0], pts[:, 1] - poly[0, 1])
-    best = np.full(len(pts), np.inf)
-    for a, b in zip(poly[:-1], poly[1:]):
-        ab = b - a
-        L2 = float(ab @ ab)
-        if L2 == 0.0:
-            d = np.hypot(*(pts - a).T)
-        else:
-            s = np.clip(((pts - a) @ ab) / L2, 0.0, 1.0)
-            proj = a + s[:, None] * ab
-            d = np.hypot(*(pts - proj).T)
-        best = np.minimum(best, d)
-    return best
+def _dedupe_polyline(px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    keep = np.ones(px.size, dtype=bool)
+    if px.size > 1:
+        keep[1:] = np.hypot(np.diff(px), np.diff(py)) > 1e-12
+    return px[keep], py[keep]
+
+
+def distance_to_polyline_m(x, y, px, py, chunk: int = 2048) -> np.ndarray:
+    """Shortest distance from each point (x[i], y[i]) to the polyline through (px, py) (m).
+
+    A polyline of one point is that point. Computed exactly (projection onto each segment,
+    clamped to its ends), in chunks to bound memory.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    px, py = _dedupe_polyline(np.asarray(px, dtype=float), np.asarray(py, dtype=float))
+    if px.size == 0:
+        raise ValueError("empty polyline")
+    if px.size == 1:
+        return np.hypot(x - px[0], y - py[0])
+    ax, ay = px[:-1], py[:-1]
+    dx, dy = np.diff(px), np.diff(py)
+    len2 = dx * dx + dy * dy
+    out = np.empty(x.size)
+    for s in range(0, x.size, chunk):
+        qx = x[s : s + chunk, None]
+        qy = y[s : s + chunk, None]
+        u = np.clip(((qx - ax) * dx + (qy - ay) * dy) / len2, 0.0, 1.0)
+        d = np.hypot(qx - (ax + u * dx), qy - (ay + u * dy))
+        out[s : s + chunk] = d.min(axis=1)
+    return out
 
 
 def compute_metrics(log: dict[str, np.ndarray], polyline: np.ndarray, goal: tuple[float, float, float],
@@ -93,12 +109,13 @@ def compute_metrics(log: dict[str, np.ndarray], polyline: np.ndarray, goal: tupl
     gx, gy, gth = goal
     final_err = math.hypot(float(x[-1]) - gx, float(y[-1]) - gy)
     head_err = abs(_wrap(float(th[-1]) - gth))
-    d = path_distance(np.column_stack([x, y]), polyline)
+    poly = np.asarray(polyline, dtype=float).reshape(-1, 2)
+    d = distance_to_polyline_m(x, y, poly[:, 0], poly[:, 1])
     odom = math.hypot(float(log["x_est"][-1] - x[-1]), float(log["y_est"][-1] - y[-1]))
     return {
         "final_error_m": final_err,
         "final_heading_error_rad": head_err,
-        "rms_path_error_m": float(np.sqrt(np.mean(d * d))),
+        "rms_path_error_m": rms(d),
         "max_path_error_m": float(np.max(d)),
         "odom_final_error_m": odom,
         "duration_s": float(log["t"][-1]),
@@ -125,7 +142,7 @@ class RunResult:
 
     @property
     def columns(self) -> list[str]:
-        """Column names in log.csv order (issue 4's columns first, then the extras)."""
+        """Column names in log.csv order (the fixed columns first, then the extras)."""
         return [c for c in (*LOG_COLUMNS, *EXTRA_COLUMNS) if c in self.log]
 
     def __len__(self) -> int:

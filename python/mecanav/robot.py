@@ -22,9 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from . import paths
 from .errors import InputError
 
-REFERENCE_ROBOT = Path(__file__).resolve().parents[2] / "robots" / "reference.toml"
+REFERENCE_ROBOT = paths.ROBOT_DIR / "reference.toml"
 
 
 @dataclass(frozen=True)

@@ -85,6 +85,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import paths
 from .errors import InputError
 
 MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip")
@@ -93,9 +94,9 @@ MAX_WAYPOINTS = 16
 MAX_PATCHES = 16
 SEED_MAX = 2**32 - 1
 
-ROOT = Path(__file__).resolve().parents[2]
-SCENARIO_DIR = ROOT / "scenarios"
-ROBOT_DIR = ROOT / "robots"
+ROOT = paths.ROOT
+SCENARIO_DIR = paths.SCENARIO_DIR
+ROBOT_DIR = paths.ROBOT_DIR
 DEFAULT_SCENARIO = SCENARIO_DIR / "default.toml"
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mecanav import pil, sil
-from mecanav.result import path_distance
+from mecanav.result import distance_to_polyline_m
 
 SCENARIO = Path(__file__).parent / "scenarios" / "pil_short.toml"
 
@@ -160,7 +160,7 @@ def check_agreement(sil_run, pil_run):
     assert sil_run.metrics["arrived"] and pil_run.metrics["arrived"]
     d_final = math.hypot(s["x"][-1] - p["x"][-1], s["y"][-1] - p["y"][-1])
     assert d_final <= TOL_FINAL_M, d_final
-    d_path = path_distance(np.column_stack([p["x"], p["y"]]), np.column_stack([s["x"], s["y"]]))
+    d_path = distance_to_polyline_m(p["x"], p["y"], s["x"], s["y"])
     assert d_path.max() <= TOL_PATH_M, d_path.max()
     dth = abs((s["theta"][-1] - p["theta"][-1] + math.pi) % (2 * math.pi) - math.pi)
     assert dth <= TOL_HEADING_RAD

@@ -161,7 +161,7 @@ def test_replay_of_a_sil_log_reproduces_the_masters_estimate():
     from mecanav import sil
 
     r = sil.run(str(bench.SCENARIO_DIR / "patch_one_side.toml"), mode="nested", seed=4)
-    inp = bench.OdomInputs.from_log(r.log, bench.geometry_from_result(r))
+    inp = bench.OdomInputs.from_log(r.log, bench.nominal_geometry(r.scenario))
     est = (float(r.log["x_est"][-1]), float(r.log["y_est"][-1]))
     for m in ("lsq-gyro", "wpilib"):
         f = bench.mecanav_odometry(inp, "lsq-gyro") if m == "lsq-gyro" else bench.wpilib_odometry(inp)

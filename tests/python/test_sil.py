@@ -162,7 +162,7 @@ def test_bad_mode_and_seed_nothing_runs(monkeypatch):
 def test_path_distance_against_hand_values():
     poly = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
     pts = np.array([[1.0, 0.5], [2.5, 0.5], [3.0, 2.0], [-1.0, 0.0]])
-    d = result.path_distance(pts, poly)
+    d = result.distance_to_polyline_m(pts[:, 0], pts[:, 1], poly[:, 0], poly[:, 1])
     assert d == pytest.approx([0.5, 0.5, math.sqrt(2.0), 1.0])
 
 

@@ -1,0 +1,185 @@
+"""The odometry benchmark: every run of every benchmark scenario simulated once by the SIL, the
+same logged counts and gyro fed offline to every estimator, errors summarised per method and per
+scenario, the identifier's wheel naming scored against the plant's true slip, and the goals."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..paths import BENCH_SCENARIO_DIR
+from ..replay import OdomGeometry, OdomInputs, nominal_geometry, replay_odometry
+from ..result import WHEELS
+from ..stats import mean_std
+from .estimators import ODOM_METHODS, SLIP_THRESHOLD_MPS, evaluate_run
+
+SCENARIO_DIR = BENCH_SCENARIO_DIR
+
+
+def aggregate_odometry(runs: Sequence[dict], methods: Sequence[str] = ODOM_METHODS,
+                       baseline: str = "wpilib") -> dict:
+    """Summary per method over runs (each run: {"scenario", "seed", "errors": {method: m}}).
+
+    Returns ``{method: {"error_m": {mean, std, n}, "ratio_vs_wpilib": r}, ..., "by_scenario":
+    {scenario: {method: ...}}, "runs": runs}``.
+
+    ``ratio_vs_wpilib`` is the ratio of mean errors over the runs where both the method and the
+    baseline produced a number. Per-scenario summaries are under ``by_scenario``.
+    """
+
+    def per_method(rs: Sequence[dict]) -> dict:
+        res: dict[str, dict] = {}
+        base_ok = [r for r in rs if isinstance(r["errors"].get(baseline), (int, float))]
+        for m in methods:
+            ok = [r for r in rs if isinstance(r["errors"].get(m), (int, float))]
+            entry = {"error_m": mean_std((r["errors"][m] for r in ok), count=True)}
+            both = [r for r in ok if r in base_ok]
+            if both:
+                num = np.mean([r["errors"][m] for r in both])
+                den = np.mean([r["errors"][baseline] for r in both])
+                entry["ratio_vs_wpilib"] = float(num / den) if den > 0 else None
+            else:
+                entry["ratio_vs_wpilib"] = None
+            if len(ok) < len(rs):
+                why = {str(r["errors"].get(m, {}).get("unavailable", "?")) for r in rs if r not in ok
+                       if isinstance(r["errors"].get(m), dict)}
+                entry["unavailable"] = sorted(why)
+            res[m] = entry
+        return res
+
+    out = per_method(runs)
+    scen = sorted({r["scenario"] for r in runs})
+    out["by_scenario"] = {s: per_method([r for r in runs if r["scenario"] == s]) for s in scen}
+    out["runs"] = list(runs)
+    return out
+
+
+
+def bench_scenarios() -> list[Path]:
+    """The benchmark's scenario files (bench/scenarios/*.toml), sorted."""
+    return sorted(SCENARIO_DIR.glob("*.toml"))
+
+
+
+def sil_runner(scenario: str | Path, seed: int, mode: str = "nested") -> tuple[dict, OdomGeometry, dict]:
+    """One SIL run: its log, the nominal geometry and its metrics."""
+    from .. import sil
+
+    res = sil.run(str(scenario), mode=mode, seed=seed)
+    return dict(res.log), nominal_geometry(res.scenario), dict(res.metrics)
+
+
+
+def slip_naming(log: Mapping[str, np.ndarray], named: Sequence[int], threshold_mps: float = SLIP_THRESHOLD_MPS) -> dict:
+    """How the identifier's named wheel compares with the plant's true contact slip, per tick
+    (rows 1..N-1, the updates): ticks where any wheel slips (|slip| > threshold), where exactly
+    one does and was named, where two or more slip at once, and false alarms."""
+    slip = np.stack([np.abs(np.asarray(log[f"slip_true_{w}"], dtype=float)) for w in WHEELS], axis=1)[1:]
+    named = np.asarray(named[: len(slip)])
+    over = slip > threshold_mps
+    n_over = over.sum(axis=1)
+    single = n_over == 1
+    true_wheel = np.where(single, np.argmax(over, axis=1), -1)
+    return {
+        "ticks": int(len(slip)),
+        "ticks_slipping": int((n_over > 0).sum()),
+        "ticks_single_wheel": int(single.sum()),
+        "ticks_multi_wheel": int((n_over > 1).sum()),
+        "single_named_right": int((single & (named == true_wheel)).sum()),
+        "false_alarms": int(((n_over == 0) & (named >= 0)).sum()),
+    }
+
+
+def _odometry_job(args) -> dict:
+    runner, scenario, seed, mode, methods = args
+    t0 = time.perf_counter()
+    log, geom, metrics = runner(scenario, seed, mode)
+    t_sim = time.perf_counter() - t0
+    inp = OdomInputs.from_log(log, geom, label=f"{Path(str(scenario)).stem}#{seed}")
+    errs = evaluate_run(inp, methods)
+    naming = None
+    if "slip-id" in methods and isinstance(errs.get("slip-id"), float):
+        named: list = []
+        replay_odometry(inp, "slip-id", trace=named)
+        naming = slip_naming(log, named)
+    slip = [np.asarray(log[f"slip_true_{w}"], dtype=float) for w in WHEELS if f"slip_true_{w}" in log]
+    return {
+        "scenario": Path(str(scenario)).stem,
+        "seed": int(seed),
+        "errors": errs,
+        "distance_m": float(np.sum(np.hypot(np.diff(log["x"]), np.diff(log["y"])))),
+        "duration_s": float(log["t"][-1] - log["t"][0]),
+        "max_slip_mps": float(max((np.max(np.abs(s)) for s in slip), default=0.0)),
+        "sim_wall_s": t_sim,
+        "sim_realtime_factor": metrics.get("sim_realtime_factor"),
+        "slip_naming": naming,
+    }
+
+
+def aggregate_naming(runs: Sequence[dict]) -> dict:
+    """Sum of the per-run :func:`slip_naming` counts per scenario, with the shares."""
+    out: dict = {}
+    for sc in sorted({r["scenario"] for r in runs}):
+        rs = [r["slip_naming"] for r in runs if r["scenario"] == sc and r.get("slip_naming")]
+        if not rs:
+            continue
+        tot = {k: int(sum(x[k] for x in rs)) for k in rs[0]}
+        sl = max(tot["ticks_slipping"], 1)
+        tot["share_multi_wheel"] = tot["ticks_multi_wheel"] / sl
+        tot["share_single_named_right"] = tot["single_named_right"] / max(tot["ticks_single_wheel"], 1)
+        out[sc] = tot
+    return out
+
+
+def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, runner=sil_runner,
+                   mode: str = "nested", methods: Sequence[str] = ODOM_METHODS, workers: int = 2) -> dict:
+    """Run every (scenario, seed) once and score every method on the same logged data."""
+    jobs = [(runner, s, int(seed), mode, tuple(methods)) for s in scenarios for seed in seeds]
+    if workers > 1 and len(jobs) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            runs = list(ex.map(_odometry_job, jobs))
+    else:
+        runs = [_odometry_job(j) for j in jobs]
+    out = aggregate_odometry(runs, methods)
+    out["slip_naming"] = aggregate_naming(runs)
+    out["setup"] = {
+        "scenarios": [Path(str(s)).stem for s in scenarios],
+        "seeds": [int(s) for s in seeds],
+        "sil_mode": mode,
+        "error": "distance between the estimator's final position and the plant's true final position",
+        "std": "sample standard deviation (ddof=1) over all runs",
+        "ratio_vs_wpilib": "mean error / WPILib MecanumDriveOdometry mean error on the same runs",
+    }
+    return out
+
+
+
+def odometry_goals(od: dict) -> dict:
+    """The identifier's goals (docs/bench.md: slip-id's mean error at most 0.2 x WPILib's and
+    0.5 x the paper's rule's), computed from the summary."""
+    def mean(m):
+        return od.get(m, {}).get("error_m", {}).get("mean")
+
+    sid, wp, pp = mean("slip-id"), mean("wpilib"), mean("paper-triplet")
+    goals = {}
+    per = {}
+    for sc, d in (od.get("by_scenario") or {}).items():
+        a = d.get("slip-id", {}).get("error_m", {}).get("mean")
+        b = d.get("wpilib", {}).get("error_m", {}).get("mean")
+        c = d.get("paper-triplet", {}).get("error_m", {}).get("mean")
+        per[sc] = {"vs_wpilib": a / b if a is not None and b else None, "vs_paper": a / c if a is not None and c else None}
+    if sid is not None and wp:
+        goals["slip-id / wpilib"] = {"value": sid / wp, "goal": 0.2, "met": sid / wp <= 0.2}
+    if sid is not None and pp:
+        goals["slip-id / paper-triplet"] = {"value": sid / pp, "goal": 0.5, "met": sid / pp <= 0.5}
+    for k, key, lim in (("slip-id / wpilib", "vs_wpilib", 0.2), ("slip-id / paper-triplet", "vs_paper", 0.5)):
+        if k in goals:
+            goals[k]["per_scenario"] = {sc: v[key] for sc, v in per.items()}
+            goals[k]["met_in_every_scenario"] = all(v[key] is not None and v[key] <= lim for v in per.values())
+    return goals
+
