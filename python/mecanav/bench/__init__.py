@@ -30,8 +30,8 @@ not depend on machine load; the table says which. Computing is kept apart from p
 Modules, one concern each: :mod:`.estimators` (the compared odometry methods on one logged run),
 :mod:`.synthetic` (runs from kinematics, for tests), :mod:`.odom` (the odometry benchmark and
 its goals), :mod:`.tracking`, :mod:`.compute`, :mod:`.sim`, :mod:`.cbench` (what the C benches
-and other areas wrote), :mod:`.table` (the printed table) and :mod:`.run` (all groups, the
-results file). The log replay itself is :mod:`mecanav.replay`, shared with the paper
+and other areas wrote), :mod:`.table` (the printed table), :mod:`.pool` (worker processes) and
+:mod:`.run` (all groups, the results file). The log replay itself is :mod:`mecanav.replay`, shared with the paper
 reproduction. The names below are the package's public API.
 """
 

@@ -15,6 +15,7 @@ from ..replay import OdomGeometry, OdomInputs, nominal_geometry, replay_odometry
 from ..result import WHEELS
 from ..stats import mean_std
 from .estimators import ODOM_METHODS, SLIP_THRESHOLD_MPS, evaluate_run
+from .pool import pool_map
 
 SCENARIO_DIR = BENCH_SCENARIO_DIR
 
@@ -138,13 +139,7 @@ def odometry_bench(scenarios: Sequence[str | Path], seeds: Sequence[int], *, run
                    mode: str = "nested", methods: Sequence[str] = ODOM_METHODS, workers: int = 2) -> dict:
     """Run every (scenario, seed) once and score every method on the same logged data."""
     jobs = [(runner, s, int(seed), mode, tuple(methods)) for s in scenarios for seed in seeds]
-    if workers > 1 and len(jobs) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            runs = list(ex.map(_odometry_job, jobs))
-    else:
-        runs = [_odometry_job(j) for j in jobs]
+    runs = pool_map(_odometry_job, jobs, workers)
     out = aggregate_odometry(runs, methods)
     out["slip_naming"] = aggregate_naming(runs)
     out["setup"] = {

@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import InputError
 from ..result import distance_to_polyline_m
 from ..stats import mean_std, rms
+from .pool import pool_map
 
 TRACKING_SPEEDS_MPS = (0.5, 1.5, 2.0)
 #: Routes of the tracking benchmark: goal poses reached from (0, 0, 0), heading held at 0.
@@ -184,13 +185,7 @@ def tracking_bench(*, workers: int = 2, seeds: Sequence[int] = (1, 2, 3),
                    speeds: Sequence[float] = TRACKING_SPEEDS_MPS, routes: Sequence[str] = tuple(TRACKING_ROUTES)) -> dict:
     """Both controllers x speeds x routes x seeds; rows are means over seeds."""
     jobs = [(c, r, v, s) for r in routes for v in speeds for c in ("mecanav", "wpilib") for s in seeds]
-    if workers > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            runs = list(ex.map(_tracking_job, jobs))
-    else:
-        runs = [_tracking_job(j) for j in jobs]
+    runs = pool_map(_tracking_job, jobs, workers)
     rows = []
     for r in routes:
         for v in speeds:
