@@ -1,5 +1,6 @@
 """A small stand-in for :class:`mecanav.result.RunResult`, built from closed-form trajectories, so the
-output writers and the paper's statistics can be tested independently of the SIL."""
+output writers and the paper's statistics can be tested independently of the SIL; and the
+distance to a straight route computed by hand, for checking the reported path errors."""
 
 from __future__ import annotations
 
@@ -8,6 +9,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 WHEELS = ("fl", "fr", "rl", "rr")
+
+
+def route_distance(x, y, length):
+    """Distance to the straight route (0,0)-(length,0), by hand: |y| beside it, else to the end."""
+    d = np.abs(y).astype(float)
+    before, after = x < 0, x > length
+    d[before] = np.hypot(x[before], y[before])
+    d[after] = np.hypot(x[after] - length, y[after])
+    return d
 
 
 @dataclass

@@ -13,19 +13,10 @@ import pytest
 
 from mecanav import outputs, paper
 
-from fake_runs import fake_runner
+from fake_runs import fake_runner, route_distance
 
 KEYS = ("fig9_open_vs_closed", "fig10_single_vs_nested", "fig8_slip_negation")
 TINY = paper.PaperConfig(fig9_length_m=0.4, fig10_length_m=0.6, fig8_length_m=0.6, settle_margin_s=0.5)
-
-
-def _route_distance(x, y, length):
-    """Distance to the straight route (0,0)-(length,0), by hand: |y| beside it, else to the end."""
-    d = np.abs(y).astype(float)
-    before, after = x < 0, x > length
-    d[before] = np.hypot(x[before], y[before])
-    d[after] = np.hypot(x[after] - length, y[after])
-    return d
 
 
 def _recompute(out, key, arm, length):
@@ -36,7 +27,7 @@ def _recompute(out, key, arm, length):
         log = outputs.read_log_csv(d / "log.csv")
         x, y = log["x"], log["y"]
         errs["lateral"].append(abs(y[-1] - 0.0))
-        errs["rms_path"].append(math.sqrt(float(np.mean(_route_distance(x, y, length) ** 2))))
+        errs["rms_path"].append(math.sqrt(float(np.mean(route_distance(x, y, length) ** 2))))
         errs["final"].append(math.hypot(x[-1] - length, y[-1]))
         errs["odom"].append(math.hypot(x[-1] - log["x_est"][-1], y[-1] - log["y_est"][-1]))
         m = json.loads((d / "metrics.json").read_text())

@@ -12,6 +12,8 @@ import pytest
 
 from mecanav import cli, outputs, paper, sil
 
+from fake_runs import route_distance
+
 TINY = paper.PaperConfig(fig9_length_m=0.5, fig10_length_m=0.6, fig8_length_m=0.8, settle_margin_s=0.5,
                          fig10_sweep_hz=(10,))
 
@@ -21,14 +23,6 @@ def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("sil") / "paper"
     res = paper.run_paper(out, seeds=2, jobs=2, cfg=TINY)
     return out, res
-
-
-def _route_distance(x, y, length):
-    d = np.abs(y).astype(float)
-    before, after = x < 0, x > length
-    d[before] = np.hypot(x[before], y[before])
-    d[after] = np.hypot(x[after] - length, y[after])
-    return d
 
 
 def test_summary_recomputed_from_the_sil_logs(report):
@@ -47,7 +41,7 @@ def test_summary_recomputed_from_the_sil_logs(report):
                 if kind == "lateral":
                     v.append(abs(y[-1]))
                 elif kind == "path":
-                    v.append(math.sqrt(float(np.mean(_route_distance(x, y, length) ** 2))))
+                    v.append(math.sqrt(float(np.mean(route_distance(x, y, length) ** 2))))
                 else:
                     v.append(math.hypot(x[-1] - length, y[-1]))
             per_arm[arm] = v
