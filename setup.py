@@ -22,8 +22,13 @@ class build_py_with_data(build_py):
         super().run()
         if getattr(self, "editable_mode", False):
             return  # the package reads the checkout's folders (mecanav.paths)
-        # a fresh copy each build: build/py/lib persists, and a scenario deleted from scenarios/
-        # must not live on in the next wheel
+        # build/py/lib persists between builds: a module deleted from python/mecanav must not
+        # live on in the next wheel
+        keep = {Path(p).resolve() for p in super().get_outputs(include_bytecode=0)}
+        for stale in (Path(self.build_lib) / "mecanav").rglob("*.py"):
+            if stale.resolve() not in keep:
+                stale.unlink()
+        # likewise a fresh copy of the data each build
         shutil.rmtree(Path(self.build_lib) / "mecanav" / "data", ignore_errors=True)
         for name in SHIPPED:
             dest = Path(self.build_lib) / "mecanav" / "data" / name
