@@ -3,7 +3,7 @@ the fastest rate the paper's single loop could run at (:func:`single_loop_budget
 
 from __future__ import annotations
 
-#: Soft-float / integer cycle costs on the AVR (DESIGN section 6, measured with simavr).
+#: Soft-float / integer cycle costs on the AVR (docs/toolchain.md, measured with simavr).
 AVR_CYCLES = {"fmul": 145, "fadd": 134, "fdiv": 487, "sqrt": 487, "sin": 1860, "cos": 1844,
               "atan2": 2960, "i2f": 134, "f2i": 134}
 AVR_HZ = 16_000_000

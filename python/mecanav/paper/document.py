@@ -127,7 +127,8 @@ def _finding(e: Experiment, s: dict) -> str:
             p = s["improvement_pct"]
             if p["ci95_low"] <= 0 <= p["ci95_high"]:
                 txt += (" Over both sides it is not measurably better than least squares, with a larger "
-                        "spread: what DESIGN section 3 predicts for the rule implemented literally.")
+                        "spread: what the paper's erratum predicts for the rule implemented literally "
+                        "(docs/derivations/kinematics.md).")
             txt += (f" mecanav's identifier in the same loop: {_mm(x['error_m'])} mm "
                     f"({_pct(x['improvement_pct'])} better than without negation)"
                     + (f"; {_mm(bs['as_drawn']['identifier'])} / {_mm(bs['mirrored']['identifier'])} mm by floor side."
@@ -231,7 +232,8 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
             bs = s["by_floor_side"]
             doc.add(rp.Para(
                 f"Odometry error at the end: {_mm(o['baseline'])} mm without, {_mm(o['improved'])} mm "
-                f"with the paper's negation ({_pct(o['improvement_pct'])}). DESIGN section 3: when one "
+                f"with the paper's negation ({_pct(o['improvement_pct'])}). As "
+                "docs/derivations/kinematics.md derives: when one "
                 "wheel slips, two triplets match the gyro exactly (the one without the slipping wheel and "
                 "the one without its diagonal partner); the paper's closest-triplet rule then keeps the "
                 "first in its order (9)-(12), i.e. excluding V1 = FL, V2 = RL, V3 = RR, V4 = FR, so it "
@@ -258,7 +260,7 @@ def build_report(exps, summary, figs, cfg, meta) -> rp.Document:
             rp.Para("The single loop does everything on the ATmega2560 master (16 MHz, soft float) in "
                     "one iteration: read both slaves' encoder counts over the UART, read the gyro, run "
                     "odometry and the position controller, run the four wheel-speed PIDs and send the "
-                    "duties. Cycle costs per operation are DESIGN section 6's simavr measurements "
+                    "duties. Cycle costs per operation are the simavr measurements of docs/toolchain.md "
                     f"({', '.join(f'{k} {v}' for k, v in AVR_CYCLES.items())})."),
             rp.Table(["step", "operations", "cycles"],
                      [[st, ", ".join(f"{n} {o}" for o, n in ops.items()), str(c)] for st, ops, c in b["steps"]]

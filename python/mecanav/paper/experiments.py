@@ -160,10 +160,10 @@ def _with_rate(sc: dict, position_hz: int) -> dict:
 
 def _common_settings(cfg: PaperConfig) -> list:
     return [
-        ("robot", cfg.robot, "the reference robot of DESIGN section 4 (20 kg, maxon RE 40 with 15:1 "
+        ("robot", cfg.robot, "the reference robot of docs/plant.md (20 kg, maxon RE 40 with 15:1 "
          "gearhead, 152 mm wheels, LMD18200 drivers, ADXRS450 gyro); the paper's robot as far as it "
          "is described, the rest are documented assumptions in the robot file"),
-        ("floor mu", f"{cfg.floor_mu:g}", "an ordinary indoor floor (DESIGN section 4); the paper "
+        ("floor mu", f"{cfg.floor_mu:g}", "an ordinary indoor floor (docs/plant.md); the paper "
          "gives no value"),
         ("unit-to-unit spread", f"x{cfg.spread_scale:g} (wheel radius +-0.5 %, motor constants +-5 %, "
          "friction +-10 %)", "what makes a real open loop drift; drawn per seed, so both arms of a "
@@ -310,7 +310,8 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
             ("slippery patches", f"mu {cfg.fig8_patch_mu:g}, {pl:g} m long: x {0.05:g} to {0.05 + pl:g} m "
              f"under the left wheels (y 0.05 to 0.6 m), x {L8 - pl / 2:g} to {L8 + pl / 2:g} m under "
              "the right wheels (y -0.6 to -0.05 m)",
-             "DESIGN's slippery range (0.15-0.3, a dusty or wet tile) where the robot accelerates and "
+             "the slippery range of docs/plant.md (0.15-0.3, a wet or dusty tile) where the robot "
+             "accelerates and "
              "where it brakes, the two moments a wheel needs grip; under one side only, as real slip "
              "happens, and shorter than the wheelbase (0.44 m) so one wheel at a time slips: the "
              "case the paper's method is meant for (it \"works only if a single wheel slips\")"),
