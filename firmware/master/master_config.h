@@ -1,6 +1,6 @@
 /*
  * firmware/master/master_config.h - the master's robot constants and controller tuning
- * (reference robot, DESIGN section 4; the same values as the plant's defaults).
+ * (reference robot: the same values as the plant's defaults, robots/reference.toml).
  */
 #ifndef FW_MASTER_CONFIG_H
 #define FW_MASTER_CONFIG_H

@@ -80,7 +80,7 @@ static double now_wall_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* DESIGN section 6: simavr 1.6's default sleep callback sleeps to wall-clock time. */
+/* simavr 1.6's default sleep callback sleeps to wall-clock time (docs/pil.md). */
 static void sleep_noop(avr_t *avr, avr_cycle_count_t how_long)
 {
     (void)avr;

@@ -14,7 +14,7 @@
  *
  * Usage: fwsim test BUILD_DIR          run every firmware test, exit 1 on a failure
  *        fwsim cycles BUILD_DIR OUT.json   measure and write cycles.json
- * simavr 1.6 fixes applied (DESIGN section 6): avr->sleep no-op, UART STDIO/POLL_SLEEP cleared.
+ * simavr 1.6 fixes applied (docs/pil.md): avr->sleep no-op, UART STDIO/POLL_SLEEP cleared.
  */
 #define _GNU_SOURCE
 #include <math.h>
