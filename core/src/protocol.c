@@ -91,6 +91,7 @@ int mn_proto_payload_len(uint8_t type, uint8_t count)
     case MN_MSG_MASTER_ACK: return 3;
     case MN_MSG_MASTER_TELEMETRY: return 4 + 12 + 12 + 16 + 16 + 4 + 4;
     case MN_MSG_MASTER_REFERENCE: return 4 + 12;
+    case MN_MSG_MASTER_HEALTH: return 4 + 2 + 2 + 2 + 1 + 1 + 2 * 2 + 2 * 2;
     default: return -1;
     }
 }
@@ -254,6 +255,7 @@ static mn_status_t check_msg(const mn_proto_msg_t *m)
         return s;
     }
     case MN_MSG_MASTER_REFERENCE: return check_pose(&m->u.reference.ref);
+    case MN_MSG_MASTER_HEALTH: return MN_OK; /* integers only */
     default: return MN_ERR_RANGE;
     }
 }
@@ -455,6 +457,22 @@ mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap,
         cw_u32(&w, msg->u.reference.t_ms);
         cw_pose(&w, &msg->u.reference.ref);
         break;
+    case MN_MSG_MASTER_HEALTH: {
+        const mn_msg_health_t *hl = &msg->u.health;
+        cw_u32(&w, hl->t_ms);
+        cw_u16(&w, hl->gyro_ok);
+        cw_u16(&w, hl->gyro_bad);
+        cw_u16(&w, hl->gyro_bad_permille);
+        cw_u8(&w, hl->start_block);
+        cw_u8(&w, hl->last_refusal);
+        for (int i = 0; i < 2; ++i) {
+            cw_u16(&w, hl->slave_missed[i]);
+        }
+        for (int i = 0; i < 2; ++i) {
+            cw_u16(&w, hl->slave_rejects[i]);
+        }
+        break;
+    }
     default:
         return MN_ERR_RANGE; /* unreachable: check_msg rejected it */
     }
@@ -528,6 +546,7 @@ static size_t used_size(uint8_t type)
     case MN_MSG_MASTER_ACK: return h + sizeof z->u.ack;
     case MN_MSG_MASTER_TELEMETRY: return h + sizeof z->u.telemetry;
     case MN_MSG_MASTER_REFERENCE: return h + sizeof z->u.reference;
+    case MN_MSG_MASTER_HEALTH: return h + sizeof z->u.health;
     default: return h;
     }
 }
@@ -634,6 +653,22 @@ static mn_proto_result_t parse_checked(const uint8_t *frame, size_t n, mn_proto_
         m.u.reference.t_ms = rd_u32(&r);
         rd_pose(&r, &m.u.reference.ref);
         break;
+    case MN_MSG_MASTER_HEALTH: {
+        mn_msg_health_t *hl = &m.u.health;
+        hl->t_ms = rd_u32(&r);
+        hl->gyro_ok = rd_u16(&r);
+        hl->gyro_bad = rd_u16(&r);
+        hl->gyro_bad_permille = rd_u16(&r);
+        hl->start_block = rd_u8(&r);
+        hl->last_refusal = rd_u8(&r);
+        for (int i = 0; i < 2; ++i) {
+            hl->slave_missed[i] = rd_u16(&r);
+        }
+        for (int i = 0; i < 2; ++i) {
+            hl->slave_rejects[i] = rd_u16(&r);
+        }
+        break;
+    }
     default:
         return MN_PROTO_ERR_TYPE; /* unreachable: payload_len rejected it */
     }

@@ -29,6 +29,16 @@ typedef struct fw_diag {
     uint16_t gyro_cal_samples;  /* samples averaged by the calibration that completed (0: not done) */
     uint16_t gyro_bias;         /* bias measured at start-up: int16 two's complement, 1e-5 rad/s */
     uint16_t tx_drops;          /* setpoint frames not queued: a slave UART's transmit ring full */
+    /* faults (master_faults.h) */
+    uint16_t gyro_missing;      /* ticks without a gyro answer (SPI still busy): dropped like a rejected frame */
+    uint16_t gyro_bad_permille; /* rejected or missing share of the last MST_GYRO_RATE_WINDOW frames */
+    uint16_t gyro_cal_dropped;  /* frames dropped by the calibration that completed */
+    uint16_t start_refusals;    /* START commands refused (reason: MASTER_HEALTH last_refusal) */
+    uint16_t last_refusal;      /* mn_start_block_t of the last refused START */
+    uint16_t slave_held[2];     /* ticks a slave's status was missing and its counts extrapolated */
+    uint16_t slave_held_max[2]; /* longest run of such ticks */
+    uint16_t route_pauses;      /* routes braked because a slave was lost */
+    uint16_t route_resumes;     /* of which resumed: the slave answered again in time */
 } fw_diag_t;
 
 #endif /* FW_MASTER_DIAG_H */

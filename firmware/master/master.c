@@ -26,6 +26,7 @@
 #include "fwlink.h"
 #include "hal/hal.h"
 #include "master_config.h"
+#include "master_faults.h"
 #include "mecanav/fixed.h"
 #include "mecanav/kinematics.h"
 #include "mecanav/odometry_q.h"
@@ -43,13 +44,18 @@ typedef struct master {
     fw_link_t slink[2];
     mn_msg_slave_status_t st[2];
     bool st_fresh[2];
-    uint8_t st_age[2];
+    bool st_bytes[2];      /* some byte arrived from the slave since the last tick */
+    uint8_t st_age[2];     /* ticks since its last status frame */
+    uint8_t silent_age[2]; /* ticks since its last byte */
     bool slave_lost[2];
     /* the odometry's input, kept up to date where its parts arrive (status frames: counts and
      * commands; the controller: setpoints) instead of being rebuilt every tick */
     mn_odomq_input_t oin;
     /* gyro */
     uint8_t gyro_frames;
+    uint8_t gyro_win_n, gyro_win_bad; /* frames / dropped ones in the current rate window */
+    uint8_t gyro_cal_bad;            /* frames dropped in the current calibration window */
+    bool gyro_cal_rate_failed;       /* the last calibration window had too many dropped frames */
     bool gyro_valid;
     int32_t gyro_q16radps;     /* last accepted reading minus the start-up bias, 2^-16 rad/s */
     int32_t gyro_raw_q16radps; /* last accepted reading */
@@ -63,9 +69,14 @@ typedef struct master {
     fw_link_t host;
     mn_pose2d_t path[MN_POSCTL_MAX_WAYPOINTS];
     uint8_t path_count;
+    uint8_t path_base;    /* the controller runs path[path_base..] (a resumed route: the rest) */
     bool running;
+    bool paused;          /* a slave was lost while running: braked, resumed if it returns in time */
+    uint8_t pause_ticks;
     uint16_t telemetry_period_ticks; /* 0 = off */
     uint16_t telemetry_div;
+    uint8_t health_div;
+    bool health_due; /* send MASTER_HEALTH after this command's ACK */
     uint32_t t_ms;
     uint8_t flags; /* MN_TELEM_* latched until reported */
     mn_proto_msg_t msg; /* one message buffer (the union is ~200 B) */
@@ -74,6 +85,19 @@ typedef struct master {
 master_t g_master;
 fw_diag_t fw_diag; /* read by name by the harnesses (diag.h) */
 #define g g_master
+
+/* The rejected share of the last MST_GYRO_RATE_WINDOW frames (fw_diag.gyro_bad_permille,
+ * MASTER_HEALTH), updated at the end of each window. */
+static void gyro_rate_count(bool bad)
+{
+    g.gyro_win_n++;
+    g.gyro_win_bad = (uint8_t)(g.gyro_win_bad + (bad ? 1u : 0u));
+    if (g.gyro_win_n >= MST_GYRO_RATE_WINDOW) {
+        fw_diag.gyro_bad_permille = (uint16_t)((uint16_t)g.gyro_win_bad * (1000u / MST_GYRO_RATE_WINDOW));
+        g.gyro_win_n = 0;
+        g.gyro_win_bad = 0;
+    }
+}
 
 static void gyro_step(void)
 {
@@ -92,7 +116,9 @@ static void gyro_step(void)
                 g.gyro_valid = true;
                 fw_diag.gyro_bad_run = 0;
                 fw_diag.gyro_ok++;
+                gyro_rate_count(false);
             } else {
+                gyro_rate_count(true);
                 g.gyro_valid = false;
                 fw_diag.gyro_rejects++;
                 if (r == ADX_ERR_PARITY) {
@@ -106,15 +132,23 @@ static void gyro_step(void)
         }
     } else {
         g.gyro_valid = false; /* no answer this tick (SPI still busy): do not reuse the old rate */
+        if (g.gyro_frames >= ADX_STARTUP_FRAMES) {
+            fw_diag.gyro_missing++;
+            gyro_rate_count(true);
+        }
     }
     (void)hal_spi_start32(adx_command(g.gyro_frames < ADX_STARTUP_FRAMES / 2u));
 }
 
-/* (Re)start the odometry at pose (0, 0, 0) from these counts, in the current mode. */
-static bool odom_start(const int32_t counts[MN_WHEEL_COUNT])
+/* Configure the odometry once, at boot before the tick starts: mn_odomq_init validates the
+ * configuration and builds its rows in float (~140,000 cycles, 9 ms: it used to run inside the
+ * tick where the slaves first answered and again when the calibration ended, the run's longest
+ * iterations). */
+static bool odom_init(void)
 {
     mn_odom_config_t oc;
-    mn_pose2d_t zero = {0, 0, 0};
+    const mn_pose2d_t zero = {0, 0, 0};
+    const int32_t counts[MN_WHEEL_COUNT] = {0, 0, 0, 0};
     (void)mn_odom_config_default(&oc);
     oc.mode = g.odom_mode;
     oc.encoder.counts_per_turn = MST_ENC_LINES;
@@ -123,32 +157,55 @@ static bool odom_start(const int32_t counts[MN_WHEEL_COUNT])
     return mn_odomq_init(&g.odom, &g.kin, &oc, counts, &zero, MST_DT_S) == MN_OK;
 }
 
+/* (Re)start the odometry at pose (0, 0, 0) from these counts, in the current mode. */
+static bool odom_start(const int32_t counts[MN_WHEEL_COUNT])
+{
+    const mn_pose2d_t zero = {0, 0, 0};
+    if (!g.odom.initialised || mn_odomq_set_mode(&g.odom, (mn_odom_mode_t)g.odom_mode) != MN_OK) {
+        return false;
+    }
+    for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
+        g.rep.delta_counts[w] = 0; /* (hold_counts extrapolates with them) */
+    }
+    return mn_odomq_reset(&g.odom, counts, &zero) == MN_OK;
+}
+
 static void gyro_cal_restart(const int32_t counts[MN_WHEEL_COUNT])
 {
     if (g.gyro_cal_n > 0 && fw_diag.gyro_cal_restarts < UINT16_MAX) {
         fw_diag.gyro_cal_restarts++;
     }
     g.gyro_cal_n = 0;
+    g.gyro_cal_bad = 0;
     g.gyro_cal_sum_q16 = 0;
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
         g.gyro_cal_counts[w] = counts[w];
     }
 }
 
-/* Start-up gyro bias: average the readings while the robot stands still (counts unchanged since
- * the average started), every frame accepted and both slaves answering; anything else restarts
- * it. Runs once, from the tick the odometry is initialised until MST_GYRO_CAL_TICKS samples. */
+/* Start-up gyro bias: average MST_GYRO_CAL_TICKS accepted readings while the robot stands still
+ * (counts unchanged since the average started) and both slaves answer; a moving wheel or a lost
+ * slave restarts it. A rejected or missing frame is dropped (counted in the window); more than
+ * MST_GYRO_CAL_BAD_MAX of them restart the window and mark the gyro's rate as failed
+ * (START refused with MN_START_GYRO_BAD_RATE). Runs once, from the tick the odometry starts. */
 static void gyro_cal_step(const int32_t counts[MN_WHEEL_COUNT], bool slaves_ok)
 {
-    if (g.gyro_cal_done || !g.odom_ready) {
-        return;
+    if (g.gyro_cal_done || !g.odom_ready || g.gyro_frames < ADX_STARTUP_FRAMES) {
+        return; /* (the gyro's start-up answers are not readings: neither used nor dropped) */
     }
     bool still = true;
     for (uint8_t w = 0; w < MN_WHEEL_COUNT; w++) {
         still = still && counts[w] == g.gyro_cal_counts[w];
     }
-    if (!still || !slaves_ok || !g.gyro_valid) {
+    if (!still || !slaves_ok) {
         gyro_cal_restart(counts);
+        return;
+    }
+    if (!g.gyro_valid) {
+        if (++g.gyro_cal_bad > MST_GYRO_CAL_BAD_MAX) {
+            g.gyro_cal_rate_failed = true;
+            gyro_cal_restart(counts);
+        }
         return;
     }
     g.gyro_cal_sum_q16 += g.gyro_raw_q16radps;
@@ -158,7 +215,9 @@ static void gyro_cal_step(const int32_t counts[MN_WHEEL_COUNT], bool slaves_ok)
         g.gyro_bias_q16radps = (sum >= 0 ? sum + n / 2 : sum - n / 2) / n; /* rounded mean */
         g.gyro_q16radps = g.gyro_raw_q16radps - g.gyro_bias_q16radps;
         g.gyro_cal_done = true;
+        g.gyro_cal_rate_failed = false;
         fw_diag.gyro_cal_samples = g.gyro_cal_n;
+        fw_diag.gyro_cal_dropped = g.gyro_cal_bad;
         /* the odometry integrated the uncorrected rate while calibrating; the robot has not moved
          * (counts unchanged), so it restarts at the origin with the bias removed from now on */
         g.odom_ready = odom_start(counts);
@@ -202,19 +261,50 @@ static void send_setpoint(uint8_t s, const int32_t w_q16radps[2], uint8_t flags)
     }
 }
 
+static uint8_t start_block(void);
+static mn_status_t resume_path(void);
+
+/* No fresh status from slave s this tick (not yet lost): its wheels' counts (2 s, 2 s + 1) are
+ * held, i.e. extrapolated by the last update's deltas; the real ones, when a status arrives,
+ * correct the sum. Off the common path (noinline). */
+static void __attribute__((noinline)) hold_counts(uint8_t s)
+{
+    if (!g.odom_ready || g.slave_lost[s]) {
+        return;
+    }
+    const uint8_t w = (uint8_t)(2u * s);
+    g.oin.counts[w] = g.odom.last_counts[w] + g.rep.delta_counts[w];
+    g.oin.counts[w + 1] = g.odom.last_counts[w + 1] + g.rep.delta_counts[w + 1];
+    fw_diag.slave_held[s]++;
+    if (g.st_age[s] > fw_diag.slave_held_max[s]) {
+        fw_diag.slave_held_max[s] = g.st_age[s];
+    }
+}
+
 static void position_loop(void)
 {
     gyro_step();
 
     bool slaves_ok = true;
+    mn_odomq_input_t *in = &g.oin; /* counts, commands and setpoints already in place */
     for (uint8_t s = 0; s < 2; s++) {
         if (g.st_fresh[s]) {
             g.st_fresh[s] = false;
             g.st_age[s] = 0;
-        } else if (g.st_age[s] < 255u) {
-            g.st_age[s]++;
+        } else {
+            if (g.st_age[s] < 255u) {
+                g.st_age[s]++;
+            }
+            hold_counts(s);
         }
-        if (g.st_age[s] >= MST_SLAVE_TIMEOUT_TICKS) {
+        if (g.st_bytes[s]) {
+            g.st_bytes[s] = false;
+            g.silent_age[s] = 0;
+        } else if (g.silent_age[s] < 255u) {
+            g.silent_age[s]++;
+        }
+        /* lost: silent for MST_SLAVE_TIMEOUT_TICKS, or no valid status for the lossy limit */
+        if (g.silent_age[s] >= MST_SLAVE_TIMEOUT_TICKS || g.st_age[s] >= MST_SLAVE_LOSSY_TIMEOUT_TICKS) {
             slaves_ok = false;
             g.flags |= MN_TELEM_SLAVE_TIMEOUT;
             if (!g.slave_lost[s]) {
@@ -226,7 +316,6 @@ static void position_loop(void)
         }
     }
 
-    mn_odomq_input_t *in = &g.oin; /* counts, commands and setpoints already in place */
     gyro_cal_step(in->counts, slaves_ok);
     in->gyro_q16radps = g.gyro_q16radps;
     in->gyro_valid = g.gyro_valid;
@@ -245,8 +334,19 @@ static void position_loop(void)
     }
 
     if (!slaves_ok && g.running) {
+        /* brake both slaves; the rest of the route is kept for MST_SLAVE_RESUME_TICKS */
+        g.path_base = (uint8_t)(g.path_base + g.pc.pc.index);
         (void)mn_posctlq_stop(&g.pc);
         g.running = false;
+        g.paused = true;
+        g.pause_ticks = 0;
+        fw_diag.route_pauses++;
+    } else if (g.paused) {
+        if (++g.pause_ticks > MST_SLAVE_RESUME_TICKS) {
+            g.paused = false; /* the link stayed down: the route is abandoned (START again) */
+        } else if (slaves_ok && start_block() == MN_START_OK && resume_path() == MN_OK) {
+            fw_diag.route_resumes++;
+        }
     }
     bool enable = false;
     hal_mark(2, true);
@@ -270,21 +370,60 @@ static void position_loop(void)
     send_setpoint(1, &in->setpoint_q16radps[2], flags);
 }
 
-static mn_status_t start_path(void)
+/* What a START would be refused for now (mn_start_block_t; MN_START_OK: accepted). */
+static uint8_t start_block(void)
+{
+    if (!g.odom_ready || g.slave_lost[0] || g.slave_lost[1]) {
+        return MN_START_NO_SLAVES; /* no odometry yet (the slaves have not answered) or a slave lost */
+    }
+    if (g.path_count == 0) {
+        return MN_START_NO_PATH;
+    }
+    if (fw_diag.gyro_bad_run >= MST_GYRO_DEAD_COUNT) {
+        return MN_START_GYRO_DEAD;
+    }
+    if (!g.gyro_cal_done) {
+        return g.gyro_cal_rate_failed ? MN_START_GYRO_BAD_RATE : MN_START_GYRO_CAL;
+    }
+    if (fw_diag.gyro_bad_permille > MST_GYRO_BAD_MAX_PERMILLE) {
+        return MN_START_GYRO_BAD_RATE;
+    }
+    return MN_START_OK;
+}
+
+static bool send_health(void);
+
+/* Run path[path_base..path_count) from the current pose. */
+static mn_status_t run_path(void)
 {
     mn_pose2d_t pose = {0, 0, 0};
-    if (!g.odom_ready) {
-        return MN_ERR_STATE; /* no odometry yet: the slaves have not answered */
-    }
     (void)mn_odomq_get_pose(&g.odom, &pose);
-    if (g.path_count == 0 || !g.gyro_cal_done) {
-        return MN_ERR_STATE; /* no path, or the start-up gyro calibration still running */
-    }
-    mn_status_t st = mn_posctlq_set_path(&g.pc, &pose, g.path, g.path_count);
+    g.paused = false;
+    mn_status_t st = mn_posctlq_set_path(&g.pc, &pose, &g.path[g.path_base], (uint8_t)(g.path_count - g.path_base));
     if (st == MN_OK) {
         g.running = true;
     }
     return st;
+}
+
+static mn_status_t resume_path(void)
+{
+    return g.path_base < g.path_count ? run_path() : MN_ERR_STATE;
+}
+
+static mn_status_t start_path(void)
+{
+    const uint8_t block = start_block();
+    if (block != MN_START_OK) {
+        if (fw_diag.start_refusals < UINT16_MAX) {
+            fw_diag.start_refusals++;
+        }
+        fw_diag.last_refusal = block;
+        g.health_due = true; /* the reason follows the ACK (MASTER_HEALTH) */
+        return MN_ERR_STATE;
+    }
+    g.path_base = 0;
+    return run_path();
 }
 
 /* Apply one host command; returns the status acknowledged to the host. */
@@ -294,6 +433,7 @@ static mn_status_t host_command(const mn_proto_msg_t *m)
     case MN_MSG_HOST_SET_GOAL:
         g.path[0] = m->u.set_goal.goal;
         g.path_count = 1;
+        g.paused = false; /* a new path is not resumed: START it */
         return g.running ? start_path() : MN_OK;
     case MN_MSG_HOST_SET_WAYPOINTS:
         if (m->u.waypoints.count < 1 || m->u.waypoints.count > MN_POSCTL_MAX_WAYPOINTS) {
@@ -303,6 +443,7 @@ static mn_status_t host_command(const mn_proto_msg_t *m)
             g.path[i] = m->u.waypoints.wp[i];
         }
         g.path_count = m->u.waypoints.count;
+        g.paused = false;
         return g.running ? start_path() : MN_OK;
     case MN_MSG_HOST_START:
         if (m->u.start.odom_mode >= MN_ODOM_MODE_COUNT) {
@@ -316,6 +457,7 @@ static mn_status_t host_command(const mn_proto_msg_t *m)
     case MN_MSG_HOST_STOP:
         (void)mn_posctlq_stop(&g.pc);
         g.running = false;
+        g.paused = false;
         return MN_OK;
     case MN_MSG_HOST_SET_LIMITS: {
         /* the controller's speed limits (default: master_config.h); validated by the core,
@@ -367,6 +509,7 @@ static void service_links(void)
             } else if (r >= MN_PROTO_ERR_COBS) {
                 fw_diag.slave_rejects[s]++;
             }
+            g.st_bytes[s] = true; /* the link is alive, even if this frame was rejected */
         }
     }
     int16_t c;
@@ -381,10 +524,44 @@ static void service_links(void)
             g.msg.u.ack.acked_type = type;
             g.msg.u.ack.status = (uint8_t)st;
             send_host();
+            if (g.health_due && send_health()) {
+                g.health_due = false; /* else with the next telemetry frame */
+            }
         } else if (r >= MN_PROTO_ERR_COBS) {
             fw_diag.host_rejects++;
         }
     }
+}
+
+/* MASTER_HEALTH: gyro counts and rate, START's blocking reason, slave link losses. Encoded
+ * straight into the host UART's ring only when it has the room (else false: try again later; a
+ * telemetry + reference pair every 10 ms leaves 27 of its 127 bytes, so then it waits for a tick
+ * without a reference), so it never displaces a telemetry frame nor skips a sequence number. */
+enum { MST_HEALTH_ENCODED = MN_PROTO_HEADER_LEN + 20 + MN_PROTO_CRC_LEN + 2 };
+static bool send_health(void)
+{
+    mn_msg_health_t *h = &g.msg.u.health;
+    g.msg.type = MN_MSG_MASTER_HEALTH;
+    h->t_ms = g.t_ms;
+    h->gyro_ok = fw_diag.gyro_ok;
+    h->gyro_bad = (uint16_t)(fw_diag.gyro_rejects + fw_diag.gyro_missing);
+    h->gyro_bad_permille = fw_diag.gyro_bad_permille;
+    if (!g.gyro_cal_done) { /* while calibrating: the share in the current window */
+        const uint16_t n = (uint16_t)(g.gyro_cal_n + g.gyro_cal_bad);
+        h->gyro_bad_permille = n ? (uint16_t)((uint32_t)g.gyro_cal_bad * 1000u / n) : 0u;
+    }
+    h->start_block = start_block();
+    h->last_refusal = (uint8_t)fw_diag.last_refusal;
+    for (uint8_t s = 0; s < 2; s++) {
+        h->slave_missed[s] = fw_diag.slave_held[s];
+        h->slave_rejects[s] = fw_diag.slave_rejects[s];
+    }
+    uint8_t *p = hal_uart_tx_claim(HAL_MST_HOST_UART, MST_HEALTH_ENCODED);
+    if (p == NULL) {
+        return false;
+    }
+    hal_uart_tx_finish(HAL_MST_HOST_UART, fw_link_encode(&g.host, &g.msg, p, MST_HEALTH_ENCODED));
+    return true;
 }
 
 static void send_telemetry(void)
@@ -424,6 +601,13 @@ static void send_telemetry(void)
             send_host();
         }
     }
+    if (g.health_div < MST_HEALTH_DIV) {
+        g.health_div++;
+    }
+    if ((g.health_div >= MST_HEALTH_DIV || g.health_due) && send_health()) {
+        g.health_div = 0;
+        g.health_due = false;
+    }
 }
 
 static void master_init(void)
@@ -444,6 +628,7 @@ static void master_init(void)
     };
     (void)mn_posctlq_init(&g.pc, &pcfg, &g.kin, MST_DT_S);
     g.odom_mode = MN_ODOM_SLIP_ID;
+    (void)odom_init(); /* odom_start() then only resets it (fails, and START with it, if this did) */
     g.oin.motor_cmd_valid = true; /* the slaves always report their commands (zero until then) */
     g.st_age[0] = g.st_age[1] = 255u;
     g.slave_lost[0] = g.slave_lost[1] = true; /* not seen yet: not counted as a timeout */

@@ -2,6 +2,7 @@
 #include "pil_config.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -39,7 +40,9 @@ static int set_num(double *dst, const char *v)
     char *end;
     errno = 0;
     double x = strtod(v, &end);
-    if (end == v || *end != '\0' || errno != 0) {
+    /* strtod accepts "nan" and "inf": no setting here means anything with them (a NaN fault time
+     * compared false with every clock and armed a fault that never fired) */
+    if (end == v || *end != '\0' || errno != 0 || !isfinite(x)) {
         return -1;
     }
     *dst = x;
@@ -116,7 +119,11 @@ int pil_config_set(pil_config_t *c, const char *key, const char *v)
         if (!strcmp(v, "host")) { c->corrupt_link = 2; return 0; }
         return set_int(&c->corrupt_link, v);
     }
-    if (!strcmp(key, "fault.corrupt_rate")) return set_num(&c->corrupt_rate, v);
+    if (!strcmp(key, "fault.corrupt_rate")) {
+        if (set_num(&d, v) != 0 || d < 0 || d > 1) return -1;
+        c->corrupt_rate = d;
+        return 0;
+    }
     if (!strcmp(key, "fault.corrupt_t_s")) return set_num(&c->corrupt_t_s, v);
     if (!strcmp(key, "fault.freeze_wheel")) return set_int(&c->freeze_wheel, v);
     if (!strcmp(key, "fault.freeze_t_s")) return set_num(&c->freeze_t_s, v);
@@ -142,6 +149,38 @@ int pil_config_set(pil_config_t *c, const char *key, const char *v)
         return 0;
     }
     return -2;
+}
+
+const char *pil_config_allowed(const char *key)
+{
+    static const struct { const char *key, *allowed; } table[] = {
+        {"quantum_cycles", "an integer 1..16000"},
+        {"batch_cycles", "an integer 1..16000"},
+        {"seed", "an unsigned integer"},
+        {"host", "none, pty or script"},
+        {"realtime", "an integer (0 = off)"},
+        {"verbose", "an integer (0 = off)"},
+        {"fault.silence_slave", "an integer: 0, 1 (-1 = none)"},
+        {"fault.silence_dir", "both, to_master or to_slave"},
+        {"fault.corrupt_link", "0, 1 or host (-1 = none)"},
+        {"fault.corrupt_rate", "a probability per byte 0..1"},
+        {"fault.freeze_wheel", "an integer: 0..3 (-1 = none)"},
+        {"gyro.bad_parity_every", "an integer 0..4294967295 (0 = never)"},
+        {"dump.", "ADDR:LEN, address <= 0xFFFF, length 1..4096, at most 4 per chip"},
+    };
+    for (size_t i = 0; i < sizeof table / sizeof table[0]; i++) {
+        const size_t n = strlen(table[i].key);
+        if (!strncmp(key, table[i].key, n) && (table[i].key[n - 1] == '.' || key[n] == '\0')) {
+            return table[i].allowed;
+        }
+    }
+    if (!strncmp(key, "fault.", 6) && strlen(key) > 4 && !strcmp(key + strlen(key) - 4, "_t_s")) {
+        return "a finite time in s (< 0 = never)";
+    }
+    if (strstr(key, ".elf") || strstr(key, "plant.") || strstr(key, "host.") || strstr(key, "out.")) {
+        return "a path shorter than 512 bytes";
+    }
+    return "a finite number";
 }
 
 static char *trim(char *s)
@@ -178,7 +217,8 @@ int pil_config_load(pil_config_t *c, const char *path)
             fprintf(stderr, "%s:%d: unknown key '%s'\n", path, lineno, key);
             rc = -1;
         } else if (r != 0) {
-            fprintf(stderr, "%s:%d: bad value '%s' for '%s'\n", path, lineno, val, key);
+            fprintf(stderr, "%s:%d: bad value '%s' for '%s' (allowed: %s)\n", path, lineno, val, key,
+                    pil_config_allowed(key));
             rc = -1;
         }
     }

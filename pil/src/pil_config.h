@@ -53,7 +53,10 @@ typedef struct pil_config {
 void pil_config_default(pil_config_t *c);
 /* 0 on success; on error prints "file:line: message" to stderr. */
 int pil_config_load(pil_config_t *c, const char *path);
-/* Apply one "key=value" (command-line override). */
+/* What a key accepts, for error messages ("an integer 1..16000", ...). */
+const char *pil_config_allowed(const char *key);
+/* Apply one "key=value" (command-line override). 0 on success, -1 bad value (none accepts NaN or
+ * infinity), -2 unknown key. */
 int pil_config_set(pil_config_t *c, const char *key, const char *value);
 
 #endif

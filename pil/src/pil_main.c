@@ -555,8 +555,14 @@ int main(int argc, char **argv)
             return 2;
         }
         *eq = '\0';
-        if (pil_config_set(&sim.cfg, argv[i], eq + 1) != 0) {
-            fprintf(stderr, "mecanav-pil: bad setting %s=%s\n", argv[i], eq + 1);
+        const int r = pil_config_set(&sim.cfg, argv[i], eq + 1);
+        if (r != 0) {
+            if (r == -2) {
+                fprintf(stderr, "mecanav-pil: unknown key '%s' (keys: docs/pil.md)\n", argv[i]);
+            } else {
+                fprintf(stderr, "mecanav-pil: bad value %s=%s (allowed: %s)\n", argv[i], eq + 1,
+                        pil_config_allowed(argv[i]));
+            }
             return 2;
         }
     }

@@ -49,6 +49,17 @@ SCHEMA: dict[str, tuple[int, str, dict[str, str]]] = {
         "wheel_meas_radps": "real4", "gyro_radps": "real", "slip_mask": "u8", "posctl_mode": "u8",
         "target_index": "u8", "flags": "u8"}),
     "reference": (lib.MN_MSG_MASTER_REFERENCE, "reference", {"t_ms": "u32", "ref": "pose"}),
+    # added to version 1: gyro frame counts and rate, why START is refused (START_BLOCK_NAMES),
+    # slave link losses
+    "health": (lib.MN_MSG_MASTER_HEALTH, "health", {
+        "t_ms": "u32", "gyro_ok": "u16", "gyro_bad": "u16", "gyro_bad_permille": "u16", "start_block": "u8",
+        "last_refusal": "u8", "slave_missed": "u16_2", "slave_rejects": "u16_2"}),
+}
+# MASTER_HEALTH start_block / last_refusal (mn_start_block_t)
+START_BLOCK_NAMES = {
+    lib.MN_START_OK: "ok", lib.MN_START_NO_SLAVES: "no-slaves", lib.MN_START_NO_PATH: "no-path",
+    lib.MN_START_GYRO_CAL: "gyro-calibrating", lib.MN_START_GYRO_BAD_RATE: "gyro-bad-frame-rate",
+    lib.MN_START_GYRO_DEAD: "gyro-dead",
 }
 TYPE_NAMES = {code: name for name, (code, _, _) in SCHEMA.items()}
 RESULT_NAMES = {
@@ -58,7 +69,7 @@ RESULT_NAMES = {
 }
 _INT_RANGES = {"u8": (0, 0xFF), "u16": (0, 0xFFFF), "u32": (0, 0xFFFFFFFF), "i16": (-(2**15), 2**15 - 1),
                "i32": (-(2**31), 2**31 - 1)}
-_INT_PAIRS = {"i16_2": "i16", "i32_2": "i32"}  # two signed integers of that kind
+_INT_PAIRS = {"i16_2": "i16", "i32_2": "i32", "u16_2": "u16"}  # two integers of that kind
 
 
 @dataclass

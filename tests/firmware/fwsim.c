@@ -1142,9 +1142,9 @@ static void test_master_gyro(const char *dir)
     master_sim_t *m = calloc(1, sizeof *m);
     master_init_sim(m, elf, 30.0);
     master_fake_slaves(m, 0.0);
-    master_run_ms(m, 300);
-    check(m->gyro.frames >= 25, "%u gyro frames in 300 ms (one per 10 ms tick)", m->gyro.frames);
-    check(m->telemetry >= 5, "%u telemetry frames on USART0 in 300 ms (20 Hz)", m->telemetry);
+    master_run_ms(m, 320); /* boot: ~9 ms of odometry set-up before the first tick */
+    check(m->gyro.frames >= 25, "%u gyro frames in 320 ms (one per 10 ms tick)", m->gyro.frames);
+    check(m->telemetry >= 5, "%u telemetry frames on USART0 in 320 ms (20 Hz)", m->telemetry);
     double want = 30.0 * M_PI / 180.0;
     check(fabs(m->tm.gyro_radps - want) < 0.5 / 80.0 * M_PI / 180.0 + 1e-6,
           "gyro rate in telemetry %.6f rad/s = 30 deg/s (%.6f) to one LSB", m->tm.gyro_radps, want);
@@ -1291,9 +1291,9 @@ static void test_master_faults(const char *dir)
     free(m);
 }
 
-/* Start-up gyro bias calibration: a constant 0.6 deg/s at rest is averaged for 1 s
- * (MST_GYRO_CAL_S) and subtracted; START is refused until then; a wheel that turns or a gyro
- * frame that is rejected restarts the average. */
+/* Start-up gyro bias calibration: a constant 0.6 deg/s at rest is averaged over 100 accepted
+ * readings (MST_GYRO_CAL_S = 1 s) and subtracted; START is refused until then; a wheel that turns
+ * restarts the average, a rejected gyro frame is dropped and counted (master_faults.h). */
 static void test_master_gyro_cal(const char *dir)
 {
     char elf[1024];
@@ -1323,21 +1323,24 @@ static void test_master_gyro_cal(const char *dir)
     master_run_ms(m, 50);
     m->fake[0].speed_radps[0] = 0.0;
     unsigned r_move = DIAG(m, gyro_cal_restarts);
-    /* t = 600 ms: one gyro frame with bad parity -> restart */
+    /* t = 600 ms: two gyro frames with bad parity -> dropped, not a restart */
     master_run_ms(m, 250);
-    m->gyro.corrupt_next = 1;
+    m->gyro.corrupt_next = 2;
     master_run_ms(m, 30);
     unsigned r_total = DIAG(m, gyro_cal_restarts);
-    check(r_move == 1 && r_total == 2, "calibration restarted once by the moving wheel, once by the bad frame (%u, %u)",
+    check(r_move == 1 && r_total == 1, "calibration restarted once by the moving wheel, not by the 2 bad frames (%u, %u)",
           r_move, r_total);
-    /* the last restart was at ~0.6 s: not done at 1.5 s, done by 1.7 s */
-    master_run_ms(m, 1500 - 630);
+    /* the restart was at ~0.35 s: 100 accepted readings + 2 dropped take 1.02 s: not done at
+     * 1.30 s, done by 1.45 s */
+    master_run_ms(m, 1300 - 630);
     check(DIAG(m, gyro_cal_samples) == 0 && (m->tm.flags & MN_TELEM_GYRO_CAL),
-          "1.5 s: not done yet (a restart begins a whole new second)");
-    master_run_ms(m, 200);
+          "1.30 s: not done yet (a restart begins a whole new second)");
+    master_run_ms(m, 150);
     double b_diag = (int16_t)DIAG(m, gyro_bias) * 1e-5;
-    check(DIAG(m, gyro_cal_samples) == 100 && fabs(b_diag - bias) <= 0.6e-5,
-          "1.7 s: done, %u samples, bias %.5f rad/s (0.6 deg/s = %.5f)", DIAG(m, gyro_cal_samples), b_diag, bias);
+    check(DIAG(m, gyro_cal_samples) == 100 && DIAG(m, gyro_cal_dropped) == 2 && fabs(b_diag - bias) <= 0.6e-5,
+          "1.45 s: done, %u samples, %u dropped, bias %.5f rad/s (0.6 deg/s = %.5f)", DIAG(m, gyro_cal_samples),
+          DIAG(m, gyro_cal_dropped), b_diag, bias);
+    master_run_ms(m, 200);
     check(!(m->tm.flags & MN_TELEM_GYRO_CAL) && fabs(m->tm.gyro_radps) < 1.0 / 65536.0,
           "calibration flag clear, corrected rate at rest %.2e rad/s", m->tm.gyro_radps);
     /* 1.1 s of the uncorrected 0.6 deg/s would have turned the estimate by 0.012 rad */

@@ -50,7 +50,8 @@ typedef enum mn_proto_type {
     MN_MSG_HOST_SET_LIMITS = 0x15,   /* 16 B; added to version 1 (docs/protocol.md) */
     MN_MSG_MASTER_ACK = 0x20,        /* 3 B */
     MN_MSG_MASTER_TELEMETRY = 0x21,  /* 68 B */
-    MN_MSG_MASTER_REFERENCE = 0x22   /* 16 B; added to version 1 (docs/protocol.md) */
+    MN_MSG_MASTER_REFERENCE = 0x22,  /* 16 B; added to version 1 (docs/protocol.md) */
+    MN_MSG_MASTER_HEALTH = 0x23      /* 20 B; added to version 1 (docs/protocol.md) */
 } mn_proto_type_t;
 
 /* Slave setpoint flags. */
@@ -152,6 +153,30 @@ typedef struct mn_msg_reference {
     mn_pose2d_t ref;
 } mn_msg_reference_t;
 
+/* What the master refuses START for (MASTER_HEALTH start_block / last_refusal; the ACK's status
+ * is MN_ERR_STATE for each). */
+typedef enum mn_start_block {
+    MN_START_OK = 0,            /* a START would be accepted (or none was refused) */
+    MN_START_NO_SLAVES = 1,     /* a slave has not answered yet, or is lost */
+    MN_START_NO_PATH = 2,       /* no goal or waypoints received */
+    MN_START_GYRO_CAL = 3,      /* start-up gyro calibration still collecting readings */
+    MN_START_GYRO_BAD_RATE = 4, /* too many rejected gyro frames (calibration window or last 100 frames) */
+    MN_START_GYRO_DEAD = 5      /* the gyro's frames rejected in a row: no gyro */
+} mn_start_block_t;
+
+/* The master's health: gyro frame counts and rate, why START is refused, slave link losses. Sent
+ * every few telemetry frames and right after the ACK of a refused START. Integers only. */
+typedef struct mn_msg_health {
+    uint32_t t_ms;
+    uint16_t gyro_ok;           /* gyro frames accepted since boot (wraps) */
+    uint16_t gyro_bad;          /* gyro frames rejected or missing since boot (wraps) */
+    uint16_t gyro_bad_permille; /* rejected share of the last 100 frames (calibrating: of its window) */
+    uint8_t start_block;        /* mn_start_block_t: what a START would be refused for now */
+    uint8_t last_refusal;       /* mn_start_block_t of the last refused START (0: none refused) */
+    uint16_t slave_missed[2];   /* ticks without a status frame from slave 0 / 1 (since boot, wraps) */
+    uint16_t slave_rejects[2];  /* frames rejected on slave link 0 / 1 (since boot, wraps) */
+} mn_msg_health_t;
+
 /* One message: type, sequence number and the payload for that type. */
 typedef struct mn_proto_msg {
     uint8_t type;            /* mn_proto_type_t */
@@ -168,6 +193,7 @@ typedef struct mn_proto_msg {
         mn_msg_ack_t ack;
         mn_msg_telemetry_t telemetry;
         mn_msg_reference_t reference;
+        mn_msg_health_t health;
     } u;
 } mn_proto_msg_t;
 
