@@ -103,6 +103,14 @@ int mn__slip_pair_history(const mn_slip_id_t *sid, int p, uint8_t *evidence);
 int mn__slip_pair_tracking(const mn_slip_id_t *sid, int p, const mn_real_t *e, const mn_real_t s2[2],
                            uint8_t *evidence);
 
+/* Frozen-encoder detection (odometry.h, mn_frozen_config_t), shared by odometry.c and
+ * odometry_q.c on o's state: still_mask bit k = wheel k's count delta is 0 this update;
+ * residual_counts = the residual row's signed sum of the deltas; driven_mask bit k = wheel k's
+ * |motor command| >= min_duty (all bits without valid commands). Updates o->frozen_run and
+ * o->frozen_mask; returns the wheel to leave out (the one frozen longest), or -1. */
+struct mn_odometry;
+int mn__frozen_step(struct mn_odometry *o, uint8_t still_mask, int32_t residual_counts, uint8_t driven_mask);
+
 /* All of the values finite? */
 bool mn__all_finite(const mn_real_t *v, int n);
 

@@ -69,7 +69,52 @@ mn_status_t mn_odom_config_default(mn_odom_config_t *cfg)
     cfg->encoder.counts_per_turn = 512;
     cfg->encoder.decoding = 4;
     cfg->encoder.gear_ratio = MN_R(15.0);
+    cfg->frozen.updates = 10;
+    cfg->frozen.min_counts = 4;
+    cfg->frozen.min_duty = MN_R(0.10);
     return mn_slip_config_default(&cfg->slip);
+}
+
+static void frozen_clear(mn_odometry_t *o)
+{
+    for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+        o->frozen_run[i] = 0;
+    }
+    o->frozen_mask = 0;
+}
+
+int mn__frozen_step(mn_odometry_t *o, uint8_t still_mask, int32_t residual_counts, uint8_t driven_mask)
+{
+    const mn_frozen_config_t *c = &o->cfg.frozen;
+    if (c->updates == 0 || !o->row_residual.uniform) {
+        return -1;
+    }
+    const uint8_t in_row = (uint8_t)(o->row_residual.pos_mask | o->row_residual.neg_mask);
+    /* with d_k = 0 the residual's signed sum is the others' sum: -sign_k x the count delta they
+     * imply for wheel k */
+    const bool others_turn = residual_counts >= c->min_counts || residual_counts <= -(int32_t)c->min_counts;
+    const uint8_t evidence = others_turn ? (uint8_t)(still_mask & driven_mask & in_row) : 0u;
+    int best = -1;
+    uint8_t best_run = 0;
+    for (int k = 0; k < MN_WHEEL_COUNT; k++) {
+        const uint8_t bit = (uint8_t)(1u << k);
+        if (!(still_mask & bit)) {
+            o->frozen_run[k] = 0; /* it counts: not frozen */
+            o->frozen_mask = (uint8_t)(o->frozen_mask & ~bit);
+            continue;
+        }
+        if ((evidence & bit) && o->frozen_run[k] < 255u) {
+            /* (no evidence, e.g. the robot at rest: the run is kept, neither grown nor reset) */
+            if (++o->frozen_run[k] >= c->updates) {
+                o->frozen_mask |= bit;
+            }
+        }
+        if ((o->frozen_mask & bit) && o->frozen_run[k] > best_run) {
+            best = k;
+            best_run = o->frozen_run[k];
+        }
+    }
+    return best;
 }
 
 static bool pose_finite(const mn_pose2d_t *p)
@@ -87,6 +132,12 @@ mn_status_t mn_odom_init(mn_odometry_t *odom, const mn_kinematics_t *kin, const 
         return MN_ERR_NONFINITE;
     }
     if (cfg->mode >= MN_ODOM_MODE_COUNT) {
+        return MN_ERR_RANGE;
+    }
+    if (!mn_is_finite(cfg->frozen.min_duty)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (cfg->frozen.min_counts < 1 || cfg->frozen.min_duty < 0 || cfg->frozen.min_duty > MN_R(1.0)) {
         return MN_ERR_RANGE;
     }
     mn_odometry_t o;
@@ -112,6 +163,8 @@ mn_status_t mn_odom_init(mn_odometry_t *odom, const mn_kinematics_t *kin, const 
     o.theta_comp = 0;
     o.k_dt_s = 0;
     o.k_radps_per_count = 0;
+    frozen_clear(&o);
+    o.frozen_min_q15 = (int16_t)(cfg->frozen.min_duty * MN_R(32767.0) + MN_R(0.5));
     o.initialised = true;
     *odom = o;
     return MN_OK;
@@ -137,6 +190,7 @@ mn_status_t mn_odom_reset(mn_odometry_t *odom, const int32_t counts[MN_WHEEL_COU
     odom->heading_cs[1] = mn_sin(odom->pose.theta_rad);
     odom->renorm_count = 0;
     odom->theta_comp = 0;
+    frozen_clear(odom);
     (void)mn_slip_id_reset(&odom->slip);
     return MN_OK;
 }
@@ -513,6 +567,26 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
 
     /* Consistency figures (every mode reports them): residual and the triplets' rotations. */
     r->residual_radps = eval_row(&odom->row_residual, kin->null_vec, d, small, r->wheel_radps);
+    int frozen = -1;
+    if (odom->cfg.frozen.updates != 0) {
+        uint8_t still = 0, driven = 0x0Fu;
+        int32_t res = 0;
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            still = (uint8_t)(still | (d[i] == 0 ? 1u << i : 0u));
+            /* (deltas beyond 2^28 clamped: the sum stays in int32; it is only compared with a
+             * few counts) */
+            const int32_t di = d[i] > (1L << 28) ? (1L << 28) : (d[i] < -(1L << 28) ? -(1L << 28) : d[i]);
+            res += odom->row_residual.sign[i] * di;
+            if (in->motor_cmd_valid && mn_fabs(in->motor_cmd[i]) < odom->cfg.frozen.min_duty) {
+                driven = (uint8_t)(driven & ~(1u << i));
+            }
+        }
+        frozen = mn__frozen_step(odom, still, res, driven);
+        if (frozen >= 0 && !(kin->triplet_mask & (1u << frozen))) {
+            frozen = -1; /* no triplet without it: reported, not left out */
+        }
+    }
+    r->frozen_mask = odom->frozen_mask;
     for (int t = 0; t < MN_WHEEL_COUNT; t++) {
         const int a = odom->tri_omega_alias[t];
         mn_real_t om = 0;
@@ -560,6 +634,15 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
             }
         }
     }
+    if (frozen >= 0) {
+        /* a frozen encoder: the triplet without it, whatever the mode decided */
+        r->chassis.vx_mps = eval_row(&odom->row_tri[frozen][0], kin->triplet[frozen][0], d, small, r->wheel_radps);
+        r->chassis.vy_mps = eval_row(&odom->row_tri[frozen][1], kin->triplet[frozen][1], d, small, r->wheel_radps);
+        r->triplet_used = (int8_t)frozen;
+        r->slip_mask = (uint8_t)(r->slip_mask | odom->frozen_mask);
+        r->slip_wheel = (int8_t)frozen;
+        how = MN__CHASSIS_FULL;
+    }
     if (how != MN__CHASSIS_FULL) {
         mn_real_t vx = eval_row(&odom->row_fwd[0], kin->fwd[0], d, small, r->wheel_radps);
         mn_real_t vy = eval_row(&odom->row_fwd[1], kin->fwd[1], d, small, r->wheel_radps);
@@ -570,7 +653,9 @@ MN__NOINLINE static mn_status_t update_checked(mn_odometry_t *odom, const mn_odo
         r->chassis.vx_mps = vx;
         r->chassis.vy_mps = vy;
     }
-    if (mode == MN_ODOM_WHEELS) {
+    if (mode == MN_ODOM_WHEELS && frozen >= 0) {
+        r->chassis.omega_radps = r->triplet_omega_radps[frozen];
+    } else if (mode == MN_ODOM_WHEELS) {
         r->chassis.omega_radps = eval_row(&odom->row_fwd[2], kin->fwd[2], d, small, r->wheel_radps);
     } else {
         r->chassis.omega_radps = in->gyro_rate_radps;

@@ -461,6 +461,7 @@ mn_status_t mn_odomq_report_to_float(const mn_odomq_t *q, const mn_odomq_report_
     }
     out->residual_radps = (mn_real_t)rep->residual_counts * q->residual_radps_per_count;
     out->slip_mask = rep->slip_mask;
+    out->frozen_mask = rep->frozen_mask;
     out->slip_wheel = rep->slip_wheel;
     out->triplet_used = rep->triplet_used;
     out->evidence = rep->evidence;
@@ -716,6 +717,24 @@ static MN__INLINE void tri_report(mn_odomq_report_t *r, uint8_t t, uint8_t j, co
 }
 
 /* The update after its checks: cannot fail. Report into r, state committed. */
+/* The frozen-encoder step (mn__frozen_step, odometry.c) with the twin's inputs: the Q15 commands
+ * against min_duty in Q15. The wheel to leave out, or -1 (none, or no triplet without it). */
+MN__NOINLINE static int frozen_q(mn_odomq_t *q, const mn_odomq_input_t *in, uint8_t still, int16_t s_res)
+{
+    uint8_t driven = 0x0Fu;
+    if (in->motor_cmd_valid) {
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            const int16_t c = in->motor_cmd_q15[i];
+            const int32_t a = c < 0 ? -(int32_t)c : c;
+            if (a < q->f.frozen_min_q15) {
+                driven = (uint8_t)(driven & ~(1u << i));
+            }
+        }
+    }
+    const int k = mn__frozen_step(&q->f, still, s_res, driven);
+    return (k >= 0 && q->tri_of[k] != 0xFF) ? k : -1;
+}
+
 MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
                                         mn_odomq_report_t *r)
 {
@@ -729,6 +748,18 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
     r->gyro_used = mode != MN_ODOM_WHEELS;
 
     const int16_t s_res = row_sum(q->row_pm[MN_ODOMQ_ROW_RESIDUAL], q->row_nm[MN_ODOMQ_ROW_RESIDUAL], d);
+    int frozen = -1;
+    {
+        const uint8_t still = (uint8_t)((d[0] == 0 ? 1u : 0u) | (d[1] == 0 ? 2u : 0u) | (d[2] == 0 ? 4u : 0u) |
+                                        (d[3] == 0 ? 8u : 0u));
+        if (still == 0 && q->f.frozen_mask == 0) {
+            /* every wheel counted (the common case while moving): no run goes on */
+            q->f.frozen_run[0] = q->f.frozen_run[1] = q->f.frozen_run[2] = q->f.frozen_run[3] = 0;
+        } else {
+            frozen = frozen_q(q, in, still, s_res);
+        }
+        r->frozen_mask = q->f.frozen_mask;
+    }
     uint16_t rem_g = q->theta_rem;
     const int32_t g_bam = gyro ? mul_k32(in->gyro_q16radps, q->k_gyro, &rem_g) : 0;
     int32_t om[MN_WHEEL_COUNT];
@@ -780,6 +811,13 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
         }
     }
 
+    if (frozen >= 0) {
+        /* a frozen encoder: the triplet without it, whatever the mode decided */
+        best = frozen;
+        r->triplet_used = (int8_t)frozen;
+        r->slip_mask = (uint8_t)(r->slip_mask | q->f.frozen_mask);
+        r->slip_wheel = (int8_t)frozen;
+    }
     int32_t dx, dy;
     if (best >= 0) {
         const uint8_t rx = (uint8_t)(MN_ODOMQ_ROW_TRI + 3 * best);
@@ -801,7 +839,9 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
     dx = dx > MN_ODOMQ_MAX_DISP_Q16 ? MN_ODOMQ_MAX_DISP_Q16 : (dx < -MN_ODOMQ_MAX_DISP_Q16 ? -MN_ODOMQ_MAX_DISP_Q16 : dx);
     dy = dy > MN_ODOMQ_MAX_DISP_Q16 ? MN_ODOMQ_MAX_DISP_Q16 : (dy < -MN_ODOMQ_MAX_DISP_Q16 ? -MN_ODOMQ_MAX_DISP_Q16 : dy);
     int32_t dth;
-    if (mode == MN_ODOM_WHEELS) {
+    if (mode == MN_ODOM_WHEELS && frozen >= 0) {
+        dth = r->triplet_dtheta_bam[frozen]; /* the rotation of the triplet without it */
+    } else if (mode == MN_ODOM_WHEELS) {
         dth = mul_k(row_sum(q->row_pm[MN_ODOMQ_ROW_OMEGA], q->row_nm[MN_ODOMQ_ROW_OMEGA], d), q->k_omega, &q->theta_rem);
     } else {
         dth = g_bam;

@@ -91,7 +91,7 @@ int mn_proto_payload_len(uint8_t type, uint8_t count)
     case MN_MSG_MASTER_ACK: return 3;
     case MN_MSG_MASTER_TELEMETRY: return 4 + 12 + 12 + 16 + 16 + 4 + 4;
     case MN_MSG_MASTER_REFERENCE: return 4 + 12;
-    case MN_MSG_MASTER_HEALTH: return 4 + 2 + 2 + 2 + 1 + 1 + 2 * 2 + 2 * 2;
+    case MN_MSG_MASTER_HEALTH: return 4 + 2 + 2 + 2 + 1 + 1 + 2 * 2 + 2 * 2 + 1;
     default: return -1;
     }
 }
@@ -471,6 +471,7 @@ mn_status_t mn_proto_encode(const mn_proto_msg_t *msg, uint8_t *out, size_t cap,
         for (int i = 0; i < 2; ++i) {
             cw_u16(&w, hl->slave_rejects[i]);
         }
+        cw_u8(&w, hl->frozen_mask);
         break;
     }
     default:
@@ -667,6 +668,7 @@ static mn_proto_result_t parse_checked(const uint8_t *frame, size_t n, mn_proto_
         for (int i = 0; i < 2; ++i) {
             hl->slave_rejects[i] = rd_u16(&r);
         }
+        hl->frozen_mask = rd_u8(&r);
         break;
     }
     default:

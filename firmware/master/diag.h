@@ -39,6 +39,8 @@ typedef struct fw_diag {
     uint16_t slave_held_max[2]; /* longest run of such ticks */
     uint16_t route_pauses;      /* routes braked because a slave was lost */
     uint16_t route_resumes;     /* of which resumed: the slave answered again in time */
+    uint16_t frozen_ticks;      /* updates with an encoder flagged frozen by the odometry */
+    uint16_t frozen_mask;       /* wheels ever flagged frozen (bit k: wheel k) */
 } fw_diag_t;
 
 #endif /* FW_MASTER_DIAG_H */

@@ -264,6 +264,15 @@ static void send_setpoint(uint8_t s, const int32_t w_q16radps[2], uint8_t flags)
 static uint8_t start_block(void);
 static mn_status_t resume_path(void);
 
+/* The odometry flags a frozen encoder (and leaves its wheel out): counted for the tools. */
+static void __attribute__((noinline)) frozen_seen(void)
+{
+    if (fw_diag.frozen_ticks < UINT16_MAX) {
+        fw_diag.frozen_ticks++;
+    }
+    fw_diag.frozen_mask |= g.rep.frozen_mask;
+}
+
 /* No fresh status from slave s this tick (not yet lost): its wheels' counts (2 s, 2 s + 1) are
  * held, i.e. extrapolated by the last update's deltas; the real ones, when a status arrives,
  * correct the sum. Off the common path (noinline). */
@@ -331,6 +340,9 @@ static void position_loop(void)
         hal_mark(1, true);
         (void)mn_odomq_update(&g.odom, in, &g.rep);
         hal_mark(1, false);
+        if (g.rep.frozen_mask) {
+            frozen_seen();
+        }
     }
 
     if (!slaves_ok && g.running) {
@@ -364,10 +376,14 @@ static void position_loop(void)
         }
     }
 
-    /* stopped: brake (holds the robot); running: RPM loops on */
+    /* stopped: brake (holds the robot); running: RPM loops on, but a wheel whose encoder the
+     * odometry flags frozen coasts (its RPM loop would run it at full duty) */
     const uint8_t flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
-    send_setpoint(0, &in->setpoint_q16radps[0], flags);
-    send_setpoint(1, &in->setpoint_q16radps[2], flags);
+    const uint8_t fz = enable ? g.rep.frozen_mask : 0u;
+    send_setpoint(0, &in->setpoint_q16radps[0], (uint8_t)(flags | ((fz & 1u) ? MN_SETPOINT_COAST_M0 : 0u) |
+                                                            ((fz & 2u) ? MN_SETPOINT_COAST_M1 : 0u)));
+    send_setpoint(1, &in->setpoint_q16radps[2], (uint8_t)(flags | ((fz & 4u) ? MN_SETPOINT_COAST_M0 : 0u) |
+                                                            ((fz & 8u) ? MN_SETPOINT_COAST_M1 : 0u)));
 }
 
 /* What a START would be refused for now (mn_start_block_t; MN_START_OK: accepted). */
@@ -537,7 +553,7 @@ static void service_links(void)
  * straight into the host UART's ring only when it has the room (else false: try again later; a
  * telemetry + reference pair every 10 ms leaves 27 of its 127 bytes, so then it waits for a tick
  * without a reference), so it never displaces a telemetry frame nor skips a sequence number. */
-enum { MST_HEALTH_ENCODED = MN_PROTO_HEADER_LEN + 20 + MN_PROTO_CRC_LEN + 2 };
+enum { MST_HEALTH_ENCODED = MN_PROTO_HEADER_LEN + 21 + MN_PROTO_CRC_LEN + 2 };
 static bool send_health(void)
 {
     mn_msg_health_t *h = &g.msg.u.health;
@@ -556,6 +572,7 @@ static bool send_health(void)
         h->slave_missed[s] = fw_diag.slave_held[s];
         h->slave_rejects[s] = fw_diag.slave_rejects[s];
     }
+    h->frozen_mask = g.rep.frozen_mask;
     uint8_t *p = hal_uart_tx_claim(HAL_MST_HOST_UART, MST_HEALTH_ENCODED);
     if (p == NULL) {
         return false;

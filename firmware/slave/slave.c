@@ -37,6 +37,7 @@ typedef struct slave {
     mn_pidq_scale_t scale;
     uint16_t q8_k; /* mn_pidq_q8_factor(scale): 2^-8 rad/s -> input units */
     bool enabled;
+    uint8_t coast; /* bit m: motor m coasts while enabled (MN_SETPOINT_COAST_M0/M1) */
     bool watchdog; /* braked by the link watchdog */
     uint16_t since_setpoint_ms;
     uint8_t faults; /* MN_FAULT_*, latched until reported */
@@ -75,7 +76,7 @@ static inline void rpm_motor(uint8_t m, int16_t raw)
     hal_encoder_speed_hint(m, (int16_t)(window / (int16_t)SLV_SPEED_WINDOW));
     int16_t v = (int16_t)(window * SLV_SPEED_SUBUNITS);
     g.speed[m] = v > SLV_INPUT_MAX ? SLV_INPUT_MAX : (v < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : v);
-    if (g.enabled) {
+    if (g.enabled && !(g.coast & (1u << m))) {
         g.pwm[m] = mn_pidq_step(&g.pid[m], g.setpoint[m], g.speed[m]);
         hal_motor_set(m, g.pwm[m]);
     }
@@ -168,6 +169,18 @@ static void link_service(void)
                 g.setpoint[m] = v > SLV_INPUT_MAX ? SLV_INPUT_MAX : (v < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : v);
             }
             g.enabled = true;
+            /* a coasting motor: PWM 0, its PID at rest (it resumes from 0 when the bit clears) */
+            const uint8_t coast = (uint8_t)(((flags & MN_SETPOINT_COAST_M0) ? 1u : 0u) | ((flags & MN_SETPOINT_COAST_M1) ? 2u : 0u));
+            if (coast != g.coast) {
+                for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
+                    if (coast & (1u << m)) {
+                        hal_motor_set(m, 0);
+                        g.pwm[m] = 0;
+                        (void)mn_pidq_reset(&g.pid[m], 0);
+                    }
+                }
+                g.coast = coast;
+            }
             hal_led(false);
         } else {
             stop_all(false);

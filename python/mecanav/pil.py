@@ -293,6 +293,10 @@ def scenario_settings(sc, mode: str, seed: int, workdir: Path, fw: dict[str, Pat
     }
 
 
+# Largest fault time accepted (s after the route start): the longest scenario the schema allows.
+FAULT_T_MAX_S = 3600.0
+
+
 def fault_settings(faults: dict[str, Any] | None) -> dict[str, Any]:
     """Scenario ``[pil.faults]`` table -> harness keys (times relative to the route start).
 
@@ -311,8 +315,9 @@ def fault_settings(faults: dict[str, Any] | None) -> dict[str, Any]:
         if k not in allowed:
             raise InputError(f"pil.faults.{k}", v, "one of " + ", ".join(sorted(allowed)), "unknown key")
         if k.endswith("_t_s"):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
-                raise InputError(f"pil.faults.{k}", v, "a time >= 0 s after the route start")
+            # not (v >= 0): NaN fails every comparison and would arm a fault that never fires
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v <= FAULT_T_MAX_S):
+                raise InputError(f"pil.faults.{k}", v, f"a finite time 0..{FAULT_T_MAX_S:g} s after the route start")
             out[f"fault.{k}"] = ROUTE_T_S + float(v)
         elif k == "gyro_bad_parity_every":
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:

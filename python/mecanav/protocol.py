@@ -53,7 +53,8 @@ SCHEMA: dict[str, tuple[int, str, dict[str, str]]] = {
     # slave link losses
     "health": (lib.MN_MSG_MASTER_HEALTH, "health", {
         "t_ms": "u32", "gyro_ok": "u16", "gyro_bad": "u16", "gyro_bad_permille": "u16", "start_block": "u8",
-        "last_refusal": "u8", "slave_missed": "u16_2", "slave_rejects": "u16_2"}),
+        "last_refusal": "u8", "slave_missed": "u16_2", "slave_rejects": "u16_2",
+        "frozen_mask": "u8"}),
 }
 # MASTER_HEALTH start_block / last_refusal (mn_start_block_t)
 START_BLOCK_NAMES = {

@@ -66,10 +66,33 @@ typedef struct mn_encoder_config {
     mn_real_t gear_ratio;    /* motor turns per wheel turn, > 0 (15 for the reference gearhead) */
 } mn_encoder_config_t;
 
+/*
+ * Frozen-encoder detection (every mode). Wheel k is flagged frozen when its count has not changed
+ * for `updates` updates in a row while in each of them the other three wheels said it turned and
+ * its motor was driven: the residual row's signed sum of the deltas (with d_k = 0 it is, up to
+ * sign, the count delta the other three imply for wheel k: n . w = 0 on a consistent robot) is at
+ * least min_counts, and |motor command| >= min_duty when the commands are valid. A flagged wheel
+ * is left out of the odometry: translation from the triplet without it, heading from the gyro
+ * (MN_ODOM_WHEELS or no valid gyro: from that triplet's rotation); the report's slip_mask and
+ * frozen_mask have it. Its flag clears at its first count change. Two flagged wheels: the one
+ * frozen longer is left out (both reported). Needs a residual row whose entries have one
+ * magnitude (every mecanum X layout: otherwise never flagged); updates = 0 turns it off. A wheel
+ * that does not turn while the others do is flagged too (blocked, or sliding with its rollers
+ * locked): either way its count is not the robot's motion.
+ * Detection time: `updates` x the update interval from the first update the wheel's count should
+ * have changed (defaults: 10 updates, 0.1 s at the firmware's 10 ms).
+ */
+typedef struct mn_frozen_config {
+    uint8_t updates;    /* updates in a row, 0 = off (default 10) */
+    uint8_t min_counts; /* |residual counts| per update, >= 1 (default 4) */
+    mn_real_t min_duty; /* |motor command|, 0..1 (default 0.10) */
+} mn_frozen_config_t;
+
 typedef struct mn_odom_config {
     uint8_t mode;              /* mn_odom_mode_t */
     mn_encoder_config_t encoder;
     mn_slip_config_t slip;     /* identifier tuning; thresholds also used for the report */
+    mn_frozen_config_t frozen; /* frozen-encoder detection (above) */
 } mn_odom_config_t;
 
 /* Input of one update. */
@@ -97,6 +120,7 @@ typedef struct mn_odom_report {
     uint8_t evidence;                              /* mn_slip_evidence_t (MN_ODOM_SLIP_ID mode) */
     uint8_t mode_used;                             /* mode actually applied (fallback without gyro) */
     bool gyro_used;                                /* heading came from the gyro */
+    uint8_t frozen_mask;                           /* bit k: wheel k's encoder flagged frozen (left out) */
     mn_chassis_speeds_t chassis;                   /* robot-frame speeds integrated this update */
 } mn_odom_report_t;
 
@@ -128,10 +152,14 @@ typedef struct mn_odometry {
     mn_real_t k_dt_s;                         /* dt of the cached conversion (0: none yet) */
     mn_real_t k_radps_per_count;              /* rad_per_count / k_dt_s; the rows' scale uses it */
     uint8_t renorm_count;
+    uint8_t frozen_run[MN_WHEEL_COUNT];       /* updates in a row wheel k looked frozen (saturating) */
+    uint8_t frozen_mask;                      /* wheels flagged frozen */
+    int16_t frozen_min_q15;                   /* cfg.frozen.min_duty in Q15 (the twin's commands) */
     bool initialised;
 } mn_odometry_t;
 
-/* Defaults: paper's encoder (512 lines, x4, 15:1), mode MN_ODOM_SLIP_ID, mn_slip_config_default(). */
+/* Defaults: paper's encoder (512 lines, x4, 15:1), mode MN_ODOM_SLIP_ID, mn_slip_config_default(),
+ * frozen-encoder detection on (10 updates, 4 counts, 10 % duty). */
 mn_status_t mn_odom_config_default(mn_odom_config_t *cfg);
 
 /* Bind to kin, validate cfg, and reset from the current counts to the given pose. */

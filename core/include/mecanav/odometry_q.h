@@ -40,8 +40,10 @@
  *   gyro_mismatch_bam   triplet_dtheta - gyro rotation over the update (0 without the gyro)
  *   dx_q16m, dy_q16m    robot-frame displacement integrated this update, 2^-16 m
  *   dtheta_bam          heading change integrated this update
- * The flags (slip_mask, slip_wheel, triplet_used, evidence, mode_used, gyro_used) are those of
- * mn_odom_report_t. The paper's closest-triplet rule compares the integer mismatches exactly
+ * The flags (slip_mask, slip_wheel, triplet_used, evidence, mode_used, gyro_used, frozen_mask) are
+ * those of mn_odom_report_t; the frozen-encoder detection is the float module's (one
+ * implementation, on the state of the embedded mn_odometry_t, with the Q15 commands compared with
+ * min_duty in Q15). The paper's closest-triplet rule compares the integer mismatches exactly
  * (ties: the lower paper equation, as odometry.h).
  */
 #ifndef MECANAV_ODOMETRY_Q_H
@@ -82,6 +84,7 @@ typedef struct mn_odomq_report {
     uint8_t evidence;
     uint8_t mode_used;
     bool gyro_used;
+    uint8_t frozen_mask;  /* wheels whose encoder is flagged frozen (odometry.h, mn_frozen_config_t) */
 } mn_odomq_report_t;
 
 /* A non-negative scale hi + lo / 2^16 (integer part < 2^15) applied to a signed integer. */

@@ -51,14 +51,20 @@ typedef enum mn_proto_type {
     MN_MSG_MASTER_ACK = 0x20,        /* 3 B */
     MN_MSG_MASTER_TELEMETRY = 0x21,  /* 68 B */
     MN_MSG_MASTER_REFERENCE = 0x22,  /* 16 B; added to version 1 (docs/protocol.md) */
-    MN_MSG_MASTER_HEALTH = 0x23      /* 20 B; added to version 1 (docs/protocol.md) */
+    MN_MSG_MASTER_HEALTH = 0x23      /* 21 B; added to version 1 (docs/protocol.md) */
 } mn_proto_type_t;
 
 /* Slave setpoint flags. */
 enum {
     MN_SETPOINT_ENABLE = 1u << 0,    /* run the RPM loops; clear = coast (PWM 0) */
     MN_SETPOINT_BRAKE = 1u << 1,     /* brake both motors (LMD18200 BRAKE) */
-    MN_SETPOINT_RESET_PID = 1u << 2  /* reset both PIDs before applying the setpoints */
+    MN_SETPOINT_RESET_PID = 1u << 2, /* reset both PIDs before applying the setpoints */
+    /* added to version 1 (a slave that predates them ignores them): with ENABLE, motor 0 / 1
+     * coasts (PWM 0, its PID reset and not run) while the other runs its RPM loop; the master
+     * sets it for a wheel whose encoder the odometry flags frozen (its RPM loop would wind up to
+     * full duty on a count that does not move) */
+    MN_SETPOINT_COAST_M0 = 1u << 3,
+    MN_SETPOINT_COAST_M1 = 1u << 4
 };
 
 /* Slave fault bits. */
@@ -175,6 +181,7 @@ typedef struct mn_msg_health {
     uint8_t last_refusal;       /* mn_start_block_t of the last refused START (0: none refused) */
     uint16_t slave_missed[2];   /* ticks without a status frame from slave 0 / 1 (since boot, wraps) */
     uint16_t slave_rejects[2];  /* frames rejected on slave link 0 / 1 (since boot, wraps) */
+    uint8_t frozen_mask;        /* wheels whose encoder the odometry flags frozen (left out) */
 } mn_msg_health_t;
 
 /* One message: type, sequence number and the payload for that type. */
