@@ -17,6 +17,8 @@
  */
 #include "mecanav/odometry_q.h"
 
+#include <string.h>
+
 #include "mn_math.h"
 #include "odom_common.h"
 #include "mn_qmul.h"
@@ -718,9 +720,13 @@ static MN__INLINE void tri_report(mn_odomq_report_t *r, uint8_t t, uint8_t j, co
 
 /* The update after its checks: cannot fail. Report into r, state committed. */
 /* The frozen-encoder step (mn__frozen_step, odometry.c) with the twin's inputs: the Q15 commands
- * against min_duty in Q15. The wheel to leave out, or -1 (none, or no triplet without it). */
-MN__NOINLINE static int frozen_q(mn_odomq_t *q, const mn_odomq_input_t *in, uint8_t still, int16_t s_res)
+ * against min_duty in Q15; r->frozen_mask set. The wheel to leave out, or -1 (none, or no
+ * triplet without it). Out of line: only when a wheel's count stood still or one is flagged. */
+MN__NOINLINE static int8_t frozen_q(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
+                                    int16_t s_res, mn_odomq_report_t *r)
 {
+    const uint8_t still = (uint8_t)((d[0] == 0 ? 1u : 0u) | (d[1] == 0 ? 2u : 0u) | (d[2] == 0 ? 4u : 0u) |
+                                    (d[3] == 0 ? 8u : 0u));
     uint8_t driven = 0x0Fu;
     if (in->motor_cmd_valid) {
         for (int i = 0; i < MN_WHEEL_COUNT; i++) {
@@ -732,7 +738,8 @@ MN__NOINLINE static int frozen_q(mn_odomq_t *q, const mn_odomq_input_t *in, uint
         }
     }
     const int k = mn__frozen_step(&q->f, still, s_res, driven);
-    return (k >= 0 && q->tri_of[k] != 0xFF) ? k : -1;
+    r->frozen_mask = q->f.frozen_mask;
+    return (int8_t)((k >= 0 && q->tri_of[k] != 0xFF) ? k : -1);
 }
 
 MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_t *in, const int16_t d[MN_WHEEL_COUNT],
@@ -749,16 +756,16 @@ MN__NOINLINE static void odq_update_checked(mn_odomq_t *q, const mn_odomq_input_
 
     const int16_t s_res = row_sum(q->row_pm[MN_ODOMQ_ROW_RESIDUAL], q->row_nm[MN_ODOMQ_ROW_RESIDUAL], d);
     int frozen = -1;
-    {
-        const uint8_t still = (uint8_t)((d[0] == 0 ? 1u : 0u) | (d[1] == 0 ? 2u : 0u) | (d[2] == 0 ? 4u : 0u) |
-                                        (d[3] == 0 ? 8u : 0u));
-        if (still == 0 && q->f.frozen_mask == 0) {
-            /* every wheel counted (the common case while moving): no run goes on */
-            q->f.frozen_run[0] = q->f.frozen_run[1] = q->f.frozen_run[2] = q->f.frozen_run[3] = 0;
-        } else {
-            frozen = frozen_q(q, in, still, s_res);
+    if (d[0] != 0 && d[1] != 0 && d[2] != 0 && d[3] != 0 && q->f.frozen_mask == 0) {
+        /* every wheel counted (the common case while moving): no run goes on */
+        uint32_t runs;
+        memcpy(&runs, q->f.frozen_run, sizeof runs);
+        if (runs != 0) {
+            memset(q->f.frozen_run, 0, sizeof q->f.frozen_run);
         }
-        r->frozen_mask = q->f.frozen_mask;
+        r->frozen_mask = 0;
+    } else {
+        frozen = frozen_q(q, in, d, s_res, r);
     }
     uint16_t rem_g = q->theta_rem;
     const int32_t g_bam = gyro ? mul_k32(in->gyro_q16radps, q->k_gyro, &rem_g) : 0;
