@@ -664,6 +664,17 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         fw_speeds = firmware_speeds()
         speeds = {k: float(sc.data["speeds"][k]) for k in _FW_SPEED_MACROS}
         res.info["pil"] = firmware_report(h, msgs, dec, t_route)
+        # MASTER_HEALTH (docs/protocol.md): gyro frame rate, why START is refused, link losses,
+        # frozen encoders; the refused STARTs with their reasons
+        P = _proto()
+        health = [(t, dict(m.fields)) for t, m in msgs if m.type == "health"]
+        res.info["pil"]["health_reports"] = len(health)
+        res.info["pil"]["health_last"] = health[-1][1] if health else None
+        res.info["pil"]["start_refused"] = [
+            {"t_s": t - t_route, "status": int(m.fields["status"]),
+             "reason": P.START_BLOCK_NAMES.get(next((hf["last_refusal"] for th, hf in health if th >= t), -1))}
+            for t, m in msgs if m.type == "ack" and int(m.fields["acked_type"]) == int(P.lib.MN_MSG_HOST_START)
+            and int(m.fields["status"]) != int(P.lib.MN_OK)]
         # the scenario's limits were sent with HOST_SET_LIMITS: used if the master acknowledged
         # them with MN_OK, else it kept its compiled ones (master_config.h)
         lim_acks = [m.fields for _, m in msgs if m.type == "ack"

@@ -68,6 +68,11 @@ def test_pil_run_arrives_and_reports(pil_run):
     diag = rep["firmware_diag"]
     assert diag["master"]["loops"] > 400 and diag["master"]["overruns"] == 0
     assert abs(diag["master"]["loop_ticks_max"] * 4.0 - rep["master_loop_max_us"]) <= 8.0
+    # real-time margin (docs/pil.md, "Measured"): the longest iteration of a clean run is the
+    # steady position loop, ~0.9 ms of the 10 ms. Before 16:00 UTC it was 9.28 ms in every run:
+    # the odometry's set-up (mn_odomq_init, ~145,000 cycles) ran inside the tick where the slaves
+    # first answered and again where the gyro calibration ended; it now runs once at boot.
+    assert rep["master_loop_max_us"] < 2000.0, rep["master_loop_max_us"]
     for s in ("slave0", "slave1"):
         assert diag[s]["setpoints"] > 400 and diag[s]["overruns"] == 0
         assert 0 < diag[s]["load_pct"] < 100
@@ -215,8 +220,31 @@ def test_corrupted_frames_never_become_setpoints(product_fw, tmp_path):
     ts = link["to_slave"]
     assert ts["frames_received"] + ts["frames_rejected"] <= ts["frames_sent"] + ts["corrupted"]
     assert ts["frames_received"] < ts["frames_sent"]  # the corrupted frames did not arrive
-    # the robot stays on its route (the stale setpoints hold or the master stops it)
+    # the robot stays on its route and arrives (docs/firmware.md, "Faults": a missing status is
+    # held, a silenced slave pauses the route and it resumes); before 16:00 UTC this seed stopped
+    # 3.7 cm short: three setpoints lost in a row silenced slave 1 for 3 ticks
     assert r.metrics["max_path_error_m"] < 0.05
+    assert r.metrics["arrived"], r.metrics["final_error_m"]
+    diag = r.info["pil"]["firmware_diag"]["master"]
+    assert diag["slave_held"][1] > 20 and diag["slave_held"][0] == 0  # statuses lost, counts held
+    assert diag["route_pauses"] == diag["route_resumes"]
+
+
+# (link, seed): 0.3 % of the bytes corrupted (one bit flipped) on that link from the route start.
+# Measured on all links and seeds 1-10 (docs/pil.md): every run arrives; these are the runs that
+# aborted before 16:00 UTC (link 1 seed 9: 44 cm short; link 0 seed 6: 41 cm) and that now go
+# through a pause and resume (link 0 seed 6), and the host link.
+@pytest.mark.parametrize("link,seed", [(1, 9), (0, 6), ("host", 1)])
+def test_corrupted_link_still_arrives(product_fw, tmp_path, link, seed):
+    r = pil.run(SCENARIO, seed=seed, faults={"corrupt_link": link, "corrupt_rate": 0.003, "corrupt_t_s": 0.0},
+                workdir=tmp_path)
+    assert r.metrics["arrived"], r.metrics["final_error_m"]
+    assert r.metrics["max_path_error_m"] < 0.05
+    rep = r.info["pil"]
+    if link != "host":
+        assert rep["links"][f"slave{link}"]["to_master"]["corrupted"] > 5
+    diag = rep["firmware_diag"]["master"]
+    assert diag["route_pauses"] == diag["route_resumes"]
 
 
 def test_frozen_encoder_is_flagged(product_fw, tmp_path):
@@ -231,6 +259,59 @@ def test_frozen_encoder_is_flagged(product_fw, tmp_path):
         flagged |= L[f"slip_flag_{w}"][after] > 0
     assert flagged.mean() > 0.2
     assert r.info["pil"]["encoders"][2]["frozen"] == 1
+    # the odometry flags RL itself as frozen (mn_frozen_config_t: 10 still updates of 10 ms while
+    # the other wheels and its motor command say it turns) within 0.1 s + the status pipeline's
+    # 2-3 ticks of its first still update, and leaves it out from then on; the master coasts its
+    # motor. Before 16:00 UTC: nothing flagged RL, its RPM loop ran it at full duty on the frozen
+    # count and the robot left its route by 0.5-0.9 m.
+    diag = r.info["pil"]["firmware_diag"]["master"]
+    assert diag["frozen_mask"] == 1 << 2
+    t_rl = L["t"][(L["t"] > 0.8) & (L["slip_flag_rl"] > 0)]
+    assert len(t_rl) and t_rl[0] <= 0.8 + 0.1 + 0.04, t_rl[:1]
+    assert np.all(L["slip_flag_rl"][L["t"] > t_rl[0]] > 0)  # held to the end (the count never moves again)
+    assert diag["frozen_ticks"] > 300
+    assert r.metrics["max_path_error_m"] < 0.05, r.metrics["max_path_error_m"]
+    assert r.info["pil"]["health_last"]["frozen_mask"] == 1 << 2
+
+
+@pytest.mark.parametrize("every", [20, 100])
+def test_bad_gyro_frames_are_dropped_and_the_robot_starts(product_fw, tmp_path, every):
+    """One gyro frame in `every` with bad parity (5 % and 1 %): the start-up calibration drops
+    them (master_faults.h) and still averages 100 accepted readings, START is accepted and the
+    route arrives. Before 16:00 UTC one bad frame restarted the average: with every = 100 it never
+    completed, START was refused for the whole run and the robot stayed at the start (0.72 m)."""
+    r = pil.run(SCENARIO, faults={"gyro_bad_parity_every": every}, workdir=tmp_path)
+    assert r.metrics["arrived"], r.metrics["final_error_m"]
+    rep = r.info["pil"]
+    d = rep["firmware_diag"]["master"]
+    assert d["gyro_cal_samples"] == 100 and d["gyro_cal_restarts"] == 0
+    # the calibration window of 100 accepted readings holds floor(100 / (every - 1)) or one more
+    # bad frames (the harness corrupts every `every`-th frame)
+    assert 100 // (every - 1) <= d["gyro_cal_dropped"] <= 100 // (every - 1) + 1
+    assert d["gyro_parity"] == d["gyro_rejects"] > 0
+    # the rate the host sees: rejected share of the last 100 frames, MASTER_HEALTH
+    assert d["gyro_bad_permille"] == 1000 // every
+    h = rep["health_last"]
+    assert h is not None and h["gyro_bad_permille"] == 1000 // every and h["start_block"] == 0
+    assert rep["start_refused"] == [] and d["start_refusals"] == 0
+
+
+def test_broken_gyro_refuses_start_with_a_reason(product_fw, tmp_path):
+    """One frame in 5 bad (20 %, over the 10 % a calibration window tolerates): every window fails,
+    START is refused with MN_ERR_STATE and MASTER_HEALTH gives the reason (gyro-bad-frame-rate) and
+    the rate; the robot does not move."""
+    r = pil.run(SCENARIO, faults={"gyro_bad_parity_every": 5}, workdir=tmp_path)
+    rep = r.info["pil"]
+    assert rep["start_refused"] and all(x["status"] == 5 and x["reason"] == "gyro-bad-frame-rate"
+                                        for x in rep["start_refused"])
+    d = rep["firmware_diag"]["master"]
+    assert d["gyro_cal_samples"] == 0 and d["start_refusals"] >= 1 and d["last_refusal"] == 4
+    h = rep["health_last"]
+    assert h["start_block"] == 4 and h["last_refusal"] == 4
+    assert 150 <= h["gyro_bad_permille"] <= 250  # the current window's share: 1 in 5
+    assert not r.metrics["arrived"]
+    L = r.log
+    assert math.hypot(L["x"][-1] - L["x"][0], L["y"][-1] - L["y"][0]) < 0.005
 
 
 def test_dropped_gyro_is_reported_and_odometry_falls_back(product_fw, tmp_path):

@@ -24,6 +24,43 @@ def test_fault_settings_map_and_reject():
             pil.fault_settings(bad)
 
 
+@pytest.mark.parametrize("key", ["silence_t_s", "corrupt_t_s", "freeze_t_s", "gyro_drop_t_s"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf"), 1e9])
+def test_fault_times_nan_and_inf_are_named_errors(key, value):
+    """A NaN fault time compared false with every clock: the fault was armed and never fired, with
+    no message (before 16:00 UTC). Now a named error with the allowed range."""
+    pair = {"silence_t_s": ("silence_slave", 0), "corrupt_t_s": ("corrupt_link", 1),
+            "freeze_t_s": ("freeze_wheel", 2)}.get(key)
+    faults = {key: value}
+    if pair:
+        faults[pair[0]] = pair[1]
+    with pytest.raises(InputError) as e:
+        pil.fault_settings(faults)
+    assert f"pil.faults.{key}" in str(e.value) and "finite time 0..3600 s" in str(e.value)
+
+
+@pytest.mark.parametrize("setting", ["fault.freeze_t_s=nan", "fault.gyro_drop_t_s=inf", "fault.corrupt_rate=nan",
+                                     "duration_s=nan", "battery_v=-inf"])
+def test_harness_rejects_nan_and_inf_settings(tmp_path, setting):
+    """The harness's own config parser (pil/src/pil_config.c): strtod accepts "nan" and "inf", the
+    harness does not; the message names the key and what it accepts."""
+    import subprocess
+
+    if not pil.harness_path().exists():
+        pytest.fail(f"{pil.harness_path()} is missing: `make pil-test` builds it first")
+    key = setting.split("=")[0]
+    cfg = tmp_path / "pil.cfg"
+    cfg.write_text(setting.replace("=", " = ") + "\n")
+    p = subprocess.run([str(pil.harness_path()), str(cfg)], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2
+    assert f"for '{key}' (allowed: " in p.stderr, p.stderr
+    (tmp_path / "empty.cfg").write_text("# nothing\n")
+    p = subprocess.run([str(pil.harness_path()), str(tmp_path / "empty.cfg"), setting], capture_output=True, text=True,
+                       timeout=30)
+    assert p.returncode == 2
+    assert f"bad value {setting} (allowed: " in p.stderr, p.stderr
+
+
 def test_scenario_pil_table(tmp_path):
     base = (pil.REPO_ROOT / "tests" / "pil" / "scenarios" / "pil_short.toml").read_text()
     f = tmp_path / "s.toml"

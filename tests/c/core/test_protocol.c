@@ -299,6 +299,47 @@ static mn_proto_result_t parse_with_crc(uint8_t *raw, size_t n, mn_proto_msg_t *
     return mn_proto_parse(raw, n, m);
 }
 
+/* MASTER_HEALTH built byte by byte from the table in docs/protocol.md: every field little-endian
+ * in the listed order; a wrong length is rejected. */
+static void test_health_hand_built(void **state)
+{
+    (void)state;
+    uint8_t raw[4 + 21 + 2] = {0x01, 0x23, 9, 21,
+                               0x01, 0x02, 0x03, 0x04, /* t_ms 0x04030201 */
+                               0x10, 0x27,             /* gyro_ok 10000 */
+                               0x05, 0x01,             /* gyro_bad 261 */
+                               0x32, 0x00,             /* gyro_bad_permille 50 */
+                               0x04, 0x03,             /* start_block 4, last_refusal 3 */
+                               0x02, 0x00, 0x00, 0x01, /* slave_missed 2, 256 */
+                               0xFF, 0xFF, 0x00, 0x00, /* slave_rejects 65535, 0 */
+                               0x08,                   /* frozen_mask: RR */
+                               0, 0};
+    mn_proto_msg_t m;
+    assert_int_equal(parse_with_crc(raw, sizeof raw, &m), MN_PROTO_MSG);
+    assert_int_equal(m.type, MN_MSG_MASTER_HEALTH);
+    assert_int_equal(m.seq, 9);
+    assert_int_equal(m.u.health.t_ms, 0x04030201u);
+    assert_int_equal(m.u.health.gyro_ok, 10000);
+    assert_int_equal(m.u.health.gyro_bad, 261);
+    assert_int_equal(m.u.health.gyro_bad_permille, 50);
+    assert_int_equal(m.u.health.start_block, MN_START_GYRO_BAD_RATE);
+    assert_int_equal(m.u.health.last_refusal, MN_START_GYRO_CAL);
+    assert_int_equal(m.u.health.slave_missed[0], 2);
+    assert_int_equal(m.u.health.slave_missed[1], 256);
+    assert_int_equal(m.u.health.slave_rejects[0], 65535);
+    assert_int_equal(m.u.health.slave_rejects[1], 0);
+    assert_int_equal(m.u.health.frozen_mask, 0x08);
+    /* and the encoder writes exactly these bytes (COBS-stuffed) */
+    uint8_t out[MN_PROTO_MAX_ENCODED], ref[MN_PROTO_MAX_ENCODED];
+    size_t n = 0;
+    assert_int_equal(mn_proto_encode(&m, out, sizeof out, &n), MN_OK);
+    const size_t nr = ref_cobs(raw, sizeof raw, ref);
+    assert_int_equal(n, nr + 1);
+    assert_memory_equal(out, ref, nr);
+    raw[3] = 20;
+    assert_int_equal(parse_with_crc(raw, sizeof raw - 1, &m), MN_PROTO_ERR_LENGTH);
+}
+
 /* Wrong lengths are rejected; flags follow SLAVE_SETPOINT's rules: both types carry every flags
  * byte unchanged (the receiver acts on the defined bits), so no value is rejected by one and
  * accepted by the other. */
@@ -408,6 +449,19 @@ static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
         m.u.reference.ref.y_m = -2.0;
         m.u.reference.ref.theta_rad = 1.5;
         break;
+    case MN_MSG_MASTER_HEALTH:
+        m.u.health.t_ms = 4000000001u;
+        m.u.health.gyro_ok = 65535;
+        m.u.health.gyro_bad = 513;
+        m.u.health.gyro_bad_permille = 1000;
+        m.u.health.start_block = MN_START_GYRO_BAD_RATE;
+        m.u.health.last_refusal = MN_START_GYRO_DEAD;
+        m.u.health.slave_missed[0] = 7;
+        m.u.health.slave_missed[1] = 40000;
+        m.u.health.slave_rejects[0] = 1;
+        m.u.health.slave_rejects[1] = 258;
+        m.u.health.frozen_mask = 0x04;
+        break;
     default: break;
     }
     return m;
@@ -416,7 +470,8 @@ static mn_proto_msg_t sample(uint8_t type, uint8_t seq)
 static const uint8_t all_types[] = {MN_MSG_SLAVE_SETPOINT, MN_MSG_SLAVE_STATUS, MN_MSG_HOST_SET_GOAL,
                                     MN_MSG_HOST_SET_WAYPOINTS, MN_MSG_HOST_START, MN_MSG_HOST_STOP,
                                     MN_MSG_HOST_SET_TELEMETRY, MN_MSG_MASTER_ACK, MN_MSG_MASTER_TELEMETRY,
-                                    MN_MSG_MASTER_REFERENCE, MN_MSG_HOST_SET_LIMITS, MN_MSG_SLAVE_SETPOINT_Q};
+                                    MN_MSG_MASTER_REFERENCE, MN_MSG_HOST_SET_LIMITS, MN_MSG_SLAVE_SETPOINT_Q,
+                                    MN_MSG_MASTER_HEALTH};
 
 static void feed_all(mn_proto_decoder_t *d, const uint8_t *b, size_t n, mn_proto_msg_t *got, int *count,
                      int max)
@@ -433,7 +488,7 @@ static void feed_all(mn_proto_decoder_t *d, const uint8_t *b, size_t n, mn_proto
 static void test_round_trip_every_type(void **state)
 {
     (void)state;
-    const int payload[] = {9, 26, 12, 1 + 12 * 16, 1, 0, 2, 3, 68, 16, 16, 5};
+    const int payload[] = {9, 26, 12, 1 + 12 * 16, 1, 0, 2, 3, 68, 16, 16, 5, 21};
     for (size_t k = 0; k < sizeof all_types; ++k) {
         mn_proto_msg_t m = sample(all_types[k], (uint8_t)(k + 250));
         assert_int_equal(mn_proto_payload_len(all_types[k], 16), payload[k]);
@@ -721,6 +776,7 @@ int main(void)
         cmocka_unit_test(test_setpoint_q_known_answer),
         cmocka_unit_test(test_encode_setpoint_q_direct),
         cmocka_unit_test(test_setpoint_q_length_and_flags),
+        cmocka_unit_test(test_health_hand_built),
         cmocka_unit_test(test_round_trip_every_type),
         cmocka_unit_test(test_stream_with_noise),
         cmocka_unit_test(test_rejections),
