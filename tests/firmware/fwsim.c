@@ -1270,8 +1270,25 @@ static void test_master_faults(const char *dir)
               m->fake[0].last_sp.w_radps[0] == 0 && m->fake[0].last_sp.w_radps[1] == 0,
           "path stopped, the remaining slave gets BRAKE and zero setpoints");
 
-    /* a host frame with a bad CRC is rejected and not acknowledged */
+    /* the link returns within 0.5 s (MST_SLAVE_RESUME_TICKS): the paused route resumes from the
+     * current pose, both slaves get ENABLE again */
+    check(DIAG(m, route_pauses) == 1 && DIAG(m, route_resumes) == 0, "route paused once, not resumed while silent");
     m->fake[1].to_master.cut = false;
+    master_run_ms(m, 100);
+    check(DIAG(m, route_resumes) == 1 && m->tm.posctl_mode == MN_POSCTL_RUNNING &&
+              (m->fake[0].last_sp.flags & MN_SETPOINT_ENABLE) && (m->fake[1].last_sp.flags & MN_SETPOINT_ENABLE),
+          "slave 1 back within 0.5 s: route resumed (%u), running, ENABLE to both", DIAG(m, route_resumes));
+    /* silent for longer than 0.5 s: the route is abandoned, not resumed when the slave returns */
+    m->fake[1].to_master.cut = true;
+    master_run_ms(m, 700);
+    m->fake[1].to_master.cut = false;
+    master_run_ms(m, 200);
+    check(DIAG(m, route_pauses) == 2 && DIAG(m, route_resumes) == 1 && m->tm.posctl_mode == MN_POSCTL_IDLE &&
+              (m->fake[0].last_sp.flags & MN_SETPOINT_BRAKE),
+          "silent 0.7 s: route abandoned (pauses %u, resumes %u), the slaves stay braked", DIAG(m, route_pauses),
+          DIAG(m, route_resumes));
+
+    /* a host frame with a bad CRC is rejected and not acknowledged */
     unsigned acks = m->acks, rej = DIAG(m, host_rejects);
     mn_proto_msg_t c;
     memset(&c, 0, sizeof c);

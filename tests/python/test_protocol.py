@@ -68,6 +68,7 @@ KINDS = {
     "u8": st.integers(0, 255), "u16": st.integers(0, 0xFFFF), "u32": st.integers(0, 0xFFFFFFFF),
     "i32_2": st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1)),
     "i16_2": st.tuples(st.integers(-(2**15), 2**15 - 1), st.integers(-(2**15), 2**15 - 1)),
+    "u16_2": st.tuples(st.integers(0, 0xFFFF), st.integers(0, 0xFFFF)),
     "real": f32, "real2": st.tuples(f32, f32), "real4": st.tuples(f32, f32, f32, f32),
     "pose": pose, "chassis": pose, "poses": st.lists(pose, min_size=1, max_size=16),
 }
