@@ -227,6 +227,10 @@ def scenario_settings(sc, mode: str, seed: int, workdir: Path, fw: dict[str, Pat
     }
 
 
+# Largest fault time accepted (s after the route start): the longest scenario the schema allows.
+FAULT_T_MAX_S = 3600.0
+
+
 def fault_settings(faults: dict[str, Any] | None) -> dict[str, Any]:
     """Scenario ``[pil.faults]`` table -> harness keys (times relative to the route start).
 
@@ -245,8 +249,9 @@ def fault_settings(faults: dict[str, Any] | None) -> dict[str, Any]:
         if k not in allowed:
             raise InputError(f"pil.faults.{k}", v, "one of " + ", ".join(sorted(allowed)), "unknown key")
         if k.endswith("_t_s"):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
-                raise InputError(f"pil.faults.{k}", v, "a time >= 0 s after the route start")
+            # not (v >= 0): NaN fails every comparison and would arm a fault that never fires
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v <= FAULT_T_MAX_S):
+                raise InputError(f"pil.faults.{k}", v, f"a finite time 0..{FAULT_T_MAX_S:g} s after the route start")
             out[f"fault.{k}"] = ROUTE_T_S + float(v)
         elif k == "gyro_bad_parity_every":
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
@@ -446,6 +451,17 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         fw_speeds = firmware_speeds()
         speeds = {k: float(sc.data["speeds"][k]) for k in _FW_SPEED_MACROS}
         res.info["pil"] = firmware_report(h, msgs, dec, t_route)
+        # MASTER_HEALTH (docs/protocol.md): gyro frame rate, why START is refused, link losses,
+        # frozen encoders; the refused STARTs with their reasons
+        P = _proto()
+        health = [(t, dict(m.fields)) for t, m in msgs if m.type == "health"]
+        res.info["pil"]["health_reports"] = len(health)
+        res.info["pil"]["health_last"] = health[-1][1] if health else None
+        res.info["pil"]["start_refused"] = [
+            {"t_s": t - t_route, "status": int(m.fields["status"]),
+             "reason": P.START_BLOCK_NAMES.get(next((hf["last_refusal"] for th, hf in health if th >= t), -1))}
+            for t, m in msgs if m.type == "ack" and int(m.fields["acked_type"]) == int(P.lib.MN_MSG_HOST_START)
+            and int(m.fields["status"]) != int(P.lib.MN_OK)]
         # the scenario's limits were sent with HOST_SET_LIMITS: used if the master acknowledged
         # them with MN_OK, else it kept its compiled ones (master_config.h)
         lim_acks = [m.fields for _, m in msgs if m.type == "ack"
