@@ -8,9 +8,18 @@ FW_OUT   := $(BUILD)/firmware
 FWSIM    := $(FW_OUT)/fwsim
 FW_HOST_SRC := firmware/common/fwlink.c $(wildcard core/src/*.c)
 
-.PHONY: firmware size-firmware firmware-test cycles
+.PHONY: firmware size-firmware firmware-test cycles gains
 
-firmware: $(BUILD)/.debian-ok
+# Gains and limits: robots/controller.toml -> core/include/mecanav/tuning.h (checked in, included by
+# the firmware and the SIL; tests/python/test_tuning.py checks it against the TOML). Regenerated in
+# a recipe (python3 stdlib tomllib) whenever the TOML is newer; `make gains` does only this.
+TUNING_H := core/include/mecanav/tuning.h
+$(TUNING_H): robots/controller.toml robots/reference.toml tools/gen_gains.py python/mecanav/tuning.py | $(BUILD)/.debian-ok
+	python3 tools/gen_gains.py -o $@
+gains: $(TUNING_H)
+native: $(TUNING_H)
+
+firmware: $(BUILD)/.debian-ok $(TUNING_H)
 	$(MAKE) --no-print-directory -C firmware ROOT=$(CURDIR) OUT=$(CURDIR)/$(FW_OUT) -j2 all
 
 size-firmware: firmware

@@ -434,12 +434,12 @@ static void master_init(void)
         .amax_mps2 = MST_AMAX_MPS2,
         .omega_max_radps = MST_OMEGA_MAX_RADPS,
         .alpha_max_radps2 = MST_ALPHA_MAX_RADPS2,
-        .k_pos_per_s = 2.0f,
-        .k_cross_per_s = 2.0f,
-        .k_heading_per_s = 2.0f,
-        .pos_tol_m = 0.01f,
-        .heading_tol_rad = 0.02f,
-        .corner_max_rad = 0.35f,
+        .k_pos_per_s = MST_K_POS_PER_S,
+        .k_cross_per_s = MST_K_CROSS_PER_S,
+        .k_heading_per_s = MST_K_HEADING_PER_S,
+        .pos_tol_m = MST_POS_TOL_M,
+        .heading_tol_rad = MST_HEADING_TOL_RAD,
+        .corner_max_rad = MST_CORNER_MAX_RAD,
         .wheel_max_radps = MST_WHEEL_MAX_RADPS,
     };
     (void)mn_posctlq_init(&g.pc, &pcfg, &g.kin, MST_DT_S);

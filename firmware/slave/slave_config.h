@@ -1,12 +1,17 @@
 /*
  * firmware/slave/slave_config.h - tuning of the slave's RPM loops (reference motor: maxon RE 40
- * 24 V, 15:1 gearhead, 512-line encoder decoded x2; DESIGN section 4).
+ * 24 V, 15:1 gearhead, 512-line encoder decoded x2; robots/reference.toml).
  */
 #ifndef FW_SLAVE_CONFIG_H
 #define FW_SLAVE_CONFIG_H
 
 #include "hal/pins.h"
 #include "mecanav/pid.h"
+#include "mecanav/tuning.h" /* the gains: robots/controller.toml [wheel_loop], generated */
+
+#if HAL_SLV_TICK_HZ != MN_TUNE_MASTER_RPM_HZ || HAL_SLV_UART_BAUD != MN_TUNE_MASTER_SLAVE_BAUD
+#error "robots/controller.toml [master] rpm_hz / slave_baud differ from hal/pins.h"
+#endif
 
 #define SLV_DT_S ((mn_real_t)1.0f / (mn_real_t)HAL_SLV_TICK_HZ)
 #define SLV_GEAR_RATIO 15
@@ -21,22 +26,24 @@
 #define SLV_SPEED_SUBUNITS 8
 #define SLV_RADPS_PER_UNIT (SLV_RADPS_PER_WINDOW_COUNT / (mn_real_t)SLV_SPEED_SUBUNITS)
 #define SLV_INPUT_MAX ((int16_t)(56.0 / SLV_RADPS_PER_UNIT)) /* 56 rad/s: above the 52.9 rad/s free speed */
-/* Wheel free speed at full duty: 7580 rpm / 15 = 52.9 rad/s -> feedforward 1/52.9 per rad/s. */
-#define SLV_WHEEL_FREE_RADPS 52.9f
+/* Wheel free speed at full duty: 7580 rpm / 15 = 52.9 rad/s (robots/reference.toml) -> feedforward
+ * kff_free_speed_share / 52.9 per rad/s. */
+#define SLV_WHEEL_FREE_RADPS ((mn_real_t)MN_TUNE_WHEEL_FREE_RADPS)
 
+/* The PI of robots/controller.toml [wheel_loop], the same numbers as the SIL's (sil.c). */
 static inline void slv_pid_config(mn_pid_config_t *c)
 {
-    c->kp = 0.04f;
-    c->ki = 0.6f;
-    c->kd = 0.0f;
-    c->kff = 1.0f / SLV_WHEEL_FREE_RADPS;
+    c->kp = (mn_real_t)MN_TUNE_WHEEL_LOOP_KP;
+    c->ki = (mn_real_t)MN_TUNE_WHEEL_LOOP_KI;
+    c->kd = (mn_real_t)MN_TUNE_WHEEL_LOOP_KD;
+    c->kff = (mn_real_t)MN_TUNE_WHEEL_LOOP_KFF_FREE_SPEED_SHARE / SLV_WHEEL_FREE_RADPS;
     c->kfriction = 0.0f;
     c->friction_deadband_radps = 0.0f;
     c->d_filter_tau_s = 0.0f;
-    c->integral_max = 0.5f;
-    c->out_min = -1.0f;
-    c->out_max = 1.0f;
-    c->slew_per_s = 20.0f; /* full scale in 50 ms: the paper's "no sudden changes" */
+    c->integral_max = (mn_real_t)MN_TUNE_WHEEL_LOOP_INTEGRAL_MAX;
+    c->out_min = -(mn_real_t)MN_TUNE_WHEEL_LOOP_OUT_MAX;
+    c->out_max = (mn_real_t)MN_TUNE_WHEEL_LOOP_OUT_MAX;
+    c->slew_per_s = (mn_real_t)MN_TUNE_WHEEL_LOOP_SLEW_PER_S;
 }
 
 #endif /* FW_SLAVE_CONFIG_H */

@@ -141,17 +141,12 @@ def _modes() -> dict[str, int]:
 
 
 ODOM_MODES = _modes()  # mn_odom_mode_t per controller mode, as sil.c maps them
-def firmware_gyro_cal_s(config_h: Path | None = None) -> float:
-    """The master's start-up gyro calibration time MST_GYRO_CAL_S (firmware/master/master_config.h;
-    its first definition, the product build's); 0.0 when the file or the macro is missing."""
-    import re
+def firmware_gyro_cal_s() -> float:
+    """The master's start-up gyro calibration time (robots/controller.toml [master]
+    gyro_calibration_s, which the firmware is built with: master_config.h MST_GYRO_CAL_S)."""
+    from . import tuning
 
-    path = config_h or REPO_ROOT / "firmware" / "master" / "master_config.h"
-    try:
-        mt = re.search(r"#define\s+MST_GYRO_CAL_S\s+([0-9.eE+-]+)f?", path.read_text())
-    except OSError:
-        return 0.0
-    return float(mt.group(1)) if mt else 0.0
+    return float(tuning.load()["master"]["gyro_calibration_s"])
 
 
 ROUTE_T_S = 0.5 + firmware_gyro_cal_s()
@@ -163,28 +158,84 @@ The run's log time t = 0 is this instant, as the SIL's t = 0 is its start (after
 TELEMETRY_PERIOD_MS = 10
 TRUTH_PERIOD_S = 0.005
 
-# What the firmware knows at compile time (firmware/master/master_config.h): its limits until a
-# HOST_SET_LIMITS changes them (the scripted session sends the scenario's).
-_FW_SPEED_MACROS = {"v_max_mps": "MST_VMAX_MPS", "a_max_mps2": "MST_AMAX_MPS2",
-                    "omega_max_radps": "MST_OMEGA_MAX_RADPS", "alpha_max_radps2": "MST_ALPHA_MAX_RADPS2"}
+# What the firmware knows at compile time (robots/controller.toml, built into master_config.h):
+# its limits until a HOST_SET_LIMITS changes them (the scripted session sends the scenario's).
+_FW_SPEED_KEYS = ("v_max_mps", "a_max_mps2", "omega_max_radps", "alpha_max_radps2")
 
 
-def firmware_speeds(config_h: Path | None = None) -> dict[str, float]:
-    """The speed limits compiled into the master firmware, read from master_config.h (empty when
-    the file or a macro is missing)."""
-    import re
+def firmware_speeds() -> dict[str, float]:
+    """The speed limits compiled into the master firmware (robots/controller.toml [position_loop])."""
+    from . import tuning
 
-    path = config_h or REPO_ROOT / "firmware" / "master" / "master_config.h"
-    try:
-        text = path.read_text()
-    except OSError:
-        return {}
-    out = {}
-    for key, macro in _FW_SPEED_MACROS.items():
-        mt = re.search(rf"#define\s+{macro}\s+([0-9.eE+-]+)f?", text)
-        if mt:
-            out[key] = float(mt.group(1))
-    return out
+    pl = tuning.load()["position_loop"]
+    return {k: float(pl[k]) for k in _FW_SPEED_KEYS}
+
+
+# Scenario settings the SIL honours that the host link cannot carry: the firmware has them built in
+# (robots/controller.toml, hal/pins.h), so a scenario that asks for another value is refused by name.
+# scenario key -> (controller.toml section, key)
+_FW_FIXED = {
+    "controller.position_hz": ("master", "position_hz"),
+    "controller.rpm_hz": ("master", "rpm_hz"),
+    "controller.uart_baud": ("master", "slave_baud"),
+    "route.tolerance_m": ("position_loop", "pos_tol_m"),
+    "route.heading_tolerance_rad": ("position_loop", "heading_tol_rad"),
+    "sensors.gyro_calibration_s": ("master", "gyro_calibration_s"),
+}
+# scenario [gains] key -> controller.toml (section, key); the single_* keys only act in the
+# single mode, which the firmware does not run (refused with the mode)
+_FW_GAINS = {
+    "rpm_kp": ("wheel_loop", "kp"), "rpm_ki": ("wheel_loop", "ki"), "rpm_kd": ("wheel_loop", "kd"),
+    "rpm_slew_per_s": ("wheel_loop", "slew_per_s"), "k_pos_per_s": ("position_loop", "k_pos_per_s"),
+    "k_cross_per_s": ("position_loop", "k_cross_per_s"), "k_heading_per_s": ("position_loop", "k_heading_per_s"),
+}
+# robot parameters the master's firmware is built for (master_config.h, slave_config.h): the
+# reference robot's. The plant takes any robot; the SIL's master uses the robot's nominal values
+# for these, the firmware cannot.
+_FW_ROBOT_KEYS = (("robot", "lx_m"), ("robot", "ly_m"), ("robot", "wheel_radius_m"),
+                  ("robot", "roller_angle_fl_rad"), ("robot", "roller_angle_fr_rad"),
+                  ("robot", "roller_angle_rl_rad"), ("robot", "roller_angle_rr_rad"),
+                  ("encoder", "cpr"), ("gear", "ratio"), ("motor", "no_load_speed_rpm"))
+
+
+def check_firmware_settings(sc, raw: dict[str, Any] | None = None) -> None:
+    """Refuse (InputError naming the key) a scenario setting that the SIL honours but that cannot
+    reach the firmware: the speeds go through HOST_SET_LIMITS and the plant, floor, start, route,
+    sensor factors and seed through the harness; everything else the firmware has built in
+    (robots/controller.toml) must be asked for at its built-in value. ``raw`` is the file's table
+    before defaults: ``controller.arithmetic = "float"`` is refused only when the file says so
+    (the firmware always runs its fixed-point twins; the SIL's default is float)."""
+    from . import robot as _robot
+    from . import tuning
+    from .errors import InputError
+
+    t = tuning.load()
+    d = sc.data
+    for key, (sec, k) in _FW_FIXED.items():
+        a, b = key.split(".")
+        v, fw = d[a][b], t[sec][k]
+        if v != fw:
+            raise InputError(key, v, f"{fw!r}: the value the firmware is built with (robots/controller.toml "
+                             f"[{sec}] {k}); the host link cannot change it")
+    for key, v in d.get("gains", {}).items():
+        if key in _FW_GAINS:
+            sec, k = _FW_GAINS[key]
+            if v != t[sec][k]:
+                raise InputError(f"gains.{key}", v, f"{t[sec][k]!r}: the firmware's gain (robots/controller.toml "
+                                 f"[{sec}] {k}); [gains] overrides act in the SIL only")
+        elif key == "rpm_kff":
+            raise InputError("gains.rpm_kff", v, "no value: the firmware's feedforward is built in "
+                             "(robots/controller.toml [wheel_loop] kff_free_speed_share)")
+    arith = ((raw or {}).get("controller") or {}).get("arithmetic")
+    if arith is not None and arith != "fixed":
+        raise InputError("controller.arithmetic", arith, '"fixed": the firmware runs the fixed-point twins')
+    if sc.robot_params:
+        ref = _robot.params_to_dict(_robot.default_params())
+        for sec, k in _FW_ROBOT_KEYS:
+            v = sc.robot_params[sec][k]
+            if v != ref[sec][k]:
+                raise InputError(f"robot.{sec}.{k}", v, f"{ref[sec][k]!r}: the reference robot's, which the "
+                                 "firmware is built for (master_config.h, slave_config.h)")
 
 
 def _proto():
@@ -265,8 +316,9 @@ def _blob(ffi, ptr) -> bytes:
 
 def scenario_settings(sc, mode: str, seed: int, workdir: Path, fw: dict[str, Path]) -> dict[str, Any]:
     """Harness settings for a scenario: plant parameters and floor exactly as the SIL builds them
-    (mecanav.sil.native_config, with the scenario's sensor and spread scale factors applied as
-    sil.c applies them), the start pose, the duration (route time + the boot margin)."""
+    (mecanav.sil.native_config, with the scenario's sensor and spread scale factors and its
+    integration step 1/plant_hz applied as sil.c applies them), the start pose, the duration
+    (route time + the boot margin)."""
     from . import sil
     from ._native import ffi
 
@@ -279,6 +331,7 @@ def scenario_settings(sc, mode: str, seed: int, workdir: Path, fw: dict[str, Pat
     p.spread_wheel_radius *= cfg.spread_scale
     p.spread_motor_constants *= cfg.spread_scale
     p.spread_friction *= cfg.spread_scale
+    p.substep_s = (1.0 / cfg.plant_hz) * (1.0 + 1e-9)  # the SIL's plant step (sil.c), controller.plant_hz
     (workdir / "plant_params.bin").write_bytes(_blob(ffi, p))
     floor = ffi.new("mnp_floor_t *")
     floor[0] = cfg.floor
@@ -587,6 +640,24 @@ def load_scenario(source) -> tuple[Any, dict[str, Any]]:
     return _scenario.load(source), {}
 
 
+def _raw_table(source) -> dict[str, Any] | None:
+    """A scenario's table as written (before defaults), for the keys whose default is not the
+    firmware's; None for a Scenario object."""
+    import tomllib
+
+    from . import scenario as _scenario
+
+    if isinstance(source, dict):
+        return source
+    if isinstance(source, (str, Path)) or source is None:
+        try:
+            path = _scenario.DEFAULT_SCENARIO if source is None else _scenario._resolve_name(str(source))
+            return tomllib.loads(Path(path).read_text())
+        except (OSError, tomllib.TOMLDecodeError):
+            return None  # load_scenario already read it: cannot happen short of a race
+    return None
+
+
 def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
         workdir: "str | Path | None" = None, faults: dict[str, Any] | None = None,
         firmware: dict[str, Path] | None = None, timeout_s: float = 900.0, pty: bool = False):
@@ -617,6 +688,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         raise InputError("mode", m, "a mode the firmware implements: " + ", ".join(ODOM_MODES),
                          "the firmware runs nested loops only")
     sc = sc.with_overrides(mode=m, seed=seed)
+    check_firmware_settings(sc, _raw_table(scenario))
     fw = firmware or firmware_paths()
     for k, p in fw.items():
         if not Path(p).exists():
@@ -657,7 +729,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         rtf = float(h.summary.get("sim_realtime_factor", float("nan")))
         res = RunResult.from_log(log, sc, sim_realtime_factor=rtf, mode=m, seed=sc.seed, wall_time_s=wall)
         fw_speeds = firmware_speeds()
-        speeds = {k: float(sc.data["speeds"][k]) for k in _FW_SPEED_MACROS}
+        speeds = {k: float(sc.data["speeds"][k]) for k in _FW_SPEED_KEYS}
         res.info["pil"] = firmware_report(h, msgs, dec, t_route)
         # the scenario's limits were sent with HOST_SET_LIMITS: used if the master acknowledged
         # them with MN_OK, else it kept its compiled ones (master_config.h)

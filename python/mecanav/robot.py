@@ -150,8 +150,8 @@ def load_robot(spec: str | Path | Mapping[str, Any]):
     if isinstance(spec, str) and not spec.endswith(".toml") and "/" not in spec:
         name = "reference" if spec == "default" else spec
         path = ROBOT_DIR / f"{name}.toml"
-        if not path.exists():
-            names = sorted(p.stem for p in ROBOT_DIR.glob("*.toml"))
+        if not path.exists() or name == "controller":  # robots/controller.toml: the gains (mecanav.tuning)
+            names = sorted(p.stem for p in ROBOT_DIR.glob("*.toml") if p.stem != "controller")
             raise InputError("robot", spec, f"a robot name ({', '.join(names + ['default'])}) or a path")
     try:
         with path.open("rb") as f:

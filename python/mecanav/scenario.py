@@ -31,8 +31,8 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     [route]                           # either goal or waypoints (not both)
     goal = [2.0, 0.0, 0.0]            # [x_m, y_m, theta_rad]
     waypoints = [[1, 0, 0], [1, 1, 0]]  # up to 16 poses, driven in order, stop at the last
-    tolerance_m = 0.02                # arrival radius [0.02]
-    heading_tolerance_rad = 0.05      # arrival heading band [0.05]
+    tolerance_m = 0.01                # arrival radius [robots/controller.toml pos_tol_m: 0.01]
+    heading_tolerance_rad = 0.02      # arrival heading band [heading_tol_rad: 0.02]
 
     [speeds]
     v_max_mps = 0.5                   # 0 < v <= 5 [0.5]
@@ -42,19 +42,20 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
 
     [controller]
     mode = "nested"                   # open, single, nested, nested-slip-paper, nested-slip
-    position_hz = 100                 # 1 .. 2000 [100]; the single loop runs at this rate
-    rpm_hz = 1000                     # 10 .. 20000 [1000], a multiple of position_hz
+    position_hz = 100                 # 1 .. 2000 [100, the firmware's]; the single loop runs at this rate
+    rpm_hz = 1000                     # 10 .. 20000 [1000, the firmware's], a multiple of position_hz
     plant_hz = 10000                  # 1000 .. 200000 [10000], a multiple of rpm_hz
-    uart_baud = 115200                # 1200 .. 2000000 [115200]
+    uart_baud = 250000                # 1200 .. 2000000 [250000, the firmware's master <-> slave link]
     arithmetic = "float"              # the master's maths: "float" (the core's float modules) or
                                       # "fixed" (their fixed-point twins, as the ATmega2560 runs them)
 
-    [gains]                           # optional overrides of the tuned defaults (docs/sil.md)
+    [gains]                           # optional SIL-only overrides of robots/controller.toml, the
+                                      # gains the firmware runs (`mecanav pil` refuses this table)
     rpm_kp = 0.06                     # slaves' wheel-speed PID: duty per rad/s of error
     rpm_ki = 3.0                      # ... per rad of integrated error
     rpm_kd = 0.0                      # ... per rad/s^2 (derivative on measurement)
     rpm_kff = 0.0189                  # feedforward, duty per rad/s of setpoint [1 / free wheel speed]
-    rpm_slew_per_s = 0.0              # duty slew limit, 0 = none
+    rpm_slew_per_s = 20.0             # duty slew limit, 0 = none
     k_pos_per_s = 4.0                 # position controller: along-track, cross-track, heading
     k_cross_per_s = 4.0
     k_heading_per_s = 4.0
@@ -68,7 +69,7 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     gyro_noise_scale = 1.0            # 0 .. 10, times the ADXRS450 noise density [1]
     gyro_bias_scale = 1.0             # 0 .. 10, times the ADXRS450 bias and drift [1]
     spread_scale = 1.0                # 0 .. 10, times the unit-to-unit spread [1]
-    gyro_calibration_s = 1.0          # 0 .. 60, start-up gyro bias averaging at rest [1]
+    gyro_calibration_s = 1.0          # 0 .. 60, start-up gyro bias averaging at rest [1, the firmware's]
 
 The robot is a name (``robots/<name>.toml``), a path to a robot TOML (relative to the scenario
 file), or an inline table of the same sections (in a file: ``[robot.motor] resistance_ohm =
@@ -85,8 +86,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import tuning as _tuning
 from .errors import InputError
 
+_TUNE = _tuning.load()  # robots/controller.toml: the firmware's values are the SIL's defaults
 MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip")
 ARITHMETICS = ("float", "fixed")
 MAX_WAYPOINTS = 16
@@ -164,8 +167,8 @@ _SCHEMA: dict[str, Any] = {
     "route": {
         "goal": None,  # special: pose
         "waypoints": None,  # special: list of poses
-        "tolerance_m": _Num(0.02, 0.0, 1.0, lo_open=True),
-        "heading_tolerance_rad": _Num(0.05, 0.0, math.pi, lo_open=True),
+        "tolerance_m": _Num(_TUNE["position_loop"]["pos_tol_m"], 0.0, 1.0, lo_open=True),
+        "heading_tolerance_rad": _Num(_TUNE["position_loop"]["heading_tol_rad"], 0.0, math.pi, lo_open=True),
     },
     "speeds": {
         "v_max_mps": _Num(0.5, 0.0, 5.0, lo_open=True),
@@ -175,13 +178,13 @@ _SCHEMA: dict[str, Any] = {
     },
     "controller": {
         "mode": _Str("nested", MODES),
-        "position_hz": _Num(100, 1, 2000, integer=True),
-        "rpm_hz": _Num(1000, 10, 20000, integer=True),
+        "position_hz": _Num(_TUNE["master"]["position_hz"], 1, 2000, integer=True),
+        "rpm_hz": _Num(_TUNE["master"]["rpm_hz"], 10, 20000, integer=True),
         "plant_hz": _Num(10000, 1000, 200000, integer=True),
-        "uart_baud": _Num(115200, 1200, 2000000, integer=True),
+        "uart_baud": _Num(_TUNE["master"]["slave_baud"], 1200, 2000000, integer=True),
         "arithmetic": _Str("float", ARITHMETICS),
     },
-    "gains": {  # every key optional: the C defaults (mns_config_default, docs/sil.md) otherwise
+    "gains": {  # every key optional (SIL only): robots/controller.toml otherwise (mns_config_default)
         "rpm_kp": _Num(None, 0.0, 10.0),
         "rpm_ki": _Num(None, 0.0, 100.0),
         "rpm_kd": _Num(None, 0.0, 1.0),
@@ -200,7 +203,7 @@ _SCHEMA: dict[str, Any] = {
         "gyro_noise_scale": _Num(1.0, 0.0, 10.0),
         "gyro_bias_scale": _Num(1.0, 0.0, 10.0),
         "spread_scale": _Num(1.0, 0.0, 10.0),
-        "gyro_calibration_s": _Num(1.0, 0.0, 60.0),
+        "gyro_calibration_s": _Num(_TUNE["master"]["gyro_calibration_s"], 0.0, 60.0),
     },
 }
 _OPTIONAL_TABLES = {"gains"}  # their keys have no default here: absent = the C default

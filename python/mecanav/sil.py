@@ -88,7 +88,11 @@ def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int 
     cfg.gyro_noise_scale, cfg.gyro_bias_scale, cfg.spread_scale = se["gyro_noise_scale"], se["gyro_bias_scale"], se["spread_scale"]
     cfg.gyro_cal_s = se["gyro_calibration_s"]
     cfg.plant = _plant_params(ffi, lib, sc)[0]
-    cfg.gains.rpm_nested.kff = 1.0 / (cfg.plant.motor_no_load_speed_rpm * 2 * np.pi / 60 / cfg.plant.gear_ratio)
+    # kff follows the robot's motor (mns_config_default computed it for the reference robot)
+    from . import tuning as _tuning
+
+    share = _tuning.load()["wheel_loop"]["kff_free_speed_share"]
+    cfg.gains.rpm_nested.kff = share / _tuning.wheel_free_radps(cfg.plant.motor_no_load_speed_rpm, cfg.plant.gear_ratio)
     cfg.gains.rpm_single.kff = cfg.gains.rpm_nested.kff
     _check_status(lib.mns_single_gains_for_rate(ffi.addressof(cfg.gains), cfg.position_hz), "mns_single_gains_for_rate")
     g = d.get("gains", {})

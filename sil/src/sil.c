@@ -12,6 +12,7 @@
 
 #include "mecanav/posctl_ref.h"
 #include "mecanav/sil.h"
+#include "mecanav/tuning.h"
 #include "sil_wire.h"
 
 #define TWO_PI 6.283185307179586
@@ -66,11 +67,11 @@ static double nominal_duty(const mnp_params_t *p, double wheel_radps)
 static void single_gains_for_rate(mns_gains_t *g, uint32_t position_hz)
 {
     double fs = (double)position_hz;
-    double k = fmin(4.0, 0.06 * fs);
+    double k = fmin(MN_TUNE_SIL_SINGLE_K_MAX_PER_S, MN_TUNE_SIL_SINGLE_K_PER_HZ * fs);
     g->single_k_pos_per_s = k;
     g->single_k_cross_per_s = k;
     g->single_k_heading_per_s = k;
-    g->rpm_single.ki = fmin(0.8, 0.008 * fs);
+    g->rpm_single.ki = fmin(MN_TUNE_SIL_SINGLE_KI_MAX, MN_TUNE_SIL_SINGLE_KI_PER_HZ * fs);
 }
 
 mn_status_t mns_single_gains_for_rate(mns_gains_t *gains, uint32_t position_hz)
@@ -92,10 +93,10 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     }
     memset(cfg, 0, sizeof *cfg);
     cfg->mode = MNS_MODE_NESTED;
-    cfg->position_hz = 100;
-    cfg->rpm_hz = 1000;
+    cfg->position_hz = MN_TUNE_MASTER_POSITION_HZ;
+    cfg->rpm_hz = MN_TUNE_MASTER_RPM_HZ;
     cfg->plant_hz = 10000;
-    cfg->uart_baud = 115200;
+    cfg->uart_baud = MN_TUNE_MASTER_SLAVE_BAUD;
     cfg->duration_s = 20.0;
     cfg->settle_s = 0.5;
     cfg->seed = 1;
@@ -105,12 +106,12 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     cfg->a_max_mps2 = 1.0;
     cfg->omega_max_radps = 2.0;
     cfg->alpha_max_radps2 = 4.0;
-    cfg->tolerance_m = 0.02;
-    cfg->heading_tolerance_rad = 0.05;
+    cfg->tolerance_m = MN_TUNE_POSITION_LOOP_POS_TOL_M;
+    cfg->heading_tolerance_rad = MN_TUNE_POSITION_LOOP_HEADING_TOL_RAD;
     cfg->gyro_noise_scale = 1.0;
     cfg->gyro_bias_scale = 1.0;
     cfg->spread_scale = 1.0;
-    cfg->gyro_cal_s = 1.0;
+    cfg->gyro_cal_s = MN_TUNE_MASTER_GYRO_CALIBRATION_S;
     cfg->fixed_point = false;
     mn_status_t st = mnp_params_default(&cfg->plant);
     if (st != MN_OK) {
@@ -120,30 +121,33 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     if (st != MN_OK) {
         return st;
     }
-    /* Wheel-speed PI with feedforward, duty out (tuning: docs/sil.md). The plant from duty to
-     * wheel speed is about K = 53 rad/s per unit duty with a mechanical time constant ~0.15 s. */
+    /* Wheel-speed PI with feedforward, duty out: the slaves' (robots/controller.toml, tuning:
+     * docs/sil.md). The plant from duty to wheel speed is about K = 53 rad/s per unit duty with a
+     * mechanical time constant ~0.15 s. */
     double w_free = wheel_free_speed(&cfg->plant);
     mn_pid_config_t *n = &cfg->gains.rpm_nested;
-    n->kp = 0.06;
-    n->ki = 3.0;
-    n->kd = 0.0;
-    n->kff = 1.0 / w_free;
+    n->kp = MN_TUNE_WHEEL_LOOP_KP;
+    n->ki = MN_TUNE_WHEEL_LOOP_KI;
+    n->kd = MN_TUNE_WHEEL_LOOP_KD;
+    n->kff = MN_TUNE_WHEEL_LOOP_KFF_FREE_SPEED_SHARE / w_free;
     n->kfriction = 0.0;
     n->friction_deadband_radps = 0.0;
     n->d_filter_tau_s = 0.0;
-    n->integral_max = 0.5;
-    n->out_min = -1.0;
-    n->out_max = 1.0;
-    n->slew_per_s = 0.0;
+    n->integral_max = MN_TUNE_WHEEL_LOOP_INTEGRAL_MAX;
+    n->out_min = -MN_TUNE_WHEEL_LOOP_OUT_MAX;
+    n->out_max = MN_TUNE_WHEEL_LOOP_OUT_MAX;
+    n->slew_per_s = MN_TUNE_WHEEL_LOOP_SLEW_PER_S;
     cfg->gains.rpm_single = *n;
-    cfg->gains.rpm_single.kp = 0.02;
-    cfg->gains.k_pos_per_s = 4.0;
-    cfg->gains.k_cross_per_s = 4.0;
-    cfg->gains.k_heading_per_s = 4.0;
+    cfg->gains.rpm_single.kp = MN_TUNE_SIL_SINGLE_KP;
+    cfg->gains.rpm_single.slew_per_s = MN_TUNE_SIL_SINGLE_SLEW_PER_S;
+    cfg->gains.k_pos_per_s = MN_TUNE_POSITION_LOOP_K_POS_PER_S;
+    cfg->gains.k_cross_per_s = MN_TUNE_POSITION_LOOP_K_CROSS_PER_S;
+    cfg->gains.k_heading_per_s = MN_TUNE_POSITION_LOOP_K_HEADING_PER_S;
     cfg->gains.single_auto = 1;
     single_gains_for_rate(&cfg->gains, cfg->position_hz);
-    cfg->gains.corner_max_rad = 0.35;
-    cfg->gains.open_speed_margin = 1.0;
+    cfg->gains.corner_max_rad = MN_TUNE_POSITION_LOOP_CORNER_MAX_RAD;
+    cfg->gains.wheel_max_radps = MN_TUNE_POSITION_LOOP_WHEEL_MAX_RADPS;
+    cfg->gains.open_speed_margin = MN_TUNE_SIL_OPEN_SPEED_MARGIN;
     return MN_OK;
 }
 
@@ -171,14 +175,15 @@ static mn_status_t check_config(const mns_config_t *c)
                             c->tolerance_m, c->heading_tolerance_rad, c->gyro_noise_scale,
                             c->gyro_bias_scale, c->spread_scale, c->gyro_cal_s, c->gains.k_pos_per_s, c->gains.k_cross_per_s,
                             c->gains.k_heading_per_s, c->gains.single_k_pos_per_s,
-                            c->gains.single_k_cross_per_s, c->gains.single_k_heading_per_s, c->gains.corner_max_rad, c->gains.open_speed_margin};
+                            c->gains.single_k_cross_per_s, c->gains.single_k_heading_per_s, c->gains.corner_max_rad, c->gains.wheel_max_radps, c->gains.open_speed_margin};
     for (size_t i = 0; i < sizeof reals / sizeof reals[0]; i++) {
         if (!finite(reals[i])) {
             return MN_ERR_NONFINITE;
         }
     }
     if (!(c->duration_s > 0) || c->settle_s < 0 || c->gyro_noise_scale < 0 || c->gyro_bias_scale < 0 ||
-        c->spread_scale < 0 || c->gyro_cal_s < 0 || c->gyro_cal_s > 60 || !(c->gains.open_speed_margin > 0)) {
+        c->spread_scale < 0 || c->gyro_cal_s < 0 || c->gyro_cal_s > 60 || !(c->gains.open_speed_margin > 0) ||
+        !(c->gains.wheel_max_radps > 0)) {
         return MN_ERR_RANGE;
     }
     if (c->n_waypoints < 1 || c->n_waypoints > MNS_MAX_WAYPOINTS || c->n_waypoints > MN_POSCTL_MAX_WAYPOINTS) {
@@ -339,8 +344,8 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
         .pos_tol_m = (mn_real_t)c->tolerance_m,
         .heading_tol_rad = (mn_real_t)c->heading_tolerance_rad,
         .corner_max_rad = (mn_real_t)c->gains.corner_max_rad,
-        /* headroom for the RPM loops: setpoints at most 90 % of the free wheel speed */
-        .wheel_max_radps = (mn_real_t)(0.9 * wheel_free_speed(&c->plant)),
+        /* headroom for the RPM loops: below the free wheel speed (robots/controller.toml) */
+        .wheel_max_radps = (mn_real_t)c->gains.wheel_max_radps,
     };
     st = mn_posctl_init(&m->posctl, &pc, &m->kin);
     if (st != MN_OK) {

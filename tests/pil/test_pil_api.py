@@ -36,11 +36,11 @@ def test_scenario_pil_table(tmp_path):
         pil.run(f)
 
 
-def test_firmware_speeds_read_from_the_config_header(tmp_path):
-    h = tmp_path / "master_config.h"
-    h.write_text("#define MST_VMAX_MPS 1.5f\n#define MST_AMAX_MPS2 2.5f\n")
-    assert pil.firmware_speeds(h) == {"v_max_mps": 1.5, "a_max_mps2": 2.5}
-    assert pil.firmware_speeds(tmp_path / "missing.h") == {}
+def test_firmware_speeds_are_the_controller_files():
+    import tomllib
+
+    pl = tomllib.loads((pil.REPO_ROOT / "robots" / "controller.toml").read_text())["position_loop"]
+    assert pil.firmware_speeds() == {k: pl[k] for k in ("v_max_mps", "a_max_mps2", "omega_max_radps", "alpha_max_radps2")}
 
 
 def test_modes_the_firmware_lacks_are_input_errors():

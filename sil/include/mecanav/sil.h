@@ -82,7 +82,8 @@ mn_status_t mns_uart_send(mns_uart_t *uart, uint64_t now_tick, const uint8_t *by
  * true and copies it (len <= cap) when there is one. */
 bool mns_uart_receive(mns_uart_t *uart, uint64_t now_tick, uint8_t *bytes, uint16_t cap, uint16_t *len);
 
-/* Gains of every controller the SIL runs (defaults: mns_config_default, tuned in docs/sil.md).
+/* Gains of every controller the SIL runs (defaults: mns_config_default, from robots/controller.toml
+ * through mecanav/tuning.h, the numbers the firmware runs; tuning in docs/sil.md).
  * The position controller's speed limits and tolerances come from the config (route, speeds). */
 typedef struct mns_gains {
     mn_pid_config_t rpm_nested;  /* slaves' wheel-speed PID at rpm_hz, output duty -1..1 */
@@ -96,6 +97,7 @@ typedef struct mns_gains {
     uint8_t single_auto;         /* 1: mns_init sets the single loop's rpm_single.ki and single_k_*
                                     from position_hz by the rule of docs/sil.md; 0: as given */
     double corner_max_rad;
+    double wheel_max_radps;      /* the position controller's wheel setpoint limit */
     double open_speed_margin;    /* open loop: duty scale on the nominal motor model (1 = nominal) */
 } mns_gains_t;
 
@@ -225,10 +227,11 @@ typedef enum mns_cmd_mode {
     MNS_CMD_BRAKE = 2  /* brake both motors */
 } mns_cmd_mode_t;
 
-/* Defaults: reference robot, uniform mu 0.7 floor, nested mode, 100 Hz / 1 kHz / 10 kHz,
- * 115200 baud, a 1 m goal straight ahead, tuned gains (docs/sil.md). The PIDs' feedforward kff is
- * 1 / free wheel speed of the reference motor and gear: recompute it after changing cfg->plant's
- * motor or gear (mecanav.sil does). */
+/* Defaults: reference robot, uniform mu 0.7 floor, nested mode, the firmware's rates, link baud,
+ * tolerances, gyro calibration and gains (mecanav/tuning.h: 100 Hz / 1 kHz, 250000 baud), plant at
+ * 10 kHz, a 1 m goal straight ahead. The PIDs' feedforward kff is kff_free_speed_share / free wheel
+ * speed of the reference motor and gear: recompute it after changing cfg->plant's motor or gear
+ * (mecanav.sil does). */
 mn_status_t mns_config_default(mns_config_t *cfg);
 
 /* Set the single loop's gains (rpm_single.ki, single_k_*) for a loop at position_hz by the rule
