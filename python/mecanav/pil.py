@@ -750,8 +750,6 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
             res.info["pil"]["truth_gyro_at_rest"] = {
                 "mean_radps": float(np.mean(h.truth["gyro_radps"][rest])), "samples": int(np.count_nonzero(rest)),
                 "max_abs_omega_radps": float(np.max(np.abs(h.truth["omega_radps"][rest])))}
-        res.info["pil"]["gyro_calibration_differs_from_scenario"] = (
-            float(sc.data["sensors"]["gyro_calibration_s"]) != firmware_gyro_cal_s())
         res.info["pil"]["harness_summary"] = h.summary
         return res
     finally:

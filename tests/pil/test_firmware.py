@@ -177,6 +177,34 @@ def test_sil_and_pil_agree_with_lsq_gyro_odometry(product_fw, tmp_path):
     check_agreement(sil.run(sc, mode="nested"), pil.run(SCENARIO, mode="nested", workdir=tmp_path))
 
 
+# docs/pil.md, "SIL vs PIL agreement on slip": the same terms over a 3 m route (4.5 s): latch 20 mm,
+# calibration 3 x 3.6e-4 rad/s x 4.5 s x 3 m = 14.6 mm, random walk 3 x 7.8e-4 rad x 3 m = 7.0 mm,
+# fixed-point vs float odometry <= 0.9 mm, encoder 0.1 mm: 42.6 mm -> 43 mm (final position and
+# path). The odometry error along the route has neither the latch nor, to first order, the
+# heading terms: fixed vs float 0.9 mm + the slip flag's onset and end one 10 ms tick apart on
+# either side (4 x 0.17 m/s x 10 ms / 4 wheels = 1.7 mm) + encoder 0.1 mm: 2.7 mm -> 3 mm. With
+# the two wheel tunings of before (SIL kp 0.06 / ki 3, firmware 0.04 / 0.6) it was 10 mm.
+SLIP_SCENARIO = pil.REPO_ROOT / "scenarios" / "slippery_patch.toml"
+TOL_SLIP_M = 0.043
+TOL_SLIP_ODOM_ALONG_M = 0.003
+
+
+def test_sil_and_pil_agree_on_a_slip_scenario(product_fw, tmp_path):
+    """slippery_patch at seed 1 (nested-slip: the front-left wheel spins on a mu 0.15 tile)."""
+    s_run, p_run = sil.run(SLIP_SCENARIO), pil.run(SLIP_SCENARIO, workdir=tmp_path)
+    s, p = s_run.log, p_run.log
+    # both really slipped: the front-left wheel on the tile, and both identifiers named it
+    assert np.max(np.abs(s["slip_true_fl"])) > 0.1 and np.max(np.abs(p["slip_true_fl"])) > 0.1
+    assert s["slip_flag_fl"].sum() > 10 and p["slip_flag_fl"].sum() > 10
+    d_final = math.hypot(s["x"][-1] - p["x"][-1], s["y"][-1] - p["y"][-1])
+    assert d_final <= TOL_SLIP_M, d_final
+    d_path = path_distance(np.column_stack([p["x"], p["y"]]), np.column_stack([s["x"], s["y"]]))
+    assert d_path.max() <= TOL_SLIP_M, d_path.max()
+    # odometry error along the route (+x): estimate - truth at the end, on each side
+    along_s, along_p = s["x_est"][-1] - s["x"][-1], p["x_est"][-1] - p["x"][-1]
+    assert abs(along_s - along_p) <= TOL_SLIP_ODOM_ALONG_M, (along_s, along_p)
+
+
 def test_lost_link_brakes_within_50_ms_and_master_reports(product_fw, tmp_path):
     r = pil.run(SCENARIO, faults={"silence_slave": 0, "silence_t_s": 1.0}, workdir=tmp_path)
     rep = r.info["pil"]

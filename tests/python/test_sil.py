@@ -48,7 +48,10 @@ def test_slippery_patch_crossing_reaches_the_goal(mode):
     assert fl > 0.1
     assert fl > 2 * max(np.max(np.abs(r.log["slip_true_fr"])), np.max(np.abs(r.log["slip_true_rr"])))
     if mode in ("nested-slip", "nested-slip-paper"):
-        assert r.log["slip_flag_fl"].sum() > 0 and r.log["slip_flag_fr"].sum() == 0
+        # FL is named for most of the crossing; FR (true slip < 0.03 m/s) at most for a few ticks
+        # around 0.5 s, as FL regains grip (seed 1: 0 ticks with the SIL's former wheel tuning,
+        # 4 with the firmware's shared one; seeds 2 and 3: 3 ticks with either)
+        assert r.log["slip_flag_fl"].sum() > 20 and r.log["slip_flag_fr"].sum() <= 5
     else:
         assert not any(r.log[f"slip_flag_{w}"].any() for w in result.WHEELS)  # LSQ_GYRO names none
 
