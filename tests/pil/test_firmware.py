@@ -22,8 +22,8 @@ SCENARIO = Path(__file__).parent / "scenarios" / "pil_short.toml"
 # disk around the goal in their own estimate (2 x 10 mm apart at worst); both calibrate the gyro
 # bias for 1 s at rest from independent noise (2.5e-4 rad/s per side, sqrt(2) apart, over the
 # 4.5 s run and the 1 m route: 1.6 mm 1 sigma, 4.9 mm 3 sigma); the angle random walk during the
-# run (3 sigma: 2.3 mm), encoder x2 vs x4 quantisation (0.03 mm) and float vs double (< 0.01 mm):
-# 27.2 mm, rounded up to 28 mm. The same bound holds for the geometric distance of the PIL path to
+# run (3 sigma: 2.3 mm), encoder x2 vs x4 quantisation (0.03 mm) and the fixed-point master vs the
+# SIL's float one (0.06 mm, measured in the SIL): 27.3 mm, rounded up to 28 mm. The same bound holds for the geometric distance of the PIL path to
 # the SIL path (the corner is a stop point latched the same way).
 TOL_FINAL_M = 0.028
 TOL_PATH_M = 0.028
@@ -179,14 +179,14 @@ def test_sil_and_pil_agree_with_lsq_gyro_odometry(product_fw, tmp_path):
 
 # docs/pil.md, "SIL vs PIL agreement on slip": the same terms over a 3 m route (4.5 s): latch 20 mm,
 # calibration 3 x 3.6e-4 rad/s x 4.5 s x 3 m = 14.6 mm, random walk 3 x 7.8e-4 rad x 3 m = 7.0 mm,
-# fixed-point vs float odometry <= 0.9 mm, encoder 0.1 mm: 42.6 mm -> 43 mm (final position and
+# fixed-point vs float <= 0.4 mm, encoder 0.1 mm: 42.1 mm -> 43 mm (final position and
 # path). The odometry error along the route has neither the latch nor, to first order, the
-# heading terms: fixed vs float 0.9 mm + the slip flag's onset and end one 10 ms tick apart on
-# either side (4 x 0.17 m/s x 10 ms / 4 wheels = 1.7 mm) + encoder 0.1 mm: 2.7 mm -> 3 mm. With
-# the two wheel tunings of before (SIL kp 0.06 / ki 3, firmware 0.04 / 0.6) it was 10 mm.
+# heading terms: fixed vs float 0.4 mm + the slip flag's onset and end one 10 ms tick apart on
+# either side (4 x 0.17 m/s x 10 ms / 4 wheels = 1.7 mm) + encoder 0.1 mm: 2.2 mm -> 2.5 mm. With
+# the two wheel tunings of before (SIL kp 0.06 / ki 3, firmware 0.04 / 0.6) it was 12.3 mm.
 SLIP_SCENARIO = pil.REPO_ROOT / "scenarios" / "slippery_patch.toml"
 TOL_SLIP_M = 0.043
-TOL_SLIP_ODOM_ALONG_M = 0.003
+TOL_SLIP_ODOM_ALONG_M = 0.0025
 
 
 def test_sil_and_pil_agree_on_a_slip_scenario(product_fw, tmp_path):
