@@ -4,6 +4,8 @@
 #   make firmware-test   the firmware in simavr (tests/firmware/fwsim.c): RPM loop, watchdog,
 #                        gyro parity, master <-> slaves protocol
 #   make cycles          measure in simavr, write build/cycles.json and print it
+#   make gains           core/include/mecanav/tuning.h from robots/controller.toml (also run by
+#                        `make firmware` and `make native` when the TOML is newer)
 FW_OUT   := $(BUILD)/firmware
 FWSIM    := $(FW_OUT)/fwsim
 FW_HOST_SRC := firmware/common/fwlink.c $(wildcard core/src/*.c)
