@@ -55,7 +55,7 @@ foreach(test_src ${MN_TESTS})
   set(target ${layer}_${test_name})
   add_executable(${target} ${test_src})
   target_include_directories(${target} PRIVATE ${CMAKE_SOURCE_DIR}/core/src ${CMAKE_SOURCE_DIR}/tests/c)
-  if(target STREQUAL "core_test_pid" OR target STREQUAL "sil_test_firmware_gains")
+  if(target STREQUAL "core_test_pid_q" OR target STREQUAL "sil_test_firmware_gains")
     # the slave's speed unit and gains (firmware/slave/slave_config.h, which includes hal/pins.h);
     # the master's gains and limits (firmware/master/master_config.h)
     target_include_directories(${target} PRIVATE ${CMAKE_SOURCE_DIR}/hal/include ${CMAKE_SOURCE_DIR}/firmware/slave

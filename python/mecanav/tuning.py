@@ -20,7 +20,11 @@ import tomllib
 from functools import lru_cache
 from pathlib import Path
 
-CONTROLLER_TOML = Path(__file__).resolve().parents[2] / "robots" / "controller.toml"
+try:
+    from .paths import ROBOT_DIR as _ROBOT_DIR  # the checkout's robots/ or the package data
+except ImportError:  # loaded by its path (tools/gen_gains.py), before the package is installed
+    _ROBOT_DIR = Path(__file__).resolve().parents[2] / "robots"
+CONTROLLER_TOML = _ROBOT_DIR / "controller.toml"
 
 # section -> key -> kind: "real" (> 0), "real0" (>= 0), "int" (integer > 0)
 SCHEMA: dict[str, dict[str, str]] = {

@@ -82,7 +82,8 @@ def test_log_columns_and_types():
     travel = r.log["enc_fl"][-1] / (4 * 512 * 15) * 2 * math.pi * 0.0762
     assert travel == pytest.approx(r.log["x"][-1], rel=0.02)
     assert set(result.METRIC_KEYS) <= set(r.metrics)
-    assert r.metrics["sim_realtime_factor"] > 1
+    # wall-clock speed depends on the machine's load: reported here, its figures live in make bench
+    assert math.isfinite(r.metrics["sim_realtime_factor"]) and r.metrics["sim_realtime_factor"] > 0
 
 
 def test_same_seed_same_log_other_seed_different():
@@ -165,7 +166,7 @@ def test_bad_mode_and_seed_nothing_runs(monkeypatch):
 def test_path_distance_against_hand_values():
     poly = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
     pts = np.array([[1.0, 0.5], [2.5, 0.5], [3.0, 2.0], [-1.0, 0.0]])
-    d = result.path_distance(pts, poly)
+    d = result.distance_to_polyline_m(pts[:, 0], pts[:, 1], poly[:, 0], poly[:, 1])
     assert d == pytest.approx([0.5, 0.5, math.sqrt(2.0), 1.0])
 
 

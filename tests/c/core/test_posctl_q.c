@@ -16,6 +16,7 @@
 #include "mecanav/posctl_q.h"
 #include "mecanav/posctl_ref.h"
 
+#include "diff_harness.h"
 #include "posctl_fixture.h"
 
 #define DT 0.01
@@ -40,6 +41,15 @@ static void integrate(mn_pose2d_t *p, double vx, double vy, double w, double dt)
 static void to_q(const mn_pose2d_t *p, mn_qpose_t *qp)
 {
     assert_int_equal(mn_qpose_from_pose(p, qp), MN_OK);
+}
+
+/* One step of the twin at the plant's pose p: its output and the output as the float module's. */
+static void twin_tick(mn_posctlq_t *q, const mn_pose2d_t *p, mn_posctlq_output_t *o, mn_posctl_output_t *f)
+{
+    mn_qpose_t qp;
+    to_q(p, &qp);
+    assert_int_equal(mn_posctlq_step(q, &qp, o), MN_OK);
+    assert_int_equal(mn_posctlq_output_to_float(q, o, f), MN_OK);
 }
 
 /*
@@ -82,48 +92,33 @@ static void seq_add(run_t *r, uint8_t idx)
     }
 }
 
-/* Float controller in closed loop (cos/sin given, as the master). */
-static run_t run_float(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
-                       const mn_pose2d_t *wps, uint8_t n, int ticks)
+/* One controller in closed loop on its own plant: the float one (cos/sin given, as the master) or
+ * the twin. */
+static run_t run_closed(bool twin, const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
+                        const mn_pose2d_t *wps, uint8_t n, int ticks)
 {
     run_t r;
     memset(&r, 0, sizeof r);
     r.arrive_tick = -1;
-    mn_posctl_t pc;
-    assert_int_equal(mn_posctl_init(&pc, c, &kin), MN_OK);
-    assert_int_equal(mn_posctl_set_path(&pc, start, wps, n), MN_OK);
-    for (int k = 0; k < ticks; ++k) {
-        mn_posctl_output_t o;
-        assert_int_equal(mn_posctl_step_cs(&pc, &p, cos(p.theta_rad), sin(p.theta_rad), DT, &o), MN_OK);
-        seq_add(&r, o.target_index);
-        if (o.arrived && r.arrive_tick < 0) {
-            r.arrive_tick = k;
-        }
-        integrate(&p, o.chassis.vx_mps, o.chassis.vy_mps, o.chassis.omega_radps, DT);
-    }
-    r.final = p;
-    return r;
-}
-
-/* Twin in closed loop on its own plant. */
-static run_t run_twin(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
-                      const mn_pose2d_t *wps, uint8_t n, int ticks)
-{
-    run_t r;
-    memset(&r, 0, sizeof r);
-    r.arrive_tick = -1;
+    static mn_posctl_t pc;
     static mn_posctlq_t q;
-    assert_int_equal(mn_posctlq_init(&q, c, &kin, DT), MN_OK);
-    assert_int_equal(mn_posctlq_set_path(&q, start, wps, n), MN_OK);
+    if (twin) {
+        assert_int_equal(mn_posctlq_init(&q, c, &kin, DT), MN_OK);
+        assert_int_equal(mn_posctlq_set_path(&q, start, wps, n), MN_OK);
+    } else {
+        assert_int_equal(mn_posctl_init(&pc, c, &kin), MN_OK);
+        assert_int_equal(mn_posctl_set_path(&pc, start, wps, n), MN_OK);
+    }
     for (int k = 0; k < ticks; ++k) {
-        mn_qpose_t qp;
-        to_q(&p, &qp);
-        mn_posctlq_output_t o;
         mn_posctl_output_t f;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
-        assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
-        seq_add(&r, o.target_index);
-        if (o.arrived && r.arrive_tick < 0) {
+        if (twin) {
+            mn_posctlq_output_t o;
+            twin_tick(&q, &p, &o, &f);
+        } else {
+            assert_int_equal(mn_posctl_step_cs(&pc, &p, cos(p.theta_rad), sin(p.theta_rad), DT, &f), MN_OK);
+        }
+        seq_add(&r, f.target_index);
+        if (f.arrived && r.arrive_tick < 0) {
             r.arrive_tick = k;
         }
         integrate(&p, f.chassis.vx_mps, f.chassis.vy_mps, f.chassis.omega_radps, DT);
@@ -132,51 +127,74 @@ static run_t run_twin(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2
     return r;
 }
 
-/* Both on the float controller's plant: per-tick wheel comparison and reference poses. */
+/* Both on the float controller's plant (lockstep), through the shared differential harness: at
+ * each tick both step on the same pose, the plant's plus a measurement noise from the seed
+ * (NOISE_M, NOISE_RAD: what the odometry hands over differs from the truth), and on ticks where
+ * both are on the same segment and mode each wheel is compared within TOL_W (the bound of
+ * mecanav/posctl_q.h) and the reference poses within 1 mm and 1e-6 rad. */
+#define NOISE_M 0.0005
+#define NOISE_RAD 0.0005
+
+typedef struct {
+    mn_posctl_t pc;
+    mn_posctlq_t q;
+    mn_pose2d_t p;
+    run_t r;
+} lockstep_t;
+
+static void lockstep_step(void *ctx, diff_rng_t *rng, int k, diff_stat_t *st)
+{
+    lockstep_t *l = ctx;
+    mn_pose2d_t m = l->p;
+    m.x_m += NOISE_M * diff_uniform(rng);
+    m.y_m += NOISE_M * diff_uniform(rng);
+    const double th = m.theta_rad + NOISE_RAD * diff_uniform(rng);
+    m.theta_rad = atan2(sin(th), cos(th));
+    mn_posctl_output_t o;
+    assert_int_equal(mn_posctl_step_cs(&l->pc, &m, cos(m.theta_rad), sin(m.theta_rad), DT, &o), MN_OK);
+    mn_qpose_t qp;
+    to_q(&m, &qp);
+    mn_posctlq_output_t oq;
+    assert_int_equal(mn_posctlq_step(&l->q, &qp, &oq), MN_OK);
+    if (oq.target_index != o.target_index || oq.mode != o.mode) {
+        l->r.skipped++;
+    } else {
+        for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
+            diff_check(st, k, "wheel rad/s", oq.wheel_q16radps[i] / 65536.0, o.wheels.w_radps[i], TOL_W);
+            l->r.max_dw = fmax(l->r.max_dw, fabs(oq.wheel_q16radps[i] / 65536.0 - o.wheels.w_radps[i]));
+        }
+        /* the reference pose: the same point of the same segment to the errors of s */
+        mn_pose2d_t rf, rq;
+        assert_int_equal(mn_posctl_reference(&l->pc, &o, &rf), MN_OK);
+        assert_int_equal(mn_posctlq_reference(&l->q, &oq, &rq), MN_OK);
+        diff_check(st, k, "reference distance m", hypot(rf.x_m - rq.x_m, rf.y_m - rq.y_m), 0.0, 1e-3);
+        diff_check(st, k, "reference heading rad", rq.theta_rad, rf.theta_rad, 1e-6);
+    }
+    integrate(&l->p, o.chassis.vx_mps, o.chassis.vy_mps, o.chassis.omega_radps, DT);
+}
+
 static run_t run_lockstep(const mn_posctl_config_t *c, mn_pose2d_t p, const mn_pose2d_t *start,
                           const mn_pose2d_t *wps, uint8_t n, int ticks)
 {
-    run_t r;
-    memset(&r, 0, sizeof r);
-    r.arrive_tick = -1;
-    mn_posctl_t pc;
-    static mn_posctlq_t q;
-    assert_int_equal(mn_posctl_init(&pc, c, &kin), MN_OK);
-    assert_int_equal(mn_posctl_set_path(&pc, start, wps, n), MN_OK);
-    assert_int_equal(mn_posctlq_init(&q, c, &kin, DT), MN_OK);
-    assert_int_equal(mn_posctlq_set_path(&q, start, wps, n), MN_OK);
-    for (int k = 0; k < ticks; ++k) {
-        mn_posctl_output_t o;
-        assert_int_equal(mn_posctl_step_cs(&pc, &p, cos(p.theta_rad), sin(p.theta_rad), DT, &o), MN_OK);
-        mn_qpose_t qp;
-        to_q(&p, &qp);
-        mn_posctlq_output_t oq;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &oq), MN_OK);
-        if (oq.target_index != o.target_index || oq.mode != o.mode) {
-            r.skipped++;
-        } else {
-            for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
-                r.max_dw = fmax(r.max_dw, fabs(oq.wheel_q16radps[i] / 65536.0 - o.wheels.w_radps[i]));
-            }
-            /* the reference pose: the same point of the same segment to the errors of s */
-            mn_pose2d_t rf, rq;
-            assert_int_equal(mn_posctl_reference(&pc, &o, &rf), MN_OK);
-            assert_int_equal(mn_posctlq_reference(&q, &oq, &rq), MN_OK);
-            assert_true(hypot(rf.x_m - rq.x_m, rf.y_m - rq.y_m) <= 1e-3);
-            assert_true(fabs(rf.theta_rad - rq.theta_rad) <= 1e-6);
-        }
-        integrate(&p, o.chassis.vx_mps, o.chassis.vy_mps, o.chassis.omega_radps, DT);
-    }
-    r.final = p;
-    return r;
+    static lockstep_t l;
+    memset(&l, 0, sizeof l);
+    l.r.arrive_tick = -1;
+    l.p = p;
+    assert_int_equal(mn_posctl_init(&l.pc, c, &kin), MN_OK);
+    assert_int_equal(mn_posctl_set_path(&l.pc, start, wps, n), MN_OK);
+    assert_int_equal(mn_posctlq_init(&l.q, c, &kin, DT), MN_OK);
+    assert_int_equal(mn_posctlq_set_path(&l.q, start, wps, n), MN_OK);
+    diff_run("posctlq lockstep", 7, ticks, lockstep_step, &l);
+    l.r.final = l.p;
+    return l.r;
 }
 
 /* The differential criteria for one scenario; robot at p0, path set from start. */
 static void differential(const mn_posctl_config_t *c, mn_pose2d_t p0, mn_pose2d_t start, const mn_pose2d_t *wps,
                          uint8_t n, int ticks, int events)
 {
-    const run_t f = run_float(c, p0, &start, wps, n, ticks);
-    const run_t t = run_twin(c, p0, &start, wps, n, ticks);
+    const run_t f = run_closed(false, c, p0, &start, wps, n, ticks);
+    const run_t t = run_closed(true, c, p0, &start, wps, n, ticks);
     const run_t l = run_lockstep(c, p0, &start, wps, n, ticks);
     print_message("  float arrives at tick %d, twin %d; lockstep max |dw| %.4f rad/s, %d ticks skipped\n",
                   f.arrive_tick, t.arrive_tick, l.max_dw, l.skipped);
@@ -245,12 +263,9 @@ static void test_diff_desaturation(void **state)
     mn_pose2d_t p = p0;
     int desat = 0;
     for (int k = 0; k < 900; ++k) {
-        mn_qpose_t qp;
-        to_q(&p, &qp);
         mn_posctlq_output_t o;
         mn_posctl_output_t f;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
-        assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
+        twin_tick(&q, &p, &o, &f);
         for (int i = 0; i < MN_WHEEL_COUNT; ++i) {
             /* + 2^-17: the output is rounded to 2^-16 rad/s */
             assert_true(fabs(o.wheel_q16radps[i] / 65536.0) <= c.wheel_max_radps + 0x1p-17 + 1e-6);
@@ -353,12 +368,9 @@ static void test_limits(void **state)
     double pvx = 0, pvy = 0, pw = 0;
     int limited = 0;
     for (int k = 0; k < 1500; ++k) {
-        mn_qpose_t qp;
-        to_q(&p, &qp);
         mn_posctlq_output_t o;
         mn_posctl_output_t f;
-        assert_int_equal(mn_posctlq_step(&q, &qp, &o), MN_OK);
-        assert_int_equal(mn_posctlq_output_to_float(&q, &o, &f), MN_OK);
+        twin_tick(&q, &p, &o, &f);
         const double vx = q.vfx_q16mps / 65536.0, vy = q.vfy_q16mps / 65536.0, w = q.omega_q16radps / 65536.0;
         const double dv = hypot(vx - pvx, vy - pvy);
         assert_true(dv <= c.amax_mps2 * DT + 2.0 / 65536);
