@@ -199,7 +199,7 @@ def test_sil_and_pil_agree_on_a_slip_scenario(product_fw, tmp_path):
     assert s["slip_flag_fl"].sum() > 10 and p["slip_flag_fl"].sum() > 10
     d_final = math.hypot(s["x"][-1] - p["x"][-1], s["y"][-1] - p["y"][-1])
     assert d_final <= TOL_SLIP_M, d_final
-    d_path = path_distance(np.column_stack([p["x"], p["y"]]), np.column_stack([s["x"], s["y"]]))
+    d_path = distance_to_polyline_m(p["x"], p["y"], s["x"], s["y"])
     assert d_path.max() <= TOL_SLIP_M, d_path.max()
     # odometry error along the route (+x): estimate - truth at the end, on each side
     along_s, along_p = s["x_est"][-1] - s["x"][-1], p["x_est"][-1] - p["x"][-1]
