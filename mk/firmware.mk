@@ -4,13 +4,24 @@
 #   make firmware-test   the firmware in simavr (tests/firmware/fwsim.c): RPM loop, watchdog,
 #                        gyro parity, master <-> slaves protocol
 #   make cycles          measure in simavr, write build/cycles.json and print it
+#   make gains           core/include/mecanav/tuning.h from robots/controller.toml (also run by
+#                        `make firmware` and `make native` when the TOML is newer)
 FW_OUT   := $(BUILD)/firmware
 FWSIM    := $(FW_OUT)/fwsim
 FW_HOST_SRC := firmware/common/fwlink.c $(wildcard core/src/*.c)
 
-.PHONY: firmware size-firmware firmware-test cycles
+.PHONY: firmware size-firmware firmware-test cycles gains
 
-firmware: $(BUILD)/.debian-ok
+# Gains and limits: robots/controller.toml -> core/include/mecanav/tuning.h (checked in, included by
+# the firmware and the SIL; tests/python/test_tuning.py checks it against the TOML). Regenerated in
+# a recipe (python3 stdlib tomllib) whenever the TOML is newer; `make gains` does only this.
+TUNING_H := core/include/mecanav/tuning.h
+$(TUNING_H): robots/controller.toml robots/reference.toml tools/gen_gains.py python/mecanav/tuning.py | $(BUILD)/.debian-ok
+	python3 tools/gen_gains.py -o $@
+gains: $(TUNING_H)
+native: $(TUNING_H)
+
+firmware: $(BUILD)/.debian-ok $(TUNING_H)
 	$(MAKE) --no-print-directory -C firmware ROOT=$(CURDIR) OUT=$(CURDIR)/$(FW_OUT) -j2 all
 
 size-firmware: firmware

@@ -22,8 +22,8 @@ SCENARIO = Path(__file__).parent / "scenarios" / "pil_short.toml"
 # disk around the goal in their own estimate (2 x 10 mm apart at worst); both calibrate the gyro
 # bias for 1 s at rest from independent noise (2.5e-4 rad/s per side, sqrt(2) apart, over the
 # 4.5 s run and the 1 m route: 1.6 mm 1 sigma, 4.9 mm 3 sigma); the angle random walk during the
-# run (3 sigma: 2.3 mm), encoder x2 vs x4 quantisation (0.03 mm) and float vs double (< 0.01 mm):
-# 27.2 mm, rounded up to 28 mm. The same bound holds for the geometric distance of the PIL path to
+# run (3 sigma: 2.3 mm), encoder x2 vs x4 quantisation (0.03 mm) and the fixed-point master vs the
+# SIL's float one (0.06 mm, measured in the SIL): 27.3 mm, rounded up to 28 mm. The same bound holds for the geometric distance of the PIL path to
 # the SIL path (the corner is a stop point latched the same way).
 TOL_FINAL_M = 0.028
 TOL_PATH_M = 0.028
@@ -181,6 +181,34 @@ def test_sil_and_pil_agree_with_lsq_gyro_odometry(product_fw, tmp_path):
     """The same check in mode "nested" (least-squares translation, heading from the gyro)."""
     sc, _ = pil.load_scenario(SCENARIO)
     check_agreement(sil.run(sc, mode="nested"), pil.run(SCENARIO, mode="nested", workdir=tmp_path))
+
+
+# docs/pil.md, "SIL vs PIL agreement on slip": the same terms over a 3 m route (4.5 s): latch 20 mm,
+# calibration 3 x 3.6e-4 rad/s x 4.5 s x 3 m = 14.6 mm, random walk 3 x 7.8e-4 rad x 3 m = 7.0 mm,
+# fixed-point vs float <= 0.4 mm, encoder 0.1 mm: 42.1 mm -> 43 mm (final position and
+# path). The odometry error along the route has neither the latch nor, to first order, the
+# heading terms: fixed vs float 0.4 mm + the slip flag's onset and end one 10 ms tick apart on
+# either side (4 x 0.17 m/s x 10 ms / 4 wheels = 1.7 mm) + encoder 0.1 mm: 2.2 mm -> 2.5 mm. With
+# the two wheel tunings of before (SIL kp 0.06 / ki 3, firmware 0.04 / 0.6) it was 12.3 mm.
+SLIP_SCENARIO = pil.REPO_ROOT / "scenarios" / "slippery_patch.toml"
+TOL_SLIP_M = 0.043
+TOL_SLIP_ODOM_ALONG_M = 0.0025
+
+
+def test_sil_and_pil_agree_on_a_slip_scenario(product_fw, tmp_path):
+    """slippery_patch at seed 1 (nested-slip: the front-left wheel spins on a mu 0.15 tile)."""
+    s_run, p_run = sil.run(SLIP_SCENARIO), pil.run(SLIP_SCENARIO, workdir=tmp_path)
+    s, p = s_run.log, p_run.log
+    # both really slipped: the front-left wheel on the tile, and both identifiers named it
+    assert np.max(np.abs(s["slip_true_fl"])) > 0.1 and np.max(np.abs(p["slip_true_fl"])) > 0.1
+    assert s["slip_flag_fl"].sum() > 10 and p["slip_flag_fl"].sum() > 10
+    d_final = math.hypot(s["x"][-1] - p["x"][-1], s["y"][-1] - p["y"][-1])
+    assert d_final <= TOL_SLIP_M, d_final
+    d_path = distance_to_polyline_m(p["x"], p["y"], s["x"], s["y"])
+    assert d_path.max() <= TOL_SLIP_M, d_path.max()
+    # odometry error along the route (+x): estimate - truth at the end, on each side
+    along_s, along_p = s["x_est"][-1] - s["x"][-1], p["x_est"][-1] - p["x"][-1]
+    assert abs(along_s - along_p) <= TOL_SLIP_ODOM_ALONG_M, (along_s, along_p)
 
 
 def test_lost_link_brakes_within_50_ms_and_master_reports(product_fw, tmp_path):
