@@ -50,6 +50,8 @@ py-test: native
 # Each area adds its targets in mk/<area>.mk and appends to TEST_TARGETS / BENCH_TARGETS there.
 TEST_TARGETS  := host-test sanitize-test size py-test
 BENCH_TARGETS :=
+# The core's one build definition (sources, warnings) for every route below: core/core.mk.
+include core/core.mk
 -include $(sort $(wildcard mk/*.mk))
 
 test: $(TEST_TARGETS)

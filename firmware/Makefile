@@ -5,16 +5,16 @@ ROOT  ?= ..
 OUT   ?= $(ROOT)/build/firmware
 CC     = avr-gcc
 OBJCOPY = avr-objcopy
-F_CPU  = 16000000UL
-OPT   ?= -O2
 
-CORE_SRC := $(sort $(wildcard $(ROOT)/core/src/*.c))
-WARN   := -Wall -Wextra -Werror -Wshadow
-COMMON := $(OPT) -ffunction-sections -fdata-sections -DF_CPU=$(F_CPU) $(WARN) \
+# The core's sources and warnings (core/core.mk), the AVR flags (flags.mk: FW_OPT, default -O2).
+CORE_DIR := $(ROOT)/core
+include $(ROOT)/core/core.mk
+include $(ROOT)/firmware/flags.mk
+COMMON := $(FW_AVR_CFLAGS) $(CORE_WARN) \
           -I$(ROOT)/core/include -I$(ROOT)/core/src -I$(ROOT)/hal/include -I$(ROOT)/firmware/common
 CORE_CFLAGS := -std=c11 $(COMMON)
 FW_CFLAGS   := -std=gnu11 $(COMMON)
-LDFLAGS := -Wl,--gc-sections
+LDFLAGS := $(FW_AVR_LDFLAGS)
 
 LINK_SRC := $(ROOT)/firmware/common/fwlink.c
 

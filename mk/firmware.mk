@@ -6,7 +6,10 @@
 #   make cycles          measure in simavr, write build/cycles.json and print it
 FW_OUT   := $(BUILD)/firmware
 FWSIM    := $(FW_OUT)/fwsim
-FW_HOST_SRC := firmware/common/fwlink.c $(wildcard core/src/*.c)
+# fwsim runs on the PIL harness's parts (pil/src, all but its main) and links the core objects
+# the PIL builds (mk/pil.mk, core/core.mk flags) and the firmware's link code.
+FWSIM_PARTS := $(filter-out pil/src/pil_main.c,$(sort $(wildcard pil/src/*.c)))
+FWSIM_CORE  := $(patsubst %.c,$(BUILD)/pil/lib/%.o,$(CORE_SRC))
 
 .PHONY: firmware size-firmware firmware-test cycles
 
@@ -16,10 +19,13 @@ firmware: $(BUILD)/.debian-ok
 size-firmware: firmware
 	tools/size-firmware.sh $(FW_OUT)
 
-$(FWSIM): tests/firmware/fwsim.c $(FW_HOST_SRC) $(wildcard firmware/common/*.h firmware/master/*.h firmware/slave/*.h hal/include/hal/*.h) | firmware
-	gcc -std=gnu11 -O2 -Wall -Wextra -Werror -Wno-unused-parameter -I hal/include -I firmware/common -I firmware/master -I firmware/slave \
-	  -I core/include -I core/src $(shell pkg-config --cflags simavr) tests/firmware/fwsim.c $(FW_HOST_SRC) \
-	  -o $@ $(shell pkg-config --libs simavr) -lelf -lm
+# pkg-config runs in the recipe: it is installed by the set-up step (tools/setup-debian.sh).
+$(FWSIM): tests/firmware/fwsim.c $(FWSIM_PARTS) $(wildcard pil/src/*.h) firmware/common/fwlink.c $(FWSIM_CORE) \
+          $(wildcard firmware/common/*.h firmware/master/*.h firmware/slave/*.h hal/include/hal/*.h) | firmware
+	gcc -std=gnu11 -O2 -g $(CORE_WARN) -I hal/include -I firmware/common -I firmware/master -I firmware/slave \
+	  -I core/include -I core/src -I pil/src $$(pkg-config --cflags simavr | sed 's/-I/-isystem /g') \
+	  tests/firmware/fwsim.c $(FWSIM_PARTS) firmware/common/fwlink.c $(FWSIM_CORE) \
+	  -o $@ $$(pkg-config --libs simavr) -lelf -lutil -lm
 
 firmware-test: firmware $(FWSIM)
 	$(FWSIM) test $(FW_OUT)

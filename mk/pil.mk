@@ -8,23 +8,28 @@ PIL_BIN        := $(PIL_DIR)/mecanav-pil
 PIL_PLANT_DIR  ?= .
 PIL_SRC        := $(sort $(wildcard pil/src/*.c))
 PIL_HDR        := $(wildcard pil/src/*.h)
-PIL_LIB_SRC    := $(sort $(wildcard core/src/*.c) $(wildcard $(PIL_PLANT_DIR)/plant/src/*.c))
+PIL_LIB_SRC    := $(sort $(CORE_SRC) $(wildcard $(PIL_PLANT_DIR)/plant/src/*.c))
 PIL_CFLAGS     := -std=c11 -O2 -g -Wall -Wextra -Werror -Wshadow \
                   -Ipil/src -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include -Ihal/include \
                   $(patsubst -I%,-isystem %,$(shell pkg-config --cflags simavr 2>/dev/null))
 PIL_LDLIBS     := $(shell pkg-config --libs simavr 2>/dev/null) -lelf -lutil -lm
-# core/ and plant/ are compiled as their own build compiles them (their CMake build owns -Werror
-# for them); pil/src is -Werror here.
+# core/ with its own flags (core/core.mk: these objects are also fwsim's, mk/firmware.mk); plant/
+# as its CMake build compiles it (that build owns -Werror for it); pil/src is -Werror here.
 PIL_LIB_CFLAGS := -std=c11 -O2 -g -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include
 PIL_LIB_OBJ    := $(patsubst %.c,$(PIL_DIR)/lib/%.o,$(subst $(PIL_PLANT_DIR)/plant/,plant/,$(PIL_LIB_SRC)))
-$(PIL_DIR)/lib/core/src/%.o: core/src/%.c $(wildcard core/include/mecanav/*.h core/src/*.h) | $(BUILD)/.debian-ok
+$(PIL_DIR)/lib/core/src/%.o: core/src/%.c $(CORE_HDR) core/warnings.txt | $(BUILD)/.debian-ok
 	@mkdir -p $(dir $@)
-	$(CC) $(PIL_LIB_CFLAGS) -c -o $@ $<
+	$(CC) -O2 -g $(CORE_CFLAGS) -c -o $@ $<
 $(PIL_DIR)/lib/plant/src/%.o: $(PIL_PLANT_DIR)/plant/src/%.c $(wildcard $(PIL_PLANT_DIR)/plant/include/mecanav/*.h core/include/mecanav/*.h) | $(BUILD)/.debian-ok
 	@mkdir -p $(dir $@)
 	$(CC) $(PIL_LIB_CFLAGS) -c -o $@ $<
 
-pil: $(PIL_BIN)
+pil: $(PIL_BIN) $(PIL_DIR)/avr-sym
+
+# avr-sym: the harness's ELF symbol lookup (pil/src/pil_elf.c) for python/mecanav/pil.py.
+$(PIL_DIR)/avr-sym: tools/avr_sym.c pil/src/pil_elf.c pil/src/pil_elf.h | $(BUILD)/.debian-ok
+	@mkdir -p $(PIL_DIR)
+	$(CC) -std=c11 -O2 -g $(CORE_WARN) -Ipil/src -o $@ tools/avr_sym.c pil/src/pil_elf.c -lelf
 
 $(PIL_BIN): $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_OBJ) hal/include/hal/pins.h mk/pil.mk | $(BUILD)/.debian-ok
 	@mkdir -p $(PIL_DIR)
@@ -51,7 +56,7 @@ $(PIL_UNIT): tests/pil/test_parts.c $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_OBJ) | $(BUI
 	  $(PIL_LDLIBS) $(shell pkg-config --libs cmocka 2>/dev/null)
 
 # The product firmware (mk/firmware.mk) is built first: tests/pil/test_firmware.py runs it.
-pil-test: native $(PIL_BIN) $(PIL_UNIT) $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
+pil-test: native $(PIL_BIN) $(PIL_DIR)/avr-sym $(PIL_UNIT) $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
 	$(PIL_UNIT)
 	$(PY) -m pytest -q tests/pil
 
@@ -62,10 +67,10 @@ TEST_TARGETS += pil-test
 PIL_ASAN_BIN := $(PIL_DIR)/mecanav-pil-asan
 $(PIL_ASAN_BIN): $(PIL_SRC) $(PIL_HDR) $(PIL_LIB_SRC) hal/include/hal/pins.h | $(BUILD)/.debian-ok
 	@mkdir -p $(PIL_DIR)
-	$(CC) -std=c11 -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer \
+	$(CC) -std=c11 -O1 -g $(CORE_WARN) -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer \
 	  -Ipil/src -Icore/include -Icore/src -I$(PIL_PLANT_DIR)/plant/include -Ihal/include \
 	  $(patsubst -I%,-isystem %,$(shell pkg-config --cflags simavr 2>/dev/null)) -o $@ $(PIL_SRC) $(PIL_LIB_SRC) $(PIL_LDLIBS)
 
 .PHONY: pil-sanitize
-pil-sanitize: native $(PIL_ASAN_BIN) $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
+pil-sanitize: native $(PIL_ASAN_BIN) $(PIL_DIR)/avr-sym $(PIL_TEST_FW) $(if $(wildcard mk/firmware.mk),firmware)
 	ASAN_OPTIONS=detect_leaks=0 MECANAV_PIL_BIN=$(CURDIR)/$(PIL_ASAN_BIN) $(PY) -m pytest -q tests/pil

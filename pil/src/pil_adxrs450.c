@@ -87,6 +87,14 @@ static void on_cs(struct avr_irq_t *irq, uint32_t value, void *param)
                 g->next_response ^= 1u;
                 g->bad_parity_sent++;
             }
+            if (g->invalid_data) {
+                g->next_response = with_parity(g->next_response & ~(3u << 26));
+            }
+            if (g->corrupt_next > 0) {
+                g->next_response ^= 1u << 20;
+                g->corrupt_next--;
+                g->corrupted_sent++;
+            }
         } else if (g->byte_index != 0) {
             g->short_frames++;
         }

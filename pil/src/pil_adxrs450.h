@@ -18,8 +18,10 @@
  * "SPI error" (bit 3..1 as CHK response); read commands answer the rate register (0x00) and the
  * part ID (0x0C: 0x5200 + revision) with ST = 11 and 16 data bits at 20:5.
  *
- * Faults (for the scenario): drop (MISO stuck low: every byte reads 0x00, a frame with even
- * parity) and bad_parity_every (every Nth response has P1 flipped).
+ * Faults: drop (MISO stuck low: every byte reads 0x00, a frame with even parity),
+ * bad_parity_every (every Nth response has P1 flipped), corrupt_next (the next N responses have
+ * one rate bit flipped, bit 20: both parities wrong, as a disturbed wire gives) and invalid_data
+ * (every response has ST = 00, the chip's "data invalid" status, with correct parity).
  */
 #ifndef PIL_ADXRS450_H
 #define PIL_ADXRS450_H
@@ -51,8 +53,10 @@ typedef struct pil_adxrs450 {
     /* faults */
     int dropped;
     uint32_t bad_parity_every;
+    uint32_t corrupt_next;
+    int invalid_data;
     /* counters */
-    uint64_t frames, bad_cmd_parity, short_frames, bad_parity_sent;
+    uint64_t frames, bad_cmd_parity, short_frames, bad_parity_sent, corrupted_sent;
 } pil_adxrs450_t;
 
 /* Attach to SPI unit 0 of the chip and to the CS pin; 0 on success. */

@@ -10,9 +10,6 @@
 #include <termios.h>
 #include <unistd.h>
 
-#include "pil_uart_link.h"
-#include "sim_io.h"
-
 static uint8_t maybe_corrupt(pil_host_t *h, uint8_t b)
 {
     if (h->corrupt_rate <= 0.0) {
@@ -29,63 +26,29 @@ static uint8_t maybe_corrupt(pil_host_t *h, uint8_t b)
     return b;
 }
 
-static avr_cycle_count_t host_pump(avr_t *avr, avr_cycle_count_t when, void *param)
+static uint8_t to_master(void *ctx, uint8_t b)
 {
-    pil_host_t *h = param;
-    (void)avr;
-    if (h->tx_head == h->tx_tail) {
-        h->pump_running = 0;
-        return 0;
-    }
-    if (!h->xoff) {
-        avr_raise_irq(h->input, maybe_corrupt(h, h->tx[h->tx_head]));
-        h->tx_head = (h->tx_head + 1u) % PIL_HOST_BUF;
-        h->bytes_to_master++;
-    }
-    avr_uart_t *u = pil_uart_find(h->avr, h->uart);
-    return when + (u ? u->cycles_per_byte : 1600u);
+    pil_host_t *h = ctx;
+    h->bytes_to_master++;
+    return maybe_corrupt(h, b);
 }
 
 static void queue_bytes(pil_host_t *h, const uint8_t *b, uint32_t n)
 {
-    for (uint32_t i = 0; i < n; i++) {
-        uint32_t next = (h->tx_tail + 1u) % PIL_HOST_BUF;
-        if (next == h->tx_head) {
-            h->bytes_lost++;
-            continue;
-        }
-        h->tx[h->tx_tail] = b[i];
-        h->tx_tail = next;
-    }
-    if (!h->pump_running && h->tx_head != h->tx_tail) {
-        h->pump_running = 1;
-        avr_cycle_timer_register(h->avr, 1, host_pump, h);
-    }
+    uint64_t lost = h->port.bytes_lost;
+    pil_uart_port_send(&h->port, b, n);
+    h->bytes_lost += h->port.bytes_lost - lost;
 }
 
-static void on_output(struct avr_irq_t *irq, uint32_t value, void *param)
+static void from_master(void *ctx, uint8_t byte)
 {
-    pil_host_t *h = param;
-    (void)irq;
+    pil_host_t *h = ctx;
     h->bytes_from_master++;
     if (h->rx_len < PIL_HOST_BUF) {
-        h->rx[h->rx_len++] = maybe_corrupt(h, (uint8_t)value);
+        h->rx[h->rx_len++] = maybe_corrupt(h, byte);
     } else {
         h->bytes_lost++;
     }
-}
-
-static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    (void)irq;
-    (void)value;
-    ((pil_host_t *)param)->xoff = 0;
-}
-
-static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    (void)irq;
-    ((pil_host_t *)param)->xoff = value != 0;
 }
 
 static int hexval(int c)
@@ -145,18 +108,11 @@ int pil_host_init(pil_host_t *h, avr_t *avr, char uart, int pty, const char *scr
     h->pty_master_fd = -1;
     h->pty_slave_fd = -1;
     h->rng = 0x5EEDC0DEull;
-    pil_uart_quiet(avr, uart);
-    h->input = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_INPUT);
-    avr_irq_t *out = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUTPUT);
-    avr_irq_t *xon = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUT_XON);
-    avr_irq_t *xoff = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUT_XOFF);
-    if (!h->input || !out || !xon || !xoff) {
+    if (pil_uart_port_init(&h->port, avr, uart, from_master, h) != 0) {
         fprintf(stderr, "mecanav-pil: the master has no USART%c\n", uart);
         return -1;
     }
-    avr_irq_register_notify(out, on_output, h);
-    avr_irq_register_notify(xon, on_xon, h);
-    avr_irq_register_notify(xoff, on_xoff, h);
+    h->port.to_chip = to_master;
     if (pty) {
         struct termios tio;
         if (openpty(&h->pty_master_fd, &h->pty_slave_fd, h->pty_path, NULL, NULL) != 0) {

@@ -2,8 +2,8 @@
  * pil_host.h - the far end of the master's host USART (USART0): a pseudo-terminal, a script of
  * timed host bytes, or nothing; every byte the master sends is logged with its time.
  *
- * Bytes towards the master are fed one per frame time of the master's USART (a cycle timer), only
- * while its receive FIFO has room, as a real serial port would deliver them.
+ * Bytes towards the master are fed one per frame time of the master's USART, only while its
+ * receive FIFO has room, as a real serial port would deliver them (pil_uart_port.h).
  * Script file: one line per message, "<t_s> <hex bytes>", e.g. "0.5 02a1b2c300"; lines in time
  * order, '#' starts a comment.
  * Log file: one line per run of bytes the master sent within one poll period, "<t_s> <hex>".
@@ -15,6 +15,7 @@
 #include <stdio.h>
 #include "sim_avr.h"
 #include "avr_uart.h"
+#include "pil_uart_port.h"
 
 enum { PIL_HOST_BUF = 65536, PIL_HOST_SCRIPT_MAX = 4096 };
 
@@ -26,12 +27,7 @@ typedef struct pil_host_msg {
 typedef struct pil_host {
     avr_t *avr;
     char uart;
-    avr_irq_t *input;
-    int xoff;
-    /* towards the master */
-    uint8_t tx[PIL_HOST_BUF];
-    uint32_t tx_head, tx_tail;
-    int pump_running;
+    pil_uart_port_t port;     /* the USART's far end: pacing towards the master, bytes from it */
     /* from the master */
     uint8_t rx[PIL_HOST_BUF];
     uint32_t rx_len;

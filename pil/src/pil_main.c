@@ -15,7 +15,6 @@
 #define _DEFAULT_SOURCE
 #include <errno.h>
 #include <signal.h>
-#include <stdarg.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,15 +23,14 @@
 #include <unistd.h>
 
 #include "sim_avr.h"
-#include "sim_elf.h"
 #include "sim_io.h"
-#include "avr_extint.h"
 #include "avr_ioport.h"
 
 #include "hal/pins.h"
 #include "mecanav/plant.h"
 
 #include "pil_adxrs450.h"
+#include "pil_chip.h"
 #include "pil_config.h"
 #include "pil_encoder.h"
 #include "pil_host.h"
@@ -80,64 +78,12 @@ static double now_wall_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* DESIGN section 6: simavr 1.6's default sleep callback sleeps to wall-clock time. */
-static void sleep_noop(avr_t *avr, avr_cycle_count_t how_long)
-{
-    (void)avr;
-    (void)how_long;
-}
-
-static int g_verbose;
 static volatile sig_atomic_t g_stop; /* SIGTERM / SIGINT: finish the run cleanly (files flushed) */
 
 static void on_signal(int sig)
 {
     (void)sig;
     g_stop = 1;
-}
-
-/* simavr's messages: errors and warnings to stderr; its chatter (LOG_OUTPUT: "Loaded 1680 .text")
- * only with verbose = 1, so that stdout carries the harness's own lines (the pty path, the RTF). */
-static void pil_logger(avr_t *avr, const int level, const char *format, va_list ap)
-{
-    (void)avr;
-    if (level == LOG_ERROR || level == LOG_WARNING || (g_verbose && level <= LOG_TRACE)) {
-        vfprintf(stderr, format, ap);
-    }
-}
-
-static avr_t *load_chip(const char *path, const char *mcu)
-{
-    elf_firmware_t fw;
-    memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(path, &fw) != 0) {
-        fprintf(stderr, "mecanav-pil: cannot read ELF %s\n", path);
-        return NULL;
-    }
-    if (fw.mmcu[0] != '\0' && strcmp(fw.mmcu, mcu) != 0) {
-        fprintf(stderr, "mecanav-pil: %s is built for %s, expected %s\n", path, fw.mmcu, mcu);
-        return NULL;
-    }
-    avr_t *avr = avr_make_mcu_by_name(mcu);
-    if (avr == NULL) {
-        fprintf(stderr, "mecanav-pil: simavr has no core %s\n", mcu);
-        return NULL;
-    }
-    avr_init(avr);
-    avr->log = LOG_ERROR;
-    avr->frequency = (uint32_t)HAL_F_CPU_HZ;
-    avr_load_firmware(avr, &fw);
-    avr->frequency = (uint32_t)HAL_F_CPU_HZ;
-    avr->sleep = sleep_noop;
-    /* simavr 1.6: a low level on INTn while ISCn = 00 (the reset value) starts a per-cycle poll
-     * that keeps raising the interrupt while the pin stays low, whatever ISCn becomes later (the
-     * poll never re-reads the mode). An encoder resting with A low would then fire INTn on every
-     * cycle and cost 4 ioctl calls per cycle. Without strict level triggering, level mode
-     * behaves as falling edge, which no firmware here uses anyway (pins.md: any-edge). */
-    for (uint8_t i = 0; i < 8; i++) {
-        avr_extint_set_strict_lvl_trig(avr, i, 0);
-    }
-    return avr;
 }
 
 static pil_pin_t pin(char port, int bit)
@@ -278,9 +224,9 @@ static int setup(pil_sim_t *s)
         return -1;
     }
     if (c->slave_elf[1][0] == '\0') strcpy(c->slave_elf[1], c->slave_elf[0]);
-    s->chip[CHIP_MASTER] = load_chip(c->master_elf, "atmega2560");
-    s->chip[CHIP_SLAVE0] = load_chip(c->slave_elf[0], "atmega32");
-    s->chip[CHIP_SLAVE1] = load_chip(c->slave_elf[1], "atmega32");
+    s->chip[CHIP_MASTER] = pil_chip_load("mecanav-pil", c->master_elf, "atmega2560", (uint32_t)HAL_F_CPU_HZ);
+    s->chip[CHIP_SLAVE0] = pil_chip_load("mecanav-pil", c->slave_elf[0], "atmega32", (uint32_t)HAL_F_CPU_HZ);
+    s->chip[CHIP_SLAVE1] = pil_chip_load("mecanav-pil", c->slave_elf[1], "atmega32", (uint32_t)HAL_F_CPU_HZ);
     for (int i = 0; i < CHIP_COUNT; i++) {
         if (s->chip[i] == NULL) return -1;
         s->chip[i]->run_cycle_limit = c->batch_cycles;
@@ -560,10 +506,9 @@ int main(int argc, char **argv)
             return 2;
         }
     }
-    g_verbose = sim.cfg.verbose;
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
-    avr_global_logger_set(pil_logger);
+    pil_chip_logger(sim.cfg.verbose);
     if (setup(&sim) != 0) return 1;
     int rc = run(&sim);
     if (sim.truth) fclose(sim.truth);

@@ -497,15 +497,16 @@ DIAG_SYMBOLS = {"master": ("fw_diag", "firmware/master/diag.h"), "slave": ("fw_s
 
 
 def _symbol(elf: Path, name: str) -> tuple[int, int] | None:
-    """(data-space address, size) of a RAM symbol of an AVR ELF, through avr-nm; None if absent."""
+    """(data-space address, size) of a RAM symbol of an AVR ELF, through the harness's avr-sym
+    (pil/src/pil_elf.c, built beside mecanav-pil); None if absent."""
     try:
-        out = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, timeout=30).stdout
+        out = subprocess.run([str(harness_path().parent / "avr-sym"), str(elf), name], capture_output=True, text=True,
+                             timeout=30).stdout
     except (OSError, subprocess.TimeoutExpired):
         return None
-    for line in out.splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[3] == name and parts[2] in "BbDd":
-            return int(parts[0], 16) & 0xFFFF, int(parts[1], 16)  # RAM symbols live at 0x800000 + addr
+    parts = out.split()
+    if len(parts) == 4 and parts[0] == name and parts[3] == "data":
+        return int(parts[1], 16) & 0xFFFF, int(parts[2])  # RAM symbols live at 0x800000 + addr
     return None
 
 

@@ -1,20 +1,21 @@
 /*
- * tests/firmware/fwsim.c - simavr harness for the mecanav firmware (host program, libsimavr 1.6).
+ * tests/firmware/fwsim.c - the firmware's simavr tests and cycle measurements (host program).
  *
- * Runs the real ELF files (build/firmware/slave.elf, master.elf, master-bench.elf) in simavr
- * with small simulated peripherals written here:
- *   - a first-order DC motor + LMD18200 + quadrature encoder per slave motor (reads the PWM
- *     registers, DIR and BRAKE pins; drives the encoder pins at the cycle the edges happen);
- *   - an ADXRS450 on the master's SPI (real 32-bit frames with parity; can corrupt frames);
- *   - UART links paced at the byte time (11 bit times per byte at the configured baud),
- *     either AVR <-> AVR or harness <-> AVR using the firmware's own link code (fwlink).
- * Every board is stepped one instruction at a time so that the harness can account cycles:
- * idle = cycles with the PC inside hal_tick_wait (CPU load = 1 - idle), ISR durations from the
- * vector to the return, loop durations from the marker pins.
+ * Runs the real ELF files (build/firmware/slave.elf, master.elf, master-bench.elf, slave-x1.elf)
+ * on the PIL harness's parts (pil/src): chip loading (pil_chip), symbols (pil_elf), the ADXRS450
+ * on the master's SPI (pil_adxrs450), the LMD18200 inputs (pil_lmd18200) and the encoder pins
+ * (pil_encoder) of each slave motor, serial cables between two chips (pil_uart_link) and the
+ * harness's own end of a USART (pil_uart_port). What is this file's own:
+ *   - the tests, and the stand-ins they need: a first-order DC motor per slave motor (tau 50 ms,
+ *     free speed 52.9 rad/s, 4 % friction) whose shaft angle gives the encoder edges, and a fake
+ *     slave that answers the master's setpoint frames with status frames;
+ *   - the cycle accounting: every board is stepped one instruction at a time; idle = cycles with
+ *     the PC inside hal_tick_wait (CPU load = 1 - idle), ISR durations from the vector to the
+ *     return, loop durations from the marker pins (interrupt handlers inside them subtracted),
+ *     and a flat profile per function inside a marker.
  *
- * Usage: fwsim test BUILD_DIR          run every firmware test, exit 1 on a failure
- *        fwsim cycles BUILD_DIR OUT.json   measure and write cycles.json
- * simavr 1.6 fixes applied (DESIGN section 6): avr->sleep no-op, UART STDIO/POLL_SLEEP cleared.
+ * Usage: fwsim test BUILD_DIR [slave|gyro|gyrocal|faults|link]   exit 1 on a failure
+ *        fwsim cycles BUILD_DIR OUT.json                          measure and write cycles.json
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -25,14 +26,9 @@
 #include <stdlib.h>
 #include <stddef.h>
 #include <string.h>
-#include <fcntl.h>
-#include <unistd.h>
 
 #include <avr_ioport.h>
-#include <avr_spi.h>
-#include <avr_uart.h>
 #include <sim_avr.h>
-#include <sim_elf.h>
 #include <sim_irq.h>
 
 #include "adxrs450.h"
@@ -42,6 +38,13 @@
 #include "mecanav/odometry.h"
 #include "mecanav/posctl.h"
 #include "hal/pins.h"
+#include "pil_adxrs450.h"
+#include "pil_chip.h"
+#include "pil_elf.h"
+#include "pil_encoder.h"
+#include "pil_lmd18200.h"
+#include "pil_uart_link.h"
+#include "pil_uart_port.h"
 
 #define F_HZ 16000000.0
 #define TWO_PI 6.283185307179586
@@ -62,30 +65,18 @@ static void check(bool ok, const char *fmt, ...)
     }
 }
 
-/* ------------------------------------------------------------------------------------------ */
-/* ELF symbols (avr-nm)                                                                        */
-
-static bool sym_lookup(const char *elf, const char *name, uint32_t *addr, uint32_t *size)
+/* A symbol of an ELF the tests cannot do without: value and size, or the program ends. */
+static uint32_t need_symbol(const char *elf, const char *name, uint32_t *size)
 {
-    char cmd[1024];
-    snprintf(cmd, sizeof cmd, "avr-nm -S '%s'", elf);
-    FILE *p = popen(cmd, "r");
-    if (!p) {
-        return false;
+    uint32_t value = 0, sz = 0;
+    if (pil_elf_symbol(elf, name, &value, &sz) != 1) {
+        fprintf(stderr, "fwsim: no symbol %s in %s\n", name, elf);
+        exit(2);
     }
-    char line[512];
-    bool found = false;
-    while (fgets(line, sizeof line, p)) {
-        unsigned a = 0, s = 0;
-        char t, n[256];
-        if (sscanf(line, "%x %x %c %255s", &a, &s, &t, n) == 4 && strcmp(n, name) == 0) {
-            *addr = a;
-            *size = s;
-            found = true;
-        }
+    if (size) {
+        *size = sz;
     }
-    pclose(p);
-    return found;
+    return value;
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -144,18 +135,15 @@ typedef struct board {
     uint8_t marks_high;            /* bit k: marker k is high */
 } board_t;
 
-static void no_sleep(avr_t *avr, avr_cycle_count_t how_long)
+/* The USARTs' real frame time (pil_uart_fix_timing), re-read every 100 us: the firmware sets its
+ * bit rates after reset. */
+static avr_cycle_count_t uart_timing_tick(avr_t *avr, avr_cycle_count_t when, void *param)
 {
-    (void)avr;
-    (void)how_long;
-}
-
-static void uart_quiet(avr_t *avr, char name)
-{
-    uint32_t f = 0;
-    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS(name), &f);
-    f &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
-    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(name), &f);
+    (void)param;
+    for (char u = '0'; u <= '3'; u++) {
+        pil_uart_fix_timing(avr, u);
+    }
+    return when + (avr_cycle_count_t)(F_HZ / 10000.0);
 }
 
 static void board_load(board_t *b, const char *elf, const char *mcu, const char *name)
@@ -165,42 +153,15 @@ static void board_load(board_t *b, const char *elf, const char *mcu, const char 
     b->isr_active = -1;
     b->profile_vec = -1;
     b->vec_bytes = strcmp(mcu, "atmega32") == 0 ? 21 * 4 : 57 * 4;
-    fflush(stdout); /* simavr prints "Loaded ..." on stdout: keep the test output clean */
-    int saved = dup(1);
-    int devnull = open("/dev/null", O_WRONLY);
-    dup2(devnull, 1);
-    elf_firmware_t fw;
-    memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(elf, &fw) != 0) {
-        dup2(saved, 1);
-        fprintf(stderr, "fwsim: cannot read %s\n", elf);
-        exit(2);
-    }
-    b->avr = avr_make_mcu_by_name(mcu);
+    b->avr = pil_chip_load("fwsim", elf, mcu, (uint32_t)F_HZ);
     if (!b->avr) {
-        fprintf(stderr, "fwsim: simavr has no %s\n", mcu);
         exit(2);
     }
-    avr_init(b->avr);
-    b->avr->frequency = (uint32_t)F_HZ;
-    avr_load_firmware(b->avr, &fw);
-    fflush(stdout);
-    dup2(saved, 1);
-    close(saved);
-    close(devnull);
-    b->avr->frequency = (uint32_t)F_HZ;
-    b->avr->sleep = no_sleep;
     b->avr->log = 0;
-    for (char c = '0'; c <= '3'; c++) {
-        uart_quiet(b->avr, c);
-    }
-    uint32_t a, s;
-    if (!sym_lookup(elf, "hal_tick_wait", &a, &s)) {
-        fprintf(stderr, "fwsim: no hal_tick_wait in %s\n", elf);
-        exit(2);
-    }
-    b->idle_lo = a;
-    b->idle_hi = a + s;
+    avr_cycle_timer_register(b->avr, 1, uart_timing_tick, NULL);
+    uint32_t s;
+    b->idle_lo = need_symbol(elf, "hal_tick_wait", &s);
+    b->idle_hi = b->idle_lo + s;
 }
 
 static inline uint16_t board_sp(const board_t *b) { return (uint16_t)(b->avr->data[R_SPL] | (b->avr->data[R_SPH] << 8)); }
@@ -227,27 +188,24 @@ static int sym_cmp(const void *a, const void *b)
     return x->lo < y->lo ? -1 : x->lo > y->lo;
 }
 
+static int profile_add(const pil_elf_sym_t *sym, void *ctx)
+{
+    profile_t *p = ctx;
+    if (sym->is_code && sym->size > 0 && sym->value < 0x800000u && p->nsym < MAX_SYMS) {
+        prof_sym_t *ps = &p->sym[p->nsym++];
+        ps->lo = sym->value;
+        ps->hi = sym->value + sym->size;
+        snprintf(ps->name, sizeof ps->name, "%.47s", sym->name);
+    }
+    return 0;
+}
+
 static profile_t *profile_load(const char *elf)
 {
     profile_t *p = calloc(1, sizeof *p);
     p->sym = calloc(MAX_SYMS, sizeof *p->sym);
-    char cmd[1024];
-    snprintf(cmd, sizeof cmd, "avr-nm -S '%s'", elf);
-    FILE *f = popen(cmd, "r");
-    char line[512];
-    while (f && fgets(line, sizeof line, f) && p->nsym < MAX_SYMS) {
-        unsigned a = 0, sz = 0;
-        char t, n[256];
-        if (sscanf(line, "%x %x %c %255s", &a, &sz, &t, n) == 4 && (t == 'T' || t == 't' || t == 'W') && sz > 0 &&
-            a < 0x800000u) {
-            prof_sym_t *ps = &p->sym[p->nsym++];
-            ps->lo = a;
-            ps->hi = a + sz;
-            snprintf(ps->name, sizeof ps->name, "%.47s", n);
-        }
-    }
-    if (f) {
-        pclose(f);
+    if (pil_elf_each_symbol(elf, profile_add, p) != 0) {
+        exit(2);
     }
     qsort(p->sym, (size_t)p->nsym, sizeof *p->sym, sym_cmp);
     if (getenv("FWSIM_PC_PROFILE")) {
@@ -398,85 +356,10 @@ static void watch_marker(board_t *b, char port, int bit, int k)
 }
 
 /* ------------------------------------------------------------------------------------------ */
-/* UART wires: bytes paced at 11 bit times (what simavr counts) into a receiver                */
+/* Slave: 2 x (LMD18200 inputs -> first-order DC motor -> encoder edges)                       */
 
-#define WIRE_Q 4096
-typedef struct wire {
-    avr_t *dst;
-    avr_irq_t *dst_irq;      /* receiver's UART_IRQ_INPUT, or NULL: harness receiver */
-    uint8_t q[WIRE_Q];
-    unsigned head, tail;
-    uint32_t byte_cycles;
-    bool busy;
-    uint64_t last_delivery;  /* cycle the last byte was delivered */
-    bool cut;                /* link cut: bytes are dropped */
-    /* harness receiver */
-    void (*on_byte)(void *ctx, uint8_t byte);
-    void *ctx;
-} wire_t;
-
-static avr_cycle_count_t wire_tick(avr_t *avr, avr_cycle_count_t when, void *param)
-{
-    (void)avr;
-    wire_t *w = param;
-    if (w->head == w->tail) {
-        w->busy = false;
-        return 0;
-    }
-    uint8_t b = w->q[w->tail];
-    w->tail = (w->tail + 1) % WIRE_Q;
-    w->last_delivery = when;
-    if (w->dst_irq) {
-        avr_raise_irq(w->dst_irq, b);
-    } else if (w->on_byte) {
-        w->on_byte(w->ctx, b);
-    }
-    return when + w->byte_cycles;
-}
-
-/* Timers run on the receiving board's clock (dst). */
-static void wire_put(wire_t *w, uint8_t byte)
-{
-    if (w->cut) {
-        return;
-    }
-    unsigned next = (w->head + 1) % WIRE_Q;
-    if (next == w->tail) {
-        return;
-    }
-    w->q[w->head] = byte;
-    w->head = next;
-    if (!w->busy) {
-        w->busy = true;
-        avr_cycle_timer_register(w->dst, w->byte_cycles, wire_tick, w);
-    }
-}
-
-static void wire_init(wire_t *w, avr_t *dst, char uart, uint32_t baud)
-{
-    memset(w, 0, sizeof *w);
-    w->dst = dst;
-    w->dst_irq = uart ? avr_io_getirq(dst, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_INPUT) : NULL;
-    w->byte_cycles = (uint32_t)(11.0 * F_HZ / baud);
-}
-
-static void wire_from_avr_cb(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    (void)irq;
-    wire_put(param, (uint8_t)value);
-}
-
-/* Connect src's UART output to the wire. */
-static void wire_source(wire_t *w, avr_t *src, char uart)
-{
-    avr_irq_register_notify(avr_io_getirq(src, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUTPUT), wire_from_avr_cb, w);
-}
-
-/* ------------------------------------------------------------------------------------------ */
-/* Slave plant: 2 x (LMD18200 + DC motor, first order + encoder)                              */
-
-/* ATmega32 data-space addresses (I/O address + 0x20, avr/iom32.h). */
-enum { M32_PORTB = 0x38, M32_PORTD = 0x32, M32_TCCR1A = 0x4F, M32_OCR1AL = 0x4A, M32_OCR1BL = 0x48, M32_ICR1L = 0x46 };
+/* ATmega32 PORTB (I/O address + 0x20, avr/iom32.h): the DIR and BRAKE pins the checks read. */
+enum { M32_PORTB = 0x38 };
 
 typedef struct motor {
     double w_radps;        /* wheel speed */
@@ -486,7 +369,6 @@ typedef struct motor {
     long a_toggles;        /* unsigned number of A edges */
     bool forced;           /* speed forced (edge-rate tests): dynamics off */
     double duty;           /* last applied bridge voltage fraction -1..1 */
-    bool braked;
 } motor_t;
 
 typedef struct slave_sim {
@@ -494,62 +376,52 @@ typedef struct slave_sim {
     motor_t m[2];
     uint32_t step_cycles;
     double tau_s, free_radps, friction;
-    avr_irq_t *pin_a[2], *pin_b[2];
+    pil_lmd18200_t drv;
+    pil_encoder_t enc[2];
     uint64_t both_braked_at; /* first cycle both BRAKE pins were high after arming */
     bool brake_armed;
     /* link to the harness (when no master) */
-    wire_t to_slave;
-    wire_t from_slave;
+    pil_uart_port_t port;
     fw_link_t link;         /* harness side: decoder of status frames, encoder of setpoints */
     bool send_q;            /* setpoints as SLAVE_SETPOINT_Q (2^-8 rad/s) instead of float */
     mn_msg_slave_status_t last_status;
     unsigned statuses;
 } slave_sim_t;
 
-static uint16_t rd16(const avr_t *avr, unsigned lo) { return (uint16_t)(avr->data[lo] | (avr->data[lo + 1] << 8)); }
+/* Quadrature levels of a quarter-period index: 0: A0 B0, 1: A1 B0, 2: A1 B1, 3: A0 B1 (A leads B
+ * when the index increases). */
+static uint8_t quad_a(long quarter) { return (uint8_t)(((quarter & 3) == 1 || (quarter & 3) == 2) ? 1 : 0); }
+static uint8_t quad_b(long quarter) { return (uint8_t)((quarter & 3) >= 2 ? 1 : 0); }
 
-static void encoder_pins(slave_sim_t *s, int k)
-{
-    long q = s->m[k].quarter & 3;
-    /* quadrature: q 0: A0 B0, 1: A1 B0, 2: A1 B1, 3: A0 B1 (A leads B when q increases) */
-    avr_raise_irq(s->pin_a[k], (q == 1 || q == 2) ? 1 : 0);
-    avr_raise_irq(s->pin_b[k], (q >= 2) ? 1 : 0);
-}
-
+/* The motors over the next step [when, when + step] with the bridge inputs sampled now (the PIL's
+ * zero-order hold); each encoder edge goes to the pins at the cycle the shaft crosses it. */
 static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *param)
 {
+    (void)avr;
     slave_sim_t *s = param;
     double dt = s->step_cycles / F_HZ;
-    uint8_t portb = avr->data[M32_PORTB], portd = avr->data[M32_PORTD], tccr1a = avr->data[M32_TCCR1A];
-    uint16_t top = rd16(avr, M32_ICR1L);
+    pil_motor_in_t in[2];
+    pil_lmd18200_sample(&s->drv, in);
     for (int k = 0; k < 2; k++) {
         motor_t *m = &s->m[k];
-        bool com = k ? (tccr1a & 0x20) : (tccr1a & 0x80);
-        uint16_t ocr = rd16(avr, k ? M32_OCR1BL : M32_OCR1AL);
-        int pwm_bit = k ? HAL_SLV_M1_PWM_BIT : HAL_SLV_M0_PWM_BIT;
-        double duty = com ? (double)(ocr + 1) / (double)(top + 1) : ((portd >> pwm_bit) & 1);
-        if (duty > 1) {
-            duty = 1;
-        }
-        bool dir = (portb >> (k ? HAL_SLV_M1_DIR_BIT : HAL_SLV_M0_DIR_BIT)) & 1;
-        bool brake = (portb >> (k ? HAL_SLV_M1_BRAKE_BIT : HAL_SLV_M0_BRAKE_BIT)) & 1;
-        m->braked = brake && duty >= 1.0;
         if (!m->forced) {
             double target;
-            if (brake) {
+            if (in[k].brake) {
                 /* BRAKE with PWM high: motor shorted (speed decays with tau); with PWM low:
                  * all switches off, the motor coasts on friction only */
-                target = duty >= 1.0 ? 0 : m->w_radps * 0.999;
+                target = in[k].duty >= 1.0 ? 0 : m->w_radps * 0.999;
                 m->duty = 0;
             } else {
-                m->duty = dir ? duty : -duty;
+                m->duty = in[k].dir ? in[k].duty : -in[k].duty;
                 double fr = m->w_radps > 0.05 ? s->friction : (m->w_radps < -0.05 ? -s->friction : 0);
                 target = s->free_radps * (m->duty - fr);
             }
             m->w_radps += (target - m->w_radps) * dt / s->tau_s;
         }
+        const double quarter_rad = TWO_PI / 2048.0;
+        double th0 = m->theta_m_rad;
         m->theta_m_rad += 15.0 * m->w_radps * dt; /* motor shaft = wheel x 15 (gearhead) */
-        long q = (long)floor(m->theta_m_rad / TWO_PI * 2048.0);
+        long q = (long)floor(m->theta_m_rad / quarter_rad);
         while (q != m->quarter) {
             long prev = m->quarter;
             m->quarter += (q > m->quarter) ? 1 : -1;
@@ -559,14 +431,14 @@ static avr_cycle_count_t plant_tick(avr_t *avr, avr_cycle_count_t when, void *pa
                 m->a_edges += (m->quarter > prev) ? 1 : -1;
                 m->a_toggles++;
             }
-            encoder_pins(s, k);
+            double frac = ((double)(lo + 1) * quarter_rad - th0) / (m->theta_m_rad - th0);
+            frac = frac < 0 ? 0 : (frac > 1 ? 1 : frac);
+            avr_cycle_count_t at = when + (avr_cycle_count_t)llround(frac * s->step_cycles);
+            pil_encoder_push(&s->enc[k], at > when ? at : when + 1, quad_a(m->quarter), quad_b(m->quarter));
         }
     }
-    if (s->brake_armed && !s->both_braked_at) {
-        bool b0 = (portb >> HAL_SLV_M0_BRAKE_BIT) & 1, b1 = (portb >> HAL_SLV_M1_BRAKE_BIT) & 1;
-        if (b0 && b1) {
-            s->both_braked_at = when;
-        }
+    if (s->brake_armed && !s->both_braked_at && in[0].brake && in[1].brake) {
+        s->both_braked_at = when;
     }
     return when + s->step_cycles;
 }
@@ -585,8 +457,10 @@ static void status_byte(void *ctx, uint8_t byte)
     }
 }
 
-/* Slave with its motors; link to the harness unless a master is attached later. */
-static void slave_init(slave_sim_t *s, const char *elf, const char *name)
+static pil_pin_t pin_of(char port, int bit) { return (pil_pin_t){port, (uint8_t)bit}; }
+
+/* Slave with its motors; harness: its USART talks to the harness (else a master is wired to it). */
+static void slave_init(slave_sim_t *s, const char *elf, const char *name, bool harness)
 {
     memset(s, 0, sizeof *s);
     board_load(&s->b, elf, "atmega32", name);
@@ -594,22 +468,27 @@ static void slave_init(slave_sim_t *s, const char *elf, const char *name)
     s->tau_s = 0.05;
     s->free_radps = 52.9;
     s->friction = 0.04;
-    s->pin_a[0] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC0_A_PORT), HAL_SLV_ENC0_A_BIT);
-    s->pin_b[0] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC0_B_PORT), HAL_SLV_ENC0_B_BIT);
-    s->pin_a[1] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC1_A_PORT), HAL_SLV_ENC1_A_BIT);
-    s->pin_b[1] = avr_io_getirq(s->b.avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_SLV_ENC1_B_PORT), HAL_SLV_ENC1_B_BIT);
-    encoder_pins(s, 0);
-    encoder_pins(s, 1);
+    const pil_motor_pins_t mp[2] = {
+        {pin_of(HAL_SLV_M0_DIR_PORT, HAL_SLV_M0_DIR_BIT), pin_of(HAL_SLV_M0_BRAKE_PORT, HAL_SLV_M0_BRAKE_BIT), 1},
+        {pin_of(HAL_SLV_M1_DIR_PORT, HAL_SLV_M1_DIR_BIT), pin_of(HAL_SLV_M1_BRAKE_PORT, HAL_SLV_M1_BRAKE_BIT), 1},
+    };
+    if (pil_lmd18200_init(s->b.avr, &s->drv, mp) != 0 ||
+        pil_encoder_init(s->b.avr, &s->enc[0], pin_of(HAL_SLV_ENC0_A_PORT, HAL_SLV_ENC0_A_BIT),
+                         pin_of(HAL_SLV_ENC0_B_PORT, HAL_SLV_ENC0_B_BIT), quad_a(0), quad_b(0)) != 0 ||
+        pil_encoder_init(s->b.avr, &s->enc[1], pin_of(HAL_SLV_ENC1_A_PORT, HAL_SLV_ENC1_A_BIT),
+                         pin_of(HAL_SLV_ENC1_B_PORT, HAL_SLV_ENC1_B_BIT), quad_a(0), quad_b(0)) != 0) {
+        fprintf(stderr, "fwsim: cannot wire the motors of %s\n", name);
+        exit(2);
+    }
     watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_RPM_BIT, 0);
     s->b.profile_vec = 4; /* TIMER2_COMP_vect: the RPM loop runs in it */
     watch_marker(&s->b, HAL_SLV_MARK_PORT, HAL_SLV_MARK_LINK_BIT, 1);
     avr_cycle_timer_register(s->b.avr, s->step_cycles, plant_tick, s);
-    wire_init(&s->to_slave, s->b.avr, '0', HAL_SLV_UART_BAUD);
-    wire_init(&s->from_slave, s->b.avr, 0, HAL_SLV_UART_BAUD);
-    s->from_slave.on_byte = status_byte;
-    s->from_slave.ctx = s;
-    wire_source(&s->from_slave, s->b.avr, '0');
     fw_link_init(&s->link);
+    if (harness && pil_uart_port_init(&s->port, s->b.avr, (char)('0' + HAL_SLV_UART), status_byte, s) != 0) {
+        fprintf(stderr, "fwsim: %s has no USART%d\n", name, HAL_SLV_UART);
+        exit(2);
+    }
 }
 
 /* rad/s -> 2^-8 rad/s, nearest, saturated to int16 */
@@ -626,10 +505,7 @@ static void slave_send(slave_sim_t *s, double w0, double w1, int enable)
         const mn_msg_slave_setpoint_q_t sp = {{q8_radps(w0), q8_radps(w1)},
                                               (uint8_t)(enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE)};
         uint8_t f[MN_PROTO_SETPOINT_Q_ENCODED];
-        uint8_t n = fw_link_encode_setpoint_q(&s->link, &sp, f, sizeof f);
-        for (uint8_t i = 0; i < n; i++) {
-            wire_put(&s->to_slave, f[i]);
-        }
+        pil_uart_port_send(&s->port, f, fw_link_encode_setpoint_q(&s->link, &sp, f, sizeof f));
         return;
     }
     mn_proto_msg_t msg;
@@ -639,21 +515,19 @@ static void slave_send(slave_sim_t *s, double w0, double w1, int enable)
     msg.u.setpoint.w_radps[1] = w1;
     msg.u.setpoint.flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
     uint8_t f[MN_PROTO_MAX_ENCODED];
-    uint8_t n = fw_link_encode(&s->link, &msg, f, sizeof f);
-    for (uint8_t i = 0; i < n; i++) {
-        wire_put(&s->to_slave, f[i]);
-    }
+    pil_uart_port_send(&s->port, f, fw_link_encode(&s->link, &msg, f, sizeof f));
 }
 
 /* One uint16_t counter of a slave's fw_slave_diag, read from its RAM by symbol. */
 static unsigned slave_diag(const slave_sim_t *s, const char *elf, size_t offset)
 {
-    uint32_t a, sz;
-    if (!sym_lookup(elf, "fw_slave_diag", &a, &sz) || sz != sizeof(fw_slave_diag_t)) {
-        fprintf(stderr, "fwsim: no fw_slave_diag of %zu bytes in %s\n", sizeof(fw_slave_diag_t), elf);
+    uint32_t sz;
+    uint32_t a = need_symbol(elf, "fw_slave_diag", &sz);
+    if (sz != sizeof(fw_slave_diag_t)) {
+        fprintf(stderr, "fwsim: fw_slave_diag in %s is %u bytes, not %zu\n", elf, (unsigned)sz, sizeof(fw_slave_diag_t));
         exit(2);
     }
-    const uint8_t *p = s->b.avr->data + (a & 0xFFFFu) + offset;
+    const uint8_t *p = s->b.avr->data + pil_elf_data_addr(a) + offset;
     return (unsigned)(p[0] | (p[1] << 8));
 }
 
@@ -714,7 +588,7 @@ static void test_slave_rpm(const char *dir)
     snprintf(elf, sizeof elf, "%s/slave.elf", dir);
     printf("slave: RPM loop on a simulated DC motor (tau 50 ms, free speed 52.9 rad/s, friction 4 %%)\n");
     slave_sim_t *s = calloc(1, sizeof *s);
-    slave_init(s, elf, "slave");
+    slave_init(s, elf, "slave", true);
     slave_run_ms(s, 20, 0, 0, 0, 0);
     uint8_t portb = s->b.avr->data[M32_PORTB];
     check(((portb >> HAL_SLV_M0_BRAKE_BIT) & 1) && ((portb >> HAL_SLV_M1_BRAKE_BIT) & 1),
@@ -751,7 +625,7 @@ static void test_slave_rpm(const char *dir)
           "brakes released while setpoints arrive");
     s->brake_armed = true;
     slave_run_ms(s, 120, 0, 0, 0, 0); /* master silent */
-    uint64_t last = s->to_slave.last_delivery;
+    uint64_t last = s->port.last_delivery_cycle;
     double latency_ms = s->both_braked_at ? (double)(s->both_braked_at - last) * 1000.0 / F_HZ : -1;
     check(s->both_braked_at != 0 && latency_ms > 0 && latency_ms < 50.0,
           "both motors braked %.2f ms after the last byte from the master (< 50 ms)", latency_ms);
@@ -776,7 +650,7 @@ static void test_slave_rpm_q(const char *dir)
     unsigned statuses[2], acked[2], sent[2];
     for (int q = 0; q < 2; q++) {
         slave_sim_t *s = calloc(1, sizeof *s);
-        slave_init(s, elf, q ? "slave-q" : "slave-f");
+        slave_init(s, elf, q ? "slave-q" : "slave-f", true);
         s->send_q = q;
         slave_run_ms(s, 20, 0, 0, 0, 0);
         slave_run_ms(s, 800, sp0, sp1, 1, 10);
@@ -813,7 +687,7 @@ static void test_slave_dither(const char *dir)
     snprintf(elf, sizeof elf, "%s/slave.elf", dir);
     printf("slave: encoder dither at rest, speed-up, reversal (adaptive x2/x1 decoding)\n");
     slave_sim_t *s = calloc(1, sizeof *s);
-    slave_init(s, elf, "slave");
+    slave_init(s, elf, "slave", true);
     s->step_cycles = 4;
     s->m[0].forced = s->m[1].forced = true;
     slave_run_ms(s, 10, 0, 0, 0, 0);
@@ -866,7 +740,7 @@ static double slave_edge_limit(const char *elf, double *rates, int nrates, bool 
     double best = 0;
     for (int i = 0; i < nrates; i++) {
         slave_sim_t *s = calloc(1, sizeof *s);
-        slave_init(s, elf, "slave");
+        slave_init(s, elf, "slave", true);
         s->step_cycles = 2;
         /* a_edges per second = motor rev/s * 1024 = w_wheel / 2pi * 15 * 1024 */
         double w = rates[i] / (15.0 * 1024.0) * TWO_PI;
@@ -905,87 +779,10 @@ static double slave_edge_limit(const char *elf, double *rates, int nrates, bool 
 /* ------------------------------------------------------------------------------------------ */
 /* Master side: ADXRS450 model, fake or real slaves, host link                                 */
 
-typedef struct gyro_sim {
-    avr_t *avr;
-    avr_irq_t *miso;
-    double rate_dps;
-    uint32_t cmd;        /* bytes of the command being received */
-    uint32_t reply;      /* frame being shifted out */
-    int pos;
-    unsigned frames;
-    int corrupt_next;    /* corrupt this many upcoming replies (one bit flipped in the rate) */
-    bool st_error;       /* answer with ST = 00 (the chip's "error" status), parity right */
-    unsigned corrupted;
-    bool cs_low;
-} gyro_sim_t;
-
-static uint32_t gyro_frame(double rate_dps, bool chk, bool st_error)
-{
-    long lsb = lround(rate_dps * ADX_LSB_PER_DPS);
-    uint32_t w = (1u << 29) | (st_error ? 0u : (1u << 26)) | ((uint32_t)(uint16_t)(int16_t)lsb << 10); /* ST = 01 */
-    if (chk) {
-        w |= 0x02u;
-    }
-    /* P0 over bits 31..16, then P over all bits: odd parity (independent of adxrs450.c) */
-    if (!(__builtin_parity(w >> 16) & 1)) {
-        w |= 1u << 28;
-    }
-    if (!(__builtin_parity(w) & 1)) {
-        w |= 1u;
-    }
-    return w;
-}
-
-static void gyro_cs_cb(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    (void)irq;
-    gyro_sim_t *g = param;
-    if (!value && !g->cs_low) {
-        g->cs_low = true;
-        g->pos = 0;
-        g->cmd = 0;
-    } else if (value && g->cs_low) {
-        g->cs_low = false;
-        g->frames++;
-        /* the answer to this command comes with the next frame */
-        bool chk = (g->cmd & 0x2u) != 0;
-        g->reply = gyro_frame(g->rate_dps, chk, g->st_error);
-        if (g->corrupt_next > 0) {
-            g->reply ^= 1u << 20; /* one rate bit: both parities now wrong */
-            g->corrupt_next--;
-            g->corrupted++;
-        }
-    }
-}
-
-static void gyro_mosi_cb(struct avr_irq_t *irq, uint32_t value, void *param)
-{
-    (void)irq;
-    gyro_sim_t *g = param;
-    if (g->pos < 4) {
-        g->cmd = (g->cmd << 8) | (value & 0xFFu);
-        uint8_t out = (uint8_t)(g->reply >> (24 - 8 * g->pos));
-        g->pos++;
-        avr_raise_irq(g->miso, out);
-    }
-}
-
-static void gyro_attach(gyro_sim_t *g, avr_t *avr, double rate_dps)
-{
-    memset(g, 0, sizeof *g);
-    g->avr = avr;
-    g->rate_dps = rate_dps;
-    g->reply = 0; /* nothing before the first command */
-    g->miso = avr_io_getirq(avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_INPUT);
-    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_SPI_GETIRQ(0), SPI_IRQ_OUTPUT), gyro_mosi_cb, g);
-    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(HAL_MST_GYRO_CS_PORT), HAL_MST_GYRO_CS_BIT),
-                            gyro_cs_cb, g);
-}
-
 /* A harness stand-in for one slave: answers each setpoint frame with a status frame whose
  * counts advance at the wheel speeds given (x2 counts). */
 typedef struct fake_slave {
-    wire_t to_master;
+    pil_uart_port_t port;  /* the master's USART to this slave */
     fw_link_t link;
     double counts[2];
     double speed_radps[2];
@@ -1028,25 +825,20 @@ static void fake_slave_byte(void *ctx, uint8_t byte)
         }
         msg.u.status.ack_seq = seq;
         uint8_t fr[MN_PROTO_MAX_ENCODED];
-        uint8_t n = fw_link_encode(&f->link, &msg, fr, sizeof fr);
-        for (uint8_t i = 0; i < n; i++) {
-            wire_put(&f->to_master, fr[i]);
-        }
+        pil_uart_port_send(&f->port, fr, fw_link_encode(&f->link, &msg, fr, sizeof fr));
     }
 }
 
 typedef struct master_sim {
     board_t b;
-    gyro_sim_t gyro;
-    wire_t host_in;        /* harness -> master USART0 */
-    wire_t host_out;       /* master USART0 -> harness */
+    pil_adxrs450_t gyro;
+    pil_uart_port_t host_port; /* the host's end of the master's host USART */
     fw_link_t host;
     mn_msg_telemetry_t tm;
     unsigned telemetry;
     mn_msg_ack_t ack;
     unsigned acks;
     uint32_t diag_addr;    /* data address of fw_diag */
-    wire_t slave_out[2];   /* master USART1/2 -> (fake) slave */
     fake_slave_t fake[2];
 } master_sim_t;
 
@@ -1073,51 +865,55 @@ static unsigned diag(const master_sim_t *m, size_t offset)
 }
 #define DIAG(m, field) diag((m), offsetof(fw_diag_t, field))
 
+/* The gyro's reading in deg/s, as the chip reports it (80 LSB per deg/s). */
+static void gyro_set_dps(master_sim_t *m, double rate_dps)
+{
+    pil_adxrs450_set_rate(&m->gyro, (int16_t)lround(rate_dps * ADX_LSB_PER_DPS));
+}
+
 static void master_init_sim(master_sim_t *m, const char *elf, double gyro_dps)
 {
     memset(m, 0, sizeof *m);
     board_load(&m->b, elf, "atmega2560", "master");
-    gyro_attach(&m->gyro, m->b.avr, gyro_dps);
+    if (pil_adxrs450_init(m->b.avr, &m->gyro, pin_of(HAL_MST_GYRO_CS_PORT, HAL_MST_GYRO_CS_BIT)) != 0 ||
+        pil_uart_port_init(&m->host_port, m->b.avr, (char)('0' + HAL_MST_HOST_UART), telemetry_byte, m) != 0) {
+        fprintf(stderr, "fwsim: cannot wire the gyro and the host link of %s\n", elf);
+        exit(2);
+    }
+    gyro_set_dps(m, gyro_dps);
     watch_marker(&m->b, HAL_MST_MARK_PORT, HAL_MST_MARK_LOOP_BIT, 0);
     watch_marker(&m->b, HAL_MST_MARK_PORT, HAL_MST_MARK_ODOM_BIT, 1);
     watch_marker(&m->b, HAL_MST_MARK_PORT, HAL_MST_MARK_POSCTL_BIT, 2);
-    wire_init(&m->host_in, m->b.avr, '0', HAL_MST_HOST_BAUD);
-    wire_init(&m->host_out, m->b.avr, 0, HAL_MST_HOST_BAUD);
-    m->host_out.on_byte = telemetry_byte;
-    m->host_out.ctx = m;
-    wire_source(&m->host_out, m->b.avr, '0');
     fw_link_init(&m->host);
-    uint32_t a, sz;
-    if (!sym_lookup(elf, "fw_diag", &a, &sz) || sz != sizeof(fw_diag_t)) {
-        fprintf(stderr, "fwsim: no fw_diag of %zu bytes in %s\n", sizeof(fw_diag_t), elf);
+    uint32_t sz;
+    uint32_t a = need_symbol(elf, "fw_diag", &sz);
+    if (sz != sizeof(fw_diag_t)) {
+        fprintf(stderr, "fwsim: fw_diag in %s is %u bytes, not %zu\n", elf, (unsigned)sz, sizeof(fw_diag_t));
         exit(2);
     }
-    m->diag_addr = a & 0xFFFFu;
+    m->diag_addr = pil_elf_data_addr(a);
 }
 
-/* Fake slaves on USART1/2. */
+/* Fake slaves on the master's slave USARTs. */
 static void master_fake_slaves(master_sim_t *m, double speed_radps)
 {
+    const int uart[2] = {HAL_MST_SLAVE0_UART, HAL_MST_SLAVE1_UART};
     for (int s = 0; s < 2; s++) {
         fake_slave_t *f = &m->fake[s];
         f->master = m->b.avr;
         f->speed_radps[0] = f->speed_radps[1] = speed_radps;
         fw_link_init(&f->link);
-        wire_init(&f->to_master, m->b.avr, s ? '2' : '1', HAL_MST_SLAVE_BAUD);
-        wire_init(&m->slave_out[s], m->b.avr, 0, HAL_MST_SLAVE_BAUD);
-        m->slave_out[s].on_byte = fake_slave_byte;
-        m->slave_out[s].ctx = f;
-        wire_source(&m->slave_out[s], m->b.avr, s ? '2' : '1');
+        if (pil_uart_port_init(&f->port, m->b.avr, (char)('0' + uart[s]), fake_slave_byte, f) != 0) {
+            fprintf(stderr, "fwsim: the master has no USART%d\n", uart[s]);
+            exit(2);
+        }
     }
 }
 
 static void host_send(master_sim_t *m, mn_proto_msg_t *c)
 {
     uint8_t f[MN_PROTO_MAX_ENCODED];
-    uint8_t n = fw_link_encode(&m->host, c, f, sizeof f);
-    for (uint8_t i = 0; i < n; i++) {
-        wire_put(&m->host_in, f[i]);
-    }
+    pil_uart_port_send(&m->host_port, f, fw_link_encode(&m->host, c, f, sizeof f));
 }
 
 static void master_run_ms(master_sim_t *m, double ms)
@@ -1153,7 +949,7 @@ static void test_master_gyro(const char *dir)
     check(m->fake[0].setpoints >= 25 && m->fake[1].setpoints >= 25, "setpoint frames to both slaves (%u, %u)",
           m->fake[0].setpoints, m->fake[1].setpoints);
     m->gyro.corrupt_next = 3;
-    m->gyro.rate_dps = 30.0; /* corrupted frames would read 30 deg/s +- 2^10 LSB = +-12.8 deg/s */
+    gyro_set_dps(m, 30.0); /* corrupted frames would read 30 deg/s +- 2^10 LSB = +-12.8 deg/s */
     bool fault_seen = false;
     double max_dev = 0;
     for (int i = 0; i < 30; i++) {
@@ -1166,7 +962,7 @@ static void test_master_gyro(const char *dir)
             max_dev = d;
         }
     }
-    check(m->gyro.corrupted == 3, "3 frames corrupted on the wire");
+    check(m->gyro.corrupted_sent == 3, "3 frames corrupted on the wire");
     check(DIAG(m, gyro_rejects) == 3 && DIAG(m, gyro_parity) == 3,
           "master rejected exactly those 3 frames for parity (fw_diag.gyro_rejects = %u)", DIAG(m, gyro_rejects));
     check(fault_seen, "gyro fault bit reported in telemetry");
@@ -1225,7 +1021,7 @@ static void test_master_faults(const char *dir)
     master_run_ms(m, 60);
     double x0 = m->tm.pose.x_m;
     unsigned rej0 = DIAG(m, gyro_rejects);
-    m->gyro.st_error = true;
+    m->gyro.invalid_data = 1;
     unsigned flagged = 0, frames = 0;
     for (int i = 0; i < 30; i++) {
         unsigned before = m->telemetry;
@@ -1241,13 +1037,13 @@ static void test_master_faults(const char *dir)
     check(DIAG(m, gyro_rejects) - rej0 >= 28 && DIAG(m, gyro_parity) == 0,
           "each error frame rejected for its status, not parity (%u)", DIAG(m, gyro_rejects) - rej0);
     check(fabs((x1 - x0) - 0.15) < 0.03, "odometry goes on from the wheels: %.3f m in 0.3 s at 0.5 m/s", x1 - x0);
-    m->gyro.st_error = false;
+    m->gyro.invalid_data = 0;
     master_run_ms(m, 150); /* the flag is latched until a telemetry frame (50 ms, 7 ms on the wire) */
     check(!(m->tm.flags & MN_TELEM_GYRO_FAULT), "gyro fault clears when valid frames return (flags 0x%02x, bad run %u)",
           m->tm.flags, DIAG(m, gyro_bad_run));
 
     /* slave 1 goes silent */
-    m->fake[1].to_master.cut = true;
+    m->fake[1].port.silenced = 1;
     uint64_t cut_at = m->b.avr->cycle;
     uint64_t timeout_at = 0, brake_at = 0;
     for (int i = 0; i < 150 && !(timeout_at && brake_at); i++) {
@@ -1271,7 +1067,7 @@ static void test_master_faults(const char *dir)
           "path stopped, the remaining slave gets BRAKE and zero setpoints");
 
     /* a host frame with a bad CRC is rejected and not acknowledged */
-    m->fake[1].to_master.cut = false;
+    m->fake[1].port.silenced = 0;
     unsigned acks = m->acks, rej = DIAG(m, host_rejects);
     mn_proto_msg_t c;
     memset(&c, 0, sizeof c);
@@ -1279,9 +1075,7 @@ static void test_master_faults(const char *dir)
     uint8_t f[MN_PROTO_MAX_ENCODED];
     uint8_t n = fw_link_encode(&m->host, &c, f, sizeof f);
     f[1] ^= 0x40;
-    for (uint8_t i = 0; i < n; i++) {
-        wire_put(&m->host_in, f[i]);
-    }
+    pil_uart_port_send(&m->host_port, f, n);
     master_run_ms(m, 30);
     check(m->acks == acks && DIAG(m, host_rejects) == rej + 1, "corrupted host frame rejected, not acknowledged");
     host_cmd(m, MN_MSG_HOST_STOP, 0);
@@ -1362,7 +1156,7 @@ static void test_master_gyro_cal(const char *dir)
     master_run_ms(m, 30);
     check(m->acks == acks + 3 && m->ack.status == MN_OK && m->tm.posctl_mode == MN_POSCTL_RUNNING,
           "SET_LIMITS (0.3 m/s) accepted while running (ack %u)", m->ack.status);
-    m->gyro.rate_dps = 10.6;
+    gyro_set_dps(m, 10.6);
     master_run_ms(m, 120); /* the answer comes a frame later; telemetry every 50 ms */
     check(fabs(m->tm.gyro_radps - 10.0 * M_PI / 180.0) < 0.5 / 80.0 * M_PI / 180.0,
           "the bias is subtracted from later readings: 10.6 deg/s read as %.4f deg/s", m->tm.gyro_radps * 180.0 / M_PI);
@@ -1380,19 +1174,19 @@ static void test_master_slaves(const char *dir)
     master_sim_t *m = calloc(1, sizeof *m);
     slave_sim_t *s[2];
     master_init_sim(m, melf, 0.0);
+    pil_uart_link_t link[2];
+    const int uart[2] = {HAL_MST_SLAVE0_UART, HAL_MST_SLAVE1_UART};
     for (int k = 0; k < 2; k++) {
         s[k] = calloc(1, sizeof *s[k]);
-        slave_init(s[k], selfp, k ? "slave1" : "slave0");
+        slave_init(s[k], selfp, k ? "slave1" : "slave0", false);
         s[k]->step_cycles = 16;
-        /* master USARTk+1 -> slave USART0 and back */
-        wire_init(&m->slave_out[k], s[k]->b.avr, '0', HAL_SLV_UART_BAUD);
-        wire_source(&m->slave_out[k], m->b.avr, k ? '2' : '1');
-        wire_t *back = &s[k]->from_slave;
-        wire_init(back, m->b.avr, k ? '2' : '1', HAL_MST_SLAVE_BAUD);
-        back->on_byte = NULL;
+        /* master USARTk+1 <-> slave USART0 */
+        if (pil_uart_link_init(&link[k], s[k]->b.name, m->b.avr, (char)('0' + uart[k]), s[k]->b.avr,
+                               (char)('0' + HAL_SLV_UART), 1u + (uint64_t)k) != 0) {
+            fprintf(stderr, "fwsim: cannot wire the master to %s\n", s[k]->b.name);
+            exit(2);
+        }
     }
-    /* slave outputs are already routed to from_slave by slave_init: re-initialised above to
-     * feed the master's USART instead of the harness decoder */
     board_t *boards[3] = {&m->b, &s[0]->b, &s[1]->b};
     double t_ms = 0;
     bool goal_sent = false;
@@ -1517,7 +1311,7 @@ static int do_cycles(const char *dir, const char *out)
 
     /* slave at 2 m/s, both motors */
     slave_sim_t *s = calloc(1, sizeof *s);
-    slave_init(s, selfp, "slave");
+    slave_init(s, selfp, "slave", true);
     slave_run_ms(s, 600, w_wheel, w_wheel, 1, 10);
     acc_start(&s->b);
     profile_t *sprof = profile_load(selfp);
@@ -1551,7 +1345,7 @@ static int do_cycles(const char *dir, const char *out)
     char x1elf[1100];
     snprintf(x1elf, sizeof x1elf, "%s/slave-x1.elf", dir);
     s = calloc(1, sizeof *s);
-    slave_init(s, x1elf, "slave-x1");
+    slave_init(s, x1elf, "slave-x1", true);
     slave_run_ms(s, 600, w_wheel, w_wheel, 1, 10);
     acc_start(&s->b);
     slave_run_ms(s, 300, w_wheel, w_wheel, 1, 10);
@@ -1570,10 +1364,7 @@ static int do_cycles(const char *dir, const char *out)
     master_sim_t *m = calloc(1, sizeof *m);
     master_init_sim(m, belf, 0.0);
     master_fake_slaves(m, w_wheel);
-    uint32_t a, sz;
-    if (sym_lookup(belf, "fw_bench_mode", &a, &sz)) {
-        m->b.tag_addr = a & 0xFFFFu;
-    }
+    m->b.tag_addr = pil_elf_data_addr(need_symbol(belf, "fw_bench_mode", NULL));
     master_run_ms(m, 500);
     acc_start(&m->b);
     for (int i = 0; i < 80; i++) {
