@@ -1,5 +1,6 @@
 # Host build of the C parts (core, plant, SIL) and their unit tests (CTest + cmocka).
-# Cross builds for the microcontrollers are in tools/size.sh and firmware/Makefile.
+# Cross builds for the microcontrollers are in tools/size.sh and firmware/Makefile; every route
+# that compiles the core takes its sources and warnings from core/sources.txt, core/warnings.txt.
 cmake_minimum_required(VERSION 3.20)
 project(mecanav C)
 
@@ -9,14 +10,33 @@ set(CMAKE_C_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(MN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-add_compile_options(-Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wno-error=double-promotion)
+# The core's one build definition (core/core.mk): its sources and its warnings, one per line in
+# core/sources.txt and core/warnings.txt. The warnings apply to every C part built here.
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+             ${CMAKE_SOURCE_DIR}/core/sources.txt ${CMAKE_SOURCE_DIR}/core/warnings.txt)
+file(STRINGS ${CMAKE_SOURCE_DIR}/core/warnings.txt MN_CORE_WARN)
+file(STRINGS ${CMAKE_SOURCE_DIR}/core/sources.txt MN_CORE_NAMES)
+add_compile_options(${MN_CORE_WARN})
 if(MN_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# Libraries: every .c file under a layer's src/ is part of it (helpers add files, not build lines).
-file(GLOB MN_CORE_SRC CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/core/src/*.c)
+# Libraries: the core's files are listed in core/sources.txt (a file in core/src that the list
+# lacks, or a listed file that does not exist, stops here with its name); every .c file under the
+# other layers' src/ is part of them.
+list(TRANSFORM MN_CORE_NAMES PREPEND ${CMAKE_SOURCE_DIR}/core/src/ OUTPUT_VARIABLE MN_CORE_SRC)
+file(GLOB MN_CORE_FOUND CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/core/src/*.c)
+foreach(f ${MN_CORE_FOUND})
+  if(NOT f IN_LIST MN_CORE_SRC)
+    message(FATAL_ERROR "${f} is not listed in core/sources.txt (the core's one source list)")
+  endif()
+endforeach()
+foreach(f ${MN_CORE_SRC})
+  if(NOT f IN_LIST MN_CORE_FOUND)
+    message(FATAL_ERROR "core/sources.txt lists ${f}, which does not exist")
+  endif()
+endforeach()
 add_library(mecanav_core STATIC ${MN_CORE_SRC})
 target_include_directories(mecanav_core PUBLIC ${CMAKE_SOURCE_DIR}/core/include)
 target_link_libraries(mecanav_core PUBLIC m)

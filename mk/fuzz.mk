@@ -10,20 +10,20 @@
 FUZZ_SECONDS ?= 600
 FUZZ_CORPUS  := tests/fuzz/corpus/protocol
 FUZZ_DIR     := $(BUILD)/fuzz
-FUZZ_CORE    := $(wildcard core/src/*.c)
-FUZZ_CFLAGS  := -std=c11 -g -O1 -Wall -Wextra -Werror -Icore/include -Icore/src
+FUZZ_CORE    := $(CORE_SRC)
+FUZZ_CFLAGS  := -g -O1 $(CORE_CFLAGS)
 
-$(FUZZ_DIR)/fuzz_protocol: tests/fuzz/fuzz_protocol.c $(FUZZ_CORE) $(wildcard core/include/mecanav/*.h) $(BUILD)/.debian-ok
+$(FUZZ_DIR)/fuzz_protocol: tests/fuzz/fuzz_protocol.c $(FUZZ_CORE) $(CORE_HDR) core/warnings.txt $(BUILD)/.debian-ok
 	@mkdir -p $(FUZZ_DIR)
 	clang $(FUZZ_CFLAGS) -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  tests/fuzz/fuzz_protocol.c $(FUZZ_CORE) -lm -o $@
 
-$(FUZZ_DIR)/replay_protocol: tests/fuzz/fuzz_protocol.c tests/fuzz/fuzz_replay_main.c $(FUZZ_CORE) $(wildcard core/include/mecanav/*.h) $(BUILD)/.debian-ok
+$(FUZZ_DIR)/replay_protocol: tests/fuzz/fuzz_protocol.c tests/fuzz/fuzz_replay_main.c $(FUZZ_CORE) $(CORE_HDR) core/warnings.txt $(BUILD)/.debian-ok
 	@mkdir -p $(FUZZ_DIR)
 	$(CC) $(FUZZ_CFLAGS) -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer \
 	  tests/fuzz/fuzz_protocol.c tests/fuzz/fuzz_replay_main.c $(FUZZ_CORE) -lm -o $@
 
-$(FUZZ_DIR)/gen_seeds: tests/fuzz/gen_seeds.c $(FUZZ_CORE) $(wildcard core/include/mecanav/*.h) $(BUILD)/.debian-ok
+$(FUZZ_DIR)/gen_seeds: tests/fuzz/gen_seeds.c $(FUZZ_CORE) $(CORE_HDR) core/warnings.txt $(BUILD)/.debian-ok
 	@mkdir -p $(FUZZ_DIR)
 	$(CC) $(FUZZ_CFLAGS) tests/fuzz/gen_seeds.c $(FUZZ_CORE) -lm -o $@
 

@@ -7,8 +7,11 @@ set -euo pipefail
 out=${1:-build/size}
 root=$(cd "$(dirname "$0")/.." && pwd)
 mkdir -p "$out"
-cflags=(-std=c11 -Os -Wall -Wextra -Werror -Wshadow -ffunction-sections -fdata-sections -I "$root/core/include" -I "$root/core/src")
-srcs=("$root"/core/src/*.c)
+# The core's one build definition (core/core.mk): its sources and warnings, read from the files.
+mapfile -t warn < "$root/core/warnings.txt"
+mapfile -t names < "$root/core/sources.txt"
+cflags=(-std=c11 -Os "${warn[@]}" -ffunction-sections -fdata-sections -I "$root/core/include" -I "$root/core/src")
+srcs=("${names[@]/#/$root/core/src/}")
 
 build_target() { # name cc ar size-tool flash-limit ram-limit extra-flags...
   local name=$1 cc=$2 ar=$3 sz=$4 flash_limit=$5 ram_limit=$6
@@ -32,7 +35,7 @@ build_target() { # name cc ar size-tool flash-limit ram-limit extra-flags...
     END { print "             per module (flash B):" line }'
 }
 
-echo "core size per target (-Os, -Werror; the core keeps no static state, so its static RAM is 0 and"
+echo "core size per target (-Os, core/warnings.txt; the core keeps no static state, so its static RAM is 0 and"
 echo "its RAM use is stack only; the boards' linked totals are printed above by 'make size-firmware'):"
 build_target atmega2560 avr-gcc avr-ar avr-size $((256 * 1024)) $((8 * 1024)) -mmcu=atmega2560 -DF_CPU=16000000UL
 build_target atmega32 avr-gcc avr-ar avr-size $((32 * 1024)) $((2 * 1024)) -mmcu=atmega32 -DF_CPU=16000000UL

@@ -6,8 +6,8 @@
 #include <string.h>
 
 #include "avr_extint.h"
+#include "avr_uart.h"
 #include "sim_elf.h"
-#include "pil_uart_link.h"
 
 static int g_verbose;
 
@@ -23,6 +23,16 @@ void pil_chip_logger(int verbose)
 {
     g_verbose = verbose;
     avr_global_logger_set(chip_logger);
+}
+
+void pil_uart_quiet(avr_t *avr, char name)
+{
+    uint32_t flags = 0;
+    if (avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS(name), &flags) != 0) {
+        return;
+    }
+    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(name), &flags);
 }
 
 static void sleep_noop(avr_t *avr, avr_cycle_count_t how_long)

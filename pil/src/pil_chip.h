@@ -27,4 +27,8 @@ void pil_chip_logger(int verbose);
  * (prefixed by `who`) if the file cannot be read, is built for another chip or simavr lacks it. */
 avr_t *pil_chip_load(const char *who, const char *path, const char *mcu, uint32_t f_hz);
 
+/* Turn off USART `name`'s ('0'..'3') STDIO line printing and poll-sleep, the simavr conveniences
+ * that distort timing; nothing if the chip has no such USART. */
+void pil_uart_quiet(avr_t *avr, char name);
+
 #endif

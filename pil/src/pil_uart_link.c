@@ -66,14 +66,6 @@ void pil_uart_link_fix_timing(pil_uart_link_t *l)
     }
 }
 
-void pil_uart_quiet(avr_t *avr, char name)
-{
-    uint32_t flags = 0;
-    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS(name), &flags);
-    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
-    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(name), &flags);
-}
-
 static void monitor_sent(pil_proto_monitor_t *m, uint8_t b)
 {
     mn_proto_msg_t msg;

@@ -27,6 +27,7 @@
 #include "sim_avr.h"
 #include "avr_uart.h"
 #include "mecanav/protocol.h"
+#include "pil_chip.h" /* pil_uart_quiet */
 
 typedef struct pil_uart_link pil_uart_link_t;
 
@@ -72,9 +73,5 @@ void pil_uart_fix_timing(avr_t *avr, char name);
 void pil_uart_link_fix_timing(pil_uart_link_t *l);
 /* Cycles per bit the USART is configured for. */
 avr_cycle_count_t pil_uart_cycles_per_bit(avr_t *avr, const avr_uart_t *u);
-
-/* Turn off the simavr conveniences that distort timing (DESIGN section 6): STDIO line printing and
- * the poll-sleep (usleep while the firmware polls UCSRA). */
-void pil_uart_quiet(avr_t *avr, char name);
 
 #endif

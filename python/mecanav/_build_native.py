@@ -34,9 +34,15 @@ def _headers() -> list[str]:
     return headers
 
 
+def _lines(path: Path) -> list[str]:
+    return [line.strip() for line in path.read_text().splitlines() if line.strip()]
+
+
 def _sources() -> list[str]:
-    srcs: list[str] = []
-    for layer in LAYERS:
+    """The core's files from core/sources.txt (its one build definition, core/core.mk), every
+    ``.c`` file of the other layers."""
+    srcs = [f"core/src/{name}" for name in _lines(ROOT / "core" / "sources.txt")]
+    for layer in LAYERS[1:]:
         d = ROOT / layer / "src"
         if d.is_dir():
             srcs += sorted(os.path.relpath(p, ROOT) for p in d.glob("*.c"))
@@ -59,7 +65,7 @@ ffibuilder.set_source(
     "".join(f'#include "{h}"\n' for h in HEADERS),
     sources=_sources(),
     include_dirs=_include_dirs() + [str(ROOT / "core" / "src")],
-    extra_compile_args=["-std=c11", "-O2", "-Wall", "-Wextra"],
+    extra_compile_args=["-std=c11", "-O2"] + _lines(ROOT / "core" / "warnings.txt"),
     libraries=["m"],
 )
 
