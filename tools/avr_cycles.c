@@ -1,6 +1,6 @@
 /*
  * tools/avr_cycles.c - run a benchmark ELF in simavr until it sleeps with interrupts off, then
- * print the uint16 array SYMBOL (mn_bench_result in bench/avr/*.c) under the names given. The chip
+ * print the uint16 array SYMBOL (mn_bench_result in the bench/avr sources) under the names given. The chip
  * and the symbol come from the PIL harness's parts (pil/src/pil_chip.c, pil/src/pil_elf.c).
  * Usage: avr_cycles ELF MCU SYMBOL name1 [name2 ...]     (prints "name value" lines)
  */

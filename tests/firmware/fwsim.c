@@ -1526,6 +1526,7 @@ int main(int argc, char **argv)
         return 2;
     }
     g_verbose = getenv("FWSIM_VERBOSE") != NULL;
+    pil_chip_logger(g_verbose);
     if (strcmp(argv[1], "test") == 0) {
         const char *only = argc > 3 ? argv[3] : "";
         if (!*only || !strcmp(only, "slave")) {
