@@ -91,3 +91,9 @@ foreach(bench_src ${MN_BENCH})
   target_include_directories(bench_${bench_name} PRIVATE ${CMAKE_SOURCE_DIR}/core/src)
   target_link_libraries(bench_${bench_name} PRIVATE ${MN_ALL_LIBS} m)
 endforeach()
+# The plant bench's JSON output, which the benchmark report reads (not under the sanitizers: the
+# bench times 40 s of simulation).
+if(TARGET bench_bench_plant AND NOT MN_SANITIZE)
+  add_test(NAME bench_plant_json COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:bench_bench_plant>
+           -DOUT=${CMAKE_BINARY_DIR}/bench_plant_test.json -P ${CMAKE_SOURCE_DIR}/tests/c/check_bench_plant_json.cmake)
+endif()

@@ -4,10 +4,13 @@
  * planar rigid body (the plant's chassis update alone, four constant wheel forces, the same
  * Euler scheme) over the same number of substeps. The scenario is a drive with a slip patch, at the SIL's
  * 10 kHz step (2 substeps of 50 us each).
+ * Usage: bench_plant [--json FILE]   prints the table; with --json also writes the figures as one
+ * JSON object (the benchmark report reads that file, not the table).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 #include <time.h>
 
 #include "mecanav/plant.h"
@@ -45,8 +48,20 @@ static void body_step(body_t *b, const double f[4][2], const double pos[4][2], d
     b->w = w1;
 }
 
-int main(void)
+/* The two plant modes' labels, in the table and as JSON keys. */
+static const char *const k_mode_label[2] = {"plant, edge times recorded (PIL)", "plant, counts only (SIL)"};
+
+int main(int argc, char **argv)
 {
+    const char *json = NULL;
+    for (int i = 1; i < argc; ++i) {
+        if (strcmp(argv[i], "--json") == 0 && i + 1 < argc) {
+            json = argv[++i];
+        } else {
+            fprintf(stderr, "usage: %s [--json FILE]\n", argv[0]);
+            return 2;
+        }
+    }
     mnp_params_t p;
     mnp_params_default(&p);
     mnp_floor_t fl;
@@ -96,13 +111,30 @@ int main(void)
     double sps_base = (double)substeps / t_base;
     printf("bench_plant: %lu substeps of %.0f us (%.1f s simulated, %.0f Hz steps)\n", substeps,
            p.substep_s * 1e6, (double)steps * dt, 1.0 / dt);
-    printf("  plant, edge times recorded (PIL): %10.0f substeps/s  %6.1f ns/substep  %5.0fx real time\n",
-           sps, 1e9 / sps, sps * p.substep_s);
-    printf("  plant, counts only (SIL)        : %10.0f substeps/s  %6.1f ns/substep  %5.0fx real time\n",
-           sps_ne, 1e9 / sps_ne, sps_ne * p.substep_s);
+    for (int mode = 0; mode < 2; ++mode) {
+        const double r = mode == 0 ? sps : sps_ne;
+        printf("  %-32s: %10.0f substeps/s  %6.1f ns/substep  %5.0fx real time\n", k_mode_label[mode], r, 1e9 / r,
+               r * p.substep_s);
+    }
     printf("  baseline, rigid body only       : %10.0f substeps/s  %6.1f ns/substep\n", sps_base, 1e9 / sps_base);
     printf("  ratio plant / baseline cost     : %.1f (PIL), %.1f (SIL)\n", sps_base / sps, sps_base / sps_ne);
-    printf("  goal >= 1000000 substeps/s      : %s  (final x = %.2f m, baseline x = %.3g)\n",
-           sps >= 1e6 && sps_ne >= 1e6 ? "met" : "NOT met", g_plant.pose.x_m, b.x);
+    const int met = sps >= 1e6 && sps_ne >= 1e6;
+    printf("  goal >= 1000000 substeps/s      : %s  (final x = %.2f m, baseline x = %.3g)\n", met ? "met" : "NOT met",
+           g_plant.pose.x_m, b.x);
+    if (json != NULL) {
+        FILE *out = fopen(json, "w");
+        if (out == NULL) {
+            perror(json);
+            return 1;
+        }
+        fprintf(out, "{\"substeps\": %lu, \"substep_s\": %.9g, \"simulated_s\": %.6g, \"step_s\": %.9g,\n", substeps,
+                p.substep_s, (double)steps * dt, dt);
+        fprintf(out, " \"plant_substeps_per_s\": {\"%s\": %.0f, \"%s\": %.0f},\n", k_mode_label[0], sps, k_mode_label[1],
+                sps_ne);
+        fprintf(out, " \"baseline_substeps_per_s\": %.0f, \"goal_substeps_per_s\": 1000000, \"goal_met\": %s,\n", sps_base,
+                met ? "true" : "false");
+        fprintf(out, " \"final_x_m\": %.6f}\n", g_plant.pose.x_m);
+        fclose(out);
+    }
     return 0;
 }

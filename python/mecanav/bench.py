@@ -686,16 +686,6 @@ def run_c_bench(name: str, build_dir: Path = ROOT / "build" / "host", timeout_s:
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
 
-def substep_rates(text: str) -> dict:
-    """``label: N substeps/s`` lines of the plant bench -> {label: N}."""
-    out = {}
-    for line in text.splitlines():
-        m = re.match(rf"^\s*(.+?)\s*:\s*({_NUM})\s+substeps/s", line)
-        if m:
-            out[m.group(1).strip()] = float(m.group(2))
-    return out
-
-
 def parse_bench_output(text: str) -> dict:
     """Collect JSON object lines and ``name = value`` / ``name: value`` pairs from bench output."""
     vals: dict[str, object] = {}
@@ -1441,14 +1431,12 @@ def sim_bench() -> dict:
     """Plant substeps per second (C bench), SIL and PIL real-time factors (same invocation)."""
     out: dict = {"rows": []}
     rows = out["rows"]
-    cp = run_c_bench("plant")
+    cp = area_json("bench_plant.json", "plant", ["--json"])
     out["c_bench_plant"] = cp
-    rates = substep_rates(cp.get("stdout", ""))
+    rates = cp.get("plant_substeps_per_s", {})
     out["plant_substeps_per_s"] = rates
-    base = next((v for k, v in rates.items() if "baseline" in k), None)
+    base = cp.get("baseline_substeps_per_s")
     for k, v in rates.items():
-        if "baseline" in k:
-            continue
         rows.append({"what": f"plant substeps/s: {k} (bench_plant, C)", "value": v, "unit": "1/s",
                      "kind": "timing" + (f", {v / base:.3f} x the rigid-body-only loop" if base else ""),
                      "notes": "goal >= 1,000,000; baseline = same run"})
@@ -1456,7 +1444,7 @@ def sim_bench() -> dict:
         rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
                      "kind": "timing (baseline)", "notes": "same invocation"})
     if not rates:
-        out["plant_note"] = cp.get("unavailable", "bench_plant printed no '<label>: N substeps/s' line")
+        out["plant_note"] = cp.get("unavailable", "bench_plant wrote no plant_substeps_per_s")
     sj = ROOT / "build" / "bench-sil.json"
     if sj.exists():
         try:

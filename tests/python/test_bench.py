@@ -196,13 +196,6 @@ def test_oracle_triplet_removes_a_known_single_slip():
     assert e_or < 0.01 < e_wp
 
 
-def test_substep_rates():
-    text = ("bench_plant: 800000 substeps of 50 us\n"
-            "  plant, counts only (SIL)        :    1818943 substeps/s   549.8 ns/substep\n"
-            "  baseline, rigid body only       :   10627923 substeps/s    94.1 ns/substep\n")
-    assert bench.substep_rates(text) == {"plant, counts only (SIL)": 1818943.0, "baseline, rigid body only": 10627923.0}
-
-
 def test_cli_rejects_bad_seed_count(capsys):
     from mecanav import cli
 
