@@ -4,7 +4,10 @@
 #                                 $(BUILD)/fuzz/artifacts. Prints libFuzzer's final statistics.
 #   make fuzz-merge               add the working corpus' new-coverage inputs to the kept corpus
 #   make fuzz-replay              (in make test) every file of tests/fuzz/corpus/protocol through
-#                                 the harness, built with the normal compiler + ASan/UBSan
+#                                 the harness, built with clang + ASan/UBSan: with the core's
+#                                 warnings (core/core.mk) a warning only clang gives stops
+#                                 `make test`, not only `make fuzz` (gcc: CMake, cffi, PIL;
+#                                 avr-gcc: firmware, size; arm-none-eabi-gcc: size)
 #   make fuzz-seeds               regenerate the seed-* inputs from the encoder
 .PHONY: fuzz fuzz-merge fuzz-replay fuzz-seeds
 FUZZ_SECONDS ?= 600
@@ -20,7 +23,7 @@ $(FUZZ_DIR)/fuzz_protocol: tests/fuzz/fuzz_protocol.c $(FUZZ_CORE) $(CORE_HDR) c
 
 $(FUZZ_DIR)/replay_protocol: tests/fuzz/fuzz_protocol.c tests/fuzz/fuzz_replay_main.c $(FUZZ_CORE) $(CORE_HDR) core/warnings.txt $(BUILD)/.debian-ok
 	@mkdir -p $(FUZZ_DIR)
-	$(CC) $(FUZZ_CFLAGS) -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer \
+	clang $(FUZZ_CFLAGS) -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer \
 	  tests/fuzz/fuzz_protocol.c tests/fuzz/fuzz_replay_main.c $(FUZZ_CORE) -lm -o $@
 
 $(FUZZ_DIR)/gen_seeds: tests/fuzz/gen_seeds.c $(FUZZ_CORE) $(CORE_HDR) core/warnings.txt $(BUILD)/.debian-ok
