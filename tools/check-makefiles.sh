@@ -75,6 +75,8 @@ if [ "${1:-}" = "--self-test" ]; then
   mkdir -p "$tree"
   cp "$top/Makefile" "$tree/"
   cp -r "$top/mk" "$tree/"
+  # what the makefiles include besides mk/ (the core's build definition, the firmware's flags)
+  (cd "$top" && cp --parents core/core.mk core/sources.txt core/warnings.txt firmware/flags.mk "$tree/")
   sed -i -E 's/^(PIL_CFLAGS|PIL_LDLIBS)( +)= /\1\2:= /' "$tree/mk/pil.mk"
   grep -qE '^PIL_LDLIBS +:= \$\(shell pkg-config' "$tree/mk/pil.mk" \
     || { echo "check-makefiles: self-test could not rebuild the old mk/pil.mk" >&2; exit 1; }
