@@ -11,12 +11,13 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(MN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 # The core's one build definition (core/core.mk): its sources and its warnings, one per line in
-# core/sources.txt and core/warnings.txt. The warnings apply to every C part built here.
+# core/sources.txt and core/warnings.txt. The other parts built here (plant, SIL, tests, benches)
+# get the same warnings, a float promoted to double excepted from -Werror (the tests include
+# firmware headers written for avr-gcc, where double is float).
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
              ${CMAKE_SOURCE_DIR}/core/sources.txt ${CMAKE_SOURCE_DIR}/core/warnings.txt)
 file(STRINGS ${CMAKE_SOURCE_DIR}/core/warnings.txt MN_CORE_WARN)
 file(STRINGS ${CMAKE_SOURCE_DIR}/core/sources.txt MN_CORE_NAMES)
-add_compile_options(${MN_CORE_WARN})
 if(MN_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
@@ -36,6 +37,8 @@ if(MN_CORE_UNLISTED OR MN_CORE_MISSING)
                       "and lists files that do not exist [${MN_CORE_MISSING}]")
 endif()
 add_library(mecanav_core STATIC ${MN_CORE_SRC})
+target_compile_options(mecanav_core PRIVATE ${MN_CORE_WARN})
+add_compile_options(${MN_CORE_WARN} -Wno-error=double-promotion) # every target after the core
 target_include_directories(mecanav_core PUBLIC ${CMAKE_SOURCE_DIR}/core/include)
 target_link_libraries(mecanav_core PUBLIC m)
 

@@ -10,6 +10,9 @@ FWSIM    := $(FW_OUT)/fwsim
 # the PIL builds (mk/pil.mk, core/core.mk flags) and the firmware's link code.
 FWSIM_PARTS := $(filter-out pil/src/pil_main.c,$(sort $(wildcard pil/src/*.c)))
 FWSIM_CORE  := $(patsubst %.c,$(BUILD)/pil/lib/%.o,$(CORE_SRC))
+# The core's warnings; a float promoted to double stays a warning here: the firmware's headers are
+# written for avr-gcc, where double is float (slave_config.h's SLV_INPUT_MAX promotes on the host).
+FWSIM_WARN  := $(CORE_WARN) -Wno-error=double-promotion
 
 .PHONY: firmware size-firmware firmware-test cycles
 
@@ -22,7 +25,7 @@ size-firmware: firmware
 # pkg-config runs in the recipe: it is installed by the set-up step (tools/setup-debian.sh).
 $(FWSIM): tests/firmware/fwsim.c $(FWSIM_PARTS) $(wildcard pil/src/*.h) firmware/common/fwlink.c $(FWSIM_CORE) \
           $(wildcard firmware/common/*.h firmware/master/*.h firmware/slave/*.h hal/include/hal/*.h) | firmware
-	gcc -std=gnu11 -O2 -g $(CORE_WARN) -I hal/include -I firmware/common -I firmware/master -I firmware/slave \
+	gcc -std=gnu11 -O2 -g $(FWSIM_WARN) -I hal/include -I firmware/common -I firmware/master -I firmware/slave \
 	  -I core/include -I core/src -I pil/src $$(pkg-config --cflags simavr | sed 's/-I/-isystem /g') \
 	  tests/firmware/fwsim.c $(FWSIM_PARTS) firmware/common/fwlink.c $(FWSIM_CORE) \
 	  -o $@ $$(pkg-config --libs simavr) -lelf -lutil -lm
