@@ -10,10 +10,10 @@ OBJCOPY = avr-objcopy
 CORE_DIR := $(ROOT)/core
 include $(ROOT)/core/core.mk
 include $(ROOT)/firmware/flags.mk
-COMMON := $(FW_AVR_CFLAGS) $(CORE_WARN) \
+COMMON := $(FW_AVR_CFLAGS) \
           -I$(ROOT)/core/include -I$(ROOT)/core/src -I$(ROOT)/hal/include -I$(ROOT)/firmware/common
-CORE_CFLAGS := -std=c11 $(COMMON)
-FW_CFLAGS   := -std=gnu11 $(COMMON)
+CORE_CFLAGS := -std=c11 $(COMMON) $(CORE_WARN)
+FW_CFLAGS   := -std=gnu11 $(COMMON) $(FW_WARN)
 LDFLAGS := $(FW_AVR_LDFLAGS)
 
 LINK_SRC := $(ROOT)/firmware/common/fwlink.c

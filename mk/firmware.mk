@@ -10,9 +10,9 @@ FWSIM    := $(FW_OUT)/fwsim
 # the PIL builds (mk/pil.mk, core/core.mk flags) and the firmware's link code.
 FWSIM_PARTS := $(filter-out pil/src/pil_main.c,$(sort $(wildcard pil/src/*.c)))
 FWSIM_CORE  := $(patsubst %.c,$(BUILD)/pil/lib/%.o,$(CORE_SRC))
-# The core's warnings; a float promoted to double stays a warning here: the firmware's headers are
-# written for avr-gcc, where double is float (slave_config.h's SLV_INPUT_MAX promotes on the host).
-FWSIM_WARN  := $(CORE_WARN) -Wno-error=double-promotion
+# The firmware's warnings (firmware/flags.mk): fwsim includes the firmware's headers.
+include firmware/flags.mk
+FWSIM_WARN  := $(FW_WARN)
 
 .PHONY: firmware size-firmware firmware-test cycles
 
