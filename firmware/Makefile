@@ -15,6 +15,8 @@ COMMON := $(FW_AVR_CFLAGS) \
 CORE_CFLAGS := -std=c11 $(COMMON) $(CORE_WARN)
 FW_CFLAGS   := -std=gnu11 $(COMMON) $(FW_WARN)
 LDFLAGS := $(FW_AVR_LDFLAGS)
+# A change of flags rebuilds every object.
+FLAG_FILES := $(ROOT)/core/warnings.txt $(ROOT)/firmware/flags.mk
 
 LINK_SRC := $(ROOT)/firmware/common/fwlink.c
 
@@ -25,13 +27,13 @@ MASTER_SRC := $(ROOT)/hal/atmega2560/hal_atmega2560.c $(wildcard $(ROOT)/firmwar
 all: $(OUT)/slave.hex $(OUT)/master.hex $(OUT)/master-bench.elf $(OUT)/slave-x1.elf
 
 define fw_object # board mcu source srcdir extra-flags
-$(OUT)/$(1)/fw/$(basename $(notdir $(3))).o: $(3) | $(OUT)/$(1)/fw
+$(OUT)/$(1)/fw/$(basename $(notdir $(3))).o: $(3) $(FLAG_FILES) | $(OUT)/$(1)/fw
 	@echo "  CC [$(1)] $$(notdir $$<)"
 	@$(CC) -mmcu=$(2) $(FW_CFLAGS) -I$(ROOT)/firmware/$(4) $(5) -MMD -MP -c $$< -o $$@
 endef
 
 define build_board # name mcu sources srcdir extra-flags
-$(OUT)/$(1)/core/%.o: $(ROOT)/core/src/%.c | $(OUT)/$(1)/core
+$(OUT)/$(1)/core/%.o: $(ROOT)/core/src/%.c $(FLAG_FILES) | $(OUT)/$(1)/core
 	@echo "  CC [$(1)] $$(notdir $$<)"
 	@$(CC) -mmcu=$(2) $(CORE_CFLAGS) -MMD -MP -c $$< -o $$@
 $(foreach s,$(3),$(eval $(call fw_object,$(1),$(2),$(s),$(4),$(5))))
