@@ -23,7 +23,7 @@ size-firmware: firmware
 	tools/size-firmware.sh $(FW_OUT)
 
 # pkg-config runs in the recipe: it is installed by the set-up step (tools/setup-debian.sh).
-$(FWSIM): tests/firmware/fwsim.c $(FWSIM_PARTS) $(wildcard pil/src/*.h) firmware/common/fwlink.c $(FWSIM_CORE) \
+$(FWSIM): tests/firmware/fwsim.c $(FWSIM_PARTS) $(wildcard pil/src/*.h) firmware/common/fwlink.c $(FWSIM_CORE) firmware/flags.mk \
           $(wildcard firmware/common/*.h firmware/master/*.h firmware/slave/*.h hal/include/hal/*.h) | firmware
 	gcc -std=gnu11 -O2 -g $(FWSIM_WARN) -I hal/include -I firmware/common -I firmware/master -I firmware/slave \
 	  -I core/include -I core/src -I pil/src $$(pkg-config --cflags simavr | sed 's/-I/-isystem /g') \
