@@ -37,7 +37,7 @@ reproduction. The names below are the package's public API.
 
 from ..replay import REFERENCE_GEOMETRY, OdomGeometry, OdomInputs, final_position_error, nominal_geometry
 from ..result import WHEELS
-from .cbench import MISSING, area_json, cycles_from_json, parse_bench_output, run_c_bench, substep_rates
+from .cbench import MISSING, area_json, cycles_from_json, parse_bench_output, run_c_bench
 from .compute import (callgrind_instructions, compute_bench, mecanav_update_ns, wpilib_callgrind_instructions,
                       wpilib_update_ns)
 from .estimators import (DIAGNOSTIC_METHODS, ODOM_METHODS, SLIP_THRESHOLD_MPS, estimator, evaluate_run,
@@ -53,7 +53,7 @@ from .tracking import (TRACKING_A_MAX_MPS2, TRACKING_ROUTES, TRACKING_SPEEDS_MPS
 
 __all__ = [
     "REFERENCE_GEOMETRY", "OdomGeometry", "OdomInputs", "final_position_error", "nominal_geometry", "WHEELS",
-    "MISSING", "area_json", "cycles_from_json", "parse_bench_output", "run_c_bench", "substep_rates",
+    "MISSING", "area_json", "cycles_from_json", "parse_bench_output", "run_c_bench",
     "callgrind_instructions", "compute_bench", "mecanav_update_ns", "wpilib_callgrind_instructions",
     "wpilib_update_ns", "DIAGNOSTIC_METHODS", "ODOM_METHODS", "SLIP_THRESHOLD_MPS", "estimator", "evaluate_run",
     "gyro_heading", "mecanav_odometry", "oracle_triplet_odometry", "wpilib_odometry", "SCENARIO_DIR",
