@@ -24,6 +24,43 @@ def test_fault_settings_map_and_reject():
             pil.fault_settings(bad)
 
 
+@pytest.mark.parametrize("key", ["silence_t_s", "corrupt_t_s", "freeze_t_s", "gyro_drop_t_s"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf"), 1e9])
+def test_fault_times_nan_and_inf_are_named_errors(key, value):
+    """A NaN fault time compared false with every clock: the fault was armed and never fired, with
+    no message (before 16:00 UTC). Now a named error with the allowed range."""
+    pair = {"silence_t_s": ("silence_slave", 0), "corrupt_t_s": ("corrupt_link", 1),
+            "freeze_t_s": ("freeze_wheel", 2)}.get(key)
+    faults = {key: value}
+    if pair:
+        faults[pair[0]] = pair[1]
+    with pytest.raises(InputError) as e:
+        pil.fault_settings(faults)
+    assert f"pil.faults.{key}" in str(e.value) and "finite time 0..3600 s" in str(e.value)
+
+
+@pytest.mark.parametrize("setting", ["fault.freeze_t_s=nan", "fault.gyro_drop_t_s=inf", "fault.corrupt_rate=nan",
+                                     "duration_s=nan", "battery_v=-inf"])
+def test_harness_rejects_nan_and_inf_settings(tmp_path, setting):
+    """The harness's own config parser (pil/src/pil_config.c): strtod accepts "nan" and "inf", the
+    harness does not; the message names the key and what it accepts."""
+    import subprocess
+
+    if not pil.harness_path().exists():
+        pytest.fail(f"{pil.harness_path()} is missing: `make pil-test` builds it first")
+    key = setting.split("=")[0]
+    cfg = tmp_path / "pil.cfg"
+    cfg.write_text(setting.replace("=", " = ") + "\n")
+    p = subprocess.run([str(pil.harness_path()), str(cfg)], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2
+    assert f"for '{key}' (allowed: " in p.stderr, p.stderr
+    (tmp_path / "empty.cfg").write_text("# nothing\n")
+    p = subprocess.run([str(pil.harness_path()), str(tmp_path / "empty.cfg"), setting], capture_output=True, text=True,
+                       timeout=30)
+    assert p.returncode == 2
+    assert f"bad value {setting} (allowed: " in p.stderr, p.stderr
+
+
 def test_scenario_pil_table(tmp_path):
     base = (pil.REPO_ROOT / "tests" / "pil" / "scenarios" / "pil_short.toml").read_text()
     f = tmp_path / "s.toml"
@@ -36,11 +73,11 @@ def test_scenario_pil_table(tmp_path):
         pil.run(f)
 
 
-def test_firmware_speeds_read_from_the_config_header(tmp_path):
-    h = tmp_path / "master_config.h"
-    h.write_text("#define MST_VMAX_MPS 1.5f\n#define MST_AMAX_MPS2 2.5f\n")
-    assert pil.firmware_speeds(h) == {"v_max_mps": 1.5, "a_max_mps2": 2.5}
-    assert pil.firmware_speeds(tmp_path / "missing.h") == {}
+def test_firmware_speeds_are_the_controller_files():
+    import tomllib
+
+    pl = tomllib.loads((pil.REPO_ROOT / "robots" / "controller.toml").read_text())["position_loop"]
+    assert pil.firmware_speeds() == {k: pl[k] for k in ("v_max_mps", "a_max_mps2", "omega_max_radps", "alpha_max_radps2")}
 
 
 def test_modes_the_firmware_lacks_are_input_errors():

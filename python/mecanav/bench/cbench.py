@@ -74,16 +74,6 @@ def run_c_bench(name: str, build_dir: Path = BUILD_DIR / "host", timeout_s: floa
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
 
-def substep_rates(text: str) -> dict:
-    """``label: N substeps/s`` lines of the plant bench -> {label: N}."""
-    out = {}
-    for line in text.splitlines():
-        m = re.match(rf"^\s*(.+?)\s*:\s*({_NUM})\s+substeps/s", line)
-        if m:
-            out[m.group(1).strip()] = float(m.group(2))
-    return out
-
-
 def parse_bench_output(text: str) -> dict:
     """Collect JSON object lines and ``name = value`` / ``name: value`` pairs from bench output."""
     vals: dict[str, object] = {}

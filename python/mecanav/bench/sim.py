@@ -10,21 +10,19 @@ import time
 from pathlib import Path
 
 from ..paths import BUILD_DIR, SCENARIO_DIR
-from .cbench import MISSING, run_c_bench, substep_rates
+from .cbench import MISSING, area_json
 
 
 def sim_bench() -> dict:
     """Plant substeps per second (C bench), SIL and PIL real-time factors (same invocation)."""
     out: dict = {"rows": []}
     rows = out["rows"]
-    cp = run_c_bench("plant")
+    cp = area_json("bench_plant.json", "plant", ["--json"])
     out["c_bench_plant"] = cp
-    rates = substep_rates(cp.get("stdout", ""))
+    rates = cp.get("plant_substeps_per_s", {})
     out["plant_substeps_per_s"] = rates
-    base = next((v for k, v in rates.items() if "baseline" in k), None)
+    base = cp.get("baseline_substeps_per_s")
     for k, v in rates.items():
-        if "baseline" in k:
-            continue
         rows.append({"what": f"plant substeps/s: {k} (bench_plant, C)", "value": v, "unit": "1/s",
                      "kind": "timing" + (f", {v / base:.3f} x the rigid-body-only loop" if base else ""),
                      "notes": "goal >= 1,000,000; baseline = same run"})
@@ -32,7 +30,7 @@ def sim_bench() -> dict:
         rows.append({"what": "baseline: rigid-body-only loop (bench_plant)", "value": base, "unit": "1/s",
                      "kind": "timing (baseline)", "notes": "same invocation"})
     if not rates:
-        out["plant_note"] = cp.get("unavailable", "bench_plant printed no '<label>: N substeps/s' line")
+        out["plant_note"] = cp.get("unavailable", "bench_plant wrote no plant_substeps_per_s")
     sj = BUILD_DIR / "bench-sil.json"
     if sj.exists():
         try:
