@@ -22,6 +22,9 @@
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
+#ifdef __linux__
+#include <sys/prctl.h>
+#endif
 
 #include "sim_avr.h"
 #include "sim_elf.h"
@@ -94,6 +97,28 @@ static void on_signal(int sig)
 {
     (void)sig;
     g_stop = 1;
+}
+
+/* The harness dies with the process that started it (mecanav pil): the kernel sends SIGTERM when
+ * that process ends, however it ends (PR_SET_PDEATHSIG), and the run loop stops as well when its
+ * parent changes (the parent died before the prctl, or another kernel). */
+static pid_t g_parent;
+
+static int die_with_parent(void)
+{
+    g_parent = getppid();
+#ifdef __linux__
+    if (prctl(PR_SET_PDEATHSIG, SIGTERM) != 0) {
+        fprintf(stderr, "mecanav-pil: prctl(PR_SET_PDEATHSIG) failed: %s\n", strerror(errno));
+    }
+#endif
+    /* MECANAV_PIL_PARENT_PID (set by mecanav pil): gone already before the prctl took effect */
+    const char *want = getenv("MECANAV_PIL_PARENT_PID");
+    if (want != NULL && atol(want) != (long)g_parent) {
+        fprintf(stderr, "mecanav-pil: parent %s is gone, not starting\n", want);
+        return -1;
+    }
+    return 0;
 }
 
 /* simavr's messages: errors and warnings to stderr; its chatter (LOG_OUTPUT: "Loaded 1680 .text")
@@ -501,6 +526,7 @@ static int run(pil_sim_t *s)
     const avr_cycle_count_t end = (avr_cycle_count_t)llround(s->cfg.duration_s * (double)HAL_F_CPU_HZ);
     const avr_cycle_count_t poll = (avr_cycle_count_t)(HAL_F_CPU_HZ / 5000u); /* 200 us */
     avr_cycle_count_t t = 0, next_poll = poll;
+    unsigned polls = 0;
     double wall0 = now_wall_s();
     while (t < end && s->running[CHIP_MASTER] && !g_stop) {
         avr_cycle_count_t target = t + q;
@@ -528,6 +554,7 @@ static int run(pil_sim_t *s)
         if (t >= next_poll) {
             next_poll += poll;
             pil_host_poll(&s->host, (double)t / (double)HAL_F_CPU_HZ);
+            if (++polls % 500u == 0 && getppid() != g_parent) g_stop = 1; /* every 0.1 s simulated */
             if (s->cfg.realtime) {
                 double ahead = (double)t / (double)HAL_F_CPU_HZ - (now_wall_s() - wall0);
                 if (ahead > 0.002) usleep((useconds_t)(ahead * 1e6));
@@ -563,6 +590,7 @@ int main(int argc, char **argv)
     g_verbose = sim.cfg.verbose;
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
+    if (die_with_parent() != 0) return 4;
     avr_global_logger_set(pil_logger);
     if (setup(&sim) != 0) return 1;
     int rc = run(&sim);

@@ -3,17 +3,140 @@
 Every module in :mod:`mecanav.commands` is one subcommand. It defines ``NAME`` (the subcommand),
 ``HELP`` (one line for ``mecanav --help``), ``add_arguments(parser)`` and ``run(args) -> int``.
 Adding a command means adding a module; nothing here changes.
+
+Signals: SIGTERM, SIGINT and SIGHUP stop any command the same way. The handler first stops every
+process the command started (SIGTERM to all of them, SIGKILL to what is left after
+:data:`CHILD_GRACE_S`), then raises :class:`Terminated` (for SIGINT: ``KeyboardInterrupt``) in
+the main thread so that every ``finally`` and context manager runs: temporary folders are removed
+and an output being written is dropped, the previous output stays. Further signals during that
+clean-up are ignored. Exit status 128 + the signal number (130 for SIGINT, 143 for SIGTERM).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
+import signal
 import sys
+import time
 
 from . import commands as _commands
 from .errors import MecanavError
+
+CHILD_GRACE_S = 1.0  # children get this long to exit on SIGTERM before SIGKILL
+_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived; a KeyboardInterrupt so that every Ctrl-C clean-up path runs."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+_main_pid: int | None = None
+_stopping = False
+
+
+def _process_table() -> dict[int, list[tuple[int, bytes]]]:
+    """{ppid: [(pid, state), ...]} from /proc (Linux)."""
+    table: dict[int, list[tuple[int, bytes]]] = {}
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat", "rb") as f:
+                s = f.read()
+        except OSError:
+            continue
+        rest = s[s.rfind(b")") + 2:].split()
+        table.setdefault(int(rest[1]), []).append((int(d), rest[0]))
+    return table
+
+
+def descendants(pid: int | None = None) -> list[int]:
+    """Every live (not zombie) process below ``pid`` (default: this one)."""
+    table = _process_table()
+    out: list[int] = []
+    stack = [os.getpid() if pid is None else pid]
+    while stack:
+        for child, state in table.get(stack.pop(), []):
+            if state != b"Z":
+                out.append(child)
+            stack.append(child)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            s = f.read()
+    except OSError:
+        return False
+    return s[s.rfind(b")") + 2:].split()[0] != b"Z"
+
+
+def stop_children(grace_s: float = CHILD_GRACE_S) -> None:
+    """SIGTERM to every descendant, then SIGKILL to those still alive after ``grace_s``."""
+    kids = descendants()
+    for pid in kids:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
+    t_end = time.monotonic() + grace_s
+    while time.monotonic() < t_end:
+        kids = [p for p in kids if _alive(p)]
+        if not kids:
+            return
+        time.sleep(0.01)
+    for pid in kids + descendants():
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def _on_signal(signum, frame) -> None:
+    global _stopping
+    if os.getpid() != _main_pid:  # a forked worker inherited this handler: die as by default
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return
+    if _stopping:
+        return
+    _stopping = True
+    stop_children()
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise Terminated(signum)
+
+
+def install_signal_handlers() -> dict:
+    """SIGTERM/SIGINT/SIGHUP -> stop the children, then raise in the main thread (see above).
+    Returns the previous handlers (for :func:`restore_signal_handlers`); nothing outside the
+    main thread."""
+    global _main_pid, _stopping
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    _main_pid = os.getpid()
+    _stopping = False
+    old = {}
+    for s in _SIGNALS:
+        if s == signal.SIGHUP and signal.getsignal(s) == signal.SIG_IGN:
+            continue  # started under nohup: keep ignoring hang-ups
+        old[s] = signal.signal(s, _on_signal)
+    return old
+
+
+def restore_signal_handlers(old: dict) -> None:
+    for s, h in old.items():
+        signal.signal(s, h)
 
 
 def _command_modules():
@@ -37,6 +160,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    old = install_signal_handlers()
+    try:
+        return _main(argv)
+    finally:
+        restore_signal_handlers(old)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -44,9 +175,16 @@ def main(argv: list[str] | None = None) -> int:
     except MecanavError as exc:
         print(f"mecanav {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated as exc:
+        print(f"mecanav {args.command}: stopped by {signal.Signals(exc.signum).name}", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print(f"mecanav {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # the file system refused (disk full, permissions, a path that went away)
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"mecanav {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -20,6 +20,11 @@ class InputError(MecanavError, ValueError):
         super().__init__(msg)
 
 
+class OutputError(MecanavError):
+    """Writing an output failed (disk full, permissions, a path that went away); the message
+    names the option, the file and the reason."""
+
+
 def finite(name: str, value, allowed: str = "a finite number") -> float:
     """``value`` as a finite float, else :class:`InputError` naming ``name`` and ``allowed``."""
     import math
@@ -33,12 +38,23 @@ def finite(name: str, value, allowed: str = "a finite number") -> float:
     return v
 
 
-def check_status(status: int, function: str, argument_ranges: dict[str, str] | None = None) -> None:
-    """Raise :class:`InputError` for a non-zero core status code returned by ``function``."""
+def check_status(status: int, function: str, argument_ranges: dict[str, str] | None = None,
+                 value=None) -> None:
+    """Raise :class:`InputError` for a non-zero core status code of ``function``.
+
+    The error names the Python argument(s) (the keys of ``argument_ranges``) with their allowed
+    ranges and ``value``, and the status's meaning; the C function and the status code are not
+    in the message (they are in the exception's ``function`` and ``status`` attributes).
+    """
     if status == 0:
         return
     from . import _native
 
     what = _native.ffi.string(_native.lib.mn_status_str(status)).decode()
-    ranges = ", ".join(f"{k}: {v}" for k, v in (argument_ranges or {}).items())
-    raise InputError(function, status, ranges or "valid arguments", what)
+    ranges = argument_ranges or {"arguments": "valid arguments"}
+    name = ", ".join(ranges)
+    allowed = "; ".join(f"{k}: {v}" for k, v in ranges.items()) if len(ranges) > 1 else next(iter(ranges.values()))
+    err = InputError(name, value, allowed, what)
+    err.function = function
+    err.status = status
+    raise err

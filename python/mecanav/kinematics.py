@@ -53,6 +53,13 @@ def _vec(name: str, values, n: int) -> np.ndarray:
     return a
 
 
+def _finite_out(name: str, values, out: np.ndarray) -> None:
+    """Finite input whose result overflows a double (|speed| near 1e308): InputError, not inf/NaN."""
+    if not np.all(np.isfinite(out)):
+        raise InputError(name, values, "speeds small enough that the result is finite (|value| < ~1e300)",
+                         "the result overflows a double")
+
+
 @dataclass(frozen=True)
 class WheelGeometry:
     """One wheel in the robot frame (see ``mn_wheel_geom_t``)."""
@@ -85,7 +92,7 @@ class Kinematics:
         st = lib.mn_kin_init(self._c, geom)
         if st == lib.MN_ERR_SINGULAR:
             raise InputError("wheels", wheels, "a layout that observes vx, vy and omega", "singular layout")
-        check_status(st, "mn_kin_init", {"wheels": "finite geometry, radius > 0, |roller angle| < pi/2"})
+        check_status(st, "mn_kin_init", {"wheels": "finite geometry, radius > 0, |roller angle| < pi/2"}, value=wheels)
         self.wheels = tuple(wheels)
 
     @classmethod
@@ -151,8 +158,9 @@ class Kinematics:
         ws = ffi.new("mn_wheel_speeds_t *")
         for n, (vx, vy, om) in enumerate(rows):
             cs.vx_mps, cs.vy_mps, cs.omega_radps = vx, vy, om
-            check_status(lib.mn_kin_inverse(self._c, cs, ws), "mn_kin_inverse", {"chassis": "finite"})
+            check_status(lib.mn_kin_inverse(self._c, cs, ws), "mn_kin_inverse", {"chassis": "finite"}, value=chassis)
             out[n] = list(ws.w_radps)
+        _finite_out("chassis", chassis, out)
         return out[0] if a.ndim == 1 else out
 
     def _wheel_map(self, fn, name, wheels, *extra) -> np.ndarray:
@@ -163,8 +171,9 @@ class Kinematics:
         cs = ffi.new("mn_chassis_speeds_t *")
         for n, row in enumerate(rows):
             ws.w_radps = list(row)
-            check_status(fn(self._c, ws, *extra, cs), name, {"wheels": "finite"})
+            check_status(fn(self._c, ws, *extra, cs), name, {"wheels": "finite"}, value=wheels)
             out[n] = (cs.vx_mps, cs.vy_mps, cs.omega_radps)
+        _finite_out("wheels", wheels, out)
         return out[0] if a.ndim == 1 else out
 
     def forward(self, wheels) -> np.ndarray:
@@ -188,8 +197,9 @@ class Kinematics:
         out = np.empty(rows.shape[0])
         for n, row in enumerate(rows):
             ws.w_radps = list(row)
-            check_status(lib.mn_kin_residual(self._c, ws, r), "mn_kin_residual", {"wheels": "finite"})
+            check_status(lib.mn_kin_residual(self._c, ws, r), "mn_kin_residual", {"wheels": "finite"}, value=wheels)
             out[n] = r[0]
+        _finite_out("wheels", wheels, out)
         return float(out[0]) if a.ndim == 1 else out
 
 
@@ -203,8 +213,9 @@ def desaturate(wheels, max_radps: float) -> np.ndarray:
     wo = ffi.new("mn_wheel_speeds_t *")
     for n, row in enumerate(rows):
         ws.w_radps = list(row)
-        check_status(lib.mn_kin_desaturate(ws, m, wo), "mn_kin_desaturate", {"max_radps": "> 0"})
+        check_status(lib.mn_kin_desaturate(ws, m, wo), "mn_kin_desaturate", {"max_radps": "> 0"}, value=max_radps)
         out[n] = list(wo.w_radps)
+    _finite_out("wheels", wheels, out)
     return out[0] if a.ndim == 1 else out
 
 

@@ -48,20 +48,46 @@ SLIP_KEYS = ("residual_threshold_radps", "pair_threshold_radps", "load_accel_mps
              "hold_updates")
 
 
+# A wheel's count may change by at most this much between two updates: the counters are int32
+# that wrap, so a change of 2^31 or more cannot be told from one the other way round. 2^30 counts
+# are 35,000 wheel turns at the reference 30,720 counts per turn; a larger change is a broken
+# counter or a missed reset, and Odometry.update raises InputError (the pose is left unchanged).
+MAX_COUNT_STEP = 2**30
+
+
 def _mode(mode) -> int:
     if isinstance(mode, str):
         if mode not in MODES:
             raise InputError("mode", mode, "one of " + ", ".join(MODES))
         return MODES[mode]
-    if mode in MODE_NAMES:
+    if isinstance(mode, int) and not isinstance(mode, bool) and mode in MODE_NAMES:
         return int(mode)
     raise InputError("mode", mode, "one of " + ", ".join(MODES))
+
+
+def _int_in(name: str, value, lo: int, hi: int, allowed: str | None = None) -> int:
+    """``value`` as an int in [lo, hi] (bool, non-integral, NaN, inf, None rejected)."""
+    allowed = allowed or f"an integer {lo}..{hi}"
+    if isinstance(value, bool):
+        raise InputError(name, value, allowed)
+    if isinstance(value, (int, np.integer)):
+        v = int(value)
+    elif isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+        v = int(value)
+    else:
+        raise InputError(name, value, allowed)
+    if not lo <= v <= hi:
+        raise InputError(name, value, allowed)
+    return v
 
 
 def _opt4(name: str, values, bound: float | None = None):
     if values is None:
         return None
-    a = np.asarray(values, dtype=float)
+    try:
+        a = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, values, "four finite numbers (FL, FR, RL, RR)") from None
     if a.shape != (4,):
         raise InputError(name, values, "four values (FL, FR, RL, RR)")
     if not np.all(np.isfinite(a)):
@@ -77,9 +103,7 @@ def _slip_config(c, slip: dict | None) -> None:
         if key not in SLIP_KEYS:
             raise InputError(f"slip.{key}", value, "one of " + ", ".join(SLIP_KEYS))
         if key == "hold_updates":
-            if int(value) != value or not 0 <= value <= 255:
-                raise InputError("slip.hold_updates", value, "an integer 0..255")
-            c.hold_updates = int(value)
+            c.hold_updates = _int_in("slip.hold_updates", value, 0, 255)
             continue
         v = _finite(f"slip.{key}", value)
         positive = key in ("residual_threshold_radps", "pair_threshold_radps", "gyro_tolerance_radps")
@@ -123,11 +147,13 @@ def _report(r) -> OdomReport:
 
 def _counts(name: str, counts) -> list[int]:
     try:
-        c = [int(x) for x in counts]
-    except (TypeError, ValueError):
+        vals = list(counts)
+    except TypeError:
         raise InputError(name, counts, "four integer counts") from None
-    if len(c) != 4 or any(int(x) != x for x in counts):
+    if len(vals) != 4:
         raise InputError(name, counts, "four integer counts")
+    c = [_int_in(f"{name}[{i}]", x, -2**63, 2**63 - 1, "a finite integer count (|count| < 2^63)")
+         for i, x in enumerate(vals)]
     # cumulative counters are int32 that wrap: reduce modulo 2^32 into the int32 range
     return [((v + 2**31) % 2**32) - 2**31 for v in c]
 
@@ -151,14 +177,13 @@ class Odometry:
         cfg = ffi.new("mn_odom_config_t *")
         check_status(lib.mn_odom_config_default(cfg), "mn_odom_config_default")
         cfg.mode = _mode(mode)
-        if int(counts_per_turn) != counts_per_turn or not 0 < counts_per_turn < 2**31:
-            raise InputError("counts_per_turn", counts_per_turn, "an integer > 0")
-        if decoding not in (1, 2, 4):
+        cpt = _int_in("counts_per_turn", counts_per_turn, 1, 2**31 - 1)
+        if isinstance(decoding, bool) or not isinstance(decoding, (int, float)) or decoding not in (1, 2, 4):
             raise InputError("decoding", decoding, "1, 2 or 4 (x1/x2/x4 quadrature decoding)")
         g = _finite("gear_ratio", gear_ratio, "a finite number > 0")
         if not g > 0:
             raise InputError("gear_ratio", gear_ratio, "a finite number > 0")
-        cfg.encoder.counts_per_turn = int(counts_per_turn)
+        cfg.encoder.counts_per_turn = cpt
         cfg.encoder.decoding = int(decoding)
         cfg.encoder.gear_ratio = g
         _slip_config(ffi.addressof(cfg.slip), slip)
@@ -169,6 +194,7 @@ class Odometry:
                      {"counts_per_turn": "> 0", "decoding": "1, 2, 4", "gear_ratio": "> 0"})
         self._in = ffi.new("mn_odom_input_t *")
         self._rep = ffi.new("mn_odom_report_t *")
+        self._last_counts = _counts("counts", counts)
 
     @property
     def mode(self) -> str:
@@ -176,7 +202,8 @@ class Odometry:
 
     @mode.setter
     def mode(self, mode) -> None:
-        check_status(lib.mn_odom_set_mode(self._c, _mode(mode)), "mn_odom_set_mode")
+        check_status(lib.mn_odom_set_mode(self._c, _mode(mode)), "mn_odom_set_mode",
+                     {"mode": "one of " + ", ".join(MODES)}, value=mode)
 
     @property
     def rad_per_count(self) -> float:
@@ -192,7 +219,9 @@ class Odometry:
         """Reset from the current readings (nothing needs zeroing)."""
         c = ffi.new("int32_t[4]", _counts("counts", counts))
         p = ffi.new("mn_pose2d_t *", _pose("pose", pose))
-        check_status(lib.mn_odom_reset(self._c, c, p), "mn_odom_reset")
+        self._last_counts = list(c)
+        check_status(lib.mn_odom_reset(self._c, c, p), "mn_odom_reset", {"counts": "four int32 counts",
+                     "pose": "a finite pose"}, value=(counts, pose))
 
     def update(self, counts, dt_s: float, gyro_rate_radps: float | None = None, setpoint_radps=None,
                motor_cmd=None) -> OdomReport:
@@ -201,7 +230,14 @@ class Odometry:
         if not dt > 0:
             raise InputError("dt_s", dt_s, "a finite number > 0")
         inp = self._in
-        inp.counts = _counts("counts", counts)
+        cs = _counts("counts", counts)
+        for i, (a, b) in enumerate(zip(cs, self._last_counts)):
+            step = ((a - b + 2**31) % 2**32) - 2**31  # the change as the int32 counter wrapped
+            if abs(step) >= MAX_COUNT_STEP:
+                raise InputError(f"counts[{i}]", counts[i] if hasattr(counts, "__getitem__") else cs[i],
+                                 f"a change of less than 2^30 counts since the last update (was {b})",
+                                 f"a jump of {step} counts: a broken counter or a missed reset")
+        inp.counts = cs
         if gyro_rate_radps is None:
             inp.gyro_valid = False
             inp.gyro_rate_radps = 0.0
@@ -214,7 +250,10 @@ class Odometry:
         mc = _opt4("motor_cmd", motor_cmd, bound=1.0)
         inp.motor_cmd_valid = mc is not None
         inp.motor_cmd = list(mc) if mc is not None else [0.0] * 4
-        check_status(lib.mn_odom_update(self._c, inp, dt, self._rep), "mn_odom_update", {"dt_s": "> 0"})
+        check_status(lib.mn_odom_update(self._c, inp, dt, self._rep), "mn_odom_update",
+                     {"counts, dt_s, gyro_rate_radps": "counts that change by a finite speed, dt_s > 0"},
+                     value=(counts, dt_s, gyro_rate_radps))
+        self._last_counts = cs
         return _report(self._rep)
 
     def run(self, counts, dt_s: float, gyro_rate_radps=None, setpoint_radps=None, motor_cmd=None):
@@ -271,12 +310,13 @@ class SlipIdentifier:
         cfg = ffi.new("mn_slip_config_t *")
         _slip_config(cfg, slip)
         self._c = ffi.new("mn_slip_id_t *")
-        check_status(lib.mn_slip_id_init(self._c, kinematics._c, cfg), "mn_slip_id_init")
+        check_status(lib.mn_slip_id_init(self._c, kinematics._c, cfg), "mn_slip_id_init",
+                     {"slip": "see mecanav.odometry.SLIP_KEYS"}, value=slip)
         self._obs = ffi.new("mn_slip_obs_t *")
         self._out = ffi.new("mn_slip_verdict_t *")
 
     def reset(self) -> None:
-        check_status(lib.mn_slip_id_reset(self._c), "mn_slip_id_reset")
+        check_status(lib.mn_slip_id_reset(self._c), "mn_slip_id_reset", {"identifier": "an initialised one"})
 
     def update(self, wheel_radps, gyro_rate_radps: float | None = None, setpoint_radps=None,
                motor_cmd=None) -> SlipVerdict:
@@ -293,7 +333,9 @@ class SlipIdentifier:
         mc = _opt4("motor_cmd", motor_cmd, bound=1.0)
         o.motor_cmd_valid = mc is not None
         o.motor_cmd = list(mc) if mc is not None else [0.0] * 4
-        check_status(lib.mn_slip_id_update(self._c, self.kinematics._c, o, self._out), "mn_slip_id_update")
+        check_status(lib.mn_slip_id_update(self._c, self.kinematics._c, o, self._out), "mn_slip_id_update",
+                     {"wheel_radps, gyro_rate_radps, setpoint_radps, motor_cmd": "finite values"},
+                     value=(wheel_radps, gyro_rate_radps, setpoint_radps, motor_cmd))
         v = self._out
         return SlipVerdict(
             residual_radps=v.residual_radps,
@@ -312,10 +354,21 @@ class SlipIdentifier:
 def integrate_twist(pose, twist, dt_s: float) -> tuple[float, float, float]:
     """Exact-arc pose after ``dt_s`` at constant robot-frame ``twist`` (vx, vy, omega)."""
     p = ffi.new("mn_pose2d_t *", _pose("pose", pose))
-    vx, vy, om = (_finite("twist[0]", twist[0]), _finite("twist[1]", twist[1]), _finite("twist[2]", twist[2]))
+    try:
+        tw = list(twist)
+    except TypeError:
+        tw = []
+    if len(tw) != 3:
+        raise InputError("twist", twist, "(vx_mps, vy_mps, omega_radps), three finite numbers")
+    vx, vy, om = (_finite("twist[0]", tw[0]), _finite("twist[1]", tw[1]), _finite("twist[2]", tw[2]))
     t = ffi.new("mn_chassis_speeds_t *", (vx, vy, om))
     dt = _finite("dt_s", dt_s, "a finite number > 0")
     if not dt > 0:
         raise InputError("dt_s", dt_s, "a finite number > 0")
-    check_status(lib.mn_odom_integrate_twist(p, t, dt), "mn_odom_integrate_twist")
-    return (p.x_m, p.y_m, p.theta_rad)
+    check_status(lib.mn_odom_integrate_twist(p, t, dt), "mn_odom_integrate_twist",
+                 {"pose, twist, dt_s": "finite, dt_s > 0"}, value=(pose, twist, dt_s))
+    out = (p.x_m, p.y_m, p.theta_rad)
+    if not all(math.isfinite(v) for v in out):
+        raise InputError("twist, dt_s", (twist, dt_s), "a motion whose end pose is finite",
+                         "the product overflows a double")
+    return out

@@ -8,28 +8,128 @@ a hard crash (power, SIGKILL) at worst a hidden ``.NAME.tmp-*`` directory is lef
 never a half-written file in the destination.
 
 The destination must be new, empty, or a previous mecanav output (it has the marker file
-``.mecanav-output``): an existing directory of someone else's files is never replaced.
+``.mecanav-output``): an existing directory of someone else's files is never replaced. A
+previous output that is read-only (its folder or one below it lacks the owner's write bit) is
+refused by name before anything runs. A destination given as a symbolic link is written into the
+link's target (the link itself stays and keeps pointing there). A file system error while writing
+(disk full, permissions) is a :class:`~mecanav.errors.OutputError` naming the option and the file;
+the previous output stays.
+
+While a process writes, it holds an ``flock`` on its temporary directory; temporary
+directories of the same destination that no live process holds (left by SIGKILL or a power cut)
+and older than :data:`STALE_AGE_S` are removed by the next write to that destination. The same
+holds for :func:`work_dir`, the scratch folders of ``mecanav pil`` in the system's temporary
+directory.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import errno
+import fcntl
 import io
 import json
 import os
+import re
 import shutil
+import stat
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from . import analysis
-from .errors import InputError
+from .errors import InputError, OutputError
 
 MARKER = ".mecanav-output"
 _RENAME_EXCHANGE = 2  # linux/fs.h
+STALE_AGE_S = 60.0  # an unlocked temporary directory older than this is a crashed run's leftover
+WORK_PREFIX = "mecanav-"  # work_dir(): mecanav-<what>-<pid>-XXXXXXXX in the temporary directory
+
+
+def _lock(path: Path) -> int | None:
+    """An fd holding an exclusive flock on the directory ``path``; None if another process holds it."""
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return None
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def _rmtree(path: Path) -> None:
+    """Remove a tree we own, read-only folders in it included."""
+    def onerror(fn, p, exc_info):
+        try:
+            os.chmod(os.path.dirname(p), 0o700)
+            if os.path.isdir(p) and not os.path.islink(p):
+                os.chmod(p, 0o700)
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                os.unlink(p)
+        except OSError:
+            pass
+
+    shutil.rmtree(path, onerror=onerror)
+
+
+def clean_stale(parent: Path, pattern: "str | re.Pattern", min_age_s: float = STALE_AGE_S) -> list[Path]:
+    """Remove the directories in ``parent`` whose name matches ``pattern`` (a regular expression)
+    that no process holds locked and that are older than ``min_age_s``; returns them."""
+    rx = re.compile(pattern) if isinstance(pattern, str) else pattern
+    removed = []
+    try:
+        names = os.listdir(parent)
+    except OSError:
+        return removed
+    now = time.time()
+    for name in names:
+        if not rx.fullmatch(name):
+            continue
+        p = Path(parent) / name
+        try:
+            st = p.lstat()
+            if not stat.S_ISDIR(st.st_mode) or now - st.st_mtime < min_age_s:
+                continue
+            fd = _lock(p)
+        except OSError:
+            continue
+        if fd is None:
+            continue  # a live run holds it
+        try:
+            _rmtree(p)
+            removed.append(p)
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+    return removed
+
+
+@contextlib.contextmanager
+def work_dir(what: str):
+    """A scratch directory ``mecanav-<what>-<pid>-XXXXXXXX`` in the temporary directory, locked
+    while in use and removed on exit; unlocked ones older than :data:`STALE_AGE_S` (crashed runs)
+    are removed first."""
+    root = Path(tempfile.gettempdir())
+    clean_stale(root, rf"{re.escape(WORK_PREFIX + what)}-\d+-[a-z0-9_]{{8}}")
+    d = Path(tempfile.mkdtemp(prefix=f"{WORK_PREFIX}{what}-{os.getpid()}-", dir=root))
+    fd = _lock(d)
+    try:
+        yield d
+    finally:
+        try:
+            _rmtree(d)
+        finally:
+            if fd is not None:
+                os.close(fd)
 
 
 def _fsync_dir(path: Path) -> None:
@@ -57,9 +157,23 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
+def _read_only_dir(top: Path) -> Path | None:
+    """The first folder in ``top`` (itself included) without the owner's write bit, or None."""
+    for d, dirs, _ in os.walk(top):
+        try:
+            if not os.lstat(d).st_mode & stat.S_IWUSR or not os.access(d, os.W_OK):
+                return Path(d)
+        except OSError:
+            return Path(d)
+    return None
+
+
 def check_destination(out_dir, option: str = "--out") -> Path:
-    """Validate an output directory before any work is done; returns it as an absolute Path."""
+    """Validate an output directory before any work is done; returns it as an absolute Path
+    (a symbolic link resolved to its target)."""
     out = Path(out_dir).expanduser().absolute()
+    if out.is_symlink():
+        out = out.resolve()  # write into the link's target; the link stays and keeps working
     if out.exists():
         if not out.is_dir():
             raise InputError(option, str(out_dir), "a directory path (this is an existing file)")
@@ -67,9 +181,16 @@ def check_destination(out_dir, option: str = "--out") -> Path:
             raise InputError(option, str(out_dir),
                              "a new or empty directory, or one mecanav wrote before "
                              "(it is not empty and has no .mecanav-output marker)")
+        ro = _read_only_dir(out)
+        if ro is not None:
+            raise InputError(option, str(out_dir), "a previous output that may be replaced",
+                             f"{ro} is read-only; make it writable (chmod -R u+w) or choose another {option}")
     parent = out.parent
-    while not parent.exists():
+    while not parent.exists() and not parent.is_symlink():
         parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(option, str(out_dir), "a path whose folders are directories",
+                         f"{parent} is a file, not a directory")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(option, str(out_dir), "a directory under a writable parent")
     return out
@@ -87,24 +208,55 @@ class AtomicDir:
     """
 
     def __init__(self, dest, option: str = "--out"):
+        self.option = option
         self.dest = check_destination(dest, option)
         self.tmp: Path | None = None
+        self._fd: int | None = None
 
     def __enter__(self) -> Path:
-        self.dest.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.dest.name}.tmp-", dir=self.dest.parent))
+        try:
+            self.dest.parent.mkdir(parents=True, exist_ok=True)
+            prefix = f".{self.dest.name}.tmp-"
+            clean_stale(self.dest.parent, re.escape(prefix) + r".+")
+            self.tmp = Path(tempfile.mkdtemp(prefix=prefix, dir=self.dest.parent))
+            self._fd = _lock(self.tmp)
+        except OSError as exc:
+            raise self._error(exc) from exc
         return self.tmp
+
+    def _error(self, exc: OSError) -> OutputError:
+        what = exc.strerror or str(exc)
+        where = exc.filename or self.dest
+        return OutputError(f"{self.option} {self.dest}: could not write {where}: {what}"
+                           + ("; the previous output is unchanged" if self.dest.exists() else ""))
+
+    def _drop(self) -> None:
+        try:
+            if self.tmp is not None and os.path.lexists(self.tmp):
+                _rmtree(self.tmp)
+        finally:
+            if self._fd is not None:
+                os.close(self._fd)
+                self._fd = None
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         assert self.tmp is not None
         if exc_type is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
+            self._drop()
+            if isinstance(exc, OSError) and not isinstance(exc, InputError):
+                raise self._error(exc) from exc
             return False
         try:
             self._commit()
+        except OSError as e:
+            self._drop()
+            raise self._error(e) from e
         except BaseException:
-            shutil.rmtree(self.tmp, ignore_errors=True)
+            self._drop()
             raise
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
         return False
 
     def _commit(self) -> None:
@@ -121,7 +273,8 @@ class AtomicDir:
                 os.rename(dest, old)
                 os.rename(tmp, dest)
             _fsync_dir(dest.parent)
-            shutil.rmtree(old, ignore_errors=True)
+            self.tmp = old  # only the old contents remain to be removed (by _rmtree, or _drop)
+            _rmtree(old)
         else:
             os.rename(tmp, dest)
             _fsync_dir(dest.parent)

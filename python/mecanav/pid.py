@@ -66,7 +66,7 @@ class Pid:
     def __init__(self, config: PidConfig | None = None, **overrides):
         cfg = replace(config or PidConfig(), **overrides)
         self._c = ffi.new("mn_pid_t *")
-        check_status(lib.mn_pid_init(self._c, cfg._to_c()), "mn_pid_init", {"config": "see PidConfig"})
+        check_status(lib.mn_pid_init(self._c, cfg._to_c()), "mn_pid_init", {"config": "see PidConfig"}, value=cfg)
         self._cfg = cfg
 
     @property
@@ -75,7 +75,8 @@ class Pid:
 
     @config.setter
     def config(self, cfg: PidConfig) -> None:
-        check_status(lib.mn_pid_set_config(self._c, cfg._to_c()), "mn_pid_set_config", {"config": "see PidConfig"})
+        check_status(lib.mn_pid_set_config(self._c, cfg._to_c()), "mn_pid_set_config", {"config": "see PidConfig"},
+                     value=cfg)
         self._cfg = cfg
 
     def step(self, setpoint_radps: float, measurement_radps: float, dt_s: float) -> float:
@@ -87,13 +88,14 @@ class Pid:
             raise InputError("dt_s", dt_s, "a finite number > 0")
         out = ffi.new("mn_real_t *")
         st = lib.mn_pid_step(self._c, sp, me, dt, out)
-        check_status(st, "mn_pid_step", {"setpoint_radps, measurement_radps": "finite, difference finite",
-                                         "dt_s": "> 0, kd/dt finite"})
+        check_status(st, "mn_pid_step", {"setpoint_radps - measurement_radps": "a finite difference",
+                                         "dt_s": "> 0 with kd / dt_s finite"},
+                     value=(setpoint_radps, measurement_radps, dt_s))
         return float(out[0])
 
     def reset(self, output: float = 0.0) -> None:
         """Clear integral and derivative history; the slew limit restarts from ``output``."""
-        check_status(lib.mn_pid_reset(self._c, _finite("output", output)), "mn_pid_reset", {"output": "finite"})
+        check_status(lib.mn_pid_reset(self._c, _finite("output", output)), "mn_pid_reset", {"output": "finite"}, value=output)
 
     @property
     def integral(self) -> float:
@@ -136,7 +138,7 @@ class PidQ:
         self._c = ffi.new("mn_pidq_t *")
         st = lib.mn_pidq_init(self._c, config._to_c(), self._scale, float(dt_s))
         check_status(st, "mn_pidq_init", {"config": "gains representable: each >= 8/2^shift and <= 8191 LSB/LSB",
-                                          "out_min/out_max": "within +-8191 output LSB"})
+                                          "config.out_min, config.out_max": "within +-8191 output LSB"}, value=config)
         self.config = config
         self.dt_s = float(dt_s)
 
@@ -144,7 +146,7 @@ class PidQ:
         """rad/s -> nearest speed count (saturated to +-32767)."""
         out = ffi.new("int16_t *")
         check_status(lib.mn_pidq_speed_lsb(self._scale, _finite("speed_radps", speed_radps), out),
-                     "mn_pidq_speed_lsb", {"speed_radps": "finite"})
+                     "mn_pidq_speed_lsb", {"speed_radps": "finite"}, value=speed_radps)
         return int(out[0])
 
     def step(self, setpoint_lsb: int, measurement_lsb: int) -> int:
@@ -156,7 +158,8 @@ class PidQ:
     def reset(self, output_lsb: int = 0) -> None:
         if isinstance(output_lsb, bool) or not isinstance(output_lsb, int) or not -32768 <= output_lsb <= 32767:
             raise InputError("output_lsb", output_lsb, "an integer -32768..32767")
-        check_status(lib.mn_pidq_reset(self._c, output_lsb), "mn_pidq_reset")
+        check_status(lib.mn_pidq_reset(self._c, output_lsb), "mn_pidq_reset", {"output_lsb": "-32768..32767"},
+                     value=output_lsb)
 
     @property
     def shift(self) -> int:

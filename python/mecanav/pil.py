@@ -565,8 +565,6 @@ def load_scenario(source) -> tuple[Any, dict[str, Any]]:
     loader knows nothing of ``[pil]``, so it is taken out before validation: the same file then
     also runs in ``mecanav run`` once the table is removed, and everything else is checked by the
     SIL's rules."""
-    import tomllib
-
     from . import scenario as _scenario
     from .errors import InputError
 
@@ -576,10 +574,7 @@ def load_scenario(source) -> tuple[Any, dict[str, Any]]:
         return _scenario.from_dict(d), extra
     if isinstance(source, (str, Path)) and str(source).endswith(".toml") and Path(source).exists():
         path = Path(source)
-        try:
-            d = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError("scenario", str(path), "a valid TOML file", str(exc)) from None
+        d = _scenario.read_toml(path, "scenario")
         extra = d.pop("pil", {}) or {}
         if not isinstance(extra, dict):
             raise InputError("pil", extra, "a table")

@@ -107,7 +107,7 @@ class PositionController:
         self._kin = kinematics
         self._c = ffi.new("mn_posctl_t *")
         check_status(lib.mn_posctl_init(self._c, cfg._to_c(), kinematics._c), "mn_posctl_init",
-                     {"config": "see PosctlConfig"})
+                     {"config": "see PosctlConfig"}, value=cfg)
         self._cfg = cfg
 
     @property
@@ -117,7 +117,7 @@ class PositionController:
     @config.setter
     def config(self, cfg: PosctlConfig) -> None:
         check_status(lib.mn_posctl_set_config(self._c, cfg._to_c()), "mn_posctl_set_config",
-                     {"config": "see PosctlConfig"})
+                     {"config": "see PosctlConfig"}, value=cfg)
         self._cfg = cfg
 
     def set_path(self, current, waypoints: Sequence) -> None:
@@ -131,7 +131,7 @@ class PositionController:
         for i, w in enumerate(wps):
             _pose(f"waypoints[{i}]", w, arr[i])
         check_status(lib.mn_posctl_set_path(self._c, cur, arr, len(wps)), "mn_posctl_set_path",
-                     {"waypoints": "1..16 finite poses"})
+                     {"waypoints": "1..16 finite poses"}, value=waypoints)
 
     def set_goal(self, current, goal) -> None:
         """Go to one pose."""
@@ -139,7 +139,7 @@ class PositionController:
 
     def stop(self) -> None:
         """Idle: zero output from the next step."""
-        check_status(lib.mn_posctl_stop(self._c), "mn_posctl_stop")
+        check_status(lib.mn_posctl_stop(self._c), "mn_posctl_stop", {"controller": "an initialised controller"})
 
     def step(self, pose, dt_s: float) -> PosctlOutput:
         """One control step from the current pose estimate."""
@@ -152,7 +152,8 @@ class PositionController:
         if not (math.isfinite(dt) and dt > 0):
             raise InputError("dt_s", dt_s, "a finite number > 0")
         o = ffi.new("mn_posctl_output_t *")
-        check_status(lib.mn_posctl_step(self._c, p, dt, o), "mn_posctl_step", {"pose": "finite", "dt_s": "> 0"})
+        check_status(lib.mn_posctl_step(self._c, p, dt, o), "mn_posctl_step", {"pose": "finite", "dt_s": "> 0"},
+                     value=(pose, dt_s))
         return PosctlOutput(
             chassis=(float(o.chassis.vx_mps), float(o.chassis.vy_mps), float(o.chassis.omega_radps)),
             wheels_radps=np.array(list(o.wheels.w_radps), dtype=float),

@@ -17,7 +17,6 @@ Examples
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -103,6 +102,10 @@ def set_param(params, key: str, value: Any) -> None:
         raise InputError(key, value, info.allowed, f"wrong type {type(value).__name__}")
     if info.integer and not isinstance(value, int):
         raise InputError(key, value, info.allowed, "must be an integer")
+    if isinstance(value, int) and abs(value) > 2**63:
+        t = str(value)
+        raise InputError(key, t if len(t) <= 24 else f"{t[:10]}...{t[-6:]}", info.allowed,
+                         f"an integer of {len(t.lstrip('-'))} digits, out of range")
     v = float(value)
     if not math.isfinite(v) or not (info.min <= v <= info.max):
         raise InputError(key, value, info.allowed, "out of range")
@@ -133,7 +136,32 @@ def params_from_dict(data: Mapping[str, Any], base=None):
             raise InputError(str(section), table, "a table of key = value", "wrong type")
         for name, value in table.items():
             set_param(params, f"{section}.{name}", value)
+    check_layout(params)
     return params
+
+
+LAYOUT_KEYS = ("robot.lx_m", "robot.ly_m", "robot.wheel_radius_m", "robot.roller_angle_fl_rad",
+               "robot.roller_angle_fr_rad", "robot.roller_angle_rl_rad", "robot.roller_angle_rr_rad")
+
+
+def check_layout(params) -> None:
+    """The wheel layout (wheels at (+-lx, +-ly), the four roller angles) must let the wheels
+    observe vx, vy and omega, as the master's kinematics needs (``mn_kin_init``); else
+    :class:`InputError` naming the roller-angle keys."""
+    from . import kinematics as _kin
+
+    v = {k: get_param(params, k) for k in LAYOUT_KEYS}
+    lx, ly, r = v["robot.lx_m"], v["robot.ly_m"], v["robot.wheel_radius_m"]
+    sx, sy = (1, 1, -1, -1), (1, -1, 1, -1)
+    angles = [v[f"robot.roller_angle_{w}_rad"] for w in ("fl", "fr", "rl", "rr")]
+    wheels = [_kin.WheelGeometry(sx[i] * lx, sy[i] * ly, 0.0, angles[i], r) for i in range(4)]
+    try:
+        _kin.Kinematics(wheels)
+    except InputError as exc:
+        raise InputError("robot.roller_angle_fl_rad .. robot.roller_angle_rr_rad",
+                         [round(a, 6) for a in angles],
+                         "roller angles with which the four wheels at (+-lx_m, +-ly_m) observe vx, vy and "
+                         "omega (the X pattern: -pi/4, pi/4, pi/4, -pi/4)", "singular wheel layout") from exc
 
 
 ROBOT_DIR = REFERENCE_ROBOT.parent
@@ -153,14 +181,9 @@ def load_robot(spec: str | Path | Mapping[str, Any]):
         if not path.exists():
             names = sorted(p.stem for p in ROBOT_DIR.glob("*.toml"))
             raise InputError("robot", spec, f"a robot name ({', '.join(names + ['default'])}) or a path")
-    try:
-        with path.open("rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise InputError("robot file", str(path), "an existing TOML file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError("robot file", str(path), "valid TOML", str(e)) from None
-    return params_from_dict(data)
+    from .scenario import read_toml
+
+    return params_from_dict(read_toml(path, "robot file"))
 
 
 def params_to_dict(params) -> dict[str, dict[str, float]]:

@@ -71,7 +71,7 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     gyro_calibration_s = 1.0          # 0 .. 60, start-up gyro bias averaging at rest [1]
 
 The robot is a name (``robots/<name>.toml``), a path to a robot TOML (relative to the scenario
-file), or an inline table of the same sections (in a file: ``[robot.motor] resistance_ohm =
+file's folder, never the current folder; made absolute in the validated data), or an inline table of the same sections (in a file: ``[robot.motor] resistance_ohm =
 0.3``); it is read by :func:`mecanav.robot.load_robot`, which checks every key, type and range
 against the plant's parameter table before anything runs.
 """
@@ -120,11 +120,43 @@ class _Num:
     def check(self, key: str, v: Any) -> float | int:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (self.integer and not isinstance(v, int)):
             raise InputError(key, v, self.allowed(), f"got {type(v).__name__}")
+        if isinstance(v, int) and abs(v) > 2**63:  # beyond every range here (and float's exact range)
+            raise InputError(key, _short(v), self.allowed(), f"an integer of {len(str(abs(v)))} digits")
         if not math.isfinite(v):
             raise InputError(key, v, self.allowed(), "not finite")
         if (v < self.lo or (self.lo_open and v == self.lo)) or (v > self.hi or (self.hi_open and v == self.hi)):
             raise InputError(key, v, self.allowed())
         return int(v) if self.integer else float(v)
+
+
+def _short(v: int) -> str:
+    """A huge integer shortened for a message: its first and last digits and its length."""
+    t = str(v)
+    return t if len(t) <= 24 else f"{t[:10]}...{t[-6:]}"
+
+
+def read_toml(path: "str | Path", key: str = "scenario") -> dict[str, Any]:
+    """A TOML file as a dict; :class:`InputError` naming ``key`` for a missing file, a directory,
+    a file that is not UTF-8 text, one that cannot be read, or bad TOML syntax."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(key, str(path), "a TOML file", "this is a directory")
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except FileNotFoundError:
+        raise InputError(key, str(path), "an existing TOML file", "no such file") from None
+    except OSError as exc:
+        raise InputError(key, str(path), "a readable TOML file", exc.strerror or str(exc)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(key, str(path), "a UTF-8 text file (TOML)",
+                         f"byte {exc.start} is not UTF-8: {raw[exc.start:exc.start + 1]!r}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(key, str(path), "a valid TOML file", str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -278,15 +310,24 @@ def _check_robot(v: Any) -> Any:
     raise InputError("robot", v, "a robot name (robots/<name>.toml), a path to a robot file or an inline table")
 
 
+def _robot_path(spec: Any, base_dir: Path | None) -> Any:
+    """A robot given as a file (``*.toml`` or a path with ``/``): relative to the scenario file's
+    folder (``base_dir``; the current folder for a dict without one), made absolute so that the
+    scenario means the same robot from any folder. Names and tables are returned unchanged."""
+    if not isinstance(spec, str) or not (spec.endswith(".toml") or "/" in spec):
+        return spec
+    p = Path(spec).expanduser()
+    if not p.is_absolute():
+        p = (base_dir if base_dir is not None else Path.cwd()) / p
+    return str(p.absolute())
+
+
 def _validate_robot(spec: Any, base_dir: Path | None) -> dict[str, dict[str, float]]:
     """Load the robot through :mod:`mecanav.robot` (the plant's parameter table checks every key,
     type and range) and return all its parameters as nested sections (picklable)."""
     from . import robot as _robot
 
-    if isinstance(spec, str) and spec.endswith(".toml") and base_dir is not None:
-        p = Path(spec)
-        if not p.is_absolute() and (base_dir / p).is_file():
-            spec = str(base_dir / p)
+    spec = _robot_path(spec, base_dir)
     try:
         params = _robot.load_robot(spec)
     except InputError as exc:
@@ -411,6 +452,7 @@ def _resolve_name(name: str) -> Path:
 def from_dict(data: dict[str, Any], *, base_dir: Path | None = None, name: str | None = None, path: Path | None = None) -> Scenario:
     """Validate a scenario dict (same shape as the TOML file)."""
     d = validate(copy.deepcopy(data), base_dir=base_dir, name=name)
+    d["robot"] = _robot_path(d["robot"], base_dir)
     robot_params = _validate_robot(d["robot"], base_dir)
     return Scenario(d, path, robot_params)
 
@@ -428,11 +470,7 @@ def load(source: "str | Path | dict[str, Any] | Scenario | None" = None) -> Scen
     if isinstance(source, dict):
         return from_dict(source)
     path = _resolve_name(str(source))
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("scenario", str(path), "a valid TOML file", str(exc)) from exc
+    data = read_toml(path, "scenario")
     return from_dict(data, base_dir=path.parent, name=path.stem, path=path)
 
 
