@@ -23,18 +23,10 @@ import sys
 import time
 
 from . import commands as _commands
-from .errors import MecanavError
+from .errors import MecanavError, Terminated
 
 CHILD_GRACE_S = 1.0  # children get this long to exit on SIGTERM before SIGKILL
 _SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP arrived; a KeyboardInterrupt so that every Ctrl-C clean-up path runs."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
 
 
 _main_pid: int | None = None

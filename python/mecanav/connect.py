@@ -6,6 +6,13 @@ set the telemetry period; and it decodes the master's telemetry and acknowledgem
 :func:`session` is what ``mecanav connect`` runs: send the commands, stream telemetry to a
 callback (the terminal, a CSV log, a live plot) until arrival, a time-out or Ctrl-C.
 
+Giving up: when nothing valid (no telemetry, no acknowledgement) has come from the master for
+``timeout_s`` (:data:`DEFAULT_TIMEOUT_S` unless given; garbage and corrupted frames do not count)
+:func:`session` raises :class:`NoAnswer`; when the master refuses START (its acknowledgement
+carries a status other than MN_OK, e.g. MN_ERR_STATE while its start-up gyro calibration runs,
+still so after retrying for ``timeout_s``) it raises :class:`StartRefused` with the status and the
+reason the telemetry flags give.
+
 Example (against ``mecanav-pil`` with ``host = pty``)::
 
     from mecanav.connect import HostLink
@@ -24,9 +31,16 @@ import math
 import time
 from typing import Any, Callable, Iterator
 
-from .errors import InputError, MecanavError
+from .errors import InputError, MecanavError, Terminated
 
 BAUD = 115200  # hal/pins.h HAL_MST_HOST_BAUD
+DEFAULT_TIMEOUT_S = 5.0  # give up after this long without a valid message from the master
+# telemetry flag bits (mn_telem_flags, protocol.h) and what they mean for a refused START
+FLAG_NAMES = ((1, "arrived"), (2, "overrun"), (4, "gyro-fault"), (8, "slave-fault"), (16, "slave-timeout"),
+              (32, "gyro-calibrating"))
+_REFUSAL_REASONS = {32: "the master's start-up gyro calibration has not finished (it needs the robot at rest "
+                        "and a run of good gyro frames)",
+                    16: "a slave does not answer", 8: "a slave reports a fault", 4: "the gyro reports a fault"}
 def _odom_modes() -> dict[str, int]:
     from ._native import lib
 
@@ -64,6 +78,19 @@ class LinkClosed(MecanavError):
     """The port went away (USB unplugged, the PIL harness ended)."""
 
 
+class NoAnswer(MecanavError):
+    """Nothing valid came from the master within the time-out."""
+
+
+class StartRefused(MecanavError):
+    """The master acknowledged START with a status other than MN_OK; ``status`` and ``reason``."""
+
+    def __init__(self, status: int, status_name: str, reason: str):
+        self.status = status
+        self.reason = reason
+        super().__init__(f"the master refused START: status {status} ({status_name}): {reason}")
+
+
 class HostLink:
     """One serial connection to the master. ``port`` is a device path (``/dev/ttyUSB0``, the PIL's
     ``/dev/pts/N``) or any pyserial URL (``loop://`` for tests)."""
@@ -85,6 +112,8 @@ class HostLink:
         self.acks: list[dict[str, Any]] = []
         self._pending: list[Any] = []
         self.bytes_in = 0
+        self.last_valid = time.monotonic()  # when the last valid message arrived (or the port opened)
+        self.last_flags: int | None = None  # flags of the last telemetry frame
         # a delimiter first: the master's decoder drops whatever partial frame it holds
         self.ser.write(b"\x00")
 
@@ -125,7 +154,7 @@ class HostLink:
         """START, repeated every ``retry_s`` while the master refuses it with MN_ERR_STATE (just
         booted: the slaves have not answered yet, or its start-up gyro calibration is running,
         telemetry flag MN_TELEM_GYRO_CAL), for at most ``timeout_s``. Returns the last START's
-        acknowledgement (None: none came). Telemetry received meanwhile is kept for
+        acknowledgement (None: none came; START is repeated meanwhile). Telemetry received meanwhile is kept for
         :meth:`telemetry`."""
         from ._native import lib
 
@@ -140,7 +169,7 @@ class HostLink:
                         ack = dict(m.fields)
                     elif m.type == "telemetry":
                         self._pending.append(m)
-            if ack is None or int(ack["status"]) != int(lib.MN_ERR_STATE) or time.monotonic() >= t_end:
+            if (ack is not None and int(ack["status"]) != int(lib.MN_ERR_STATE)) or time.monotonic() >= t_end:
                 return ack
 
     def stop(self) -> int:
@@ -171,10 +200,27 @@ class HostLink:
             raise LinkClosed(str(exc)) from None
         self.bytes_in += len(data)
         msgs = self.dec.feed(data) if data else []
+        if msgs:
+            self.last_valid = time.monotonic()
         for m in msgs:
             if m.type == "ack":
                 self.acks.append(dict(m.fields))
+            elif m.type == "telemetry":
+                self.last_flags = int(m.fields["flags"])
         return msgs
+
+    def silent_for(self) -> float:
+        """Seconds since the last valid message (or since the port was opened)."""
+        return time.monotonic() - self.last_valid
+
+    def refusal_reason(self) -> str:
+        """Why the master is not ready, from the last telemetry flags."""
+        f = self.last_flags
+        if f is None:
+            return "no telemetry came to tell why"
+        why = [r for bit, r in _REFUSAL_REASONS.items() if f & bit]
+        names = [n for bit, n in FLAG_NAMES if f & bit]
+        return ("; ".join(why) or "the telemetry flags give no reason") + f" (flags: {' '.join(names) or 'none'})"
 
     def telemetry(self, timeout_s: float | None = None) -> Iterator[dict[str, Any]]:
         """Telemetry messages as dicts (protocol field names plus ``host_t_s``) until timeout_s
@@ -207,8 +253,7 @@ def telemetry_row(t: dict[str, Any]) -> list[Any]:
 def format_line(t: dict[str, Any]) -> str:
     x, y, th = t["pose"]
     flags = t["flags"]
-    names = [n for bit, n in ((1, "arrived"), (2, "overrun"), (4, "gyro-fault"), (8, "slave-fault"),
-                              (16, "slave-timeout"), (32, "gyro-calibrating")) if flags & bit]
+    names = [n for bit, n in FLAG_NAMES if flags & bit]
     return (f"t={t['t_ms'] / 1000:8.2f}s  x={x:+7.3f} y={y:+7.3f} th={th:+6.3f}  gyro={t['gyro_radps']:+6.3f}"
             f"  slip={t['slip_mask']:04b} wp={t['target_index']}  {' '.join(names)}")
 
@@ -245,12 +290,24 @@ class LivePlot:
 def session(link: HostLink, *, goal=None, waypoints=None, start: bool = False, stop: bool = False,
             mode: str = "nested-slip", telemetry_ms: int = 50, duration_s: float | None = None,
             until_arrived: bool = False, on_telemetry: Callable[[dict[str, Any]], Any] | None = None,
-            log_path=None, limits=None) -> dict[str, Any]:
-    """Run one host session; returns a summary (telemetry count, arrived, last pose, acks, rejected)."""
+            log_path=None, limits=None, timeout_s: float = DEFAULT_TIMEOUT_S) -> dict[str, Any]:
+    """Run one host session; returns a summary (telemetry count, arrived, last pose, acks, rejected).
+
+    Raises :class:`NoAnswer` when nothing valid came for ``timeout_s`` and :class:`StartRefused`
+    when the master refused START (after :meth:`HostLink.start_when_ready` retried for
+    ``timeout_s``)."""
+    if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+        raise InputError("timeout_s", timeout_s, "a time > 0 s")
+    if duration_s is not None and not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s)
+                                       and duration_s > 0):
+        raise InputError("duration_s", duration_s, "a time > 0 s, or None")
     writer = None
     log_file = None
     if log_path is not None:
-        log_file = open(log_path, "w", newline="")
+        try:
+            log_file = open(log_path, "w", newline="")
+        except OSError as exc:
+            raise InputError("--log", str(log_path), "a writable file path", exc.strerror or str(exc)) from None
         writer = csv.writer(log_file)
         writer.writerow(TELEMETRY_CSV_COLUMNS)
     n = 0
@@ -265,7 +322,14 @@ def session(link: HostLink, *, goal=None, waypoints=None, start: bool = False, s
         if waypoints:
             link.set_waypoints(waypoints)
         if start or goal is not None or waypoints:
-            link.start_when_ready(mode)
+            ack = link.start_when_ready(mode, timeout_s=timeout_s)
+            if ack is None:
+                raise NoAnswer(f"no acknowledgement of START from the master within {timeout_s:g} s "
+                               f"({link.bytes_in} bytes received, rejected frames: {link.rejected() or 0})")
+            P = _proto()
+            if int(ack["status"]) != int(P.lib.MN_OK):
+                st = int(ack["status"])
+                raise StartRefused(st, P.ffi.string(P.lib.mn_status_str(st)).decode(), link.refusal_reason())
         if stop:
             link.stop()
         moving_seen = False
@@ -291,8 +355,16 @@ def session(link: HostLink, *, goal=None, waypoints=None, start: bool = False, s
                     break
                 if remaining == 0.0 and not got:
                     break
-        except KeyboardInterrupt:
-            link.stop()
+                if link.silent_for() > timeout_s:
+                    raise NoAnswer(f"nothing valid from the master for {timeout_s:g} s "
+                                   f"({link.bytes_in} bytes received, rejected frames: {link.rejected() or 0})")
+        except KeyboardInterrupt as exc:  # Ctrl-C: stop the robot and end the session normally
+            try:
+                link.stop()
+            except Exception:
+                pass
+            if isinstance(exc, Terminated):  # SIGTERM/SIGHUP: stop the robot, then end as killed
+                raise
         except LinkClosed:
             pass
     finally:

@@ -20,6 +20,17 @@ class InputError(MecanavError, ValueError):
         super().__init__(msg)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived (raised by :mod:`mecanav.cli`'s handler); a KeyboardInterrupt so
+    that every Ctrl-C clean-up path runs. ``signum`` is the signal's number."""
+
+    def __init__(self, signum: int):
+        import signal
+
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
 class OutputError(MecanavError):
     """Writing an output failed (disk full, permissions, a path that went away); the message
     names the option, the file and the reason."""

@@ -307,7 +307,26 @@ _BARE_KEY = __import__("re").compile(r"^[A-Za-z0-9_-]+$")
 
 def _toml_key(k) -> str:
     k = str(k)
-    return k if _BARE_KEY.match(k) else json.dumps(k)
+    return k if _BARE_KEY.match(k) else _toml_str(k)
+
+
+def _toml_str(v: str) -> str:
+    """A TOML basic string: every character as itself (non-BMP ones included), except the quote,
+    the backslash and control characters, which are escaped."""
+    out = []
+    for ch in v:
+        o = ord(ch)
+        if ch == '"':
+            out.append('\\"')
+        elif ch == "\\":
+            out.append("\\\\")
+        elif o < 0x20 or o == 0x7F:
+            out.append({8: "\\b", 9: "\\t", 10: "\\n", 12: "\\f", 13: "\\r"}.get(o, f"\\u{o:04X}"))
+        elif 0xD800 <= o <= 0xDFFF:
+            raise InputError("name", v, "text without lone surrogate code points (not Unicode scalar values)")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
 
 
 def _toml_value(v) -> str:
@@ -319,7 +338,7 @@ def _toml_value(v) -> str:
         f = float(v)
         return "nan" if f != f else ("inf" if f == float("inf") else "-inf" if f == -float("inf") else repr(f))
     if isinstance(v, str):
-        return json.dumps(v)
+        return _toml_str(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
@@ -349,34 +368,42 @@ def toml_text(d: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def log_csv_text(log: dict) -> str:
-    """The log as CSV: header line, then one row per position-loop tick.
+CSV_CHUNK_ROWS = 4096  # rows formatted at a time: the CSV never exists whole in memory
+
+
+def write_log_csv(f, log: dict) -> None:
+    """Write the log as CSV to the text stream ``f``: header line, then one row per position-loop
+    tick, formatted :data:`CSV_CHUNK_ROWS` rows at a time.
 
     Integer columns (cumulative encoder counts, slip flags) are written as integers; floats with
     17 significant digits so that reading the file back gives the same doubles.
     """
     cols = analysis.column_order(log)
     n = len(np.asarray(log["t"]))
-    buf = io.StringIO()
-    buf.write(",".join(cols) + "\n")
+    f.write(",".join(cols) + "\n")
     if n == 0:
-        return buf.getvalue()
+        return
     fmts = []
     arrays = []
     for c in cols:
         a = np.asarray(log[c])
         if a.shape != (n,):
             raise ValueError(f"log column {c} has shape {a.shape}, expected ({n},)")
-        if analysis.is_integer_column(c) or a.dtype.kind in "iub":
-            arrays.append(a.astype(np.int64))
-            fmts.append("%d")
-        else:
-            arrays.append(a.astype(float))
-            fmts.append("%.17g")
-    table = np.empty((n, len(cols)), dtype=object)
-    for j, a in enumerate(arrays):
-        table[:, j] = a
-    np.savetxt(buf, table, fmt=fmts, delimiter=",")
+        integer = analysis.is_integer_column(c) or a.dtype.kind in "iub"
+        arrays.append((a, np.int64 if integer else float))
+        fmts.append("%d" if integer else "%.17g")
+    for i0 in range(0, n, CSV_CHUNK_ROWS):
+        i1 = min(n, i0 + CSV_CHUNK_ROWS)
+        table = np.empty((i1 - i0, len(cols)), dtype=object)
+        for j, (a, dt) in enumerate(arrays):
+            table[:, j] = a[i0:i1].astype(dt)
+        np.savetxt(f, table, fmt=fmts, delimiter=",")
+
+
+def log_csv_text(log: dict) -> str:
+    """The log as CSV text (see :func:`write_log_csv`)."""
+    buf = io.StringIO()
+    write_log_csv(buf, log)
     return buf.getvalue()
 
 
@@ -446,6 +473,21 @@ def run_info(result, mode=None, seed=None, source=None) -> dict:
     return info
 
 
+def scenario_toml_text(sc) -> str:
+    """The scenario as run, for ``DIR/scenario.toml``: every default filled in, and the robot as
+    an inline table of all its parameters, so that a rerun from any folder, or after the robot
+    file changed, uses the same robot."""
+    d = sc.to_dict()
+    head = "# the scenario of this run, every default filled in\n"
+    params = getattr(sc, "robot_params", None)
+    if params is not None:
+        src = d.get("robot")
+        if isinstance(src, str):
+            head += f"# robot: {_toml_str(src)}, written out below with every parameter\n"
+        d["robot"] = params
+    return head + toml_text(d)
+
+
 def write_run_files(directory: Path, result, *, plots: bool = True, mcap: bool = True,
                     info: dict | None = None, name: str = "") -> list[str]:
     """Write a run's files into an existing directory (no atomicity here; see :func:`write_run`)."""
@@ -454,13 +496,15 @@ def write_run_files(directory: Path, result, *, plots: bool = True, mcap: bool =
     if info:
         metrics["run"] = info
     write_json(directory / "metrics.json", metrics)
-    write_text(directory / "log.csv", log_csv_text(result.log))
+    with open(directory / "log.csv", "w", encoding="utf-8", newline="") as f:
+        write_log_csv(f, result.log)
+        f.flush()
+        os.fsync(f.fileno())
     written = ["metrics.json", "log.csv"]
     sc = getattr(result, "scenario", None)
     if sc is not None and hasattr(sc, "to_dict"):
         # the scenario as run (defaults filled in, --mode/--seed applied): `mecanav run` reruns it
-        write_text(directory / "scenario.toml", "# the scenario of this run, every default filled in\n"
-                   + toml_text(sc.to_dict()))
+        write_text(directory / "scenario.toml", scenario_toml_text(sc))
         written.append("scenario.toml")
     if plots:
         figs = run_figures(result.log, name)

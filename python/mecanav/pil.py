@@ -115,11 +115,18 @@ def run_harness(settings: dict[str, Any], workdir: "str | Path", *, host_script:
     s.update(settings)
     cfg = wd / "pil.cfg"
     write_settings(cfg, s)
-    if show_output:  # interactive (pty): the user sees the pty path and the RTF line as they come
-        proc = subprocess.run([str(exe), str(cfg)], cwd=wd, stderr=subprocess.PIPE, text=True, timeout=timeout_s)
-        proc.stdout = ""
-    else:
-        proc = subprocess.run([str(exe), str(cfg)], cwd=wd, capture_output=True, text=True, timeout=timeout_s)
+    # the harness dies with this process (PR_SET_PDEATHSIG in pil_main.c; it checks this pid)
+    env = dict(os.environ, MECANAV_PIL_PARENT_PID=str(os.getpid()))
+    try:
+        if show_output:  # interactive (pty): the user sees the pty path and the RTF line as they come
+            proc = subprocess.run([str(exe), str(cfg)], cwd=wd, stderr=subprocess.PIPE, text=True,
+                                  timeout=timeout_s, env=env)
+            proc.stdout = ""
+        else:
+            proc = subprocess.run([str(exe), str(cfg)], cwd=wd, capture_output=True, text=True,
+                                  timeout=timeout_s, env=env)
+    except subprocess.TimeoutExpired:
+        raise MecanavError(f"mecanav-pil did not finish within {timeout_s:g} s (stopped)") from None
     if check and proc.returncode != 0:
         raise MecanavError(f"mecanav-pil failed ({proc.returncode}): {proc.stderr.strip()[-2000:]}")
     summary = json.loads(Path(s["out.summary"]).read_text()) if Path(s["out.summary"]).exists() else {}
@@ -596,8 +603,6 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     ``pty=True``: no scripted host; the master's USART0 is a pseudo-terminal (its path is printed)
     for ``mecanav connect``, the run is paced to real time, and the log starts at power-up.
     """
-    import tempfile
-
     from . import scenario as _scenario
     from .errors import InputError
     from .result import RunResult
@@ -621,8 +626,10 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     fault_keys = fault_settings(faults)
     tmp = None
     if workdir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="mecanav-pil-")
-        wd = Path(tmp.name)
+        from . import outputs as _outputs
+
+        tmp = _outputs.work_dir("pil")
+        wd = tmp.__enter__()
     else:
         wd = Path(workdir)
         wd.mkdir(parents=True, exist_ok=True)
@@ -679,4 +686,4 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         return res
     finally:
         if tmp is not None:
-            tmp.cleanup()
+            tmp.__exit__(None, None, None)

@@ -10,7 +10,8 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     name = "straight"                 # free text [file stem]
     description = "..."               # free text [""]
     seed = 1                          # 0 .. 2**32-1 [1]
-    duration_s = 20.0                 # 0 < t <= 3600, the run stops here at the latest [60]
+    duration_s = 20.0                 # 0 < t <= 3600, the run stops here at the latest [60];
+                                      # duration_s * position_hz <= 720000 (log rows, see MAX_LOG_ROWS)
     settle_s = 0.5                    # 0 .. 60: ... or this long after arrival; 0 = run to duration_s
     robot = "default"                 # a robot file robots/<name>.toml, a path, or an inline table
 
@@ -44,7 +45,8 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     mode = "nested"                   # open, single, nested, nested-slip-paper, nested-slip
     position_hz = 100                 # 1 .. 2000 [100]; the single loop runs at this rate
     rpm_hz = 1000                     # 10 .. 20000 [1000], a multiple of position_hz
-    plant_hz = 10000                  # 1000 .. 200000 [10000], a multiple of rpm_hz
+    plant_hz = 10000                  # 5000 .. 200000 [10000], a multiple of rpm_hz (the plant's
+                                      # substep 1/plant_hz is at most 0.2 ms, robot key sim.substep_s)
     uart_baud = 115200                # 1200 .. 2000000 [115200]
     arithmetic = "float"              # the master's maths: "float" (the core's float modules) or
                                       # "fixed" (their fixed-point twins, as the ATmega2560 runs them)
@@ -92,6 +94,10 @@ ARITHMETICS = ("float", "fixed")
 MAX_WAYPOINTS = 16
 MAX_PATCHES = 16
 SEED_MAX = 2**32 - 1
+# One run's log holds at most this many rows (one per position-loop tick): duration_s *
+# controller.position_hz is checked against it. The log is kept in memory while the run is
+# written; the largest allowed run peaks at about 1.3 GB resident in `mecanav run` (docs/sil.md).
+MAX_LOG_ROWS = 720_000
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO_DIR = ROOT / "scenarios"
@@ -209,7 +215,7 @@ _SCHEMA: dict[str, Any] = {
         "mode": _Str("nested", MODES),
         "position_hz": _Num(100, 1, 2000, integer=True),
         "rpm_hz": _Num(1000, 10, 20000, integer=True),
-        "plant_hz": _Num(10000, 1000, 200000, integer=True),
+        "plant_hz": _Num(10000, 5000, 200000, integer=True),
         "uart_baud": _Num(115200, 1200, 2000000, integer=True),
         "arithmetic": _Str("float", ARITHMETICS),
     },
@@ -384,6 +390,12 @@ def validate(data: dict[str, Any], *, base_dir: Path | None = None, name: str | 
         raise InputError("controller.rpm_hz", c["rpm_hz"], f"a multiple of controller.position_hz = {c['position_hz']}")
     if c["plant_hz"] % c["rpm_hz"]:
         raise InputError("controller.plant_hz", c["plant_hz"], f"a multiple of controller.rpm_hz = {c['rpm_hz']}")
+    rows = out["duration_s"] * c["position_hz"]
+    if rows > MAX_LOG_ROWS:
+        raise InputError("duration_s", out["duration_s"],
+                         f"at most {MAX_LOG_ROWS / c['position_hz']:g} s at controller.position_hz = "
+                         f"{c['position_hz']} (duration_s * position_hz <= {MAX_LOG_ROWS} log rows)",
+                         f"{rows:.0f} rows: the log would not fit in a bounded memory")
     return out
 
 

@@ -11,6 +11,9 @@ Examples::
 
 from __future__ import annotations
 
+import math
+import os
+
 from ..errors import InputError
 
 NAME = "connect"
@@ -31,28 +34,49 @@ def add_arguments(p) -> None:
     p.add_argument("--stop", action="store_true", help="stop the robot")
     p.add_argument("--mode", choices=tuple(ODOM_MODES), default="nested-slip", help="odometry mode sent with start")
     p.add_argument("--telemetry-ms", type=int, default=50, help="telemetry period (ms, 0 = off; default 50)")
-    p.add_argument("--duration", type=float, default=None, help="stop listening after this many seconds")
+    p.add_argument("--duration", type=float, default=None,
+                   help="stop listening after this many seconds (0 < S <= 86400; default: no limit)")
+    p.add_argument("--timeout", type=float, default=None,
+                   help="give up (exit 2) when nothing valid has come from the master for this many seconds: "
+                        "no telemetry, no acknowledgement (0 < S <= 3600; default 5 s, or 3 x the telemetry "
+                        "period if longer)")
     p.add_argument("--until-arrived", action="store_true", help="exit when the master reports arrival")
     p.add_argument("--log", default=None, help="write the telemetry to this CSV file")
     p.add_argument("--plot", action="store_true", help="live plot of the estimated path (matplotlib)")
     p.add_argument("--quiet", action="store_true", help="no telemetry lines on the terminal")
     p.add_argument("--wait", type=float, default=None,
-                   help="seconds to wait after opening the port before sending (default: 2.0 on a real "
+                   help="0..60 seconds to wait after opening the port before sending (default: 2.0 on a real "
                         "port, whose DTR line resets an Arduino-Mega-style board into its boot loader; "
                         "0 on a pseudo-terminal)")
 
 
+def _time(name: str, v, lo: float, hi: float, lo_open: bool) -> None:
+    ok = v is None or (math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi)
+    if not ok:
+        raise InputError(name, v, f"a time in {'(' if lo_open else '['}{lo:g}, {hi:g}] s")
+
+
 def run(args) -> int:
-    from ..connect import HostLink, LivePlot, format_line, session
+    from ..connect import DEFAULT_TIMEOUT_S, HostLink, LivePlot, format_line, session
 
     if args.goal and args.waypoint:
         raise InputError("--goal", args.goal, "either --goal or --waypoint, not both")
-    if args.duration is not None and args.duration <= 0:
-        raise InputError("--duration", args.duration, "a time > 0 s")
+    _time("--duration", args.duration, 0.0, 86400.0, True)
+    _time("--wait", args.wait, 0.0, 60.0, False)
+    _time("--timeout", args.timeout, 0.0, 3600.0, True)
+    if not 0 <= args.telemetry_ms <= 65535:
+        raise InputError("--telemetry-ms", args.telemetry_ms, "0..65535 ms (0 = off)")
+    timeout = args.timeout if args.timeout is not None else max(DEFAULT_TIMEOUT_S, 3 * args.telemetry_ms / 1000)
+    if args.log is not None:
+        parent = os.path.dirname(os.path.abspath(args.log))
+        if os.path.isdir(args.log):
+            raise InputError("--log", args.log, "a file path (this is a directory)")
+        if not os.path.isdir(parent):
+            raise InputError("--log", args.log, "a file in an existing folder", f"{parent} does not exist")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise InputError("--log", args.log, "a file in a writable folder")
     plot = LivePlot() if args.plot else None
     wait = args.wait if args.wait is not None else (0.0 if str(args.port).startswith(("/dev/pts/", "loop://")) else 2.0)
-    if wait < 0:
-        raise InputError("--wait", args.wait, "a time >= 0 s")
 
     def show(t):
         if not args.quiet:
@@ -69,7 +93,7 @@ def run(args) -> int:
         summary = session(link, goal=args.goal, waypoints=args.waypoint, start=args.start, stop=args.stop,
                           mode=args.mode, telemetry_ms=args.telemetry_ms, duration_s=args.duration,
                           until_arrived=args.until_arrived, on_telemetry=show, log_path=args.log,
-                          limits=args.limits)
+                          limits=args.limits, timeout_s=timeout)
     print(f"telemetry frames: {summary['telemetry']}  arrived: {summary['arrived']}  "
           f"acks: {len(summary['acks'])}  rejected frames: {summary['rejected'] or 0}")
     if args.until_arrived and not summary["arrived"]:

@@ -32,7 +32,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    import tempfile
     from pathlib import Path
     import shutil
 
@@ -42,7 +41,9 @@ def run(args) -> int:
         raise InputError("--seed", args.seed, "an integer >= 0")
     out = outputs.check_destination(args.out)
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="mecanav-pil-") as wd:
+    # the harness's scratch folder: removed on exit and on SIGTERM/SIGINT (mecanav.cli); one left
+    # by SIGKILL is removed by the next run (mecanav.outputs.work_dir)
+    with outputs.work_dir("pil") as wd:
         result = pil.run(args.scenario, mode=args.mode, seed=args.seed, workdir=wd, pty=args.pty)
         t_run = time.perf_counter() - t0
         info = outputs.run_info(result, mode=args.mode, seed=args.seed, source=args.scenario)
