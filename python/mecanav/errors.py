@@ -31,7 +31,7 @@ class Terminated(KeyboardInterrupt):
         self.signum = signum
 
 
-class OutputError(MecanavError):
+class OutputError(MecanavError, OSError):
     """Writing an output failed (disk full, permissions, a path that went away); the message
     names the option, the file and the reason."""
 

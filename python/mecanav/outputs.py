@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis
-from .errors import InputError, OutputError
+from .errors import InputError, MecanavError, OutputError
 
 MARKER = ".mecanav-output"
 _RENAME_EXCHANGE = 2  # linux/fs.h
@@ -243,7 +243,7 @@ class AtomicDir:
         assert self.tmp is not None
         if exc_type is not None:
             self._drop()
-            if isinstance(exc, OSError) and not isinstance(exc, InputError):
+            if isinstance(exc, OSError) and not isinstance(exc, MecanavError):
                 raise self._error(exc) from exc
             return False
         try:
