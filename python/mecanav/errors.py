@@ -14,7 +14,10 @@ class InputError(MecanavError, ValueError):
         self.name = name
         self.value = value
         self.allowed = allowed
-        msg = f"{name} = {value!r} is not allowed: expected {allowed}"
+        shown = repr(value)
+        if isinstance(value, int) and len(shown) > 24:  # a 400-digit integer: its ends and its length
+            shown = f"{shown[:10]}...{shown[-6:]} ({len(shown.lstrip('-'))} digits)"
+        msg = f"{name} = {shown} is not allowed: expected {allowed}"
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)

@@ -474,16 +474,16 @@ def run_info(result, mode=None, seed=None, source=None) -> dict:
 
 
 def scenario_toml_text(sc) -> str:
-    """The scenario as run, for ``DIR/scenario.toml``: every default filled in, and the robot as
-    an inline table of all its parameters, so that a rerun from any folder, or after the robot
-    file changed, uses the same robot."""
+    """The scenario as run, for ``DIR/scenario.toml``: every default filled in. A robot given as
+    a file is written as an inline table of all its parameters, so that a rerun from any folder,
+    on another machine or after the file changed uses the same robot (a shipped robot's name,
+    ``robots/<name>.toml``, stays a name: it means the same file from any folder)."""
     d = sc.to_dict()
     head = "# the scenario of this run, every default filled in\n"
     params = getattr(sc, "robot_params", None)
-    if params is not None:
-        src = d.get("robot")
-        if isinstance(src, str):
-            head += f"# robot: {_toml_str(src)}, written out below with every parameter\n"
+    src = d.get("robot")
+    if params is not None and isinstance(src, str) and (src.endswith(".toml") or "/" in src):
+        head += f"# robot: {_toml_str(src)}, written out below with every parameter\n"
         d["robot"] = params
     return head + toml_text(d)
 
