@@ -188,3 +188,23 @@ def test_connect_stops_on_signal(tmp_path, sig):
     finally:
         os.close(master)
         os.close(slave)
+
+
+def test_sigterm_while_the_output_is_being_written_leaves_no_hidden_folder(tmp_path):
+    sc = tmp_path / "s.toml"  # quick to simulate, a few seconds to write (plots and MCAP of 30,000 rows)
+    sc.write_text('duration_s = 60.0\nsettle_s = 0.0\n[route]\ngoal = [50.0, 0.0, 0.0]\n'
+                  '[controller]\nposition_hz = 500\nrpm_hz = 1000\n')
+    out = tmp_path / "out"
+    previous_output(out)
+    proc, tmp = start(["run", str(sc), "--out", str(out)], tmp_path)
+    err = tmp_path / "stderr.txt"
+
+    def writing():
+        return any(n.startswith(".out.tmp-") for n in os.listdir(tmp_path)) or proc.poll() is not None
+
+    wait_for(writing, 120, "the write to start")
+    time.sleep(0.2)
+    dt = stop_and_check(proc, signal.SIGTERM, tmp, err)
+    assert dt <= STOP_WITHIN_S, dt
+    assert_previous_output(out)
+    assert sorted(os.listdir(tmp_path)) == ["out", "s.toml", "stderr.txt", "tmp"]
