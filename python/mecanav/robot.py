@@ -102,10 +102,8 @@ def set_param(params, key: str, value: Any) -> None:
         raise InputError(key, value, info.allowed, f"wrong type {type(value).__name__}")
     if info.integer and not isinstance(value, int):
         raise InputError(key, value, info.allowed, "must be an integer")
-    if isinstance(value, int) and abs(value) > 2**63:
-        t = str(value)
-        raise InputError(key, t if len(t) <= 24 else f"{t[:10]}...{t[-6:]}", info.allowed,
-                         f"an integer of {len(t.lstrip('-'))} digits, out of range")
+    if isinstance(value, int) and abs(value) > 2**63:  # float() of it may overflow
+        raise InputError(key, value, info.allowed, "out of range")
     v = float(value)
     if not math.isfinite(v) or not (info.min <= v <= info.max):
         raise InputError(key, value, info.allowed, "out of range")

@@ -127,18 +127,12 @@ class _Num:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (self.integer and not isinstance(v, int)):
             raise InputError(key, v, self.allowed(), f"got {type(v).__name__}")
         if isinstance(v, int) and abs(v) > 2**63:  # beyond every range here (and float's exact range)
-            raise InputError(key, _short(v), self.allowed(), f"an integer of {len(str(abs(v)))} digits")
+            raise InputError(key, v, self.allowed(), "out of range")
         if not math.isfinite(v):
             raise InputError(key, v, self.allowed(), "not finite")
         if (v < self.lo or (self.lo_open and v == self.lo)) or (v > self.hi or (self.hi_open and v == self.hi)):
             raise InputError(key, v, self.allowed())
         return int(v) if self.integer else float(v)
-
-
-def _short(v: int) -> str:
-    """A huge integer shortened for a message: its first and last digits and its length."""
-    t = str(v)
-    return t if len(t) <= 24 else f"{t[:10]}...{t[-6:]}"
 
 
 def read_toml(path: "str | Path", key: str = "scenario") -> dict[str, Any]:

@@ -44,6 +44,7 @@ class Case:
     subprocess_s: float | None = None  # run as a process with this time limit (hang detection)
     setup: Callable[[Path], object] | None = None
     check: Callable[[Path], None] | None = None  # extra checks after the command (leftovers)
+    gives_up_after_s: float | None = None  # connect: it must end this soon (its --timeout)
 
 
 def _scen(extra: str = "", head: str = "") -> str:
@@ -151,6 +152,14 @@ OUT = [
          {"s.toml": _scen()}, ("--out",), setup=_exe_file),
     Case("out-foreign-directory", ["run", "{d}/s.toml", "--out", "{d}/theirs"],
          {"s.toml": _scen(), "theirs": None, "theirs/thesis.tex": "precious"}, ("--out",)),
+    Case("bench-out-is-a-directory", ["bench", "--out", "{d}/dir", "--only", "compute"], {"dir": None}, ("--out",)),
+    Case("bench-out-under-an-executable-file", ["bench", "--out", "{d}/tool.sh/r.json", "--only", "compute"], {},
+         ("--out",), setup=_exe_file),
+    Case("paper-out-is-a-file", ["paper", "--out", "{d}/f", "--seeds", "1"], {"f": "x"}, ("--out",)),
+    Case("paper-out-under-an-executable-file", ["paper", "--out", "{d}/tool.sh/r", "--seeds", "1"], {}, ("--out",),
+         setup=_exe_file),
+    Case("pil-out-under-an-executable-file", ["pil", "{d}/s.toml", "--out", "{d}/tool.sh/o"], {"s.toml": _scen()},
+         ("--out",), setup=_exe_file),
     Case("out-read-only-previous-output", ["run", "{d}/s.toml", "--out", "{d}/o"], {"s.toml": _scen()}, ("--out",),
          setup=lambda d: _previous(d, read_only=True), check=_previous_intact),
     Case("out-disk-full", ["run", "{d}/s.toml", "--out", "{d}/o", "--no-plots", "--no-mcap"], {"s.toml": _scen()},
@@ -213,16 +222,16 @@ def _telemetry(P, flags: int):
 
 CONNECT = [
     Case("connect-silent-until-arrived", ["connect", "{port:silent}", "--until-arrived", "--timeout", "2"], {},
-         ("nothing valid",), subprocess_s=20),
+         ("nothing valid",), gives_up_after_s=2, subprocess_s=20),
     Case("connect-silent-goal", ["connect", "{port:silent}", "--goal", "1", "0", "0", "--until-arrived",
-                                 "--timeout", "2"], {}, ("START",), subprocess_s=20),
+                                 "--timeout", "2"], {}, ("START",), gives_up_after_s=2, subprocess_s=20),
     Case("connect-garbage-until-arrived", ["connect", "{port:garbage}", "--until-arrived", "--timeout", "2"], {},
-         ("nothing valid",), subprocess_s=20),
+         ("nothing valid",), gives_up_after_s=2, subprocess_s=20),
     Case("connect-start-refused", ["connect", "{port:refuse}", "--goal", "1", "0", "0", "--until-arrived",
                                    "--timeout", "1"], {}, ("refused START: status 5", "gyro calibration"),
-         subprocess_s=20),
+         gives_up_after_s=1, subprocess_s=20),
     Case("connect-default-timeout-silent", ["connect", "{port:silent}", "--until-arrived"], {}, ("5 s",),
-         subprocess_s=25),
+         gives_up_after_s=5, subprocess_s=25),
     Case("connect-duration-nan", ["connect", "{port:silent}", "--duration", "nan"], {}, ("--duration",)),
     Case("connect-duration-inf", ["connect", "{port:silent}", "--duration", "inf"], {}, ("--duration",)),
     Case("connect-duration-negative", ["connect", "{port:silent}", "--duration", "-1"], {}, ("--duration",)),
@@ -285,6 +294,9 @@ API = [
     Case("api-inverse-1e308", api=lambda d: _kin().inverse([1e308] * 3), names=("chassis",)),
     Case("api-pid-overflow-names-argument", api=_pid_overflow, names=("setpoint_radps",)),
 ]
+
+for _c in CONNECT:  # a connect that does not give up would hang the test: always a process with a limit
+    _c.subprocess_s = _c.subprocess_s or 20.0
 
 ALL = FILES + LIMITS + OUT + CONNECT + API
 
@@ -407,10 +419,8 @@ def test_bad_input_is_a_named_error(case, tmp_path):
     assert not o.traceback, o.message
     assert o.clean, f"not a named error: {o.message!r} (expected one of {case.names})"
     assert o.leftovers == [], o.leftovers
-    if case.subprocess_s is not None and "timeout" in " ".join(case.argv):
-        i = case.argv.index("--timeout") if "--timeout" in case.argv else None
-        limit = float(case.argv[i + 1]) if i is not None else 5.0
-        assert time.monotonic() - t0 < limit + 8.0  # gave up after its time-out (plus start-up)
+    if case.gives_up_after_s is not None:  # gave up after its time-out (plus start-up and the START retries)
+        assert time.monotonic() - t0 < case.gives_up_after_s + 8.0
 
 
 def main() -> int:

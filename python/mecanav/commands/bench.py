@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 from ..errors import InputError
@@ -26,6 +27,16 @@ def run(args) -> int:
         raise InputError("--seeds", args.seeds, "an integer 1..1000")
     if args.workers < 1 or args.workers > 64:
         raise InputError("--workers", args.workers, "an integer 1..64")
+    from pathlib import Path
+
+    out = Path(args.out)
+    if out.is_dir():
+        raise InputError("--out", args.out, "a results file path (this is a directory)")
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError("--out", args.out, "a file under a writable directory", f"{parent} is not one")
     command = "mecanav bench " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "mecanav bench"
     res = bench.run_all(seeds=args.seeds, scenarios=args.scenario, workers=args.workers,
                         sections=tuple(args.only or SECTIONS), command=command.strip(),
