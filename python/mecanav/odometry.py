@@ -225,7 +225,10 @@ class Odometry:
 
     def update(self, counts, dt_s: float, gyro_rate_radps: float | None = None, setpoint_radps=None,
                motor_cmd=None) -> OdomReport:
-        """One update. ``gyro_rate_radps=None`` means no valid gyro reading this update."""
+        """One update. ``gyro_rate_radps=None`` means no valid gyro reading this update.
+
+        A wheel's count changing by :data:`MAX_COUNT_STEP` (2^30) or more since the last update
+        raises InputError naming ``counts[i]`` and leaves the pose unchanged."""
         dt = _finite("dt_s", dt_s, "a finite number > 0")
         if not dt > 0:
             raise InputError("dt_s", dt_s, "a finite number > 0")
