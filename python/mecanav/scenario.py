@@ -96,7 +96,8 @@ MAX_PATCHES = 16
 SEED_MAX = 2**32 - 1
 # One run's log holds at most this many rows (one per position-loop tick): duration_s *
 # controller.position_hz is checked against it. The log is kept in memory while the run is
-# written; the largest allowed run peaks at about 1.3 GB resident in `mecanav run` (docs/sil.md).
+# written; the largest allowed run (360 s at 2000 Hz) peaked at 975 MB resident in `mecanav run`
+# with plots and MCAP (docs/sil.md, "Logs and metrics").
 MAX_LOG_ROWS = 720_000
 
 ROOT = Path(__file__).resolve().parents[2]
