@@ -79,8 +79,8 @@ FILES = [
          {"s.toml": _scen(head='robot = "r.toml"\n'), "r.toml": f"[robot]\nmass_kg = {BIG}\n"}, ("robot.mass_kg",)),
     Case("robot-cmd-directory", ["robot", "{d}/r.toml"], {"r.toml": None}, ("robot",)),
     Case("robot-cmd-not-utf8", ["robot", "{d}/r.toml"], {"r.toml": b"\x80\x81"}, ("robot",)),
-    Case("robot-cmd-400-digits", ["robot", "{d}/r.toml"], {"r.toml": f"[encoder]\ncounts_per_turn = {BIG}\n"},
-         ("encoder.counts_per_turn",)),
+    Case("robot-cmd-400-digits", ["robot", "{d}/r.toml"], {"r.toml": f"[encoder]\ncpr = {BIG}\n"},
+         ("encoder.cpr",)),
     Case("pil-scenario-is-a-directory", ["pil", "{d}/s.toml", "--out", "{d}/o"], {"s.toml": None}, ("scenario",)),
     Case("pil-scenario-not-utf8", ["pil", "{d}/s.toml", "--out", "{d}/o"], {"s.toml": b"\xff" + GOOD.encode()},
          ("scenario",)),
@@ -292,7 +292,7 @@ API = [
     Case("api-integrate-twist-none", api=lambda d: __import__("mecanav.odometry").odometry.integrate_twist(
         (0, 0, 0), None, 0.1), names=("twist",)),
     Case("api-inverse-1e308", api=lambda d: _kin().inverse([1e308] * 3), names=("chassis",)),
-    Case("api-pid-overflow-names-argument", api=_pid_overflow, names=("setpoint_radps",)),
+    Case("api-pid-overflow-names-argument", api=_pid_overflow, names=("setpoint_radps - measurement_radps",)),
 ]
 
 for _c in CONNECT:  # a connect that does not give up would hang the test: always a process with a limit
