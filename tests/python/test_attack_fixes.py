@@ -155,3 +155,43 @@ def test_log_row_cap_boundary():
     assert e.value.name == "duration_s" and str(rows_max) in str(e.value)
     # the longest run at the default 100 Hz: the full hour
     assert scenario.validate({"route": {"goal": [1.0, 0.0, 0.0]}, "duration_s": 3600.0})["duration_s"] == 3600.0
+
+
+def test_full_disk_is_a_named_error_and_keeps_the_previous_output(tmp_path, capsys):
+    """A real full file system where one can be mounted (a 512 KB tmpfs, as root); elsewhere the
+    same check with ENOSPC raised by the log writer (tests/python/test_attack.py does that too)."""
+    import errno
+    import subprocess
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(disk)],
+                             capture_output=True).returncode == 0
+    try:
+        (tmp_path / "s.toml").write_text('duration_s = 20.0\nsettle_s = 0.0\n[route]\ngoal = [1.0, 0.0, 0.0]\n')
+        out = disk / "o"
+        out.mkdir()
+        (out / ".mecanav-output").write_text("x\n")
+        (out / "metrics.json").write_text("previous\n")
+        argv = ["run", str(tmp_path / "s.toml"), "--out", str(out), "--no-plots", "--no-mcap"]
+        if mounted:
+            rc = cli.main(argv)
+        else:
+            real = outputs.write_log_csv
+
+            def full(f, log):
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+            outputs.write_log_csv = full
+            try:
+                rc = cli.main(argv)
+            finally:
+                outputs.write_log_csv = real
+        err = capsys.readouterr().err
+        assert rc == 2
+        assert f"--out {out}: could not write" in err and "No space left on device" in err
+        assert "previous output is unchanged" in err and "Traceback" not in err
+        assert sorted(os.listdir(disk)) == ["o"] and (out / "metrics.json").read_text() == "previous\n"
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(disk)], check=True)
