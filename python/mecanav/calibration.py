@@ -42,12 +42,13 @@ class RCalibration:
         if not r0 > 0:
             raise InputError("r0_m", r0_m, "a finite number > 0")
         self._c = ffi.new("mn_calib_r_t *")
-        check_status(lib.mn_calib_r_init(self._c, r0), "mn_calib_r_init")
+        check_status(lib.mn_calib_r_init(self._c, r0), "mn_calib_r_init", {"r0_m": "a finite number > 0"}, value=r0_m)
 
     def add(self, omega_wheels_radps: float, omega_gyro_radps: float) -> None:
         y = _finite("omega_wheels_radps", omega_wheels_radps)
         g = _finite("omega_gyro_radps", omega_gyro_radps)
-        check_status(lib.mn_calib_r_add(self._c, y, g), "mn_calib_r_add")
+        check_status(lib.mn_calib_r_add(self._c, y, g), "mn_calib_r_add",
+                     {"omega_wheels_radps, omega_gyro_radps": "finite numbers"}, value=(omega_wheels_radps, omega_gyro_radps))
 
     def add_wheels(self, kinematics: Kinematics, wheel_radps, omega_gyro_radps: float) -> None:
         w = _vec("wheel_radps", wheel_radps, 4)
@@ -56,14 +57,15 @@ class RCalibration:
         g = _finite("omega_gyro_radps", omega_gyro_radps)
         ws = ffi.new("mn_wheel_speeds_t *")
         ws.w_radps = list(w)
-        check_status(lib.mn_calib_r_add_wheels(self._c, kinematics._c, ws, g), "mn_calib_r_add_wheels")
+        check_status(lib.mn_calib_r_add_wheels(self._c, kinematics._c, ws, g), "mn_calib_r_add_wheels",
+                     {"wheel_radps, omega_gyro_radps": "finite numbers"}, value=(wheel_radps, omega_gyro_radps))
 
     def result(self) -> CalibrationResult:
         out = ffi.new("mn_calib_r_result_t *")
         st = lib.mn_calib_r_result(self._c, out)
         if st == lib.MN_ERR_STATE:
             raise InputError("samples", int(self._c.count), "at least one sample with omega_gyro_radps != 0")
-        check_status(st, "mn_calib_r_result")
+        check_status(st, "mn_calib_r_result", {"samples": "samples whose fit is finite"}, value=int(self._c.count))
         return CalibrationResult(out.scale, out.r_m, out.rms_residual_radps, out.rms_residual_mps, int(out.count))
 
 
