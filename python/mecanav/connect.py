@@ -32,6 +32,7 @@ import time
 from typing import Any, Callable, Iterator
 
 from .errors import InputError, MecanavError, Terminated
+from .modes import host_start_modes
 
 BAUD = 115200  # hal/pins.h HAL_MST_HOST_BAUD
 DEFAULT_TIMEOUT_S = 5.0  # give up after this long without a valid message from the master
@@ -41,17 +42,9 @@ FLAG_NAMES = ((1, "arrived"), (2, "overrun"), (4, "gyro-fault"), (8, "slave-faul
 _REFUSAL_REASONS = {32: "the master's start-up gyro calibration has not finished (it needs the robot at rest "
                         "and a run of good gyro frames)",
                     16: "a slave does not answer", 8: "a slave reports a fault", 4: "the gyro reports a fault"}
-def _odom_modes() -> dict[str, int]:
-    from ._native import lib
-
-    return {"wheels": int(lib.MN_ODOM_WHEELS), "lsq-gyro": int(lib.MN_ODOM_LSQ_GYRO),
-            "nested": int(lib.MN_ODOM_LSQ_GYRO), "paper-triplet": int(lib.MN_ODOM_PAPER_TRIPLET),
-            "nested-slip-paper": int(lib.MN_ODOM_PAPER_TRIPLET), "slip-id": int(lib.MN_ODOM_SLIP_ID),
-            "nested-slip": int(lib.MN_ODOM_SLIP_ID)}
-
 
 # odometry modes by name (mn_odom_mode_t); the SIL's controller-mode names map as the SIL maps them
-ODOM_MODES = _odom_modes()
+ODOM_MODES = host_start_modes()
 
 TELEMETRY_CSV_COLUMNS = ("host_t_s", "t_ms", "x_m", "y_m", "theta_rad", "vx_mps", "vy_mps", "omega_radps",
                          "w_set_fl", "w_set_fr", "w_set_rl", "w_set_rr", "w_meas_fl", "w_meas_fr", "w_meas_rl",

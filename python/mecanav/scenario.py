@@ -87,6 +87,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import paths
 from .errors import InputError
 
 MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip")
@@ -100,9 +101,9 @@ SEED_MAX = 2**32 - 1
 # with plots and MCAP (docs/sil.md, "Logs and metrics").
 MAX_LOG_ROWS = 720_000
 
-ROOT = Path(__file__).resolve().parents[2]
-SCENARIO_DIR = ROOT / "scenarios"
-ROBOT_DIR = ROOT / "robots"
+ROOT = paths.ROOT
+SCENARIO_DIR = paths.SCENARIO_DIR
+ROBOT_DIR = paths.ROBOT_DIR
 DEFAULT_SCENARIO = SCENARIO_DIR / "default.toml"
 
 
