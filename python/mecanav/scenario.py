@@ -10,7 +10,8 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     name = "straight"                 # free text [file stem]
     description = "..."               # free text [""]
     seed = 1                          # 0 .. 2**32-1 [1]
-    duration_s = 20.0                 # 0 < t <= 3600, the run stops here at the latest [60]
+    duration_s = 20.0                 # 0 < t <= 3600, the run stops here at the latest [60];
+                                      # duration_s * position_hz <= 720000 (log rows, see MAX_LOG_ROWS)
     settle_s = 0.5                    # 0 .. 60: ... or this long after arrival; 0 = run to duration_s
     robot = "default"                 # a robot file robots/<name>.toml, a path, or an inline table
 
@@ -44,7 +45,8 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     mode = "nested"                   # open, single, nested, nested-slip-paper, nested-slip
     position_hz = 100                 # 1 .. 2000 [100, the firmware's]; the single loop runs at this rate
     rpm_hz = 1000                     # 10 .. 20000 [1000, the firmware's], a multiple of position_hz
-    plant_hz = 10000                  # 1000 .. 200000 [10000], a multiple of rpm_hz
+    plant_hz = 10000                  # 5000 .. 200000 [10000], a multiple of rpm_hz (the plant's
+                                      # substep 1/plant_hz is at most 0.2 ms, robot key sim.substep_s)
     uart_baud = 250000                # 1200 .. 2000000 [250000, the firmware's master <-> slave link]
     arithmetic = "float"              # the master's maths: "float" (the core's float modules) or
                                       # "fixed" (their fixed-point twins, as the ATmega2560 runs them)
@@ -72,7 +74,7 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     gyro_calibration_s = 1.0          # 0 .. 60, start-up gyro bias averaging at rest [1, the firmware's]
 
 The robot is a name (``robots/<name>.toml``), a path to a robot TOML (relative to the scenario
-file), or an inline table of the same sections (in a file: ``[robot.motor] resistance_ohm =
+file's folder, never the current folder; made absolute in the validated data), or an inline table of the same sections (in a file: ``[robot.motor] resistance_ohm =
 0.3``); it is read by :func:`mecanav.robot.load_robot`, which checks every key, type and range
 against the plant's parameter table before anything runs.
 """
@@ -96,6 +98,11 @@ ARITHMETICS = ("float", "fixed")
 MAX_WAYPOINTS = 16
 MAX_PATCHES = 16
 SEED_MAX = 2**32 - 1
+# One run's log holds at most this many rows (one per position-loop tick): duration_s *
+# controller.position_hz is checked against it. The log is kept in memory while the run is
+# written; the largest allowed run (360 s at 2000 Hz) peaked at 975 MB resident in `mecanav run`
+# with plots and MCAP (docs/sil.md, "Logs and metrics").
+MAX_LOG_ROWS = 720_000
 
 ROOT = paths.ROOT
 SCENARIO_DIR = paths.SCENARIO_DIR
@@ -124,11 +131,37 @@ class _Num:
     def check(self, key: str, v: Any) -> float | int:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (self.integer and not isinstance(v, int)):
             raise InputError(key, v, self.allowed(), f"got {type(v).__name__}")
+        if isinstance(v, int) and abs(v) > 2**63:  # beyond every range here (and float's exact range)
+            raise InputError(key, v, self.allowed(), "out of range")
         if not math.isfinite(v):
             raise InputError(key, v, self.allowed(), "not finite")
         if (v < self.lo or (self.lo_open and v == self.lo)) or (v > self.hi or (self.hi_open and v == self.hi)):
             raise InputError(key, v, self.allowed())
         return int(v) if self.integer else float(v)
+
+
+def read_toml(path: "str | Path", key: str = "scenario") -> dict[str, Any]:
+    """A TOML file as a dict; :class:`InputError` naming ``key`` for a missing file, a directory,
+    a file that is not UTF-8 text, one that cannot be read, or bad TOML syntax."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(key, str(path), "a TOML file", "this is a directory")
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except FileNotFoundError:
+        raise InputError(key, str(path), "an existing TOML file", "no such file") from None
+    except OSError as exc:
+        raise InputError(key, str(path), "a readable TOML file", exc.strerror or str(exc)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(key, str(path), "a UTF-8 text file (TOML)",
+                         f"byte {exc.start} is not UTF-8: {raw[exc.start:exc.start + 1]!r}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(key, str(path), "a valid TOML file", str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -181,7 +214,7 @@ _SCHEMA: dict[str, Any] = {
         "mode": _Str("nested", MODES),
         "position_hz": _Num(_TUNE["master"]["position_hz"], 1, 2000, integer=True),
         "rpm_hz": _Num(_TUNE["master"]["rpm_hz"], 10, 20000, integer=True),
-        "plant_hz": _Num(10000, 1000, 200000, integer=True),
+        "plant_hz": _Num(10000, 5000, 200000, integer=True),
         "uart_baud": _Num(_TUNE["master"]["slave_baud"], 1200, 2000000, integer=True),
         "arithmetic": _Str("float", ARITHMETICS),
     },
@@ -282,15 +315,24 @@ def _check_robot(v: Any) -> Any:
     raise InputError("robot", v, "a robot name (robots/<name>.toml), a path to a robot file or an inline table")
 
 
+def _robot_path(spec: Any, base_dir: Path | None) -> Any:
+    """A robot given as a file (``*.toml`` or a path with ``/``): relative to the scenario file's
+    folder (``base_dir``; the current folder for a dict without one), made absolute so that the
+    scenario means the same robot from any folder. Names and tables are returned unchanged."""
+    if not isinstance(spec, str) or not (spec.endswith(".toml") or "/" in spec):
+        return spec
+    p = Path(spec).expanduser()
+    if not p.is_absolute():
+        p = (base_dir if base_dir is not None else Path.cwd()) / p
+    return str(p.absolute())
+
+
 def _validate_robot(spec: Any, base_dir: Path | None) -> dict[str, dict[str, float]]:
     """Load the robot through :mod:`mecanav.robot` (the plant's parameter table checks every key,
     type and range) and return all its parameters as nested sections (picklable)."""
     from . import robot as _robot
 
-    if isinstance(spec, str) and spec.endswith(".toml") and base_dir is not None:
-        p = Path(spec)
-        if not p.is_absolute() and (base_dir / p).is_file():
-            spec = str(base_dir / p)
+    spec = _robot_path(spec, base_dir)
     try:
         params = _robot.load_robot(spec)
     except InputError as exc:
@@ -347,6 +389,12 @@ def validate(data: dict[str, Any], *, base_dir: Path | None = None, name: str | 
         raise InputError("controller.rpm_hz", c["rpm_hz"], f"a multiple of controller.position_hz = {c['position_hz']}")
     if c["plant_hz"] % c["rpm_hz"]:
         raise InputError("controller.plant_hz", c["plant_hz"], f"a multiple of controller.rpm_hz = {c['rpm_hz']}")
+    rows = out["duration_s"] * c["position_hz"]
+    if rows > MAX_LOG_ROWS:
+        raise InputError("duration_s", out["duration_s"],
+                         f"at most {MAX_LOG_ROWS / c['position_hz']:g} s at controller.position_hz = "
+                         f"{c['position_hz']} (duration_s * position_hz <= {MAX_LOG_ROWS} log rows)",
+                         f"{rows:.0f} rows: the log would not fit in a bounded memory")
     return out
 
 
@@ -415,6 +463,7 @@ def _resolve_name(name: str) -> Path:
 def from_dict(data: dict[str, Any], *, base_dir: Path | None = None, name: str | None = None, path: Path | None = None) -> Scenario:
     """Validate a scenario dict (same shape as the TOML file)."""
     d = validate(copy.deepcopy(data), base_dir=base_dir, name=name)
+    d["robot"] = _robot_path(d["robot"], base_dir)
     robot_params = _validate_robot(d["robot"], base_dir)
     return Scenario(d, path, robot_params)
 
@@ -432,11 +481,7 @@ def load(source: "str | Path | dict[str, Any] | Scenario | None" = None) -> Scen
     if isinstance(source, dict):
         return from_dict(source)
     path = _resolve_name(str(source))
-    try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError("scenario", str(path), "a valid TOML file", str(exc)) from exc
+    data = read_toml(path, "scenario")
     return from_dict(data, base_dir=path.parent, name=path.stem, path=path)
 
 
