@@ -107,17 +107,35 @@ def _on_signal(signum, frame) -> None:
     raise Terminated(signum)
 
 
+def _thread_excepthook(args) -> None:
+    """After a signal, a process pool whose workers were stopped can race its own clean-up:
+    CPython 3.11's ``terminate_broken`` sets an exception on a future the main thread has just
+    cancelled and dies with ``InvalidStateError`` in its manager thread (3.12 ignores it there).
+    That is not an error of the command: ignored while stopping, everything else as usual."""
+    import concurrent.futures
+
+    if _stopping and issubclass(args.exc_type, concurrent.futures.InvalidStateError):
+        return
+    _default_excepthook(args)
+
+
+_default_excepthook = None
+
+
 def install_signal_handlers() -> dict:
     """SIGTERM/SIGINT/SIGHUP -> stop the children, then raise in the main thread (see above).
     Returns the previous handlers (for :func:`restore_signal_handlers`); nothing outside the
     main thread."""
-    global _main_pid, _stopping
+    global _main_pid, _stopping, _default_excepthook
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         return {}
     _main_pid = os.getpid()
     _stopping = False
+    if threading.excepthook is not _thread_excepthook:
+        _default_excepthook = threading.excepthook
+        threading.excepthook = _thread_excepthook
     old = {}
     for s in _SIGNALS:
         if s == signal.SIGHUP and signal.getsignal(s) == signal.SIG_IGN:
