@@ -92,6 +92,18 @@ def stop_children(grace_s: float = CHILD_GRACE_S) -> None:
             pass
 
 
+def _wait_for_pools(timeout_s: float = CHILD_GRACE_S) -> None:
+    """Let every process pool whose workers were stopped finish marking its futures broken
+    before the main thread unwinds: CPython 3.11's pool manager thread dies of InvalidStateError
+    when the main thread cancels a future at the same moment, and the pool's queue thread then
+    blocks the interpreter's exit."""
+    mod = sys.modules.get("concurrent.futures.process")
+    threads = list(getattr(mod, "_threads_wakeups", {}).keys()) if mod is not None else []
+    t_end = time.monotonic() + timeout_s
+    for t in threads:
+        t.join(max(0.0, t_end - time.monotonic()))
+
+
 def _on_signal(signum, frame) -> None:
     global _stopping
     if os.getpid() != _main_pid:  # a forked worker inherited this handler: die as by default
@@ -102,40 +114,23 @@ def _on_signal(signum, frame) -> None:
         return
     _stopping = True
     stop_children()
+    _wait_for_pools()
     if signum == signal.SIGINT:
         raise KeyboardInterrupt
     raise Terminated(signum)
-
-
-def _thread_excepthook(args) -> None:
-    """After a signal, a process pool whose workers were stopped can race its own clean-up:
-    CPython 3.11's ``terminate_broken`` sets an exception on a future the main thread has just
-    cancelled and dies with ``InvalidStateError`` in its manager thread (3.12 ignores it there).
-    That is not an error of the command: ignored while stopping, everything else as usual."""
-    import concurrent.futures
-
-    if _stopping and issubclass(args.exc_type, concurrent.futures.InvalidStateError):
-        return
-    _default_excepthook(args)
-
-
-_default_excepthook = None
 
 
 def install_signal_handlers() -> dict:
     """SIGTERM/SIGINT/SIGHUP -> stop the children, then raise in the main thread (see above).
     Returns the previous handlers (for :func:`restore_signal_handlers`); nothing outside the
     main thread."""
-    global _main_pid, _stopping, _default_excepthook
+    global _main_pid, _stopping
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         return {}
     _main_pid = os.getpid()
     _stopping = False
-    if threading.excepthook is not _thread_excepthook:
-        _default_excepthook = threading.excepthook
-        threading.excepthook = _thread_excepthook
     old = {}
     for s in _SIGNALS:
         if s == signal.SIGHUP and signal.getsignal(s) == signal.SIG_IGN:
