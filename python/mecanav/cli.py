@@ -92,6 +92,18 @@ def stop_children(grace_s: float = CHILD_GRACE_S) -> None:
             pass
 
 
+def _wait_for_pools(timeout_s: float = CHILD_GRACE_S) -> None:
+    """Let every process pool whose workers were stopped finish marking its futures broken
+    before the main thread unwinds: CPython 3.11's pool manager thread dies of InvalidStateError
+    when the main thread cancels a future at the same moment, and the pool's queue thread then
+    blocks the interpreter's exit."""
+    mod = sys.modules.get("concurrent.futures.process")
+    threads = list(getattr(mod, "_threads_wakeups", {}).keys()) if mod is not None else []
+    t_end = time.monotonic() + timeout_s
+    for t in threads:
+        t.join(max(0.0, t_end - time.monotonic()))
+
+
 def _on_signal(signum, frame) -> None:
     global _stopping
     if os.getpid() != _main_pid:  # a forked worker inherited this handler: die as by default
@@ -102,6 +114,7 @@ def _on_signal(signum, frame) -> None:
         return
     _stopping = True
     stop_children()
+    _wait_for_pools()
     if signum == signal.SIGINT:
         raise KeyboardInterrupt
     raise Terminated(signum)
