@@ -309,10 +309,17 @@ static int setup(pil_sim_t *s)
         printf("mecanav-pil: host link on %s\n", s->host.pty_path);
         fflush(stdout);
         if (c->pty_path_file[0]) {
-            FILE *f = fopen(c->pty_path_file, "w");
+            /* written whole or not at all: a reader polling for the file never sees it empty */
+            char tmp[sizeof c->pty_path_file + 8];
+            snprintf(tmp, sizeof tmp, "%s.part", c->pty_path_file);
+            FILE *f = fopen(tmp, "w");
             if (f) {
-                fprintf(f, "%s\n", s->host.pty_path);
-                fclose(f);
+                int ok = fprintf(f, "%s\n", s->host.pty_path) > 0;
+                ok = (fclose(f) == 0) && ok;
+                if (!ok || rename(tmp, c->pty_path_file) != 0) {
+                    fprintf(stderr, "mecanav-pil: cannot write %s\n", c->pty_path_file);
+                    remove(tmp);
+                }
             }
         }
     }
