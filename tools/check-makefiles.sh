@@ -24,7 +24,7 @@ top=$(cd "$(dirname "$0")/.." && pwd)
 work=$(mktemp -d "${TMPDIR:-/tmp}/mecanav-mkcheck.XXXXXX")
 trap 'rm -rf "$work"' EXIT
 
-# check DIR [MAKEFILE]: prints the offending read-time commands and returns 1 if there are any.
+# check DIR: prints the offending read-time commands and returns 1 if there are any (2: make could not read DIR).
 check() {
   local dir=$1 log wrapper bad=0 cmd prog
   log=$(mktemp "$work/log.XXXXXX")
@@ -49,7 +49,7 @@ check() {
   return $bad
 }
 
-# expect_fail/expect_pass NAME DIR: the check's verdict on DIR must be as stated.
+# expect fail|pass NAME DIR: the check's verdict on DIR must be WANT, else the self-test stops.
 expect() {
   local want=$1 name=$2 dir=$3 rc=0
   check "$dir" 2>"$work/why" || rc=$?
