@@ -23,6 +23,7 @@ import sys
 import time
 
 from . import commands as _commands
+from . import workers as _workers
 from .errors import MecanavError, Terminated
 
 CHILD_GRACE_S = 1.0  # children get this long to exit on SIGTERM before SIGKILL
@@ -113,6 +114,12 @@ def _on_signal(signum, frame) -> None:
     if _stopping:
         return
     _stopping = True
+    if _workers.deferring():
+        # inside a worker pool's wait (see mecanav.workers): raising here could leave one of the
+        # pool's locks held; stop the workers, let the waiting loop raise
+        _workers.record_signal(signum)
+        stop_children()
+        return
     stop_children()
     _wait_for_pools()
     if signum == signal.SIGINT:
@@ -131,6 +138,7 @@ def install_signal_handlers() -> dict:
         return {}
     _main_pid = os.getpid()
     _stopping = False
+    _workers.clear()
     old = {}
     for s in _SIGNALS:
         if s == signal.SIGHUP and signal.getsignal(s) == signal.SIG_IGN:
@@ -192,5 +200,19 @@ def _main(argv: list[str] | None) -> int:
         return 2
 
 
+def console_main() -> None:
+    """The ``mecanav`` executable. After a signal, once the command's own clean-up has run, the
+    process ends at once: nothing a library left running (a pool's thread) can hold up the exit."""
+    rc = main()
+    if _stopping:
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(rc)
+    sys.exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

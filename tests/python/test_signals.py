@@ -121,14 +121,18 @@ def test_run_stops_on_signal_and_keeps_the_previous_output(tmp_path, sig):
     assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
 
 
+@pytest.mark.parametrize("delay_s", [pytest.param(0.0, id="submitting"), pytest.param(1.0, id="running")])
 @pytest.mark.parametrize("sig", SIGNALS)
-def test_paper_stops_with_its_workers(tmp_path, sig):
+def test_paper_stops_with_its_workers(tmp_path, sig, delay_s):
+    """The signal lands while thousands of jobs are being handed to the pool (0 s after its
+    workers appear) or while they run: a signal raised inside the pool's own code once left one
+    of its locks held and the command waiting for ever."""
     out = tmp_path / "report"
     previous_output(out)
     proc, tmp = start(["paper", "--out", str(out), "--seeds", "200", "--jobs", "2"], tmp_path)
     err = tmp_path / "stderr.txt"
     wait_for(lambda: len(children(proc.pid)) >= 2 or proc.poll() is not None, 90, "the paper's workers")
-    time.sleep(1.0)
+    time.sleep(delay_s)
     workers = children(proc.pid)
     assert len(workers) >= 2
     dt = stop_and_check(proc, sig, tmp, err)

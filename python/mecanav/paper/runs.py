@@ -4,7 +4,7 @@ the fig8 runs are also replayed through every odometry mode (:mod:`mecanav.repla
 
 from __future__ import annotations
 
-import concurrent.futures as cf
+import functools
 import sys
 import time
 from pathlib import Path
@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import analysis, outputs
+from ..workers import process_map
 from ..replay import OdomInputs, nominal_geometry, replay_errors
 from .experiments import SLIP_METHODS, arm_scenario
 
@@ -94,45 +95,17 @@ def _progress(total: int, desc: str):
                 mininterval=0.2 if tty else 10.0, leave=tty, dynamic_ncols=True)
 
 
-def _ignore_sigint() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def run_jobs(jobs: list, n_workers: int, runner=None, desc: str = "mecanav paper") -> list:
-    """Run the jobs, up to ``n_workers`` at once in worker processes, with a progress bar."""
-    results = []
+    """Run the jobs, up to ``n_workers`` at once in worker processes, with a progress bar.
+    A signal stops the workers at once (see :mod:`mecanav.workers`); the caller's AtomicDir then
+    removes everything written."""
     bar = _progress(len(jobs), desc)
     try:
-        if n_workers <= 1:
-            for j in jobs:
-                results.append(_job(j, runner))
-                bar.update(1)
-        else:
-            # Workers ignore SIGINT: Ctrl-C reaches the whole process group, and a worker that dies
-            # of KeyboardInterrupt would leave the pool waiting forever. The main process stops
-            # the workers itself and re-raises (the caller's AtomicDir then removes everything).
-            ex = cf.ProcessPoolExecutor(max_workers=n_workers, initializer=_ignore_sigint)
-            futs = []
-            try:
-                futs = [ex.submit(_job, j, runner) for j in jobs]
-                for f in cf.as_completed(futs):
-                    results.append(f.result())
-                    bar.update(1)
-            except BaseException:
-                for f in futs:
-                    f.cancel()
-                for proc in list((getattr(ex, "_processes", None) or {}).values()):
-                    proc.terminate()
-                ex.shutdown(wait=True, cancel_futures=True)
-                raise
-            ex.shutdown(wait=True)
+        results = process_map(functools.partial(_job, runner=runner), jobs, n_workers,
+                              on_done=lambda _r: bar.update(1))
     finally:
         bar.close()
-    order = {(j["key"], j["arm"], j["seed"]): n for n, j in enumerate(jobs)}
-    results.sort(key=lambda r: order[(r["key"], r["arm"], r["seed"])])
-    return results
+    return results  # in job order
 
 
 def make_jobs(exps: list, seeds: list, tmp_root: Path) -> list:
