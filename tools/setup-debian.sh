@@ -9,6 +9,7 @@ packages=(
   gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev
   gcc-arm-none-eabi libnewlib-arm-none-eabi
   clang libclang-rt-14-dev
+  arduino-core-avr arduino-builder arduino-ctags
 )
 
 missing=()

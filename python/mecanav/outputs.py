@@ -489,8 +489,11 @@ def scenario_toml_text(sc) -> str:
 
 
 def write_run_files(directory: Path, result, *, plots: bool = True, mcap: bool = True,
-                    info: dict | None = None, name: str = "") -> list[str]:
-    """Write a run's files into an existing directory (no atomicity here; see :func:`write_run`)."""
+                    info: dict | None = None, name: str = "", ros2: bool = False,
+                    wpilog: bool = False) -> list[str]:
+    """Write a run's files into an existing directory (no atomicity here; see :func:`write_run`).
+    ``ros2``: also the ROS 2 bag ``ros2/`` (:mod:`mecanav.ros2bag`); ``wpilog``: also
+    ``run.wpilog`` (:mod:`mecanav.wpilog`)."""
     directory = Path(directory)
     metrics = dict(result.metrics)
     if info:
@@ -515,12 +518,17 @@ def write_run_files(directory: Path, result, *, plots: bool = True, mcap: bool =
 
         _write_bytes(directory / "run.mcap", foxglove.mcap_bytes(result.log, info or {}))
         written.append("run.mcap")
+    if ros2 or wpilog:
+        from . import exports
+
+        written += exports.write_exports(directory, result.log, getattr(result, "scenario", None),
+                                         ros2=ros2, wpilog=wpilog, info=info)
     return written
 
 
 def write_run(out_dir, result, *, plots: bool = True, mcap: bool = True, info: dict | None = None,
-              name: str = "") -> Path:
+              name: str = "", ros2: bool = False, wpilog: bool = False) -> Path:
     """Write a run into ``out_dir`` atomically (all files or none); returns the directory."""
     with AtomicDir(out_dir) as tmp:
-        write_run_files(tmp, result, plots=plots, mcap=mcap, info=info, name=name)
+        write_run_files(tmp, result, plots=plots, mcap=mcap, info=info, name=name, ros2=ros2, wpilog=wpilog)
     return Path(out_dir)

@@ -26,6 +26,8 @@ def add_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-mcap", action="store_true", help="skip the MCAP file")
+    p.add_argument("--ros2", action="store_true", help="also write a ROS 2 bag (DIR/ros2/: metadata.yaml + MCAP)")
+    p.add_argument("--wpilog", action="store_true", help="also write DIR/run.wpilog (WPILib data log, AdvantageScope)")
     p.add_argument("--pty", action="store_true",
                    help="no scripted route: expose the master's host UART as a pseudo-terminal (path printed) "
                         "for `mecanav connect`, run in real time for the scenario's duration")
@@ -50,7 +52,7 @@ def run(args) -> int:
         info["runner"] = "pil"
         with outputs.AtomicDir(out) as tmp:
             outputs.write_run_files(tmp, result, plots=not args.no_plots, mcap=not args.no_mcap, info=info,
-                                    name=str(args.scenario))
+                                    name=str(args.scenario), ros2=args.ros2, wpilog=args.wpilog)
             outputs.write_json(Path(tmp) / "pil.json", result.info["pil"])
             (Path(tmp) / "harness").mkdir()
             for f in ("pil.cfg", "truth.csv", "host.log", "summary.json", "host_script.txt"):

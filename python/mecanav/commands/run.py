@@ -26,6 +26,8 @@ def add_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-mcap", action="store_true", help="skip the MCAP file")
+    p.add_argument("--ros2", action="store_true", help="also write a ROS 2 bag (DIR/ros2/: metadata.yaml + MCAP)")
+    p.add_argument("--wpilog", action="store_true", help="also write DIR/run.wpilog (WPILib data log, AdvantageScope)")
     p.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
                    help="progress bar on stderr: auto = on a terminal, or for runs longer than 10 s")
 
@@ -84,7 +86,7 @@ def run(args) -> int:
     t_sim = time.perf_counter() - t0
     info = outputs.run_info(result, mode=args.mode, seed=args.seed, source=args.scenario)
     outputs.write_run(out, result, plots=not args.no_plots, mcap=not args.no_mcap, info=info,
-                      name=str(args.scenario))
+                      name=str(args.scenario), ros2=args.ros2, wpilog=args.wpilog)
     m = result.metrics
     print(f"wrote {out}  (simulated {m.get('duration_s', float('nan')):.2f} s in {t_sim:.2f} s)")
     for key in ("arrived", "final_error_m", "final_heading_error_rad", "rms_path_error_m",
