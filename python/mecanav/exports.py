@@ -35,9 +35,10 @@ def check(log: dict, scenario, *, ros2: bool, wpilog_: bool, where: str = "log")
     """Everything the exports need, checked up front; the counts per wheel turn (ROS 2) or None."""
     ros2bag.check_timestamps(log, where)
     if ros2:
-        ros2bag.check_columns(log, ros2bag.NEEDED_COLUMNS, "ROS 2", where)
+        ros2bag.check_columns(log, ros2bag.NEEDED_COLUMNS, "ROS 2", where, types=ros2bag.TOPICS)
     if wpilog_:
-        ros2bag.check_columns(log, {n: e[2] for n, e in wpilog.ENTRIES.items()}, "WPILib log entry", where)
+        ros2bag.check_columns(log, {n: e[2] for n, e in wpilog.ENTRIES.items()}, "WPILib log entry", where,
+                              types={n: e[0] for n, e in wpilog.ENTRIES.items()})
     return counts_per_wheel_rev(scenario) if ros2 else None
 
 

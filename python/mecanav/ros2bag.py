@@ -136,13 +136,14 @@ def check_timestamps(log: dict, where: str = "log") -> np.ndarray:
     return t
 
 
-def check_columns(log: dict, needed: dict, fmt: str, where: str = "log") -> None:
+def check_columns(log: dict, needed: dict, fmt: str, where: str = "log", types: dict | None = None) -> None:
     """Every column each message needs is in the log, else InputError naming the column and the
-    message it is for."""
+    message (``fmt`` topic, its type from ``types``) it is for."""
     for topic, cols in needed.items():
         for c in cols:
             if c not in log:
-                raise InputError(f"{where}: {c}", None, f"a column {c} (needed by {fmt} {topic})",
+                kind = f" ({types[topic]})" if types and topic in types else ""
+                raise InputError(f"{where}: {c}", None, f"a column {c} (needed by {fmt} {topic}{kind})",
                                  "the log lacks it")
 
 
@@ -200,7 +201,7 @@ def messages(log: dict, counts_per_wheel_rev: float):
     """Yield ``(topic, t_ns, message dict)`` in time order. ``counts_per_wheel_rev``: decoded
     encoder counts per wheel turn (the joint angle of ``enc_*``)."""
     t = check_timestamps(log)
-    check_columns(log, NEEDED_COLUMNS, "ROS 2")
+    check_columns(log, NEEDED_COLUMNS, "ROS 2", types=TOPICS)
     if not (counts_per_wheel_rev > 0 and math.isfinite(counts_per_wheel_rev)):
         raise InputError("counts_per_wheel_rev", counts_per_wheel_rev, "a finite number > 0")
     col = {k: np.asarray(v) for k, v in log.items()}
