@@ -15,7 +15,7 @@ ARD_FQBN     := arduino:avr:mega:cpu=atmega2560
 # Debian's arduino-builder finds ctags only when told (and avr-gcc 5.4's C++ float.h lacks the
 # DECIMAL_DIG that the core's WString.cpp uses).
 ARD_BUILDER   = arduino-builder -hardware /usr/share/arduino/hardware -tools /usr/bin \
-  -libraries $(CURDIR)/$(ARD_DIR)/libraries -fqbn $(ARD_FQBN) \
+  -libraries $(CURDIR)/$(ARD_DIR)/libraries -fqbn $(ARD_FQBN) -warnings all \
   -prefs tools.ctags.path=/usr/bin -prefs 'tools.ctags.cmd.path={path}/arduino-ctags' \
   -prefs 'tools.ctags.pattern="{cmd.path}" -u --language-force=c++ -f - --c++-kinds=svpf --fields=KSTtzns --line-directives "{source_file}"' \
   -prefs compiler.cpp.extra_flags=-DDECIMAL_DIG=17

@@ -146,3 +146,13 @@ def test_go_to_goal_arrives_in_simavr(go_to_goal):
     assert np.max(np.abs(poses[-1][1] - poses[-3][1])) <= 1e-4
     after = tr["t_s"] > tr["t_s"][-1] - 0.5
     assert np.ptp(tr["x_m"][after]) < 1e-3 and np.ptp(tr["y_m"][after]) < 1e-3
+
+
+@pytest.mark.parametrize("example", EXAMPLES)
+def test_example_builds_without_warnings_of_ours(example):
+    """`make arduino` builds with -warnings all: no warning in the library, the core copied into
+    it or the sketch (the Arduino core's own files are not ours)."""
+    _elf(example)
+    log = (BUILD / example / "build.log").read_text()
+    ours = [ln for ln in log.splitlines() if "warning:" in ln and not ln.startswith("/usr/share/arduino/")]
+    assert ours == []
