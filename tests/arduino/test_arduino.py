@@ -156,3 +156,65 @@ def test_example_builds_without_warnings_of_ours(example):
     log = (BUILD / example / "build.log").read_text()
     ours = [ln for ln in log.splitlines() if "warning:" in ln and not ln.startswith("/usr/share/arduino/")]
     assert ours == []
+
+
+@pytest.fixture(scope="module", params=["float", "double"])
+def host_wrappers(request, tmp_path_factory):
+    """tests/arduino/host_wrappers.cpp with the staged library (the core's C files included)
+    built by gcc/g++ for the PC, in float (as on the AVR) and in double; its printed lines."""
+    src = BUILD / "libraries" / "Mecanav" / "src"
+    if not (src / "Mecanav.cpp").exists():
+        pytest.fail(f"{src} is missing: run `make arduino`")
+    d = tmp_path_factory.mktemp(f"host-{request.param}")
+    real = ["-DMN_REAL_IS_FLOAT=1"] if request.param == "float" else ["-DMN_REAL_IS_FLOAT=0"]
+    objs = []
+    for c in sorted(src.glob("*.c")):
+        o = d / (c.stem + ".o")
+        subprocess.run(["gcc", "-std=c11", "-O1", "-Wall", "-Werror", *real, f"-I{src}", "-c", str(c), "-o", str(o)],
+                       check=True)
+        objs.append(str(o))
+    exe = d / "host_wrappers"
+    subprocess.run(["g++", "-std=c++11", "-O1", "-Wall", "-Wextra", "-Werror", *real, f"-I{src}",
+                    str(ROOT / "tests" / "arduino" / "host_wrappers.cpp"), str(src / "Mecanav.cpp"), *objs,
+                    "-lm", "-o", str(exe)], check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    return {ln.split()[0]: [float(v) for v in ln.split()[1:]] for ln in out.splitlines()}, request.param
+
+
+def test_wrappers_kinematics_odometry_pid_controller_protocol(host_wrappers):
+    v, _ = host_wrappers
+    rel = 1e-6  # the classes take and give float (the geometry 0.0762f etc.), whatever mn_real_t is
+    lx, ly, r = 0.22, 0.25, 0.0762
+    assert v["kin_begin"] == [1] and v["kin_begin_bad"] == [0]
+    # X-pattern mecanum inverse kinematics (rollers at -45, 45, 45, -45 deg seen from above):
+    # w = (vx -+ vy -+ (lx + ly) omega) / r with FL (-, -), FR (+, +), RL (+, -), RR (-, +)
+    np.testing.assert_allclose(v["wheels_vx"], [1 / r] * 4, rtol=rel)
+    np.testing.assert_allclose(v["wheels_vy"], [-1 / r, 1 / r, 1 / r, -1 / r], rtol=rel)
+    k = (lx + ly) / r
+    np.testing.assert_allclose(v["wheels_omega"], [-k, k, -k, k], rtol=rel)
+    # its least-squares inverse: vx = r/4 sum, vy = r/4 (-w0 + w1 + w2 - w3), omega = r/(4(lx+ly)) (-w0 + w1 - w2 + w3)
+    w = np.array([10.0, 12.0, 11.0, 13.0])
+    np.testing.assert_allclose(v["chassis"], [r / 4 * w.sum(), r / 4 * (-w[0] + w[1] + w[2] - w[3]),
+                                              r / (4 * (lx + ly)) * (-w[0] + w[1] - w[2] + w[3])], rtol=rel)
+    # one wheel turn of counts on every wheel: 2 pi r forward, no turn
+    assert v["odom_begin"] == [1]
+    np.testing.assert_allclose(v["odom_forward"], [2 * math.pi * r, 0.0, 0.0], rtol=rel, atol=1e-6)
+    # the PID's defaults are robots/controller.toml's wheel loop; feedforward 1 / free speed
+    wl = tomllib.loads((ROOT / "robots" / "controller.toml").read_text())["wheel_loop"]
+    np.testing.assert_allclose(v["pid_default"], [wl["kp"], wl["ki"], wl["kff_free_speed_share"] / 50.0,
+                                                  wl["out_max"]], rtol=1e-7)
+    assert v["pid_begin"] == [1]
+    assert v["pid_step"][0] == pytest.approx(wl["kp"] * (10.0 - 4.0), rel=1e-6)  # P only: kp * error
+    pl = tomllib.loads((ROOT / "robots" / "controller.toml").read_text())["position_loop"]
+    np.testing.assert_allclose(v["posctl_default"], [pl["v_max_mps"], pl["a_max_mps2"], pl["omega_max_radps"],
+                                                     pl["pos_tol_m"], pl["heading_tol_rad"], pl["wheel_max_radps"]],
+                               rtol=1e-7)
+    assert v["posctl_begin"] == [1] and v["posctl_goal"] == [1] and v["posctl_running"] == [1]
+    # the first step toward a goal straight ahead: all wheels forward, equal, limited by the
+    # acceleration limit (a_max dt of speed in one step of 10 ms)
+    first = np.array(v["posctl_first_step"])
+    assert np.all(first > 0) and np.ptp(first) <= 1e-6 * first.max()
+    assert first[0] * r <= pl["a_max_mps2"] * 0.01 * (1 + 1e-6)
+    # a setpoint frame through a second link's decoder: the same values back; a corrupted one refused
+    assert v["proto"] == [1, 0x01, 0, 3.5, -2.25, 1]
+    assert v["proto_bad"] == [1, 1]

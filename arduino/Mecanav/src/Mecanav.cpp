@@ -5,9 +5,17 @@
 
 namespace mecanav {
 
+/* float <-> mn_real_t (float on the AVR, double on a PC build of the same files) */
+template <typename A, typename B> static void copy4(A *dst, const B *src)
+{
+    for (uint8_t i = 0; i < WHEELS; i++) {
+        dst[i] = (A)src[i];
+    }
+}
+
 static mn_pose2d_t to_core(const Pose2d &p)
 {
-    mn_pose2d_t q = {p.x_m, p.y_m, p.theta_rad};
+    mn_pose2d_t q = {(mn_real_t)p.x_m, (mn_real_t)p.y_m, (mn_real_t)p.theta_rad};
     return q;
 }
 
@@ -19,11 +27,11 @@ bool MecanumKinematics::begin(float lx_m, float ly_m, float wheel_radius_m)
 
 bool MecanumKinematics::toWheels(float vx_mps, float vy_mps, float omega_radps, float wheel_radps[WHEELS]) const
 {
-    mn_chassis_speeds_t c = {vx_mps, vy_mps, omega_radps};
+    mn_chassis_speeds_t c = {(mn_real_t)vx_mps, (mn_real_t)vy_mps, (mn_real_t)omega_radps};
     mn_wheel_speeds_t w;
     st_ = mn_kin_inverse(&kin_, &c, &w);
     if (st_ == MN_OK) {
-        memcpy(wheel_radps, w.w_radps, sizeof w.w_radps);
+        copy4(wheel_radps, w.w_radps);
     }
     return st_ == MN_OK;
 }
@@ -32,13 +40,13 @@ bool MecanumKinematics::toChassis(const float wheel_radps[WHEELS], float *vx_mps
                                   float *omega_radps) const
 {
     mn_wheel_speeds_t w;
-    memcpy(w.w_radps, wheel_radps, sizeof w.w_radps);
+    copy4(w.w_radps, wheel_radps);
     mn_chassis_speeds_t c;
     st_ = mn_kin_forward(&kin_, &w, &c);
     if (st_ == MN_OK) {
-        *vx_mps = c.vx_mps;
-        *vy_mps = c.vy_mps;
-        *omega_radps = c.omega_radps;
+        *vx_mps = (float)c.vx_mps;
+        *vy_mps = (float)c.vy_mps;
+        *omega_radps = (float)c.omega_radps;
     }
     return st_ == MN_OK;
 }
@@ -75,19 +83,19 @@ bool MecanumOdometry::reset(const int32_t counts[WHEELS], const Pose2d &pose)
 
 void MecanumOdometry::setSetpoints(const float setpoint_radps[WHEELS])
 {
-    memcpy(in_.setpoint_radps, setpoint_radps, sizeof in_.setpoint_radps);
+    copy4(in_.setpoint_radps, setpoint_radps);
     in_.setpoint_valid = true;
 }
 
 void MecanumOdometry::setMotorCommands(const float duty[WHEELS])
 {
-    memcpy(in_.motor_cmd, duty, sizeof in_.motor_cmd);
+    copy4(in_.motor_cmd, duty);
     in_.motor_cmd_valid = true;
 }
 
 bool MecanumOdometry::update(const int32_t counts[WHEELS], float dt_s, float gyro_radps, bool gyro_valid)
 {
-    memcpy(in_.counts, counts, sizeof in_.counts);
+    copy4(in_.counts, counts);
     in_.gyro_rate_radps = gyro_radps;
     in_.gyro_valid = gyro_valid;
     st_ = mn_odom_update(&odom_, &in_, dt_s, &rep_);
@@ -98,7 +106,7 @@ Pose2d MecanumOdometry::pose() const
 {
     mn_pose2d_t p = {0, 0, 0};
     (void)mn_odom_get_pose(&odom_, &p);
-    Pose2d q = {p.x_m, p.y_m, p.theta_rad};
+    Pose2d q = {(float)p.x_m, (float)p.y_m, (float)p.theta_rad};
     return q;
 }
 
@@ -125,9 +133,9 @@ bool WheelPid::begin(const mn_pid_config_t &cfg)
 
 float WheelPid::step(float setpoint_radps, float measured_radps, float dt_s)
 {
-    float out = 0.0f;
+    mn_real_t out = 0;
     st_ = mn_pid_step(&pid_, setpoint_radps, measured_radps, dt_s, &out);
-    return st_ == MN_OK ? out : 0.0f;
+    return st_ == MN_OK ? (float)out : 0.0f;
 }
 
 bool WheelPid::reset(float output)
@@ -198,7 +206,7 @@ bool PositionController::step(const Pose2d &pose, float dt_s, float wheel_radps[
         memset(wheel_radps, 0, sizeof(float) * WHEELS);
         return false;
     }
-    memcpy(wheel_radps, out_.wheels.w_radps, sizeof(float) * WHEELS);
+    copy4(wheel_radps, out_.wheels.w_radps);
     return true;
 }
 
