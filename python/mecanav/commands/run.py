@@ -1,8 +1,9 @@
 """``mecanav run SCENARIO.toml --out DIR [--mode MODE] [--seed N]``: one SIL run written to DIR.
 
 DIR receives ``metrics.json``, ``log.csv`` (one row per position-loop tick), ``route.png``,
-``position_error.png``, ``wheel_speeds.png``, ``slip.png`` and ``run.mcap`` (Foxglove), all at
-once (see :mod:`mecanav.outputs`). A bad scenario stops before anything runs or is written.
+``position_error.png``, ``wheel_speeds.png``, ``slip.png`` and ``run.mcap`` (Foxglove), with
+``--ros2`` a ROS 2 bag ``ros2/`` and with ``--wpilog`` ``run.wpilog`` (:mod:`mecanav.exports`), all
+at once (see :mod:`mecanav.outputs`). A bad scenario stops before anything runs or is written.
 """
 
 from __future__ import annotations
