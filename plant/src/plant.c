@@ -65,6 +65,14 @@ static double rng_normal(mnp_plant_t *p)
 }
 
 /* nominal * (1 + U(-f, f)) */
+/* A standard normal from the stream s without a spare (the accelerometer's stream). */
+static double rng_normal_s(uint64_t s[4])
+{
+    double u1 = ((double)(rng_next(s) >> 11) + 1.0) * 0x1.0p-53; /* (0, 1] */
+    double u2 = rng_uniform(s);
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * PI * u2);
+}
+
 static double spread(uint64_t s[4], double nominal, double f)
 {
     return nominal * (1.0 + f * (2.0 * rng_uniform(s) - 1.0));
@@ -251,6 +259,9 @@ mn_status_t mnp_init(mnp_plant_t *plant, const mnp_params_t *params, const mnp_f
     for (int k = 0; k < 4; ++k) {
         p->rng[k] = splitmix64(&sm);
     }
+    for (int k = 0; k < 4; ++k) {
+        p->accel_rng[k] = splitmix64(&sm);
+    }
 
     const mnp_params_t *q = params;
     const double sx[4] = {1.0, 1.0, -1.0, -1.0};
@@ -277,8 +288,8 @@ mn_status_t mnp_init(mnp_plant_t *plant, const mnp_params_t *params, const mnp_f
         p->unit.rolling_resistance[i] = spread(p->rng, q->rolling_resistance, q->spread_friction);
     }
     p->unit.gyro_bias0_dps = q->gyro_bias_sigma_dps * rng_normal(p);
-    p->unit.accel_bias_mps2[0] = q->accel_enabled ? q->accel_bias_sigma_mps2 * rng_normal(p) : 0.0;
-    p->unit.accel_bias_mps2[1] = q->accel_enabled ? q->accel_bias_sigma_mps2 * rng_normal(p) : 0.0;
+    p->unit.accel_bias_mps2[0] = q->accel_enabled ? q->accel_bias_sigma_mps2 * rng_normal_s(p->accel_rng) : 0.0;
+    p->unit.accel_bias_mps2[1] = q->accel_enabled ? q->accel_bias_sigma_mps2 * rng_normal_s(p->accel_rng) : 0.0;
     p->gyro_bias_dps = p->unit.gyro_bias0_dps;
     p->gyro_filter_dps[0] = p->gyro_filter_dps[1] = p->gyro_bias_dps;
     p->accel_filter_mps2[0] = p->unit.accel_bias_mps2[0];
@@ -552,8 +563,8 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
     if (q->accel_enabled) {
         double sd = q->accel_noise_density_mps2_rthz * sqrt(0.5 / h);
         double b = p->cache_accel_alpha;
-        double ax_in = p->body_ax_mps2 + p->unit.accel_bias_mps2[0] + sd * rng_normal(p);
-        double ay_in = p->body_ay_mps2 + p->unit.accel_bias_mps2[1] + sd * rng_normal(p);
+        double ax_in = p->body_ax_mps2 + p->unit.accel_bias_mps2[0] + sd * rng_normal_s(p->accel_rng);
+        double ay_in = p->body_ay_mps2 + p->unit.accel_bias_mps2[1] + sd * rng_normal_s(p->accel_rng);
         p->accel_filter_mps2[0] = b * p->accel_filter_mps2[0] + (1.0 - b) * ax_in;
         p->accel_filter_mps2[1] = b * p->accel_filter_mps2[1] + (1.0 - b) * ay_in;
     }
@@ -589,8 +600,10 @@ static void update_outputs(mnp_plant_t *p)
     p->gyro_rate_lsb = (int16_t)lround(lsb);
     p->gyro_rate_radps = (double)p->gyro_rate_lsb / q->gyro_lsb_per_dps / DEG_PER_RAD;
     if (q->accel_enabled) {
-        p->accel_mps2[0] = p->accel_filter_mps2[0];
-        p->accel_mps2[1] = p->accel_filter_mps2[1];
+        for (int k = 0; k < 2; ++k) {
+            double a = p->accel_filter_mps2[k];
+            p->accel_mps2[k] = a > q->accel_range_mps2 ? q->accel_range_mps2 : a < -q->accel_range_mps2 ? -q->accel_range_mps2 : a;
+        }
     }
     double mag = 0.0;
     for (int i = 0; i < MNP_WHEELS; ++i) {

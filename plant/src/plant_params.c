@@ -71,9 +71,10 @@ mn_status_t mnp_params_default(mnp_params_t *p)
     p->gyro_bandwidth_hz = 77.5;
     /* accelerometer * (not on the paper's robot: off by default) */
     p->accel_enabled = 0;
-    p->accel_noise_density_mps2_rthz = 2e-3; /* * ~200 ug/sqrt(Hz) MEMS class */
-    p->accel_bias_sigma_mps2 = 0.05;
-    p->accel_bandwidth_hz = 100.0;
+    p->accel_noise_density_mps2_rthz = 2.45e-4; /* ADXL355: 25 ug/sqrt(Hz) */
+    p->accel_bias_sigma_mps2 = 0.245; /* ADXL355: 0 g offset +-25 mg */
+    p->accel_bandwidth_hz = 250.0; /* ADXL355 at 1 kHz output data rate: filter corner ODR / 4 */
+    p->accel_range_mps2 = 19.6133; /* ADXL355 +-2 g range */
     /* spread [REF]* */
     p->spread_wheel_radius = 0.005;
     p->spread_motor_constants = 0.05;
@@ -134,9 +135,10 @@ static const mnp_param_desc_t k_table[] = {
     REAL("gyro.range_dps", gyro_range_dps, "deg/s", 1.0, 400.0, "ADXRS450"),
     REAL("gyro.bandwidth_hz", gyro_bandwidth_hz, "Hz", 1.0, 10000.0, "ADXRS450"),
     UINT("accel.enabled", accel_enabled, "1", 0.0, 1.0, "*"),
-    REAL("accel.noise_density_mps2_rthz", accel_noise_density_mps2_rthz, "m/s^2/sqrt(Hz)", 0.0, 10.0, "*"),
-    REAL("accel.bias_sigma_mps2", accel_bias_sigma_mps2, "m/s^2", 0.0, 10.0, "*"),
-    REAL("accel.bandwidth_hz", accel_bandwidth_hz, "Hz", 1.0, 10000.0, "*"),
+    REAL("accel.noise_density_mps2_rthz", accel_noise_density_mps2_rthz, "m/s^2/sqrt(Hz)", 0.0, 10.0, "ADXL355"),
+    REAL("accel.bias_sigma_mps2", accel_bias_sigma_mps2, "m/s^2", 0.0, 10.0, "ADXL355"),
+    REAL("accel.bandwidth_hz", accel_bandwidth_hz, "Hz", 1.0, 10000.0, "ADXL355"),
+    REAL("accel.range_mps2", accel_range_mps2, "m/s^2", 1.0, 1000.0, "ADXL355"),
     REAL("spread.wheel_radius", spread_wheel_radius, "1", 0.0, 0.2, "reference robot*"),
     REAL("spread.motor_constants", spread_motor_constants, "1", 0.0, 0.5, "reference robot*"),
     REAL("spread.friction", spread_friction, "1", 0.0, 0.9, "reference robot*"),

@@ -94,6 +94,9 @@ class OdomInputs:
     command: np.ndarray | None = None
     label: str = ""
     slip_true_mps: np.ndarray | None = None  # the plant's contact slip (N, 4): diagnostics only
+    gyro_dtheta_rad: np.ndarray | None = None  # gyro angle over each update at the gyro's own rate (N,)
+    accel_mps2: np.ndarray | None = None  # mean robot-frame accelerometer reading over each update (N, 2)
+    true_poses: np.ndarray | None = None  # the plant's pose per row (N, 3): calibration tests only
 
     @classmethod
     def from_log(cls, log: Mapping[str, np.ndarray], geometry: OdomGeometry, label: str = "") -> "OdomInputs":
@@ -116,6 +119,10 @@ class OdomInputs:
             command=wheels("duty"),
             label=label,
             slip_true_mps=wheels("slip_true"),
+            gyro_dtheta_rad=np.asarray(log["gyro_dtheta"], dtype=float) if "gyro_dtheta" in log else None,
+            accel_mps2=(np.stack([np.asarray(log["accel_x"], dtype=float), np.asarray(log["accel_y"], dtype=float)], axis=1)
+                        if "accel_x" in log and np.any(np.asarray(log.get("accel_valid", [0])) > 0) else None),
+            true_poses=np.stack([x, y, th], axis=1),
         )
 
 
@@ -173,6 +180,81 @@ def replay_odometry(inp: OdomInputs, mode: str, trace: list | None = None) -> tu
         if trace is not None:
             trace.append(int(rep.slip_wheel))
     return odo.pose
+
+
+def make_fused(geometry: OdomGeometry, counts=(0, 0, 0, 0), pose=(0.0, 0.0, 0.0), **config):
+    """A :class:`mecanav.fused.FusedOdometry` configured as the SIL configures its master's."""
+    from .fused import FusedOdometry
+
+    g = geometry
+    return FusedOdometry(g.kinematics(), counts=[int(c) for c in counts], pose=pose,
+                         counts_per_turn=int(round(g.counts_per_wheel_rev / (4 * g.gear_ratio))), decoding=4,
+                         gear_ratio=g.gear_ratio, slip={"wheel_free_speed_radps": g.wheel_free_speed_radps}, **config)
+
+
+def replay_fused(inp: OdomInputs, accel: bool = True, trace: list | None = None, covs: list | None = None,
+                 accel_override=None, **config) -> tuple[float, float, float]:
+    """The fused estimator replayed on the logged run; ``accel=False`` ignores the accelerometer
+    (as on a robot without one). ``trace`` gets the wheel each update de-weighted or named
+    (-1 none, else the lowest de-weighted wheel; see :func:`fused_named`); ``covs`` gets one
+    ``(pose (3,), pose covariance (3, 3), accel_status)`` per update. ``accel_override(k, a)``
+    may replace the reading of row k (fault-injection tests). Ticks with no time step are
+    skipped. Returns the final pose."""
+    from . import _native
+    from .errors import check_status
+    from .fused import ACCEL_STATUS, _sym3
+
+    ffi, lib = _native.ffi, _native.lib
+    counts = wrap_int32(inp.counts)
+    f = make_fused(inp.geometry, counts[0], inp.start, **config)
+    ins = ffi.new("mn_fused_input_t *")
+    o = ins.odom
+    o.gyro_valid = True
+    o.setpoint_valid = inp.setpoint_radps is not None
+    o.motor_cmd_valid = inp.command is not None
+    setp = inp.setpoint_radps.tolist() if inp.setpoint_radps is not None else None
+    cmd = np.clip(inp.command, -1.0, 1.0).tolist() if inp.command is not None else None
+    use_acc = accel and inp.accel_mps2 is not None
+    acc = inp.accel_mps2.tolist() if use_acc else None
+    dth = inp.gyro_dtheta_rad.tolist() if inp.gyro_dtheta_rad is not None else None
+    ins.gyro_dtheta_valid = dth is not None
+    cl = counts.tolist()
+    gy = inp.gyro_radps.tolist()
+    dts = np.diff(inp.t_s).tolist()
+    rep = ffi.new("mn_fused_report_t *")
+    c = f._c
+    cov = ffi.new("mn_real_t[6]")
+    pose = ffi.new("mn_pose2d_t *")
+    for k in range(1, len(cl)):
+        if not dts[k - 1] > 0:
+            continue
+        o.counts = cl[k]
+        o.gyro_rate_radps = gy[k]
+        if dth is not None:
+            ins.gyro_dtheta_rad = dth[k]
+        if setp is not None:
+            o.setpoint_radps = setp[k]
+        if cmd is not None:
+            o.motor_cmd = cmd[k]
+        if use_acc:
+            a = acc[k] if accel_override is None else accel_override(k, acc[k])
+            if a is None:
+                ins.accel_valid = False
+            else:
+                ins.accel_valid = True
+                ins.accel_mps2 = a
+        else:
+            ins.accel_valid = False
+        st = lib.mn_fused_update(c, ins, dts[k - 1], rep)
+        if st != 0:
+            check_status(st, "mn_fused_update")
+        if trace is not None:
+            trace.append(int(rep.odom.slip_wheel))
+        if covs is not None:
+            lib.mn_fused_get_pose(c, pose, cov)
+            covs.append((np.array([pose.x_m, pose.y_m, pose.theta_rad]), _sym3(cov),
+                         ACCEL_STATUS.get(int(rep.accel_status), "?"), int(rep.deweight_mask)))
+    return f.pose
 
 
 def final_position_error(est: Sequence[float], true: Sequence[float]) -> float:

@@ -47,14 +47,28 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "vx", "vy", "omega",  # true chassis twist in the field frame (m/s, m/s, rad/s)
     "arrived",  # the position controller's arrival flag (0/1)
     "gyro_raw",  # the ADXRS450 reading before the start-up bias is removed (rad/s, LSB-quantised)
+    # the fused estimator (mecanav/odom_fused.h) and its inputs
+    "gyro_dtheta",  # gyro angle over the update, summed at the gyro's own rate (rad)
+    "accel_x", "accel_y", "accel_valid",  # mean robot-frame accelerometer reading over the update (m/s^2), 0/1
+    "x_fused", "y_fused", "theta_fused",  # fused pose estimate (m, m, rad)
+    "cov_xx", "cov_xy", "cov_xt", "cov_yy", "cov_yt", "cov_tt",  # its covariance (m^2, m rad, rad^2)
+    "vx_fused", "vy_fused", "omega_fused",  # fused robot-frame twist (m/s, m/s, rad/s)
+    "cov_vxvx", "cov_vxvy", "cov_vxw", "cov_vyvy", "cov_vyw", "cov_ww",  # its covariance
+    "accel_status",  # mn_accel_status_t: 0 used, 1 absent, 2 not finite, 3 saturated, 4 stuck, 5 implausible
+    "fused_deweight",  # bit k: wheel k de-weighted by the fused estimator
 )
+
+#: log columns of the fused pose covariance (upper triangle of x, y, theta) and of the twist's
+POSE_COV_COLUMNS: tuple[str, ...] = ("cov_xx", "cov_xy", "cov_xt", "cov_yy", "cov_yt", "cov_tt")
+TWIST_COV_COLUMNS: tuple[str, ...] = ("cov_vxvx", "cov_vxvy", "cov_vxw", "cov_vyvy", "cov_vyw", "cov_ww")
 
 METRIC_KEYS: tuple[str, ...] = (
     "final_error_m", "final_heading_error_rad", "rms_path_error_m", "max_path_error_m",
     "odom_final_error_m", "duration_s", "arrived", "sim_realtime_factor",
 )
 
-_INT_COLUMNS = {*(f"enc_{w}" for w in WHEELS), *(f"slip_flag_{w}" for w in WHEELS), "arrived"}
+_INT_COLUMNS = {*(f"enc_{w}" for w in WHEELS), *(f"slip_flag_{w}" for w in WHEELS), "arrived", "accel_valid",
+                "accel_status", "fused_deweight"}
 
 
 def column_dtype(name: str):

@@ -93,7 +93,7 @@ from . import tuning as _tuning
 from .errors import InputError
 
 _TUNE = _tuning.load()  # robots/controller.toml: the firmware's values are the SIL's defaults
-MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip")
+MODES = ("open", "single", "nested", "nested-slip-paper", "nested-slip", "nested-fused")
 ARITHMETICS = ("float", "fixed")
 MAX_WAYPOINTS = 16
 MAX_PATCHES = 16

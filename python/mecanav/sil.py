@@ -22,7 +22,7 @@ import numpy as np
 
 from . import scenario as _scenario
 from .errors import InputError, MecanavError
-from .result import EXTRA_COLUMNS, LOG_COLUMNS, WHEELS, RunResult
+from .result import EXTRA_COLUMNS, LOG_COLUMNS, POSE_COV_COLUMNS, TWIST_COV_COLUMNS, WHEELS, RunResult
 
 MODES = _scenario.MODES
 MODE_ENUM = {
@@ -31,6 +31,7 @@ MODE_ENUM = {
     "nested": "MNS_MODE_NESTED",
     "nested-slip-paper": "MNS_MODE_NESTED_SLIP_PAPER",
     "nested-slip": "MNS_MODE_NESTED_SLIP",
+    "nested-fused": "MNS_MODE_NESTED_FUSED",
 }
 
 ProgressFn = Callable[[float, float], Any]
@@ -133,6 +134,14 @@ _SCALARS = {
     "theta_est_rad": "theta_est", "x_ref_m": "x_ref", "y_ref_m": "y_ref", "theta_ref_rad": "theta_ref",
     "gyro_rate_radps": "gyro_rate", "gyro_raw_radps": "gyro_raw", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
 }
+_FUSED_ARRAYS = {
+    "accel_mps2": ("accel_x", "accel_y"),
+    "fused_pose": ("x_fused", "y_fused", "theta_fused"),
+    "fused_pose_cov": POSE_COV_COLUMNS,
+    "fused_twist": ("vx_fused", "vy_fused", "omega_fused"),
+    "fused_twist_cov": TWIST_COV_COLUMNS,
+}
+_FUSED_INTS = {"accel_valid": "accel_valid", "fused_accel_status": "accel_status", "fused_deweight_mask": "fused_deweight"}
 _CTYPES = {"double": "<f8", "int32_t": "<i4", "uint8_t": "u1"}
 
 
@@ -160,6 +169,13 @@ def _columns(raw: np.ndarray) -> dict[str, np.ndarray]:
         a = raw[cname]
         for i, w in enumerate(WHEELS):
             log[f"{prefix}_{w}"] = a[:, i].astype(np.int64 if cname in ("enc_counts", "slip_flag") else np.float64)
+    for cname, names in _FUSED_ARRAYS.items():
+        a = raw[cname]
+        for i, col in enumerate(names):
+            log[col] = a[:, i].astype(np.float64)
+    for cname, col in _FUSED_INTS.items():
+        log[col] = raw[cname].astype(np.int64)
+    log["gyro_dtheta"] = raw["gyro_dtheta_rad"].astype(np.float64)
     return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS)}
 
 

@@ -280,15 +280,20 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     /* Start-up: the robot stands still with the bridges idle while the master averages the gyro
      * at its loop rate (what the firmware does before it accepts a route); the log starts after. */
     uint32_t n_cal = (uint32_t)floor(c->gyro_cal_s * (double)c->position_hz + 0.5);
-    double gyro_sum = 0;
+    double gyro_sum = 0, accel_sum[2] = {0, 0};
     for (uint32_t i = 0; i < n_cal; i++) {
         st = mnp_step(&sim->plant, &sim->inputs, 1.0 / (double)c->position_hz);
         if (st != MN_OK) {
             return st;
         }
         gyro_sum += sim->plant.gyro_rate_radps;
+        accel_sum[0] += sim->plant.accel_mps2[0];
+        accel_sum[1] += sim->plant.accel_mps2[1];
     }
     sim->master.gyro_bias_radps = n_cal > 0 ? gyro_sum / (double)n_cal : 0.0;
+    /* the accelerometer zeroed at rest over the same time (the plant has no tilt: see fused.md) */
+    sim->master.accel_bias_mps2[0] = n_cal > 0 ? accel_sum[0] / (double)n_cal : 0.0;
+    sim->master.accel_bias_mps2[1] = n_cal > 0 ? accel_sum[1] / (double)n_cal : 0.0;
 
     /* Master: kinematics of the nominal robot (what the firmware knows), odometry, controller. */
     mns_master_t *m = &sim->master;
@@ -311,7 +316,7 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
         return st;
     }
     oc.mode = (uint8_t)(c->mode == MNS_MODE_NESTED_SLIP_PAPER ? MN_ODOM_PAPER_TRIPLET
-                        : c->mode == MNS_MODE_NESTED_SLIP     ? MN_ODOM_SLIP_ID
+                        : c->mode == MNS_MODE_NESTED_SLIP || c->mode == MNS_MODE_NESTED_FUSED ? MN_ODOM_SLIP_ID
                                                               : MN_ODOM_LSQ_GYRO);
     oc.encoder.counts_per_turn = (int32_t)c->plant.encoder_cpr;
     oc.encoder.decoding = 4;
@@ -323,6 +328,23 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     if (st != MN_OK) {
         return st;
     }
+    /* the fused estimator beside it, with the sensors' figures of the robot file */
+    mn_fused_config_t fc;
+    st = mn_fused_config_default(&fc);
+    if (st != MN_OK) {
+        return st;
+    }
+    fc.odom = oc;
+    fc.gyro_noise_radps_rthz = (mn_real_t)(c->plant.gyro_noise_density_dps_rthz * (3.14159265358979323846 / 180.0));
+    fc.gyro_bias_walk_radps_rts = (mn_real_t)(c->plant.gyro_bias_drift_dps_rts * (3.14159265358979323846 / 180.0));
+    if (c->plant.accel_enabled) {
+        fc.accel_noise_mps2_rthz = (mn_real_t)c->plant.accel_noise_density_mps2_rthz;
+    }
+    st = mn_fused_init(&m->fused, &m->kin, &fc, zero, &est0);
+    if (st != MN_OK) {
+        return st;
+    }
+    m->fused_ok = true;
     if (c->fixed_point) {
         st = mn_odomq_init(&m->odomq, &m->kin, &oc, zero, &est0, (mn_real_t)(1.0 / (double)c->position_hz));
         if (st != MN_OK) {
@@ -581,11 +603,30 @@ static void master_tick(mns_sim_t *sim, double dt_s)
         } else {
             updated = mn_odom_update(&m->odom, &in, (mn_real_t)m->odom_dt_s, &m->report) == MN_OK;
         }
+        if (m->fused_ok && m->acc_s > 0) {
+            mn_fused_input_t fi;
+            memset(&fi, 0, sizeof fi);
+            fi.odom = in;
+            fi.gyro_dtheta_rad = (mn_real_t)m->gyro_acc_rad;
+            fi.gyro_dtheta_valid = true;
+            fi.accel_valid = c->plant.accel_enabled != 0;
+            fi.accel_mps2[0] = (mn_real_t)(m->accel_acc[0] / m->acc_s);
+            fi.accel_mps2[1] = (mn_real_t)(m->accel_acc[1] / m->acc_s);
+            m->last_dtheta_rad = m->gyro_acc_rad;
+            m->last_accel[0] = fi.accel_mps2[0];
+            m->last_accel[1] = fi.accel_mps2[1];
+            m->last_accel_valid = fi.accel_valid;
+            (void)mn_fused_update(&m->fused, &fi, (mn_real_t)m->acc_s, &m->freport);
+            m->gyro_acc_rad = m->accel_acc[0] = m->accel_acc[1] = m->acc_s = 0;
+        }
         m->odom_dt_s = 0;
         m->fresh_mask = 0;
     }
     mn_pose2d_t pose;
     (void)(c->fixed_point ? mn_odomq_get_pose(&m->odomq, &pose) : mn_odom_get_pose(&m->odom, &pose));
+    if (c->mode == MNS_MODE_NESTED_FUSED && !c->fixed_point) {
+        (void)mn_fused_get_pose(&m->fused, &pose, NULL);
+    }
 
     if (c->mode == MNS_MODE_OPEN) {
         double t = sim->t_s;
@@ -704,7 +745,7 @@ static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
         for (int k = 0; k < 2; k++) {
             int w = sim->slave[s].wheel[k];
             double set = c->mode == MNS_MODE_NESTED || c->mode == MNS_MODE_NESTED_SLIP ||
-                                 c->mode == MNS_MODE_NESTED_SLIP_PAPER
+                                 c->mode == MNS_MODE_NESTED_SLIP_PAPER || c->mode == MNS_MODE_NESTED_FUSED
                              ? sim->slave[s].setpoint_radps[k]
                              : m->setpoint_radps[w];
             double meas = c->mode == MNS_MODE_SINGLE ? (double)m->report.wheel_radps[w] : sim->slave[s].meas_radps[k];
@@ -723,6 +764,27 @@ static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
     r->vy_mps = p->vy_mps;
     r->omega_radps = p->omega_radps;
     r->arrived = (uint8_t)(c->mode == MNS_MODE_OPEN ? sim->t_s >= sim->open_end_s : m->out.arrived);
+    r->gyro_dtheta_rad = m->last_dtheta_rad;
+    r->accel_mps2[0] = m->last_accel[0];
+    r->accel_mps2[1] = m->last_accel[1];
+    r->accel_valid = (uint8_t)m->last_accel_valid;
+    mn_pose2d_t fp = {0, 0, 0};
+    mn_real_t fcov[6] = {0, 0, 0, 0, 0, 0};
+    if (m->fused_ok) {
+        (void)mn_fused_get_pose(&m->fused, &fp, fcov);
+    }
+    r->fused_pose[0] = fp.x_m;
+    r->fused_pose[1] = fp.y_m;
+    r->fused_pose[2] = fp.theta_rad;
+    for (int k = 0; k < 6; k++) {
+        r->fused_pose_cov[k] = fcov[k];
+        r->fused_twist_cov[k] = m->freport.twist_cov[k];
+    }
+    r->fused_twist[0] = m->freport.twist.vx_mps;
+    r->fused_twist[1] = m->freport.twist.vy_mps;
+    r->fused_twist[2] = m->freport.twist.omega_radps;
+    r->fused_accel_status = m->freport.accel_status;
+    r->fused_deweight_mask = m->freport.deweight_mask;
 }
 
 mn_status_t mns_step(mns_sim_t *sim, mns_log_record_t *rec)
@@ -745,6 +807,16 @@ mn_status_t mns_step(mns_sim_t *sim, mns_log_record_t *rec)
             if (rec != NULL) {
                 write_record(sim, rec);
             }
+        }
+        /* the master samples the gyro and the accelerometer at rpm_hz (SPI, between its loops) */
+        {
+            mns_master_t *m = &sim->master;
+            m->gyro_acc_rad += (sim->plant.gyro_rate_radps - m->gyro_bias_radps) * dt_rpm;
+            if (c->plant.accel_enabled) {
+                m->accel_acc[0] += (sim->plant.accel_mps2[0] - m->accel_bias_mps2[0]) * dt_rpm;
+                m->accel_acc[1] += (sim->plant.accel_mps2[1] - m->accel_bias_mps2[1]) * dt_rpm;
+            }
+            m->acc_s += dt_rpm;
         }
         mn_status_t st = mnp_step(&sim->plant, &sim->inputs, dt_rpm);
         if (st != MN_OK) {

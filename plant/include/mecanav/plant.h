@@ -99,6 +99,7 @@ typedef struct mnp_params {
     double accel_noise_density_mps2_rthz;
     double accel_bias_sigma_mps2;
     double accel_bandwidth_hz;       /* one real pole */
+    double accel_range_mps2;         /* saturation of the reading, symmetric */
     /* unit-to-unit spread: each unit's value is nominal * (1 + U(-f, f)) */
     double spread_wheel_radius;      /* f for each wheel radius */
     double spread_motor_constants;   /* f for kt (= 1/kv, drawn together) and R of each motor */
@@ -259,6 +260,8 @@ typedef struct mnp_plant {
     uint64_t rng[4];                     /* xoshiro256** state */
     double rng_spare;                    /* second Box-Muller normal */
     uint32_t rng_has_spare;
+    uint64_t accel_rng[4];               /* the accelerometer's own stream (its bias and noise):
+                                            enabling it leaves every other draw as it was */
     uint32_t initialised;                /* 1 after mnp_init */
     double cache_h_s;                    /* substep the exponentials below belong to */
     double cache_exp[4];                 /* exp(-h R_total / L) per motor */

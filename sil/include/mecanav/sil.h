@@ -26,6 +26,7 @@
 #include "mecanav/pid.h"
 #include "mecanav/pose.h"
 #include "mecanav/odometry.h"
+#include "mecanav/odom_fused.h"
 #include "mecanav/posctl.h"
 #include "mecanav/odometry_q.h"
 #include "mecanav/posctl_q.h"
@@ -40,7 +41,8 @@ typedef enum mns_mode {
     MNS_MODE_NESTED = 2,            /* position loop at position_hz, RPM loops at rpm_hz */
     MNS_MODE_NESTED_SLIP_PAPER = 3, /* nested + MN_ODOM_PAPER_TRIPLET */
     MNS_MODE_NESTED_SLIP = 4,       /* nested + MN_ODOM_SLIP_ID */
-    MNS_MODE_COUNT = 5
+    MNS_MODE_NESTED_FUSED = 5,      /* nested, the controller on the fused estimator (odom_fused.h) */
+    MNS_MODE_COUNT = 6
 } mns_mode_t;
 
 enum {
@@ -143,6 +145,18 @@ typedef struct mns_log_record {
     double duty[MN_WHEEL_COUNT];                /* signed duty applied, -1..1 */
     double vx_mps, vy_mps, omega_radps;         /* true twist, field frame */
     uint8_t arrived;                            /* controller's arrival flag */
+    /* the fused estimator (runs in every closed-loop mode; the controller uses it in
+     * MNS_MODE_NESTED_FUSED) and the inputs it had */
+    double gyro_dtheta_rad;                     /* gyro angle over the update, summed at rpm_hz */
+    double accel_mps2[2];                       /* mean robot-frame reading over the update, bias
+                                                   calibrated (0 without accelerometer) */
+    uint8_t accel_valid;
+    double fused_pose[3];                       /* x_m, y_m, theta_rad */
+    double fused_pose_cov[6];                   /* xx xy xt yy yt tt (m^2, m rad, rad^2) */
+    double fused_twist[3];                      /* robot frame vx, vy, omega */
+    double fused_twist_cov[6];                  /* the same order (m/s, rad/s squared) */
+    uint8_t fused_accel_status;                 /* mn_accel_status_t */
+    uint8_t fused_deweight_mask;                /* bit k: wheel k de-weighted */
 } mns_log_record_t;
 
 /* ---- the simulation ------------------------------------------------------------------------ */
@@ -196,6 +210,15 @@ typedef struct mns_master {
     uint32_t open_segment;
     double open_segment_end_s[MNS_MAX_WAYPOINTS];
     double open_duty[MNS_MAX_WAYPOINTS][MN_WHEEL_COUNT];
+    /* fused estimator: gyro and accelerometer sampled at rpm_hz between position updates */
+    mn_fused_t fused;
+    mn_fused_report_t freport;
+    bool fused_ok;                         /* initialised */
+    double gyro_acc_rad, accel_acc[2];     /* sums since the last update (rate x dt) */
+    double acc_s;                          /* time summed */
+    double accel_bias_mps2[2];             /* measured at start-up at rest */
+    double last_dtheta_rad, last_accel[2]; /* the inputs of the last update, for the log */
+    bool last_accel_valid;
     /* external chassis command (mns_set_chassis_command), replaces the position controller */
     bool external;
     mn_chassis_speeds_t external_cmd;
