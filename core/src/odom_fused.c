@@ -31,21 +31,23 @@ mn_status_t mn_fused_config_default(mn_fused_config_t *cfg)
     cfg->odom.mode = MN_ODOM_SLIP_ID;
     cfg->enc_sigma_radps = MN_R(0.1);
     cfg->slip_sigma_radps = MN_R(3.0);
+    cfg->gate_sigmas = MN_R(3.0);
+    cfg->gate_floor_radps = MN_R(0.1);
+    cfg->accel_model_sigma_mps2 = MN_R(0.05);
     cfg->radius_sigma = MN_R(0.0029);                   /* +-0.5 % uniform: 0.005 / sqrt(3) */
     cfg->gyro_noise_radps_rthz = MN_R(2.618e-4);        /* 0.015 deg/s/rtHz */
-    cfg->gyro_bias_sigma_radps = MN_R(1.5e-4);          /* 5 s calibration: 0.007 deg/s + margin */
+    cfg->gyro_bias_sigma_radps = MN_R(1.2e-4);          /* 5 s calibration: 0.015 deg/s/rtHz / rt(5 s) */
     cfg->gyro_bias_walk_radps_rts = MN_R(8.7e-6);       /* 0.0005 deg/s/rts */
     cfg->accel_noise_mps2_rthz = MN_R(2.45e-4);         /* ADXL355: 25 ug/rtHz */
     cfg->accel_bias_sigma_mps2 = MN_R(0.01);
     cfg->accel_bias_walk_mps2_rts = MN_R(0.001);
-    cfg->accel_model_sigma_mps2 = MN_R(0.3);
     cfg->accel_range_mps2 = MN_R(19.6133);              /* ADXL355 +-2 g */
     cfg->accel_plausible_mps2 = MN_R(15.0);
     cfg->accel_stuck_updates = 5;
     cfg->drive_accel_sigma_mps2 = MN_R(4.0);
-    cfg->gate_sigmas = MN_R(4.0);
-    cfg->gate_floor_radps = MN_R(0.3);
     cfg->slip_hold_updates = 3;
+    cfg->path_noise_m_rtm = MN_R(0.002);
+    cfg->slip_path_noise_m_rtm = MN_R(0.003);
     return MN_OK;
 }
 
@@ -55,7 +57,8 @@ static bool cfg_ok(const mn_fused_config_t *c)
                              c->accel_plausible_mps2, c->drive_accel_sigma_mps2, c->gate_sigmas};
     const mn_real_t nonneg[] = {c->radius_sigma, c->gyro_noise_radps_rthz, c->gyro_bias_sigma_radps,
                                 c->gyro_bias_walk_radps_rts, c->accel_noise_mps2_rthz, c->accel_bias_sigma_mps2,
-                                c->accel_bias_walk_mps2_rts, c->gate_floor_radps};
+                                c->accel_bias_walk_mps2_rts, c->gate_floor_radps, c->path_noise_m_rtm,
+                                c->slip_path_noise_m_rtm};
     for (unsigned i = 0; i < sizeof pos / sizeof pos[0]; i++) {
         if (!mn_is_finite(pos[i]) || !(pos[i] > 0)) {
             return false;
@@ -374,13 +377,17 @@ mn_status_t mn_fused_update(mn_fused_t *f, const mn_fused_input_t *in, mn_real_t
         }
     }
 
-    /* (5) the four wheels, one scalar update each (innovations recomputed as the state moves) */
+    /* (5) the four wheels, one scalar update each (innovations recomputed as the state moves).
+     * A de-weighted wheel's radius error is not updated (its slip would be learnt as a radius
+     * error); without the accelerometer none is (a slip the identifier does not name would be
+     * learnt the same way): their columns of H are left out, their variance stays in P. */
     for (int i = 0; i < MN_WHEEL_COUNT; i++) {
         const mn_real_t e = x[MN_FUSED_E0 + i];
         const mn_real_t g = kin->inv[i][0] * x[MN_FUSED_VX] + kin->inv[i][1] * x[MN_FUSED_VY] + kin->inv[i][2] * omega;
         H[i][MN_FUSED_VX] = (MN_R(1.0) - e) * kin->inv[i][0];
         H[i][MN_FUSED_VY] = (MN_R(1.0) - e) * kin->inv[i][1];
-        H[i][MN_FUSED_E0 + i] = -g;
+        const bool frozen_e = use_accel ? ((dew_mask >> i) & 1u) != 0 : true;
+        H[i][MN_FUSED_E0 + i] = frozen_e ? MN_R(0.0) : -g;
         scalar_update(f, H[i], orep.wheel_radps[i] - (MN_R(1.0) - e) * g, r_w[i]);
     }
 
@@ -398,6 +405,15 @@ mn_status_t mn_fused_update(mn_fused_t *f, const mn_fused_input_t *in, mn_real_t
         };
         mix(f->P, rows, 3, src, 6, F);
         f->P[MN_FUSED_TH][MN_FUSED_TH] += var_dth;
+        int n_dew = 0;
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            n_dew += (dew_mask >> i) & 1;
+        }
+        const mn_real_t ds = mn_sqrt(vx * vx + vy * vy) * dt_s;
+        const mn_real_t qp = (c->path_noise_m_rtm * c->path_noise_m_rtm +
+                              (mn_real_t)n_dew * c->slip_path_noise_m_rtm * c->slip_path_noise_m_rtm) * ds;
+        f->P[MN_FUSED_X][MN_FUSED_X] += qp;
+        f->P[MN_FUSED_Y][MN_FUSED_Y] += qp;
         mn_pose2d_t p = {x[MN_FUSED_X], x[MN_FUSED_Y], x[MN_FUSED_TH]};
         const mn_chassis_speeds_t tw = {vx, vy, omega};
         if (mn_odom_integrate_twist(&p, &tw, dt_s) == MN_OK) {

@@ -12,7 +12,13 @@ topic                     schema                     content
 ``/scene``                foxglove.SceneUpdate       reference route (line) and the robot's footprint
 ``/wheels``               mecanav.WheelState         per wheel: rpm setpoint/measured, slip, flags
 ``/errors``               mecanav.Errors             tracking and odometry error, gyro rate
+``/odom/fused``           nav_msgs/Odometry          fused estimate with pose and twist covariance
 ========================  =========================  ==============================================
+
+``/odom/fused`` has ROS's ``nav_msgs/Odometry`` shape (header, child_frame_id, pose and twist each
+with a row-major 6 x 6 ``covariance`` over x, y, z, rotation about x, y, z; the planar filter
+fills x, y, yaw and vx, vy, yaw rate, and puts 1e6 on the diagonal of the three axes it does not
+estimate, the ROS convention for "unknown"). It is written when the log has the fused columns.
 
 In Foxglove: a 3D panel (fixed frame ``field``) shows the route, the robot and the three poses;
 a Plot panel takes e.g. ``/wheels.rpm_meas[0]`` or ``/errors.tracking_error_m``. The two
@@ -29,6 +35,7 @@ import math
 import numpy as np
 
 from . import analysis
+from .result import POSE_COV_COLUMNS, TWIST_COV_COLUMNS
 
 FIELD_FRAME = "field"
 ROBOT_FRAME = "base_link"
@@ -38,9 +45,21 @@ _TIME = {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 
 _VEC3 = {"type": "object", "properties": {a: {"type": "number"} for a in "xyz"}}
 _QUAT = {"type": "object", "properties": {a: {"type": "number"} for a in "xyzw"}}
 _POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
+_COV36 = {"type": "array", "items": {"type": "number"}, "minItems": 36, "maxItems": 36}
 _COLOR = {"type": "object", "properties": {a: {"type": "number"} for a in "rgba"}}
 
 SCHEMAS = {
+    "nav_msgs/Odometry": {
+        "title": "nav_msgs/Odometry", "type": "object",
+        "properties": {
+            "header": {"type": "object", "properties": {"stamp": _TIME, "frame_id": {"type": "string"}}},
+            "child_frame_id": {"type": "string"},
+            "pose": {"type": "object", "properties": {"pose": _POSE, "covariance": _COV36}},
+            "twist": {"type": "object", "properties": {
+                "twist": {"type": "object", "properties": {"linear": _VEC3, "angular": _VEC3}},
+                "covariance": _COV36}},
+        },
+    },
     "foxglove.FrameTransform": {
         "title": "foxglove.FrameTransform", "type": "object",
         "properties": {"timestamp": _TIME, "parent_frame_id": {"type": "string"},
@@ -100,7 +119,28 @@ TOPICS = {
     "/scene": "foxglove.SceneUpdate",
     "/wheels": "mecanav.WheelState",
     "/errors": "mecanav.Errors",
+    "/odom/fused": "nav_msgs/Odometry",
 }
+
+#: 6 x 6 index (row-major, over x y z rx ry rz) of each planar covariance entry, from the log's
+#: upper triangles (x, y, theta) and (vx, vy, omega)
+_COV6_AXES = (0, 1, 5)
+#: variance put on the axes the planar filter does not estimate (z, roll, pitch)
+UNKNOWN_VARIANCE = 1e6
+
+
+def covariance6(upper3) -> list[float]:
+    """Row-major 6 x 6 covariance (x y z rx ry rz) from a planar upper triangle
+    (xx, xy, xt, yy, yt, tt): the ROS layout of ``nav_msgs/Odometry`` covariances."""
+    a = [float(v) for v in upper3]
+    m3 = [[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]]
+    out = [0.0] * 36
+    for k in (2, 3, 4):
+        out[6 * k + k] = UNKNOWN_VARIANCE
+    for i, r in enumerate(_COV6_AXES):
+        for j, c in enumerate(_COV6_AXES):
+            out[6 * r + c] = m3[i][j]
+    return out
 
 
 def _time(t_ns: int) -> dict:
@@ -151,6 +191,7 @@ def messages(log: dict):
     track = analysis.tracking_error_m(log)
     odom = analysis.odometry_error_m(log)
     col = {k: np.asarray(v) for k, v in log.items()}
+    fused = all(k in col for k in ("x_fused", "vx_fused", *POSE_COV_COLUMNS, *TWIST_COV_COLUMNS))
     yield "/scene", int(t_ns[0]), _scene(int(t_ns[0]), log)
     for i in range(t.size):
         ts = _time(int(t_ns[i]))
@@ -174,6 +215,16 @@ def messages(log: dict):
         yield "/errors", ln, {"timestamp": ts, "tracking_error_m": float(track[i]),
                               "odometry_error_m": float(odom[i]),
                               "gyro_rate_radps": float(col["gyro_rate"][i])}
+        if fused:
+            yield "/odom/fused", ln, {
+                "header": {"stamp": ts, "frame_id": FIELD_FRAME},
+                "child_frame_id": ROBOT_FRAME,
+                "pose": {"pose": _pose(col["x_fused"][i], col["y_fused"][i], col["theta_fused"][i]),
+                         "covariance": covariance6([col[k][i] for k in POSE_COV_COLUMNS])},
+                "twist": {"twist": {"linear": {"x": float(col["vx_fused"][i]), "y": float(col["vy_fused"][i]), "z": 0.0},
+                                    "angular": {"x": 0.0, "y": 0.0, "z": float(col["omega_fused"][i])}},
+                          "covariance": covariance6([col[k][i] for k in TWIST_COV_COLUMNS])},
+            }
 
 
 def mcap_bytes(log: dict, metadata: dict | None = None) -> bytes:
@@ -188,7 +239,8 @@ def mcap_bytes(log: dict, metadata: dict | None = None) -> bytes:
     schema_ids = {name: w.register_schema(name=name, encoding="jsonschema",
                                           data=json.dumps(s).encode()) for name, s in SCHEMAS.items()}
     chan = {topic: w.register_channel(topic=topic, message_encoding="json",
-                                      schema_id=schema_ids[schema]) for topic, schema in TOPICS.items()}
+                                      schema_id=schema_ids[schema]) for topic, schema in TOPICS.items()
+            if topic != "/odom/fused" or "x_fused" in log}
     seq = {topic: 0 for topic in TOPICS}
     for topic, t_ns, msg in messages(log):
         w.add_message(channel_id=chan[topic], log_time=t_ns, publish_time=t_ns, sequence=seq[topic],

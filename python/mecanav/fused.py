@@ -49,7 +49,8 @@ CONFIG_RANGES = {
     "accel_noise_mps2_rthz": ">= 0", "accel_bias_sigma_mps2": ">= 0", "accel_bias_walk_mps2_rts": ">= 0",
     "accel_model_sigma_mps2": "> 0", "accel_range_mps2": "> 0", "accel_plausible_mps2": "> 0",
     "accel_stuck_updates": "an integer 2..255", "drive_accel_sigma_mps2": "> 0", "gate_sigmas": "> 0",
-    "gate_floor_radps": ">= 0", "slip_hold_updates": "an integer 0..255",
+    "gate_floor_radps": ">= 0", "slip_hold_updates": "an integer 0..255", "path_noise_m_rtm": ">= 0",
+    "slip_path_noise_m_rtm": ">= 0",
 }
 
 

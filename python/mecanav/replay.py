@@ -195,9 +195,10 @@ def make_fused(geometry: OdomGeometry, counts=(0, 0, 0, 0), pose=(0.0, 0.0, 0.0)
 def replay_fused(inp: OdomInputs, accel: bool = True, trace: list | None = None, covs: list | None = None,
                  accel_override=None, **config) -> tuple[float, float, float]:
     """The fused estimator replayed on the logged run; ``accel=False`` ignores the accelerometer
-    (as on a robot without one). ``trace`` gets the wheel each update de-weighted or named
-    (-1 none, else the lowest de-weighted wheel; see :func:`fused_named`); ``covs`` gets one
-    ``(pose (3,), pose covariance (3, 3), accel_status)`` per update. ``accel_override(k, a)``
+    (as on a robot without one). ``trace`` gets one ``(de-weighted wheel mask, named wheel)`` per
+    update (the named wheel: the de-weighted one, the one with the largest innovation of several,
+    -1 none); ``covs`` gets one ``(pose (3,), pose covariance (3, 3), accel status name,
+    de-weighted mask)`` per update. ``accel_override(k, a)``
     may replace the reading of row k (fault-injection tests). Ticks with no time step are
     skipped. Returns the final pose."""
     from . import _native
@@ -249,7 +250,11 @@ def replay_fused(inp: OdomInputs, accel: bool = True, trace: list | None = None,
         if st != 0:
             check_status(st, "mn_fused_update")
         if trace is not None:
-            trace.append(int(rep.odom.slip_wheel))
+            m = int(rep.deweight_mask)
+            named = -1
+            if m:
+                named = max((w for w in range(4) if m >> w & 1), key=lambda w: abs(rep.innovation_radps[w]))
+            trace.append((m, named))
         if covs is not None:
             lib.mn_fused_get_pose(c, pose, cov)
             covs.append((np.array([pose.x_m, pose.y_m, pose.theta_rad]), _sym3(cov),

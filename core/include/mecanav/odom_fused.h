@@ -63,15 +63,19 @@ typedef struct mn_fused_config {
     mn_real_t accel_bias_sigma_mps2;   /* prior of the bias left after start-up calibration, >= 0 */
     mn_real_t accel_bias_walk_mps2_rts;/* bias random walk (temperature, slow tilt), >= 0 */
     mn_real_t accel_model_sigma_mps2;  /* reading vs the CG's planar acceleration per update:
-                                          sensor lag, vibration, tilt; > 0 (default 0.3) */
+                                          sensor lag, vibration, tilt; > 0 (default 0.05) */
     mn_real_t accel_range_mps2;        /* full scale; > 0 (ADXL355 +-2 g: 19.6) */
     mn_real_t accel_plausible_mps2;    /* |a| above this is flagged; > 0 (default 15: mu 1.5) */
     uint8_t accel_stuck_updates;       /* >= 2 (default 5) */
     mn_real_t drive_accel_sigma_mps2;  /* without accelerometer: chassis acceleration std (the
                                           velocity's random walk per update); > 0 (default 4) */
-    mn_real_t gate_sigmas;             /* wheel innovation gate, in standard deviations; > 0 (4) */
-    mn_real_t gate_floor_radps;        /* plus this margin; >= 0 (default 0.3) */
+    mn_real_t gate_sigmas;             /* wheel innovation gate, in standard deviations; > 0 (3) */
+    mn_real_t gate_floor_radps;        /* plus this margin; >= 0 (default 0.1) */
     uint8_t slip_hold_updates;         /* a de-weighted wheel stays so this many updates (3) */
+    mn_real_t path_noise_m_rtm;        /* position noise per square root of distance travelled,
+                                          each axis (rollers, floor, what the model leaves out);
+                                          >= 0 (default 0.002) */
+    mn_real_t slip_path_noise_m_rtm;   /* the same per de-weighted wheel; >= 0 (default 0.003) */
 } mn_fused_config_t;
 
 typedef struct mn_fused_input {

@@ -14,10 +14,12 @@ import numpy as np
 
 from ..errors import InputError, check_status
 from ..modes import ODOM_MODE_NAMES
-from ..replay import OdomInputs, final_position_error, replay_odometry, wrap_int32
+from ..replay import OdomInputs, final_position_error, replay_fused, replay_odometry, wrap_int32
 
 #: Estimators compared in the odometry benchmark, in table order.
-ODOM_METHODS = ("wheels", "wpilib", "paper-triplet", "slip-id")
+ODOM_METHODS = ("wheels", "wpilib", "paper-triplet", "slip-id", "fused", "fused-accel")
+#: the fused estimator's methods: without the accelerometer (a robot without one), with it
+FUSED_METHODS = {"fused": False, "fused-accel": True}
 #: Diagnostics scored on the same runs (not competitors): see oracle_triplet_odometry.
 DIAGNOSTIC_METHODS = ("oracle-triplet",)
 #: |contact slip| above which the plant's wheel counts as slipping (diagnostics).
@@ -120,12 +122,22 @@ def oracle_triplet_odometry(inp: OdomInputs, threshold_mps: float | None = None)
     return (pose.x_m, pose.y_m, pose.theta_rad)
 
 
+def fused_odometry(inp: OdomInputs, accel: bool) -> tuple[float, float, float]:
+    """The fused estimator (:func:`mecanav.replay.replay_fused`) with or without the logged
+    accelerometer; a log without one cannot give the accelerometer method."""
+    if accel and inp.accel_mps2 is None:
+        raise NotImplementedError("the log has no accelerometer readings (robot without [accel] enabled)")
+    return replay_fused(inp, accel=accel)
+
+
 def estimator(method: str) -> Callable[[OdomInputs], tuple[float, float, float]]:
     """The estimator of a method name: one of ODOM_METHODS, DIAGNOSTIC_METHODS or an odometry mode."""
     if method == "wpilib":
         return wpilib_odometry
     if method == "oracle-triplet":
         return oracle_triplet_odometry
+    if method in FUSED_METHODS:
+        return lambda inp: fused_odometry(inp, FUSED_METHODS[method])
     if method in ODOM_MODE_NAMES:
         return lambda inp: replay_odometry(inp, method)
     raise InputError("method", method, " / ".join(ODOM_METHODS + DIAGNOSTIC_METHODS))

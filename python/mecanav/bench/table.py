@@ -73,6 +73,7 @@ def format_table(results: dict) -> str:
             for sc, d in nm.items():
                 lines.append(f"| {sc} | {d['ticks_slipping']} | {d['ticks_multi_wheel']} ({100 * d['share_multi_wheel']:.0f} %) |"
                              f" {d['single_named_right']}/{d['ticks_single_wheel']} | {d['false_alarms']} |")
+        lines.extend(_fused_lines(od))
         g = od.get("goals")
         if g:
             lines.append("")
@@ -121,6 +122,42 @@ def format_table(results: dict) -> str:
     lines.append("")
     lines.append(f"total wall time: {_fmt(results.get('wall_s'), '.1f')} s")
     return "\n".join(lines)
+
+
+def _fused_lines(od: dict) -> list[str]:
+    """The fused estimator's rows: goals per scenario, covariance calibration, slip naming."""
+    fg = od.get("fused_goals")
+    if not fg:
+        return []
+    out = ["", "fused estimator (docs/derivations/fused.md), per scenario: mean error / WPILib's (goal <= 0.2),"
+           " / slip-id's (goal <= 1), mean final NEES of (x, y, theta) with its chi-square 95 % band:", "",
+           "| method | scenario | vs WPILib | vs slip-id | mean NEES | 95 % band | inside |", "|---|---|---:|---:|---:|---|---|"]
+    nees = od.get("fused_nees") or {}
+    for m in ("fused", "fused-accel"):
+        g = fg.get(m) or {}
+        for sc, v in (g.get("per_scenario") or {}).items():
+            n = (nees.get(sc) or {}).get(m) or {}
+            band = n.get("band95")
+            out.append(f"| {m} | {sc} | {_fmt(v['vs_wpilib'], '.3f')} | {_fmt(v['vs_slip_id'], '.3f')} |"
+                       f" {_fmt(n.get('mean_nees'), '.2f')} | {_fmt(band[0], '.2f') + '-' + _fmt(band[1], '.2f') if band else ''} |"
+                       f" {'yes' if n.get('inside') else 'no'} |")
+        if g.get("per_scenario"):
+            out.append(f"| {m} | goals | {'MET' if g.get('le_0.2_wpilib_in_every_scenario') else 'NOT MET'} in every scenario |"
+                       f" {'MET' if g.get('le_slip_id_in_every_scenario') else 'NOT MET'} in every scenario | |"
+                       f" | {'MET' if g.get('nees_inside_band_in_every_scenario') else 'NOT MET'} |")
+    out += ["", "slip naming vs the plant's true slip: one wheel named right / single-wheel ticks, false alarms /"
+            " all ticks (goals >= 90 %, <= 1 %), 2+ wheels: flagged set = slipping set:", "",
+            "| method | scenario | one wheel named right | false alarms | 2+ wheels flagged right | goals |", "|---|---|---:|---:|---:|---|"]
+    for m in ("slip-id", "fused", "fused-accel"):
+        nm = (fg.get(m) or {}).get("naming") or {}
+        for sc, v in (nm.get("per_scenario") or {}).items():
+            s1 = v.get("single_named_right")
+            out.append(f"| {m} | {sc} | {_fmt(100 * s1, '.1f') + ' %' if s1 is not None else '-'} |"
+                       f" {_fmt(100 * v['false_alarms'], '.2f')} % |"
+                       f" {_fmt(100 * v['multi_named_right'], '.1f') + ' %' if v.get('multi_named_right') is not None else '-'} | |")
+        if nm:
+            out.append(f"| {m} | goals | | | | {'MET' if nm.get('met') else 'NOT MET'} |")
+    return out
 
 
 def _compute_table(co: dict) -> list[str]:
