@@ -36,7 +36,7 @@ mn_status_t mn_fused_config_default(mn_fused_config_t *cfg)
     cfg->accel_model_sigma_mps2 = MN_R(0.05);
     cfg->radius_sigma = MN_R(0.0029);                   /* +-0.5 % uniform: 0.005 / sqrt(3) */
     cfg->gyro_noise_radps_rthz = MN_R(2.618e-4);        /* 0.015 deg/s/rtHz */
-    cfg->gyro_bias_sigma_radps = MN_R(1.2e-4);          /* 5 s calibration: 0.015 deg/s/rtHz / rt(5 s) */
+    cfg->gyro_bias_sigma_radps = MN_R(8.3e-5);          /* 5 s calibration: 0.015 deg/s/rtHz / rt(2 x 5 s) */
     cfg->gyro_bias_walk_radps_rts = MN_R(8.7e-6);       /* 0.0005 deg/s/rts */
     cfg->accel_noise_mps2_rthz = MN_R(2.45e-4);         /* ADXL355: 25 ug/rtHz */
     cfg->accel_bias_sigma_mps2 = MN_R(0.01);
@@ -46,8 +46,9 @@ mn_status_t mn_fused_config_default(mn_fused_config_t *cfg)
     cfg->accel_stuck_updates = 5;
     cfg->drive_accel_sigma_mps2 = MN_R(4.0);
     cfg->slip_hold_updates = 3;
-    cfg->path_noise_m_rtm = MN_R(0.002);
-    cfg->slip_path_noise_m_rtm = MN_R(0.003);
+    cfg->path_noise_m_rtm = MN_R(0.0015);
+    cfg->slip_path_noise_m_rtm = MN_R(0.0025);
+    cfg->creep_gain = MN_R(1.0);
     return MN_OK;
 }
 
@@ -58,7 +59,7 @@ static bool cfg_ok(const mn_fused_config_t *c)
     const mn_real_t nonneg[] = {c->radius_sigma, c->gyro_noise_radps_rthz, c->gyro_bias_sigma_radps,
                                 c->gyro_bias_walk_radps_rts, c->accel_noise_mps2_rthz, c->accel_bias_sigma_mps2,
                                 c->accel_bias_walk_mps2_rts, c->gate_floor_radps, c->path_noise_m_rtm,
-                                c->slip_path_noise_m_rtm};
+                                c->slip_path_noise_m_rtm, c->creep_gain};
     for (unsigned i = 0; i < sizeof pos / sizeof pos[0]; i++) {
         if (!mn_is_finite(pos[i]) || !(pos[i] > 0)) {
             return false;
@@ -275,7 +276,8 @@ mn_status_t mn_fused_update(mn_fused_t *f, const mn_fused_input_t *in, mn_real_t
     if (gyro_ok) {
         dth = in->gyro_dtheta_valid ? in->gyro_dtheta_rad : in->odom.gyro_rate_radps * dt_s;
         dth -= x[MN_FUSED_BG] * dt_s;
-        var_dth = c->gyro_noise_radps_rthz * c->gyro_noise_radps_rthz * dt_s;
+        /* one-sided noise density n (datasheet): angle random walk variance n^2 t / 2 */
+        var_dth = MN_R(0.5) * c->gyro_noise_radps_rthz * c->gyro_noise_radps_rthz * dt_s;
     } else {
         dth = orep.chassis.omega_radps * dt_s;
         const mn_real_t sw = MN_R(0.05) * dt_s; /* 0.05 rad/s: wheels' rotation under slip */
@@ -310,7 +312,7 @@ mn_status_t mn_fused_update(mn_fused_t *f, const mn_fused_input_t *in, mn_real_t
             const mn_real_t F[8] = {cd, sd, -dt_s, 0, -sd, cd, 0, -dt_s};
             mix(f->P, rows, 2, src, 4, F);
             const mn_real_t m = c->accel_model_sigma_mps2 * dt_s;
-            qv = c->accel_noise_mps2_rthz * c->accel_noise_mps2_rthz * dt_s + m * m;
+            qv = MN_R(0.5) * c->accel_noise_mps2_rthz * c->accel_noise_mps2_rthz * dt_s + m * m;
             f->prev_accel[0] = in->accel_mps2[0];
             f->prev_accel[1] = in->accel_mps2[1];
             f->have_prev_accel = true;
@@ -367,7 +369,8 @@ mn_status_t mn_fused_update(mn_fused_t *f, const mn_fused_input_t *in, mn_real_t
         if ((gate_mask | named) & bit) {
             f->hold[i] = c->slip_hold_updates;
         }
-        if (((gate_mask | named) & bit) || f->hold[i] > 0) {
+        /* the hold only with the accelerometer: without it the identifier keeps its own history */
+        if (((gate_mask | named) & bit) || (use_accel && f->hold[i] > 0)) {
             dew_mask |= bit;
             const mn_real_t s2 = c->slip_sigma_radps * c->slip_sigma_radps;
             r_w[i] += s2 + innov[i] * innov[i];
@@ -410,8 +413,20 @@ mn_status_t mn_fused_update(mn_fused_t *f, const mn_fused_input_t *in, mn_real_t
             n_dew += (dew_mask >> i) & 1;
         }
         const mn_real_t ds = mn_sqrt(vx * vx + vy * vy) * dt_s;
+        /* creep: the gripping wheels' innovations, as a speed error over this update (wheel
+         * radius x innovation, mean square over the wheels used) */
+        mn_real_t creep = 0;
+        int n_used = 0;
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            if (!((dew_mask >> i) & 1u)) {
+                creep += innov[i] * innov[i];
+                n_used++;
+            }
+        }
+        const mn_real_t rw = kin->wheel[0].radius_m * dt_s;
+        creep = n_used > 0 ? c->creep_gain * rw * rw * creep / (mn_real_t)n_used : MN_R(0.0);
         const mn_real_t qp = (c->path_noise_m_rtm * c->path_noise_m_rtm +
-                              (mn_real_t)n_dew * c->slip_path_noise_m_rtm * c->slip_path_noise_m_rtm) * ds;
+                              (mn_real_t)n_dew * c->slip_path_noise_m_rtm * c->slip_path_noise_m_rtm) * ds + creep;
         f->P[MN_FUSED_X][MN_FUSED_X] += qp;
         f->P[MN_FUSED_Y][MN_FUSED_Y] += qp;
         mn_pose2d_t p = {x[MN_FUSED_X], x[MN_FUSED_Y], x[MN_FUSED_TH]};

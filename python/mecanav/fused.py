@@ -14,7 +14,7 @@ Example
 >>> rep = f.update([307] * 4, dt_s=0.01, gyro_dtheta_rad=0.0)
 >>> rep.accel_status
 'absent'
->>> round(f.pose[0], 4) > 0 and f.pose_cov[0][0] > 0
+>>> bool(f.pose[0] > 0 and f.pose_cov[0][0] > 0)
 True
 """
 
@@ -50,7 +50,7 @@ CONFIG_RANGES = {
     "accel_model_sigma_mps2": "> 0", "accel_range_mps2": "> 0", "accel_plausible_mps2": "> 0",
     "accel_stuck_updates": "an integer 2..255", "drive_accel_sigma_mps2": "> 0", "gate_sigmas": "> 0",
     "gate_floor_radps": ">= 0", "slip_hold_updates": "an integer 0..255", "path_noise_m_rtm": ">= 0",
-    "slip_path_noise_m_rtm": ">= 0",
+    "slip_path_noise_m_rtm": ">= 0", "creep_gain": ">= 0",
 }
 
 

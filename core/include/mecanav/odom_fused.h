@@ -71,11 +71,14 @@ typedef struct mn_fused_config {
                                           velocity's random walk per update); > 0 (default 4) */
     mn_real_t gate_sigmas;             /* wheel innovation gate, in standard deviations; > 0 (3) */
     mn_real_t gate_floor_radps;        /* plus this margin; >= 0 (default 0.1) */
-    uint8_t slip_hold_updates;         /* a de-weighted wheel stays so this many updates (3) */
+    uint8_t slip_hold_updates;         /* with the accelerometer, a de-weighted wheel stays so this
+                                          many updates (3) */
     mn_real_t path_noise_m_rtm;        /* position noise per square root of distance travelled,
                                           each axis (rollers, floor, what the model leaves out);
-                                          >= 0 (default 0.002) */
-    mn_real_t slip_path_noise_m_rtm;   /* the same per de-weighted wheel; >= 0 (default 0.003) */
+                                          >= 0 (default 0.0015) */
+    mn_real_t slip_path_noise_m_rtm;   /* the same per de-weighted wheel; >= 0 (default 0.0025) */
+    mn_real_t creep_gain;              /* position variance added per update: gain x (r dt)^2 x
+                                          mean square innovation of the wheels used; >= 0 (1) */
 } mn_fused_config_t;
 
 typedef struct mn_fused_input {
