@@ -36,3 +36,18 @@ odom-cycles: $(AVR_CYCLES) $(ODOM_CYC_DIR)/odom_atmega2560.elf
 	} > $(BUILD)/odom-cycles.txt; cat $(BUILD)/odom-cycles.txt
 
 BENCH_TARGETS += odom-cycles
+
+# fused-cycles: AVR (ATmega2560) cycles per update of the fused estimator (odom_fused.h), without
+# and with the accelerometer (bench/avr/fused_cycles.c: Timer1 at clk/64, figures x 64 here).
+.PHONY: fused-cycles
+$(ODOM_CYC_DIR)/fused_atmega2560.elf: bench/avr/fused_cycles.c $(CORE_SRC) $(CORE_HDR) core/warnings.txt firmware/flags.mk $(BUILD)/.debian-ok
+	@mkdir -p $(ODOM_CYC_DIR)
+	avr-gcc -mmcu=atmega2560 $(AVR_BENCH_FLAGS) bench/avr/fused_cycles.c $(CORE_SRC) -lm -o $@
+
+fused-cycles: $(AVR_CYCLES) $(ODOM_CYC_DIR)/fused_atmega2560.elf
+	@set -eo pipefail; \
+	{ echo "# AVR cycles per fused update at 16 MHz in simavr (ATmega2560, avr-gcc $(FW_OPT) as the firmware, mean of 16, +-64)"; \
+	  $(AVR_CYCLES) $(ODOM_CYC_DIR)/fused_atmega2560.elf atmega2560 mn_bench_result odom_fused odom_fused_accel | awk '{ print $$1, $$2 * 64 }'; \
+	} > $(BUILD)/fused-cycles.txt; cat $(BUILD)/fused-cycles.txt
+
+BENCH_TARGETS += fused-cycles

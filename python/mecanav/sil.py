@@ -198,7 +198,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     ----------
     scenario : path, shipped scenario name, dict or Scenario; ``None`` = scenarios/default.toml.
     mode : controller mode overriding the scenario's (``open``, ``single``, ``nested``,
-        ``nested-slip-paper``, ``nested-slip``).
+        ``nested-slip-paper``, ``nested-slip``, ``nested-fused``).
     seed : seed overriding the scenario's (0 .. 2**32-1).
     progress : optional ``progress(simulated_s, duration_s)`` callback.
 

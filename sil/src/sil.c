@@ -728,6 +728,9 @@ static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
     const mns_config_t *c = &sim->cfg;
     mn_pose2d_t est;
     (void)(c->fixed_point ? mn_odomq_get_pose(&m->odomq, &est) : mn_odom_get_pose(&m->odom, &est));
+    if (c->mode == MNS_MODE_NESTED_FUSED && !c->fixed_point && m->fused_ok) {
+        (void)mn_fused_get_pose(&m->fused, &est, NULL); /* the estimate the controller used */
+    }
     memset(r, 0, sizeof *r);
     r->t_s = sim->t_s;
     r->x_m = p->pose.x_m;

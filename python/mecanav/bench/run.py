@@ -15,6 +15,7 @@ import numpy as np
 from .cbench import MISSING
 from .compute import compute_bench
 from .estimators import DIAGNOSTIC_METHODS, ODOM_METHODS
+from .fused_loop import fused_loop_bench
 from .odom import bench_scenarios, fused_goals, odometry_bench, odometry_goals
 from .sim import sim_bench
 from .tracking import tracking_bench
@@ -91,6 +92,7 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
                                methods=ODOM_METHODS + DIAGNOSTIC_METHODS)
             r["goals"] = odometry_goals(r)
             r["fused_goals"] = fused_goals(r)
+            r["fused_loop"] = fused_loop_bench(scen, range(1, seeds + 1), workers=workers)
             return r
         results["odometry"] = _section("odometry", odo, log)
     if "tracking" in sections:

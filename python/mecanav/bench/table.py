@@ -9,6 +9,7 @@ import numpy as np
 
 from ..modes import ODOM_MODE_ENUMS, ODOM_MODE_NAMES
 from .estimators import DIAGNOSTIC_METHODS, ODOM_METHODS, SLIP_THRESHOLD_MPS
+from .fused_loop import fused_loop_lines
 
 
 def _fmt(v, spec: str = ".3f") -> str:
@@ -74,6 +75,7 @@ def format_table(results: dict) -> str:
                 lines.append(f"| {sc} | {d['ticks_slipping']} | {d['ticks_multi_wheel']} ({100 * d['share_multi_wheel']:.0f} %) |"
                              f" {d['single_named_right']}/{d['ticks_single_wheel']} | {d['false_alarms']} |")
         lines.extend(_fused_lines(od))
+        lines.extend(fused_loop_lines(od.get("fused_loop") or {}))
         g = od.get("goals")
         if g:
             lines.append("")

@@ -41,7 +41,8 @@ typedef enum mns_mode {
     MNS_MODE_NESTED = 2,            /* position loop at position_hz, RPM loops at rpm_hz */
     MNS_MODE_NESTED_SLIP_PAPER = 3, /* nested + MN_ODOM_PAPER_TRIPLET */
     MNS_MODE_NESTED_SLIP = 4,       /* nested + MN_ODOM_SLIP_ID */
-    MNS_MODE_NESTED_FUSED = 5,      /* nested, the controller on the fused estimator (odom_fused.h) */
+    MNS_MODE_NESTED_FUSED = 5,      /* nested, the controller on the fused estimator (odom_fused.h);
+                                       float only (fixed_point keeps the twins) */
     MNS_MODE_COUNT = 6
 } mns_mode_t;
 
