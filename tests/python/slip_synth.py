@@ -94,6 +94,103 @@ def make_sample(rng: np.random.Generator, kin: Kinematics, wheel: int, slip_mode
         return Sample(wheel, slip, v, counts, gyro, setpoint, duty, braking)
 
 
+def make_two(rng: np.random.Generator, kin: Kinematics, wheels: tuple, slip_model: str = "loop"):
+    """Two wheels slipping at once (the same model as :func:`make_sample` for each: both asked
+    for torque, each spins away in its torque's direction). Returns (sample, v_prev, a): the
+    sample's counts carry both slips (``sample.wheel`` is the first, ``sample.slip_radps`` its
+    slip), v_prev = v - a dt the twist one update before, a the chassis acceleration."""
+    while True:
+        s = make_sample(rng, kin, wheels[0], slip_model)
+        v = s.chassis
+        wg = kin.inverse(v)
+        # the acceleration the sample was drawn with is not kept: draw the second wheel's slip
+        # from the setpoints' lead (the loop model) in the torque direction the setpoint implies
+        lead = s.setpoint - wg
+        k = wheels[1]
+        if abs(lead[k]) * 0.3 < 1.5 and slip_model == "loop":
+            continue
+        sign = math.copysign(1.0, lead[k])
+        mag = rng.uniform(0.3, 1.1) * abs(lead[k]) if slip_model == "loop" else rng.uniform(1.5, 15.0)
+        if sign * wg[k] < 0:
+            mag = min(mag, abs(wg[k]))
+        if mag < 1.5:
+            continue
+        w = (s.counts * RAD_PER_COUNT / DT).astype(float)
+        w[k] = wg[k] + sign * mag
+        s.counts = np.round(w * DT / RAD_PER_COUNT).astype(np.int64)
+        s.motor_cmd = np.clip(s.motor_cmd + np.where(np.arange(4) == k, sign * 0.2, 0.0), -1, 1)
+        # the chassis acceleration the setpoints ask for (lead = J a tau): a = fwd(lead) / tau;
+        # tau is not kept either, so a is the lead's twist over the model's mean lag (0.11 s)
+        a = kin.forward(lead) / 0.11
+        return s, v - a * DT, a
+
+
+WARM = 10  # clean updates before a two-wheel slip sample (the fused estimator has a history)
+
+
+def run_two_study(n_per_pair: int = 300, seed: int = 1, slip_model: str = "loop") -> dict:
+    """Per pair of wheels: the share of samples where the method's flagged set is exactly the
+    two slipping wheels (slip-id: its slip mask; fused: the wheels it de-weights), and the
+    translation error. Fused runs WARM + 1 clean updates up to the twist one update before, then
+    the sample; with "fused-accel" the accelerometer reads the chassis acceleration a (plus
+    0.01 m/s^2 noise in the warm-up)."""
+    from mecanav.fused import FusedOdometry
+
+    rng = np.random.default_rng(seed)
+    kin = Kinematics.mecanum(LX, LY, RADIUS)
+    pairs = [(i, j) for i in range(4) for j in range(i + 1, 4)]
+    out: dict = {}
+    base = np.zeros(4, dtype=np.int64)
+    odo = Odometry(kin, mode="slip-id")
+    for pr in pairs:
+        res = {m: {"n": 0, "right": 0, "trans_err": []} for m in ("slip-id", "fused", "fused-accel")}
+        for _ in range(n_per_pair):
+            s, v_prev, a = make_two(rng, kin, pr, slip_model)
+            true_mask = (1 << pr[0]) | (1 << pr[1])
+            odo.reset(base)
+            rep = odo.update(base + s.counts, DT, gyro_rate_radps=s.gyro, setpoint_radps=s.setpoint, motor_cmd=s.motor_cmd)
+            r = res["slip-id"]
+            r["n"] += 1
+            r["right"] += int(rep.slip_mask == true_mask)
+            r["trans_err"].append(math.hypot(rep.chassis[0] - s.chassis[0], rep.chassis[1] - s.chassis[1]))
+            for m in ("fused", "fused-accel"):
+                # the accelerometer reads the inertial acceleration in the robot frame:
+                # dv/dt + omega x v (the robot frame turns at omega)
+                def reading(vv, a=a):
+                    return (float(a[0] - vv[2] * vv[1]), float(a[1] + vv[2] * vv[0]))
+
+                acc = reading(0.5 * (v_prev + s.chassis)) if m == "fused-accel" else None
+                f = FusedOdometry(kin)
+                cum = base.copy()
+                # warm-up on clean counts, accelerating at a up to v_prev: the first update
+                # without the accelerometer (the filter starts at rest), then WARM with it
+                for j in range(WARM + 1):
+                    vj = v_prev - (WARM - j) * a * DT
+                    wj = kin.inverse(vj)
+                    cum = cum + np.round(wj * DT / RAD_PER_COUNT).astype(np.int64)
+                    noisy = tuple(np.asarray(reading(vj)) + rng.normal(0, 0.01, 2)) if acc else None
+                    f.update(cum, DT, gyro_rate_radps=float(vj[2]), accel=noisy if j > 0 else None, setpoint_radps=wj,
+                             motor_cmd=np.clip(wj / W_FREE, -1, 1))
+                fr = f.update(cum + s.counts, DT, gyro_rate_radps=s.gyro, accel=acc, setpoint_radps=s.setpoint,
+                              motor_cmd=s.motor_cmd)
+                r = res[m]
+                r["n"] += 1
+                r["right"] += int(fr.deweight_mask == true_mask)
+                r["trans_err"].append(math.hypot(fr.twist[0] - s.chassis[0], fr.twist[1] - s.chassis[1]))
+        out["FL FR RL RR".split()[pr[0]] + "+" + "FL FR RL RR".split()[pr[1]]] = {
+            m: {"accuracy": r["right"] / r["n"], "mean_trans_err_mps": float(np.mean(r["trans_err"]))} for m, r in res.items()}
+    return out
+
+
+def two_table(res: dict) -> str:
+    ms = ("slip-id", "fused", "fused-accel")
+    lines = [f"{'pair':<8}" + "".join(f"{m:>13}" for m in ms) + "   mean |v err| m/s: " + " / ".join(ms)]
+    for pr, d in res.items():
+        lines.append(f"{pr:<8}" + "".join(f"{d[m]['accuracy']:13.3f}" for m in ms) + "   "
+                     + " / ".join(f"{d[m]['mean_trans_err_mps']:.4f}" for m in ms))
+    return "\n".join(lines)
+
+
 @dataclass
 class Tally:
     n: int = 0
@@ -157,6 +254,9 @@ if __name__ == "__main__":
     import sys
 
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+    print(f"\ntwo wheels slipping at once ({max(n // 4, 50)} per pair, seed 1, slip model loop, cmd+setpoint):"
+          " share where the flagged set is exactly the two wheels")
+    print(two_table(run_two_study(max(n // 4, 50), 1)))
     for model in ("loop", "free"):
         for inputs in ("cmd+setpoint", "setpoint", "gyro"):
             print(f"\nslip model {model}, inputs {inputs} ({n} slips per wheel, seed 1): fraction naming the slipping wheel")
