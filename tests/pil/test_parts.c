@@ -1,7 +1,8 @@
 /*
  * test_parts.c - unit tests of the harness's pure functions (cmocka): Timer1 duty per waveform
  * mode (ATmega32 datasheet, "16-bit Timer/Counter1", fast PWM: duty = (OCR1x + 1) / (TOP + 1)
- * non-inverting), the ADXRS450 response words (datasheet "SPI communication protocol"), pin names.
+ * non-inverting), the ADXRS450 response words (datasheet "SPI communication protocol"), the
+ * ADXL355 register model read through the master's decoder (firmware/master/adxl355.c), pin names.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -9,8 +10,11 @@
 #include <stdint.h>
 
 #include <cmocka.h>
+#include <string.h>
 
+#include "pil_adxl355.h"
 #include "pil_adxrs450.h"
+#include "../../firmware/master/adxl355.c"
 #include "pil_lmd18200.h"
 #include "pil_pins.h"
 
@@ -107,6 +111,85 @@ static void test_pin_parse(void **state)
     assert_int_equal(pil_pin_parse(NULL, &p), -1);
 }
 
+/* One read transfer of n registers from reg, as the master clocks it. */
+static void adxl_read(pil_adxl355_t *a, uint8_t reg, uint8_t *out, int n)
+{
+    pil_adxl355_select(a, 1);
+    (void)pil_adxl355_exchange(a, adxl_cmd(reg, true));
+    for (int i = 0; i < n; i++) {
+        out[i] = pil_adxl355_exchange(a, 0x00);
+    }
+    pil_adxl355_select(a, 0);
+}
+
+static void adxl_write(pil_adxl355_t *a, uint8_t reg, uint8_t v)
+{
+    pil_adxl355_select(a, 1);
+    (void)pil_adxl355_exchange(a, adxl_cmd(reg, false));
+    (void)pil_adxl355_exchange(a, v);
+    pil_adxl355_select(a, 0);
+}
+
+static void test_adxl355_identity_standby_and_samples(void **state)
+{
+    (void)state;
+    pil_adxl355_t a;
+    memset(&a, 0, sizeof a);
+    pil_adxl355_reset(&a);
+    uint8_t id[3], st, d[6];
+    int32_t raw[2];
+    adxl_read(&a, ADXL_REG_DEVID_AD, id, 3);
+    assert_int_equal(adxl_check_id(id), ADXL_OK);
+    /* standby after reset: no sample, DATA_RDY clear */
+    pil_adxl355_set_accel(&a, 1.0, 1.0);
+    adxl_read(&a, ADXL_REG_STATUS, &st, 1);
+    assert_int_equal(st & ADXL_STATUS_DATA_RDY, 0);
+    adxl_write(&a, ADXL_REG_POWER_CTL, 0x00);
+    /* 0.5 g and -0.25 g: 128000 and -64000 LSB at 256,000 LSB/g */
+    pil_adxl355_set_accel(&a, 0.5 * 9.80665, -0.25 * 9.80665);
+    adxl_read(&a, ADXL_REG_STATUS, &st, 1);
+    adxl_read(&a, ADXL_REG_XDATA3, d, 6);
+    assert_int_equal(adxl_parse(st, d, raw), ADXL_OK);
+    assert_int_equal(raw[0], 128000);
+    assert_int_equal(raw[1], -64000);
+    /* the data were read: DATA_RDY clear until the next sample */
+    adxl_read(&a, ADXL_REG_STATUS, &st, 1);
+    assert_int_equal(adxl_parse(st, d, raw), ADXL_ERR_NOT_READY);
+    /* 3 g saturates the +-2 g range */
+    pil_adxl355_set_accel(&a, 3.0 * 9.80665, 0.0);
+    adxl_read(&a, ADXL_REG_STATUS, &st, 1);
+    adxl_read(&a, ADXL_REG_XDATA3, d, 6);
+    assert_int_equal(adxl_parse(st, d, raw), ADXL_ERR_SATURATED);
+    /* +-4 g range: 128,000 LSB/g */
+    adxl_write(&a, ADXL_REG_RANGE, 0x02);
+    pil_adxl355_set_accel(&a, 3.0 * 9.80665, 0.0);
+    adxl_read(&a, ADXL_REG_STATUS, &st, 1);
+    adxl_read(&a, ADXL_REG_XDATA3, d, 6);
+    assert_int_equal(adxl_parse(st, d, raw), ADXL_OK);
+    assert_int_equal(raw[0], 384000);
+}
+
+static void test_adxl355_faults(void **state)
+{
+    (void)state;
+    pil_adxl355_t a;
+    memset(&a, 0, sizeof a);
+    pil_adxl355_reset(&a);
+    uint8_t id[3], st, d[6];
+    int32_t raw[2];
+    adxl_write(&a, ADXL_REG_POWER_CTL, 0x00);
+    pil_adxl355_set_accel(&a, 1.0, 2.0);
+    a.stuck = 1;
+    pil_adxl355_set_accel(&a, 5.0, 5.0); /* ignored: the registers keep the old sample */
+    adxl_read(&a, ADXL_REG_STATUS, &st, 1);
+    adxl_read(&a, ADXL_REG_XDATA3, d, 6);
+    assert_int_equal(adxl_parse(st, d, raw), ADXL_OK);
+    assert_int_equal(raw[0], (int32_t)(1.0 / 9.80665 * 256000.0 + 0.5));
+    a.dropped = 1;
+    adxl_read(&a, ADXL_REG_DEVID_AD, id, 3);
+    assert_int_equal(adxl_check_id(id), ADXL_ERR_ID);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -116,6 +199,8 @@ int main(void)
         cmocka_unit_test(test_adxrs450_sensor_data),
         cmocka_unit_test(test_adxrs450_startup_and_bad_command),
         cmocka_unit_test(test_pin_parse),
+        cmocka_unit_test(test_adxl355_identity_standby_and_samples),
+        cmocka_unit_test(test_adxl355_faults),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
