@@ -32,6 +32,7 @@
 #include "hal/pins.h"
 #include "mecanav/plant.h"
 
+#include "pil_adxl355.h"
 #include "pil_adxrs450.h"
 #include "pil_chip.h"
 #include "pil_config.h"
@@ -60,6 +61,8 @@ typedef struct pil_sim {
     pil_lmd18200_t drv[2];
     pil_encoder_t enc[4];
     pil_adxrs450_t gyro;
+    pil_adxl355_t accel; /* on the bus when the robot's [accel] enabled = 1 */
+    int accel_on;
     pil_uart_link_t link[2];
     pil_host_t host;
     int host_on;
@@ -216,6 +219,9 @@ static avr_cycle_count_t plant_timer(avr_t *avr, avr_cycle_count_t when, void *p
         }
     }
     pil_adxrs450_set_rate(&s->gyro, s->plant.gyro_rate_lsb);
+    if (s->accel_on) {
+        pil_adxl355_set_accel(&s->accel, s->plant.accel_mps2[0], s->plant.accel_mps2[1]);
+    }
     if (t + dt >= s->next_truth_t_s - 1e-9) {
         write_truth(s, t + dt);
         s->next_truth_t_s += s->cfg.truth_period_s;
@@ -301,6 +307,10 @@ static int setup(pil_sim_t *s)
     avr_t *m = s->chip[CHIP_MASTER];
     if (pil_adxrs450_init(m, &s->gyro, pin(HAL_MST_GYRO_CS_PORT, HAL_MST_GYRO_CS_BIT)) != 0) return -1;
     s->gyro.bad_parity_every = c->gyro_bad_parity_every;
+    if (s->plant.params.accel_enabled) {
+        if (pil_adxl355_init(m, &s->accel, pin(HAL_MST_ACCEL_CS_PORT, HAL_MST_ACCEL_CS_BIT)) != 0) return -1;
+        s->accel_on = 1;
+    }
     pil_marker_init(m, &s->mark_master, pin(HAL_MST_MARK_PORT, HAL_MST_MARK_LOOP_BIT), HAL_MST_TICK_HZ);
     s->host_on = 1;
     if (pil_host_init(&s->host, m, (char)('0' + HAL_MST_HOST_UART), c->host == PIL_HOST_PTY,

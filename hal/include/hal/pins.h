@@ -95,6 +95,9 @@
 #define HAL_MST_SPI_MISO_BIT 3
 #define HAL_MST_GYRO_CS_PORT 'B'
 #define HAL_MST_GYRO_CS_BIT 0
+/* Optional ADXL355 accelerometer on the same SPI bus (mode 0, MSB first): CS on PB4 (Arduino 10). */
+#define HAL_MST_ACCEL_CS_PORT 'B'
+#define HAL_MST_ACCEL_CS_BIT 4
 /* Markers: PA0 high while the position-loop iteration runs, PA1 during the odometry update,
  * PA2 during the position-controller step; LED on PB7 (Arduino pin 13). */
 #define HAL_MST_MARK_PORT 'A'
