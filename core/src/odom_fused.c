@@ -442,6 +442,13 @@ mn_status_t mn_fused_update(mn_fused_t *f, const mn_fused_input_t *in, mn_real_t
         report->odom = orep;
         report->deweight_mask = dew_mask;
         report->gate_mask = gate_mask;
+        uint8_t slip = 0;
+        for (int i = 0; i < MN_WHEEL_COUNT; i++) {
+            if (((gate_mask | named) >> i) & 1u && mn_fabs(innov[i]) > c->odom.slip.residual_threshold_radps) {
+                slip |= (uint8_t)(1u << i);
+            }
+        }
+        report->slip_mask = slip;
         report->accel_status = (uint8_t)ast;
         memcpy(report->innovation_radps, innov, sizeof innov);
         report->twist.vx_mps = x[MN_FUSED_VX];

@@ -69,6 +69,7 @@ class FusedReport:
     twist_cov: np.ndarray   # 3 x 3, (vx, vy, omega) robot frame
     deweight_mask: int      # bit k: wheel k de-weighted
     gate_mask: int          # bit k: wheel k outside the innovation gate
+    slip_mask: int          # bit k: wheel k judged slipping (de-weighted, |innovation| > threshold)
     accel_status: str       # one of ACCEL_STATUS's names
     innovation_radps: tuple
     slip_wheel: int         # the identifier's named wheel (-1 none)
@@ -197,6 +198,7 @@ def _report(r) -> FusedReport:
         twist_cov=_sym3(r.twist_cov),
         deweight_mask=int(r.deweight_mask),
         gate_mask=int(r.gate_mask),
+        slip_mask=int(r.slip_mask),
         accel_status=ACCEL_STATUS.get(int(r.accel_status), str(int(r.accel_status))),
         innovation_radps=tuple(float(v) for v in r.innovation_radps),
         slip_wheel=int(r.odom.slip_wheel),

@@ -195,9 +195,9 @@ def make_fused(geometry: OdomGeometry, counts=(0, 0, 0, 0), pose=(0.0, 0.0, 0.0)
 def replay_fused(inp: OdomInputs, accel: bool = True, trace: list | None = None, covs: list | None = None,
                  accel_override=None, **config) -> tuple[float, float, float]:
     """The fused estimator replayed on the logged run; ``accel=False`` ignores the accelerometer
-    (as on a robot without one). ``trace`` gets one ``(de-weighted wheel mask, named wheel)`` per
-    update (the named wheel: the de-weighted one, the one with the largest innovation of several,
-    -1 none); ``covs`` gets one ``(pose (3,), pose covariance (3, 3), accel status name,
+    (as on a robot without one). ``trace`` gets one ``(slip mask, named wheel)`` per update (the
+    report's slip_mask: wheels judged slipping; the named wheel: the one of them with the largest
+    innovation, -1 none); ``covs`` gets one ``(pose (3,), pose covariance (3, 3), accel status name,
     de-weighted mask)`` per update. ``accel_override(k, a)``
     may replace the reading of row k (fault-injection tests). Ticks with no time step are
     skipped. Returns the final pose."""
@@ -250,7 +250,7 @@ def replay_fused(inp: OdomInputs, accel: bool = True, trace: list | None = None,
         if st != 0:
             check_status(st, "mn_fused_update")
         if trace is not None:
-            m = int(rep.deweight_mask)
+            m = int(rep.slip_mask)
             named = -1
             if m:
                 named = max((w for w in range(4) if m >> w & 1), key=lambda w: abs(rep.innovation_radps[w]))

@@ -130,7 +130,7 @@ WARM = 10  # clean updates before a two-wheel slip sample (the fused estimator h
 
 def run_two_study(n_per_pair: int = 300, seed: int = 1, slip_model: str = "loop") -> dict:
     """Per pair of wheels: the share of samples where the method's flagged set is exactly the
-    two slipping wheels (slip-id: its slip mask; fused: the wheels it de-weights), and the
+    two slipping wheels (slip-id and fused: the report's slip mask), and the
     translation error. Fused runs WARM + 1 clean updates up to the twist one update before, then
     the sample; with "fused-accel" the accelerometer reads the chassis acceleration a (plus
     0.01 m/s^2 noise in the warm-up)."""
@@ -175,7 +175,7 @@ def run_two_study(n_per_pair: int = 300, seed: int = 1, slip_model: str = "loop"
                               motor_cmd=s.motor_cmd)
                 r = res[m]
                 r["n"] += 1
-                r["right"] += int(fr.deweight_mask == true_mask)
+                r["right"] += int(fr.slip_mask == true_mask)
                 r["trans_err"].append(math.hypot(fr.twist[0] - s.chassis[0], fr.twist[1] - s.chassis[1]))
         out["FL FR RL RR".split()[pr[0]] + "+" + "FL FR RL RR".split()[pr[1]]] = {
             m: {"accuracy": r["right"] / r["n"], "mean_trans_err_mps": float(np.mean(r["trans_err"]))} for m, r in res.items()}

@@ -94,6 +94,9 @@ typedef struct mn_fused_report {
     mn_odom_report_t odom;                   /* inner odometry: residual, identifier verdict, ... */
     uint8_t deweight_mask;                   /* bit k: wheel k de-weighted this update */
     uint8_t gate_mask;                       /* bit k: wheel k outside the innovation gate */
+    uint8_t slip_mask;                       /* bit k: wheel k judged slipping: de-weighted (hold
+                                                excluded) with |innovation| above the identifier's
+                                                residual_threshold_radps */
     uint8_t accel_status;                    /* mn_accel_status_t */
     mn_real_t innovation_radps[MN_WHEEL_COUNT]; /* measured minus predicted wheel speed */
     mn_chassis_speeds_t twist;               /* robot-frame estimate of this update */
