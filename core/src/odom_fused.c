@@ -169,6 +169,14 @@ static void mix(mn_real_t P[N][N], const uint8_t *rows, int nr, const uint8_t *s
             P[r][rows[a]] = tmp[a][r];
         }
     }
+    /* (F P) F^T is symmetric up to rounding: make it exactly so on the rows that changed */
+    for (int a = 0; a < nr; a++) {
+        for (int c = 0; c < N; c++) {
+            const mn_real_t v = MN_R(0.5) * (P[rows[a]][c] + P[c][rows[a]]);
+            P[rows[a]][c] = v;
+            P[c][rows[a]] = v;
+        }
+    }
 }
 
 /* One scalar measurement z = h(x) + noise(var r) linearised as H (dense row), innovation y. */

@@ -204,7 +204,7 @@ def test_mcap_covariance_is_the_ros_6x6_layout():
 def test_two_simultaneous_slips_named_with_the_accelerometer():
     """Synthetic two-wheel slips (tests/python/slip_synth.py): with the accelerometer the fused
     estimator flags exactly the two slipping wheels in >= 85 % of the samples of every pair
-    (measured 0.89-1.00 at 100 per pair) and its velocity error is below half of slip-id's (measured
+    (measured 0.996-1.000 at 250 per pair) and its velocity error is below half of slip-id's (measured
     0.02-0.21 x);
     slip-id names at most one wheel per diagonal pair, so it never flags both FL+RR or FR+RL."""
     import slip_synth
