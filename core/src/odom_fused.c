@@ -81,8 +81,6 @@ static void set_prior(mn_fused_t *f, const mn_pose2d_t *pose)
     f->x[MN_FUSED_X] = pose->x_m;
     f->x[MN_FUSED_Y] = pose->y_m;
     f->x[MN_FUSED_TH] = pose->theta_rad;
-    f->cs[0] = mn_cos(pose->theta_rad);
-    f->cs[1] = mn_sin(pose->theta_rad);
     f->P[MN_FUSED_VX][MN_FUSED_VX] = f->P[MN_FUSED_VY][MN_FUSED_VY] = MN_R(1e-4); /* at rest: 1 cm/s */
     f->P[MN_FUSED_BAX][MN_FUSED_BAX] = f->P[MN_FUSED_BAY][MN_FUSED_BAY] = c->accel_bias_sigma_mps2 * c->accel_bias_sigma_mps2;
     f->P[MN_FUSED_BG][MN_FUSED_BG] = c->gyro_bias_sigma_radps * c->gyro_bias_sigma_radps;

@@ -76,7 +76,7 @@ class FusedReport:
     frozen_mask: int
 
 
-def fused_config(kinematics_geometry=None, **overrides):
+def fused_config(**overrides):
     """A cffi ``mn_fused_config_t *`` with the core defaults and ``overrides`` (names as in
     :data:`CONFIG_RANGES`, plus ``counts_per_turn``, ``decoding``, ``gear_ratio``, ``slip``)."""
     cfg = ffi.new("mn_fused_config_t *")

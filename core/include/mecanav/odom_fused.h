@@ -109,10 +109,9 @@ typedef struct mn_fused_report {
 typedef struct mn_fused {
     mn_fused_config_t cfg;
     mn_odometry_t odom;                      /* inner, MN_ODOM_SLIP_ID */
-    const mn_kinematics_t *kin;
+    const mn_kinematics_t *kin;              /* bound at init: must outlive the estimator */
     mn_real_t x[MN_FUSED_N];
     mn_real_t P[MN_FUSED_N][MN_FUSED_N];
-    mn_real_t cs[2];                         /* cos, sin of x[TH] */
     mn_real_t omega_radps;                   /* last update's mean rate (bias removed) */
     mn_real_t omega_var;                     /* its variance */
     mn_real_t prev_accel[2];
@@ -126,8 +125,9 @@ typedef struct mn_fused {
 /* Defaults for the reference robot (docs/derivations/fused.md lists where each comes from). */
 mn_status_t mn_fused_config_default(mn_fused_config_t *cfg);
 
-/* Bind to kin, validate cfg, reset at pose with the counts (the pose's covariance starts at 0,
- * the velocity at rest). MN_ERR_RANGE names nothing itself: see docs for each field's range. */
+/* Bind to kin, validate cfg (MN_ERR_RANGE when a field is outside the range its comment gives;
+ * mecanav.fused names the field), reset at pose with the counts (the pose's covariance starts at
+ * 0, the velocity at rest). */
 mn_status_t mn_fused_init(mn_fused_t *f, const mn_kinematics_t *kin, const mn_fused_config_t *cfg,
                           const int32_t counts[MN_WHEEL_COUNT], const mn_pose2d_t *pose);
 

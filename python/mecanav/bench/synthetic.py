@@ -26,12 +26,15 @@ def synthetic_log(seed: int, *, duration_s: float = 4.0, rate_hz: float = 100.0,
     traction limit does. The yaw rate is ``omega_amp_radps`` x sin(pi t / duration) (x a
     seed-drawn factor 1 +- 0.2).
     Counts are the floor of the wheel's turned angle in counts; the gyro is the true rate plus
-    white noise. Truth integrates the chassis twist exactly (constant twist per 1 ms substep).
+    white noise; the accelerometer (``accel_x``, ``accel_y``) the mean over the interval of the
+    robot-frame inertial acceleration (dv/dt, omega v) plus white noise (0.002 m/s^2). Truth
+    integrates the chassis twist exactly (constant twist per 1 ms substep).
     """
     from wpimath.kinematics import ChassisSpeeds
 
     g = geometry
     rng = np.random.default_rng(seed)
+    rng_acc = np.random.default_rng([seed, 355])  # the accelerometer's own stream: the rest is as before
     kin = wpilib_kinematics(g)
     sub = 10
     dt = 1.0 / (rate_hz * sub)
@@ -42,16 +45,21 @@ def synthetic_log(seed: int, *, duration_s: float = 4.0, rate_hz: float = 100.0,
     x = y = th = 0.0
     dist = np.zeros(4)
     rows = {k: [] for k in ["t", "x", "y", "theta", "gyro_rate"] + [f"enc_{w}" for w in WHEELS]
-            + [f"rpm_set_{w}" for w in WHEELS] + [f"slip_true_{w}" for w in WHEELS]}
+            + [f"rpm_set_{w}" for w in WHEELS] + [f"slip_true_{w}" for w in WHEELS]
+            + ["accel_x", "accel_y", "accel_valid"]}
     cps = g.counts_per_wheel_rev / (2 * math.pi * g.radius_m)
     for k in range(n):
         tk = k / rate_hz
         # substeps over (t_{k-1}, t_k]
+        acc = np.zeros(2)
         if k > 0:
             for j in range(sub):
                 ts = (k - 1) / rate_hz + (j + 0.5) * dt
                 v = min(accel_mps2 * ts, v_max_mps, max(0.0, accel_mps2 * (duration_s - ts)))
                 om = omega_amp * math.sin(math.pi * ts / duration_s)
+                dv = accel_mps2 if accel_mps2 * ts < min(v_max_mps, accel_mps2 * (duration_s - ts)) else (
+                    -accel_mps2 if accel_mps2 * (duration_s - ts) < min(v_max_mps, accel_mps2 * ts) else 0.0)
+                acc += np.array([dv, om * v]) / sub  # robot frame: dvx/dt - om vy, dvy/dt + om vx
                 ws = kin.toWheelSpeeds(ChassisSpeeds(v, 0.0, om))
                 surf = np.array([ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight])
                 slip = np.zeros(4)
@@ -82,6 +90,9 @@ def synthetic_log(seed: int, *, duration_s: float = 4.0, rate_hz: float = 100.0,
         rows["y"].append(y)
         rows["theta"].append(th)
         rows["gyro_rate"].append(om_mean + gyro_noise_radps * rng.standard_normal())
+        rows["accel_x"].append(acc[0] + 0.002 * rng_acc.standard_normal())
+        rows["accel_y"].append(acc[1] + 0.002 * rng_acc.standard_normal())
+        rows["accel_valid"].append(1)
         for i, w in enumerate(WHEELS):
             rows[f"enc_{w}"].append(int(math.floor(dist[i] * cps)))
             sp = (ws.frontLeft, ws.frontRight, ws.rearLeft, ws.rearRight)[i]
