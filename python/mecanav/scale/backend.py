@@ -1,0 +1,133 @@
+"""Where the runs run: a Dask cluster — by default a local one on this machine's cores, or an
+existing one given as ``--scheduler tcp://HOST:PORT``.
+
+Tasks are plain functions of picklable arguments (:func:`mecanav.scale.points.run_point`, the
+paper's jobs); a worker needs only the installed mecanav package. :meth:`Backend.map` returns the
+results in input order, calls ``on_done`` as each finishes (progress bars), and is stoppable by a
+signal at any moment: it waits with the CLI's signals deferred (:mod:`mecanav.workers`), cancels
+what is left and raises the signal's exception.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import time
+from typing import Callable, Sequence
+
+from .. import workers as _workers
+from ..errors import InputError, MecanavError
+
+CONNECT_TIMEOUT_S = 10.0
+POLL_S = 0.05
+_ADDRESS = re.compile(r"^tcp://(?P<host>[A-Za-z0-9_.\-]+|\[[0-9A-Fa-f:]+\]):(?P<port>[0-9]{1,5})$")
+
+
+def check_scheduler(value: str | None) -> str | None:
+    """``None``/``"local"`` (a local cluster) or ``tcp://HOST:PORT``; else InputError naming --scheduler."""
+    if value is None or value == "local":
+        return None
+    m = _ADDRESS.match(str(value))
+    if not m or not 1 <= int(m.group("port")) <= 65535:
+        raise InputError("--scheduler", value, "'local' or a Dask scheduler address tcp://HOST:PORT (port 1..65535)")
+    return str(value)
+
+
+class Backend:
+    """A connected Dask client (and the local cluster it owns, if any)."""
+
+    def __init__(self, client, cluster, address: str | None):
+        self.client = client
+        self.cluster = cluster
+        self.address = address  # None: the local cluster
+
+    @property
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
+
+    def describe(self) -> str:
+        where = self.address or "a local Dask cluster"
+        return f"{where} ({self.n_workers} workers)"
+
+    def map(self, fn: Callable, items: Sequence, on_done: Callable | None = None) -> list:
+        items = list(items)
+        if not items:
+            return []
+        futs = self.client.map(fn, items, pure=False)
+        index = {f.key: n for n, f in enumerate(futs)}
+        results: list = [None] * len(items)
+        pending = list(futs)
+        try:
+            with _workers.deferred_signals():
+                while pending:
+                    _workers.raise_if_stopped()
+                    still, done = [], []
+                    for f in pending:
+                        (done if f.status in ("finished", "error", "cancelled", "lost") else still).append(f)
+                    for f in done:
+                        if f.status != "finished":
+                            f.result()  # raises the task's exception (or CancelledError)
+                        results[index[f.key]] = f.result()
+                        if on_done is not None:
+                            on_done(results[index[f.key]])
+                    pending = still
+                    if pending and not done:
+                        time.sleep(POLL_S)
+        except BaseException:
+            try:
+                self.client.cancel(pending)
+            except Exception:  # noqa: BLE001 - the cluster may be gone already (a signal stopped it)
+                pass
+            raise
+        return results
+
+    def close(self) -> None:
+        for obj in (self.client, self.cluster):
+            if obj is not None:
+                try:
+                    obj.close()
+                except Exception:  # noqa: BLE001 - closing a cluster whose workers a signal stopped
+                    pass
+
+    def __enter__(self) -> "Backend":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            # a signal: its handler stopped our worker processes already; closing would wait on them
+            return False
+        self.close()
+        return False
+
+
+def open_backend(scheduler: str | None = None, jobs: int | None = None,
+                 timeout_s: float = CONNECT_TIMEOUT_S) -> Backend:
+    """Connect to ``scheduler`` (``tcp://HOST:PORT``), or start a local cluster of ``jobs``
+    single-threaded worker processes (default: this machine's cores). An address that does not
+    answer within ``timeout_s`` is a :class:`MecanavError` naming it, raised before any run."""
+    address = check_scheduler(scheduler)
+    if jobs is not None and not (isinstance(jobs, int) and 1 <= jobs <= 1024):
+        raise InputError("--jobs", jobs, "an integer 1..1024")
+    import dask
+    from distributed import Client, LocalCluster
+
+    # worker processes, not threads: the SIL holds its state in C; no dashboard, quiet logs
+    dask.config.set({"distributed.worker.daemon": False, "logging.distributed": "error"})
+    for name in ("distributed", "distributed.scheduler", "distributed.worker", "distributed.nanny",
+                 "distributed.core", "distributed.comm"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    if address is None:
+        n = jobs or os.cpu_count() or 1
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        return Backend(Client(cluster), cluster, None)
+    try:
+        client = Client(address, timeout=f"{timeout_s}s")
+        client.wait_for_workers(1, timeout=timeout_s)
+    except (OSError, TimeoutError, Exception) as exc:  # noqa: BLE001 - any failure to connect
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        raise MecanavError(f"--scheduler {address}: no Dask scheduler with a worker answered within "
+                           f"{timeout_s:g} s ({type(exc).__name__}: {exc})") from None
+    return Backend(client, None, address)
