@@ -19,15 +19,19 @@ def add_arguments(p) -> None:
                         "twins the ATmega2560 firmware runs")
     p.add_argument("--jobs", type=int, default=None,
                    help=f"worker processes (default: the machine's cores, {os.cpu_count()})")
+    p.add_argument("--scheduler", default=None,
+                   help="run on Dask: 'local' (a local cluster of --jobs workers) or tcp://HOST:PORT (its "
+                        "workers must see --out: this machine or a shared file system); default: worker processes")
 
 
 def run(args) -> int:
     from .. import paper
 
     cmd = (f"mecanav paper --out {args.out} --seeds {args.seeds}" + (f" --jobs {args.jobs}" if args.jobs else "")
-           + (f" --arithmetic {args.arithmetic}" if args.arithmetic != "float" else ""))
+           + (f" --arithmetic {args.arithmetic}" if args.arithmetic != "float" else "")
+           + (f" --scheduler {args.scheduler}" if args.scheduler else ""))
     cfg = paper.PaperConfig(arithmetic=args.arithmetic)
-    res = paper.run_paper(args.out, seeds=args.seeds, jobs=args.jobs, cfg=cfg, command=cmd)
+    res = paper.run_paper(args.out, seeds=args.seeds, jobs=args.jobs, cfg=cfg, command=cmd, scheduler=args.scheduler)
     print(f"report: {res['report']}  (and report.html, summary.json; {res['wall_time_s']:.1f} s)")
     print(res["table"], end="")
     return 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import time
@@ -26,11 +27,13 @@ def scenario_toml(sc: dict) -> str:
 
 
 def run_paper(out_dir, seeds: int = DEFAULT_SEEDS, jobs: int | None = None, cfg: PaperConfig | None = None,
-              runner=None, command: str | None = None) -> dict:
+              runner=None, command: str | None = None, scheduler: str | None = None) -> dict:
     """Run every experiment over ``seeds`` seeds and write the report into ``out_dir``.
 
     Returns ``{"summary": ..., "table": text, "report": path}``. ``runner(scenario, mode, seed)``
-    replaces the SIL (tests); it must be picklable when ``jobs > 1``.
+    replaces the SIL (tests); it must be picklable when ``jobs > 1``. ``scheduler``: ``"local"``
+    (a local Dask cluster of ``jobs`` workers) or ``tcp://HOST:PORT`` runs the jobs on Dask
+    (:mod:`mecanav.scale.backend`); default: this machine's worker processes.
     """
     from ..errors import InputError
 
@@ -48,10 +51,19 @@ def run_paper(out_dir, seeds: int = DEFAULT_SEEDS, jobs: int | None = None, cfg:
             for a in e.arms:
                 _sc.from_dict(a.scenario).with_overrides(mode=a.mode)
     seed_list = list(range(1, seeds + 1))
+    backend = None
+    if scheduler is not None:
+        from ..scale.backend import check_scheduler, open_backend
+
+        check_scheduler(scheduler)
+        backend = open_backend(None if scheduler == "local" else scheduler, jobs)
     t0 = time.perf_counter()
-    with outputs.AtomicDir(out_dir) as tmp:
+    with contextlib.ExitStack() as stack:
+        if backend is not None:
+            stack.enter_context(backend)  # closed at the end (not after a signal: see Backend)
+        tmp = stack.enter_context(outputs.AtomicDir(out_dir))
         js = make_jobs(exps, seed_list, tmp)
-        results = run_jobs(js, min(jobs, len(js)), runner)
+        results = run_jobs(js, min(jobs, len(js)), runner, backend=backend)
         for e in exps:
             for a in e.arms:
                 p = tmp / "runs" / e.key / a.name

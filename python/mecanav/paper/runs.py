@@ -95,14 +95,19 @@ def _progress(total: int, desc: str):
                 mininterval=0.2 if tty else 10.0, leave=tty, dynamic_ncols=True)
 
 
-def run_jobs(jobs: list, n_workers: int, runner=None, desc: str = "mecanav paper") -> list:
+def run_jobs(jobs: list, n_workers: int, runner=None, desc: str = "mecanav paper", backend=None) -> list:
     """Run the jobs, up to ``n_workers`` at once in worker processes, with a progress bar.
     A signal stops the workers at once (see :mod:`mecanav.workers`); the caller's AtomicDir then
-    removes everything written."""
+    removes everything written. ``backend`` (a :class:`mecanav.scale.Backend`): run the jobs on
+    its Dask cluster instead; its workers write the runs' files, so they must see this folder
+    (this machine, or a shared file system)."""
     bar = _progress(len(jobs), desc)
+    fn = functools.partial(_job, runner=runner)
     try:
-        results = process_map(functools.partial(_job, runner=runner), jobs, n_workers,
-                              on_done=lambda _r: bar.update(1))
+        if backend is not None:
+            results = backend.map(fn, jobs, on_done=lambda _r: bar.update(1))
+        else:
+            results = process_map(fn, jobs, n_workers, on_done=lambda _r: bar.update(1))
     finally:
         bar.close()
     return results  # in job order

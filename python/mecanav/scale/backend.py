@@ -101,6 +101,35 @@ class Backend:
         return False
 
 
+class LazyBackend:
+    """A :class:`Backend` opened on the first :meth:`map` that has work: a rerun whose runs are
+    all stored starts no cluster."""
+
+    def __init__(self, scheduler: str | None, jobs: int | None):
+        self.scheduler = check_scheduler(scheduler)
+        self.jobs = jobs
+        self._be: Backend | None = None
+
+    def _open(self) -> Backend:
+        if self._be is None:
+            self._be = open_backend(self.scheduler, self.jobs)
+        return self._be
+
+    def describe(self) -> str:
+        if self._be is None:
+            return self.scheduler or f"a local Dask cluster ({self.jobs or os.cpu_count()} workers)"
+        return self._be.describe()
+
+    def map(self, fn: Callable, items: Sequence, on_done: Callable | None = None) -> list:
+        if not items:
+            return []
+        return self._open().map(fn, items, on_done)
+
+    def close(self) -> None:
+        if self._be is not None:
+            self._be.close()
+
+
 def open_backend(scheduler: str | None = None, jobs: int | None = None,
                  timeout_s: float = CONNECT_TIMEOUT_S) -> Backend:
     """Connect to ``scheduler`` (``tcp://HOST:PORT``), or start a local cluster of ``jobs``

@@ -369,11 +369,11 @@ def load_tune_spec(path: str | Path) -> TuneSpec:
         if p.values is not None:
             raise InputError(f"tune.parameters.{k}", r, "a range {min, max[, log]}")
         num = limits[TUNABLE[k][0]]
-        for end, val in (("min", p.lo), ("max", p.hi)):
+        for end, x in (("min", p.lo), ("max", p.hi)):
             try:
-                num.check(f"tune.parameters.{k}.{end}", val)
+                num.check(f"tune.parameters.{k}.{end}", x)
             except InputError as exc:
-                raise InputError(exc.name, val, exc.allowed, "outside what the controller allows") from None
+                raise InputError(exc.name, x, exc.allowed, "outside what the controller allows") from None
         if TUNABLE[k][1].endswith(("k_pos_per_s", "k_cross_per_s", "k_heading_per_s")) and p.lo <= 0:
             raise InputError(f"tune.parameters.{k}.min", p.lo, "a number > 0")
         params.append(p)

@@ -11,7 +11,7 @@ import numpy as np
 from .. import outputs
 from .. import report as rp
 from ..stats import mean_std
-from .backend import open_backend
+from .backend import LazyBackend, check_scheduler, open_backend
 from .points import METRICS, run_point
 from .spec import SweepSpec, load_sweep_spec
 from .state import RunStore
@@ -139,7 +139,7 @@ def run_sweep(spec_path, out_dir, *, scheduler: str | None = None, jobs: int | N
     param_keys = [p.key for p in spec.params]
     t0 = time.perf_counter()
     own = backend is None
-    be = open_backend(scheduler, jobs) if own else backend
+    be = (open_backend(scheduler, jobs) if scheduler else LazyBackend(scheduler, jobs)) if own else backend
     try:
         where = be.describe()
         print(f"mecanav sweep: {len(points)} runs on {where}", file=sys.stderr)

@@ -28,7 +28,7 @@ import numpy as np
 from .. import outputs
 from .. import report as rp
 from ..stats import improvement_summary, mean_std
-from .backend import open_backend
+from .backend import LazyBackend, check_scheduler, open_backend
 from .spec import TUNABLE, TuneSpec, load_tune_spec
 from .state import RunStore, state_dir
 from .sweep import run_many, write_parquet
@@ -149,7 +149,7 @@ def run_tune(spec_path, out_dir, *, scheduler: str | None = None, jobs: int | No
         study.enqueue_trial(hand_in)
     t0 = time.perf_counter()
     own = backend is None
-    be = open_backend(scheduler, jobs) if own else backend
+    be = (open_backend(scheduler, jobs) if scheduler else LazyBackend(scheduler, jobs)) if own else backend
     store = RunStore(out_dir)
     try:
         where = be.describe()
