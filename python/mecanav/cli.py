@@ -72,9 +72,18 @@ def _alive(pid: int) -> bool:
     return s[s.rfind(b")") + 2:].split()[0] != b"Z"
 
 
+def _spared() -> set[int]:
+    """multiprocessing's resource tracker: it ends by itself once this process is gone; killed
+    first, it is relaunched by the dying workers and prints their clean-up as tracebacks."""
+    rt = sys.modules.get("multiprocessing.resource_tracker")
+    pid = getattr(getattr(rt, "_resource_tracker", None), "_pid", None)
+    return {pid} if pid else set()
+
+
 def stop_children(grace_s: float = CHILD_GRACE_S) -> None:
     """SIGTERM to every descendant, then SIGKILL to those still alive after ``grace_s``."""
-    kids = descendants()
+    spared = _spared()
+    kids = [p for p in descendants() if p not in spared]
     for pid in kids:
         try:
             os.kill(pid, signal.SIGTERM)
@@ -86,7 +95,7 @@ def stop_children(grace_s: float = CHILD_GRACE_S) -> None:
         if not kids:
             return
         time.sleep(0.01)
-    for pid in kids + descendants():
+    for pid in kids + [p for p in descendants() if p not in spared]:
         try:
             os.kill(pid, signal.SIGKILL)
         except OSError:

@@ -75,7 +75,7 @@ def _section(name: str, fn: Callable[[], dict], log: Callable[[str], None]) -> d
 
 
 def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, workers: int = 2,
-            sections: Sequence[str] = ("odometry", "tracking", "compute", "sim"),
+            sections: Sequence[str] = ("odometry", "tracking", "compute", "sim", "scale"),
             command: str = "", log: Callable[[str], None] = print, callgrind: bool = True) -> dict:
     """Run the selected benchmark groups and return the results dict (see module docstring)."""
     t0 = time.perf_counter()
@@ -98,6 +98,10 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
         results["compute"] = _section("compute", lambda: compute_bench(callgrind), log)
     if "sim" in sections:
         results["sim"] = _section("sim", sim_bench, log)
+    if "scale" in sections:
+        from .scale import scale_bench
+
+        results["scale"] = _section("scale", scale_bench, log)
     results["wall_s"] = time.perf_counter() - t0
     return results
 

@@ -118,6 +118,15 @@ def format_table(results: dict) -> str:
         for r in si["rows"]:
             lines.append(f"| {r['what']} | {_fmt(r.get('value'), '.4g')} | {r.get('unit', '')} | {r.get('kind', '')} |"
                          f" {r.get('notes', '')} |")
+    sc = results.get("scale")
+    if sc and sc.get("dask"):
+        from .scale import scale_table
+
+        lines.append("")
+        lines.extend(scale_table(sc))
+    elif sc:
+        lines.append("")
+        lines.append(f"### Scale: {sc.get('unavailable') or 'FAILED ' + sc.get('failed', 'not run')}")
     lines.append("")
     lines.append(f"total wall time: {_fmt(results.get('wall_s'), '.1f')} s")
     return "\n".join(lines)

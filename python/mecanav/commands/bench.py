@@ -8,8 +8,8 @@ import sys
 from ..errors import InputError
 
 NAME = "bench"
-HELP = "run the benchmarks (odometry under slip, path following, compute, simulation speed)"
-SECTIONS = ("odometry", "tracking", "compute", "sim")
+HELP = "run the benchmarks (odometry under slip, path following, compute, simulation speed, scale on Dask)"
+SECTIONS = ("odometry", "tracking", "compute", "sim", "scale")
 
 
 def add_arguments(p) -> None:

@@ -13,14 +13,13 @@ from __future__ import annotations
 import logging
 import os
 import re
-import time
 from typing import Callable, Sequence
 
 from .. import workers as _workers
 from ..errors import InputError, MecanavError
 
 CONNECT_TIMEOUT_S = 10.0
-POLL_S = 0.05
+WAIT_S = 0.2  # longest wait before looking for a deferred signal
 _ADDRESS = re.compile(r"^tcp://(?P<host>[A-Za-z0-9_.\-]+|\[[0-9A-Fa-f:]+\]):(?P<port>[0-9]{1,5})$")
 
 
@@ -58,22 +57,25 @@ class Backend:
         index = {f.key: n for n, f in enumerate(futs)}
         results: list = [None] * len(items)
         pending = list(futs)
+        from distributed import wait as _wait
+
         try:
             with _workers.deferred_signals():
                 while pending:
                     _workers.raise_if_stopped()
+                    try:  # wakes as soon as one finishes; the timeout lets a deferred signal through
+                        _wait(pending, timeout=WAIT_S, return_when="FIRST_COMPLETED")
+                    except TimeoutError:
+                        pass
+                    _workers.raise_if_stopped()
                     still, done = [], []
                     for f in pending:
-                        (done if f.status in ("finished", "error", "cancelled", "lost") else still).append(f)
+                        (done if f.done() else still).append(f)
                     for f in done:
-                        if f.status != "finished":
-                            f.result()  # raises the task's exception (or CancelledError)
-                        results[index[f.key]] = f.result()
+                        results[index[f.key]] = f.result()  # a task's exception is raised here
                         if on_done is not None:
                             on_done(results[index[f.key]])
                     pending = still
-                    if pending and not done:
-                        time.sleep(POLL_S)
         except BaseException:
             try:
                 self.client.cancel(pending)
@@ -129,6 +131,9 @@ class LazyBackend:
         if self._be is not None:
             self._be.close()
 
+    __enter__ = Backend.__enter__
+    __exit__ = Backend.__exit__
+
 
 def open_backend(scheduler: str | None = None, jobs: int | None = None,
                  timeout_s: float = CONNECT_TIMEOUT_S) -> Backend:
@@ -148,7 +153,7 @@ def open_backend(scheduler: str | None = None, jobs: int | None = None,
         logging.getLogger(name).setLevel(logging.ERROR)
     if address is None:
         n = jobs or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.ERROR)
         return Backend(Client(cluster), cluster, None)
     try:

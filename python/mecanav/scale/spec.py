@@ -76,11 +76,18 @@ def _num(key: str, v: Any) -> float:
 
 
 def seeds_of(key: str, v: Any) -> list[int]:
-    """``N`` (seeds 1..N) or a non-empty list of distinct seeds 0..2**32-1."""
+    """``N`` (seeds 1..N), ``{first, count}`` or a non-empty list of distinct seeds 0..2**32-1."""
     if isinstance(v, int) and not isinstance(v, bool):
         return list(range(1, _int(key, v, 1, 100_000) + 1))
+    if isinstance(v, dict):
+        _check_keys(key, v, {"first": True, "count": True})
+        first = _int(f"{key}.first", v["first"], 0, 2**32 - 1)
+        count = _int(f"{key}.count", v["count"], 1, 100_000)
+        if first + count - 1 > 2**32 - 1:
+            raise InputError(f"{key}.count", count, f"at most {2**32 - first} (seeds end at 2**32-1)")
+        return list(range(first, first + count))
     if not isinstance(v, list) or not v:
-        raise InputError(key, v, "a count N (seeds 1..N) or a non-empty list of seeds")
+        raise InputError(key, v, "a count N (seeds 1..N), {first, count} or a non-empty list of seeds")
     out = [_int(f"{key}[{i}]", s, 0, 2**32 - 1) for i, s in enumerate(v)]
     if len(set(out)) != len(out):
         raise InputError(key, v, "distinct seeds")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -138,15 +139,13 @@ def run_sweep(spec_path, out_dir, *, scheduler: str | None = None, jobs: int | N
     points = spec.points()
     param_keys = [p.key for p in spec.params]
     t0 = time.perf_counter()
-    own = backend is None
-    be = (open_backend(scheduler, jobs) if scheduler else LazyBackend(scheduler, jobs)) if own else backend
-    try:
+    be = backend if backend is not None else (open_backend(scheduler, jobs) if scheduler else LazyBackend(scheduler, jobs))
+    with contextlib.ExitStack() as stack:
+        if backend is None:
+            stack.enter_context(be)  # closed at the end, not after a signal (its workers are gone)
         where = be.describe()
         print(f"mecanav sweep: {len(points)} runs on {where}", file=sys.stderr)
         rows = run_many(points, be, RunStore(out_dir), "mecanav sweep")
-    finally:
-        if own:
-            be.close()
     wall = time.perf_counter() - t0
     flat = flat_rows(rows, param_keys)
     summary = summarize(flat, param_keys)

@@ -16,6 +16,7 @@ source the firmware, the SIL and the PIL build from.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 
 import re
@@ -148,10 +149,12 @@ def run_tune(spec_path, out_dir, *, scheduler: str | None = None, jobs: int | No
     if not study.trials and all(p.lo <= hand_in[p.key] <= p.hi for p in spec.params):
         study.enqueue_trial(hand_in)
     t0 = time.perf_counter()
-    own = backend is None
-    be = (open_backend(scheduler, jobs) if scheduler else LazyBackend(scheduler, jobs)) if own else backend
+    be = backend if backend is not None else (open_backend(scheduler, jobs) if scheduler else LazyBackend(scheduler, jobs))
     store = RunStore(out_dir)
-    try:
+    with contextlib.ExitStack() as stack:
+        if backend is None:
+            stack.enter_context(be)  # closed at the end, not after a signal (its workers are gone)
+        stack.callback(store.close)
         where = be.describe()
         done = len([t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE])
         print(f"mecanav tune: {spec.trials} trials of {len(spec.train)} runs ({done} done before) on {where}",
@@ -170,10 +173,6 @@ def run_tune(spec_path, out_dir, *, scheduler: str | None = None, jobs: int | No
         best_gains = {p.key: float(best.params[p.key]) for p in spec.params}
         val_hand = run_many(spec.validation.points({}), be, store, "validation: hand-set gains")
         val_best = run_many(spec.validation.points(best_gains), be, store, "validation: tuned gains")
-    finally:
-        store.close()
-        if own:
-            be.close()
     wall = time.perf_counter() - t0
     trials = [{"number": t.number, "params": dict(t.params), "objective": float(t.value),
                "final_error_m": t.user_attrs.get("final_error_m"), "time_to_arrive_s": t.user_attrs.get("time_to_arrive_s"),
