@@ -402,6 +402,42 @@ static double motor_current(const mnp_plant_t *p, int i, const mnp_motor_input_t
     return iss + d * g1 / h;
 }
 
+/* Driver, motor current and motor-side torques of wheel i over one substep h at the motor speed
+ * wm (held): writes the motor torque k_t i_mean, the friction torque (Coulomb + viscous) and the
+ * gear loss, all at the motor shaft; advances the current, the driver's junction temperature and
+ * flags, the averaged terminal voltage and the supply, copper and driver terms of the ledger. */
+static void drive(mnp_plant_t *p, int i, const mnp_motor_input_t *min, double vbat, double wm, double h,
+                  double *tm_out, double *tf_out, double *tg_out)
+{
+    const mnp_params_t *q = &p->params;
+    double e = p->unit.motor_ke_vs_per_rad[i] * wm;
+    double i1, veff, i2;
+    double imean = motor_current(p, i, min, vbat, e, h, &i1, &veff, &i2);
+    double tm = p->unit.motor_kt_nm_per_a[i] * imean;
+    double sg = reg_sign(wm, q->friction_eps_radps);
+    double tf = p->unit.motor_coulomb_nm[i] * sg + p->unit.motor_viscous_nms[i] * wm;
+    double tg = (1.0 - q->gear_efficiency) * fabs(tm) * sg;
+    p->energy.supply_j += veff * imean * h;
+    p->energy.motor_copper_j += p->unit.motor_resistance_ohm[i] * i2;
+    p->energy.driver_j += 2.0 * q->driver_switch_resistance_ohm * i2;
+    /* driver junction: first-order thermal model heated by the conduction loss */
+    double pd = 2.0 * q->driver_switch_resistance_ohm * i2 / h;
+    double tj = p->driver_temp_c[i];
+    tj += (q->driver_ambient_c + pd * q->driver_thermal_resistance_k_per_w - tj) * (h / q->driver_thermal_time_constant_s);
+    p->driver_temp_c[i] = tj;
+    if (tj >= q->driver_shutdown_c) {
+        p->driver_shutdown[i] = 1;
+    } else if (tj <= q->driver_shutdown_c - q->driver_shutdown_hysteresis_k) {
+        p->driver_shutdown[i] = 0;
+    }
+    p->driver_thermal_flag[i] = (uint8_t)(tj >= q->driver_warning_c);
+    p->motor_current_a[i] = i1;
+    p->motor_voltage_v[i] += veff * h; /* averaged over the step by the caller */
+    *tm_out = tm;
+    *tf_out = tf;
+    *tg_out = tg;
+}
+
 static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_off)
 {
     const mnp_params_t *q = &p->params;
@@ -452,34 +488,13 @@ static void substep(mnp_plant_t *p, const mnp_inputs_t *in, double h, double t_o
         /* motor: current (exact for held voltage and EMF), then shaft torque balance */
         double wm = p->motor_speed_radps[i];
         w0m[i] = wm;
-        double e = p->unit.motor_ke_vs_per_rad[i] * wm;
-        double i1, veff, i2;
-        double imean = motor_current(p, i, &in->motor[i], in->battery_v, e, h, &i1, &veff, &i2);
-        double tm = p->unit.motor_kt_nm_per_a[i] * imean;
-        double sg = reg_sign(wm, q->friction_eps_radps);
-        double tf = p->unit.motor_coulomb_nm[i] * sg + p->unit.motor_viscous_nms[i] * wm;
-        double tg = (1.0 - q->gear_efficiency) * fabs(tm) * sg;
+        double tm, tf, tg;
+        drive(p, i, &in->motor[i], in->battery_v, wm, h, &tm, &tf, &tg);
         double tground = -r * p->ax[i] * fa[i] * inv_ratio;
         double w1 = wm + (tm - tf - tg + tground) / p->j_motor_kgm2 * h;
         double wmid = 0.5 * (wm + w1);
-        p->energy.supply_j += veff * imean * h;
-        p->energy.motor_copper_j += p->unit.motor_resistance_ohm[i] * i2;
-        p->energy.driver_j += 2.0 * q->driver_switch_resistance_ohm * i2;
-        /* driver junction: first-order thermal model heated by the conduction loss */
-        double pd = 2.0 * q->driver_switch_resistance_ohm * i2 / h;
-        double tj = p->driver_temp_c[i];
-        tj += (q->driver_ambient_c + pd * q->driver_thermal_resistance_k_per_w - tj) * (h / q->driver_thermal_time_constant_s);
-        p->driver_temp_c[i] = tj;
-        if (tj >= q->driver_shutdown_c) {
-            p->driver_shutdown[i] = 1;
-        } else if (tj <= q->driver_shutdown_c - q->driver_shutdown_hysteresis_k) {
-            p->driver_shutdown[i] = 0;
-        }
-        p->driver_thermal_flag[i] = (uint8_t)(tj >= q->driver_warning_c);
         p->energy.motor_friction_j += tf * wmid * h;
         p->energy.gear_loss_j += tg * wmid * h;
-        p->motor_current_a[i] = i1;
-        p->motor_voltage_v[i] += veff * h; /* averaged over the step by the caller */
         p->friction_force_n[i] = fa[i];
         p->rolling_force_n[i] = fb[i];
         /* encoder edges inside this substep (angle linear in time) */
@@ -641,5 +656,37 @@ mn_status_t mnp_step(mnp_plant_t *plant, const mnp_inputs_t *inputs, double dt_s
     }
     p->t_s += dt_s;
     update_outputs(p);
+    return MN_OK;
+}
+
+mn_status_t mnp_drive_substep(mnp_plant_t *plant, uint32_t wheel, const mnp_motor_input_t *input,
+                              double battery_v, double motor_speed_radps, double h_s,
+                              double *shaft_torque_nm)
+{
+    if (plant == NULL || input == NULL || shaft_torque_nm == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!plant->initialised) {
+        return MN_ERR_STATE;
+    }
+    if (!isfinite(battery_v) || !isfinite(motor_speed_radps) || !isfinite(h_s) || !isfinite(input->pwm_duty)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (wheel >= MNP_WHEELS || !(h_s > 0.0 && h_s <= DT_MAX_S) || !(battery_v >= 0.0 && battery_v <= BATTERY_MAX_V) ||
+        !(input->pwm_duty >= 0.0 && input->pwm_duty <= 1.0) || input->dir > 1 || input->brake > 1) {
+        return MN_ERR_RANGE;
+    }
+    mnp_plant_t *p = plant;
+    if (h_s != p->cache_h_s) {
+        update_cache(p, h_s);
+    }
+    double tm, tf, tg;
+    p->motor_voltage_v[wheel] = 0.0;
+    drive(p, (int)wheel, input, battery_v, motor_speed_radps, h_s, &tm, &tf, &tg);
+    p->motor_voltage_v[wheel] /= h_s;
+    p->motor_speed_radps[wheel] = motor_speed_radps;
+    p->wheel_speed_radps[wheel] = motor_speed_radps / p->params.gear_ratio;
+    p->driver_sense_a[wheel] = p->params.driver_sense_a_per_a * fabs(p->motor_current_a[wheel]);
+    *shaft_torque_nm = tm - tf - tg;
     return MN_OK;
 }

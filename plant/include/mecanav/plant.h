@@ -325,4 +325,20 @@ mn_status_t mnp_set_floor(mnp_plant_t *plant, const mnp_floor_t *floor);
 /* Inputs that make all four bridges coast (PWM 0, brake 0) at the given battery voltage. */
 mn_status_t mnp_inputs_idle(mnp_inputs_t *inputs, double battery_v);
 
+/*
+ * The drive of one wheel alone, for another mechanics engine (the MuJoCo cross-check,
+ * docs/mujoco.md): advance wheel `wheel`'s LMD18200 and motor current by h_s seconds with the pins
+ * *input held and the motor shaft at motor_speed_radps (the caller's mechanics), exactly as one
+ * substep of mnp_step() does, and write the torque the motor delivers at its shaft after its
+ * friction and the gear loss: k_t i_mean - tau_c sgn_eps(w) - b w - (1 - eta) |k_t i_mean| sgn_eps(w)
+ * (times gear_ratio at the wheel). Updates that wheel's current, driver temperature and flags,
+ * averaged terminal voltage, sense output, recorded motor and wheel speed, and the supply, copper
+ * and driver terms of the energy ledger; the chassis, contacts and encoders are not touched.
+ * Bad input (NULL, NaN, wheel > 3, h_s outside (0, 1] s, duty outside [0, 1], dir/brake other
+ * than 0/1, battery outside [0, 100] V) returns an error and changes nothing.
+ */
+mn_status_t mnp_drive_substep(mnp_plant_t *plant, uint32_t wheel, const mnp_motor_input_t *input,
+                              double battery_v, double motor_speed_radps, double h_s,
+                              double *shaft_torque_nm);
+
 #endif /* MECANAV_PLANT_H */
