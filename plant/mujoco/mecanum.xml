@@ -4,7 +4,7 @@
   <option timestep="0.0005" gravity="0 0 -9.81" integrator="implicitfast" cone="elliptic"/>
   <visual><global offwidth="1280" offheight="720"/></visual>
   <default>
-    <geom contype="0" conaffinity="0" solref="0.004 1"/>
+    <geom contype="0" conaffinity="0" solref="0.008 1"/>
     <default class="roller"><geom type="ellipsoid" contype="1" conaffinity="0" condim="3" friction="0 0 0" rgba="0.15 0.15 0.15 1"/></default>
     <default class="tile"><geom type="box" contype="0" conaffinity="1" condim="3" priority="1"/></default>
   </default>
@@ -21,226 +21,270 @@
     <geom name="tile8" class="tile" pos="0 13.5 -0.05" size="20 6.5 0.05" friction="0.7 0 0" rgba="0.7 0.7 0.7 1"/>
     <body name="chassis" pos="0 0 0.0762">
       <freejoint name="chassis"/>
-      <inertial pos="0 0 0.0521428571" mass="16.8" diaginertia="0.542890408 0.423572732 0.938463141"/>
+      <inertial pos="0 0 0.0528985507" mass="16.56" diaginertia="0.527636784 0.411715206 0.91175199"/>
       <geom type="box" size="0.2 0.18 0.03" pos="0 0 0.04" rgba="0.8 0.5 0.1 1" mass="0"/>
       <body name="hub_fl" pos="0.22 0.25 0">
+        <joint name="spring_fl" type="slide" axis="0 0 1" stiffness="100000" damping="989.949494"/>
         <joint name="wheel_fl" type="hinge" axis="0 1 0" armature="0.00321525"/>
-        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00105272705 0.00197212077 0.00105272705"/>
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.000947800068 0.0017622668 0.000947800068"/>
         <geom type="cylinder" size="0.0381 0.01" quat="0.707106781 0.707106781 0 0" rgba="0.6 0.6 0.65 1" mass="0"/>
         <body name="roller_fl0" pos="-0 0 -0.054864" quat="0.923879533 0 0 -0.382683432">
-          <joint name="roller_fl0" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+          <joint name="roller_fl0" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl1" pos="-0.0322482501 0 -0.0443859084" quat="0.87866165 -0.118255684 0.285494476 -0.363953572">
-          <joint name="roller_fl1" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl1" pos="-0.027432 0 -0.0475136178" quat="0.892399101 -0.0990457605 0.239117618 -0.369643811">
+          <joint name="roller_fl1" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl2" pos="-0.0521787647 0 -0.0169539084" quat="0.747434243 -0.224935678 0.543042764 -0.3095974">
-          <joint name="roller_fl2" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl2" pos="-0.0475136178 0 -0.027432" quat="0.800103145 -0.191341716 0.461939766 -0.331413574">
+          <joint name="roller_fl2" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl3" pos="-0.0521787647 0 0.0169539084" quat="0.543042764 -0.3095974 0.747434243 -0.224935678">
-          <joint name="roller_fl3" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl3" pos="-0.054864 0 -3.3594511e-18" quat="0.653281482 -0.27059805 0.653281482 -0.27059805">
+          <joint name="roller_fl3" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl4" pos="-0.0322482501 0 0.0443859084" quat="0.285494476 -0.363953572 0.87866165 -0.118255684">
-          <joint name="roller_fl4" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl4" pos="-0.0475136178 0 0.027432" quat="0.461939766 -0.331413574 0.800103145 -0.191341716">
+          <joint name="roller_fl4" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl5" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 -0.382683432 0.923879533 -2.3432602e-17">
-          <joint name="roller_fl5" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl5" pos="-0.027432 0 0.0475136178" quat="0.239117618 -0.369643811 0.892399101 -0.0990457605">
+          <joint name="roller_fl5" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl6" pos="0.0322482501 0 0.0443859084" quat="-0.285494476 -0.363953572 0.87866165 0.118255684">
-          <joint name="roller_fl6" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl6" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 -0.382683432 0.923879533 -2.3432602e-17">
+          <joint name="roller_fl6" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl7" pos="0.0521787647 0 0.0169539084" quat="-0.543042764 -0.3095974 0.747434243 0.224935678">
-          <joint name="roller_fl7" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl7" pos="0.027432 0 0.0475136178" quat="-0.239117618 -0.369643811 0.892399101 0.0990457605">
+          <joint name="roller_fl7" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl8" pos="0.0521787647 0 -0.0169539084" quat="-0.747434243 -0.224935678 0.543042764 0.3095974">
-          <joint name="roller_fl8" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl8" pos="0.0475136178 0 0.027432" quat="-0.461939766 -0.331413574 0.800103145 0.191341716">
+          <joint name="roller_fl8" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fl9" pos="0.0322482501 0 -0.0443859084" quat="-0.87866165 -0.118255684 0.285494476 0.363953572">
-          <joint name="roller_fl9" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fl9" pos="0.054864 0 1.00783533e-17" quat="-0.653281482 -0.27059805 0.653281482 0.27059805">
+          <joint name="roller_fl9" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_fl10" pos="0.0475136178 0 -0.027432" quat="-0.800103145 -0.191341716 0.461939766 0.331413574">
+          <joint name="roller_fl10" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_fl11" pos="0.027432 0 -0.0475136178" quat="-0.892399101 -0.0990457605 0.239117618 0.369643811">
+          <joint name="roller_fl11" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
       </body>
       <body name="hub_fr" pos="0.22 -0.25 0">
+        <joint name="spring_fr" type="slide" axis="0 0 1" stiffness="100000" damping="989.949494"/>
         <joint name="wheel_fr" type="hinge" axis="0 1 0" armature="0.00321525"/>
-        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00105272705 0.00197212077 0.00105272705"/>
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.000947800068 0.0017622668 0.000947800068"/>
         <geom type="cylinder" size="0.0381 0.01" quat="0.707106781 0.707106781 0 0" rgba="0.6 0.6 0.65 1" mass="0"/>
         <body name="roller_fr0" pos="-0 0 -0.054864" quat="0.923879533 0 0 0.382683432">
-          <joint name="roller_fr0" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+          <joint name="roller_fr0" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr1" pos="-0.0322482501 0 -0.0443859084" quat="0.87866165 0.118255684 0.285494476 0.363953572">
-          <joint name="roller_fr1" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr1" pos="-0.027432 0 -0.0475136178" quat="0.892399101 0.0990457605 0.239117618 0.369643811">
+          <joint name="roller_fr1" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr2" pos="-0.0521787647 0 -0.0169539084" quat="0.747434243 0.224935678 0.543042764 0.3095974">
-          <joint name="roller_fr2" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr2" pos="-0.0475136178 0 -0.027432" quat="0.800103145 0.191341716 0.461939766 0.331413574">
+          <joint name="roller_fr2" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr3" pos="-0.0521787647 0 0.0169539084" quat="0.543042764 0.3095974 0.747434243 0.224935678">
-          <joint name="roller_fr3" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr3" pos="-0.054864 0 -3.3594511e-18" quat="0.653281482 0.27059805 0.653281482 0.27059805">
+          <joint name="roller_fr3" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr4" pos="-0.0322482501 0 0.0443859084" quat="0.285494476 0.363953572 0.87866165 0.118255684">
-          <joint name="roller_fr4" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr4" pos="-0.0475136178 0 0.027432" quat="0.461939766 0.331413574 0.800103145 0.191341716">
+          <joint name="roller_fr4" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr5" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 0.382683432 0.923879533 2.3432602e-17">
-          <joint name="roller_fr5" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr5" pos="-0.027432 0 0.0475136178" quat="0.239117618 0.369643811 0.892399101 0.0990457605">
+          <joint name="roller_fr5" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr6" pos="0.0322482501 0 0.0443859084" quat="-0.285494476 0.363953572 0.87866165 -0.118255684">
-          <joint name="roller_fr6" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr6" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 0.382683432 0.923879533 2.3432602e-17">
+          <joint name="roller_fr6" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr7" pos="0.0521787647 0 0.0169539084" quat="-0.543042764 0.3095974 0.747434243 -0.224935678">
-          <joint name="roller_fr7" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr7" pos="0.027432 0 0.0475136178" quat="-0.239117618 0.369643811 0.892399101 -0.0990457605">
+          <joint name="roller_fr7" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr8" pos="0.0521787647 0 -0.0169539084" quat="-0.747434243 0.224935678 0.543042764 -0.3095974">
-          <joint name="roller_fr8" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr8" pos="0.0475136178 0 0.027432" quat="-0.461939766 0.331413574 0.800103145 -0.191341716">
+          <joint name="roller_fr8" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_fr9" pos="0.0322482501 0 -0.0443859084" quat="-0.87866165 0.118255684 0.285494476 -0.363953572">
-          <joint name="roller_fr9" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_fr9" pos="0.054864 0 1.00783533e-17" quat="-0.653281482 0.27059805 0.653281482 -0.27059805">
+          <joint name="roller_fr9" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_fr10" pos="0.0475136178 0 -0.027432" quat="-0.800103145 0.191341716 0.461939766 -0.331413574">
+          <joint name="roller_fr10" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_fr11" pos="0.027432 0 -0.0475136178" quat="-0.892399101 0.0990457605 0.239117618 -0.369643811">
+          <joint name="roller_fr11" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
       </body>
       <body name="hub_rl" pos="-0.22 0.25 0">
+        <joint name="spring_rl" type="slide" axis="0 0 1" stiffness="100000" damping="989.949494"/>
         <joint name="wheel_rl" type="hinge" axis="0 1 0" armature="0.00321525"/>
-        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00105272705 0.00197212077 0.00105272705"/>
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.000947800068 0.0017622668 0.000947800068"/>
         <geom type="cylinder" size="0.0381 0.01" quat="0.707106781 0.707106781 0 0" rgba="0.6 0.6 0.65 1" mass="0"/>
         <body name="roller_rl0" pos="-0 0 -0.054864" quat="0.923879533 0 0 0.382683432">
-          <joint name="roller_rl0" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+          <joint name="roller_rl0" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl1" pos="-0.0322482501 0 -0.0443859084" quat="0.87866165 0.118255684 0.285494476 0.363953572">
-          <joint name="roller_rl1" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl1" pos="-0.027432 0 -0.0475136178" quat="0.892399101 0.0990457605 0.239117618 0.369643811">
+          <joint name="roller_rl1" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl2" pos="-0.0521787647 0 -0.0169539084" quat="0.747434243 0.224935678 0.543042764 0.3095974">
-          <joint name="roller_rl2" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl2" pos="-0.0475136178 0 -0.027432" quat="0.800103145 0.191341716 0.461939766 0.331413574">
+          <joint name="roller_rl2" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl3" pos="-0.0521787647 0 0.0169539084" quat="0.543042764 0.3095974 0.747434243 0.224935678">
-          <joint name="roller_rl3" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl3" pos="-0.054864 0 -3.3594511e-18" quat="0.653281482 0.27059805 0.653281482 0.27059805">
+          <joint name="roller_rl3" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl4" pos="-0.0322482501 0 0.0443859084" quat="0.285494476 0.363953572 0.87866165 0.118255684">
-          <joint name="roller_rl4" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl4" pos="-0.0475136178 0 0.027432" quat="0.461939766 0.331413574 0.800103145 0.191341716">
+          <joint name="roller_rl4" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl5" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 0.382683432 0.923879533 2.3432602e-17">
-          <joint name="roller_rl5" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl5" pos="-0.027432 0 0.0475136178" quat="0.239117618 0.369643811 0.892399101 0.0990457605">
+          <joint name="roller_rl5" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl6" pos="0.0322482501 0 0.0443859084" quat="-0.285494476 0.363953572 0.87866165 -0.118255684">
-          <joint name="roller_rl6" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl6" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 0.382683432 0.923879533 2.3432602e-17">
+          <joint name="roller_rl6" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl7" pos="0.0521787647 0 0.0169539084" quat="-0.543042764 0.3095974 0.747434243 -0.224935678">
-          <joint name="roller_rl7" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl7" pos="0.027432 0 0.0475136178" quat="-0.239117618 0.369643811 0.892399101 -0.0990457605">
+          <joint name="roller_rl7" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl8" pos="0.0521787647 0 -0.0169539084" quat="-0.747434243 0.224935678 0.543042764 -0.3095974">
-          <joint name="roller_rl8" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl8" pos="0.0475136178 0 0.027432" quat="-0.461939766 0.331413574 0.800103145 -0.191341716">
+          <joint name="roller_rl8" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rl9" pos="0.0322482501 0 -0.0443859084" quat="-0.87866165 0.118255684 0.285494476 -0.363953572">
-          <joint name="roller_rl9" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rl9" pos="0.054864 0 1.00783533e-17" quat="-0.653281482 0.27059805 0.653281482 -0.27059805">
+          <joint name="roller_rl9" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_rl10" pos="0.0475136178 0 -0.027432" quat="-0.800103145 0.191341716 0.461939766 -0.331413574">
+          <joint name="roller_rl10" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_rl11" pos="0.027432 0 -0.0475136178" quat="-0.892399101 0.0990457605 0.239117618 -0.369643811">
+          <joint name="roller_rl11" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
       </body>
       <body name="hub_rr" pos="-0.22 -0.25 0">
+        <joint name="spring_rr" type="slide" axis="0 0 1" stiffness="100000" damping="989.949494"/>
         <joint name="wheel_rr" type="hinge" axis="0 1 0" armature="0.00321525"/>
-        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00105272705 0.00197212077 0.00105272705"/>
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.000947800068 0.0017622668 0.000947800068"/>
         <geom type="cylinder" size="0.0381 0.01" quat="0.707106781 0.707106781 0 0" rgba="0.6 0.6 0.65 1" mass="0"/>
         <body name="roller_rr0" pos="-0 0 -0.054864" quat="0.923879533 0 0 -0.382683432">
-          <joint name="roller_rr0" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+          <joint name="roller_rr0" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr1" pos="-0.0322482501 0 -0.0443859084" quat="0.87866165 -0.118255684 0.285494476 -0.363953572">
-          <joint name="roller_rr1" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr1" pos="-0.027432 0 -0.0475136178" quat="0.892399101 -0.0990457605 0.239117618 -0.369643811">
+          <joint name="roller_rr1" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr2" pos="-0.0521787647 0 -0.0169539084" quat="0.747434243 -0.224935678 0.543042764 -0.3095974">
-          <joint name="roller_rr2" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr2" pos="-0.0475136178 0 -0.027432" quat="0.800103145 -0.191341716 0.461939766 -0.331413574">
+          <joint name="roller_rr2" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr3" pos="-0.0521787647 0 0.0169539084" quat="0.543042764 -0.3095974 0.747434243 -0.224935678">
-          <joint name="roller_rr3" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr3" pos="-0.054864 0 -3.3594511e-18" quat="0.653281482 -0.27059805 0.653281482 -0.27059805">
+          <joint name="roller_rr3" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr4" pos="-0.0322482501 0 0.0443859084" quat="0.285494476 -0.363953572 0.87866165 -0.118255684">
-          <joint name="roller_rr4" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr4" pos="-0.0475136178 0 0.027432" quat="0.461939766 -0.331413574 0.800103145 -0.191341716">
+          <joint name="roller_rr4" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr5" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 -0.382683432 0.923879533 -2.3432602e-17">
-          <joint name="roller_rr5" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr5" pos="-0.027432 0 0.0475136178" quat="0.239117618 -0.369643811 0.892399101 -0.0990457605">
+          <joint name="roller_rr5" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr6" pos="0.0322482501 0 0.0443859084" quat="-0.285494476 -0.363953572 0.87866165 0.118255684">
-          <joint name="roller_rr6" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr6" pos="-6.7189022e-18 0 0.054864" quat="5.65713056e-17 -0.382683432 0.923879533 -2.3432602e-17">
+          <joint name="roller_rr6" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr7" pos="0.0521787647 0 0.0169539084" quat="-0.543042764 -0.3095974 0.747434243 0.224935678">
-          <joint name="roller_rr7" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr7" pos="0.027432 0 0.0475136178" quat="-0.239117618 -0.369643811 0.892399101 0.0990457605">
+          <joint name="roller_rr7" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr8" pos="0.0521787647 0 -0.0169539084" quat="-0.747434243 -0.224935678 0.543042764 0.3095974">
-          <joint name="roller_rr8" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr8" pos="0.0475136178 0 0.027432" quat="-0.461939766 -0.331413574 0.800103145 0.191341716">
+          <joint name="roller_rr8" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
-        <body name="roller_rr9" pos="0.0322482501 0 -0.0443859084" quat="-0.87866165 -0.118255684 0.285494476 0.363953572">
-          <joint name="roller_rr9" type="hinge" axis="1 0 0" frictionloss="0.020930616"/>
-          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 1.95096384e-05 1.95096384e-05"/>
-          <geom class="roller" size="0.0528808236 0.021336 0.021336" mass="0"/>
+        <body name="roller_rr9" pos="0.054864 0 1.00783533e-17" quat="-0.653281482 -0.27059805 0.653281482 0.27059805">
+          <joint name="roller_rr9" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_rr10" pos="0.0475136178 0 -0.027432" quat="-0.800103145 -0.191341716 0.461939766 0.331413574">
+          <joint name="roller_rr10" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
+        </body>
+        <body name="roller_rr11" pos="0.027432 0 -0.0475136178" quat="-0.892399101 -0.0990457605 0.239117618 0.369643811">
+          <joint name="roller_rr11" type="hinge" axis="1 0 0"/>
+          <inertial pos="0 0 0" mass="0.03" diaginertia="5.46269875e-06 2.02226576e-05 2.02226576e-05"/>
+          <geom class="roller" size="0.0539927592 0.021336 0.021336" mass="0"/>
         </body>
       </body>
     </body>

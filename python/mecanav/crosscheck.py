@@ -40,9 +40,14 @@ SLIP_ONSET_MPS = 0.05
 LOG_DT_S = 0.001
 #: Settling time of the MuJoCo model on its contacts before t = 0 (the plant starts settled).
 SETTLE_S = 0.2
-#: Window of the moving average applied to velocities before differentiating (s): removes the
-#: roller-passing ripple (about 40 Hz at 2 m/s) from the acceleration.
-ACCEL_WINDOW_S = 0.025
+#: "Top acceleration" is the largest acceleration sustained over this window (the peak of its
+#: moving average): the traction- or current-limited plateau the plant's closed-form checks
+#: describe. What the window removes is reported as the acceleration ripple (RMS of the
+#: 1 ms acceleration about that average): roller handovers and stick-slip, which the plant lacks.
+ACCEL_WINDOW_S = 0.100
+#: Slip is judged on its moving average over this window (one roller pitch at about 2 m/s), so
+#: that a roller handover spike is not taken for the onset of slip.
+SLIP_WINDOW_S = 0.025
 BATTERY_V = 24.0
 
 
@@ -115,6 +120,7 @@ class Trace:
     mu: np.ndarray         # (n, 4)
     pose: np.ndarray       # (n, 3)
     wall_s: float = 0.0
+    mj_wall_s: float = 0.0
 
 
 def reference_params(robot="reference"):
@@ -138,14 +144,16 @@ def _geometry(params):
     return pos, gam, get_param(params, "robot.wheel_radius_m"), get_param(params, "gear.ratio")
 
 
-def _slip(twist, wheel, pos, gam, r):
-    u, v, w = twist
-    out = []
-    for i in range(4):
-        hx, hy = u - w * pos[i][1], v + w * pos[i][0]
-        a = (math.cos(gam[i]), math.sin(gam[i]))
-        out.append(a[0] * hx + a[1] * hy - r * a[0] * wheel[i])
-    return out
+def slip_from_motion(twist: np.ndarray, wheel: np.ndarray, params) -> np.ndarray:
+    """Contact slip along each roller axis, s_i = r cos(gamma_i) (w_ik,i - w_i), from the chassis
+    twist (n, 3) and wheel speeds (n, 4): w_ik is the core's inverse kinematics (kinematics.h),
+    which is the no-slip condition of the plant's contact (docs/plant.md)."""
+    from .kinematics import Kinematics, WheelGeometry
+
+    pos, gam, r, _ = _geometry(params)
+    kin = Kinematics([WheelGeometry(x, y, 0.0, g, r) for (x, y), g in zip(pos, gam)])
+    w_ik = twist @ kin.inverse_matrix.T
+    return r * np.cos(np.asarray(gam))[None, :] * (w_ik - wheel)
 
 
 def _mu_under(floor_c, pose, pos):
@@ -219,6 +227,17 @@ class MujocoRobot:
         self._inp = nat.ffi.new("mnp_motor_input_t *")
         self._tq = nat.ffi.new("double *")
         self.h = float(m.opt.timestep)
+        # rolling resistance on the rollers: geom -> roller dof
+        from .robot import get_param
+
+        self.c_rr = float(get_param(params, "robot.rolling_resistance"))
+        self.eps = float(get_param(params, "sim.slip_eps_mps"))
+        self.geom_dof = np.full(m.ngeom, -1, dtype=int)
+        for g in range(m.ngeom):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or ""
+            if name.startswith("roller_"):
+                self.geom_dof[g] = int(m.jnt_dofadr[m.body_jntadr[m.geom_bodyid[g]]])
+        self.mj_wall_s = 0.0
 
     def reset(self, pose=(0.0, 0.0, 0.0)):
         from .plant import Plant
@@ -232,6 +251,7 @@ class MujocoRobot:
         for _ in range(int(round(SETTLE_S / self.h))):
             self.step_drive([0.0] * 4)
         self.bank = Plant(params=self.params, seed=0)  # the drive starts at rest, like the plant
+        self.mj_wall_s = 0.0
 
     def step_drive(self, duty: Sequence[float]) -> None:
         """One MuJoCo step with the plant's drive on every wheel at the step's start speed."""
@@ -247,7 +267,37 @@ class MujocoRobot:
                 raise InputError("duty", list(duty), "each in [-1, 1]",
                                  self._ffi.string(lib.mn_status_str(st)).decode())
             d.ctrl[self.act[i]] = tq[0]
+        self._rolling_resistance()
+        t0 = time.perf_counter()
         self.mj.mj_step(self.model, d)
+        self.mj_wall_s += time.perf_counter() - t0
+
+    def _rolling_resistance(self) -> None:
+        """Torque on each loaded roller: the plant's rolling resistance law along the roller's
+        free direction, -c_rr N rho sgn_eps(rho w_r), with N that roller's contact normal force
+        (last step's contacts), rho the distance of the contact from the roller axis and rho w_r
+        the roller surface speed (the hub's speed along b_i when the roller rolls)."""
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        nc = d.ncon
+        if nc == 0:
+            return
+        con = d.contact
+        g = np.asarray(con.geom[:nc])
+        # the floor tiles come first in the model: the roller is the contact's second geom
+        rg = np.where(self.geom_dof[g[:, 1]] >= 0, g[:, 1], g[:, 0])
+        dof = self.geom_dof[rg]
+        ok = dof >= 0
+        if not ok.any():
+            return
+        rg, dof = rg[ok], dof[ok]
+        normal = d.efc_force[np.asarray(con.efc_address[:nc])[ok]]
+        axis = d.geom_xmat[rg][:, [0, 3, 6]]            # roller axis (body x) in the world
+        rel = np.asarray(con.pos[:nc])[ok] - d.geom_xpos[rg]
+        rho = np.linalg.norm(rel - np.sum(rel * axis, axis=1)[:, None] * axis, axis=1)
+        vs = rho * d.qvel[dof]
+        tq = -self.c_rr * normal * rho * vs / np.sqrt(vs * vs + self.eps * self.eps)
+        np.add.at(d.qfrc_applied, dof, tq)
 
     def state(self):
         """(robot-frame twist, field velocity, wheel speeds, pose) of the chassis now."""
@@ -275,11 +325,11 @@ def run_mujoco(profile: Profile, robot: MujocoRobot, floor) -> Trace:
     n = int(round(profile.duration_s / LOG_DT_S))
     rows = []
     t0 = time.perf_counter()
+    robot.mj_wall_s = 0.0
 
     def record(t):
         tw, vf, wh, pose = robot.state()
-        rows.append((t, *tw, *vf, *wh, *_slip(tw, wh, robot.pos, robot.gam, robot.r),
-                     *_mu_under(fl, pose, robot.pos), *pose))
+        rows.append((t, *tw, *vf, *wh, 0.0, 0.0, 0.0, 0.0, *_mu_under(fl, pose, robot.pos), *pose))
 
     record(0.0)
     for k in range(n):
@@ -287,7 +337,10 @@ def run_mujoco(profile: Profile, robot: MujocoRobot, floor) -> Trace:
         for _ in range(per):
             robot.step_drive(duty)
         record((k + 1) * LOG_DT_S)
-    return _trace(rows, time.perf_counter() - t0)
+    tr = _trace(rows, time.perf_counter() - t0)
+    tr.slip = slip_from_motion(tr.twist, tr.wheel, robot.params)
+    tr.mj_wall_s = robot.mj_wall_s
+    return tr
 
 
 # ---- metrics ------------------------------------------------------------------------------------
@@ -301,18 +354,27 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
     return np.apply_along_axis(lambda c: np.convolve(c, k, mode="valid"), 0, xp)
 
 
-def top_acceleration(tr: Trace, lever_m: float) -> float:
-    """Largest magnitude of d/dt (vx, vy, lever * omega) after the moving average."""
-    n = max(1, int(round(ACCEL_WINDOW_S / LOG_DT_S)))
+def _window(seconds: float) -> int:
+    return max(1, int(round(seconds / LOG_DT_S)))
+
+
+def acceleration(tr: Trace, lever_m: float) -> tuple[float, float]:
+    """(top, ripple): the largest magnitude of the ACCEL_WINDOW_S moving average of
+    d/dt (vx, vy, lever * omega), and the RMS of the 1 ms acceleration about that average."""
     v = np.column_stack([tr.vel_field, lever_m * tr.twist[:, 2]])
-    vs = _smooth(v, n)
-    a = np.gradient(vs, tr.t, axis=0)
-    return float(np.max(np.linalg.norm(a, axis=1)))
+    a = np.gradient(v, tr.t, axis=0)
+    n = _window(ACCEL_WINDOW_S)
+    am = _smooth(a, n)
+    # only windows that lie inside the run (no padding at the ends)
+    inner = am[n // 2: len(am) - (n - 1 - n // 2)]
+    top = float(np.max(np.linalg.norm(inner, axis=1)))
+    ripple = float(np.sqrt(np.mean(np.sum((a - am) ** 2, axis=1))))
+    return top, ripple
 
 
 def slip_onset(tr: Trace) -> tuple[float | None, int | None]:
-    """(time, wheel) of the first |slip| > SLIP_ONSET_MPS, or (None, None)."""
-    over = np.abs(tr.slip) > SLIP_ONSET_MPS
+    """(time, wheel) of the first SLIP_WINDOW_S-averaged |slip| above SLIP_ONSET_MPS, or (None, None)."""
+    over = np.abs(_smooth(tr.slip, _window(SLIP_WINDOW_S))) > SLIP_ONSET_MPS
     if not over.any():
         return None, None
     k = int(np.argmax(over.any(axis=1)))
@@ -327,13 +389,19 @@ def patch_slip(tr: Trace, wheels: Sequence[int], dry_mu: float) -> float | None:
 
 
 def creep(tr: Trace, dry_mu: float) -> float | None:
-    """Median |slip| of wheels gripping on the dry floor (|slip| below the onset threshold), over
-    the samples where the chassis speed changes (the wheels carry traction force)."""
-    a = np.gradient(_smooth(tr.vel_field, 25), tr.t, axis=0)
+    """Creep of gripping wheels: per wheel, the mean (signed) slip over the samples where it grips
+    on the dry floor (averaged slip below SLIP_ONSET_MPS) while the chassis accelerates by more
+    than 0.5 m/s^2 (the wheels carry traction force); the mean of its magnitude over the wheels.
+    The signed mean is what adds up to a distance error; the roller ripple averages out."""
+    a = np.gradient(_smooth(tr.vel_field, _window(ACCEL_WINDOW_S)), tr.t, axis=0)
     busy = np.linalg.norm(a, axis=1) > 0.5
-    s = np.abs(tr.slip)
-    mask = busy[:, None] & (tr.mu >= dry_mu) & (s < SLIP_ONSET_MPS)
-    return float(np.median(s[mask])) if mask.any() else None
+    sm = _smooth(tr.slip, _window(SLIP_WINDOW_S))
+    vals = []
+    for i in range(4):
+        mask = busy & (tr.mu[:, i] >= dry_mu) & (np.abs(sm[:, i]) < SLIP_ONSET_MPS)
+        if mask.sum() >= 50:
+            vals.append(abs(float(np.mean(tr.slip[mask, i]))))
+    return float(np.mean(vals)) if vals else None
 
 
 @dataclass
@@ -345,6 +413,8 @@ class Row:
     wheel_rms: float
     accel_plant: float
     accel_mujoco: float
+    ripple_plant: float
+    ripple_mujoco: float
     onset_plant: float | None
     onset_mujoco: float | None
     onset_wheel_plant: int | None
@@ -353,7 +423,10 @@ class Row:
     patch_slip_mujoco: float | None
     creep_plant: float | None
     creep_mujoco: float | None
-    mujoco_rtf: float
+    duration_s: float
+    mujoco_rtf: float          # simulated / wall time of the co-simulation (MuJoCo + drive + Python)
+    mujoco_step_rtf: float     # simulated / wall time inside mj_step alone
+    plant_rtf: float           # the same for the plant run (through Python, 1 ms steps)
     verdicts: dict = field(default_factory=dict)
 
     @property
@@ -372,7 +445,8 @@ class Row:
         return v
 
 
-def compare(profile: Profile, a: Trace, b: Trace, params, rtf: float) -> Row:
+def compare(profile: Profile, a: Trace, b: Trace, params, rtf: float, rtf_mj: float = float("nan"),
+            rtf_plant: float = float("nan")) -> Row:
     from .robot import get_param
 
     lever = get_param(params, "robot.lx_m") + get_param(params, "robot.ly_m")
@@ -385,11 +459,13 @@ def compare(profile: Profile, a: Trace, b: Trace, params, rtf: float) -> Row:
     wheel_rms = float(np.sqrt(np.mean((b.wheel - a.wheel) ** 2))) / wpeak
     oa, wa = slip_onset(a)
     ob, wb = slip_onset(b)
+    acc_a, rip_a = acceleration(a, lever)
+    acc_b, rip_b = acceleration(b, lever)
     row = Row(profile.name, profile.description, profile.dry, speed_rms, wheel_rms,
-              top_acceleration(a, lever), top_acceleration(b, lever), oa, ob, wa, wb,
+              acc_a, acc_b, rip_a, rip_b, oa, ob, wa, wb,
               patch_slip(a, profile.patch_wheels, dry_mu) if profile.patch_wheels else None,
               patch_slip(b, profile.patch_wheels, dry_mu) if profile.patch_wheels else None,
-              creep(a, dry_mu), creep(b, dry_mu), rtf)
+              creep(a, dry_mu), creep(b, dry_mu), profile.duration_s, rtf, rtf_mj, rtf_plant)
     row.judge()
     return row
 
@@ -413,7 +489,8 @@ def run(names: Sequence[str] | None = None, short: bool = False, robot="referenc
     for p in profs:
         a = run_plant(p, params, floor)
         b = run_mujoco(p, mjr, floor)
-        rows.append(compare(p, a, b, params, p.duration_s / b.wall_s))
+        rows.append(compare(p, a, b, params, p.duration_s / b.wall_s, p.duration_s / b.mj_wall_s,
+                            p.duration_s / a.wall_s))
         if keep_traces:
             traces[p.name] = (a, b)
     return rows, traces
@@ -442,8 +519,9 @@ def _mark(ok):
 
 def format_table(rows: Sequence[Row]) -> str:
     head = ("| profile | chassis speed RMS | wheel speed RMS | top accel plant / MuJoCo (diff) | "
-            "slip onset plant / MuJoCo | patch slip mm/s plant / MuJoCo | creep mm/s plant / MuJoCo |")
-    out = [head, "|" + "---|" * 7]
+            "accel ripple plant / MuJoCo | slip onset plant / MuJoCo | patch slip mm/s plant / MuJoCo | "
+            "creep mm/s plant / MuJoCo |")
+    out = [head, "|" + "---|" * 8]
     for r in rows:
         v = r.verdicts
         sp = f"{100 * r.speed_rms:.1f} %" + (f" ({_mark(v['speed'])})" if "speed" in v else " (no goal: patch)")
@@ -458,8 +536,42 @@ def format_table(rows: Sequence[Row]) -> str:
             on = "no slip in either"
         ps = "-" if r.patch_slip_plant is None else f"{_mm(r.patch_slip_plant)} / {_mm(r.patch_slip_mujoco)}"
         cr = f"{_mm(r.creep_plant)} / {_mm(r.creep_mujoco)}"
-        out.append(f"| {r.profile} | {sp} | {100 * r.wheel_rms:.1f} % | {ac} | {on} | {ps} | {cr} |")
+        rp = f"{r.ripple_plant:.2f} / {r.ripple_mujoco:.2f} m/s^2"
+        out.append(f"| {r.profile} | {sp} | {100 * r.wheel_rms:.1f} % | {ac} | {rp} | {on} | {ps} | {cr} |")
     return "\n".join(out)
+
+
+#: Why a goal is missed, from the analysis in docs/mujoco.md, by (profile, goal); a miss without
+#: an entry is printed as unexplained.
+REASONS = {
+    ("patch-wheel", "onset"): "the wheel on the patch carries more load in MuJoCo than the plant gives "
+                              "it (the contact point travels along the roller, which moves the "
+                              "support; the plant shares the load by symmetry), so it grips longer",
+}
+
+
+def format_report(rows: Sequence[Row]) -> str:
+    """The table, the real-time factors and the reason for each missed goal."""
+    out = [format_table(rows), ""]
+    sim = sum(r.duration_s for r in rows)
+    out.append("real-time factor (simulated / wall time, this machine): MuJoCo mj_step alone "
+               f"{_rtf(rows, 'mujoco_step_rtf')}; co-simulation with the plant's drive through cffi "
+               f"{_rtf(rows, 'mujoco_rtf')}; the plant through Python {_rtf(rows, 'plant_rtf')} "
+               f"({sim:.1f} s simulated per engine)")
+    misses = [(r.profile, k) for r in rows for k, ok in r.verdicts.items() if not ok]
+    names = {"speed": f"chassis speed within {100 * GOAL_SPEED_RMS:.0f} % RMS",
+             "accel": f"top acceleration within {100 * GOAL_TOP_ACCEL:.0f} %",
+             "onset": f"slip onset within {1000 * GOAL_ONSET_S:.0f} ms"}
+    if not misses:
+        out.append("every goal met")
+    for prof, k in misses:
+        out.append(f"missed: {prof}, {names[k]}: {REASONS.get((prof, k), 'not explained (new result)')}")
+    return "\n".join(out)
+
+
+def _rtf(rows, attr) -> str:
+    v = [getattr(r, attr) for r in rows]
+    return f"{min(v):.2f}-{max(v):.2f}"
 
 
 def plot(traces, path: Path) -> None:
@@ -493,8 +605,7 @@ def plot(traces, path: Path) -> None:
 
 def write(rows: Sequence[Row], traces, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    table = format_table(rows)
-    (out / "crosscheck.md").write_text(table + "\n")
+    (out / "crosscheck.md").write_text(format_report(rows) + "\n")
     data = {"goals": {"speed_rms": GOAL_SPEED_RMS, "top_accel": GOAL_TOP_ACCEL, "onset_s": GOAL_ONSET_S},
             "rows": [{k: getattr(r, k) for k in r.__dataclass_fields__} | {"accel_diff": r.accel_diff}
                      for r in rows]}

@@ -6,9 +6,11 @@ roller angle (45 degrees) to the hub; each roller is an ellipsoid with its own c
 floor is made of box tiles, one per friction value of the floor map, each with its own friction.
 What is taken from the robot file: mass, yaw inertia, CG height, wheel positions, wheel radius and
 inertia, roller angles, motor rotor and gear inertia (as the wheel joint's armature), gear ratio
-(as the actuator's gear), rolling resistance (as the rollers' bearing friction) and the floor
-friction. The motor, gearhead loss and driver are not in the model: the cross-check drives each
-wheel actuator with the plant's own drive (``mnp_drive_substep``), see :mod:`mecanav.crosscheck`.
+(as the actuator's gear) and the floor friction. Not in the file: the motor, gearhead loss and
+driver (the cross-check drives each wheel actuator with the plant's own drive,
+``mnp_drive_substep``) and the rolling resistance (the cross-check applies it to each loaded
+roller from that roller's contact normal force, see :mod:`mecanav.crosscheck`); the rollers'
+bearings are frictionless.
 
 Roller shape. A roller at wheel angle psi (0 = at the bottom) with semi-axes A (along its axis)
 and B, centred at distance d from the axle, has its lowest point at
@@ -17,8 +19,9 @@ and B, centred at distance d from the axle, has its lowest point at
 
 (support function of the ellipsoid along the vertical). With d + B = R and
 A^2 = B^2 + d B / cos^2(gamma) the envelope matches the wheel circle of radius R to second order
-in psi; :func:`roller_ripple_m` gives the remaining ripple (the change of the wheel's rolling
-radius as the contact passes from one roller to the next).
+in psi; a slightly longer A (:func:`roller_shape`) spreads the error evenly over the roller
+pitch. :func:`roller_ripple_m` gives what remains (the change of the wheel's rolling radius as
+the contact passes from one roller to the next).
 
 Generated file: ``plant/mujoco/mecanum.xml`` is this module's output for the reference robot on
 :data:`REFERENCE_FLOOR` (``python -m mecanav.mjcf --out plant/mujoco/mecanum.xml`` rewrites it; a
@@ -36,7 +39,7 @@ from typing import Any, Mapping, Sequence
 from .errors import InputError
 
 #: Rollers per wheel.
-ROLLERS = 10
+ROLLERS = 12
 #: Roller centre distance from the axle as a share of the wheel radius (sets B = R - d).
 ROLLER_CENTRE_SHARE = 0.72
 #: Mass of one roller and of one hub (kg); the hub's inertia makes up the wheel inertia.
@@ -44,8 +47,15 @@ ROLLER_MASS_KG = 0.03
 HUB_MASS_KG = 0.5
 #: Simulation step and contact softness (MuJoCo's solref time constant and damping ratio).
 TIMESTEP_S = 0.0005
-CONTACT_TIMECONST_S = 0.004
+CONTACT_TIMECONST_S = 0.008
 CONTACT_DAMPRATIO = 1.0
+#: Vertical compliance of each wheel (rubber of the rollers, hub, mount): a slide joint with this
+#: stiffness, 0.5 mm under the static load, damped at ``SUSPENSION_DAMPING_RATIO`` of a quarter of
+#: the robot. It decides how the load is shared among four supports of a rigid chassis (the fourth
+#: is statically indeterminate): equal springs give the plant's rule. Without it MuJoCo's contact
+#: solver shares the load freely between the diagonals once a wheel slides.
+SUSPENSION_STIFFNESS_NPM = 1.0e5
+SUSPENSION_DAMPING_RATIO = 0.7
 #: Half size of the floor (m) and the tiles' thickness.
 FLOOR_HALF_M = 20.0
 TILE_HALF_THICK_M = 0.05
@@ -69,12 +79,39 @@ _SY = (1.0, -1.0, 1.0, -1.0)
 
 
 def roller_shape(wheel_radius_m: float, roller_angle_rad: float) -> tuple[float, float, float]:
-    """(d, A, B): centre distance from the axle, semi-axis along the roller axis, radial semi-axis."""
+    """(d, A, B): centre distance from the axle, semi-axis along the roller axis, radial semi-axis.
+
+    B = R - d puts the middle of the bottom roller on the wheel circle; A is the value that makes
+    the largest deviation of the envelope from the circle over one roller pitch smallest
+    (golden-section search between the second-order match and 1.3 times it)."""
     d = ROLLER_CENTRE_SHARE * wheel_radius_m
     b = wheel_radius_m - d
     c2 = math.cos(roller_angle_rad) ** 2
-    a = math.sqrt(b * b + d * b / c2)
-    return d, a, b
+    lo = math.sqrt(b * b + d * b / c2)
+    hi = 1.3 * lo
+    k = (math.sqrt(5.0) - 1.0) / 2.0
+
+    def cost(a: float) -> float:
+        return _envelope_deviation_m(wheel_radius_m, roller_angle_rad, d, a, b)
+
+    x1, x2 = hi - k * (hi - lo), lo + k * (hi - lo)
+    f1, f2 = cost(x1), cost(x2)
+    for _ in range(60):
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - k * (hi - lo)
+            f1 = cost(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + k * (hi - lo)
+            f2 = cost(x2)
+    return d, 0.5 * (lo + hi), b
+
+
+def _envelope_deviation_m(r: float, gamma: float, d: float, a: float, b: float, samples: int = 401) -> float:
+    half = math.pi / ROLLERS
+    return max(abs(roller_lowest_m(-half + 2.0 * half * k / (samples - 1), d, a, b, gamma) - r)
+               for k in range(samples))
 
 
 def roller_lowest_m(psi_rad: float, d: float, a: float, b: float, roller_angle_rad: float) -> float:
@@ -86,12 +123,7 @@ def roller_lowest_m(psi_rad: float, d: float, a: float, b: float, roller_angle_r
 def roller_ripple_m(wheel_radius_m: float, roller_angle_rad: float, samples: int = 2001) -> float:
     """Largest deviation of the rollers' envelope from the wheel radius over one roller pitch."""
     d, a, b = roller_shape(wheel_radius_m, roller_angle_rad)
-    half = math.pi / ROLLERS
-    dev = 0.0
-    for k in range(samples):
-        psi = -half + 2.0 * half * k / (samples - 1)
-        dev = max(dev, abs(roller_lowest_m(psi, d, a, b, roller_angle_rad) - wheel_radius_m))
-    return dev
+    return _envelope_deviation_m(wheel_radius_m, roller_angle_rad, d, a, b, samples)
 
 
 def floor_tiles(floor: Mapping[str, Any] | None, default_mu: float) -> list[tuple[float, float, float, float, float]]:
@@ -242,10 +274,7 @@ def generate(params=None, floor: Mapping[str, Any] | None = None, name: str = "m
     # the plant's rigid chassis has none)
     i_c_xx = i_c_zz * ly * ly / (lx * lx + ly * ly) + m_c * 0.1 ** 2 / 12.0
     i_c_yy = i_c_zz * lx * lx / (lx * lx + ly * ly) + m_c * 0.1 ** 2 / 12.0
-    # rolling resistance along the rollers' free direction: bearing friction c_rr N B / at the
-    # static load (the plant scales it with the load; MuJoCo's joint friction is a constant)
-    n_static = v["robot.mass_kg"] * GRAVITY_MPS2 / 4.0
-    roller_friction = v["robot.rolling_resistance"] * n_static * s["roller_b_m"]
+    c_susp = 2.0 * SUSPENSION_DAMPING_RATIO * math.sqrt(SUSPENSION_STIFFNESS_NPM * v["robot.mass_kg"] / 4.0)
     lines: list[str] = []
     add = lines.append
     add(f'<!-- Generated by python -m mecanav.mjcf (mecanav/mjcf.py) from the robot parameters; do not edit. -->')
@@ -274,6 +303,8 @@ def generate(params=None, floor: Mapping[str, Any] | None = None, name: str = "m
     for i, w in enumerate(WHEELS):
         g = gammas[i]
         add(f'      <body name="hub_{w}" pos="{_vec((_SX[i] * lx, _SY[i] * ly, 0.0))}">')
+        add(f'        <joint name="spring_{w}" type="slide" axis="0 0 1" stiffness="{_f(SUSPENSION_STIFFNESS_NPM)}" '
+            f'damping="{_f(c_susp)}"/>')
         add(f'        <joint name="wheel_{w}" type="hinge" axis="0 1 0" armature="{_f(armature)}"/>')
         add(f'        <inertial pos="0 0 0" mass="{_f(s["hub_mass_kg"])}" '
             f'diaginertia="{_vec((s["hub_i_vert"], s["hub_i_axle"], s["hub_i_vert"]))}"/>')
@@ -287,7 +318,7 @@ def generate(params=None, floor: Mapping[str, Any] | None = None, name: str = "m
             q = _quat_mul(q_psi, _quat_axis_angle((0, 0, 1), g))
             pos = (-s["roller_d_m"] * math.sin(psi), 0.0, -s["roller_d_m"] * math.cos(psi))
             add(f'        <body name="roller_{w}{k}" pos="{_vec(pos)}" quat="{_vec(q)}">')
-            add(f'          <joint name="roller_{w}{k}" type="hinge" axis="1 0 0" frictionloss="{_f(roller_friction)}"/>')
+            add(f'          <joint name="roller_{w}{k}" type="hinge" axis="1 0 0"/>')
             add(f'          <inertial pos="0 0 0" mass="{_f(s["roller_mass_kg"])}" '
                 f'diaginertia="{_vec((s["roller_i_axis"], s["roller_i_perp"], s["roller_i_perp"]))}"/>')
             add(f'          <geom class="roller" size="{_vec((s["roller_a_m"], s["roller_b_m"], s["roller_b_m"]))}" mass="0"/>')
