@@ -49,6 +49,8 @@ ACCEL_WINDOW_S = 0.100
 #: that a roller handover spike is not taken for the onset of slip.
 SLIP_WINDOW_S = 0.025
 BATTERY_V = 24.0
+#: The plant's contact regularisation in robots/reference.toml (the creep fit scales it).
+SLIP_EPS_MPS_REF = 0.01
 
 
 def trapezoid(level: float, up_s: float, hold_s: float, down_s: float) -> Callable[[float], float]:
@@ -78,6 +80,7 @@ class Profile:
     pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     dry: bool = True
     patch_wheels: tuple[int, ...] = ()
+    hold: tuple[float, float] | None = None   # steady cruise window (s) for the kinematic scale
 
     def duty(self, t: float) -> list[float]:
         m = self.magnitude(t)
@@ -92,11 +95,11 @@ def profiles(short: bool = False) -> list[Profile]:
                 Profile("strafe", "strafe left, ramp to duty 0.4 (first 0.6 s)", (-1, 1, 1, -1), up, 0.6)]
     trap = trapezoid(0.4, 1.0, 0.8, 0.6)
     return [
-        Profile("straight", "ramp to duty 0.4 in 1 s, hold 0.8 s, ramp down 0.6 s", (1, 1, 1, 1), trap, 2.6),
-        Profile("strafe", "the same, strafing left", (-1, 1, 1, -1), trap, 2.6),
-        Profile("diagonal", "the same on FR and RL only (front-left diagonal)", (0, 1, 1, 0), trap, 2.6),
-        Profile("spin", "the same, turning on the spot (counter-clockwise)", (-1, 1, -1, 1),
-                trapezoid(0.4, 1.0, 0.8, 0.6), 2.6),
+        Profile("straight", "ramp to duty 0.4 in 1 s, hold 0.8 s, ramp down 0.6 s", (1, 1, 1, 1), trap, 2.6, hold=(1.3, 1.8)),
+        Profile("strafe", "the same, strafing left", (-1, 1, 1, -1), trap, 2.6, hold=(1.3, 1.8)),
+        Profile("diagonal", "the same on FR and RL only (front-left diagonal)", (0, 1, 1, 0), trap, 2.6, hold=(1.3, 1.8)),
+        Profile("spin", "the same, turning on the spot (counter-clockwise)", (-1, 1, -1, 1), trap, 2.6,
+                hold=(1.3, 1.8)),
         Profile("hard", "duty step 1.0 for 0.6 s (traction limit), then 0 (short brake)", (1, 1, 1, 1),
                 step_then_zero(1.0, 0.6), 1.0),
         Profile("patch-wheel", "FL starts on a 0.3 m mu 0.15 patch, RL crosses it; ramp to 0.5 in 1 s",
@@ -404,6 +407,24 @@ def creep(tr: Trace, dry_mu: float) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
+def kinematic_scale(tr: Trace, profile: Profile, params) -> float | None:
+    """|twist| / |forward kinematics of the wheel speeds| (yaw rate times lx + ly) over the
+    profile's cruise window: 1 for wheels that roll as the plant's kinematics say."""
+    if profile.hold is None:
+        return None
+    from .kinematics import Kinematics, WheelGeometry
+    from .robot import get_param
+
+    pos, gam, r, _ = _geometry(params)
+    kin = Kinematics([WheelGeometry(x, y, 0.0, g, r) for (x, y), g in zip(pos, gam)])
+    lever = get_param(params, "robot.lx_m") + get_param(params, "robot.ly_m")
+    sel = (tr.t >= profile.hold[0]) & (tr.t <= profile.hold[1])
+    scale = np.array([1.0, 1.0, lever])
+    fk = (tr.wheel[sel] @ kin.forward_matrix.T) * scale
+    tw = tr.twist[sel] * scale
+    return float(np.mean(np.linalg.norm(tw, axis=1)) / np.mean(np.linalg.norm(fk, axis=1)))
+
+
 @dataclass
 class Row:
     profile: str
@@ -423,6 +444,8 @@ class Row:
     patch_slip_mujoco: float | None
     creep_plant: float | None
     creep_mujoco: float | None
+    kin_scale_plant: float | None    # chassis speed / forward kinematics of the wheel speeds, cruise
+    kin_scale_mujoco: float | None
     duration_s: float
     mujoco_rtf: float          # simulated / wall time of the co-simulation (MuJoCo + drive + Python)
     mujoco_step_rtf: float     # simulated / wall time inside mj_step alone
@@ -465,7 +488,8 @@ def compare(profile: Profile, a: Trace, b: Trace, params, rtf: float, rtf_mj: fl
               acc_a, acc_b, rip_a, rip_b, oa, ob, wa, wb,
               patch_slip(a, profile.patch_wheels, dry_mu) if profile.patch_wheels else None,
               patch_slip(b, profile.patch_wheels, dry_mu) if profile.patch_wheels else None,
-              creep(a, dry_mu), creep(b, dry_mu), profile.duration_s, rtf, rtf_mj, rtf_plant)
+              creep(a, dry_mu), creep(b, dry_mu), kinematic_scale(a, profile, params),
+              kinematic_scale(b, profile, params), profile.duration_s, rtf, rtf_mj, rtf_plant)
     row.judge()
     return row
 
@@ -544,9 +568,11 @@ def format_table(rows: Sequence[Row]) -> str:
 #: Why a goal is missed, from the analysis in docs/mujoco.md, by (profile, goal); a miss without
 #: an entry is printed as unexplained.
 REASONS = {
-    ("patch-wheel", "onset"): "the wheel on the patch carries more load in MuJoCo than the plant gives "
-                              "it (the contact point travels along the roller, which moves the "
-                              "support; the plant shares the load by symmetry), so it grips longer",
+    ("patch-wheel", "onset"): "MuJoCo's wheel on the patch reaches mu N about 50 ms before the plant's "
+                              "(same load), but its sliding grows slowly until the first roller "
+                              "handover (wheel angle pi/12); with a pyramidal friction cone it slips "
+                              "17 ms before the plant: the onset on a patch is contact-model dependent "
+                              "by about +-60 ms (docs/mujoco.md)",
 }
 
 
@@ -558,6 +584,18 @@ def format_report(rows: Sequence[Row]) -> str:
                f"{_rtf(rows, 'mujoco_step_rtf')}; co-simulation with the plant's drive through cffi "
                f"{_rtf(rows, 'mujoco_rtf')}; the plant through Python {_rtf(rows, 'plant_rtf')} "
                f"({sim:.1f} s simulated per engine)")
+    ks = [r for r in rows if r.kin_scale_mujoco is not None]
+    if ks:
+        out.append("kinematic scale at cruise (chassis speed / forward kinematics of the wheel speeds), "
+                   "plant / MuJoCo: " + ", ".join(f"{r.profile} {r.kin_scale_plant:.4f} / {r.kin_scale_mujoco:.4f}"
+                                                  for r in ks))
+    for nme, what in (("straight", "the straight ramp (about a third of the grip)"),
+                      ("hard", "the hard step (rear wheels near their grip limit)")):
+        st = next((r for r in rows if r.profile == nme and r.creep_plant and r.creep_mujoco), None)
+        if st is not None:
+            out.append(f"creep of gripping wheels on {what}: plant {1000 * st.creep_plant:.2f} mm/s, "
+                       f"MuJoCo {1000 * st.creep_mujoco:.2f} mm/s: the plant would match with slip_eps_mps = "
+                       f"{SLIP_EPS_MPS_REF * st.creep_mujoco / st.creep_plant:.4f} (its creep is proportional to it)")
     misses = [(r.profile, k) for r in rows for k, ok in r.verdicts.items() if not ok]
     names = {"speed": f"chassis speed within {100 * GOAL_SPEED_RMS:.0f} % RMS",
              "accel": f"top acceleration within {100 * GOAL_TOP_ACCEL:.0f} %",
