@@ -724,6 +724,48 @@ static void test_driver_thermal_shutdown(void **state)
     assert_int_equal(bad, idx);
 }
 
+/* mnp_drive_substep: with the shaft held at 0 and duty 1 the driver holds its current limit and
+ * the shaft torque is k_t I_limit (no friction, no gear loss at standstill); with the wheels in
+ * the air (mu 0, no rolling resistance: no ground torque) integrating J dw/dt = torque by hand
+ * (explicit Euler, the plant's step) gives the plant's own motor speed and current. */
+static void test_drive_substep(void **state)
+{
+    (void)state;
+    mnp_params_t p = nominal();
+    assert_int_equal(mnp_init(&g_plant, &p, NULL, 1, NULL), MN_OK);
+    mnp_motor_input_t in = {1.0, 1, 0};
+    double tq = -1.0;
+    for (int k = 0; k < 200; ++k) {
+        assert_int_equal(mnp_drive_substep(&g_plant, 0, &in, 24.0, 0.0, 5e-5, &tq), MN_OK);
+    }
+    assert_true(fabs(tq - p.motor_kt_nm_per_a * p.driver_current_limit_a) < 1e-12);
+    double i0 = g_plant.motor_current_a[0];
+    assert_int_equal(mnp_drive_substep(&g_plant, 4, &in, 24.0, 0.0, 5e-5, &tq), MN_ERR_RANGE);
+    assert_int_equal(mnp_drive_substep(&g_plant, 0, &in, 24.0, 0.0, 0.0, &tq), MN_ERR_RANGE);
+    assert_int_equal(mnp_drive_substep(&g_plant, 0, &in, 24.0, NAN, 5e-5, &tq), MN_ERR_NONFINITE);
+    assert_int_equal(mnp_drive_substep(&g_plant, 0, NULL, 24.0, 0.0, 5e-5, &tq), MN_ERR_NULL);
+    assert_true(g_plant.motor_current_a[0] == i0);
+
+    p.floor_mu = 0.0;
+    p.rolling_resistance = 0.0;
+    assert_int_equal(mnp_init(&g_plant, &p, NULL, 1, NULL), MN_OK);
+    assert_int_equal(mnp_init(&g_plant2, &p, NULL, 1, NULL), MN_OK);
+    mnp_inputs_t pins = drive(0.3, -0.6, 1.0, 0.05, 24.0);
+    double w[4] = {0.0, 0.0, 0.0, 0.0};
+    double h = p.substep_s;
+    for (int k = 0; k < 400; ++k) {
+        assert_int_equal(mnp_step(&g_plant, &pins, h), MN_OK);
+        for (uint32_t i = 0; i < 4; ++i) {
+            assert_int_equal(mnp_drive_substep(&g_plant2, i, &pins.motor[i], 24.0, w[i], h, &tq), MN_OK);
+            w[i] += tq / g_plant.j_motor_kgm2 * h;
+        }
+    }
+    for (int i = 0; i < 4; ++i) {
+        assert_true(fabs(w[i] - g_plant.motor_speed_radps[i]) <= 1e-9 * fabs(g_plant.motor_speed_radps[i]));
+        assert_true(fabs(g_plant2.motor_current_a[i] - g_plant.motor_current_a[i]) < 1e-12);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -747,6 +789,7 @@ int main(void)
         cmocka_unit_test(test_accelerometer),
         cmocka_unit_test(test_random_draws),
         cmocka_unit_test(test_driver_thermal_shutdown),
+        cmocka_unit_test(test_drive_substep),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
