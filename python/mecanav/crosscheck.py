@@ -208,7 +208,13 @@ class MujocoRobot:
     """The MJCF model of ``params`` on ``floor`` with the plant's drive on each wheel actuator."""
 
     def __init__(self, params, floor, xml: str | None = None):
-        import mujoco
+        try:
+            import mujoco
+        except ImportError as exc:
+            from .errors import MecanavError
+
+            raise MecanavError("the cross-check needs the mujoco package (pip install 'mecanav[crosscheck]'; "
+                               f"make setup installs it): {exc}") from exc
 
         from . import _native as nat
         from . import mjcf

@@ -229,3 +229,16 @@ def test_unknown_profile_is_named():
 
     with pytest.raises(InputError, match="profile"):
         cc.run(["sideways"])
+
+
+def test_command_rejects_a_file_as_out(tmp_path):
+    import argparse
+
+    from mecanav.commands import crosscheck as cmd
+    from mecanav.errors import InputError
+
+    f = tmp_path / "f"
+    f.write_text("x")
+    ns = argparse.Namespace(profiles=[], out=str(f), no_plot=True, strict=False)
+    with pytest.raises(InputError, match="--out"):
+        cmd.run(ns)
