@@ -124,6 +124,7 @@ class Trace:
     pose: np.ndarray       # (n, 3)
     wall_s: float = 0.0
     mj_wall_s: float = 0.0
+    mj_cpu_s: float = 0.0
 
 
 def reference_params(robot="reference"):
@@ -247,6 +248,7 @@ class MujocoRobot:
             if name.startswith("roller_"):
                 self.geom_dof[g] = int(m.jnt_dofadr[m.body_jntadr[m.geom_bodyid[g]]])
         self.mj_wall_s = 0.0
+        self.mj_cpu_s = 0.0
 
     def reset(self, pose=(0.0, 0.0, 0.0)):
         from .plant import Plant
@@ -261,6 +263,7 @@ class MujocoRobot:
             self.step_drive([0.0] * 4)
         self.bank = Plant(params=self.params, seed=0)  # the drive starts at rest, like the plant
         self.mj_wall_s = 0.0
+        self.mj_cpu_s = 0.0
 
     def step_drive(self, duty: Sequence[float]) -> None:
         """One MuJoCo step with the plant's drive on every wheel at the step's start speed."""
@@ -277,9 +280,10 @@ class MujocoRobot:
                                  self._ffi.string(lib.mn_status_str(st)).decode())
             d.ctrl[self.act[i]] = tq[0]
         self._rolling_resistance()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         self.mj.mj_step(self.model, d)
         self.mj_wall_s += time.perf_counter() - t0
+        self.mj_cpu_s += time.process_time() - c0
 
     def _rolling_resistance(self) -> None:
         """Torque on each loaded roller: the plant's rolling resistance law along the roller's
@@ -293,7 +297,7 @@ class MujocoRobot:
             return
         con = d.contact
         g = np.asarray(con.geom[:nc])
-        # the floor tiles come first in the model: the roller is the contact's second geom
+        # each contact is a roller against a floor tile, in either order
         rg = np.where(self.geom_dof[g[:, 1]] >= 0, g[:, 1], g[:, 0])
         dof = self.geom_dof[rg]
         ok = dof >= 0
@@ -334,7 +338,7 @@ def run_mujoco(profile: Profile, robot: MujocoRobot, floor) -> Trace:
     n = int(round(profile.duration_s / LOG_DT_S))
     rows = []
     t0 = time.perf_counter()
-    robot.mj_wall_s = 0.0
+    robot.mj_wall_s = robot.mj_cpu_s = 0.0
 
     def record(t):
         tw, vf, wh, pose = robot.state()
@@ -349,6 +353,7 @@ def run_mujoco(profile: Profile, robot: MujocoRobot, floor) -> Trace:
     tr = _trace(rows, time.perf_counter() - t0)
     tr.slip = slip_from_motion(tr.twist, tr.wheel, robot.params)
     tr.mj_wall_s = robot.mj_wall_s
+    tr.mj_cpu_s = robot.mj_cpu_s
     return tr
 
 
@@ -456,6 +461,7 @@ class Row:
     mujoco_rtf: float          # simulated / wall time of the co-simulation (MuJoCo + drive + Python)
     mujoco_step_rtf: float     # simulated / wall time inside mj_step alone
     plant_rtf: float           # the same for the plant run (through Python, 1 ms steps)
+    mujoco_step_cpu_rtf: float  # simulated / CPU time inside mj_step (load-independent)
     verdicts: dict = field(default_factory=dict)
 
     @property
@@ -475,7 +481,7 @@ class Row:
 
 
 def compare(profile: Profile, a: Trace, b: Trace, params, rtf: float, rtf_mj: float = float("nan"),
-            rtf_plant: float = float("nan")) -> Row:
+            rtf_plant: float = float("nan"), rtf_mj_cpu: float = float("nan")) -> Row:
     from .robot import get_param
 
     lever = get_param(params, "robot.lx_m") + get_param(params, "robot.ly_m")
@@ -495,7 +501,7 @@ def compare(profile: Profile, a: Trace, b: Trace, params, rtf: float, rtf_mj: fl
               patch_slip(a, profile.patch_wheels, dry_mu) if profile.patch_wheels else None,
               patch_slip(b, profile.patch_wheels, dry_mu) if profile.patch_wheels else None,
               creep(a, dry_mu), creep(b, dry_mu), kinematic_scale(a, profile, params),
-              kinematic_scale(b, profile, params), profile.duration_s, rtf, rtf_mj, rtf_plant)
+              kinematic_scale(b, profile, params), profile.duration_s, rtf, rtf_mj, rtf_plant, rtf_mj_cpu)
     row.judge()
     return row
 
@@ -520,7 +526,7 @@ def run(names: Sequence[str] | None = None, short: bool = False, robot="referenc
         a = run_plant(p, params, floor)
         b = run_mujoco(p, mjr, floor)
         rows.append(compare(p, a, b, params, p.duration_s / b.wall_s, p.duration_s / b.mj_wall_s,
-                            p.duration_s / a.wall_s))
+                            p.duration_s / a.wall_s, p.duration_s / b.mj_cpu_s))
         if keep_traces:
             traces[p.name] = (a, b)
     return rows, traces
@@ -587,7 +593,7 @@ def format_report(rows: Sequence[Row]) -> str:
     out = [format_table(rows), ""]
     sim = sum(r.duration_s for r in rows)
     out.append("real-time factor (simulated / wall time, this machine): MuJoCo mj_step alone "
-               f"{_rtf(rows, 'mujoco_step_rtf')}; co-simulation with the plant's drive through cffi "
+               f"{_rtf(rows, 'mujoco_step_rtf')} (per CPU second {_rtf(rows, 'mujoco_step_cpu_rtf')}); co-simulation with the plant's drive through cffi "
                f"{_rtf(rows, 'mujoco_rtf')}; the plant through Python {_rtf(rows, 'plant_rtf')} "
                f"({sim:.1f} s simulated per engine)")
     ks = [r for r in rows if r.kin_scale_mujoco is not None]
