@@ -206,6 +206,10 @@ def inertia_split(v: Mapping[str, float]) -> dict[str, float]:
     """Masses and inertias of hub, rollers and chassis that add up to the robot's figures."""
     r = v["robot.wheel_radius_m"]
     out: dict[str, float] = {}
+    mags = [abs(v[f"robot.roller_angle_{w}_rad"]) for w in WHEELS]
+    if max(mags) - min(mags) > 1e-12:
+        raise InputError("robot.roller_angle_fl_rad .. robot.roller_angle_rr_rad", mags,
+                         "one roller angle magnitude for all four wheels (the model's roller shape)")
     d, a, b = roller_shape(r, v["robot.roller_angle_fl_rad"])
     m_r = ROLLER_MASS_KG
     i_axis = 0.4 * m_r * b * b                       # solid ellipsoid about its long axis
