@@ -404,11 +404,12 @@ def patch_slip(tr: Trace, wheels: Sequence[int], dry_mu: float) -> float | None:
 
 def creep(tr: Trace, dry_mu: float) -> float | None:
     """Creep of gripping wheels: per wheel, the mean (signed) slip over the samples where it grips
-    on the dry floor (averaged slip below SLIP_ONSET_MPS) while the chassis accelerates by more
-    than 0.5 m/s^2 (the wheels carry traction force); the mean of its magnitude over the wheels.
-    The signed mean is what adds up to a distance error; the roller ripple averages out."""
-    a = np.gradient(_smooth(tr.vel_field, _window(ACCEL_WINDOW_S)), tr.t, axis=0)
-    busy = np.linalg.norm(a, axis=1) > 0.5
+    on the dry floor (averaged slip below SLIP_ONSET_MPS) while the chassis speeds up by more
+    than 0.5 m/s^2 (the wheels carry traction force, all in the same sense); the mean of its
+    magnitude over the wheels. The signed mean is what adds up to a distance error; the roller
+    ripple averages out."""
+    speed = np.linalg.norm(_smooth(tr.vel_field, _window(ACCEL_WINDOW_S)), axis=1)
+    busy = np.gradient(speed, tr.t) > 0.5
     sm = _smooth(tr.slip, _window(SLIP_WINDOW_S))
     vals = []
     for i in range(4):
@@ -602,7 +603,7 @@ def format_report(rows: Sequence[Row]) -> str:
                    "plant / MuJoCo: " + ", ".join(f"{r.profile} {r.kin_scale_plant:.4f} / {r.kin_scale_mujoco:.4f}"
                                                   for r in ks))
     for nme, what in (("straight", "the straight ramp (about a third of the grip)"),
-                      ("hard", "the hard step (rear wheels near their grip limit)")):
+                      ("hard", "the hard step (rear wheels at 80 % of their grip)")):
         st = next((r for r in rows if r.profile == nme and r.creep_plant and r.creep_mujoco), None)
         if st is not None:
             out.append(f"creep of gripping wheels on {what}: plant {1000 * st.creep_plant:.2f} mm/s, "
