@@ -103,6 +103,12 @@ def process_map(fn: Callable, jobs: Sequence, workers: int, on_done: Callable | 
         for p in procs:
             with contextlib.suppress(Exception):
                 p.terminate()
+        # Let the pool's manager thread finish marking the futures of its dead workers before any
+        # future is cancelled here: both at once kill that thread with InvalidStateError (CPython
+        # 3.11), printed as a traceback. It ends within moments once the workers are gone.
+        mgr = getattr(ex, "_executor_manager_thread", None)
+        if mgr is not None and procs:
+            mgr.join(1.0)
         ex.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             with contextlib.suppress(Exception):

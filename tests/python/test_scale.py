@@ -360,7 +360,7 @@ def test_sigterm_stops_a_sweep_with_its_dask_workers(tmp_path):
         if p.poll() is None:
             p.kill()
     assert p.returncode == 143, err.read_text()
-    assert dt < 5.0, dt
+    assert dt < 10.0, dt  # stops at once (1 s grace for the workers), with room for a loaded machine
     assert "Traceback" not in err.read_text(), err.read_text()
     assert not (tmp_path / "o").exists()  # no half-written output; the finished runs are kept
     lines = state.read_text().splitlines()
