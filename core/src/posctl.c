@@ -134,7 +134,33 @@ mn_status_t mn_posctl_init(mn_posctl_t *pc, const mn_posctl_config_t *cfg, const
     pc->index = 0;
     pc->mode = MN_POSCTL_IDLE;
     pc->vfx_mps = pc->vfy_mps = pc->omega_radps = 0;
+    pc->grip_on = false;
+    pc->a_grip_mps2 = cfg->amax_mps2;
     return MN_OK;
+}
+
+mn_status_t mn_posctl_set_grip(mn_posctl_t *pc, bool on, mn_real_t a_grip_mps2)
+{
+    if (pc == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!mn_is_finite(a_grip_mps2)) {
+        return MN_ERR_NONFINITE;
+    }
+    if (on && !(a_grip_mps2 > 0)) {
+        return MN_ERR_RANGE;
+    }
+    pc->grip_on = on;
+    pc->a_grip_mps2 = a_grip_mps2;
+    return MN_OK;
+}
+
+/* The mecanum bound's direction factor 1 / (|cos phi| + |sin phi|) of a robot-frame vector
+ * (x, y) (docs/derivations/traction.md); 1 for the zero vector. */
+static mn_real_t grip_geom(mn_real_t x, mn_real_t y)
+{
+    const mn_real_t l1 = mn_fabs(x) + mn_fabs(y);
+    return l1 > 0 ? mn_sqrt(x * x + y * y) / l1 : MN_R(1.0);
 }
 
 mn_status_t mn_posctl_set_config(mn_posctl_t *pc, const mn_posctl_config_t *cfg)
@@ -334,9 +360,21 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
         pc->dw_max = cfg->alpha_max_radps2 * dt_s;
         pc->dt_cached_s = dt_s;
     }
-    const mn_real_t vt =
-        profile_speed(se.d, cfg->vmax_mps, pc->vmax2, pc->two_amax, cfg->k_pos_per_s, pc->lin_d_m, pc->sq_off_m2ps2,
-                     pc->cruise_d_m);
+    const mn_real_t ct = cs != NULL ? cs[0] : mn_cos(pose->theta_rad);
+    const mn_real_t st = cs != NULL ? cs[1] : mn_sin(pose->theta_rad);
+    mn_real_t two_a = pc->two_amax, lin_d = pc->lin_d_m, sq_off = pc->sq_off_m2ps2, cruise = pc->cruise_d_m;
+    if (pc->grip_on) {
+        /* braking along the segment at what the floor gives in its robot-frame direction */
+        mn_real_t a = pc->a_grip_mps2 * grip_geom(ct * ux + st * uy, -st * ux + ct * uy);
+        if (a < cfg->amax_mps2) {
+            const mn_real_t va = a / cfg->k_pos_per_s;
+            two_a = 2 * a;
+            lin_d = va / cfg->k_pos_per_s;
+            sq_off = va * va;
+            cruise = cruise_from(cfg->vmax_mps, a, cfg->k_pos_per_s);
+        }
+    }
+    const mn_real_t vt = profile_speed(se.d, cfg->vmax_mps, pc->vmax2, two_a, cfg->k_pos_per_s, lin_d, sq_off, cruise);
     const mn_real_t vn = -cfg->k_cross_per_s * se.c;
     mn_real_t tvx = vt * ux - vn * uy;
     mn_real_t tvy = vt * uy + vn * ux;
@@ -352,8 +390,15 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
     /* Acceleration limit on the change of the command, |dv| <= amax dt (a vector limit), with
      * priority to the cross-track component: the along-track change gets what is left. */
     mn_real_t dvx = tvx - pc->vfx_mps, dvy = tvy - pc->vfy_mps;
-    const mn_real_t dv_max = pc->dv_max;
-    const mn_real_t dv_max2 = pc->dv_max2;
+    mn_real_t dv_max = pc->dv_max;
+    mn_real_t dv_max2 = pc->dv_max2;
+    if (pc->grip_on) {
+        const mn_real_t a = pc->a_grip_mps2 * grip_geom(ct * dvx + st * dvy, -st * dvx + ct * dvy);
+        if (a < cfg->amax_mps2) {
+            dv_max = a * dt_s;
+            dv_max2 = dv_max * dv_max;
+        }
+    }
     if (mn_fabs(dvx) + mn_fabs(dvy) > dv_max && dvx * dvx + dvy * dvy > dv_max2) {
         mn_real_t dn = dvy * ux - dvx * uy; /* components along n and t */
         mn_real_t dtl = dvx * ux + dvy * uy;
@@ -389,8 +434,6 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
     mn_real_t w = pc->omega_radps + dw;
 
     /* Field -> robot frame, wheels, desaturation. */
-    const mn_real_t ct = cs != NULL ? cs[0] : mn_cos(pose->theta_rad);
-    const mn_real_t st = cs != NULL ? cs[1] : mn_sin(pose->theta_rad);
     mn_chassis_speeds_t ch;
     ch.vx_mps = ct * vfx + st * vfy;
     ch.vy_mps = -st * vfx + ct * vfy;

@@ -50,6 +50,19 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     uart_baud = 250000                # 1200 .. 2000000 [250000, the firmware's master <-> slave link]
     arithmetic = "float"              # the master's maths: "float" (the core's float modules) or
                                       # "fixed" (their fixed-point twins, as the ATmega2560 runs them)
+    traction = false                  # traction control: slip-limited wheel loops + grip-aware limits
+                                      # (nested modes, float arithmetic; docs/control.md)
+
+    [traction]                        # its parameters [robots/controller.toml [traction]]
+    slip_margin = 0.3                 # 0.05 .. 3, wheel loop: detection margin on the grip inertia
+    grip_use = 0.9                    # 0.3 .. 1, torque cap = this x the floor's torque at a slip
+    release_per_s = 0.5               # 0.01 .. 100, duty per second the cap rises while gripping
+    min_torque_duty = 0.02            # 0 .. 0.5, no slip judgement below this duty above back-EMF
+    filter_log2 = 4                   # 1 .. 7, low-pass of 2^n RPM ticks
+    backoff = 0.8                     # 0.3 .. 0.95, master: limit factor per slip episode
+    recover_mps2_per_s = 0.5          # 0 .. 100, its rise once the wheels grip
+    hold_s = 0.3                      # 0.01 .. 10, ... after this long without slip
+    a_min_mps2 = 0.5                  # > 0 .. 20, never below this
 
     [gains]                           # optional SIL-only overrides of robots/controller.toml, the
                                       # gains the firmware runs (`mecanav pil` refuses this table)
@@ -165,6 +178,19 @@ def read_toml(path: "str | Path", key: str = "scenario") -> dict[str, Any]:
 
 
 @dataclass(frozen=True)
+class _Bool:
+    default: bool | None
+
+    def allowed(self) -> str:
+        return "true or false"
+
+    def check(self, key: str, v: Any) -> bool:
+        if not isinstance(v, bool):
+            raise InputError(key, v, self.allowed(), f"got {type(v).__name__}")
+        return v
+
+
+@dataclass(frozen=True)
 class _Str:
     default: str | None
     choices: tuple[str, ...] | None = None
@@ -217,6 +243,18 @@ _SCHEMA: dict[str, Any] = {
         "plant_hz": _Num(10000, 5000, 200000, integer=True),
         "uart_baud": _Num(_TUNE["master"]["slave_baud"], 1200, 2000000, integer=True),
         "arithmetic": _Str("float", ARITHMETICS),
+        "traction": _Bool(False),
+    },
+    "traction": {  # traction control's parameters (robots/controller.toml [traction] by default)
+        "slip_margin": _Num(_TUNE["traction"]["slip_margin"], 0.05, 3.0),
+        "grip_use": _Num(_TUNE["traction"]["grip_use"], 0.3, 1.0),
+        "release_per_s": _Num(_TUNE["traction"]["release_per_s"], 0.01, 100.0),
+        "min_torque_duty": _Num(_TUNE["traction"]["min_torque_duty"], 0.0, 0.5),
+        "filter_log2": _Num(_TUNE["traction"]["filter_log2"], 1, 7, integer=True),
+        "backoff": _Num(_TUNE["traction"]["backoff"], 0.3, 0.95),
+        "recover_mps2_per_s": _Num(_TUNE["traction"]["recover_mps2_per_s"], 0.0, 100.0),
+        "hold_s": _Num(_TUNE["traction"]["hold_s"], 0.01, 10.0),
+        "a_min_mps2": _Num(_TUNE["traction"]["a_min_mps2"], 0.0, 20.0, lo_open=True),
     },
     "gains": {  # every key optional (SIL only): robots/controller.toml otherwise (mns_config_default)
         "rpm_kp": _Num(None, 0.0, 10.0),
@@ -389,6 +427,10 @@ def validate(data: dict[str, Any], *, base_dir: Path | None = None, name: str | 
         raise InputError("controller.rpm_hz", c["rpm_hz"], f"a multiple of controller.position_hz = {c['position_hz']}")
     if c["plant_hz"] % c["rpm_hz"]:
         raise InputError("controller.plant_hz", c["plant_hz"], f"a multiple of controller.rpm_hz = {c['rpm_hz']}")
+    if c["traction"] and (c["arithmetic"] != "float" or c["mode"] in ("open", "single")):
+        raise InputError("controller.traction", True, "false with controller.mode open or single or with "
+                         "controller.arithmetic = 'fixed' (traction control runs in the slaves' wheel loops "
+                         "and the float position controller)")
     rows = out["duration_s"] * c["position_hz"]
     if rows > MAX_LOG_ROWS:
         raise InputError("duration_s", out["duration_s"],
@@ -436,13 +478,20 @@ class Scenario:
         pts = [self.start[:2]] + [w[:2] for w in self.waypoints]
         return np.asarray(pts, dtype=float)
 
-    def with_overrides(self, *, mode: str | None = None, seed: int | None = None) -> "Scenario":
-        """A copy with another controller mode and/or seed (validated like the file's keys)."""
+    def with_overrides(self, *, mode: str | None = None, seed: int | None = None,
+                       traction: bool | None = None) -> "Scenario":
+        """A copy with another controller mode, seed and/or traction control (validated like the
+        file's keys)."""
         d = copy.deepcopy(self.data)
         if mode is not None:
             d["controller"]["mode"] = _SCHEMA["controller"]["mode"].check("mode", mode)
         if seed is not None:
             d["seed"] = _SCHEMA["seed"].check("seed", seed)
+        if traction is not None:
+            d["controller"]["traction"] = _SCHEMA["controller"]["traction"].check("traction", traction)
+        c = d["controller"]
+        if c["traction"] and (c["arithmetic"] != "float" or c["mode"] in ("open", "single")):
+            raise InputError("traction", True, "false with mode open or single or with arithmetic 'fixed'")
         return Scenario(d, self.path, self.robot_params)
 
     def to_dict(self) -> dict[str, Any]:

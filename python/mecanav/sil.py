@@ -115,6 +115,9 @@ def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int 
                 cfg.gains.rpm_single.ki = v
             else:
                 setattr(cfg.gains, key, v)
+    cfg.traction.enabled = bool(c["traction"])
+    for key, v in d["traction"].items():
+        setattr(cfg.traction, key, v)
     fl = d["floor"]
     _check_status(lib.mnp_floor_init(ffi.addressof(cfg.floor), fl["mu"]), "mnp_floor_init")
     for i, p in enumerate(fl["patch"]):
@@ -126,12 +129,13 @@ def native_config(sc: _scenario.Scenario, *, mode: str | None = None, seed: int 
 
 _WHEEL_ARRAYS = {
     "enc_counts": "enc", "rpm_set": "rpm_set", "rpm_meas": "rpm_meas", "slip_true_mps": "slip_true",
-    "slip_flag": "slip_flag", "current_a": "current", "duty": "duty",
+    "slip_flag": "slip_flag", "current_a": "current", "duty": "duty", "trc_slip": "trc_slip",
 }
 _SCALARS = {
     "t_s": "t", "x_m": "x", "y_m": "y", "theta_rad": "theta", "x_est_m": "x_est", "y_est_m": "y_est",
     "theta_est_rad": "theta_est", "x_ref_m": "x_ref", "y_ref_m": "y_ref", "theta_ref_rad": "theta_ref",
     "gyro_rate_radps": "gyro_rate", "gyro_raw_radps": "gyro_raw", "vx_mps": "vx", "vy_mps": "vy", "omega_radps": "omega", "arrived": "arrived",
+    "a_grip_mps2": "a_grip", "mu_est": "mu_est",
 }
 _CTYPES = {"double": "<f8", "int32_t": "<i4", "uint8_t": "u1"}
 
@@ -159,7 +163,7 @@ def _columns(raw: np.ndarray) -> dict[str, np.ndarray]:
     for cname, prefix in _WHEEL_ARRAYS.items():
         a = raw[cname]
         for i, w in enumerate(WHEELS):
-            log[f"{prefix}_{w}"] = a[:, i].astype(np.int64 if cname in ("enc_counts", "slip_flag") else np.float64)
+            log[f"{prefix}_{w}"] = a[:, i].astype(np.int64 if cname in ("enc_counts", "slip_flag", "trc_slip") else np.float64)
     return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS)}
 
 
@@ -175,7 +179,7 @@ def _run_info(sim) -> dict[str, Any]:
 
 
 def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: int | None = None,
-        progress: ProgressFn | None = None) -> RunResult:
+        progress: ProgressFn | None = None, traction: bool | None = None) -> RunResult:
     """Run one scenario in the SIL and return its log and metrics.
 
     Parameters
@@ -185,6 +189,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
         ``nested-slip-paper``, ``nested-slip``).
     seed : seed overriding the scenario's (0 .. 2**32-1).
     progress : optional ``progress(simulated_s, duration_s)`` callback.
+    traction : traction control on/off overriding the scenario's ``controller.traction``.
 
     Raises
     ------
@@ -194,7 +199,7 @@ def run(scenario: "str | Any | None" = None, *, mode: str | None = None, seed: i
     sc = _scenario.load(scenario)
     if mode is not None and mode not in MODES:
         raise InputError("mode", mode, "one of " + ", ".join(MODES))
-    sc = sc.with_overrides(mode=mode, seed=seed)
+    sc = sc.with_overrides(mode=mode, seed=seed, traction=traction)
     ffi, lib = _native()
     cfg = native_config(sc)
     sim = ffi.new("mns_sim_t *")

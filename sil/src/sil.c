@@ -148,7 +148,57 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     cfg->gains.corner_max_rad = MN_TUNE_POSITION_LOOP_CORNER_MAX_RAD;
     cfg->gains.wheel_max_radps = MN_TUNE_POSITION_LOOP_WHEEL_MAX_RADPS;
     cfg->gains.open_speed_margin = MN_TUNE_SIL_OPEN_SPEED_MARGIN;
+    mns_traction_t *tr = &cfg->traction;
+    tr->enabled = false;
+    tr->slip_margin = MN_TUNE_TRACTION_SLIP_MARGIN;
+    tr->grip_use = MN_TUNE_TRACTION_GRIP_USE;
+    tr->release_per_s = MN_TUNE_TRACTION_RELEASE_PER_S;
+    tr->min_torque_duty = MN_TUNE_TRACTION_MIN_TORQUE_DUTY;
+    tr->filter_log2 = (uint8_t)MN_TUNE_TRACTION_FILTER_LOG2;
+    tr->backoff = MN_TUNE_TRACTION_BACKOFF;
+    tr->recover_mps2_per_s = MN_TUNE_TRACTION_RECOVER_MPS2_PER_S;
+    tr->hold_s = MN_TUNE_TRACTION_HOLD_S;
+    tr->a_min_mps2 = MN_TUNE_TRACTION_A_MIN_MPS2;
     return MN_OK;
+}
+
+/* The slaves' traction loop for the SIL's units: speed = x4 counts per RPM tick, duty in the
+ * firmware's PWM counts (1/800). */
+#define SIL_DUTY_LSB (1.0 / 800.0)
+
+static mn_status_t traction_config(const mns_config_t *c, mn_trc_config_t *tc)
+{
+    const mnp_params_t *p = &c->plant;
+    const mn_trc_robot_t rb = {
+        .mass_kg = (mn_real_t)p->mass_kg,
+        .wheel_radius_m = (mn_real_t)p->wheel_radius_m,
+        .wheel_inertia_kgm2 = (mn_real_t)p->wheel_inertia_kgm2,
+        .rotor_inertia_kgm2 = (mn_real_t)p->motor_rotor_inertia_kgm2,
+        .gear_inertia_kgm2 = (mn_real_t)p->gear_inertia_kgm2,
+        .gear_ratio = (mn_real_t)p->gear_ratio,
+        .gear_efficiency = (mn_real_t)p->gear_efficiency,
+        .kt_nm_per_a = (mn_real_t)p->motor_kt_nm_per_a,
+        .kv_rpm_per_v = (mn_real_t)p->motor_kv_rpm_per_v,
+        .motor_resistance_ohm = (mn_real_t)p->motor_resistance_ohm,
+        .switch_resistance_ohm = (mn_real_t)p->driver_switch_resistance_ohm,
+        .supply_v = (mn_real_t)p->driver_supply_v,
+        .current_limit_a = (mn_real_t)p->driver_current_limit_a,
+    };
+    memset(tc, 0, sizeof *tc);
+    mn_status_t st = mn_trc_config_robot(tc, &rb);
+    if (st != MN_OK) {
+        return st;
+    }
+    const mns_traction_t *t = &c->traction;
+    tc->slip_margin = (mn_real_t)t->slip_margin;
+    tc->grip_use = (mn_real_t)t->grip_use;
+    tc->release_per_s = (mn_real_t)t->release_per_s;
+    tc->min_torque_duty = (mn_real_t)t->min_torque_duty;
+    tc->filter_log2 = t->filter_log2;
+    tc->speed_lsb_radps = (mn_real_t)(rad_per_count(p) * (double)c->rpm_hz);
+    tc->duty_lsb = (mn_real_t)SIL_DUTY_LSB;
+    tc->dt_s = (mn_real_t)(1.0 / (double)c->rpm_hz);
+    return mn_trc_check_config(tc);
 }
 
 uint32_t mns_max_records(const mns_config_t *cfg)
@@ -185,6 +235,9 @@ static mn_status_t check_config(const mns_config_t *c)
         c->spread_scale < 0 || c->gyro_cal_s < 0 || c->gyro_cal_s > 60 || !(c->gains.open_speed_margin > 0) ||
         !(c->gains.wheel_max_radps > 0)) {
         return MN_ERR_RANGE;
+    }
+    if (c->traction.enabled && (c->fixed_point || c->mode == MNS_MODE_OPEN || c->mode == MNS_MODE_SINGLE)) {
+        return MN_ERR_RANGE; /* the slaves' wheel loops and the float controller only */
     }
     if (c->n_waypoints < 1 || c->n_waypoints > MNS_MAX_WAYPOINTS || c->n_waypoints > MN_POSCTL_MAX_WAYPOINTS) {
         return MN_ERR_RANGE;
@@ -382,6 +435,24 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
     m->ref[0] = c->start_pose[0];
     m->ref[1] = c->start_pose[1];
     m->ref[2] = c->waypoints[0][2];
+    mn_trc_config_t tcfg;
+    if (c->traction.enabled) {
+        st = traction_config(c, &tcfg);
+        if (st != MN_OK) {
+            return st;
+        }
+        const mn_grip_config_t gc = {
+            .a_max_mps2 = (mn_real_t)c->a_max_mps2,
+            .a_min_mps2 = (mn_real_t)fmin(c->traction.a_min_mps2, c->a_max_mps2),
+            .backoff = (mn_real_t)c->traction.backoff,
+            .recover_mps2_per_s = (mn_real_t)c->traction.recover_mps2_per_s,
+            .hold_s = (mn_real_t)c->traction.hold_s,
+        };
+        if ((st = mn_grip_init(&m->grip, &gc)) != MN_OK ||
+            (st = mn_posctl_set_grip(&m->posctl, true, m->grip.a_grip_mps2)) != MN_OK) {
+            return st;
+        }
+    }
 
     /* Slaves and links. */
     for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
@@ -390,6 +461,9 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
             sl->wheel[k] = slave_wheel[s][k];
             st = mn_pid_init(&sl->pid[k], &c->gains.rpm_nested);
             if (st != MN_OK) {
+                return st;
+            }
+            if (c->traction.enabled && (st = mn_trc_init(&sl->trc[k], &tcfg)) != MN_OK) {
                 return st;
             }
         }
@@ -425,6 +499,9 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
         if (msg.cmd_mode == MNS_CMD_SPEED && sl->cmd_mode != MNS_CMD_SPEED) {
             for (int k = 0; k < 2; k++) {
                 (void)mn_pid_reset(&sl->pid[k], (mn_real_t)sl->duty[k]);
+                if (sim->cfg.traction.enabled) {
+                    (void)mn_trc_reset(&sl->trc[k], (int16_t)lround(clamp(sl->duty[k], -1.0, 1.0) / SIL_DUTY_LSB));
+                }
             }
         }
         sl->cmd_mode = msg.cmd_mode;
@@ -449,9 +526,24 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
         switch (sl->cmd_mode) {
         case MNS_CMD_SPEED: {
             mn_real_t out = (mn_real_t)sl->duty[k];
+            const mn_pid_t before = sl->pid[k];
             if (mn_pid_step(&sl->pid[k], (mn_real_t)sl->setpoint_radps[k], (mn_real_t)sl->meas_radps[k],
                             (mn_real_t)dt_s, &out) == MN_OK) {
                 u = out;
+            }
+            if (sim->cfg.traction.enabled) {
+                /* the slave's integer loop: duty in PWM counts, speed in counts per tick */
+                const int16_t req = (int16_t)lround(clamp(u, -1.0, 1.0) / SIL_DUTY_LSB);
+                const int16_t lim = mn_trc_step(&sl->trc[k], req, (int16_t)clamp((double)d, -32767, 32767));
+                sl->trc_events |= sl->trc[k].slip;
+                if (lim != req) {
+                    /* capped: the PID keeps its integral (no wind-up), its slew follows the cap */
+                    u = (double)lim * SIL_DUTY_LSB;
+                    sl->pid[k] = before;
+                    sl->pid[k].output = (mn_real_t)u;
+                    sl->pid[k].meas_prev_radps = (mn_real_t)sl->meas_radps[k];
+                    sl->pid[k].have_prev = true;
+                }
             }
             break;
         }
@@ -475,7 +567,8 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
         }
     }
     if (sl->reply_due) {
-        mns_msg_status_t msg = {.seq = sl->seq++, .ack_seq = sl->ack_seq};
+        mns_msg_status_t msg = {.seq = sl->seq++, .ack_seq = sl->ack_seq,
+                                .faults = (uint8_t)(sl->trc_events ? MN_FAULT_SLIP : 0)};
         for (int k = 0; k < 2; k++) {
             msg.counts[k] = sl->latched[k];
             msg.meas_radps[k] = sl->meas_radps[k];
@@ -485,6 +578,7 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
             (void)mns_uart_send(&sim->up[s], sim->tick, buf, len);
         }
         sl->reply_due = false;
+        sl->trc_events = 0;
     }
 }
 
@@ -521,6 +615,14 @@ static void master_reference(mns_sim_t *sim)
     }
 }
 
+/* Traction control on the master: the slaves' slip reports -> grip estimate -> the limits. */
+static mn_status_t grip_tick(mns_master_t *m, double dt_s)
+{
+    mn_status_t st = mn_grip_update(&m->grip, m->slip_reported, (mn_real_t)dt_s);
+    m->slip_reported = false;
+    return st == MN_OK ? mn_posctl_set_grip(&m->posctl, true, m->grip.a_grip_mps2) : st;
+}
+
 static void master_tick(mns_sim_t *sim, double dt_s)
 {
     mns_master_t *m = &sim->master;
@@ -542,6 +644,9 @@ static void master_tick(mns_sim_t *sim, double dt_s)
                 m->slave_duty[w] = msg.duty[k];
             }
             m->fresh_mask |= (uint8_t)(1u << s);
+            if (msg.faults & MN_FAULT_SLIP) {
+                m->slip_reported = true;
+            }
         }
     }
     /* ADXRS450 over SPI: the plant's reading is the chip's 16-bit rate word, LSB-quantised. */
@@ -644,7 +749,8 @@ static void master_tick(mns_sim_t *sim, double dt_s)
             } else {
                 memset(&wheels, 0, sizeof wheels);
             }
-        } else if (mn_posctl_step(&m->posctl, &pose, (mn_real_t)dt_s, &m->out) == MN_OK) {
+        } else if ((!c->traction.enabled || grip_tick(m, dt_s) == MN_OK) &&
+                   mn_posctl_step(&m->posctl, &pose, (mn_real_t)dt_s, &m->out) == MN_OK) {
             wheels = m->out.wheels;
         } else {
             memset(&wheels, 0, sizeof wheels);
@@ -722,6 +828,13 @@ static void write_record(const mns_sim_t *sim, mns_log_record_t *r)
     r->vx_mps = p->vx_mps;
     r->vy_mps = p->vy_mps;
     r->omega_radps = p->omega_radps;
+    for (int s = 0; s < MNS_SLAVE_COUNT; s++) {
+        for (int k = 0; k < 2; k++) {
+            r->trc_slip[sim->slave[s].wheel[k]] = c->traction.enabled ? sim->slave[s].trc[k].slip : 0;
+        }
+    }
+    r->a_grip_mps2 = c->traction.enabled ? m->grip.a_grip_mps2 : 0.0;
+    r->mu_est = c->traction.enabled ? m->grip.mu_est : 0.0;
     r->arrived = (uint8_t)(c->mode == MNS_MODE_OPEN ? sim->t_s >= sim->open_end_s : m->out.arrived);
 }
 

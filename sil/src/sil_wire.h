@@ -28,6 +28,7 @@ typedef struct mns_msg_status {
     int32_t counts[2];
     double meas_radps[2];
     double duty[2];
+    uint8_t faults; /* MN_FAULT_*: the SIL's slaves report MN_FAULT_SLIP (traction control) */
 } mns_msg_status_t;
 
 /* Encode into buf (cap bytes); *len = frame length including the delimiter. */

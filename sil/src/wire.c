@@ -55,6 +55,7 @@ mn_status_t mns_wire_encode_status(const mns_msg_status_t *m, uint8_t *buf, uint
         msg.u.status.command[k] = (mn_real_t)m->duty[k];
     }
     msg.u.status.ack_seq = m->ack_seq;
+    msg.u.status.faults = m->faults;
     return encode(&msg, buf, cap, len);
 }
 
@@ -108,6 +109,7 @@ mn_status_t mns_wire_decode_status(mn_proto_decoder_t *dec, const uint8_t *buf, 
     }
     m->seq = msg.seq;
     m->ack_seq = msg.u.status.ack_seq;
+    m->faults = msg.u.status.faults;
     for (int k = 0; k < 2; k++) {
         m->counts[k] = msg.u.status.counts[k];
         m->meas_radps[k] = msg.u.status.speed_radps[k];

@@ -74,7 +74,8 @@ enum {
     MN_FAULT_OVERCURRENT = 1u << 2,
     MN_FAULT_LOOP_OVERRUN = 1u << 3, /* the RPM loop missed its period */
     MN_FAULT_BAD_FRAME = 1u << 4,    /* a frame from the master was rejected since the last status */
-    MN_FAULT_ENCODER = 1u << 5       /* impossible quadrature transition seen */
+    MN_FAULT_ENCODER = 1u << 5,      /* impossible quadrature transition seen */
+    MN_FAULT_SLIP = 1u << 6          /* traction control saw a wheel slip (core traction.h) */
 };
 
 /* Telemetry flags. */

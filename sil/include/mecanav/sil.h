@@ -31,6 +31,7 @@
 #include "mecanav/posctl_q.h"
 #include "mecanav/plant.h"
 #include "mecanav/protocol.h"
+#include "mecanav/traction.h"
 
 /* Controller modes (docs/sil.md). The non-slip nested and single modes use the odometry's
  * least-squares + gyro heading mode (MN_ODOM_LSQ_GYRO). */
@@ -101,6 +102,22 @@ typedef struct mns_gains {
     double open_speed_margin;    /* open loop: duty scale on the nominal motor model (1 = nominal) */
 } mns_gains_t;
 
+/* Traction control (core traction.h; docs/control.md "Traction control"): the slaves' slip-limited
+ * wheel loops and the master's grip-aware limits. Defaults: robots/controller.toml [traction]
+ * through mecanav/tuning.h; the robot's part of the wheel loop comes from cfg.plant. */
+typedef struct mns_traction {
+    bool enabled;                /* false: the wheel loops and limits as without it */
+    double slip_margin;          /* mn_trc_config_t */
+    double grip_use;
+    double release_per_s;
+    double min_torque_duty;
+    uint8_t filter_log2;
+    double backoff;              /* mn_grip_config_t (a_max = the scenario's a_max_mps2) */
+    double recover_mps2_per_s;
+    double hold_s;
+    double a_min_mps2;
+} mns_traction_t;
+
 typedef struct mns_config {
     mns_mode_t mode;
     uint32_t position_hz; /* master's loop (the single loop in MNS_MODE_SINGLE) */
@@ -123,6 +140,7 @@ typedef struct mns_config {
     bool fixed_point;     /* master on the firmware's fixed-point twins mn_odomq / mn_posctlq
                              (odometry every position tick with the latest counts, as the
                              firmware does); false: the float modules [false] */
+    mns_traction_t traction;
 } mns_config_t;
 
 /* One record per position-loop tick (log.csv row). Wheel order FL, FR, RL, RR. */
@@ -143,6 +161,10 @@ typedef struct mns_log_record {
     double duty[MN_WHEEL_COUNT];                /* signed duty applied, -1..1 */
     double vx_mps, vy_mps, omega_radps;         /* true twist, field frame */
     uint8_t arrived;                            /* controller's arrival flag */
+    uint8_t trc_slip[MN_WHEEL_COUNT];           /* traction control: the wheel loop's MN_TRC_SLIP_* */
+    double a_grip_mps2;                         /* traction control: the master's acceleration limit
+                                                   (straight ahead; 0 when off) */
+    double mu_est;                              /* ... and the mu it implies (0 when off) */
 } mns_log_record_t;
 
 /* ---- the simulation ------------------------------------------------------------------------ */
@@ -157,6 +179,8 @@ typedef struct mns_slave {
     int32_t latched[2];             /* counts latched at the last RPM tick */
     int32_t prev[2];
     double meas_radps[2];           /* wheel speed from the last two latches */
+    mn_trc_t trc[2];                /* traction control (cfg.traction.enabled) */
+    uint8_t trc_events;             /* MN_TRC_SLIP_* of either wheel since the last status */
     double duty[2];                 /* signed duty applied, -1..1 */
     bool reply_due;
     uint8_t seq;
@@ -181,6 +205,8 @@ typedef struct mns_master {
     int32_t prev_counts[MN_WHEEL_COUNT];   /* counts of the previous odometry update */
     double slave_meas_radps[MN_WHEEL_COUNT];
     double slave_duty[MN_WHEEL_COUNT];
+    mn_grip_t grip;                        /* traction control: the grip estimate */
+    bool slip_reported;                    /* a slave reported MN_FAULT_SLIP since the last tick */
     uint8_t fresh_mask;                    /* bit s: slave s reported since the last update */
     bool have_counts;
     double odom_dt_s;                      /* time since the last odometry update */
