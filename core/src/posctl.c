@@ -136,22 +136,44 @@ mn_status_t mn_posctl_init(mn_posctl_t *pc, const mn_posctl_config_t *cfg, const
     pc->vfx_mps = pc->vfy_mps = pc->omega_radps = 0;
     pc->grip_on = false;
     pc->a_grip_mps2 = cfg->amax_mps2;
+    pc->brake_share = 1;
     return MN_OK;
 }
 
-mn_status_t mn_posctl_set_grip(mn_posctl_t *pc, bool on, mn_real_t a_grip_mps2)
+mn_status_t mn_posctl_set_grip(mn_posctl_t *pc, bool on, mn_real_t a_grip_mps2, mn_real_t brake_share)
 {
     if (pc == NULL) {
         return MN_ERR_NULL;
     }
-    if (!mn_is_finite(a_grip_mps2)) {
+    if (!mn_is_finite(a_grip_mps2) || !mn_is_finite(brake_share)) {
         return MN_ERR_NONFINITE;
     }
-    if (on && !(a_grip_mps2 > 0)) {
+    if (on && (!(a_grip_mps2 > 0) || !(brake_share > 0) || brake_share > 1)) {
         return MN_ERR_RANGE;
     }
     pc->grip_on = on;
     pc->a_grip_mps2 = a_grip_mps2;
+    pc->brake_share = brake_share;
+    return MN_OK;
+}
+
+mn_status_t mn_posctl_rewind(mn_posctl_t *pc, mn_real_t vfx_mps, mn_real_t vfy_mps)
+{
+    if (pc == NULL) {
+        return MN_ERR_NULL;
+    }
+    if (!mn_is_finite(vfx_mps) || !mn_is_finite(vfy_mps)) {
+        return MN_ERR_NONFINITE;
+    }
+    const mn_real_t v2 = pc->vfx_mps * pc->vfx_mps + pc->vfy_mps * pc->vfy_mps;
+    if (v2 > 0) {
+        const mn_real_t along = (vfx_mps * pc->vfx_mps + vfy_mps * pc->vfy_mps) / v2; /* share of |v| */
+        if (along < 1) {
+            const mn_real_t k = along > 0 ? along : 0;
+            pc->vfx_mps *= k;
+            pc->vfy_mps *= k;
+        }
+    }
     return MN_OK;
 }
 
@@ -365,7 +387,7 @@ static mn_status_t step(mn_posctl_t *pc, const mn_pose2d_t *pose, const mn_real_
     mn_real_t two_a = pc->two_amax, lin_d = pc->lin_d_m, sq_off = pc->sq_off_m2ps2, cruise = pc->cruise_d_m;
     if (pc->grip_on) {
         /* braking along the segment at what the floor gives in its robot-frame direction */
-        mn_real_t a = pc->a_grip_mps2 * grip_geom(ct * ux + st * uy, -st * ux + ct * uy);
+        mn_real_t a = pc->brake_share * pc->a_grip_mps2 * grip_geom(ct * ux + st * uy, -st * ux + ct * uy);
         if (a < cfg->amax_mps2) {
             const mn_real_t va = a / cfg->k_pos_per_s;
             two_a = 2 * a;

@@ -99,7 +99,7 @@ mn_status_t mn_trc_init(mn_trc_t *t, const mn_trc_config_t *c)
     n.c_w_q8 = (int32_t)(c_w * Q8 + MN_R(0.5));
     n.c_th_b_q8 = (int32_t)(c_th / c->brake_torque_ratio * Q8 + MN_R(0.5));
     n.c_w_b_q8 = (int32_t)(c_w / c->brake_torque_ratio * Q8 + MN_R(0.5));
-    n.c_g_q8 = (int32_t)(c->grip_use * (1 + c->wheel_inertia_kgm2 / mr2) * Q8 + MN_R(0.5));
+    n.c_g_q8 = (int32_t)(c->grip_use * Q8 + MN_R(0.5));
     n.dw_max_q8 = (int32_t)(MN_R(2.0e9) / (mn_real_t)n.c_th_q8);
     n.du_lim_q8 = (int32_t)(du_lim * Q8 + MN_R(0.5));
     n.du_min_q8 = (int32_t)(c->min_torque_duty / c->duty_lsb * Q8 + MN_R(0.5));
@@ -239,6 +239,7 @@ mn_status_t mn_grip_init(mn_grip_t *g, const mn_grip_config_t *cfg)
     g->cfg = *cfg;
     g->a_grip_mps2 = cfg->a_max_mps2;
     g->since_slip_s = cfg->hold_s;
+    g->since_cut_s = cfg->hold_s;
     g->mu_est = cfg->a_max_mps2 / MN_GRIP_STRAIGHT_PER_MU_MPS2;
     g->episodes = 0;
     return MN_OK;
@@ -256,9 +257,11 @@ mn_status_t mn_grip_update(mn_grip_t *g, bool slip, mn_real_t dt_s)
         return MN_ERR_RANGE;
     }
     const mn_grip_config_t *c = &g->cfg;
+    g->since_cut_s += dt_s;
     if (slip) {
-        if (g->since_slip_s >= c->hold_s) {
-            /* a new episode: the floor did not give what the limit asked */
+        if (g->since_cut_s >= c->hold_s) {
+            /* a new episode (or one that outlasted hold_s): the floor did not give what was asked */
+            g->since_cut_s = 0;
             mn_real_t a = g->a_grip_mps2 * c->backoff;
             g->a_grip_mps2 = a < c->a_min_mps2 ? c->a_min_mps2 : a;
             if (g->episodes != 0xFFFFu) {

@@ -449,7 +449,7 @@ mn_status_t mns_init(mns_sim_t *sim, const mns_config_t *cfg)
             .hold_s = (mn_real_t)c->traction.hold_s,
         };
         if ((st = mn_grip_init(&m->grip, &gc)) != MN_OK ||
-            (st = mn_posctl_set_grip(&m->posctl, true, m->grip.a_grip_mps2)) != MN_OK) {
+            (st = mn_posctl_set_grip(&m->posctl, true, m->grip.a_grip_mps2, (mn_real_t)c->traction.backoff)) != MN_OK) {
             return st;
         }
     }
@@ -616,11 +616,18 @@ static void master_reference(mns_sim_t *sim)
 }
 
 /* Traction control on the master: the slaves' slip reports -> grip estimate -> the limits. */
-static mn_status_t grip_tick(mns_master_t *m, double dt_s)
+static mn_status_t grip_tick(mns_master_t *m, const mn_pose2d_t *pose, double backoff, double dt_s)
 {
+    const uint16_t episodes = m->grip.episodes;
     mn_status_t st = mn_grip_update(&m->grip, m->slip_reported, (mn_real_t)dt_s);
     m->slip_reported = false;
-    return st == MN_OK ? mn_posctl_set_grip(&m->posctl, true, m->grip.a_grip_mps2) : st;
+    if (st == MN_OK && m->grip.episodes != episodes) {
+        /* a new slip episode: the command comes back to the speed the odometry measures */
+        const double c = cos(pose->theta_rad), s = sin(pose->theta_rad);
+        const double vx = m->report.chassis.vx_mps, vy = m->report.chassis.vy_mps;
+        st = mn_posctl_rewind(&m->posctl, (mn_real_t)(c * vx - s * vy), (mn_real_t)(s * vx + c * vy));
+    }
+    return st == MN_OK ? mn_posctl_set_grip(&m->posctl, true, m->grip.a_grip_mps2, (mn_real_t)backoff) : st;
 }
 
 static void master_tick(mns_sim_t *sim, double dt_s)
@@ -749,7 +756,7 @@ static void master_tick(mns_sim_t *sim, double dt_s)
             } else {
                 memset(&wheels, 0, sizeof wheels);
             }
-        } else if ((!c->traction.enabled || grip_tick(m, dt_s) == MN_OK) &&
+        } else if ((!c->traction.enabled || grip_tick(m, &pose, c->traction.backoff, dt_s) == MN_OK) &&
                    mn_posctl_step(&m->posctl, &pose, (mn_real_t)dt_s, &m->out) == MN_OK) {
             wheels = m->out.wheels;
         } else {

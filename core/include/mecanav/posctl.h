@@ -121,6 +121,7 @@ typedef struct mn_posctl {
     mn_real_t omega_radps;                      /* last rate command */
     bool grip_on;                               /* grip-aware limits (mn_posctl_set_grip) */
     mn_real_t a_grip_mps2;                      /* straight-ahead acceleration the floor gives */
+    mn_real_t brake_share;                      /* the braking profile plans with this share of it */
 } mn_posctl_t;
 
 /* Validate cfg, bind kin (initialised by mn_kin_init*), start idle. MN_ERR_NULL,
@@ -152,12 +153,19 @@ mn_status_t mn_posctl_stop(mn_posctl_t *pc);
 
 /* Grip-aware limits (traction control, docs/derivations/traction.md): with on, the acceleration
  * limit of a step is min(amax, a_grip g(phi)) for the change of the command and min(amax,
- * a_grip g(phi_seg)) for the braking profile, phi the direction of the change and phi_seg that of
+ * brake_share a_grip g(phi_seg)) for the braking profile (brake_share in (0, 1]: the profile
+ * keeps a margin, so a lower grip found while braking still stops at the stop point), phi the direction of the change and phi_seg that of
  * the segment in the robot frame, g(phi) = 1 / (|cos phi| + |sin phi|): the mecanum bound (a
  * 45-degree roller wheel pushes along one axis only; 0.71 mu g straight ahead or sideways, 0.5 mu g
  * diagonally). Off (the default): amax alone, as before. MN_ERR_NULL, MN_ERR_NONFINITE,
  * MN_ERR_RANGE (a_grip <= 0 while on); pc unchanged on error. */
-mn_status_t mn_posctl_set_grip(mn_posctl_t *pc, bool on, mn_real_t a_grip_mps2);
+mn_status_t mn_posctl_set_grip(mn_posctl_t *pc, bool on, mn_real_t a_grip_mps2, mn_real_t brake_share);
+
+/* After a slip: the stored velocity command, if faster than the robot's measured field velocity
+ * (vfx, vfy) along it, is cut to that speed (the wheels' setpoints come back to the chassis, so a
+ * slipping wheel regrips). The command's direction is kept; nothing changes when the measured
+ * speed along it is not lower. MN_ERR_NULL, MN_ERR_NONFINITE. */
+mn_status_t mn_posctl_rewind(mn_posctl_t *pc, mn_real_t vfx_mps, mn_real_t vfy_mps);
 
 /* One control step from the current pose estimate. MN_ERR_NULL, MN_ERR_NONFINITE,
  * MN_ERR_RANGE (dt <= 0); on error the state and *out are unchanged. */

@@ -24,9 +24,10 @@
  *
  * Grip estimate (mn_grip_*, float, on the master)
  *   One straight-ahead acceleration limit a_grip (m/s^2) for the floor under the robot; the
- *   controller does not know mu. A slip episode (a slave reports slip, first report after
- *   hold_s without one) lowers it to backoff x the limit in use (not below a_min); hold_s
- *   after the last slip report it rises by recover_mps2_per_s back to a_max. mu_est = a_grip /
+ *   controller does not know mu. A slip episode (a slave reports slip, and the limit was not
+ *   lowered within hold_s: a slip that lasts longer counts once per hold_s) lowers it to
+ *   backoff x the limit in use (not below a_min); hold_s after the last slip report it rises by
+ *   recover_mps2_per_s back to a_max. mu_est = a_grip /
  *   (0.71 g) is the friction coefficient the limit implies (the mecanum bound, traction.md).
  *   The position controller turns a_grip into its direction-dependent limits
  *   (mn_posctl_set_grip, posctl.h).
@@ -138,6 +139,7 @@ typedef struct mn_grip {
     mn_grip_config_t cfg;
     mn_real_t a_grip_mps2;   /* straight-ahead acceleration limit in use */
     mn_real_t since_slip_s;  /* time since the last slip report */
+    mn_real_t since_cut_s;   /* time since the limit was last lowered */
     mn_real_t mu_est;        /* a_grip / (0.71 g) */
     uint16_t episodes;       /* slip episodes so far */
 } mn_grip_t;
