@@ -14,7 +14,7 @@ mn_status_t mn_trc_check_config(const mn_trc_config_t *c)
         return MN_ERR_NULL;
     }
     const mn_real_t r[] = {c->wheel_inertia_kgm2, c->mass_share_kg, c->wheel_radius_m, c->torque_per_duty_nm, c->brake_torque_ratio,
-                           c->emf_duty_per_radps, c->current_limit_duty, c->slip_margin, c->grip_use,
+                           c->emf_duty_per_radps, c->current_limit_duty, c->friction_duty, c->slip_margin, c->grip_use,
                            c->release_per_s, c->min_torque_duty, c->speed_lsb_radps, c->duty_lsb, c->dt_s};
     for (size_t k = 0; k < sizeof r / sizeof r[0]; ++k) {
         if (!mn_is_finite(r[k])) {
@@ -23,7 +23,7 @@ mn_status_t mn_trc_check_config(const mn_trc_config_t *c)
     }
     if (!(c->wheel_inertia_kgm2 > 0) || !(c->mass_share_kg > 0) || !(c->wheel_radius_m > 0) ||
         !(c->torque_per_duty_nm > 0) || !in_range(c->brake_torque_ratio, MN_R(1.0), MN_R(3.0)) || !(c->emf_duty_per_radps > 0) || !(c->current_limit_duty > 0) ||
-        c->current_limit_duty > 1 || !in_range(c->slip_margin, MN_R(0.05), MN_R(3.0)) ||
+        c->current_limit_duty > 1 || !in_range(c->friction_duty, 0, MN_R(0.2)) || !in_range(c->slip_margin, MN_R(0.05), MN_R(3.0)) ||
         !in_range(c->grip_use, MN_R(0.3), MN_R(1.0)) || !in_range(c->release_per_s, MN_R(0.01), MN_R(100.0)) ||
         !in_range(c->min_torque_duty, 0, MN_R(0.5)) || c->filter_log2 < 1 || c->filter_log2 > 7 ||
         !(c->speed_lsb_radps > 0) || !(c->duty_lsb > 0) || c->duty_lsb > MN_R(0.1) || !(c->dt_s > 0) ||
@@ -40,12 +40,16 @@ mn_status_t mn_trc_config_robot(mn_trc_config_t *cfg, const mn_trc_robot_t *r)
     }
     const mn_real_t v[] = {r->mass_kg, r->wheel_radius_m, r->wheel_inertia_kgm2, r->rotor_inertia_kgm2,
                            r->gear_inertia_kgm2, r->gear_ratio, r->gear_efficiency, r->kt_nm_per_a, r->kv_rpm_per_v,
-                           r->motor_resistance_ohm, r->switch_resistance_ohm, r->supply_v, r->current_limit_a};
+                           r->motor_resistance_ohm, r->switch_resistance_ohm, r->supply_v, r->current_limit_a,
+                           r->no_load_current_a, r->rolling_resistance};
     for (size_t k = 0; k < sizeof v / sizeof v[0]; ++k) {
         if (!mn_is_finite(v[k])) {
             return MN_ERR_NONFINITE;
         }
-        if (!(v[k] > 0)) {
+        if (!(v[k] > 0) && k < 13) {
+            return MN_ERR_RANGE;
+        }
+        if (v[k] < 0) {
             return MN_ERR_RANGE;
         }
     }
@@ -63,6 +67,8 @@ mn_status_t mn_trc_config_robot(mn_trc_config_t *cfg, const mn_trc_robot_t *r)
     cfg->emf_duty_per_radps = n / (kv_radps_per_v * r->supply_v);
     const mn_real_t lim = r->current_limit_a * r_total / r->supply_v;
     cfg->current_limit_duty = lim > 1 ? MN_R(1.0) : lim;
+    cfg->friction_duty = r->no_load_current_a * r_total / r->supply_v +
+                         r->rolling_resistance * r->mass_kg * MN_R(9.80665) / 4 * r->wheel_radius_m / cfg->torque_per_duty_nm;
     return MN_OK;
 }
 
@@ -103,6 +109,7 @@ mn_status_t mn_trc_init(mn_trc_t *t, const mn_trc_config_t *c)
     n.dw_max_q8 = (int32_t)(MN_R(2.0e9) / (mn_real_t)n.c_th_q8);
     n.du_lim_q8 = (int32_t)(du_lim * Q8 + MN_R(0.5));
     n.du_min_q8 = (int32_t)(c->min_torque_duty / c->duty_lsb * Q8 + MN_R(0.5));
+    n.fric_q8 = (int32_t)(c->friction_duty / c->duty_lsb * Q8 + MN_R(0.5));
     n.release_q8 = (int32_t)(c->release_per_s * c->dt_s / c->duty_lsb * Q8 + MN_R(0.5));
     if (n.release_q8 < 1) {
         n.release_q8 = 1;
@@ -140,6 +147,7 @@ int16_t mn_trc_step(mn_trc_t *t, int16_t duty_request_lsb, int16_t speed_lsb)
     const int32_t w_q8 = (int32_t)speed_lsb * Q8;
     int32_t du_q8 = du * Q8;
     du_q8 = du_q8 > t->du_lim_q8 ? t->du_lim_q8 : (du_q8 < -t->du_lim_q8 ? -t->du_lim_q8 : du_q8);
+    du_q8 -= speed_lsb > 0 ? t->fric_q8 : (speed_lsb < 0 ? -t->fric_q8 : 0); /* friction opposes the motion */
     if (!t->primed) {
         t->w_f_q8 = t->w_f2_q8 = w_q8;
         t->du_f1_q8 = t->du_f_q8 = du_q8;
@@ -242,27 +250,46 @@ mn_status_t mn_grip_init(mn_grip_t *g, const mn_grip_config_t *cfg)
     g->since_cut_s = cfg->hold_s;
     g->mu_est = cfg->a_max_mps2 / MN_GRIP_STRAIGHT_PER_MU_MPS2;
     g->episodes = 0;
+    g->a_meas_mps2 = 0;
+    for (int i = 0; i < MN_GRIP_WINDOW; ++i) {
+        g->vx_hist[i] = g->vy_hist[i] = 0;
+    }
+    g->hist_pos = 0;
+    g->hist_n = 0;
     return MN_OK;
 }
 
-mn_status_t mn_grip_update(mn_grip_t *g, bool slip, mn_real_t dt_s)
+mn_status_t mn_grip_update(mn_grip_t *g, bool slip, mn_real_t vx_mps, mn_real_t vy_mps, mn_real_t dt_s)
 {
     if (g == NULL) {
         return MN_ERR_NULL;
     }
-    if (!mn_is_finite(dt_s)) {
+    if (!mn_is_finite(dt_s) || !mn_is_finite(vx_mps) || !mn_is_finite(vy_mps)) {
         return MN_ERR_NONFINITE;
     }
     if (!(dt_s > 0)) {
         return MN_ERR_RANGE;
     }
     const mn_grip_config_t *c = &g->cfg;
+    /* the oldest velocity of the window against this one */
+    const uint8_t p = g->hist_pos;
+    if (g->hist_n == MN_GRIP_WINDOW) {
+        g->a_meas_mps2 = (mn_fabs(vx_mps - g->vx_hist[p]) + mn_fabs(vy_mps - g->vy_hist[p])) /
+                         ((mn_real_t)MN_GRIP_WINDOW * dt_s);
+    } else {
+        g->hist_n++;
+    }
+    g->vx_hist[p] = vx_mps;
+    g->vy_hist[p] = vy_mps;
+    g->hist_pos = (uint8_t)((p + 1u) % MN_GRIP_WINDOW);
     g->since_cut_s += dt_s;
     if (slip) {
         if (g->since_cut_s >= c->hold_s) {
             /* a new episode (or one that outlasted hold_s): the floor did not give what was asked */
             g->since_cut_s = 0;
             mn_real_t a = g->a_grip_mps2 * c->backoff;
+            a = g->a_meas_mps2 > a ? g->a_meas_mps2 : a;
+            a = a > g->a_grip_mps2 ? g->a_grip_mps2 : a;
             g->a_grip_mps2 = a < c->a_min_mps2 ? c->a_min_mps2 : a;
             if (g->episodes != 0xFFFFu) {
                 g->episodes++;

@@ -183,6 +183,8 @@ static mn_status_t traction_config(const mns_config_t *c, mn_trc_config_t *tc)
         .switch_resistance_ohm = (mn_real_t)p->driver_switch_resistance_ohm,
         .supply_v = (mn_real_t)p->driver_supply_v,
         .current_limit_a = (mn_real_t)p->driver_current_limit_a,
+        .no_load_current_a = (mn_real_t)p->motor_no_load_current_a,
+        .rolling_resistance = (mn_real_t)p->rolling_resistance,
     };
     memset(tc, 0, sizeof *tc);
     mn_status_t st = mn_trc_config_robot(tc, &rb);
@@ -619,7 +621,8 @@ static void master_reference(mns_sim_t *sim)
 static mn_status_t grip_tick(mns_master_t *m, const mn_pose2d_t *pose, double backoff, double dt_s)
 {
     const uint16_t episodes = m->grip.episodes;
-    mn_status_t st = mn_grip_update(&m->grip, m->slip_reported, (mn_real_t)dt_s);
+    mn_status_t st = mn_grip_update(&m->grip, m->slip_reported, m->report.chassis.vx_mps, m->report.chassis.vy_mps,
+                                    (mn_real_t)dt_s);
     m->slip_reported = false;
     if (st == MN_OK && m->grip.episodes != episodes) {
         /* a new slip episode: the command comes back to the speed the odometry measures */

@@ -17,7 +17,7 @@ lib = pytest.importorskip("mecanav._native").lib
 ROBOT = dict(mass_kg=20.0, wheel_radius_m=0.0762, wheel_inertia_kgm2=0.003, rotor_inertia_kgm2=1.42e-5,
              gear_inertia_kgm2=9e-8, gear_ratio=15.0, gear_efficiency=0.81, kt_nm_per_a=0.0302,
              kv_rpm_per_v=317.0, motor_resistance_ohm=0.299, switch_resistance_ohm=0.3, supply_v=24.0,
-             current_limit_a=6.0)
+             current_limit_a=6.0, no_load_current_a=0.137, rolling_resistance=0.02)
 SPEED_LSB = 0.0128  # rad/s (the slave firmware's unit)
 DUTY_LSB = 1 / 800
 
@@ -44,6 +44,8 @@ def test_robot_part_follows_the_data_sheet():
     assert cfg.emf_duty_per_radps == pytest.approx(n / (317.0 * 2 * math.pi / 60 * 24.0), rel=1e-6)
     assert cfg.current_limit_duty == pytest.approx(6.0 * r_total / 24.0, rel=1e-6)
     assert cfg.brake_torque_ratio == pytest.approx((2 - eff) / eff, rel=1e-6)
+    assert cfg.friction_duty == pytest.approx(0.137 * r_total / 24.0 + 0.02 * 20.0 * 9.80665 / 4 * 0.0762
+                                              / (n * eff * 0.0302 * 24.0 / r_total), rel=1e-5)
 
 
 def run_wheel(floor_torque_nm, grip: bool, duty_request: float, ticks=400):
@@ -90,16 +92,16 @@ def test_grip_estimate_backs_off_per_episode_and_recovers():
     c = ffi.new("mn_grip_config_t *", dict(a_max_mps2=4.0, a_min_mps2=0.5, backoff=0.8, recover_mps2_per_s=0.5,
                                            hold_s=0.3))
     assert lib.mn_grip_init(g, c) == lib.MN_OK
-    assert lib.mn_grip_update(g, True, 0.01) == lib.MN_OK
+    assert lib.mn_grip_update(g, True, 0.0, 0.0, 0.01) == lib.MN_OK
     assert g.a_grip_mps2 == pytest.approx(3.2)
     for _ in range(10):  # the same episode (within hold_s): no further cut
-        lib.mn_grip_update(g, True, 0.01)
+        lib.mn_grip_update(g, True, 0.0, 0.0, 0.01)
     assert g.a_grip_mps2 == pytest.approx(3.2)
     for _ in range(30):  # 0.3 s without slip: held
-        lib.mn_grip_update(g, False, 0.01)
+        lib.mn_grip_update(g, False, 0.0, 0.0, 0.01)
     a0 = g.a_grip_mps2
     for _ in range(100):  # 1 s more: + 0.5 m/s^2
-        lib.mn_grip_update(g, False, 0.01)
+        lib.mn_grip_update(g, False, 0.0, 0.0, 0.01)
     assert g.a_grip_mps2 - a0 == pytest.approx(0.5, abs=0.01)
     assert g.mu_est == pytest.approx(g.a_grip_mps2 / (9.80665 * math.cos(math.pi / 4)), rel=1e-5)
     assert g.episodes == 1

@@ -5,7 +5,7 @@
  * Wheel loop (mn_trc_*, integers only: it runs inside the ATmega32's 1 kHz RPM loop)
  *   Each tick the wheel's torque above its back-EMF is known from the duty applied in the last
  *   tick and the measured speed, through the nominal DC motor model:
- *       du = clamp(u_prev - k_e w, +-du_lim)        (duty; torque = K_tau du at the wheel)
+ *       du = clamp(u_prev - k_e w, +-du_lim) - sign(w) du_fric   (duty; torque = K_tau du at the wheel)
  *   Both du and the speed w pass the same two cascaded first-order low-passes L (time constant
  *   T = 2^filter_log2 ticks each); the speed's derivative is alpha = (L w - L^2 w) / T = L^2(dw/dt),
  *   compared with du_f = L^2 du (the same filter on both sides of the test). A wheel that grips moves its
@@ -25,9 +25,12 @@
  * Grip estimate (mn_grip_*, float, on the master)
  *   One straight-ahead acceleration limit a_grip (m/s^2) for the floor under the robot; the
  *   controller does not know mu. A slip episode (a slave reports slip, and the limit was not
- *   lowered within hold_s: a slip that lasts longer counts once per hold_s) lowers it to
- *   backoff x the limit in use (not below a_min); hold_s after the last slip report it rises by
- *   recover_mps2_per_s back to a_max. mu_est = a_grip /
+ *   lowered within hold_s: a slip that lasts longer counts once per hold_s) lowers it to what
+ *   the robot achieved, a_meas = (|dvx| + |dvy|) / (MN_GRIP_WINDOW dt) from the measured
+ *   robot-frame velocity over the last MN_GRIP_WINDOW ticks (the straight-ahead equivalent of the
+ *   acceleration in that direction, traction.md), but by no more than the factor backoff per
+ *   episode and never below a_min:  a_grip = max(a_min, min(a_grip, max(backoff a_grip, a_meas))).
+ *   hold_s after the last slip report it rises by recover_mps2_per_s back to a_max. mu_est = a_grip /
  *   (0.71 g) is the friction coefficient the limit implies (the mecanum bound, traction.md).
  *   The position controller turns a_grip into its direction-dependent limits
  *   (mn_posctl_set_grip, posctl.h).
@@ -48,6 +51,9 @@ typedef struct mn_trc_config {
                                       (the gear's loss opposes the motion: it helps a braking motor) */
     mn_real_t emf_duty_per_radps;  /* > 0, duty that balances the back-EMF per rad/s of the wheel: ke ratio / V */
     mn_real_t current_limit_duty;  /* (0, 1], the driver's current limit as duty above back-EMF: I R / V */
+    mn_real_t friction_duty;       /* 0 .. 0.2, the torque that friction takes, as duty above back-EMF:
+                                      the motor's no-load current I0 R / V plus the rolling resistance
+                                      c_rr (m g / 4) r / K_tau; it opposes the motion */
     mn_real_t slip_margin;         /* 0.05 .. 3, detection margin on the grip inertia */
     mn_real_t grip_use;            /* 0.3 .. 1, share of the floor's torque the cap keeps */
     mn_real_t release_per_s;       /* 0.01 .. 100, duty per second the cap rises while the wheel grips */
@@ -77,6 +83,7 @@ typedef struct mn_trc {
     int32_t dw_max_q8;   /* |w - w_f| (Q8) cut here so that the products fit int32 */
     int32_t du_lim_q8;   /* current limit, duty LSB Q8 */
     int32_t du_min_q8;
+    int32_t fric_q8;     /* friction, duty LSB Q8 */
     int32_t release_q8;  /* cap increase per tick, duty LSB Q8 */
     uint8_t k;           /* filter_log2 */
     /* state */
@@ -96,7 +103,7 @@ typedef struct mn_trc {
 /* The robot's part of a configuration (the physical fields above) from its data sheet values:
  *   wheel_inertia = J_wheel + (J_rotor + J_gear) ratio^2,  mass_share = mass / 4,
  *   torque_per_duty = ratio eff kt V / R,  brake_torque_ratio = (2 - eff) / eff,
- *   emf_duty_per_radps = ratio / (kv V),
+ *   emf_duty_per_radps = ratio / (kv V),  friction_duty = I0 R / V + c_rr (m g / 4) r / torque_per_duty,
  *   current_limit_duty = I_lim R / V   (R = motor + two driver switches; kv in rad/s per V)
  * The other fields are left as they are. MN_ERR_NULL, MN_ERR_NONFINITE, MN_ERR_RANGE (a value <= 0,
  * eff > 1); cfg unchanged on error. */
@@ -104,6 +111,7 @@ typedef struct mn_trc_robot {
     mn_real_t mass_kg, wheel_radius_m, wheel_inertia_kgm2, rotor_inertia_kgm2, gear_inertia_kgm2;
     mn_real_t gear_ratio, gear_efficiency, kt_nm_per_a, kv_rpm_per_v, motor_resistance_ohm;
     mn_real_t switch_resistance_ohm, supply_v, current_limit_a;
+    mn_real_t no_load_current_a, rolling_resistance;
 } mn_trc_robot_t;
 mn_status_t mn_trc_config_robot(mn_trc_config_t *cfg, const mn_trc_robot_t *robot);
 
@@ -135,6 +143,8 @@ typedef struct mn_grip_config {
     mn_real_t hold_s;              /* 0.01 .. 10, a slip episode's length; no rise within it */
 } mn_grip_config_t;
 
+enum { MN_GRIP_WINDOW = 8 }; /* position ticks of measured velocity kept */
+
 typedef struct mn_grip {
     mn_grip_config_t cfg;
     mn_real_t a_grip_mps2;   /* straight-ahead acceleration limit in use */
@@ -142,6 +152,11 @@ typedef struct mn_grip {
     mn_real_t since_cut_s;   /* time since the limit was last lowered */
     mn_real_t mu_est;        /* a_grip / (0.71 g) */
     uint16_t episodes;       /* slip episodes so far */
+    mn_real_t a_meas_mps2;   /* straight-ahead equivalent of the acceleration measured over the window */
+    mn_real_t vx_hist[MN_GRIP_WINDOW]; /* robot-frame velocity history (oldest at hist_pos) */
+    mn_real_t vy_hist[MN_GRIP_WINDOW];
+    uint8_t hist_pos;
+    uint8_t hist_n;
 } mn_grip_t;
 
 /* The mecanum bound: straight-ahead acceleration per unit of mu, g cos(45 deg) (traction.md). */
@@ -152,8 +167,8 @@ mn_status_t mn_grip_check_config(const mn_grip_config_t *cfg);
 /* Validate cfg, start at a_max. g untouched on error. */
 mn_status_t mn_grip_init(mn_grip_t *g, const mn_grip_config_t *cfg);
 
-/* One position tick: slip = a slave reported slip since the last tick. MN_ERR_NULL,
- * MN_ERR_NONFINITE, MN_ERR_RANGE (dt <= 0). */
-mn_status_t mn_grip_update(mn_grip_t *g, bool slip, mn_real_t dt_s);
+/* One position tick: slip = a slave reported slip since the last tick; vx, vy = the robot-frame
+ * velocity the odometry measured this tick. MN_ERR_NULL, MN_ERR_NONFINITE, MN_ERR_RANGE (dt <= 0). */
+mn_status_t mn_grip_update(mn_grip_t *g, bool slip, mn_real_t vx_mps, mn_real_t vy_mps, mn_real_t dt_s);
 
 #endif /* MECANAV_TRACTION_H */
