@@ -49,8 +49,9 @@ def test_robot_part_follows_the_data_sheet():
 
 
 def run_wheel(floor_torque_nm, grip: bool, duty_request: float, ticks=400):
-    """A wheel under a constant duty request through the loop. grip: the wheel moves its chassis
-    share (inertia J + m r^2); otherwise it spins on a floor that holds floor_torque_nm. Returns
+    """A wheel under a constant duty request through the loop, with the friction the loop's model
+    states. grip: the wheel moves its chassis share (inertia J + m r^2); otherwise it spins on a
+    floor that holds floor_torque_nm. Returns
     (flags seen, last applied duty, last cap above back-EMF in duty)."""
     cfg = trc_config()
     t = ffi.new("mn_trc_t *")
@@ -62,7 +63,8 @@ def run_wheel(floor_torque_nm, grip: bool, duty_request: float, ticks=400):
     req = int(round(duty_request / DUTY_LSB))
     for _ in range(ticks):
         torque = k_tau * min(max(u - ke * w, -cfg.current_limit_duty), cfg.current_limit_duty)
-        w += (torque - (0.0 if grip else floor_torque_nm)) / j * 1e-3
+        friction = k_tau * cfg.friction_duty * (1.0 if w > 0 else -1.0 if w < 0 else 0.0)
+        w += (torque - friction - (0.0 if grip else floor_torque_nm)) / j * 1e-3
         u = lib.mn_trc_step(t, req, int(round(w / SPEED_LSB))) * DUTY_LSB
         seen |= t.slip
     return seen, u, ke * w
