@@ -18,6 +18,7 @@ from .estimators import DIAGNOSTIC_METHODS, ODOM_METHODS
 from .odom import bench_scenarios, odometry_bench, odometry_goals
 from .sim import sim_bench
 from .tracking import tracking_bench
+from .traction import traction_bench
 
 
 def machine_info() -> dict:
@@ -75,7 +76,7 @@ def _section(name: str, fn: Callable[[], dict], log: Callable[[str], None]) -> d
 
 
 def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, workers: int = 2,
-            sections: Sequence[str] = ("odometry", "tracking", "compute", "sim"),
+            sections: Sequence[str] = ("odometry", "tracking", "traction", "compute", "sim"),
             command: str = "", log: Callable[[str], None] = print, callgrind: bool = True) -> dict:
     """Run the selected benchmark groups and return the results dict (see module docstring)."""
     t0 = time.perf_counter()
@@ -94,6 +95,8 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
         results["odometry"] = _section("odometry", odo, log)
     if "tracking" in sections:
         results["tracking"] = _section("tracking", lambda: tracking_bench(workers=workers), log)
+    if "traction" in sections:
+        results["traction"] = _section("traction", lambda: traction_bench(range(1, seeds + 1), workers=workers), log)
     if "compute" in sections:
         results["compute"] = _section("compute", lambda: compute_bench(callgrind), log)
     if "sim" in sections:

@@ -104,6 +104,13 @@ def format_table(results: dict) -> str:
     elif tr:
         lines.append("")
         lines.append(f"### Path following: {tr.get('unavailable') or 'FAILED ' + tr.get('failed', 'not run')}")
+    tc = results.get("traction")
+    if tc and tc.get("scenarios"):
+        lines.append("")
+        lines.extend(_traction_table(tc))
+    elif tc:
+        lines.append("")
+        lines.append(f"### Traction control: {tc.get('unavailable') or 'FAILED ' + tc.get('failed', 'not run')}")
     co = results.get("compute")
     if co and co.get("rows"):
         lines.append("")
@@ -121,6 +128,35 @@ def format_table(results: dict) -> str:
     lines.append("")
     lines.append(f"total wall time: {_fmt(results.get('wall_s'), '.1f')} s")
     return "\n".join(lines)
+
+
+def _traction_table(tc: dict) -> list[str]:
+    """Per scenario: both arms' means, the change with its paired bootstrap interval, the goals."""
+    def ch(e):
+        c = e.get("change_pct")
+        return f"{c['mean']:+.0f} % [{c['ci95_low']:+.0f}, {c['ci95_high']:+.0f}]" if c else "n/a"
+
+    any_sc = next(iter(tc["scenarios"].values()))
+    out = [f"### Traction control (controller {tc.get('mode')}, {any_sc['seeds']} seeds, without / with; change = "
+           "reduction with its 95 % paired bootstrap interval)", "",
+           "| scenario | final error m | time to arrive s (optimum) | slip distance m | max path error m | mu_est |",
+           "|---|---|---|---|---|---:|"]
+    for name, s in tc["scenarios"].items():
+        f, t, sl, mp = (s[k] for k in ("final_error_m", "time_to_arrive_s", "slip_distance_m", "max_path_error_m"))
+        out.append(f"| {name} | {_fmt(f['without']['mean'], '.3f')} / {_fmt(f['with']['mean'], '.3f')} ({ch(f)}) |"
+                   f" {_fmt(t['without']['mean'], '.2f')} / {_fmt(t['with']['mean'], '.2f')} ({_fmt(s['optimum_time_s'], '.2f')}) |"
+                   f" {_fmt(sl['without']['mean'], '.3f')} / {_fmt(sl['with']['mean'], '.3f')} ({ch(sl)}) |"
+                   f" {_fmt(mp['without']['mean'], '.3f')} / {_fmt(mp['with']['mean'], '.3f')} |"
+                   f" {_fmt(s['mu_est_end']['mean'], '.3f')} |")
+    out.append("")
+    out.append("goals (traction arm, the four named scenarios):")
+    out.append("")
+    labels = {"final_error_m": "final error <= 0.02 m", "slip_reduction_pct": "slip distance down >= 80 %",
+              "time_over_optimum": "time to arrive <= 1.15 x optimum"}
+    for k, label in labels.items():
+        vals = ", ".join(f"{n} {_fmt(s['goals'][k]['value'], '.3f')}" for n, s in tc["scenarios"].items())
+        out.append(f"- {label}: {'met' if tc['goals_met'][k] else 'NOT met'} ({vals})")
+    return out
 
 
 def _compute_table(co: dict) -> list[str]:

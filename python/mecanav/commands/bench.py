@@ -8,13 +8,13 @@ import sys
 from ..errors import InputError
 
 NAME = "bench"
-HELP = "run the benchmarks (odometry under slip, path following, compute, simulation speed)"
-SECTIONS = ("odometry", "tracking", "compute", "sim")
+HELP = "run the benchmarks (odometry under slip, path following, traction control, compute, simulation speed)"
+SECTIONS = ("odometry", "tracking", "traction", "compute", "sim")
 
 
 def add_arguments(p) -> None:
     p.add_argument("--out", default="bench/results.json", help="results file (default: bench/results.json)")
-    p.add_argument("--seeds", type=int, default=20, help="seeds per odometry scenario (default: 20)")
+    p.add_argument("--seeds", type=int, default=20, help="seeds per odometry and traction scenario (default: 20)")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
     p.add_argument("--only", action="append", choices=SECTIONS, help="run only this group (repeatable)")
     p.add_argument("--scenario", action="append", help="odometry scenario file (repeatable; default: bench/scenarios/*.toml)")
