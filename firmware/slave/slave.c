@@ -10,6 +10,9 @@
  *      mn_pidq_q8_to_lsb) updates the setpoints (flags ENABLE / BRAKE / RESET_PID) and is answered with a
  *      SLAVE_STATUS frame (counts, speeds, commands, faults, ack_seq) in the next tick: decoding
  *      and encoding in the same tick would not fit the 1 ms period at 2 m/s (measured).
+ *      Traction control (core mn_trc_step, integers) runs on every motor in every tick; its
+ *      torque cap limits the PID's duty when the setpoint frame carries MN_SETPOINT_TRACTION,
+ *      and its slip flags reach the master as MN_FAULT_SLIP in the next status.
  *   3. link watchdog: no valid setpoint for SLV_LINK_TIMEOUT_MS -> brake both motors, reset the
  *      PIDs, LED on, MN_FAULT_WATCHDOG set; the next setpoint with ENABLE resumes.
  * Without ENABLE the motors coast (PWM 0); with BRAKE they are braked (BRAKE wins).
@@ -27,6 +30,9 @@ fw_slave_diag_t fw_slave_diag; /* read by name by the harnesses (slave_diag.h) *
 
 typedef struct slave {
     mn_pidq_t pid[HAL_MOTOR_COUNT];
+    mn_trc_t trc[HAL_MOTOR_COUNT];
+    bool traction;  /* MN_SETPOINT_TRACTION of the last setpoint: apply the caps */
+    uint8_t trc_events; /* MN_TRC_SLIP_* since the last status */
     int16_t raw_prev[HAL_MOTOR_COUNT];
     int32_t counts[HAL_MOTOR_COUNT];
     int16_t hist[SLV_SPEED_WINDOW][HAL_MOTOR_COUNT]; /* counts (low 16 bits) a window ago */
@@ -60,6 +66,7 @@ static void stop_all(bool brake)
         }
         g.pwm[m] = 0;
         (void)mn_pidq_reset(&g.pid[m], 0);
+        (void)mn_trc_reset(&g.trc[m], 0);
     }
     g.enabled = false;
 }
@@ -77,7 +84,23 @@ static inline void rpm_motor(uint8_t m, int16_t raw)
     int16_t v = (int16_t)(window * SLV_SPEED_SUBUNITS);
     g.speed[m] = v > SLV_INPUT_MAX ? SLV_INPUT_MAX : (v < -SLV_INPUT_MAX ? -SLV_INPUT_MAX : v);
     if (g.enabled && !(g.coast & (1u << m))) {
-        g.pwm[m] = mn_pidq_step(&g.pid[m], g.setpoint[m], g.speed[m]);
+        const int32_t i_before = g.pid[m].integral_q;
+        const int16_t req = mn_pidq_step(&g.pid[m], g.setpoint[m], g.speed[m]);
+        int16_t lim = mn_trc_step(&g.trc[m], req, g.speed[m]);
+        g.trc_events |= g.trc[m].slip;
+        if (!g.traction) {
+            g.trc[m].u_prev = req; /* judged, not applied: its torque model follows what is applied */
+            lim = req;
+        }
+        if (lim != req) {
+            /* capped: the PID keeps its integral (no wind-up), its slew follows the cap */
+            g.pid[m].integral_q = i_before;
+            g.pid[m].out_q = (int32_t)lim * ((int32_t)1 << g.pid[m].shift);
+            g.pid[m].out_lsb = lim;
+            g.pwm[m] = lim;
+        } else {
+            g.pwm[m] = req;
+        }
         hal_motor_set(m, g.pwm[m]);
     }
 }
@@ -114,7 +137,9 @@ static void send_status(void)
         g.rx_errors_seen = rx_err;
         g.faults |= MN_FAULT_BAD_FRAME;
     }
-    st->faults = (uint8_t)(g.faults | (g.watchdog ? MN_FAULT_WATCHDOG : 0) | (hal_motor_faults() ? MN_FAULT_THERMAL : 0));
+    st->faults = (uint8_t)(g.faults | (g.watchdog ? MN_FAULT_WATCHDOG : 0) | (hal_motor_faults() ? MN_FAULT_THERMAL : 0) |
+                           (g.trc_events ? MN_FAULT_SLIP : 0));
+    g.trc_events = 0;
     st->ack_seq = g.ack_seq;
     uint8_t frame[40]; /* status: 34 B on the wire */
     uint8_t n = fw_link_encode(&g.link, &g.msg, frame, sizeof frame);
@@ -161,6 +186,7 @@ static void link_service(void)
                 (void)mn_pidq_reset(&g.pid[m], g.pwm[m]);
             }
         }
+        g.traction = (flags & MN_SETPOINT_TRACTION) != 0;
         if (flags & MN_SETPOINT_BRAKE) {
             stop_all(true);
         } else if (flags & MN_SETPOINT_ENABLE) {
@@ -197,8 +223,11 @@ int main(void)
     g.scale.speed_lsb_radps = SLV_RADPS_PER_UNIT;
     g.scale.output_lsb = (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
     const mn_status_t q8_st = mn_pidq_q8_factor(&g.scale, &g.q8_k);
+    mn_trc_config_t tcfg;
+    const mn_status_t trc_st = slv_traction_config(&tcfg);
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
-        if (q8_st != MN_OK || mn_pidq_init(&g.pid[m], &cfg, &g.scale, SLV_DT_S) != MN_OK) {
+        if (q8_st != MN_OK || trc_st != MN_OK || mn_pidq_init(&g.pid[m], &cfg, &g.scale, SLV_DT_S) != MN_OK ||
+            mn_trc_init(&g.trc[m], &tcfg) != MN_OK) {
             for (;;) {
                 hal_led(true); /* configuration rejected: stay braked, the watchdog resets us */
             }

@@ -7,6 +7,7 @@
 
 #include "hal/pins.h"
 #include "mecanav/pid.h"
+#include "mecanav/traction.h"
 #include "mecanav/tuning.h" /* the gains: robots/controller.toml [wheel_loop], generated */
 
 #if HAL_SLV_TICK_HZ != MN_TUNE_MASTER_RPM_HZ || HAL_SLV_UART_BAUD != MN_TUNE_MASTER_SLAVE_BAUD
@@ -44,6 +45,39 @@ static inline void slv_pid_config(mn_pid_config_t *c)
     c->out_min = -(mn_real_t)MN_TUNE_WHEEL_LOOP_OUT_MAX;
     c->out_max = (mn_real_t)MN_TUNE_WHEEL_LOOP_OUT_MAX;
     c->slew_per_s = (mn_real_t)MN_TUNE_WHEEL_LOOP_SLEW_PER_S;
+}
+
+/* Traction control (core traction.h): the robot file's values and robots/controller.toml
+ * [traction], in the RPM loop's units (speed SLV_RADPS_PER_UNIT, duty one PWM count). */
+static inline mn_status_t slv_traction_config(mn_trc_config_t *c)
+{
+    const mn_trc_robot_t rb = {
+        .mass_kg = (mn_real_t)MN_TUNE_ROBOT_ROBOT_MASS_KG,
+        .wheel_radius_m = (mn_real_t)MN_TUNE_ROBOT_ROBOT_WHEEL_RADIUS_M,
+        .wheel_inertia_kgm2 = (mn_real_t)MN_TUNE_ROBOT_ROBOT_WHEEL_INERTIA_KGM2,
+        .rotor_inertia_kgm2 = (mn_real_t)MN_TUNE_ROBOT_MOTOR_ROTOR_INERTIA_KGM2,
+        .gear_inertia_kgm2 = (mn_real_t)MN_TUNE_ROBOT_GEAR_INERTIA_KGM2,
+        .gear_ratio = (mn_real_t)MN_TUNE_ROBOT_GEAR_RATIO,
+        .gear_efficiency = (mn_real_t)MN_TUNE_ROBOT_GEAR_EFFICIENCY,
+        .kt_nm_per_a = (mn_real_t)MN_TUNE_ROBOT_MOTOR_KT_NM_PER_A,
+        .kv_rpm_per_v = (mn_real_t)MN_TUNE_ROBOT_MOTOR_KV_RPM_PER_V,
+        .motor_resistance_ohm = (mn_real_t)MN_TUNE_ROBOT_MOTOR_RESISTANCE_OHM,
+        .switch_resistance_ohm = (mn_real_t)MN_TUNE_ROBOT_DRIVER_SWITCH_RESISTANCE_OHM,
+        .supply_v = (mn_real_t)MN_TUNE_ROBOT_DRIVER_SUPPLY_V,
+        .current_limit_a = (mn_real_t)MN_TUNE_ROBOT_DRIVER_CURRENT_LIMIT_A,
+        .no_load_current_a = (mn_real_t)MN_TUNE_ROBOT_MOTOR_NO_LOAD_CURRENT_A,
+        .rolling_resistance = (mn_real_t)MN_TUNE_ROBOT_ROBOT_ROLLING_RESISTANCE,
+    };
+    const mn_status_t st = mn_trc_config_robot(c, &rb);
+    c->slip_margin = (mn_real_t)MN_TUNE_TRACTION_SLIP_MARGIN;
+    c->grip_use = (mn_real_t)MN_TUNE_TRACTION_GRIP_USE;
+    c->release_per_s = (mn_real_t)MN_TUNE_TRACTION_RELEASE_PER_S;
+    c->min_torque_duty = (mn_real_t)MN_TUNE_TRACTION_MIN_TORQUE_DUTY;
+    c->filter_log2 = (uint8_t)MN_TUNE_TRACTION_FILTER_LOG2;
+    c->speed_lsb_radps = SLV_RADPS_PER_UNIT;
+    c->duty_lsb = (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
+    c->dt_s = SLV_DT_S;
+    return st;
 }
 
 #endif /* FW_SLAVE_CONFIG_H */

@@ -52,7 +52,15 @@ def test_header_holds_every_key_of_the_toml_with_its_value():
             keys.add(name)
             assert h[name] == v, name  # repr() round trip: the same double
     # plus the free wheel speed of the reference robot: 7580 rpm / 15 (maxon RE 40, GP 42 C 15:1)
-    assert set(h) == keys | {"MN_TUNE_WHEEL_FREE_RADPS"}
+    # and the robot file's values for the slaves' traction control, each as in robots/reference.toml
+    robot = tomllib.loads((TOML.parent / "reference.toml").read_text())
+    robot_names = set()
+    for name in (n for n in h if n.startswith("MN_TUNE_ROBOT_")):
+        sec, _, key = name[len("MN_TUNE_ROBOT_"):].lower().partition("_")
+        assert h[name] == robot[sec][key], name
+        robot_names.add(name)
+    assert len(robot_names) == 15
+    assert set(h) == keys | {"MN_TUNE_WHEEL_FREE_RADPS"} | robot_names
     assert h["MN_TUNE_WHEEL_FREE_RADPS"] == pytest.approx(7580.0 / 15.0 * 2.0 * math.pi / 60.0, rel=1e-12)
 
 

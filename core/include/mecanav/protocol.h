@@ -64,7 +64,8 @@ enum {
      * sets it for a wheel whose encoder the odometry flags frozen (its RPM loop would wind up to
      * full duty on a count that does not move) */
     MN_SETPOINT_COAST_M0 = 1u << 3,
-    MN_SETPOINT_COAST_M1 = 1u << 4
+    MN_SETPOINT_COAST_M1 = 1u << 4,
+    MN_SETPOINT_TRACTION = 1u << 5   /* traction control caps the duties (core traction.h) */
 };
 
 /* Slave fault bits. */
