@@ -4,7 +4,6 @@
 #include "mn_math.h"
 
 #define Q8 256
-#define INT32_SAFE MN_R(1.0e9)
 
 static int in_range(mn_real_t x, mn_real_t lo, mn_real_t hi) { return x >= lo && x <= hi; }
 
@@ -25,7 +24,7 @@ mn_status_t mn_trc_check_config(const mn_trc_config_t *c)
         !(c->torque_per_duty_nm > 0) || !in_range(c->brake_torque_ratio, MN_R(1.0), MN_R(3.0)) || !(c->emf_duty_per_radps > 0) || !(c->current_limit_duty > 0) ||
         c->current_limit_duty > 1 || !in_range(c->friction_duty, 0, MN_R(0.2)) || !in_range(c->slip_margin, MN_R(0.05), MN_R(3.0)) ||
         !in_range(c->grip_use, MN_R(0.3), MN_R(1.0)) || !in_range(c->release_per_s, MN_R(0.01), MN_R(100.0)) ||
-        !in_range(c->min_torque_duty, 0, MN_R(0.5)) || c->filter_log2 < 1 || c->filter_log2 > 7 ||
+        !in_range(c->min_torque_duty, 0, MN_R(0.5)) ||
         !(c->speed_lsb_radps > 0) || !(c->duty_lsb > 0) || c->duty_lsb > MN_R(0.1) || !(c->dt_s > 0) ||
         c->dt_s > MN_R(0.1)) {
         return MN_ERR_RANGE;
@@ -83,38 +82,33 @@ mn_status_t mn_trc_init(mn_trc_t *t, const mn_trc_config_t *c)
     }
     const mn_real_t mr2 = c->mass_share_kg * c->wheel_radius_m * c->wheel_radius_m;
     const mn_real_t j_th = c->wheel_inertia_kgm2 + mr2 / (1 + c->slip_margin);
-    const mn_real_t tf_s = (mn_real_t)(1u << c->filter_log2) * c->dt_s;
-    /* alpha = (w - w_f) speed_lsb / T (rad/s^2 per speed LSB); to duty LSB through J / K_tau */
+    const mn_real_t tf_s = (mn_real_t)(1u << MN_TRC_FILTER_LOG2) * c->dt_s;
+    /* alpha = (L w - L^2 w) speed_lsb / T (rad/s^2 per speed LSB); to duty LSB through J / K_tau */
     const mn_real_t alpha_per_lsb = c->speed_lsb_radps / tf_s;
     const mn_real_t c_th = j_th / c->torque_per_duty_nm * alpha_per_lsb / c->duty_lsb;
     const mn_real_t c_w = c->wheel_inertia_kgm2 / c->torque_per_duty_nm * alpha_per_lsb / c->duty_lsb;
     const mn_real_t ke = c->emf_duty_per_radps * c->speed_lsb_radps / c->duty_lsb;
     const mn_real_t du_lim = c->current_limit_duty / c->duty_lsb;
-    uint8_t ke_shift = 20;
-    while (ke_shift > 0 && !(ke * (mn_real_t)((int32_t)1 << ke_shift) < MN_R(65535.0))) {
-        ke_shift--;
-    }
-    if (!(ke * (mn_real_t)((int32_t)1 << ke_shift) < MN_R(65535.0)) || ke_shift < 8 || !(c_th * Q8 < MN_R(1.0e6)) || !(du_lim * Q8 < INT32_SAFE) ||
-        !(c_th * Q8 >= 1)) {
+    const mn_real_t fric = c->friction_duty / c->duty_lsb;
+    if (!(ke * 65536 < MN_R(65535.0)) || !(ke * 65536 >= MN_R(16.0)) || !(c_th * 1024 < MN_R(32767.0)) ||
+        !(c_th * 1024 >= MN_R(8.0)) || !(du_lim + fric < MN_R(2000.0))) {
         return MN_ERR_RANGE; /* units the integer step cannot carry */
     }
     mn_trc_t n;
-    n.ke_q = (int32_t)(ke * (mn_real_t)((int32_t)1 << ke_shift) + MN_R(0.5));
-    n.ke_shift = ke_shift;
-    n.c_th_q8 = (int32_t)(c_th * Q8 + MN_R(0.5));
-    n.c_w_q8 = (int32_t)(c_w * Q8 + MN_R(0.5));
-    n.c_th_b_q8 = (int32_t)(c_th / c->brake_torque_ratio * Q8 + MN_R(0.5));
-    n.c_w_b_q8 = (int32_t)(c_w / c->brake_torque_ratio * Q8 + MN_R(0.5));
-    n.c_g_q8 = (int32_t)(c->grip_use * Q8 + MN_R(0.5));
-    n.dw_max_q8 = (int32_t)(MN_R(2.0e9) / (mn_real_t)n.c_th_q8);
-    n.du_lim_q8 = (int32_t)(du_lim * Q8 + MN_R(0.5));
+    n.ke_q16 = (uint16_t)(ke * 65536 + MN_R(0.5));
+    n.c_th_q10 = (int16_t)(c_th * 1024 + MN_R(0.5));
+    n.c_w_q10 = (int16_t)(c_w * 1024 + MN_R(0.5));
+    n.c_th_b_q10 = (int16_t)(c_th / c->brake_torque_ratio * 1024 + MN_R(0.5));
+    n.c_w_b_q10 = (int16_t)(c_w / c->brake_torque_ratio * 1024 + MN_R(0.5));
+    n.c_g_q8 = (int16_t)(c->grip_use * Q8 + MN_R(0.5));
+    n.du_lim = (int16_t)(du_lim + MN_R(0.5));
+    n.fric = (int16_t)(fric + MN_R(0.5));
+    n.du_lim_q8 = (int32_t)n.du_lim * Q8;
     n.du_min_q8 = (int32_t)(c->min_torque_duty / c->duty_lsb * Q8 + MN_R(0.5));
-    n.fric_q8 = (int32_t)(c->friction_duty / c->duty_lsb * Q8 + MN_R(0.5));
     n.release_q8 = (int32_t)(c->release_per_s * c->dt_s / c->duty_lsb * Q8 + MN_R(0.5));
     if (n.release_q8 < 1) {
         n.release_q8 = 1;
     }
-    n.k = c->filter_log2;
     n.latched = 0;
     n.slip_ticks = 0;
     *t = n;
@@ -136,74 +130,73 @@ mn_status_t mn_trc_reset(mn_trc_t *t, int16_t duty_lsb)
     return MN_OK;
 }
 
-/* x * y / 2^s for |x * y| < 2^31 (checked at init), rounding towards minus infinity */
-static int32_t mul_q8(int32_t x, int32_t y) { return (x * y) >> 8; }
+#define FILT(y, x) ((y) += ((x) - (y)) >> MN_TRC_FILTER_LOG2)
 
 int16_t mn_trc_step(mn_trc_t *t, int16_t duty_request_lsb, int16_t speed_lsb)
 {
-    /* back-EMF duty: ke_q < 65535 (init), so the product with an int16 fits */
-    const int32_t emf = (t->ke_q * speed_lsb) >> t->ke_shift;
-    int32_t du = (int32_t)t->u_prev - emf;
+    /* back-EMF duty: |speed| * ke_q16 < 2^31 */
+    const int16_t emf = (int16_t)(((int32_t)speed_lsb * (int32_t)t->ke_q16) >> 16);
+    int16_t du = (int16_t)(t->u_prev - emf);
+    du = du > t->du_lim ? t->du_lim : (du < -t->du_lim ? (int16_t)-t->du_lim : du);
+    du = (int16_t)(du - (speed_lsb > 0 ? t->fric : (speed_lsb < 0 ? -t->fric : 0))); /* friction opposes the motion */
     const int32_t w_q8 = (int32_t)speed_lsb * Q8;
-    int32_t du_q8 = du * Q8;
-    du_q8 = du_q8 > t->du_lim_q8 ? t->du_lim_q8 : (du_q8 < -t->du_lim_q8 ? -t->du_lim_q8 : du_q8);
-    du_q8 -= speed_lsb > 0 ? t->fric_q8 : (speed_lsb < 0 ? -t->fric_q8 : 0); /* friction opposes the motion */
+    const int32_t du_q8 = (int32_t)du * Q8;
     if (!t->primed) {
         t->w_f_q8 = t->w_f2_q8 = w_q8;
         t->du_f1_q8 = t->du_f_q8 = du_q8;
         t->primed = true;
     }
-    /* two cascaded low-passes L = 1 / (1 + s T): w1 - w2 = T L^2(dw/dt), compared with L^2(du) */
-    t->w_f_q8 += (w_q8 - t->w_f_q8) >> t->k;
-    t->w_f2_q8 += (t->w_f_q8 - t->w_f2_q8) >> t->k;
-    t->du_f1_q8 += (du_q8 - t->du_f1_q8) >> t->k;
-    t->du_f_q8 += (t->du_f1_q8 - t->du_f_q8) >> t->k;
-    int32_t dw = t->w_f_q8 - t->w_f2_q8;
-    dw = dw > t->dw_max_q8 ? t->dw_max_q8 : (dw < -t->dw_max_q8 ? -t->dw_max_q8 : dw);
-    const int32_t f = t->du_f_q8;
+    /* two cascaded low-passes L = 1 / (1 + s T): L w - L^2 w = T L^2(dw/dt), against L^2 du */
+    int32_t w1 = t->w_f_q8, w2 = t->w_f2_q8, d1 = t->du_f1_q8, f = t->du_f_q8;
+    FILT(w1, w_q8);
+    FILT(w2, w1);
+    FILT(d1, du_q8);
+    FILT(f, d1);
+    t->w_f_q8 = w1;
+    t->w_f2_q8 = w2;
+    t->du_f1_q8 = d1;
+    t->du_f_q8 = f;
+    int32_t dw32 = (w1 - w2) >> 2; /* Q6, cut to int16 (+-512 speed LSB) */
+    const int16_t dw = (int16_t)(dw32 > 32767 ? 32767 : (dw32 < -32767 ? -32767 : dw32));
     /* braking (torque against the motion) moves the wheel harder per duty: the gear's loss helps */
-    const bool braking = (f < 0) == (speed_lsb > 0) && speed_lsb != 0;
-    const int32_t c_th = braking ? t->c_th_b_q8 : t->c_th_q8;
-    const int32_t a_th = mul_q8(c_th, dw); /* (J_th / K_tau) alpha, duty LSB Q8 */
+    const bool braking = speed_lsb != 0 && ((f < 0) == (speed_lsb > 0));
+    const int32_t a_th = ((int32_t)(braking ? t->c_th_b_q10 : t->c_th_q10) * dw) >> 8; /* Q16 -> Q8 duty LSB */
     uint8_t slip = 0;
     if (f > t->du_min_q8 && a_th > f) {
         slip = MN_TRC_SLIP_POS;
     } else if (f < -t->du_min_q8 && a_th < f) {
         slip = MN_TRC_SLIP_NEG;
     }
+    int32_t cp = t->cap_pos_q8 + t->release_q8, cn = t->cap_neg_q8 + t->release_q8;
     if (slip) {
-        /* the floor's torque while slipping, and the cap that moves the wheel with the chassis */
-        const int32_t ground = f - mul_q8(braking ? t->c_w_b_q8 : t->c_w_q8, dw);
-        int32_t cap = mul_q8(t->c_g_q8, ground < 0 ? -ground : ground);
+        /* the floor's torque while slipping; the cap keeps grip_use of it */
+        int32_t ground = f - (((int32_t)(braking ? t->c_w_b_q10 : t->c_w_q10) * dw) >> 8);
+        ground = ground < 0 ? -ground : ground;
+        int32_t cap = (int32_t)(ground >> 8) * t->c_g_q8; /* duty LSB x Q8 */
         cap = cap < t->du_min_q8 ? t->du_min_q8 : cap;
         if (slip == MN_TRC_SLIP_POS) {
-            t->cap_pos_q8 = cap < t->cap_pos_q8 ? cap : t->cap_pos_q8;
+            cp = cap < t->cap_pos_q8 ? cap : t->cap_pos_q8;
         } else {
-            t->cap_neg_q8 = cap < t->cap_neg_q8 ? cap : t->cap_neg_q8;
+            cn = cap < t->cap_neg_q8 ? cap : t->cap_neg_q8;
         }
-        const bool along = (slip == MN_TRC_SLIP_POS) == (speed_lsb >= 0);
-        slip |= along ? MN_TRC_SLIP_DRIVE : MN_TRC_SLIP_BRAKE;
+        slip |= ((slip == MN_TRC_SLIP_POS) == (speed_lsb >= 0)) ? MN_TRC_SLIP_DRIVE : MN_TRC_SLIP_BRAKE;
         if (t->slip_ticks != 0xFFFFu) {
             t->slip_ticks++;
         }
     }
-    if (!(slip & MN_TRC_SLIP_POS)) {
-        const int32_t c = t->cap_pos_q8 + t->release_q8;
-        t->cap_pos_q8 = c > t->du_lim_q8 ? t->du_lim_q8 : c;
-    }
-    if (!(slip & MN_TRC_SLIP_NEG)) {
-        const int32_t c = t->cap_neg_q8 + t->release_q8;
-        t->cap_neg_q8 = c > t->du_lim_q8 ? t->du_lim_q8 : c;
-    }
+    cp = cp > t->du_lim_q8 ? t->du_lim_q8 : cp;
+    cn = cn > t->du_lim_q8 ? t->du_lim_q8 : cn;
+    t->cap_pos_q8 = cp;
+    t->cap_neg_q8 = cn;
     t->slip = slip;
     t->latched |= slip;
-    /* the request within back-EMF -cap(-) .. +cap(+) */
-    const int32_t hi = emf + (t->cap_pos_q8 >> 8);
-    const int32_t lo = emf - (t->cap_neg_q8 >> 8);
-    int32_t u = duty_request_lsb;
+    /* the request within back-EMF - cap(-) .. + cap(+) (caps <= du_lim: int16 sums) */
+    const int16_t hi = (int16_t)(emf + (int16_t)(cp >> 8));
+    const int16_t lo = (int16_t)(emf - (int16_t)(cn >> 8));
+    int16_t u = duty_request_lsb;
     u = u > hi ? hi : (u < lo ? lo : u);
-    t->u_prev = (int16_t)u;
-    return (int16_t)u;
+    t->u_prev = u;
+    return u;
 }
 
 uint8_t mn_trc_take_events(mn_trc_t *t)

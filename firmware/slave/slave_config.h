@@ -73,7 +73,6 @@ static inline mn_status_t slv_traction_config(mn_trc_config_t *c)
     c->grip_use = (mn_real_t)MN_TUNE_TRACTION_GRIP_USE;
     c->release_per_s = (mn_real_t)MN_TUNE_TRACTION_RELEASE_PER_S;
     c->min_torque_duty = (mn_real_t)MN_TUNE_TRACTION_MIN_TORQUE_DUTY;
-    c->filter_log2 = (uint8_t)MN_TUNE_TRACTION_FILTER_LOG2;
     c->speed_lsb_radps = SLV_RADPS_PER_UNIT;
     c->duty_lsb = (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
     c->dt_s = SLV_DT_S;

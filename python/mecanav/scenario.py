@@ -58,7 +58,6 @@ Layout (every section and key optional except ``route``; defaults in brackets)::
     grip_use = 0.9                    # 0.3 .. 1, torque cap = this x the floor's torque at a slip
     release_per_s = 0.5               # 0.01 .. 100, duty per second the cap rises while gripping
     min_torque_duty = 0.02            # 0 .. 0.5, no slip judgement below this duty above back-EMF
-    filter_log2 = 4                   # 1 .. 7, low-pass of 2^n RPM ticks
     backoff = 0.8                     # 0.3 .. 0.95, master: limit factor per slip episode
     recover_mps2_per_s = 0.5          # 0 .. 100, its rise once the wheels grip
     hold_s = 0.3                      # 0.01 .. 10, ... after this long without slip
@@ -250,7 +249,6 @@ _SCHEMA: dict[str, Any] = {
         "grip_use": _Num(_TUNE["traction"]["grip_use"], 0.3, 1.0),
         "release_per_s": _Num(_TUNE["traction"]["release_per_s"], 0.01, 100.0),
         "min_torque_duty": _Num(_TUNE["traction"]["min_torque_duty"], 0.0, 0.5),
-        "filter_log2": _Num(_TUNE["traction"]["filter_log2"], 1, 7, integer=True),
         "backoff": _Num(_TUNE["traction"]["backoff"], 0.3, 0.95),
         "recover_mps2_per_s": _Num(_TUNE["traction"]["recover_mps2_per_s"], 0.0, 100.0),
         "hold_s": _Num(_TUNE["traction"]["hold_s"], 0.01, 10.0),

@@ -39,7 +39,7 @@ SCHEMA: dict[str, dict[str, str]] = {
             "single_ki_max": "real0", "single_k_per_hz": "real", "single_k_max_per_s": "real",
             "open_speed_margin": "real"},
     "traction": {"slip_margin": "real", "grip_use": "real", "release_per_s": "real", "min_torque_duty": "real0",
-                 "filter_log2": "int", "backoff": "real", "recover_mps2_per_s": "real0", "hold_s": "real",
+                 "backoff": "real", "recover_mps2_per_s": "real0", "hold_s": "real",
                  "a_min_mps2": "real"},
 }
 

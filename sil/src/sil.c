@@ -154,7 +154,6 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     tr->grip_use = MN_TUNE_TRACTION_GRIP_USE;
     tr->release_per_s = MN_TUNE_TRACTION_RELEASE_PER_S;
     tr->min_torque_duty = MN_TUNE_TRACTION_MIN_TORQUE_DUTY;
-    tr->filter_log2 = (uint8_t)MN_TUNE_TRACTION_FILTER_LOG2;
     tr->backoff = MN_TUNE_TRACTION_BACKOFF;
     tr->recover_mps2_per_s = MN_TUNE_TRACTION_RECOVER_MPS2_PER_S;
     tr->hold_s = MN_TUNE_TRACTION_HOLD_S;
@@ -162,9 +161,10 @@ mn_status_t mns_config_default(mns_config_t *cfg)
     return MN_OK;
 }
 
-/* The slaves' traction loop for the SIL's units: speed = x4 counts per RPM tick, duty in the
- * firmware's PWM counts (1/800). */
+/* The slaves' traction loop in the firmware's units: speed = x4 counts per RPM tick x 16 (at
+ * 1 kHz the slave firmware's 1/8 of an x2 count per 4 ms), duty in PWM counts (1/800). */
 #define SIL_DUTY_LSB (1.0 / 800.0)
+#define SIL_SPEED_SUBUNITS 16 /* x4 counts per 1 ms tick x 16 = the slave firmware's speed unit (x2, 4 ms, 1/8) */
 
 static mn_status_t traction_config(const mns_config_t *c, mn_trc_config_t *tc)
 {
@@ -196,8 +196,7 @@ static mn_status_t traction_config(const mns_config_t *c, mn_trc_config_t *tc)
     tc->grip_use = (mn_real_t)t->grip_use;
     tc->release_per_s = (mn_real_t)t->release_per_s;
     tc->min_torque_duty = (mn_real_t)t->min_torque_duty;
-    tc->filter_log2 = t->filter_log2;
-    tc->speed_lsb_radps = (mn_real_t)(rad_per_count(p) * (double)c->rpm_hz);
+    tc->speed_lsb_radps = (mn_real_t)(rad_per_count(p) * (double)c->rpm_hz / SIL_SPEED_SUBUNITS);
     tc->duty_lsb = (mn_real_t)SIL_DUTY_LSB;
     tc->dt_s = (mn_real_t)(1.0 / (double)c->rpm_hz);
     return mn_trc_check_config(tc);
@@ -536,7 +535,8 @@ static void slave_tick(mns_sim_t *sim, int s, double dt_s)
             if (sim->cfg.traction.enabled) {
                 /* the slave's integer loop: duty in PWM counts, speed in counts per tick */
                 const int16_t req = (int16_t)lround(clamp(u, -1.0, 1.0) / SIL_DUTY_LSB);
-                const int16_t lim = mn_trc_step(&sl->trc[k], req, (int16_t)clamp((double)d, -32767, 32767));
+                const int16_t lim =
+                    mn_trc_step(&sl->trc[k], req, (int16_t)clamp((double)d * SIL_SPEED_SUBUNITS, -32767, 32767));
                 sl->trc_events |= sl->trc[k].slip;
                 if (lim != req) {
                     /* capped: the PID keeps its integral (no wind-up), its slew follows the cap */

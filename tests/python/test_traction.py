@@ -26,7 +26,7 @@ def trc_config(**over):
     cfg = ffi.new("mn_trc_config_t *")
     rb = ffi.new("mn_trc_robot_t *", ROBOT)
     assert lib.mn_trc_config_robot(cfg, rb) == lib.MN_OK
-    fields = dict(slip_margin=0.3, grip_use=0.9, release_per_s=0.5, min_torque_duty=0.02, filter_log2=4,
+    fields = dict(slip_margin=0.3, grip_use=0.9, release_per_s=0.5, min_torque_duty=0.02,
                   speed_lsb_radps=SPEED_LSB, duty_lsb=DUTY_LSB, dt_s=1e-3)
     fields.update(over)
     for k, v in fields.items():
@@ -109,7 +109,7 @@ def test_grip_estimate_backs_off_per_episode_and_recovers():
     assert g.episodes == 1
 
 
-@pytest.mark.parametrize("field,value", [("slip_margin", 0.0), ("grip_use", 1.5), ("filter_log2", 0),
+@pytest.mark.parametrize("field,value", [("slip_margin", 0.0), ("grip_use", 1.5), ("dt_s", 0.5),
                                          ("release_per_s", float("nan"))])
 def test_bad_wheel_loop_config_is_refused(field, value):
     cfg = trc_config(**{field: value})
@@ -118,7 +118,7 @@ def test_bad_wheel_loop_config_is_refused(field, value):
 
 
 @pytest.mark.parametrize("key,value", [("slip_margin", 5.0), ("grip_use", 0.1), ("backoff", 1.0),
-                                       ("filter_log2", 9), ("hold_s", 0.0)])
+                                       ("release_per_s", 0.0), ("hold_s", 0.0)])
 def test_scenario_keys_are_validated_by_name(key, value):
     with pytest.raises(InputError, match=f"traction.{key}"):
         scenario.load({"route": {"goal": [1, 0, 0]}, "traction": {key: value}})

@@ -7,7 +7,7 @@
  *   tick and the measured speed, through the nominal DC motor model:
  *       du = clamp(u_prev - k_e w, +-du_lim) - sign(w) du_fric   (duty; torque = K_tau du at the wheel)
  *   Both du and the speed w pass the same two cascaded first-order low-passes L (time constant
- *   T = 2^filter_log2 ticks each); the speed's derivative is alpha = (L w - L^2 w) / T = L^2(dw/dt),
+ *   T = 2^MN_TRC_FILTER_LOG2 = 16 ticks each, a constant shift on the AVR); the speed's derivative is alpha = (L w - L^2 w) / T = L^2(dw/dt),
  *   compared with du_f = L^2 du (the same filter on both sides of the test). A wheel that grips moves its
  *   share m_w of the chassis, so its torque is at least (J_w + m_w r^2) alpha; a wheel that
  *   accelerates faster than that torque can accelerate its share is slipping:
@@ -42,6 +42,8 @@
 
 /* ---- wheel loop ---------------------------------------------------------------------------- */
 
+#define MN_TRC_FILTER_LOG2 4 /* low-pass time constant: 16 ticks */
+
 typedef struct mn_trc_config {
     mn_real_t wheel_inertia_kgm2;  /* > 0, wheel + rotor and gear reflected through the ratio, at the wheel */
     mn_real_t mass_share_kg;       /* > 0, chassis mass one wheel moves when it grips (mass / 4) */
@@ -58,7 +60,6 @@ typedef struct mn_trc_config {
     mn_real_t grip_use;            /* 0.3 .. 1, share of the floor's torque the cap keeps */
     mn_real_t release_per_s;       /* 0.01 .. 100, duty per second the cap rises while the wheel grips */
     mn_real_t min_torque_duty;     /* 0 .. 0.5, no detection below this |duty above back-EMF| */
-    uint8_t filter_log2;           /* 1 .. 7: low-pass time constant 2^n ticks */
     mn_real_t speed_lsb_radps;     /* > 0, rad/s of one speed count */
     mn_real_t duty_lsb;            /* (0, 0.1], duty of one output count */
     mn_real_t dt_s;                /* (0, 0.1], the loop's period */
@@ -72,20 +73,19 @@ enum {
 };
 
 typedef struct mn_trc {
-    /* coefficients (from the configuration at init) */
-    int32_t ke_q;        /* duty LSB per speed LSB, Q(ke_shift), < 65535 */
-    uint8_t ke_shift;    /* 8 .. 20 */
-    int32_t c_th_q8;     /* (J_th / K_tau) alpha per speed LSB of (w - w_f), duty LSB, Q8 */
-    int32_t c_w_q8;      /* (J_w / K_tau) alpha per speed LSB of (w - w_f), duty LSB, Q8 */
-    int32_t c_th_b_q8;   /* the same two with the braking torque (K_tau brake_torque_ratio) */
-    int32_t c_w_b_q8;
-    int32_t c_g_q8;      /* grip_use (1 + J_w / (m_w r^2)), Q8 */
-    int32_t dw_max_q8;   /* |w - w_f| (Q8) cut here so that the products fit int32 */
-    int32_t du_lim_q8;   /* current limit, duty LSB Q8 */
-    int32_t du_min_q8;
-    int32_t fric_q8;     /* friction, duty LSB Q8 */
+    /* coefficients (from the configuration at init); int16 so that every product is one
+     * 16 x 16 -> 32 bit multiply on the AVR */
+    uint16_t ke_q16;     /* duty LSB per speed LSB, Q16 (< 1 duty LSB per speed LSB) */
+    int16_t c_th_q10;    /* (J_th / K_tau) / T: duty LSB per speed LSB of (L w - L^2 w), Q10 */
+    int16_t c_w_q10;     /* (J_w / K_tau) / T */
+    int16_t c_th_b_q10;  /* the same two with the braking torque (K_tau brake_torque_ratio) */
+    int16_t c_w_b_q10;
+    int16_t c_g_q8;      /* grip_use, Q8 */
+    int16_t du_lim;      /* current limit, duty LSB */
+    int16_t fric;        /* friction, duty LSB */
+    int32_t du_min_q8;   /* duty LSB Q8 */
+    int32_t du_lim_q8;
     int32_t release_q8;  /* cap increase per tick, duty LSB Q8 */
-    uint8_t k;           /* filter_log2 */
     /* state */
     bool primed;
     int16_t u_prev;      /* duty applied in the last tick, duty LSB */

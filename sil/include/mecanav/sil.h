@@ -111,7 +111,6 @@ typedef struct mns_traction {
     double grip_use;
     double release_per_s;
     double min_torque_duty;
-    uint8_t filter_log2;
     double backoff;              /* mn_grip_config_t (a_max = the scenario's a_max_mps2) */
     double recover_mps2_per_s;
     double hold_s;
