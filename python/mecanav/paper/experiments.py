@@ -51,6 +51,11 @@ class PaperConfig:
     #: fixed-point twins the ATmega2560 firmware runs, mecanav/fixed.h)
     arithmetic: str = "float"
     settle_margin_s: float = 3.0
+    #: traction experiment (not in the paper): the uniformly slippery floor of the traction goals
+    traction_length_m: float = 4.0
+    traction_speed_mps: float = 2.0
+    traction_accel_mps2: float = 4.0
+    traction_mu: float = 0.3
 
     def single_rate(self) -> int:
         return self.single_hz or single_loop_budget(self.uart_baud, self.rpm_hz)["rate_hz"]
@@ -79,6 +84,8 @@ class Experiment:
     goal: tuple
     conditions: str
     settings: list = field(default_factory=list)  # (setting, value, why)
+    #: the physical optimum time of the route (traction experiment: the floor's bound, s)
+    optimum_time_s: float | None = None
     #: even seeds run on the floor mirrored left<->right (y -> -y), odd seeds as drawn
     mirror_even_seeds: bool = False
 
@@ -323,6 +330,34 @@ def experiments(cfg: PaperConfig | None = None) -> list[Experiment]:
             ("third arm", "nested + mecanav's identifier", "shown for reference; it is not part of "
              "the paper's comparison"),
         ], mirror_even_seeds=True))
+    L, v, a_ask, mu = cfg.traction_length_m, cfg.traction_speed_mps, cfg.traction_accel_mps2, cfg.traction_mu
+    st_off = _scenario(cfg, "traction_control", L, v, a_ask, mode="nested-slip")
+    st_off["floor"]["mu"] = mu
+    st_off["duration_s"] = round(L / v + v / (0.5 * _traction_mps2(mu)) + cfg.settle_margin_s, 3)
+    st_on = copy.deepcopy(st_off)
+    st_on["controller"]["traction"] = True
+    a_floor = _traction_mps2(mu)
+    t_opt = L / v + v / a_floor if L >= v * v / a_floor else 2 * math.sqrt(L / a_floor)
+    exps.append(Experiment(
+        key="traction_control", title="Traction control: slip-limited wheel loops and grip-aware limits (not in the paper)",
+        paper_figure="-", paper_improvement_pct=None, error="final_m",
+        error_text="final position error (true end position to the goal); slip distance (the integral of "
+                   "|slip| over the run, summed over the wheels, from the plant) and time to arrive beside it",
+        arms=[Arm("baseline", "nested + mecanav's identifier, no traction control", "nested-slip", st_off),
+              Arm("improved", "nested + mecanav's identifier + traction control", "nested-slip", st_on)],
+        goal=(L, 0.0, 0.0), optimum_time_s=t_opt,
+        conditions=(f"straight {L:g} m at {v:g} m/s asking {a_ask:g} m/s^2 on a uniform mu {mu:g} floor "
+                    f"(it holds 0.71 mu g = {a_floor:.2f} m/s^2 straight ahead)"),
+        settings=[
+            ("floor", f"uniform mu {mu:g}", "every wheel slips at once: the case the slip identifier "
+             "cannot help with (it needs a gripping wheel to compare against)"),
+            ("acceleration asked", f"{a_ask:g} m/s^2", f"about twice what the floor gives ({a_floor:.2f} "
+             "m/s^2, docs/derivations/traction.md): a user who does not know the floor"),
+            ("traction control", "controller.traction = true, robots/controller.toml [traction]",
+             "the slaves' slip-limited wheel loops and the master's grip estimate; mu is not given to it"),
+            ("physical optimum", f"{t_opt:.2f} s", "the route driven at the floor's 0.71 mu g on "
+             "acceleration and braking (L / v + v / a)"),
+        ]))
     return exps
 
 

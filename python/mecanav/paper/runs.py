@@ -37,7 +37,25 @@ def run_errors(log: dict, metrics: dict, goal) -> dict:
         "max_path_m": float(metrics["max_path_error_m"]),
         "final_m": float(metrics["final_error_m"]),
         "odom_m": float(metrics["odom_final_error_m"]),
+        "slip_m": slip_distance_m(log),
+        "arrive_s": arrive_time_s(log),
     }
+
+
+def slip_distance_m(log: dict) -> float:
+    """The integral of |slip| over the run, summed over the wheels (the plant's contact slip)."""
+    t = np.asarray(log["t"], dtype=float)
+    if t.size < 2:
+        return 0.0
+    dt = float(t[1] - t[0])
+    return float(sum(np.sum(np.abs(np.asarray(log[f"slip_true_{w}"], dtype=float))) * dt
+                     for w in ("fl", "fr", "rl", "rr")))
+
+
+def arrive_time_s(log: dict):
+    """The first time the controller reported arrival (None when it never did)."""
+    arr = np.nonzero(np.asarray(log.get("arrived", []), dtype=float))[0]
+    return float(np.asarray(log["t"], dtype=float)[arr[0]]) if arr.size else None
 
 
 

@@ -50,6 +50,20 @@ def summarize(exps: list, results: list, seeds: list) -> dict:
             chk = [abs(r["replay"]["lsq_gyro"] - r["errors"]["odom_m"]) for r in base if "replay" in r]
             if chk:
                 entry["replay_check_m"] = {"max_abs_diff_lsq_gyro_vs_in_loop": max(chk)}
+        if e.key == "traction_control":
+            bs = [r["errors"]["slip_m"] for r in base]
+            is_ = [r["errors"]["slip_m"] for r in imp]
+            bt = [r["errors"]["arrive_s"] for r in base]
+            it = [r["errors"]["arrive_s"] for r in imp]
+            entry["slip_distance_m"] = {"baseline": stats.mean_std(bs), "improved": stats.mean_std(is_),
+                                        "improvement_pct": stats.improvement_summary(bs, is_)}
+            both = [(x, y) for x, y in zip(bt, it) if x is not None and y is not None]
+            entry["time_to_arrive_s"] = {
+                "baseline": stats.mean_std([x for x in bt if x is not None]),
+                "improved": stats.mean_std([y for y in it if y is not None]),
+                "change_pct": stats.improvement_summary([x for x, _ in both], [y for _, y in both]) if both else None,
+                "optimum_s": e.optimum_time_s}
+            entry["improved"]["mode"] = entry["improved"]["mode"] + " + traction"
         if e.key == "fig10_single_vs_nested":
             entry["max_path_error_m"] = {"baseline": stats.mean_std([r["errors"]["max_path_m"] for r in base]),
                                          "improved": stats.mean_std([r["errors"]["max_path_m"] for r in imp])}
