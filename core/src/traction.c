@@ -98,6 +98,10 @@ mn_status_t mn_trc_init(mn_trc_t *t, const mn_trc_config_t *c)
     n.ke_q16 = (uint16_t)(ke * 65536 + MN_R(0.5));
     n.c_th_q10 = (int16_t)(c_th * 1024 + MN_R(0.5));
     n.c_w_q10 = (int16_t)(c_w * 1024 + MN_R(0.5));
+    const mn_real_t c_thl = (c->wheel_inertia_kgm2 + mr2 / (1 + 3 * c->slip_margin)) / c->torque_per_duty_nm *
+                            alpha_per_lsb / c->duty_lsb;
+    n.c_thl_q10 = (int16_t)(c_thl * 1024 + MN_R(0.5));
+    n.c_thl_b_q10 = (int16_t)(c_thl / c->brake_torque_ratio * 1024 + MN_R(0.5));
     n.c_th_b_q10 = (int16_t)(c_th / c->brake_torque_ratio * 1024 + MN_R(0.5));
     n.c_w_b_q10 = (int16_t)(c_w / c->brake_torque_ratio * 1024 + MN_R(0.5));
     n.c_g_q8 = (int16_t)(c->grip_use * Q8 + MN_R(0.5));
@@ -121,6 +125,7 @@ mn_status_t mn_trc_reset(mn_trc_t *t, int16_t duty_lsb)
         return MN_ERR_NULL;
     }
     t->primed = false;
+    t->limited = false;
     t->u_prev = duty_lsb;
     t->w_f_q8 = t->w_f2_q8 = 0;
     t->du_f1_q8 = t->du_f_q8 = 0;
@@ -162,10 +167,17 @@ int16_t mn_trc_step(mn_trc_t *t, int16_t duty_request_lsb, int16_t speed_lsb)
     const bool braking = speed_lsb != 0 && ((f < 0) == (speed_lsb > 0));
     const int32_t a_th = ((int32_t)(braking ? t->c_th_b_q10 : t->c_th_q10) * dw) >> 8; /* Q16 -> Q8 duty LSB */
     uint8_t slip = 0;
-    if (f > t->du_min_q8 && a_th > f) {
-        slip = MN_TRC_SLIP_POS;
-    } else if (f < -t->du_min_q8 && a_th < f) {
-        slip = MN_TRC_SLIP_NEG;
+    /* no judgement while a cap holds the wheel back: a wheel with less torque than its share is
+     * moved by the others (it looks like a slipping one), and the cap only rises from there */
+    {
+        /* while limited: the stricter threshold (a wheel held below its share is moved by the
+         * others, which looks like a slip to the plain test) */
+        const int32_t th = t->limited ? (((int32_t)(braking ? t->c_thl_b_q10 : t->c_thl_q10) * dw) >> 8) : a_th;
+        if (f > t->du_min_q8 && th > f) {
+            slip = MN_TRC_SLIP_POS;
+        } else if (f < -t->du_min_q8 && th < f) {
+            slip = MN_TRC_SLIP_NEG;
+        }
     }
     int32_t cp = t->cap_pos_q8 + t->release_q8, cn = t->cap_neg_q8 + t->release_q8;
     if (slip) {
@@ -195,6 +207,7 @@ int16_t mn_trc_step(mn_trc_t *t, int16_t duty_request_lsb, int16_t speed_lsb)
     const int16_t lo = (int16_t)(emf - (int16_t)(cn >> 8));
     int16_t u = duty_request_lsb;
     u = u > hi ? hi : (u < lo ? lo : u);
+    t->limited = u != duty_request_lsb;
     t->u_prev = u;
     return u;
 }

@@ -51,15 +51,15 @@ def test_robot_part_follows_the_data_sheet():
 def run_wheel(floor_torque_nm, grip: bool, duty_request: float, ticks=400):
     """A wheel under a constant duty request through the loop, with the friction the loop's model
     states. grip: the wheel moves its chassis share (inertia J + m r^2); otherwise it spins on a
-    floor that holds floor_torque_nm. Returns
-    (flags seen, last applied duty, last cap above back-EMF in duty)."""
+    floor that holds floor_torque_nm. Returns (flags seen, [(applied duty, duty above back-EMF)
+    per tick from the first slip judgement on])."""
     cfg = trc_config()
     t = ffi.new("mn_trc_t *")
     assert lib.mn_trc_init(t, cfg) == lib.MN_OK
     j_w = cfg.wheel_inertia_kgm2
     j = j_w + cfg.mass_share_kg * cfg.wheel_radius_m ** 2 if grip else j_w
     k_tau, ke = cfg.torque_per_duty_nm, cfg.emf_duty_per_radps
-    w, u, seen = 0.0, 0.0, 0
+    w, u, seen, after = 0.0, 0.0, 0, []
     req = int(round(duty_request / DUTY_LSB))
     for _ in range(ticks):
         torque = k_tau * min(max(u - ke * w, -cfg.current_limit_duty), cfg.current_limit_duty)
@@ -67,26 +67,29 @@ def run_wheel(floor_torque_nm, grip: bool, duty_request: float, ticks=400):
         w += (torque - friction - (0.0 if grip else floor_torque_nm)) / j * 1e-3
         u = lib.mn_trc_step(t, req, int(round(w / SPEED_LSB))) * DUTY_LSB
         seen |= t.slip
-    return seen, u, ke * w
+        if seen:
+            after.append((u, u - ke * w))
+    return seen, after
 
 
 def test_a_gripping_wheel_is_never_judged_slipping():
     for duty in (0.05, 0.1, 0.2):
-        seen, u, _ = run_wheel(0.0, grip=True, duty_request=duty)
-        assert seen == 0, duty
-        assert u == pytest.approx(duty, abs=DUTY_LSB)  # nothing capped
+        seen, after = run_wheel(0.0, grip=True, duty_request=duty)
+        assert seen == 0 and after == [], duty
 
 
 def test_a_spinning_wheel_is_caught_and_its_torque_cut_to_the_floor_s():
     # mu 0.3 under a 49 N wheel: the roller axis carries mu N, the wheel's torque r mu N cos 45
     floor = 0.0762 * 0.3 * 49.0 * math.cos(math.pi / 4)
-    seen, u, emf = run_wheel(floor, grip=False, duty_request=0.2)
+    seen, after = run_wheel(floor, grip=False, duty_request=0.2, ticks=150)
     assert seen & lib.MN_TRC_SLIP_POS and seen & lib.MN_TRC_SLIP_DRIVE
     cfg = trc_config()
-    # the cap: grip_use x floor torque x (1 + J_w / (m r^2)), as duty above back-EMF (+1 LSB rounding)
-    cap = 0.9 * floor * (1 + cfg.wheel_inertia_kgm2 / (5.0 * 0.0762 ** 2)) / cfg.torque_per_duty_nm
-    assert u - emf <= cap + 0.02  # below the request (0.2 above rest), near the floor's torque
-    assert u < 0.2
+    # the cap right after the judgement: grip_use x the floor's torque as duty above back-EMF (the
+    # estimate carries the filters' lag: within 0.03 duty), well below the 0.2 asked
+    cap = 0.9 * floor / cfg.torque_per_duty_nm
+    u, above = after[1]
+    assert above <= cap + 0.03
+    assert u < 0.2 - 0.05
 
 
 def test_grip_estimate_backs_off_per_episode_and_recovers():

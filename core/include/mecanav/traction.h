@@ -16,7 +16,9 @@
  *   While it slips, the floor's torque is ground = du_f - (J_w / K_tau) alpha, and the torque that
  *   accelerates the wheel with the chassis at that force is ground (1 + J_w / (m_w r^2)); the
  *   torque cap in that direction drops to grip_use times it (never below du_min). While it grips
- *   the cap rises by release_per_s (duty per second) back to du_lim. The duty the wheel's PID asks
+ *   the cap rises by release_per_s (duty per second) back to du_lim. While a cap cuts the request
+ *   the test uses three times the margin: a wheel held below its share is moved by the others,
+ *   which the plain test cannot tell from a slip (it would hold the cap down for good). The duty the wheel's PID asks
  *   for is clamped to k_e w - cap(-) .. k_e w + cap(+): torque reduced while the wheel runs away,
  *   restored when it grips, on acceleration (TCS) and braking (ABS) alike.
  *   Units across the interface: speeds in int16 counts of speed_lsb_radps, duties in int16 counts
@@ -80,6 +82,8 @@ typedef struct mn_trc {
     int16_t c_w_q10;     /* (J_w / K_tau) / T */
     int16_t c_th_b_q10;  /* the same two with the braking torque (K_tau brake_torque_ratio) */
     int16_t c_w_b_q10;
+    int16_t c_thl_q10;   /* the threshold while a cap holds the wheel: margin 3 x slip_margin */
+    int16_t c_thl_b_q10;
     int16_t c_g_q8;      /* grip_use, Q8 */
     int16_t du_lim;      /* current limit, duty LSB */
     int16_t fric;        /* friction, duty LSB */
@@ -88,6 +92,7 @@ typedef struct mn_trc {
     int32_t release_q8;  /* cap increase per tick, duty LSB Q8 */
     /* state */
     bool primed;
+    bool limited;        /* the last step's request was cut by a cap */
     int16_t u_prev;      /* duty applied in the last tick, duty LSB */
     int32_t w_f_q8;      /* speed after one low-pass, speed LSB Q8 */
     int32_t w_f2_q8;     /* ... after two */
