@@ -40,6 +40,7 @@ typedef struct master {
     mn_posctlq_output_t out;
     bool odom_ready;
     uint8_t odom_mode;
+    bool traction; /* START asked for traction control: MN_SETPOINT_TRACTION to the slaves */
     /* slaves */
     fw_link_t slink[2];
     mn_msg_slave_status_t st[2];
@@ -378,7 +379,8 @@ static void position_loop(void)
 
     /* stopped: brake (holds the robot); running: RPM loops on, but a wheel whose encoder the
      * odometry flags frozen coasts (its RPM loop would run it at full duty) */
-    const uint8_t flags = enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE;
+    const uint8_t flags = (uint8_t)((enable ? MN_SETPOINT_ENABLE : MN_SETPOINT_BRAKE) |
+                                    (g.traction ? MN_SETPOINT_TRACTION : 0u));
     const uint8_t fz = enable ? g.rep.frozen_mask : 0u;
     send_setpoint(0, &in->setpoint_q16radps[0], (uint8_t)(flags | ((fz & 1u) ? MN_SETPOINT_COAST_M0 : 0u) |
                                                             ((fz & 2u) ? MN_SETPOINT_COAST_M1 : 0u)));
@@ -462,10 +464,11 @@ static mn_status_t host_command(const mn_proto_msg_t *m)
         g.paused = false;
         return g.running ? start_path() : MN_OK;
     case MN_MSG_HOST_START:
-        if (m->u.start.odom_mode >= MN_ODOM_MODE_COUNT) {
+        if ((m->u.start.odom_mode & MN_START_ODOM_MODE_MASK) >= MN_ODOM_MODE_COUNT) {
             return MN_ERR_RANGE;
         }
-        g.odom_mode = m->u.start.odom_mode;
+        g.odom_mode = (uint8_t)(m->u.start.odom_mode & MN_START_ODOM_MODE_MASK);
+        g.traction = (m->u.start.odom_mode & MN_START_TRACTION) != 0;
         if (g.odom_ready) {
             (void)mn_odomq_set_mode(&g.odom, (mn_odom_mode_t)g.odom_mode);
         }

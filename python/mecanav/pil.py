@@ -167,6 +167,10 @@ def check_firmware_settings(sc, raw: dict[str, Any] | None = None) -> None:
         elif key == "rpm_kff":
             raise InputError("gains.rpm_kff", v, "no value: the firmware's feedforward is built in "
                              "(robots/controller.toml [wheel_loop] kff_free_speed_share)")
+    for key, v in d.get("traction", {}).items():
+        if v != t["traction"][key]:
+            raise InputError(f"traction.{key}", v, f"{t['traction'][key]!r}: the firmware's value "
+                             f"(robots/controller.toml [traction] {key}); a [traction] override acts in the SIL only")
     arith = ((raw or {}).get("controller") or {}).get("arithmetic")
     if arith is not None and arith != "fixed":
         raise InputError("controller.arithmetic", arith, '"fixed": the firmware runs the fixed-point twins')
@@ -232,6 +236,13 @@ def scenario_limits(sc) -> dict[str, float]:
             "omega_max_radps": float(sp["omega_max_radps"]), "alpha_max_radps2": float(sp["alpha_max_radps2"])}
 
 
+def start_odom_byte(sc, mode: str) -> int:
+    """START's odom_mode byte: the mode's mn_odom_mode_t, | MN_START_TRACTION when the scenario
+    asks for traction control (the slaves' wheel loops; the firmware master has no grip-aware
+    limits, docs/control.md)."""
+    return ODOM_MODES[mode] | (int(_proto().lib.MN_START_TRACTION) if sc.data["controller"]["traction"] else 0)
+
+
 def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S,
                     extra: list[tuple[float, str, dict[str, Any]]] | None = None) -> list[tuple[float, bytes]]:
     """The scripted host session of a scenario: telemetry on, the scenario's ``[speeds]`` limits
@@ -243,7 +254,7 @@ def host_script_for(sc, mode: str, t_route_s: float = ROUTE_T_S,
         (t_route_s - 0.2, P.encode(P.Message("set_telemetry", 0, {"period_ms": TELEMETRY_PERIOD_MS}))),
         (t_route_s - 0.1, P.encode(P.Message("set_limits", 1, scenario_limits(sc)))),
         (t_route_s - 0.01, P.encode(P.Message("set_waypoints", 2, {"wp": wps}))),
-        (t_route_s, P.encode(P.Message("start", 3, {"odom_mode": ODOM_MODES[mode]}))),
+        (t_route_s, P.encode(P.Message("start", 3, {"odom_mode": start_odom_byte(sc, mode)}))),
     ]
     for k, (t, typ, fields) in enumerate(extra or []):
         msgs.append((t_route_s + t, P.encode(P.Message(typ, (4 + k) & 0xFF, fields))))

@@ -47,7 +47,8 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "vx", "vy", "omega",  # true chassis twist in the field frame (m/s, m/s, rad/s)
     "arrived",  # the position controller's arrival flag (0/1)
     "gyro_raw",  # the ADXRS450 reading before the start-up bias is removed (rad/s, LSB-quantised)
-    *(f"trc_slip_{w}" for w in WHEELS),  # traction control: the wheel loop's slip flags (core traction.h)
+    *(f"trc_slip_{w}" for w in WHEELS),  # traction control: the wheel loop's MN_TRC_SLIP_* flags (core
+    #                                       traction.h; a float column: NaN where the PIL cannot see them)
     "a_grip",  # traction control: the master's straight-ahead acceleration limit, m/s^2 (0 = off)
     "mu_est",  # traction control: the friction coefficient that limit implies (0 = off)
 )
@@ -57,8 +58,7 @@ METRIC_KEYS: tuple[str, ...] = (
     "odom_final_error_m", "duration_s", "arrived", "sim_realtime_factor",
 )
 
-_INT_COLUMNS = {*(f"enc_{w}" for w in WHEELS), *(f"slip_flag_{w}" for w in WHEELS), "arrived",
-                *(f"trc_slip_{w}" for w in WHEELS)}
+_INT_COLUMNS = {*(f"enc_{w}" for w in WHEELS), *(f"slip_flag_{w}" for w in WHEELS), "arrived"}
 
 
 def column_dtype(name: str):

@@ -163,7 +163,7 @@ def _columns(raw: np.ndarray) -> dict[str, np.ndarray]:
     for cname, prefix in _WHEEL_ARRAYS.items():
         a = raw[cname]
         for i, w in enumerate(WHEELS):
-            log[f"{prefix}_{w}"] = a[:, i].astype(np.int64 if cname in ("enc_counts", "slip_flag", "trc_slip") else np.float64)
+            log[f"{prefix}_{w}"] = a[:, i].astype(np.int64 if cname in ("enc_counts", "slip_flag") else np.float64)
     return {k: log[k] for k in (*LOG_COLUMNS, *EXTRA_COLUMNS)}
 
 

@@ -119,8 +119,13 @@ typedef struct mn_msg_set_waypoints {
     mn_pose2d_t wp[16];
 } mn_msg_set_waypoints_t;
 
+/* START's odom_mode byte: the mn_odom_mode_t in bits 0-6, MN_START_TRACTION in bit 7 (the master
+ * then sets MN_SETPOINT_TRACTION in its setpoint frames: the slaves' traction control, core
+ * traction.h). A master that predates the bit refuses the byte as an unknown mode. */
+enum { MN_START_TRACTION = 1u << 7, MN_START_ODOM_MODE_MASK = 0x7Fu };
+
 typedef struct mn_msg_start {
-    uint8_t odom_mode;       /* mn_odom_mode_t the master should use (checked by the master) */
+    uint8_t odom_mode;       /* mn_odom_mode_t the master should use (checked by the master) | MN_START_TRACTION */
 } mn_msg_start_t;
 
 typedef struct mn_msg_set_telemetry {
