@@ -53,7 +53,7 @@ def test_default_scenario_is_default_toml():
 def test_defaults_filled_in():
     d = scenario.validate(copy.deepcopy(BASE))
     assert d["controller"] == {"mode": "nested", "position_hz": 100, "rpm_hz": 1000, "plant_hz": 10000,
-                               "uart_baud": 250000, "arithmetic": "float"}  # the firmware's link (robots/controller.toml)
+                               "uart_baud": 250000, "arithmetic": "float", "traction": False}  # the firmware's link (robots/controller.toml)
     assert d["route"]["waypoints"] == [[2.0, 0.0, 0.0]]
     assert d["floor"] == {"mu": 0.7, "patch": []}
 

@@ -114,15 +114,18 @@ def _finding(e: Experiment, s: dict) -> str:
            f"over {len(s['seeds'])} seeds.")
     if e.key == "traction_control":
         sd, ta = s["slip_distance_m"], s["time_to_arrive_s"]
-        opt = ta["optimum_s"]
-        ti = ta["improved"]["mean"]
-        txt += (f" Slip distance {sd['baseline']['mean']:.3f} m without, {sd['improved']['mean']:.3f} m with "
-                f"traction control ({_pct(sd['improvement_pct'])} less). Time to arrive "
-                f"{ta['baseline']['mean']:.2f} s without, {ti:.2f} s with; the physical optimum is {opt:.2f} s, "
-                f"so traction control takes {ti / opt:.2f} x the optimum (goal <= 1.15: "
-                f"{'met' if ti <= 1.15 * opt else 'not met'}); the run without it arrives early only in its "
-                "own estimate (its wheels spin, so its odometry runs ahead). Final error goal <= 20 mm: "
-                f"{'met' if s['improved_error_m']['mean'] <= 0.02 else 'not met'}. Not a figure of the paper.")
+        opt, tb, ti = ta["optimum_s"], ta["baseline"]["mean"], ta["improved"]["mean"]
+        num = lambda v, spec: format(v, spec) if isinstance(v, (int, float)) and math.isfinite(v) else "n/a"  # noqa: E731
+        txt += (f" Slip distance {num(sd['baseline']['mean'], '.3f')} m without, {num(sd['improved']['mean'], '.3f')} m "
+                f"with traction control ({_pct(sd['improvement_pct'])} less). Time to arrive {num(tb, '.2f')} s "
+                f"without, {num(ti, '.2f')} s with (the controller's arrival flag; the run without it arrives early "
+                f"only in its own estimate: its wheels spin, so its odometry runs ahead); the physical optimum is "
+                f"{opt:.2f} s")
+        if isinstance(ti, (int, float)) and math.isfinite(ti):
+            txt += f", so traction control takes {ti / opt:.2f} x the optimum (goal <= 1.15: {'met' if ti <= 1.15 * opt else 'not met'})"
+        fe = s["improved_error_m"]["mean"]
+        txt += (f". Final error goal <= 20 mm: {'met' if isinstance(fe, float) and fe <= 0.02 else 'not met'}. "
+                "Not a figure of the paper.")
         return txt
     if e.paper_improvement_pct is None:
         txt += " The paper gives no number for this figure."
