@@ -91,7 +91,8 @@ mn_status_t mn_trc_init(mn_trc_t *t, const mn_trc_config_t *c)
     const mn_real_t du_lim = c->current_limit_duty / c->duty_lsb;
     const mn_real_t fric = c->friction_duty / c->duty_lsb;
     if (!(ke * 65536 < MN_R(65535.0)) || !(ke * 65536 >= MN_R(16.0)) || !(c_th * 1024 < MN_R(32767.0)) ||
-        !(c_th * 1024 >= MN_R(8.0)) || !(du_lim + fric < MN_R(2000.0))) {
+        !(c_th * 1024 >= MN_R(8.0)) || !(du_lim + fric < MN_R(250.0)) ||
+        !(c->min_torque_duty / c->duty_lsb < MN_R(250.0))) {
         return MN_ERR_RANGE; /* units the integer step cannot carry */
     }
     mn_trc_t n;
@@ -107,11 +108,11 @@ mn_status_t mn_trc_init(mn_trc_t *t, const mn_trc_config_t *c)
     n.c_g_q8 = (int16_t)(c->grip_use * Q8 + MN_R(0.5));
     n.du_lim = (int16_t)(du_lim + MN_R(0.5));
     n.fric = (int16_t)(fric + MN_R(0.5));
-    n.du_lim_q8 = (int32_t)n.du_lim * Q8;
-    n.du_min_q8 = (int32_t)(c->min_torque_duty / c->duty_lsb * Q8 + MN_R(0.5));
-    n.release_q8 = (int32_t)(c->release_per_s * c->dt_s / c->duty_lsb * Q8 + MN_R(0.5));
-    if (n.release_q8 < 1) {
-        n.release_q8 = 1;
+    n.du_lim_q6 = (int16_t)(n.du_lim * 64);
+    n.du_min_q6 = (int16_t)(c->min_torque_duty / c->duty_lsb * 64 + MN_R(0.5));
+    n.release_q6 = (int16_t)(c->release_per_s * c->dt_s / c->duty_lsb * 64 + MN_R(0.5));
+    if (n.release_q6 < 1) {
+        n.release_q6 = 1;
     }
     n.latched = 0;
     n.slip_ticks = 0;
@@ -127,84 +128,96 @@ mn_status_t mn_trc_reset(mn_trc_t *t, int16_t duty_lsb)
     t->primed = false;
     t->limited = false;
     t->u_prev = duty_lsb;
-    t->w_f_q8 = t->w_f2_q8 = 0;
-    t->du_f1_q8 = t->du_f_q8 = 0;
-    t->cap_pos_q8 = t->du_lim_q8;
-    t->cap_neg_q8 = t->du_lim_q8;
+    t->w_prev = 0;
+    t->h_q4 = t->z_q4 = 0;
+    t->d1_q6 = t->f_q6 = 0;
+    t->cap_pos_q6 = t->du_lim_q6;
+    t->cap_neg_q6 = t->du_lim_q6;
     t->slip = 0;
     return MN_OK;
 }
 
-#define FILT(y, x) ((y) += ((x) - (y)) >> MN_TRC_FILTER_LOG2)
+static int16_t sat16(int32_t x) { return (int16_t)(x > 32767 ? 32767 : (x < -32767 ? -32767 : x)); }
 
-int16_t mn_trc_step(mn_trc_t *t, int16_t duty_request_lsb, int16_t speed_lsb)
+/* y + (x - y) / 2^MN_TRC_FILTER_LOG2 in int16: |x|, |y| <= 16383 (every caller's state), so the
+ * difference fits */
+static int16_t filt(int16_t y, int16_t x) { return (int16_t)(y + ((int16_t)(x - y) >> MN_TRC_FILTER_LOG2)); }
+
+#define H_MAX 16383 /* |w - L w| in speed LSB Q4 (1,024 speed LSB: far above any wheel's) */
+
+int16_t mn_trc_step(mn_trc_t *t, int16_t duty_request_lsb, int16_t speed_in_lsb)
 {
+    /* |speed| <= 16383 keeps every int16 difference below in range (an RPM loop's speed is far
+     * below: the slave's 56 rad/s limit is 4,375 of its LSB) */
+    const int16_t speed_lsb = speed_in_lsb > 16383 ? 16383 : (speed_in_lsb < -16383 ? -16383 : speed_in_lsb);
     /* back-EMF duty: |speed| * ke_q16 < 2^31 */
     const int16_t emf = (int16_t)(((int32_t)speed_lsb * (int32_t)t->ke_q16) >> 16);
     int16_t du = (int16_t)(t->u_prev - emf);
     du = du > t->du_lim ? t->du_lim : (du < -t->du_lim ? (int16_t)-t->du_lim : du);
     du = (int16_t)(du - (speed_lsb > 0 ? t->fric : (speed_lsb < 0 ? -t->fric : 0))); /* friction opposes the motion */
-    const int32_t w_q8 = (int32_t)speed_lsb * Q8;
-    const int32_t du_q8 = (int32_t)du * Q8;
     if (!t->primed) {
-        t->w_f_q8 = t->w_f2_q8 = w_q8;
-        t->du_f1_q8 = t->du_f_q8 = du_q8;
+        t->w_prev = speed_lsb;
+        t->d1_q6 = t->f_q6 = (int16_t)(du * 64);
         t->primed = true;
     }
-    /* two cascaded low-passes L = 1 / (1 + s T): L w - L^2 w = T L^2(dw/dt), against L^2 du */
-    int32_t w1 = t->w_f_q8, w2 = t->w_f2_q8, d1 = t->du_f1_q8, f = t->du_f_q8;
-    FILT(w1, w_q8);
-    FILT(w2, w1);
-    FILT(d1, du_q8);
-    FILT(f, d1);
-    t->w_f_q8 = w1;
-    t->w_f2_q8 = w2;
-    t->du_f1_q8 = d1;
-    t->du_f_q8 = f;
-    int32_t dw32 = (w1 - w2) >> 2; /* Q6, cut to int16 (+-512 speed LSB) */
-    const int16_t dw = (int16_t)(dw32 > 32767 ? 32767 : (dw32 < -32767 ? -32767 : dw32));
+    /* speed: h = w - L w from the increments, h_k = (15/16)(h_{k-1} + w_k - w_{k-1}); z = L h */
+    int16_t dv = (int16_t)(speed_lsb - t->w_prev);
+    dv = dv > 512 ? 512 : (dv < -512 ? -512 : dv);
+    t->w_prev = speed_lsb;
+    int16_t hs = (int16_t)(t->h_q4 + dv * 16); /* |h| <= H_MAX, |16 dv| <= 8192 */
+    hs = (int16_t)(hs - (hs >> MN_TRC_FILTER_LOG2));
+    const int16_t h = hs > H_MAX ? H_MAX : (hs < -H_MAX ? -H_MAX : hs);
+    const int16_t z = filt(t->z_q4, h);
+    t->h_q4 = h;
+    t->z_q4 = z;
+    /* duty above back-EMF: L and L^2 */
+    const int16_t d1 = filt(t->d1_q6, (int16_t)(du * 64));
+    const int16_t f = filt(t->f_q6, d1);
+    t->d1_q6 = d1;
+    t->f_q6 = f;
     /* braking (torque against the motion) moves the wheel harder per duty: the gear's loss helps */
     const bool braking = speed_lsb != 0 && ((f < 0) == (speed_lsb > 0));
-    const int32_t a_th = ((int32_t)(braking ? t->c_th_b_q10 : t->c_th_q10) * dw) >> 8; /* Q16 -> Q8 duty LSB */
+    /* (J / K_tau) alpha: Q10 x Q4 = Q14 -> Q6 duty LSB; while a cap holds the wheel the stricter
+     * threshold (a wheel held below its share is moved by the others: it looks like a slip) */
+    const int16_t c_th = t->limited ? (braking ? t->c_thl_b_q10 : t->c_thl_q10) : (braking ? t->c_th_b_q10 : t->c_th_q10);
+    const int32_t a_th = ((int32_t)c_th * z) >> 8;
     uint8_t slip = 0;
-    /* no judgement while a cap holds the wheel back: a wheel with less torque than its share is
-     * moved by the others (it looks like a slipping one), and the cap only rises from there */
-    {
-        /* while limited: the stricter threshold (a wheel held below its share is moved by the
-         * others, which looks like a slip to the plain test) */
-        const int32_t th = t->limited ? (((int32_t)(braking ? t->c_thl_b_q10 : t->c_thl_q10) * dw) >> 8) : a_th;
-        if (f > t->du_min_q8 && th > f) {
-            slip = MN_TRC_SLIP_POS;
-        } else if (f < -t->du_min_q8 && th < f) {
-            slip = MN_TRC_SLIP_NEG;
-        }
+    if (f > t->du_min_q6 && a_th > f) {
+        slip = MN_TRC_SLIP_POS;
+    } else if (f < -t->du_min_q6 && a_th < f) {
+        slip = MN_TRC_SLIP_NEG;
     }
-    int32_t cp = t->cap_pos_q8 + t->release_q8, cn = t->cap_neg_q8 + t->release_q8;
+    int16_t cp = t->cap_pos_q6, cn = t->cap_neg_q6;
     if (slip) {
         /* the floor's torque while slipping; the cap keeps grip_use of it */
-        int32_t ground = f - (((int32_t)(braking ? t->c_w_b_q10 : t->c_w_q10) * dw) >> 8);
+        int32_t ground = (int32_t)f - (((int32_t)(braking ? t->c_w_b_q10 : t->c_w_q10) * z) >> 8);
         ground = ground < 0 ? -ground : ground;
-        int32_t cap = (int32_t)(ground >> 8) * t->c_g_q8; /* duty LSB x Q8 */
-        cap = cap < t->du_min_q8 ? t->du_min_q8 : cap;
+        int32_t cap = (sat16(ground) * (int32_t)t->c_g_q8) >> 8;
+        cap = cap < t->du_min_q6 ? t->du_min_q6 : cap;
         if (slip == MN_TRC_SLIP_POS) {
-            cp = cap < t->cap_pos_q8 ? cap : t->cap_pos_q8;
+            cp = cap < cp ? (int16_t)cap : cp;
+            cn = (int16_t)(cn + t->release_q6);
         } else {
-            cn = cap < t->cap_neg_q8 ? cap : t->cap_neg_q8;
+            cn = cap < cn ? (int16_t)cap : cn;
+            cp = (int16_t)(cp + t->release_q6);
         }
         slip |= ((slip == MN_TRC_SLIP_POS) == (speed_lsb >= 0)) ? MN_TRC_SLIP_DRIVE : MN_TRC_SLIP_BRAKE;
         if (t->slip_ticks != 0xFFFFu) {
             t->slip_ticks++;
         }
+    } else {
+        cp = (int16_t)(cp + t->release_q6);
+        cn = (int16_t)(cn + t->release_q6);
     }
-    cp = cp > t->du_lim_q8 ? t->du_lim_q8 : cp;
-    cn = cn > t->du_lim_q8 ? t->du_lim_q8 : cn;
-    t->cap_pos_q8 = cp;
-    t->cap_neg_q8 = cn;
+    cp = cp > t->du_lim_q6 ? t->du_lim_q6 : cp;
+    cn = cn > t->du_lim_q6 ? t->du_lim_q6 : cn;
+    t->cap_pos_q6 = cp;
+    t->cap_neg_q6 = cn;
     t->slip = slip;
     t->latched |= slip;
-    /* the request within back-EMF - cap(-) .. + cap(+) (caps <= du_lim: int16 sums) */
-    const int16_t hi = (int16_t)(emf + (int16_t)(cp >> 8));
-    const int16_t lo = (int16_t)(emf - (int16_t)(cn >> 8));
+    /* the request within back-EMF - cap(-) .. + cap(+) */
+    const int16_t hi = (int16_t)(emf + (cp >> 6));
+    const int16_t lo = (int16_t)(emf - (cn >> 6));
     int16_t u = duty_request_lsb;
     u = u > hi ? hi : (u < lo ? lo : u);
     t->limited = u != duty_request_lsb;

@@ -224,7 +224,7 @@ int main(void)
     g.scale.output_lsb = (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
     const mn_status_t q8_st = mn_pidq_q8_factor(&g.scale, &g.q8_k);
     mn_trc_config_t tcfg;
-    const mn_status_t trc_st = slv_traction_config(&tcfg);
+    const mn_status_t trc_st = slv_traction_config(&tcfg, (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX));
     for (uint8_t m = 0; m < HAL_MOTOR_COUNT; m++) {
         if (q8_st != MN_OK || trc_st != MN_OK || mn_pidq_init(&g.pid[m], &cfg, &g.scale, SLV_DT_S) != MN_OK ||
             mn_trc_init(&g.trc[m], &tcfg) != MN_OK) {

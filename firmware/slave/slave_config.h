@@ -48,8 +48,8 @@ static inline void slv_pid_config(mn_pid_config_t *c)
 }
 
 /* Traction control (core traction.h): the robot file's values and robots/controller.toml
- * [traction], in the RPM loop's units (speed SLV_RADPS_PER_UNIT, duty one PWM count). */
-static inline mn_status_t slv_traction_config(mn_trc_config_t *c)
+ * [traction], in the RPM loop's units (speed SLV_RADPS_PER_UNIT, duty_lsb = one PWM count). */
+static inline mn_status_t slv_traction_config(mn_trc_config_t *c, mn_real_t duty_lsb)
 {
     const mn_trc_robot_t rb = {
         .mass_kg = (mn_real_t)MN_TUNE_ROBOT_ROBOT_MASS_KG,
@@ -74,7 +74,7 @@ static inline mn_status_t slv_traction_config(mn_trc_config_t *c)
     c->release_per_s = (mn_real_t)MN_TUNE_TRACTION_RELEASE_PER_S;
     c->min_torque_duty = (mn_real_t)MN_TUNE_TRACTION_MIN_TORQUE_DUTY;
     c->speed_lsb_radps = SLV_RADPS_PER_UNIT;
-    c->duty_lsb = (mn_real_t)(1.0 / HAL_MOTOR_DUTY_MAX);
+    c->duty_lsb = duty_lsb; /* one PWM count (hal.h HAL_MOTOR_DUTY_MAX) */
     c->dt_s = SLV_DT_S;
     return st;
 }

@@ -41,11 +41,12 @@ def test_acceleration_stays_within_the_mecanum_bound_and_gets_close_with_tractio
     phi = math.radians(direction_deg)
     mu = 0.3
     bound = bound_mps2(mu, phi)
-    a_on, slip_on = accel_run(mu, phi, True)
-    a_off, slip_off = accel_run(mu, phi, False)
-    # nothing beats the floor (the bound's derivation; 2 % for the velocity sampling)
-    assert a_on <= 1.02 * bound and a_off <= 1.02 * bound
-    # with traction control: at least 80 % of the bound (the traction goal asks 90 %: not reached,
-    # docs/control.md), its wheels' slip a fraction of the spinning wheels' without it
+    on = [accel_run(mu, phi, True, seed) for seed in (1, 2, 3)]
+    off = [accel_run(mu, phi, False, seed) for seed in (1, 2, 3)]
+    # nothing beats the floor, in any run (the bound's derivation; 2 % for the velocity sampling)
+    assert max(a for a, _ in on + off) <= 1.02 * bound
+    # with traction control: on average at least 80 % of the bound (the traction goal asks 90 %:
+    # not reached, docs/control.md), its wheels' slip a fraction of the spinning wheels' without it
+    a_on = float(np.mean([a for a, _ in on]))
     assert a_on >= 0.80 * bound, (a_on, bound)
-    assert slip_on < 0.5 * slip_off, (slip_on, slip_off)
+    assert max(s for _, s in on) < 0.5 * min(s for _, s in off), (on, off)

@@ -87,19 +87,20 @@ typedef struct mn_trc {
     int16_t c_g_q8;      /* grip_use, Q8 */
     int16_t du_lim;      /* current limit, duty LSB */
     int16_t fric;        /* friction, duty LSB */
-    int32_t du_min_q8;   /* duty LSB Q8 */
-    int32_t du_lim_q8;
-    int32_t release_q8;  /* cap increase per tick, duty LSB Q8 */
-    /* state */
+    int16_t du_min_q6;   /* duty LSB Q6 */
+    int16_t du_lim_q6;
+    int16_t release_q6;  /* cap increase per tick, duty LSB Q6 */
+    /* state: int16 throughout (the AVR's cheap width) */
     bool primed;
     bool limited;        /* the last step's request was cut by a cap */
     int16_t u_prev;      /* duty applied in the last tick, duty LSB */
-    int32_t w_f_q8;      /* speed after one low-pass, speed LSB Q8 */
-    int32_t w_f2_q8;     /* ... after two */
-    int32_t du_f1_q8;    /* duty above back-EMF after one low-pass, duty LSB Q8 */
-    int32_t du_f_q8;     /* ... after two */
-    int32_t cap_pos_q8;  /* torque caps, duty LSB Q8, du_min .. du_lim */
-    int32_t cap_neg_q8;
+    int16_t w_prev;      /* speed in the last tick */
+    int16_t h_q4;        /* w - L w, speed LSB Q4 (from the speed's increments: no full-range state) */
+    int16_t z_q4;        /* L (w - L w) = L w - L^2 w = T L^2(dw/dt), speed LSB Q4 */
+    int16_t d1_q6;       /* L du, duty LSB Q6 */
+    int16_t f_q6;        /* L^2 du */
+    int16_t cap_pos_q6;  /* torque caps, duty LSB Q6, du_min .. du_lim */
+    int16_t cap_neg_q6;
     uint8_t slip;        /* MN_TRC_SLIP_* of the last step */
     uint8_t latched;     /* MN_TRC_SLIP_* since the last mn_trc_take_events */
     uint16_t slip_ticks; /* ticks with slip since init (saturates) */
@@ -132,7 +133,8 @@ mn_status_t mn_trc_init(mn_trc_t *t, const mn_trc_config_t *cfg);
 mn_status_t mn_trc_reset(mn_trc_t *t, int16_t duty_lsb);
 
 /* One tick: the duty the wheel's PID asks for and the speed measured this tick -> the duty to
- * apply (the request clamped by the caps). Integer inputs are always valid: no status. */
+ * apply (the request clamped by the caps). Integer inputs are always valid (speeds beyond
+ * +-16383 LSB are taken as +-16383): no status. */
 int16_t mn_trc_step(mn_trc_t *t, int16_t duty_request_lsb, int16_t speed_lsb);
 
 /* The slip flags seen since the last call (cleared by it). */
