@@ -522,8 +522,9 @@ static void service_links(void)
                 g.oin.motor_cmd_q15[2 * s + 1] = mn_q_duty_q15(g.msg.u.status.command[1]);
                 g.st_fresh[s] = true;
                 fw_diag.slave_status[s]++;
-                if (g.msg.u.status.faults & ~MN_FAULT_WATCHDOG) {
-                    g.flags |= MN_TELEM_SLAVE_FAULT; /* watchdog = braked while stopped: normal */
+                if (g.msg.u.status.faults & ~(MN_FAULT_WATCHDOG | MN_FAULT_SLIP)) {
+                    /* watchdog = braked while stopped: normal; slip = traction control at work */
+                    g.flags |= MN_TELEM_SLAVE_FAULT;
                 }
             } else if (r >= MN_PROTO_ERR_COBS) {
                 fw_diag.slave_rejects[s]++;

@@ -12,7 +12,7 @@
  *      and encoding in the same tick would not fit the 1 ms period at 2 m/s (measured).
  *      Traction control (core mn_trc_step, integers) runs on every motor in every tick; its
  *      torque cap limits the PID's duty when the setpoint frame carries MN_SETPOINT_TRACTION,
- *      and its slip flags reach the master as MN_FAULT_SLIP in the next status.
+ *      and then its slip flags reach the master as MN_FAULT_SLIP in the next status.
  *   3. link watchdog: no valid setpoint for SLV_LINK_TIMEOUT_MS -> brake both motors, reset the
  *      PIDs, LED on, MN_FAULT_WATCHDOG set; the next setpoint with ENABLE resumes.
  * Without ENABLE the motors coast (PWM 0); with BRAKE they are braked (BRAKE wins).
@@ -138,7 +138,7 @@ static void send_status(void)
         g.faults |= MN_FAULT_BAD_FRAME;
     }
     st->faults = (uint8_t)(g.faults | (g.watchdog ? MN_FAULT_WATCHDOG : 0) | (hal_motor_faults() ? MN_FAULT_THERMAL : 0) |
-                           (g.trc_events ? MN_FAULT_SLIP : 0));
+                           ((g.traction && g.trc_events) ? MN_FAULT_SLIP : 0));
     g.trc_events = 0;
     st->ack_seq = g.ack_seq;
     uint8_t frame[40]; /* status: 34 B on the wire */

@@ -418,7 +418,7 @@ static void write_summary(pil_sim_t *s, double wall_s)
         }
         const uint64_t *fb = s->link[l].dir[1].mon.status_fault_bits;
         fprintf(f, ", \"status_faults\": {\"watchdog\": %llu, \"thermal\": %llu, \"overcurrent\": %llu, "
-                   "\"loop_overrun\": %llu, \"bad_frame\": %llu, \"encoder\": %llu, \"bit6\": %llu, \"bit7\": %llu}",
+                   "\"loop_overrun\": %llu, \"bad_frame\": %llu, \"encoder\": %llu, \"slip\": %llu, \"bit7\": %llu}",
                 (unsigned long long)fb[0], (unsigned long long)fb[1], (unsigned long long)fb[2], (unsigned long long)fb[3],
                 (unsigned long long)fb[4], (unsigned long long)fb[5], (unsigned long long)fb[6], (unsigned long long)fb[7]);
         fprintf(f, "}%s\n", l == 0 ? "," : "");

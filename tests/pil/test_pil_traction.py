@@ -50,6 +50,10 @@ def test_slave_wheel_loops_cut_the_slip_of_a_patch_crossing(runs):
     # without: the left wheels spin on the patch (metres of slip); with: well under half of it
     assert off > 1.0
     assert on < 0.5 * off, (on, off)
+    # the slaves said so (MN_FAULT_SLIP in their status frames, decoded on the wires), only when asked
+    for s in ("slave0", "slave1"):
+        assert runs[False].info["pil"]["links"][s]["status_faults"]["slip"] == 0
+    assert sum(runs[True].info["pil"]["links"][s]["status_faults"]["slip"] for s in ("slave0", "slave1")) > 0
     # the robot still drives the route with traction control on (the caps slow, not stop it)
     x_end = float(np.asarray(runs[True].log["x"])[-1])
     assert x_end > 2.3
