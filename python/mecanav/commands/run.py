@@ -1,4 +1,5 @@
-"""``mecanav run SCENARIO.toml --out DIR [--mode MODE] [--seed N]``: one SIL run written to DIR.
+"""``mecanav run SCENARIO.toml --out DIR [--mode MODE] [--seed N] [--traction on|off]``: one SIL run
+written to DIR.
 
 DIR receives ``metrics.json``, ``log.csv`` (one row per position-loop tick), ``route.png``,
 ``position_error.png``, ``wheel_speeds.png``, ``slip.png`` and ``run.mcap`` (Foxglove), all at
@@ -24,6 +25,8 @@ def add_arguments(p) -> None:
     p.add_argument("--mode", choices=MODES, default=None,
                    help="controller mode (default: the scenario's)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    p.add_argument("--traction", choices=("on", "off"), default=None,
+                   help="traction control (default: the scenario's controller.traction)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-mcap", action="store_true", help="skip the MCAP file")
     p.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
@@ -78,7 +81,8 @@ def run(args) -> int:
     bar = ProgressBar(args.progress, desc=f"mecanav run {args.scenario}")
     t0 = time.perf_counter()
     try:
-        result = sil.run(args.scenario, mode=args.mode, seed=args.seed, progress=bar)
+        traction = None if getattr(args, "traction", None) is None else args.traction == "on"
+        result = sil.run(args.scenario, mode=args.mode, seed=args.seed, progress=bar, traction=traction)
     finally:
         bar.close()
     t_sim = time.perf_counter() - t0
