@@ -56,6 +56,10 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "cov_vxvx", "cov_vxvy", "cov_vxw", "cov_vyvy", "cov_vyw", "cov_ww",  # its covariance
     "accel_status",  # mn_accel_status_t: 0 used, 1 absent, 2 not finite, 3 saturated, 4 stuck, 5 implausible
     "fused_deweight",  # bit k: wheel k de-weighted by the fused estimator
+    *(f"trc_slip_{w}" for w in WHEELS),  # traction control: the wheel loop's MN_TRC_SLIP_* flags (core
+    #                                       traction.h; a float column: NaN where the PIL cannot see them)
+    "a_grip",  # traction control: the master's straight-ahead acceleration limit, m/s^2 (0 = off)
+    "mu_est",  # traction control: the friction coefficient that limit implies (0 = off)
 )
 
 #: log columns of the fused pose covariance (upper triangle of x, y, theta) and of the twist's

@@ -64,7 +64,8 @@ enum {
      * sets it for a wheel whose encoder the odometry flags frozen (its RPM loop would wind up to
      * full duty on a count that does not move) */
     MN_SETPOINT_COAST_M0 = 1u << 3,
-    MN_SETPOINT_COAST_M1 = 1u << 4
+    MN_SETPOINT_COAST_M1 = 1u << 4,
+    MN_SETPOINT_TRACTION = 1u << 5   /* traction control caps the duties (core traction.h) */
 };
 
 /* Slave fault bits. */
@@ -74,7 +75,8 @@ enum {
     MN_FAULT_OVERCURRENT = 1u << 2,
     MN_FAULT_LOOP_OVERRUN = 1u << 3, /* the RPM loop missed its period */
     MN_FAULT_BAD_FRAME = 1u << 4,    /* a frame from the master was rejected since the last status */
-    MN_FAULT_ENCODER = 1u << 5       /* impossible quadrature transition seen */
+    MN_FAULT_ENCODER = 1u << 5,      /* impossible quadrature transition seen */
+    MN_FAULT_SLIP = 1u << 6          /* traction control saw a wheel slip (core traction.h) */
 };
 
 /* Telemetry flags. */
@@ -117,8 +119,13 @@ typedef struct mn_msg_set_waypoints {
     mn_pose2d_t wp[16];
 } mn_msg_set_waypoints_t;
 
+/* START's odom_mode byte: the mn_odom_mode_t in bits 0-6, MN_START_TRACTION in bit 7 (the master
+ * then sets MN_SETPOINT_TRACTION in its setpoint frames: the slaves' traction control, core
+ * traction.h). A master that predates the bit refuses the byte as an unknown mode. */
+enum { MN_START_TRACTION = 1u << 7, MN_START_ODOM_MODE_MASK = 0x7Fu };
+
 typedef struct mn_msg_start {
-    uint8_t odom_mode;       /* mn_odom_mode_t the master should use (checked by the master) */
+    uint8_t odom_mode;       /* mn_odom_mode_t the master should use (checked by the master) | MN_START_TRACTION */
 } mn_msg_start_t;
 
 typedef struct mn_msg_set_telemetry {

@@ -19,6 +19,7 @@ from .fused_loop import fused_loop_bench
 from .odom import bench_scenarios, fused_goals, odometry_bench, odometry_goals
 from .sim import sim_bench
 from .tracking import tracking_bench
+from .traction import traction_bench
 
 
 def machine_info() -> dict:
@@ -76,7 +77,7 @@ def _section(name: str, fn: Callable[[], dict], log: Callable[[str], None]) -> d
 
 
 def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, workers: int = 2,
-            sections: Sequence[str] = ("odometry", "tracking", "compute", "sim", "scale"),
+            sections: Sequence[str] = ("odometry", "tracking", "traction", "compute", "sim", "scale"),
             command: str = "", log: Callable[[str], None] = print, callgrind: bool = True) -> dict:
     """Run the selected benchmark groups and return the results dict (see module docstring)."""
     t0 = time.perf_counter()
@@ -97,6 +98,8 @@ def run_all(*, seeds: int = 20, scenarios: Sequence[str | Path] | None = None, w
         results["odometry"] = _section("odometry", odo, log)
     if "tracking" in sections:
         results["tracking"] = _section("tracking", lambda: tracking_bench(workers=workers), log)
+    if "traction" in sections:
+        results["traction"] = _section("traction", lambda: traction_bench(range(1, seeds + 1), workers=workers), log)
     if "compute" in sections:
         results["compute"] = _section("compute", lambda: compute_bench(callgrind), log)
     if "sim" in sections:
