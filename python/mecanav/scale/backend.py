@@ -146,8 +146,13 @@ def open_backend(scheduler: str | None = None, jobs: int | None = None,
     import dask
     from distributed import Client, LocalCluster
 
-    # worker processes, not threads: the SIL holds its state in C; no dashboard, quiet logs
-    dask.config.set({"distributed.worker.daemon": False, "logging.distributed": "error"})
+    # worker processes, not threads: the SIL holds its state in C; no dashboard, quiet logs.
+    # Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which makes glibc hand memory
+    # back after every run's log arrays: measured 20-30 % slower SIL runs. Keep its other settings.
+    env = {k: v for k, v in (dask.config.get("distributed.nanny.pre-spawn-environ", {}) or {}).items()
+           if k != "MALLOC_TRIM_THRESHOLD_"}
+    dask.config.set({"distributed.worker.daemon": False, "logging.distributed": "error",
+                     "distributed.nanny.pre-spawn-environ": env})
     for name in ("distributed", "distributed.scheduler", "distributed.worker", "distributed.nanny",
                  "distributed.core", "distributed.comm"):
         logging.getLogger(name).setLevel(logging.ERROR)
