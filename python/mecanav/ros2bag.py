@@ -20,11 +20,13 @@ frame ``odom`` is the field frame the run starts in (the estimate starts at the 
 pose); ``base_link`` is the robot. Stamps are the run's simulated time (``t``, from 0).
 
 Covariances: the pose covariance of ``/odom`` comes from the log's ``cov_<a>_<b>`` columns
-(a, b in x, y, theta; the estimator's covariance) when the log has them; otherwise the whole
+(a, b in x, y, theta; the estimator's covariance) when the log has them (the fused estimator's own
+``cov_xx`` ... columns describe its pose, not this one, and are not used); otherwise the whole
 matrix is zero, which ROS reads as "covariance unknown". The twist (the estimate's finite
 differences, in ``base_link``) has no covariance estimate: zero. ``/imu`` has no orientation
-and, unless the log has ``accel_x``/``accel_y`` columns (m/s^2, robot frame), no linear
-acceleration: element 0 of those covariances is -1 (sensor_msgs/Imu: "no estimate").
+and, unless the log has ``accel_x``/``accel_y`` columns (m/s^2, robot frame) with ``accel_valid``
+set (where the log has that column), no linear acceleration: element 0 of those covariances is -1
+(sensor_msgs/Imu: "no estimate").
 """
 
 from __future__ import annotations
@@ -148,8 +150,15 @@ def check_columns(log: dict, needed: dict, fmt: str, where: str = "log", types: 
 
 
 def pose_covariance(log: dict) -> np.ndarray | None:
-    """(N, 36) row-major 6x6 pose covariances from the ``cov_<a>_<b>`` columns, or None."""
-    names = [k for k in log if k.startswith("cov_")]
+    """(N, 36) row-major 6x6 pose covariances from the ``cov_<a>_<b>`` columns, or None.
+
+    The fused estimator's columns (``cov_xx`` ... ``cov_ww``, :data:`mecanav.result.POSE_COV_COLUMNS`
+    and ``TWIST_COV_COLUMNS``) are not these: they belong to the fused pose (``x_fused`` ...), not to
+    the estimate ``/odom`` carries, and are left out of it."""
+    from .result import POSE_COV_COLUMNS, TWIST_COV_COLUMNS
+
+    fused = set(POSE_COV_COLUMNS) | set(TWIST_COV_COLUMNS)
+    names = [k for k in log if k.startswith("cov_") and k not in fused]
     if not names:
         return None
     n = len(np.asarray(log["t"]))
@@ -216,6 +225,8 @@ def messages(log: dict, counts_per_wheel_rev: float):
     else:
         true_twist = body_twist(t, col["x"], col["y"], col["theta"])
     accel = all(k in col for k in ("accel_x", "accel_y"))
+    # the SIL logs accel_x/accel_y always (0 without an accelerometer): accel_valid says which are readings
+    valid = (np.asarray(col["accel_valid"]) != 0) if "accel_valid" in col else np.full(len(col["t"]), accel)
     rad_per_count = 2.0 * math.pi / counts_per_wheel_rev
     radps_per_rpm = 2.0 * math.pi / 60.0
     enc = np.stack([col[f"enc_{w}"] for w in analysis.WHEELS], axis=1).astype(float) * rad_per_count
@@ -238,9 +249,9 @@ def messages(log: dict, counts_per_wheel_rev: float):
             "orientation_covariance": [-1.0] + [0.0] * 8,
             "angular_velocity": {"x": 0.0, "y": 0.0, "z": float(col["gyro_rate"][i])},
             "angular_velocity_covariance": [0.0] * 9,
-            "linear_acceleration": {"x": float(col["accel_x"][i]) if accel else 0.0,
-                                    "y": float(col["accel_y"][i]) if accel else 0.0, "z": 0.0},
-            "linear_acceleration_covariance": ([0.0] if accel else [-1.0]) + [0.0] * 8,
+            "linear_acceleration": {"x": float(col["accel_x"][i]) if accel and valid[i] else 0.0,
+                                    "y": float(col["accel_y"][i]) if accel and valid[i] else 0.0, "z": 0.0},
+            "linear_acceleration_covariance": ([0.0] if accel and valid[i] else [-1.0]) + [0.0] * 8,
         }
         yield "/joint_states", ns, {
             "header": {"stamp": st, "frame_id": ""}, "name": list(JOINT_NAMES),
