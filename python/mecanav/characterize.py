@@ -48,6 +48,8 @@ WINDOW = (0.15, 0.95)
 SPAN = 3
 #: fewest samples of an axis the fit accepts
 MIN_SAMPLES = 200
+#: fit on samples that speed up (away from rest) only
+ACCELERATING_ONLY = True
 
 
 # ---- routines --------------------------------------------------------------------------------
@@ -263,6 +265,8 @@ def fit_axis(logs: Sequence[RobotLog], nom: Nominal, axis: str, signs=None) -> d
     vol = np.concatenate([p[2] for p in parts])
     peak = float(np.max(np.abs(sp))) if len(sp) else 0.0
     m = (np.abs(sp) > WINDOW[0] * peak) & (np.abs(sp) < WINDOW[1] * peak)
+    if ACCELERATING_ONLY:
+        m &= acc * np.sign(sp) > 0  # the motors drive: the gear's loss acts one way only
     n = int(np.count_nonzero(m))
     if n < MIN_SAMPLES or peak <= 0:
         why = f"{n} samples in motion on the {axis} axis, the fit needs at least {MIN_SAMPLES}: the log is too short"
