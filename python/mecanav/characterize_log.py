@@ -270,8 +270,10 @@ def from_run_log(log: Mapping[str, np.ndarray], source: str = "", gyro: str = "g
                     report={"rows": len(log["t"]), "rows_used": len(log["t"]), "dropped_rows": [], "gaps": []})
 
 
-def read_any(path, mapping=None, ignore=(), counter_bits=None) -> RobotLog:
-    """A real-robot CSV (header with units) or a mecanav ``log.csv`` (header ``t,x,y,...``)."""
+def read_any(path, mapping=None, ignore=(), counter_bits=None, run_log_gyro: str = "gyro_raw") -> RobotLog:
+    """A real-robot CSV (header with units) or a mecanav ``log.csv`` (header ``t,x,y,...``; its
+    gyro column ``run_log_gyro``: ``gyro_raw`` as read, ``gyro_rate`` after the master's bias
+    correction, as the master's odometry used it)."""
     path = Path(path)
     try:
         with open(path) as f:
@@ -284,7 +286,9 @@ def read_any(path, mapping=None, ignore=(), counter_bits=None) -> RobotLog:
     if "[" not in first and "enc_fl" in names and "t" in names:
         from .outputs import read_log_csv
 
-        return from_run_log(read_log_csv(path), source=str(path))
+        lg = from_run_log(read_log_csv(path), source=str(path), gyro=run_log_gyro)
+        lg.report["gyro_column"] = run_log_gyro
+        return lg
     return read_csv(path, mapping, ignore, counter_bits)
 
 

@@ -135,11 +135,12 @@ def make_odometry(geometry: OdomGeometry, mode: str, counts=(0, 0, 0, 0), pose=(
                     slip={"wheel_free_speed_radps": g.wheel_free_speed_radps})
 
 
-def replay_odometry(inp: OdomInputs, mode: str, trace: list | None = None) -> tuple[float, float, float]:
+def replay_odometry(inp: OdomInputs, mode: str, trace: list | None = None,
+                    poses: list | None = None) -> tuple[float, float, float]:
     """The core odometry in ``mode`` replayed one position-loop tick at a time on the logged
     counts, gyro, setpoints and duties; returns the final pose (x, y, theta). Ticks with no time
     step are skipped. With ``trace`` (a list), the wheel each update named slipping (-1 = none)
-    is appended."""
+    is appended; with ``poses`` (a list), ``(t_s, x, y, theta)`` after each update."""
     from . import _native
     from .errors import check_status
 
@@ -172,6 +173,9 @@ def replay_odometry(inp: OdomInputs, mode: str, trace: list | None = None) -> tu
             check_status(st, "mn_odom_update")
         if trace is not None:
             trace.append(int(rep.slip_wheel))
+        if poses is not None:
+            p = c.pose
+            poses.append((float(inp.t_s[k]), p.x_m, p.y_m, p.theta_rad))
     return odo.pose
 
 

@@ -1,0 +1,56 @@
+"""``mecanav replay LOG --robot ROBOT --out DIR``: every odometry mode of the core replayed on a
+log (real-robot CSV or mecanav log.csv): per-mode trajectories (CSV), each wheel's slip events,
+a path plot and, where the log has ground truth, the error table per mode."""
+
+from __future__ import annotations
+
+NAME = "replay"
+HELP = "replay a robot log through every odometry mode: trajectories, slip events, error table"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("log", help="robot log (real-robot CSV with units, or mecanav log.csv)")
+    p.add_argument("--robot", default="reference", help="the robot's nominal file (default reference)")
+    p.add_argument("--map", action="append", default=[], metavar="LOGCOL=COLUMN", help="rename a log column")
+    p.add_argument("--ignore", action="append", default=[], metavar="COLUMN", help="skip a log column")
+    p.add_argument("--counter-bits", type=int, choices=(16, 32), default=None)
+    p.add_argument("--gyro-bias", type=float, default=None,
+                   help="rad/s subtracted from the gyro (default: the mean at rest in the log, 0 if none)")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--out", required=True, help="output directory")
+
+
+def run(args) -> int:
+    from .. import characterize_log as CL
+    from .. import outputs
+    from ..replay_log import replay_all
+
+    # a mecanav log.csv: the gyro as the master's odometry used it (bias removed at start-up)
+    lg = CL.read_any(args.log, CL.parse_mapping(args.map), tuple(args.ignore), args.counter_bits, run_log_gyro="gyro_rate")
+    if lg.report.get("gyro_column") == "gyro_rate" and args.gyro_bias is None:
+        args.gyro_bias = 0.0
+    dest = outputs.check_destination(args.out)
+    res = replay_all(lg, args.robot, gyro_bias_radps=args.gyro_bias)
+    with outputs.AtomicDir(dest) as tmp:
+        outputs.write_json(tmp / "replay.json", {k: v for k, v in res.items() if k != "trajectories"})
+        for mode, tr in res["trajectories"].items():
+            lines = ["t_s,x_m,y_m,theta_rad,slip_wheel"] + [f"{a!r},{b!r},{c!r},{d!r},{e}" for a, b, c, d, e in tr]
+            outputs.write_text(tmp / f"trajectory_{mode}.csv", "\n".join(lines) + "\n")
+        if not args.no_plots:
+            from ..plots import _figure, _finish, save_png
+
+            fig = _figure()
+            ax = fig.subplots()
+            for mode, tr in res["trajectories"].items():
+                ax.plot([r[1] for r in tr], [r[2] for r in tr], label=mode)
+            if lg.truth is not None:
+                ax.plot(lg.truth[:, 0], lg.truth[:, 1], "k--", label="ground truth")
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            ax.axis("equal")
+            _finish(ax, "paths per odometry mode")
+            with open(tmp / "paths.png", "wb") as f:
+                save_png(fig, f)
+    for mode, e in res.get("final_error_m", {}).items():
+        print(f"{mode:14s} final position error {1000 * e:.2f} mm")
+    return 0
