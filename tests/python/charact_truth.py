@@ -85,7 +85,7 @@ def equilibrium_voltages(params, unit: dict, axis: str, speed: float):
             d = np.zeros(6)
             d[j] = 1e-7
             J[:, j] = (resid(z + d)[0] - f) / 1e-7
-        step = np.linalg.solve(J, -f)
+        step = np.linalg.lstsq(J, -f, rcond=None)[0]
         z = z + step
         if np.max(np.abs(step)) < 1e-12:
             break
