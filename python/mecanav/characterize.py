@@ -50,6 +50,8 @@ SPAN = 3
 MIN_SAMPLES = 200
 #: fit on samples that speed up (away from rest) only
 ACCELERATING_ONLY = True
+#: accelerations below this (m/s^2) count as the quasi-static ramp
+SLOW_ACCEL = 0.15
 
 
 # ---- routines --------------------------------------------------------------------------------
@@ -266,7 +268,9 @@ def fit_axis(logs: Sequence[RobotLog], nom: Nominal, axis: str, signs=None) -> d
     peak = float(np.max(np.abs(sp))) if len(sp) else 0.0
     m = (np.abs(sp) > WINDOW[0] * peak) & (np.abs(sp) < WINDOW[1] * peak)
     if ACCELERATING_ONLY:
-        m &= acc * np.sign(sp) > 0  # the motors drive: the gear's loss acts one way only
+        # while a wheel brakes the gear's loss acts the other way: of the fast changes keep the
+        # ones that speed up; the slow ramp's both halves (their kA terms cancel)
+        m &= (acc * np.sign(sp) > 0) | (np.abs(acc) < SLOW_ACCEL * (1 if axis != "turn" else 1 / (nom.lx_m + nom.ly_m)))
     n = int(np.count_nonzero(m))
     if n < MIN_SAMPLES or peak <= 0:
         why = f"{n} samples in motion on the {axis} axis, the fit needs at least {MIN_SAMPLES}: the log is too short"
@@ -418,6 +422,11 @@ def fit_motor(logs: Sequence[RobotLog], nom: Nominal, signs=None) -> dict:
         out[w] = {"resistance_ohm": _value(coef[0] - 2 * nom.switch_resistance_ohm, ci[0], "ohm"),
                   "ke_vs_per_rad": _value(coef[1], ci[1], "V s/rad"), "rms_residual_v": rms,
                   "note": "motor resistance = fitted total minus the driver's two switches (robot file)"}
+        r = out[w]["resistance_ohm"]
+        if not r["value"] > 0:
+            r["verdict"] = "not supported: the fitted total is below the driver's switches"
+        elif r["ci95"] > 0.1 * r["value"]:
+            r["verdict"] = f"uncertain: the 95 % interval is {100 * r['ci95'] / r['value']:.0f} % of the value"
     return out
 
 
@@ -451,10 +460,27 @@ def fit(logs: "Sequence[RobotLog] | dict[str, RobotLog]", robot: "str | dict" = 
     if by_axis["turn"]:
         out["turn_calibration"] = fit_turn(by_axis["turn"], nom, bias.get("value", 0.0), rs)
     out["motor"] = fit_motor(logs, nom)
+    _check_motor(out, nom)
     if not any(isinstance(out[a], dict) and out[a].get("verdict") == "ok" for a in AXES):
         raise MecanavError("the logs support no fit: " + "; ".join(f"{a}: {out[a].get('verdict')}" for a in AXES))
     out["verdict"] = "ok"
     return out
+
+
+def _check_motor(out: dict, nom: Nominal, tol: float = 0.03) -> None:
+    """The back-EMF constant from the currents must agree with the forward kV (kV ~ G ke / r,
+    the viscous share is ~0.3 %): where not, the voltages and currents were not logged at the
+    same instant and the resistance is not supported."""
+    fw = out.get("forward", {}).get("kV", {})
+    if fw.get("verdict") != "ok":
+        return
+    ke_kv = fw["value"] * nom.radius_m * out.get("radius_scale", {}).get("value", 1.0) / nom.gear_ratio
+    for w in WHEELS:
+        m = out["motor"].get(w)
+        if isinstance(m, dict) and "ke_vs_per_rad" in m and abs(m["ke_vs_per_rad"]["value"] / ke_kv - 1) > tol:
+            why = (f"inconsistent: ke {m['ke_vs_per_rad']['value']:.5g} from the currents, {ke_kv:.5g} from kV; "
+                   "voltage and current not logged at the same instant")
+            m["resistance_ohm"]["verdict"] = m["ke_vs_per_rad"]["verdict"] = why
 
 
 def _dominant_axis(lg: RobotLog, nom: Nominal) -> str | None:
@@ -482,19 +508,23 @@ def robot_from_fit(res: dict, robot: "str | dict" = "reference") -> dict:
         base["robot"]["wheel_radius_m"] = nom.radius_m * rs["value"]
         changed["robot.wheel_radius_m"] = "wheel-radius scale x the base robot's radius"
     mot = res.get("motor", {})
-    rvals = [mot[w]["resistance_ohm"]["value"] for w in WHEELS if isinstance(mot.get(w), dict) and "resistance_ohm" in mot[w]]
-    kes = [mot[w]["ke_vs_per_rad"]["value"] for w in WHEELS if isinstance(mot.get(w), dict) and "ke_vs_per_rad" in mot[w]]
+    def ok(w, k):
+        return isinstance(mot.get(w), dict) and mot[w].get(k, {}).get("verdict") == "ok"
+    rvals = [mot[w]["resistance_ohm"]["value"] for w in WHEELS if ok(w, "resistance_ohm")]
+    kes = [mot[w]["ke_vs_per_rad"]["value"] for w in WHEELS if ok(w, "ke_vs_per_rad")]
     if len(rvals) == 4:
         base["motor"]["resistance_ohm"] = float(np.mean(rvals))
         changed["motor.resistance_ohm"] = "mean of the four fitted motor resistances"
-    ke = float(np.mean(kes)) if len(kes) == 4 else None
+    ke = None
     fw = res.get("forward", {})
-    if ke is None and fw.get("kV", {}).get("verdict") == "ok":
+    if fw.get("kV", {}).get("verdict") == "ok":
         scale = rs["value"] if rs.get("verdict") == "ok" else 1.0
         ke = fw["kV"]["value"] * nom.radius_m * scale / nom.gear_ratio
+    elif len(kes) == 4:
+        ke = float(np.mean(kes))
     if ke is not None and ke > 0:
         base["motor"]["kv_rpm_per_v"] = 60.0 / (2 * math.pi) / ke
-        changed["motor.kv_rpm_per_v"] = "from the fitted back-EMF constant"
+        changed["motor.kv_rpm_per_v"] = "from the forward kV (G ke / r; else the currents' back-EMF constant)"
     # one unit measured: no spread left to draw (the plant simulates this robot)
     base["spread"] = {"wheel_radius": 0.0, "motor_constants": 0.0, "friction": 0.0}
     changed["spread.*"] = "0: the file describes the characterized unit"

@@ -22,25 +22,37 @@ def geometry_of(robot) -> OdomGeometry:
                         roller_angles_rad=tuple(float(a) for a in p.roller_angle_rad))
 
 
-def inputs_of(lg, geometry: OdomGeometry, gyro_bias_radps: float = 0.0) -> OdomInputs:
+def delayed_counts(t_s: np.ndarray, counts: np.ndarray, delay_s: float) -> np.ndarray:
+    """The counts as they were ``delay_s`` earlier (linear between rows, rounded; the first row
+    held before the log starts)."""
+    if delay_s == 0:
+        return counts
+    c = counts.astype(float)
+    return np.stack([np.round(np.interp(t_s - delay_s, t_s, c[:, i])) for i in range(c.shape[1])], axis=1).astype(np.int64)
+
+
+def inputs_of(lg, geometry: OdomGeometry, gyro_bias_radps: float = 0.0, count_delay_s: float = 0.0) -> OdomInputs:
     start = tuple(float(v) for v in lg.truth[0]) if lg.truth is not None else (0.0, 0.0, 0.0)
     final = tuple(float(v) for v in lg.truth[-1]) if lg.truth is not None else (math.nan,) * 3
-    return OdomInputs(t_s=lg.t_s, counts=lg.counts, gyro_radps=lg.gyro_radps - gyro_bias_radps, geometry=geometry,
+    return OdomInputs(t_s=lg.t_s, counts=delayed_counts(lg.t_s, lg.counts, count_delay_s), gyro_radps=lg.gyro_radps - gyro_bias_radps, geometry=geometry,
                       start=start, true_final=final, setpoint_radps=lg.setpoint_radps, command=lg.duty,
                       label=lg.source)
 
 
-def replay_all(lg, robot="reference", modes=ODOM_MODE_NAMES, gyro_bias_radps: float | None = None) -> dict:
+def replay_all(lg, robot="reference", modes=ODOM_MODE_NAMES, gyro_bias_radps: float | None = None,
+               count_delay_s: float = 0.0) -> dict:
     """Trajectories ``{mode: [(t, x, y, theta, slip wheel), ...]}``, slip events per mode and wheel,
-    final poses and, with ground truth, the final position error per mode."""
+    final poses and, with ground truth, the final position error per mode. ``count_delay_s``:
+    the counts are replayed as they were that long before each row (a PIL log's counts are the
+    plant's at the master's tick; the firmware's are older, docs/characterize.md)."""
     from .characterize import fit_gyro_bias, nominal
     from .result import WHEELS
 
     if gyro_bias_radps is None:
         b = fit_gyro_bias([lg], nominal(robot))
         gyro_bias_radps = b.get("value", 0.0)
-    inp = inputs_of(lg, geometry_of(robot), gyro_bias_radps)
-    out = {"log": lg.source, "log_report": lg.report, "gyro_bias_radps": gyro_bias_radps, "trajectories": {},
+    inp = inputs_of(lg, geometry_of(robot), gyro_bias_radps, count_delay_s)
+    out = {"log": lg.source, "log_report": lg.report, "gyro_bias_radps": gyro_bias_radps, "count_delay_s": count_delay_s, "trajectories": {},
            "final_pose": {}, "slip_events": {}}
     for mode in modes:
         trace, poses = [], []

@@ -119,3 +119,39 @@ def axis_truth(params, unit: dict, axis: str, speeds) -> tuple[float, float]:
 def paper_r_m(params) -> float:
     """The paper's rotation radius (lx + ly) / sqrt(2) of the X layout."""
     return (params.lx_m + params.ly_m) / math.sqrt(2)
+
+
+#: the bounds the fit is held to (docs/characterize.md)
+KV_REL = 0.03
+KS_REL = 0.10  # forward and strafe; the 3 % aimed at is not met by the closed-loop routine
+SCALE_ABS = 0.003
+PAPER_R_REL = 0.01
+
+
+def fit_errors(res: dict, params, unit: dict, window=(0.15, 0.95)) -> dict:
+    """The fit's errors against the plant, and the bounds: ``{name: (error, bound)}``."""
+    out = {}
+    for axis in ("forward", "strafe", "turn"):
+        f = res[axis]
+        sp = np.linspace(window[0] * f["peak_speed"], window[1] * f["peak_speed"], 12)
+        ks, kv = axis_truth(params, unit, axis, sp)
+        out[f"{axis}.kV"] = (abs(f["kV"]["value"] / kv - 1), KV_REL)
+        if axis != "turn":
+            out[f"{axis}.kS"] = (abs(f["kS"]["value"] / ks - 1), KS_REL)
+    true_scale = float(np.mean(unit["wheel_radius_m"])) / params.wheel_radius_m
+    out["radius_scale"] = (abs(res["radius_scale"]["value"] - true_scale), SCALE_ABS)
+    out["lateral_scale"] = (abs(res["lateral_scale"]["value"] - true_scale), SCALE_ABS)
+    out["paper_r"] = (abs(res["turn_calibration"]["paper_r_m"]["value"] / paper_r_m(params) - 1), PAPER_R_REL)
+    b = res["gyro_bias"]
+    true_b = unit["gyro_bias0_dps"] * math.pi / 180
+    # the mean of readings over T s of white noise of one-sided density nd has sd nd / sqrt(2 T)
+    # (100 Hz samples); the bias random walk over the routine's ~200 s adds its own
+    t_s = b["samples"] * 0.01
+    sd = params.gyro_noise_density_dps_rthz * math.pi / 180 / math.sqrt(2 * t_s)
+    drift = params.gyro_bias_drift_dps_rts * math.pi / 180 * math.sqrt(200.0)
+    out["gyro_bias"] = (abs(b["value"] - true_b), 4 * sd + 3 * drift)
+    return out
+
+
+def failures(res, params, unit) -> list:
+    return [(k, e, b) for k, (e, b) in fit_errors(res, params, unit).items() if not e < b]

@@ -40,47 +40,16 @@ def fits():
     return out
 
 
-def test_kv_within_3_percent_of_the_plant(fits):
-    for seed, (_, res, p, u) in fits.items():
-        for axis in C.AXES:
-            f = res[axis]
-            sp = np.linspace(C.WINDOW[0] * f["peak_speed"], C.WINDOW[1] * f["peak_speed"], 12)
-            _, kv = T.axis_truth(p, u, axis, sp)
-            assert abs(f["kV"]["value"] / kv - 1) < 0.03, (seed, axis, f["kV"]["value"], kv)
-
-
-def test_ks_forward_strafe_within_10_percent_of_the_plant(fits):
-    # measured limit of the closed-loop routine (docs/characterize.md): the issue's 3 % is not met
-    for seed, (_, res, p, u) in fits.items():
-        for axis in ("forward", "strafe"):
-            f = res[axis]
-            sp = np.linspace(C.WINDOW[0] * f["peak_speed"], C.WINDOW[1] * f["peak_speed"], 12)
-            ks, _ = T.axis_truth(p, u, axis, sp)
-            assert abs(f["kS"]["value"] / ks - 1) < 0.10, (seed, axis, f["kS"]["value"], ks)
-
-
-def test_radius_scale_within_0p3_percent(fits):
-    for seed, (_, res, p, u) in fits.items():
-        true = float(np.mean(u["wheel_radius_m"])) / p.wheel_radius_m
-        assert abs(res["radius_scale"]["value"] - true) < 0.003, (seed, res["radius_scale"], true)
-        assert abs(res["lateral_scale"]["value"] - true) < 0.003, (seed, res["lateral_scale"], true)
-
-
-def test_paper_r_within_1_percent(fits):
-    for seed, (_, res, p, u) in fits.items():
-        r = res["turn_calibration"]["paper_r_m"]["value"]
-        assert abs(r / T.paper_r_m(p) - 1) < 0.01, (seed, r)
-
-
-def test_gyro_bias_within_its_noise(fits):
-    for seed, (_, res, p, u) in fits.items():
-        b = res["gyro_bias"]
-        true = u["gyro_bias0_dps"] * math.pi / 180
-        # the mean of n readings at 100 Hz of white noise of one-sided density nd: sd nd / sqrt(2 T)
-        t_s = b["samples"] * 0.01
-        sd = p.gyro_noise_density_dps_rthz * math.pi / 180 / math.sqrt(2 * t_s)
-        drift = p.gyro_bias_drift_dps_rts * math.pi / 180 * math.sqrt(60.0)  # over the routine
-        assert abs(b["value"] - true) < 4 * sd + 3 * drift, (seed, b, true, sd)
+def test_fit_recovers_the_plant_10_seeds(fits):
+    """kV (3 axes) within 3 %, kS (forward, strafe) within 10 %, radius and lateral scale within
+    0.003 of the mean of the four drawn radii, the paper's R within 1 % of (lx + ly)/sqrt 2, the
+    gyro bias within its noise, for every seed."""
+    errs = {seed: T.fit_errors(res, p, u) for seed, (_, res, p, u) in fits.items()}
+    bad = {seed: T.failures(res, p, u) for seed, (_, res, p, u) in fits.items()}
+    assert not any(bad.values()), bad
+    # and the bounds are not trivially met: the nominal values (no fit) would miss some
+    nominal_scale_err = [abs(float(np.mean(u["wheel_radius_m"])) / p.wheel_radius_m - 1) for _, _, p, u in fits.values()]
+    assert max(nominal_scale_err) > max(e["radius_scale"][0] for e in errs.values())
 
 
 def _flip(logs, wheel, what):
@@ -258,6 +227,10 @@ def test_fitted_robot_file_tracks_no_worse_than_the_reference(tmp_path):
     for seed in (1, 2, 3):
         logs = C.run_routine(tests, seed)
         res = C.fit(logs, "reference")
+        s = sil.Simulation(tests[0].scenario, seed=seed)
+        true_r = float(np.mean(list(s.sim.plant.unit.wheel_radius_m)))
+        fitted_r = 0.0762 * res["radius_scale"]["value"]
+        assert abs(fitted_r / true_r - 1) < 0.003, (seed, fitted_r, true_r)  # 2.2 % off before the fit
         path = tmp_path / f"fit{seed}.toml"
         path.write_text(C.robot_toml_text(res, "reference"))
         robot.load_robot(str(path))

@@ -16,6 +16,9 @@ def add_arguments(p) -> None:
     p.add_argument("--counter-bits", type=int, choices=(16, 32), default=None)
     p.add_argument("--gyro-bias", type=float, default=None,
                    help="rad/s subtracted from the gyro (default: the mean at rest in the log, 0 if none)")
+    p.add_argument("--count-delay-ms", type=float, default=0.0,
+                   help="replay the counts as they were this long before each row (a PIL log: 17.4, "
+                        "the firmware's count latency; docs/characterize.md). Default 0")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--out", required=True, help="output directory")
 
@@ -30,7 +33,11 @@ def run(args) -> int:
     if lg.report.get("gyro_column") == "gyro_rate" and args.gyro_bias is None:
         args.gyro_bias = 0.0
     dest = outputs.check_destination(args.out)
-    res = replay_all(lg, args.robot, gyro_bias_radps=args.gyro_bias)
+    from ..errors import InputError
+
+    if not (0.0 <= args.count_delay_ms <= 1000.0):
+        raise InputError("--count-delay-ms", args.count_delay_ms, "0 .. 1000 ms")
+    res = replay_all(lg, args.robot, gyro_bias_radps=args.gyro_bias, count_delay_s=args.count_delay_ms * 1e-3)
     with outputs.AtomicDir(dest) as tmp:
         outputs.write_json(tmp / "replay.json", {k: v for k, v in res.items() if k != "trajectories"})
         for mode, tr in res["trajectories"].items():
