@@ -263,15 +263,74 @@ def from_run_log(log: Mapping[str, np.ndarray], source: str = "", gyro: str = "g
         return a if np.all(np.isfinite(a)) else None
     g = np.asarray(log[gyro] if gyro in log and np.all(np.isfinite(log[gyro])) else log["gyro_rate"], dtype=float)
     truth = np.stack([np.asarray(log[k], dtype=float) for k in ("x", "y", "theta")], axis=1) if "x" in log else None
+    report = {"rows": len(log["t"]), "rows_used": len(log["t"]), "dropped_rows": [], "gaps": []}
+    if all(k in log for k in ("x_est", "y_est", "theta_est")):
+        report["estimate"] = np.stack([np.asarray(log[k], dtype=float) for k in ("x_est", "y_est", "theta_est")], axis=1).tolist()
     return RobotLog(t_s=np.asarray(log["t"], dtype=float),
                     counts=np.stack([np.asarray(log[f"enc_{x}"]) for x in WHEELS], axis=1).astype(np.int64),
                     gyro_radps=g, duty=w("duty"), current_a=w("current"),
-                    setpoint_radps=w("rpm_set", 2 * math.pi / 60), truth=truth, source=source,
-                    report={"rows": len(log["t"]), "rows_used": len(log["t"]), "dropped_rows": [], "gaps": []})
+                    setpoint_radps=w("rpm_set", 2 * math.pi / 60), truth=truth, source=source, report=report)
 
 
-def read_any(path, mapping=None, ignore=(), counter_bits=None, run_log_gyro: str = "gyro_raw") -> RobotLog:
-    """A real-robot CSV (header with units) or a mecanav ``log.csv`` (header ``t,x,y,...``; its
+def read_connect_log(path, counts_per_wheel_rad: float) -> RobotLog:
+    """The telemetry CSV of ``mecanav connect --log``: the firmware reports wheel speeds, not
+    counts, so the counts are rebuilt as the trapezoid integral of ``w_meas_*`` (x counts per
+    wheel radian, rounded): good to the telemetry period's speed changes, not to the count. The
+    gyro is the firmware's (bias removed); the firmware's pose goes to ``report["estimate"]``."""
+    from .connect import TELEMETRY_CSV_COLUMNS
+
+    path = Path(path)
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header = rows[0]
+    if tuple(header) != TELEMETRY_CSV_COLUMNS:
+        raise InputError("log", str(path), "the columns of mecanav connect --log", "another header, row 1")
+    data = []
+    dropped = []
+    for i, r in enumerate(rows[1:]):
+        try:
+            v = [float(x) for x in r]
+        except ValueError:
+            dropped.append({"row": i + 2, "columns": [h for h, x in zip(header, r) if not _isnum(x)]})
+            continue
+        if len(v) != len(header) or not all(math.isfinite(x) for x in v):
+            dropped.append({"row": i + 2, "columns": [h for h, x in zip(header, v) if not math.isfinite(x)]})
+            continue
+        data.append(v)
+    a = np.array(data, dtype=float).reshape(-1, len(header))
+    col = {h: a[:, j] for j, h in enumerate(header)}
+    t = col["t_ms"] * 1e-3
+    if len(t) < 2:
+        raise InputError("log", str(path), "at least 2 telemetry rows", f"{len(t)} usable rows")
+    back = np.nonzero(np.diff(t) <= 0)[0]
+    if len(back):
+        raise InputError(f"column 't_ms' row {int(back[0]) + 3}", float(col["t_ms"][back[0] + 1]), "increasing times",
+                         "time goes backwards or repeats")
+    w = np.stack([col[f"w_meas_{x}"] for x in WHEELS], axis=1)
+    ang = np.concatenate([np.zeros((1, 4)), np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t)[:, None], axis=0)])
+    dt = np.diff(t)
+    gaps = [{"row": int(k + 2), "after_s": float(t[k]), "gap_s": float(dt[k])}
+            for k in np.nonzero(dt >= GAP_FACTOR * np.median(dt))[0]]
+    return RobotLog(t_s=t - t[0], counts=np.round(ang * counts_per_wheel_rad).astype(np.int64), gyro_radps=col["gyro_radps"],
+                    setpoint_radps=np.stack([col[f"w_set_{x}"] for x in WHEELS], axis=1), source=str(path),
+                    report={"rows": len(rows) - 1, "rows_used": int(len(t)), "dropped_rows": dropped, "gaps": gaps,
+                            "counts": "integrated from w_meas_* (mecanav connect --log has no counts)",
+                            "gyro_column": "gyro_radps (bias removed by the firmware)",
+                            "estimate": np.stack([col["x_m"], col["y_m"], col["theta_rad"]], axis=1).tolist()})
+
+
+def _isnum(x: str) -> bool:
+    try:
+        float(x)
+        return True
+    except ValueError:
+        return False
+
+
+def read_any(path, mapping=None, ignore=(), counter_bits=None, run_log_gyro: str = "gyro_raw",
+             counts_per_wheel_rad: float = 4 * 512 * 15 / (2 * math.pi)) -> RobotLog:
+    """A real-robot CSV (header with units), a ``mecanav connect --log`` telemetry CSV, or a
+    mecanav ``log.csv`` (header ``t,x,y,...``; its
     gyro column ``run_log_gyro``: ``gyro_raw`` as read, ``gyro_rate`` after the master's bias
     correction, as the master's odometry used it)."""
     path = Path(path)
@@ -283,6 +342,8 @@ def read_any(path, mapping=None, ignore=(), counter_bits=None, run_log_gyro: str
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError("log", str(path), "a readable CSV text file", str(exc)) from None
     names = [h.strip() for h in first.strip().split(",")]
+    if names[:2] == ["host_t_s", "t_ms"]:
+        return read_connect_log(path, counts_per_wheel_rad)
     if "[" not in first and "enc_fl" in names and "t" in names:
         from .outputs import read_log_csv
 

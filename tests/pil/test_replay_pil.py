@@ -44,7 +44,7 @@ def pil_run(tmp_path_factory):
 def _replay(d, delay_ms):
     out = d / f"rep{delay_ms}"
     subprocess.run([sys.executable, "-m", "mecanav.cli", "replay", str(d / "run" / "log.csv"), "--out", str(out),
-                    "--no-plots", "--count-delay-ms", str(delay_ms)], check=True, capture_output=True)
+                    "--no-plots", "--no-mcap", "--start", "estimate", "--count-delay-ms", str(delay_ms)], check=True, capture_output=True)
     tr = np.loadtxt(out / "trajectory_lsq-gyro.csv", delimiter=",", skiprows=1, ndmin=2)
     return tr, json.loads((out / "replay.json").read_text())
 
@@ -57,11 +57,12 @@ def test_replay_reproduces_the_firmware_estimate(pil_run):
     path = float(np.sum(v[1:] * dt))
     assert float(np.sum(w[1:] * dt)) > 2.5  # it does turn while it drives
     bound = PHASE_S * (float(v.max()) + float(np.sum(v[1:] * w[1:] * dt))) + FIXED_STEP_REL * path * 2 ** 0.5 + 4 * LSB_M
-    tr, _ = _replay(pil_run, COUNT_DELAY_MS)
+    tr, rep = _replay(pil_run, COUNT_DELAY_MS)
     assert np.allclose(tr[:, 0], t[1:])
     diff = np.hypot(tr[:, 1] - log["x_est"][1:], tr[:, 2] - log["y_est"][1:])
     assert diff.max() <= bound, (diff.max(), bound)
-    assert np.max(np.abs(tr[:, 3] - log["theta_est"][1:])) < 1e-4
+    assert np.max(np.abs(tr[:, 3] - log["theta_est"][1:])) < 1e-5  # the same gyro values integrated
+    assert rep["max_difference_from_firmware_m"]["lsq-gyro"] == pytest.approx(diff.max(), abs=1e-12)
     # the latency matters: the plant's counts as they are at the tick miss the bound
     tr0, _ = _replay(pil_run, 0.0)
     diff0 = np.hypot(tr0[:, 1] - log["x_est"][1:], tr0[:, 2] - log["y_est"][1:])

@@ -206,7 +206,11 @@ def test_replay_table_matches_the_bench_replay(tmp_path):
     table = json.loads((tmp_path / "rep" / "replay.json").read_text())["final_error_m"]
     log = outputs.read_log_csv(run / "log.csv")
     inp = replay.OdomInputs.from_log(log, replay.nominal_geometry("slippery_patch"))
-    want = replay.replay_errors(inp, [(m, m) for m in table])
+    from mecanav.bench.estimators import wpilib_odometry
+
+    want = replay.replay_errors(inp, [(m, m) for m in table if m != "wpilib"])
+    want["wpilib"] = replay.final_position_error(wpilib_odometry(inp), inp.true_final)
+    assert set(table) == {"wheels", "lsq-gyro", "paper-triplet", "slip-id", "wpilib"}
     for m in table:
         assert table[m] == pytest.approx(want[m], abs=1e-9)
     assert "slip-id" in r.stdout
@@ -246,3 +250,29 @@ def test_fitted_robot_file_tracks_no_worse_than_the_reference(tmp_path):
     r = subprocess.run(MECANAV + ["run", "straight", "--out", str(tmp_path / "r"), "--no-plots", "--no-mcap"],
                        capture_output=True, text=True, env={**os.environ})
     assert r.returncode == 0
+
+
+def test_connect_telemetry_log_replays(tmp_path):
+    """A `mecanav connect --log` file (no counts: rebuilt from the reported wheel speeds) is read
+    and replayed; lsq-gyro stays near the master's own pose of the same run."""
+    import csv as _csv
+    import json
+
+    from mecanav.connect import TELEMETRY_CSV_COLUMNS
+
+    log = sil.run("straight", seed=2).log
+    p = tmp_path / "tel.csv"
+    with open(p, "w", newline="") as f:
+        w = _csv.writer(f)
+        w.writerow(TELEMETRY_CSV_COLUMNS)
+        for k in range(len(log["t"])):
+            meas = [log[f"rpm_meas_{x}"][k] * 2 * math.pi / 60 for x in ("fl", "fr", "rl", "rr")]
+            sets = [log[f"rpm_set_{x}"][k] * 2 * math.pi / 60 for x in ("fl", "fr", "rl", "rr")]
+            w.writerow([f"{log['t'][k]:.3f}", int(round(log["t"][k] * 1000)), log["x_est"][k], log["y_est"][k],
+                        log["theta_est"][k], 0, 0, 0, *sets, *meas, log["gyro_rate"][k], 0, 0, 0, 0])
+    out = tmp_path / "rep"
+    subprocess.run(MECANAV + ["replay", str(p), "--out", str(out), "--no-plots", "--no-mcap"], check=True, capture_output=True)
+    rep = json.loads((out / "replay.json").read_text())
+    assert rep["gyro_bias_radps"] == 0.0
+    assert rep["max_difference_from_firmware_m"]["lsq-gyro"] < 0.02
+    assert "integrated" in rep["log_report"]["counts"]

@@ -45,7 +45,7 @@ def run(args) -> int:
         mapping = CL.parse_mapping(args.map)
         logs = {str(p): CL.read_any(p, mapping, tuple(args.ignore), args.counter_bits) for p in args.logs}
     res = C.fit(logs, args.robot)
-    res["log_reports"] = {k: lg.report for k, lg in logs.items()}
+    res["log_reports"] = {k: {a: b for a, b in lg.report.items() if a != "estimate"} for k, lg in logs.items()}
     with outputs.AtomicDir(dest) as tmp:
         outputs.write_json(tmp / "fit.json", res)
         if res.get("verdict") == "ok":
