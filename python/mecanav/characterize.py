@@ -93,27 +93,44 @@ def routine(robot: "str | dict" = "reference", *, distance_m: float = 3.0, turn_
     return out
 
 
-def run_routine(tests: Sequence[Test], seed: int, where: str = "sil", progress=None) -> dict[str, RobotLog]:
-    """Run every test in the SIL or the PIL; ``{test name: RobotLog}``."""
+def _run_test(job) -> tuple:
+    """One test of the routine (a worker's job): (name, log columns)."""
+    test, seed, where = job
+    if where == "sil":
+        from . import sil
+
+        r = sil.run(test.scenario, seed=seed)
+    else:
+        from . import pil
+
+        r = pil.run(test.scenario, seed=seed)
+    return test.name, r.log
+
+
+def run_routine(tests: Sequence[Test], seed: int, where: str = "sil", progress=None, jobs: int = 1) -> dict[str, RobotLog]:
+    """Run every test in the SIL or the PIL (``jobs`` at a time, in worker processes);
+    ``{test name: RobotLog}``. ``progress(done, total)`` after each test."""
     from .characterize_log import from_run_log
+    from .workers import process_map
 
-    out = {}
-    for k, t in enumerate(tests):
-        if where == "sil":
-            from . import sil
+    if where not in ("sil", "pil"):
+        raise InputError("where", where, "sil or pil")
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise InputError("jobs", jobs, "an integer >= 1")
+    done = [0]
 
-            r = sil.run(t.scenario, seed=seed)
-        elif where == "pil":
-            from . import pil
-
-            r = pil.run(t.scenario, seed=seed)
-        else:
-            raise InputError("where", where, "sil or pil")
-        out[t.name] = from_run_log(r.log, source=f"{where}:{t.name}:seed{seed}")
-        out[t.name].report["axis"] = t.axis
-        out[t.name].report["kind"] = t.kind
+    def on_done(_):
+        done[0] += 1
         if progress is not None:
-            progress(k + 1, len(tests))
+            progress(done[0], len(tests))
+
+    results = process_map(_run_test, [(t, seed, where) for t in tests], jobs, on_done=on_done)
+    out = {}
+    for t, (name, log) in zip(tests, results):
+        lg = from_run_log(log, source=f"{where}:{t.name}:seed{seed}")
+        lg.report["axis"] = t.axis
+        lg.report["kind"] = t.kind
+        out[name] = lg
     return out
 
 

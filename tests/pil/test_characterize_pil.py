@@ -29,7 +29,7 @@ def pil_fits():
     tests = C.routine()
     out = {}
     for seed in SEEDS:
-        logs = C.run_routine(tests, seed, "pil")
+        logs = C.run_routine(tests, seed, "pil", jobs=max(1, min(6, os.cpu_count() or 1)))
         s = sil.Simulation(tests[0].scenario, seed=seed)
         _keep.append(s)
         out[seed] = (logs, C.fit(logs), s.sim.plant.params, T.unit_values(s.sim.plant))

@@ -23,6 +23,8 @@ def add_arguments(p) -> None:
     p.add_argument("--map", action="append", default=[], metavar="LOGCOL=COLUMN", help="rename a log column")
     p.add_argument("--ignore", action="append", default=[], metavar="COLUMN", help="skip a log column")
     p.add_argument("--counter-bits", type=int, choices=(16, 32), default=None, help="encoder counter width (default: detected)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="tests run at a time with --sil/--pil (default: the number of CPUs, at most 6)")
     p.add_argument("--out", required=True, help="output directory")
 
 
@@ -39,8 +41,16 @@ def run(args) -> int:
         where = "sil" if args.sil else "pil"
         tests = C.routine(args.robot)
         print(f"mecanav characterize: {len(tests)} tests in the {where.upper()}, seed {args.seed}", file=sys.stderr)
-        logs = C.run_routine(tests, args.seed, where,
-                             progress=lambda k, n: print(f"  test {k}/{n} done", file=sys.stderr))
+        import os
+        import time
+
+        jobs = args.jobs if args.jobs is not None else max(1, min(6, os.cpu_count() or 1))
+        if jobs < 1:
+            raise InputError("--jobs", jobs, "an integer >= 1")
+        t0 = time.monotonic()
+        logs = C.run_routine(tests, args.seed, where, jobs=jobs,
+                             progress=lambda k, n: print(f"  test {k}/{n} done ({time.monotonic() - t0:.0f} s)",
+                                                         file=sys.stderr))
     else:
         mapping = CL.parse_mapping(args.map)
         logs = {str(p): CL.read_any(p, mapping, tuple(args.ignore), args.counter_bits) for p in args.logs}
