@@ -3,8 +3,7 @@
 The routines (:func:`routine`) are routes the position controller drives, the same in the SIL,
 the PIL and on a real robot over the host link: per axis (forward, strafe, turn) a quasi-static
 ramp (a slow, constant acceleration up to the ramp's peak speed and back, out and back again)
-and a step (the highest acceleration, then a cruise). Each starts at rest: the first second
-(the master's gyro calibration) gives the gyro bias.
+and a step (a high acceleration, then a cruise). Each ends with 3 s at rest (the gyro bias).
 
 The fit (:func:`fit`) works on logs (:class:`mecanav.characterize_log.RobotLog`), from any of
 those sources or a real robot's CSV:
@@ -15,12 +14,14 @@ those sources or a real robot's CSV:
   against its command. Either is named, never fitted around.
 - per axis, kS (V), kV (V per m/s, or per rad/s for turn) and kA (V per m/s^2 or rad/s^2): least
   squares of the mean axis voltage on sign(speed), speed and acceleration, the speeds from the
-  encoders with the nominal radius (SysId's model; the ramp's and the step's samples together).
+  encoders with the nominal radius (SysId's model; the ramp's samples and the step's that speed
+  up, together).
 - wheel-radius scale and lateral scale: ground-truth distance over encoder distance (a
   motion-capture track or the logged true pose), forward and strafe.
 - the paper's R: the core's calibration (:mod:`mecanav.calibration`) of the wheels' rotation
   against the bias-corrected gyro on the turn logs, divided by the radius scale.
-- gyro bias: mean reading at rest; gyro scale: the encoders' turn rate over the gyro's, given R.
+- gyro bias: mean of the gyro less the wheels' turn rate where the wheels are nearly still; gyro
+  scale: the gyro's integrated turn over the ground truth's, on the turn logs.
 - motor resistance and back-EMF constant per wheel where currents are logged: V = R_total i + ke w.
 
 Every value has a 95 % confidence interval and a verdict (``ok``, or why the data cannot
@@ -67,7 +68,8 @@ class Test:
 def routine(robot: "str | dict" = "reference", *, distance_m: float = 3.0, turn_rad: float = 3.0,
             ramp_mps2: float = 0.05, step_mps2: float = 1.5, step_mps: float = 0.6, spread_scale: float = 1.0) -> list[Test]:
     """The characterization routine as scenarios (SIL and PIL take them as they are)."""
-    L = 0.47  # the reference robot's lx + ly: turn rates as wheel-speed equivalents
+    nom = nominal(robot)
+    L = nom.lx_m + nom.ly_m  # turn rates as wheel-speed equivalents
     out = []
     for axis in AXES:
         if axis == "turn":
@@ -411,6 +413,27 @@ def fit_turn(logs: Sequence[RobotLog], nom: Nominal, bias_radps: float, radius_s
     return out
 
 
+def fit_gyro_scale(logs: Sequence[RobotLog], bias_radps: float) -> dict:
+    """The gyro's integrated (bias-corrected) turn over the ground truth's, per turn log."""
+    ratios = []
+    for lg in logs:
+        if lg.truth is None:
+            continue
+        th = np.unwrap(lg.truth[:, 2])
+        g = lg.gyro_radps - bias_radps
+        dt = np.diff(lg.t_s)
+        turned = float(np.sum(np.abs(np.diff(th))))
+        if turned > 1.0:
+            ratios.append(float(np.sum(np.abs(0.5 * (g[1:] + g[:-1]) * dt))) / turned)
+    if not ratios:
+        return {"verdict": "no turn log with ground truth heading: no gyro scale"}
+    r = np.array(ratios)
+    ci = 1.96 * float(np.std(r, ddof=1)) / math.sqrt(len(r)) if len(r) > 1 else float("nan")
+    v = _value(float(np.mean(r)), ci, "1", "ok" if len(r) > 1 else "one log only: no interval")
+    v["logs"] = len(r)
+    return v
+
+
 def fit_motor(logs: Sequence[RobotLog], nom: Nominal, signs=None) -> dict:
     """Per wheel, V = R_total i + ke w_motor on moving samples where the current is logged."""
     parts = []
@@ -476,6 +499,7 @@ def fit(logs: "Sequence[RobotLog] | dict[str, RobotLog]", robot: "str | dict" = 
     rs = out["radius_scale"].get("value")
     if by_axis["turn"]:
         out["turn_calibration"] = fit_turn(by_axis["turn"], nom, bias.get("value", 0.0), rs)
+        out["gyro_scale"] = fit_gyro_scale(by_axis["turn"], bias.get("value", 0.0))
     out["motor"] = fit_motor(logs, nom)
     _check_motor(out, nom)
     if not any(isinstance(out[a], dict) and out[a].get("verdict") == "ok" for a in AXES):

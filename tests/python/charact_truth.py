@@ -126,6 +126,7 @@ KV_REL = 0.03
 KS_REL = 0.10  # forward and strafe; the 3 % aimed at is not met by the closed-loop routine
 SCALE_ABS = 0.003
 PAPER_R_REL = 0.01
+GYRO_SCALE_ABS = 0.003
 
 
 def fit_errors(res: dict, params, unit: dict, window=(0.15, 0.95)) -> dict:
@@ -150,6 +151,8 @@ def fit_errors(res: dict, params, unit: dict, window=(0.15, 0.95)) -> dict:
     sd = params.gyro_noise_density_dps_rthz * math.pi / 180 / math.sqrt(2 * t_s)
     drift = params.gyro_bias_drift_dps_rts * math.pi / 180 * math.sqrt(200.0)
     out["gyro_bias"] = (abs(b["value"] - true_b), 4 * sd + 3 * drift)
+    # the plant's gyro has no scale error (its reading is rate x lsb_per_dps, read back with the same)
+    out["gyro_scale"] = (abs(res["gyro_scale"]["value"] - 1.0), GYRO_SCALE_ABS)
     return out
 
 

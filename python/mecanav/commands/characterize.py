@@ -79,7 +79,7 @@ def summary(res: dict) -> str:
                                               for k in ("kS", "kV", "kA")))
         elif f:
             lines.append(f"{a:8s} {f.get('verdict')}")
-    for k in ("radius_scale", "lateral_scale", "gyro_bias"):
+    for k in ("radius_scale", "lateral_scale", "gyro_bias", "gyro_scale"):
         f = res.get(k, {})
         if "value" in f:
             lines.append(f"{k}: {f['value']:.6g} +- {f['ci95']:.2g} {f['unit']} ({f['verdict']})")
