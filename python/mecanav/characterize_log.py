@@ -182,7 +182,7 @@ def read_csv(path, mapping: Mapping[str, str] | None = None, ignore: tuple = (),
     if have_truth and len(have_truth) != 3:
         miss = [k for k in TRUTH if k not in cols][0]
         raise InputError(f"column {miss!r}", None, "x_true, y_true and theta_true together or none", "missing")
-    if {cols.get("x_true", (0, 0, "m"))[2], cols.get("y_true", (0, 0, "m"))[2]} != {cols.get("x_true", (0, 0, "m"))[2]}:
+    if have_truth and cols["x_true"][2] != cols["y_true"][2]:
         raise InputError("columns x_true, y_true", [cols["x_true"][2], cols["y_true"][2]], "one unit", "units disagree, row 1")
 
     ncol = len(header)
@@ -245,9 +245,9 @@ def read_csv(path, mapping: Mapping[str, str] | None = None, ignore: tuple = (),
     truth = np.stack([col[k] for k in TRUTH], axis=1) if have_truth else None
     report = {"rows": len(rows) - 1, "rows_used": int(len(t)), "dropped_rows": dropped, "gaps": gaps,
               "counter_bits": bits_used, "units": {n: cols[n][2] for n in names},
-              "renamed": {a: b for a, b in mapping.items() if a in [(_HEADER_RE.match(h) or [None, None])[1] for h in header]},
+              "renamed": {a: b for a, b in mapping.items() if a in {m.group(1) for m in map(_HEADER_RE.match, header) if m}},
               "ignored": [n for n in ignore]}
-    return RobotLog(t_s=t - t[0] * 0, counts=counts, gyro_radps=col["gyro_z"], duty=duty, voltage_v=wheels("voltage"),
+    return RobotLog(t_s=t, counts=counts, gyro_radps=col["gyro_z"], duty=duty, voltage_v=wheels("voltage"),
                     current_a=wheels("current"), setpoint_radps=wheels("setpoint"),
                     battery_v=col.get("battery"), truth=truth, source=str(path), report=report)
 

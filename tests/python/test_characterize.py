@@ -276,3 +276,13 @@ def test_connect_telemetry_log_replays(tmp_path):
     assert rep["gyro_bias_radps"] == 0.0
     assert rep["max_difference_from_firmware_m"]["lsq-gyro"] < 0.02
     assert "integrated" in rep["log_report"]["counts"]
+
+
+def test_truth_position_units_must_agree(tmp_path):
+    h = HDR + ["x_true [m]", "y_true [mm]", "theta_true [rad]"]
+    p = _write(tmp_path, h, [r + [0, 0, 0] for r in _rows()])
+    with pytest.raises(InputError, match="x_true, y_true.*units disagree"):
+        CL.read_csv(p)
+    ok = _write(tmp_path, HDR + ["x_true [mm]", "y_true [mm]", "theta_true [deg]"], [r + [1000, 500, 90] for r in _rows()], "ok.csv")
+    lg = CL.read_csv(ok)
+    assert lg.truth[0].tolist() == pytest.approx([1.0, 0.5, math.pi / 2])
