@@ -146,10 +146,11 @@ def fit_errors(res: dict, params, unit: dict, window=(0.15, 0.95)) -> dict:
     b = res["gyro_bias"]
     true_b = unit["gyro_bias0_dps"] * math.pi / 180
     # the mean of readings over T s of white noise of one-sided density nd has sd nd / sqrt(2 T)
-    # (100 Hz samples); the bias random walk over the routine's ~200 s adds its own
+    # (100 Hz samples); the bias random walk adds its own: each test starts from the drawn bias and
+    # rests at its end, at most 60 s later (sd drift_density sqrt(60 s))
     t_s = b["samples"] * 0.01
     sd = params.gyro_noise_density_dps_rthz * math.pi / 180 / math.sqrt(2 * t_s)
-    drift = params.gyro_bias_drift_dps_rts * math.pi / 180 * math.sqrt(200.0)
+    drift = params.gyro_bias_drift_dps_rts * math.pi / 180 * math.sqrt(60.0)
     out["gyro_bias"] = (abs(b["value"] - true_b), 4 * sd + 3 * drift)
     # the plant's gyro has no scale error (its reading is rate x lsb_per_dps, read back with the same)
     out["gyro_scale"] = (abs(res["gyro_scale"]["value"] - 1.0), GYRO_SCALE_ABS)
