@@ -84,8 +84,8 @@ def run(args) -> int:
     bar = ProgressBar(args.progress, desc=f"mecanav run {args.scenario}")
     t0 = time.perf_counter()
     try:
-        traction = None if getattr(args, "traction", None) is None else args.traction == "on"
-        result = sil.run(args.scenario, mode=args.mode, seed=args.seed, progress=bar, traction=traction)
+        extra = {} if getattr(args, "traction", None) is None else {"traction": args.traction == "on"}
+        result = sil.run(args.scenario, mode=args.mode, seed=args.seed, progress=bar, **extra)
     finally:
         bar.close()
     t_sim = time.perf_counter() - t0
