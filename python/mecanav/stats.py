@@ -1,5 +1,6 @@
 """Statistics over runs and seeds, the one place for them: mean and sample standard deviation,
-RMS, and the improvement of one arm over another with its paired bootstrap interval.
+RMS, the time a distance settles within a tolerance, and the improvement of one arm over another
+with its paired bootstrap interval.
 
 Used by the paper reproduction (:mod:`mecanav.paper`) and the benchmarks (:mod:`mecanav.bench`).
 """
@@ -69,3 +70,14 @@ def improvement_summary(baseline, improved) -> dict:
     """``{mean, ci95_low, ci95_high}`` of the improvement in percent (see :func:`improvement_ci95`)."""
     lo, hi = improvement_ci95(baseline, improved)
     return {"mean": improvement_pct(baseline, improved), "ci95_low": lo, "ci95_high": hi}
+
+
+def settle_time(t: np.ndarray, dist: np.ndarray, tol: float) -> float | None:
+    """First time from which ``dist`` stays <= tol until the end (None if it ends outside)."""
+    inside = np.asarray(dist) <= tol
+    if inside.size == 0 or not inside[-1]:
+        return None
+    if inside.all():
+        return float(t[0])
+    last_out = len(inside) - 1 - int(np.argmax(~inside[::-1]))
+    return float(t[last_out + 1])

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..result import distance_to_polyline_m
-from ..stats import mean_std, rms
+from ..stats import mean_std, rms, settle_time
 from .pool import pool_map
 
 TRACKING_SPEEDS_MPS = (0.5, 1.5, 2.0)
@@ -157,17 +157,6 @@ def tracking_run(controller: str, route: str, speed_mps: float, seed: int = 1) -
             "rms_ref_error_m": float(np.sqrt(np.mean((np.asarray(xs) - xr) ** 2 + (np.asarray(ys) - yr) ** 2))) if xs else None,
             "max_path_error_m": float(np.max(dpath)) if dpath.size else None,
             "duration_s": float(t[-1]) if t else 0.0, "wall_s": wall}
-
-
-def settle_time(t: np.ndarray, dist: np.ndarray, tol: float) -> float | None:
-    """First time from which ``dist`` stays <= tol until the end (None if it ends outside)."""
-    inside = np.asarray(dist) <= tol
-    if inside.size == 0 or not inside[-1]:
-        return None
-    if inside.all():
-        return float(t[0])
-    last_out = len(inside) - 1 - int(np.argmax(~inside[::-1]))
-    return float(t[last_out + 1])
 
 
 def _gain(gains, *names: str) -> float:

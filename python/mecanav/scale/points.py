@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ..stats import settle_time
+
 METRICS = ("final_error_m", "final_heading_error_rad", "rms_path_error_m", "max_path_error_m",
            "odom_final_error_m", "time_to_arrive_s", "arrived", "duration_s")
 
@@ -54,17 +56,6 @@ def point_key(point: dict) -> str:
     """A stable name for a point (its content's hash): finished points are found again by it."""
     blob = json.dumps({k: point[k] for k in ("scenario", "seed", "mode", "params")}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
-
-
-def settle_time(t: np.ndarray, dist: np.ndarray, tol: float) -> float | None:
-    """First time from which ``dist`` stays <= tol until the end (None if it ends outside)."""
-    inside = np.asarray(dist) <= tol
-    if inside.size == 0 or not inside[-1]:
-        return None
-    if inside.all():
-        return float(t[0])
-    last_out = len(inside) - 1 - int(np.argmax(~inside[::-1]))
-    return float(t[last_out + 1])
 
 
 def run_point(point: dict) -> dict:
