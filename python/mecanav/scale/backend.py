@@ -164,9 +164,7 @@ def open_backend(scheduler: str | None = None, jobs: int | None = None,
     try:
         client = Client(address, timeout=f"{timeout_s}s")
         client.wait_for_workers(1, timeout=timeout_s)
-    except (OSError, TimeoutError, Exception) as exc:  # noqa: BLE001 - any failure to connect
-        if isinstance(exc, KeyboardInterrupt):
-            raise
+    except Exception as exc:  # noqa: BLE001 - any failure to connect (a signal is no Exception)
         raise MecanavError(f"--scheduler {address}: no Dask scheduler with a worker answered within "
                            f"{timeout_s:g} s ({type(exc).__name__}: {exc})") from None
     return Backend(client, None, address)

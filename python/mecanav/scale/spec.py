@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, MecanavError
+from ..errors import InputError
 from .points import apply_params
 
 MAX_RUNS = 1_000_000
@@ -345,7 +345,6 @@ def _ensemble(prefix: str, t: dict, base: Path, scenarios_default=None, mode=Non
 
 def load_tune_spec(path: str | Path) -> TuneSpec:
     from .. import scenario as _scenario
-    from .. import tuning as _tuning
 
     t, base = read_spec(path, "tune")
     _check_keys("tune", t, {"scenarios": True, "speeds_mps": False, "floors_mu": False, "seeds": False,
@@ -384,7 +383,6 @@ def load_tune_spec(path: str | Path) -> TuneSpec:
         if TUNABLE[k][1].endswith(("k_pos_per_s", "k_cross_per_s", "k_heading_per_s")) and p.lo <= 0:
             raise InputError(f"tune.parameters.{k}.min", p.lo, "a number > 0")
         params.append(p)
-    _ = _tuning.SCHEMA  # the controller file's keys (TUNABLE maps onto them)
     obj = t.get("objective", {})
     if not isinstance(obj, dict):
         raise InputError("tune.objective", obj, "a table {time_weight_m_per_s, not_arrived_penalty_m}")
@@ -402,5 +400,4 @@ def load_tune_spec(path: str | Path) -> TuneSpec:
     return TuneSpec(train, val, params, trials, seed, w, pen, Path(path))
 
 
-__all__ = ["SweepSpec", "TuneSpec", "Ensemble", "Param", "TUNABLE", "load_sweep_spec", "load_tune_spec",
-           "MecanavError"]
+__all__ = ["SweepSpec", "TuneSpec", "Ensemble", "Param", "TUNABLE", "load_sweep_spec", "load_tune_spec"]

@@ -184,8 +184,10 @@ def run_tune(spec_path, out_dir, *, scheduler: str | None = None, jobs: int | No
         importances = {"unavailable": str(exc)}
     a_hand, a_best = _aggregate(val_hand, spec), _aggregate(val_best, spec)
     imp = improvement_summary(a_hand["costs"], a_best["costs"])
-    imp_fe = improvement_summary([r["final_error_m"] or FAILED_RUN_ERROR_M for r in val_hand],
-                                 [r["final_error_m"] or FAILED_RUN_ERROR_M for r in val_best])
+    def final_error(r: dict) -> float:  # a failed run counts as FAILED_RUN_ERROR_M (as in run_cost)
+        return FAILED_RUN_ERROR_M if r["final_error_m"] is None else r["final_error_m"]
+
+    imp_fe = improvement_summary([final_error(r) for r in val_hand], [final_error(r) for r in val_best])
     note = f"spec {Path(spec_path).name}, best of {len(trials)} trials (trial {best.number})"
     toml = controller_toml(best_gains, note)
     summary = {"meta": {"command": command, "spec": str(Path(spec_path).absolute()), "backend": where,
